@@ -1,0 +1,98 @@
+"""Sweep (single depot) and nearest depot with balancing (other fleets).
+
+Both return ``assignment[i]`` = robot of task ``i``; routing is done afterwards by the same
+LKH routing as gnPN, so the comparison isolates the allocation.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..core.problem import Problem
+
+
+def _sweep_groups(centre: np.ndarray, points: np.ndarray, groups: int) -> np.ndarray:
+    """Equal-count angular sectors around ``centre``, starting after the widest empty angle.
+
+    Returns the sector (0..groups-1) of each point; sectors are numbered counter-clockwise.
+    """
+    count = len(points)
+    if count == 0:
+        return np.zeros(0, dtype=np.int64)
+    delta = points - centre
+    angles = np.arctan2(delta[:, 1], delta[:, 0])
+    order = np.argsort(angles, kind="stable")
+    sorted_angles = angles[order]
+    gaps = np.diff(np.concatenate([sorted_angles, sorted_angles[:1] + 2 * np.pi]))
+    start = (int(np.argmax(gaps)) + 1) % count  # first point after the widest gap
+    order = np.roll(order, -start)
+    sectors = np.empty(count, dtype=np.int64)
+    # Equal counts: sector k takes positions [k*count/groups, (k+1)*count/groups).
+    sectors[order] = (np.arange(count) * groups) // count
+    return sectors
+
+
+def sweep_allocation(problem: Problem) -> np.ndarray:
+    """Equal-count angular sweep around the (first) depot; meant for single-depot fleets."""
+    return _sweep_groups(problem.depots[0], problem.tasks, problem.num_robots)
+
+
+def _depot_groups(problem: Problem) -> tuple[np.ndarray, list[np.ndarray]]:
+    """Distinct depot locations and, for each, the robots standing there."""
+    locations, inverse = np.unique(problem.depots, axis=0, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    return locations, [np.flatnonzero(inverse == g) for g in range(len(locations))]
+
+
+def nearest_depot_allocation(problem: Problem, slack: float = 1.2) -> np.ndarray:
+    """Nearest depot, balanced, then a sweep among the robots that share a depot.
+
+    Balancing: every robot may take at most ``ceil(slack * n / m)`` tasks. Tasks are placed in
+    order of regret (how much farther their second-best depot is), each at the nearest depot
+    that still has room, so the tasks that matter most get their nearest depot.
+    """
+    n, m = problem.num_tasks, problem.num_robots
+    assignment = np.zeros(n, dtype=np.int64)
+    if n == 0:
+        return assignment
+    locations, members = _depot_groups(problem)
+    distances = np.hypot(
+        problem.tasks[:, None, 0] - locations[None, :, 0],
+        problem.tasks[:, None, 1] - locations[None, :, 1],
+    )
+    per_robot = math.ceil(slack * n / m)
+    room = np.array([per_robot * len(group) for group in members], dtype=np.int64)
+    ranked = np.argsort(distances, axis=1, kind="stable")
+    if len(locations) > 1:
+        sorted_d = np.take_along_axis(distances, ranked, axis=1)
+        regret = sorted_d[:, 1] - sorted_d[:, 0]
+    else:
+        regret = np.zeros(n)
+    depot_of_task = np.empty(n, dtype=np.int64)
+    for task in np.argsort(-regret, kind="stable"):
+        for depot in ranked[task]:
+            if room[depot] > 0:
+                room[depot] -= 1
+                depot_of_task[task] = depot
+                break
+    for depot, robots in enumerate(members):
+        tasks = np.flatnonzero(depot_of_task == depot)
+        sectors = _sweep_groups(locations[depot], problem.tasks[tasks], len(robots))
+        assignment[tasks] = robots[sectors]
+    return assignment
+
+
+def default_allocation(problem: Problem) -> np.ndarray:
+    """Sweep when all robots share one depot, nearest depot with balancing otherwise."""
+    if (problem.depots == problem.depots[0]).all():
+        return sweep_allocation(problem)
+    return nearest_depot_allocation(problem)
+
+
+ALLOCATORS = {
+    "sweep": sweep_allocation,
+    "nearest-depot": nearest_depot_allocation,
+    "baseline": default_allocation,
+}

@@ -1,0 +1,83 @@
+"""The immutable problem: robots' depots and task locations, validated once at construction."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import InvalidProblemError
+
+# Coordinates beyond this magnitude risk overflow in squared distances and sums of tour
+# lengths; no planar map in any unit needs more.
+MAX_ABS_COORDINATE = 1e15
+
+
+def _as_points(name: str, values: object, *, allow_empty: bool) -> np.ndarray:
+    try:
+        array = np.array(values, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InvalidProblemError(f"{name} must be numeric [x, y] pairs", field=f"/{name}") from exc
+    if array.size == 0 and allow_empty:
+        array = array.reshape(0, 2)
+    if array.ndim != 2 or array.shape[1] != 2:
+        raise InvalidProblemError(
+            f"{name} must have shape (count, 2), got {array.shape}", field=f"/{name}"
+        )
+    bad = ~np.isfinite(array).all(axis=1)
+    if bad.any():
+        index = int(np.flatnonzero(bad)[0])
+        raise InvalidProblemError(f"{name}[{index}] is not finite", field=f"/{name}/{index}")
+    huge = (np.abs(array) > MAX_ABS_COORDINATE).any(axis=1)
+    if huge.any():
+        index = int(np.flatnonzero(huge)[0])
+        raise InvalidProblemError(
+            f"{name}[{index}] exceeds |coordinate| <= {MAX_ABS_COORDINATE:g}",
+            field=f"/{name}/{index}",
+        )
+    array.setflags(write=False)
+    return array
+
+
+@dataclass(frozen=True, eq=False)
+class Problem:
+    """A min-max multiple-TSP instance.
+
+    ``depots[j]`` is the depot of robot ``j`` (shape ``(m, 2)``); robots that share a depot
+    repeat its coordinates, so single depot, one depot per robot and mixed fleets are the
+    same type. ``tasks`` has shape ``(n, 2)``; ``n = 0``, ``n < m`` and coincident points are
+    valid problems.
+    """
+
+    depots: np.ndarray
+    tasks: np.ndarray
+
+    def __init__(self, depots: object, tasks: object) -> None:
+        depots_array = _as_points("depots", depots, allow_empty=False)
+        if depots_array.shape[0] == 0:
+            raise InvalidProblemError("a problem needs at least one robot", field="/depots")
+        object.__setattr__(self, "depots", depots_array)
+        object.__setattr__(self, "tasks", _as_points("tasks", tasks, allow_empty=True))
+
+    @property
+    def num_robots(self) -> int:
+        return int(self.depots.shape[0])
+
+    @property
+    def num_tasks(self) -> int:
+        return int(self.tasks.shape[0])
+
+    @property
+    def points(self) -> np.ndarray:
+        """All nodes in the paper's order: tasks ``0..n-1`` then depots ``n..n+m-1``."""
+        return np.concatenate([self.tasks, self.depots], axis=0)
+
+    def transformed(self, *, shift=(0.0, 0.0), scale: float = 1.0, angle: float = 0.0) -> Problem:
+        """A shifted, scaled and rotated copy (rotation by ``angle`` radians about the origin)."""
+        c, s = np.cos(angle), np.sin(angle)
+        rotation = np.array([[c, s], [-s, c]])  # row vectors: p @ rotation rotates by +angle
+        move = lambda p: (p @ rotation) * scale + np.asarray(shift, dtype=np.float64)  # noqa: E731
+        return Problem(move(self.depots), move(self.tasks))
+
+    def __repr__(self) -> str:
+        return f"Problem(num_robots={self.num_robots}, num_tasks={self.num_tasks})"

@@ -1,0 +1,142 @@
+"""The one composition root: problem in, result out, with per-stage computing times.
+
+    allocate (gnPN policy or a non-learned allocator)
+      -> route (one TSP per robot)
+      -> refine (optional, time-boxed search when ``time_limit_ms > 0``)
+      -> validate
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from .core.errors import InvalidParameterError
+from .core.objective import DEFAULT_MAKESPAN_WEIGHT, Objective, makespan, mean_length
+from .core.problem import Problem
+from .core.solution import Solution
+from .routing.protocol import TourSolver, route_assignment
+
+
+class Allocator(Protocol):
+    """Proposes allocations: ``assignment[i]`` = robot of task ``i``.
+
+    ``propose(problem, samples, seed)`` returns the deterministic (greedy) allocation first,
+    followed by up to ``samples`` sampled ones.
+    """
+
+    name: str
+
+    def propose(self, problem: Problem, samples: int, seed: int) -> list[np.ndarray]: ...
+
+
+@dataclass(frozen=True)
+class HeuristicAllocator:
+    """Wraps a non-learned allocation function; it has no samples to offer."""
+
+    name: str
+    function: Callable[[Problem], np.ndarray]
+
+    def propose(self, problem: Problem, samples: int, seed: int) -> list[np.ndarray]:
+        return [self.function(problem)]
+
+
+class Refiner(Protocol):
+    """Improves solutions under the objective until ``deadline`` (a ``time.perf_counter``)."""
+
+    def refine(
+        self,
+        problem: Problem,
+        starts: Sequence[Solution],
+        objective: Objective,
+        deadline: float,
+        seed: int,
+        max_iterations: int | None,
+    ) -> Solution: ...
+
+
+@dataclass(frozen=True)
+class SolveOptions:
+    time_limit_ms: int = 0  # 0: fast path (allocation + routing only)
+    seed: int = 0
+    makespan_weight: float = DEFAULT_MAKESPAN_WEIGHT
+    samples: int = 0  # best-of-K sampled allocations on top of the greedy one
+    max_iterations: int | None = None  # for reproducible refinement regardless of load
+
+    def __post_init__(self) -> None:
+        if self.time_limit_ms < 0:
+            raise InvalidParameterError("time_limit_ms must be >= 0")
+        if self.samples < 0:
+            raise InvalidParameterError("samples must be >= 0")
+        if self.max_iterations is not None and self.max_iterations < 0:
+            raise InvalidParameterError("max_iterations must be >= 0")
+        Objective(self.makespan_weight)  # validates the weight
+
+
+@dataclass(frozen=True)
+class SolveResult:
+    solution: Solution
+    lengths: np.ndarray
+    objective: float
+    allocator: str
+    timings_ms: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def makespan(self) -> float:
+        return makespan(self.lengths)
+
+    @property
+    def total_length(self) -> float:
+        return float(self.lengths.sum())
+
+    @property
+    def mean_length(self) -> float:
+        return mean_length(self.lengths)
+
+
+@dataclass
+class Solver:
+    allocator: Allocator
+    tour_solver: TourSolver
+    refiner: Refiner | None = None
+
+    def solve(self, problem: Problem, options: SolveOptions | None = None) -> SolveResult:
+        options = options or SolveOptions()
+        start = time.perf_counter()
+        deadline = start + options.time_limit_ms / 1000.0
+        objective = Objective(options.makespan_weight)
+
+        proposals = self.allocator.propose(problem, options.samples, options.seed)
+        allocated = time.perf_counter()
+
+        candidates = [route_assignment(problem, a, self.tour_solver) for a in proposals]
+        scores = [objective(c.lengths(problem)) for c in candidates]
+        order = np.argsort(scores, kind="stable")
+        best = candidates[int(order[0])]
+        routed = time.perf_counter()
+
+        if options.time_limit_ms > 0 and self.refiner is not None:
+            starts = [candidates[int(k)] for k in order]
+            best = self.refiner.refine(
+                problem, starts, objective, deadline, options.seed, options.max_iterations
+            )
+        finished = time.perf_counter()
+
+        best.validate(problem)
+        lengths = best.lengths(problem)
+        return SolveResult(
+            solution=best,
+            lengths=lengths,
+            objective=objective(lengths),
+            allocator=self.allocator.name,
+            timings_ms={
+                "inference_ms": (allocated - start) * 1e3,
+                "routing_ms": (routed - allocated) * 1e3,
+                "search_ms": (finished - routed) * 1e3,
+                "total_ms": (time.perf_counter() - start) * 1e3,
+            },
+        )
