@@ -1,0 +1,42 @@
+"""Builds the objects of the pipeline from names and paths (used by the CLI, the API and the
+benchmarks), so that wiring is written once."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .baselines.allocators import ALLOCATORS
+from .routing.lkh import LKHSolver
+from .routing.protocol import TourSolver
+from .solver import Allocator, HeuristicAllocator, Solver
+
+#: The checkpoint shipped in the repository (trained by ``gnpn train``).
+DEFAULT_MODEL_PATH = Path(__file__).resolve().parent.parent / "model_store" / "gnpn"
+
+
+def build_allocator(name: str = "gnpn", model_path: str | Path | None = None) -> Allocator:
+    if name in ALLOCATORS:
+        return HeuristicAllocator(name, ALLOCATORS[name])
+    if name == "gnpn":
+        from .policy.checkpoint import load_policy  # torch only when the policy is wanted
+
+        return load_policy(model_path or DEFAULT_MODEL_PATH)
+    raise ValueError(f"unknown allocator {name!r}; choose gnpn or one of {sorted(ALLOCATORS)}")
+
+
+def build_refiner(tour_solver: TourSolver):
+    from .search import LocalSearchRefiner
+
+    return LocalSearchRefiner(tour_solver=tour_solver)
+
+
+def build_solver(
+    allocator: str | Allocator = "gnpn",
+    model_path: str | Path | None = None,
+    tour_solver: TourSolver | None = None,
+    refine: bool = True,
+) -> Solver:
+    tour_solver = tour_solver or LKHSolver()
+    if isinstance(allocator, str):
+        allocator = build_allocator(allocator, model_path)
+    return Solver(allocator, tour_solver, build_refiner(tour_solver) if refine else None)
