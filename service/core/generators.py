@@ -6,7 +6,7 @@ of a set is the same whatever the set's size.
 
 from __future__ import annotations
 
-from enum import Enum
+from enum import StrEnum
 
 import numpy as np
 
@@ -14,13 +14,13 @@ from .errors import InvalidParameterError
 from .problem import Problem
 
 
-class Fleet(str, Enum):
+class Fleet(StrEnum):
     SINGLE = "single"  # all robots share one depot (SD-MRTA)
     MULTI = "multi"  # one depot per robot (MD-MRTA)
     MIXED = "mixed"  # more than half share one depot, the others have their own (MSMD-MRTA)
 
 
-class TaskLayout(str, Enum):
+class TaskLayout(StrEnum):
     UNIFORM = "uniform"  # the paper's distribution
     CLUSTERED = "clustered"  # Gaussian clusters, where a learned allocator is weakest
 

@@ -117,7 +117,8 @@ def normalize(problem: Problem) -> NormalizedGraph:
     points = problem.points
     n, m = problem.num_tasks, problem.num_robots
     first, second, length = diameter_pair(points)
-    if length > 0.0:
+    # A diameter so short that 1 / length overflows (subnormal) is treated as no diameter.
+    if length > 0.0 and np.isfinite(1.0 / length):
         mean_first = np.hypot(*(points - points[first]).T).mean()
         mean_second = np.hypot(*(points - points[second]).T).mean()
         # Eq. 14 (our reading): the denser end, i.e. smaller mean distance, is the origin.
@@ -125,7 +126,10 @@ def normalize(problem: Problem) -> NormalizedGraph:
             (second, first) if mean_second < mean_first else (first, second)
         )
         v = points[far_index] - points[origin_index]
-        transform = np.array([[v[0], -v[1]], [v[1], v[0]]]) / float(v @ v)  # eq. 16-17, fixed
+        # Eq. 16-17 with the scale fixed: T / |v|^2 = R(-theta) / |v|. Written with the unit
+        # vector and one division by |v| so that a tiny diameter cannot underflow |v|^2 to 0.
+        unit = v / length
+        transform = np.array([[unit[0], -unit[1]], [unit[1], unit[0]]]) / length
         canonical = (points - points[origin_index]) @ transform
         if canonical[:, 1].mean() < 0.0:
             transform = transform @ np.diag([1.0, -1.0])

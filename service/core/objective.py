@@ -1,4 +1,4 @@
-"""The objectives of the paper: minmax (eq. 1), minavg (eq. 2) and their weighted sum (eq. 10-11)."""
+"""The objectives of the paper: minmax (eq. 1), minavg (eq. 2), weighted sum (eq. 10-11)."""
 
 from __future__ import annotations
 

@@ -9,12 +9,23 @@ Why the extra care:
   Crash isolation (a segfault must not take the service down) is the job of
   ``routing.isolated``, which runs this solver in a child process.
 * LKH is randomized: a fixed SEED makes it deterministic.
+
+Speed. LKH's own defaults are tuned for one large instance, not for thousands of 5-200 stop
+tours. Most of its time goes into the subgradient ascent (at least 100 iterations of a minimum
+1-tree whatever N is, over 50 ascent candidates per node) and into MAX_TRIALS = N trials. The
+defaults below come from ``python -m service.routing.tune_lkh`` (the same tours for every
+setting): MAX_TRIALS = 10, INITIAL_PERIOD = 10, ASCENT_CANDIDATES = 20 and a greedy initial
+tour keep the mean tour length within 0.03 % of LKH's defaults on 10-200 stop tours at 4x
+(100 stops) to 7x (200 stops) less CPU time. SUBGRADIENT = NO is faster still but costs about
+0.2 % at 200 stops. Tours of up to ``EXACT_MAX_STOPS`` stops never reach LKH (exact
+enumeration is cheaper).
 """
 
 from __future__ import annotations
 
 import threading
 from dataclasses import dataclass
+from functools import cached_property
 
 import elkai._elkai as _native
 import numpy as np
@@ -26,36 +37,100 @@ from .protocol import closed_form_order
 # small enough that LKH's integer costs (times its PRECISION of 100) never overflow.
 COORDINATE_RANGE = 1_000_000.0
 
+#: LKH's candidate-set types that work on 2-D coordinates ("ALPHA" is LKH's default).
+CANDIDATE_SET_TYPES = ("ALPHA", "DELAUNAY", "NEAREST-NEIGHBOR", "POPMUSIC", "QUADRANT")
+#: LKH's construction heuristics for the first tour of each trial ("WALK" is LKH's default).
+INITIAL_TOUR_ALGORITHMS = ("WALK", "GREEDY", "NEAREST-NEIGHBOR", "BORUVKA", "QUICK-BORUVKA")
+
 _native_lock = threading.Lock()
 
 
 @dataclass(frozen=True)
 class LKHSolver:
-    """Exact enough TSP for one robot; ``runs`` and ``max_trials`` trade time for quality."""
+    """Near-optimal TSP for one robot. ``None`` for a parameter means "LKH's own default".
+
+    The defaults are the tuned ones (module docstring); ``LKHSolver.lkh_defaults()`` is LKH
+    as shipped (only RUNS = 1 and a fixed SEED), the reference of the tuning.
+    """
 
     runs: int = 1
-    max_trials: int | None = None  # None: LKH's default (the number of nodes)
+    max_trials: int | None = 10  # LKH default: the number of nodes
+    initial_period: int | None = 10  # LKH default: max(N / 2, 100) ascent iterations
+    subgradient: bool = True  # the ascent that turns alpha-nearness into good candidates
+    max_candidates: int | None = None  # LKH default: 5 candidate edges per node
+    candidate_set_type: str | None = None  # LKH default: ALPHA
+    ascent_candidates: int | None = 20  # LKH default: 50 edges per node kept for the ascent
+    initial_tour_algorithm: str | None = "GREEDY"  # LKH default: WALK
     seed: int = 12345
     name: str = "lkh"
 
-    def __post_init__(self) -> None:
-        if self.runs < 1 or (self.max_trials is not None and self.max_trials < 1):
-            raise InvalidParameterError("runs and max_trials must be positive")
+    @classmethod
+    def lkh_defaults(cls, seed: int = 12345) -> LKHSolver:
+        """LKH's shipped parameters (one run), the quality reference of the tuning."""
+        return cls(
+            max_trials=None,
+            initial_period=None,
+            ascent_candidates=None,
+            initial_tour_algorithm=None,
+            seed=seed,
+        )
 
-    def _parameters(self) -> str:
-        lines = [f"RUNS = {self.runs}", f"SEED = {self.seed}", "PROBLEM_FILE = :stdin:"]
+    def __post_init__(self) -> None:
+        counts = ("runs", "max_trials", "initial_period", "max_candidates", "ascent_candidates")
+        for field_name in counts:
+            value = getattr(self, field_name)
+            if value is None and field_name != "runs":
+                continue
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise InvalidParameterError(f"{field_name} must be a positive int, got {value!r}")
+        if self.candidate_set_type is not None and (
+            self.candidate_set_type not in CANDIDATE_SET_TYPES
+        ):
+            raise InvalidParameterError(
+                f"candidate_set_type must be one of {CANDIDATE_SET_TYPES}, "
+                f"got {self.candidate_set_type!r}"
+            )
+        if self.initial_tour_algorithm is not None and (
+            self.initial_tour_algorithm not in INITIAL_TOUR_ALGORITHMS
+        ):
+            raise InvalidParameterError(
+                f"initial_tour_algorithm must be one of {INITIAL_TOUR_ALGORITHMS}, "
+                f"got {self.initial_tour_algorithm!r}"
+            )
+        if not isinstance(self.seed, int) or self.seed < 0:
+            raise InvalidParameterError(f"seed must be a non-negative int, got {self.seed!r}")
+
+    @cached_property
+    def parameters(self) -> str:
+        """The LKH parameter file, built once per solver."""
+        lines = [f"RUNS = {self.runs}", f"SEED = {self.seed}"]
         if self.max_trials is not None:
-            lines.insert(1, f"MAX_TRIALS = {self.max_trials}")
+            lines.append(f"MAX_TRIALS = {self.max_trials}")
+        if self.initial_period is not None:
+            lines.append(f"INITIAL_PERIOD = {self.initial_period}")
+        if not self.subgradient:
+            lines.append("SUBGRADIENT = NO")
+        if self.max_candidates is not None:
+            lines.append(f"MAX_CANDIDATES = {self.max_candidates}")
+        if self.candidate_set_type is not None:
+            lines.append(f"CANDIDATE_SET_TYPE = {self.candidate_set_type}")
+        if self.ascent_candidates is not None:
+            lines.append(f"ASCENT_CANDIDATES = {self.ascent_candidates}")
+        if self.initial_tour_algorithm is not None:
+            lines.append(f"INITIAL_TOUR_ALGORITHM = {self.initial_tour_algorithm}")
+        lines.append("PROBLEM_FILE = :stdin:")
         return "\n".join(lines) + "\n"
 
     def order_many(self, tours) -> list[np.ndarray]:
         return [self.order(depot, stops) for depot, stops in tours]
 
     def order(self, depot: np.ndarray, stops: np.ndarray) -> np.ndarray:
+        depot = np.asarray(depot, dtype=np.float64)
+        stops = np.asarray(stops, dtype=np.float64).reshape(-1, 2)
         tiny = closed_form_order(depot, stops)
         if tiny is not None:
             return tiny
-        nodes = np.concatenate([np.asarray(depot, dtype=np.float64)[None], stops])
+        nodes = np.concatenate([depot[None], stops])
         low = nodes.min(axis=0)
         extent = float((nodes.max(axis=0) - low).max())
         if extent == 0.0:  # all stops on the depot: every order is optimal (length 0)
@@ -63,13 +138,26 @@ class LKHSolver:
         scaled = (nodes - low) * (COORDINATE_RANGE / extent)
         problem = (
             f"TYPE : TSP\nDIMENSION : {len(nodes)}\nEDGE_WEIGHT_TYPE : EUC_2D\nNODE_COORD_SECTION\n"
-            + "".join(f"{i + 1} {x:.2f} {y:.2f}\n" for i, (x, y) in enumerate(scaled))
+            + "".join(f"{i + 1} {x:.2f} {y:.2f}\n" for i, (x, y) in enumerate(scaled.tolist()))
         )
         with _native_lock:
-            tour = _native.solve_problem(self._parameters(), problem)
+            tour = _native.solve_problem(self.parameters, problem)
         tour = np.asarray(tour, dtype=np.int64) - 1
         if len(tour) != len(nodes) or set(tour.tolist()) != set(range(len(nodes))):
             raise RoutingError(f"LKH returned a malformed tour of {len(tour)} nodes")
         start = int(np.flatnonzero(tour == 0)[0])
-        rotated = np.roll(tour, -start)[1:] - 1  # drop the depot, back to stop indices
-        return rotated
+        return np.roll(tour, -start)[1:] - 1  # drop the depot, back to stop indices
+
+
+def solve_tsplib(text: str, runs: int = 1, seed: int = 12345) -> list[int]:
+    """LKH on a TSPLIB problem exactly as written (its own, e.g. rounded, metric).
+
+    Returns the tour as 0-based node indices starting at node 0. For checks against published
+    TSPLIB optima; the service routes through ``LKHSolver``, which works on unrounded
+    distances.
+    """
+    parameters = f"RUNS = {runs}\nSEED = {seed}\nPROBLEM_FILE = :stdin:\n"
+    with _native_lock:
+        tour = [int(node) - 1 for node in _native.solve_problem(parameters, text)]
+    start = tour.index(0)
+    return tour[start:] + tour[:start]

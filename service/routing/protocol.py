@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
+from functools import lru_cache
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from ..core.errors import RoutingError
 from ..core.problem import Problem
 from ..core.solution import Solution
 
@@ -27,24 +30,45 @@ class TourSolver(Protocol):
     ) -> list[np.ndarray]: ...
 
 
-def closed_form_order(depot: np.ndarray, stops: np.ndarray) -> np.ndarray | None:
-    """The optimal order of tiny tours (at most 3 stops), or None when the tour is larger.
+#: Tours of up to this many stops are solved exactly by enumeration (6 stops: 360 tours, about
+#: 30 us, several times cheaper than one LKH call, and exact).
+EXACT_MAX_STOPS = 6
 
-    With 0, 1 or 2 stops every order has the same length; with 3 stops there are only three
-    distinct tours, so we compare them exactly.
+
+@lru_cache(maxsize=EXACT_MAX_STOPS + 1)
+def _closed_tours(num_stops: int) -> np.ndarray:
+    """Every distinct closed tour depot -> stops -> depot as node rows ``[0, ..., 0]``.
+
+    A tour and its reverse have the same length, so only permutations whose first stop has a
+    lower index than the last are kept (half of them).
+    """
+    rows = [
+        (0, *(stop + 1 for stop in perm), 0)
+        for perm in itertools.permutations(range(num_stops))
+        if perm[0] <= perm[-1]
+    ]
+    tours = np.array(rows, dtype=np.int64)
+    tours.setflags(write=False)
+    return tours
+
+
+def closed_form_order(depot: np.ndarray, stops: np.ndarray) -> np.ndarray | None:
+    """The optimal order of tiny tours (at most ``EXACT_MAX_STOPS``), or None when larger.
+
+    With 0, 1 or 2 stops every order has the same length; up to ``EXACT_MAX_STOPS`` stops all
+    distinct tours are compared exactly (ties go to the lexicographically first order).
     """
     k = len(stops)
     if k <= 2:
         return np.arange(k)
-    if k == 3:
-        best, best_length = None, np.inf
-        for candidate in ((0, 1, 2), (1, 0, 2), (0, 2, 1)):
-            path = np.concatenate([depot[None], stops[list(candidate)], depot[None]])
-            length = np.hypot(*np.diff(path, axis=0).T).sum()
-            if length < best_length - 1e-15:
-                best, best_length = candidate, length
-        return np.array(best)
-    return None
+    if k > EXACT_MAX_STOPS:
+        return None
+    nodes = np.concatenate([np.asarray(depot, dtype=np.float64)[None], stops])
+    delta = nodes[:, None, :] - nodes[None, :, :]
+    distances = np.hypot(delta[..., 0], delta[..., 1])
+    tours = _closed_tours(k)
+    lengths = distances[tours[:, :-1], tours[:, 1:]].sum(axis=1)
+    return tours[int(np.argmin(lengths)), 1:-1] - 1
 
 
 def route_assignment(problem: Problem, assignment: np.ndarray, solver: TourSolver) -> Solution:
@@ -55,4 +79,12 @@ def route_assignment(problem: Problem, assignment: np.ndarray, solver: TourSolve
     orders = solver.order_many(
         [(problem.depots[robot], problem.tasks[tasks]) for robot, tasks in enumerate(members)]
     )
-    return Solution(tuple(tuple(int(t) for t in tasks[order]) for tasks, order in zip(members, orders)))
+    if len(orders) != len(members):
+        raise RoutingError(f"{solver.name} returned {len(orders)} tours for {len(members)} robots")
+    routes = []
+    for tasks, order in zip(members, orders, strict=True):
+        order = np.asarray(order, dtype=np.int64)
+        if len(order) != len(tasks) or not np.array_equal(np.sort(order), np.arange(len(tasks))):
+            raise RoutingError(f"{solver.name} returned an order that is not a permutation")
+        routes.append(tuple(int(t) for t in tasks[order]))
+    return Solution(tuple(routes))

@@ -1,0 +1,98 @@
+"""The app factory: the one place that wires settings, engine, routes, errors and middleware."""
+
+from __future__ import annotations
+
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from importlib.metadata import PackageNotFoundError, version
+from typing import Any
+
+from fastapi import FastAPI
+from fastapi.openapi.utils import get_openapi
+
+from .engine import SolveEngine, SolverLoader, load_default_solver
+from .errors import PROBLEM_MEDIA_TYPE, install_error_handlers
+from .metrics import ApiMetrics
+from .middleware import BodySizeLimitMiddleware, RequestContextMiddleware
+from .routes import router
+from .settings import ApiSettings, load_settings
+
+TITLE = "gnPN allocation service"
+DESCRIPTION = (
+    "Multi-robot task allocation (min-max multiple TSP): the gnPN graph-RL allocator, one LKH "
+    "tour per robot and an optional time-boxed search. Errors are RFC 9457 problem+json with a "
+    "stable `code`."
+)
+
+
+def _package_version() -> str:
+    try:
+        return version("gnpn")
+    except PackageNotFoundError:  # running from a source tree that was never installed
+        return "0.0.0"
+
+
+def _finish_spec(spec: dict[str, Any]) -> dict[str, Any]:
+    """File every error response under application/problem+json, the type it is sent with, and
+    mark Bearer auth as optional: whether a deployment needs the key is a setting."""
+    for operation_by_method in spec.get("paths", {}).values():
+        for operation in operation_by_method.values():
+            if operation.get("security"):
+                operation["security"] = [*operation["security"], {}]
+            for status, response in operation.get("responses", {}).items():
+                content = response.get("content", {})
+                if status.isdigit() and int(status) >= 400 and "application/json" in content:
+                    content[PROBLEM_MEDIA_TYPE] = content.pop("application/json")
+    return spec
+
+
+def create_app(
+    settings: ApiSettings | None = None, *, solver_loader: SolverLoader | None = None
+) -> FastAPI:
+    """``settings`` default to the environment (read now, not at import); ``solver_loader``
+    (called once, in the lifespan, on a worker thread) defaults to the shipped checkpoint."""
+    settings = settings or load_settings()
+    metrics = ApiMetrics()
+    engine = SolveEngine(settings, solver_loader or load_default_solver, metrics)
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        await engine.start()
+        try:
+            yield
+        finally:
+            await engine.stop()
+            metrics.close()
+
+    app = FastAPI(
+        title=TITLE,
+        description=DESCRIPTION,
+        version=_package_version(),
+        lifespan=lifespan,
+        # The committed openapi/openapi.json is the reference; interactive docs stay available.
+        docs_url="/docs",
+        redoc_url=None,
+    )
+    app.state.settings = settings
+    app.state.metrics = metrics
+    app.state.engine = engine
+    app.include_router(router)
+    install_error_handlers(app)
+    # Added innermost first: RequestContext wraps BodySizeLimit, so a 413 is logged and counted.
+    app.add_middleware(BodySizeLimitMiddleware, max_bytes=settings.max_body_bytes)
+    app.add_middleware(RequestContextMiddleware, metrics=metrics)
+
+    def openapi() -> dict[str, Any]:
+        if app.openapi_schema is None:
+            app.openapi_schema = _finish_spec(
+                get_openapi(
+                    title=app.title,
+                    version=app.version,
+                    description=app.description,
+                    routes=app.routes,
+                )
+            )
+        return app.openapi_schema
+
+    app.openapi = openapi  # type: ignore[method-assign]
+    return app

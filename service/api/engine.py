@@ -1,0 +1,230 @@
+"""The serving engine: loads the model once, proves it works, and runs solves off the event loop
+with bounded concurrency.
+
+* Loading and every solve run in a ``ThreadPoolExecutor`` of ``solve_concurrency`` threads, so
+  the event loop keeps answering /healthz, /metrics and new connections while solves run, and a
+  burst waits in the executor's queue instead of running hundreds of solves at once. Beyond
+  ``max_queued_requests`` waiting solves, a request is refused at once with 503 ``overloaded``
+  (queued work costs memory, and by the time it ran its client would have given up).
+* A request's time budget counts from its admission: time spent waiting for a solver is taken
+  out of ``time_limit_ms``, so a refined answer arrives within its time limit plus the fast
+  path even under load.
+* Readiness means "the model is loaded and a tiny real allocation (policy + LKH) works"; the
+  check runs at start-up and again at most every ``readiness_ttl_s`` when /readyz is asked.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import time
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..core.errors import GnpnError
+from ..core.problem import Problem
+from ..routing.protocol import TourSolver
+from ..solver import SolveOptions, Solver
+from .errors import ApiError
+from .mapping import Limits, to_response, to_solve_options
+from .metrics import ApiMetrics
+from .schemas import AllocateRequest, ModelInfo
+from .settings import ApiSettings
+
+logger = logging.getLogger("gnpn.api")
+
+SolverLoader = Callable[[ApiSettings], Solver]
+
+# One robot and six tasks: more than the three stops that routing solves in closed form, so
+# the probe really goes through the policy and the native LKH solver.
+_PROBE_PROBLEM = Problem(
+    [[0.0, 0.0]], [[1.0, 0.0], [2.0, 1.0], [1.0, 2.0], [-1.0, 2.0], [-2.0, 1.0], [-1.0, 0.0]]
+)
+
+
+@dataclass(frozen=True)
+class ServedModel:
+    name: str
+    version: str
+    sha256: str
+    card: dict[str, Any]
+
+    @property
+    def info(self) -> ModelInfo:
+        return ModelInfo(name=self.name, version=self.version, sha256=self.sha256)
+
+
+@dataclass(frozen=True)
+class SolveOutcome:
+    body: bytes  # the serialized AllocateResponse, built on the worker thread
+    timings_ms: dict[str, float] = field(default_factory=dict)
+
+
+def served_model_of(solver: Solver) -> ServedModel:
+    allocator = solver.allocator
+    return ServedModel(
+        name=str(allocator.name),
+        version=str(getattr(allocator, "version", "unknown")),
+        sha256=str(getattr(allocator, "sha256", "")),
+        card=dict(getattr(allocator, "card", {}) or {}),
+    )
+
+
+class SolveEngine:
+    def __init__(self, settings: ApiSettings, loader: SolverLoader, metrics: ApiMetrics) -> None:
+        self.settings = settings
+        self.limits = Limits(
+            max_tasks=settings.max_tasks,
+            max_robots=settings.max_robots,
+            max_time_limit_ms=settings.max_time_limit_ms,
+            max_samples=settings.max_samples,
+        )
+        self._loader = loader
+        self._metrics = metrics
+        self._executor = ThreadPoolExecutor(
+            max_workers=settings.solve_concurrency, thread_name_prefix="gnpn-solve"
+        )
+        self._solver: Solver | None = None
+        self.model: ServedModel | None = None
+        self._not_ready_reason = "the model is loading"
+        self._probed_at = -float("inf")
+        self._probe_lock = asyncio.Lock()
+        self._admitted = 0
+        self._max_admitted = settings.solve_concurrency + settings.max_queued_requests
+
+    # -- lifecycle -----------------------------------------------------------------------
+
+    async def start(self) -> None:
+        """Load the model and run the probe; a failure leaves the service up but not ready."""
+        loop = asyncio.get_running_loop()
+        try:
+            self._solver = await loop.run_in_executor(self._executor, self._loader, self.settings)
+        except Exception as exc:  # whatever the loader raises, the reason goes to /readyz
+            self._not_ready_reason = f"model not loaded: {exc}"
+            logger.error(
+                "model not loaded; the service stays up but not ready",
+                exc_info=not isinstance(exc, GnpnError),
+                extra={"fields": {"reason": str(exc), "model_path": str(self.settings.model_path)}},
+            )
+            self._metrics.ready.set(0)
+            return
+        self.model = served_model_of(self._solver)
+        model = self.model
+        self._metrics.model_info.labels(model.name, model.version, model.sha256).set(1)
+        logger.info(
+            "model loaded",
+            extra={"fields": {**model.info.model_dump(), "path": str(self.settings.model_path)}},
+        )
+        await self.readiness(force=True)
+
+    async def stop(self) -> None:
+        # uvicorn has already waited for in-flight requests; nothing is queued any more.
+        await asyncio.get_running_loop().run_in_executor(None, self._executor.shutdown, True)
+        close = getattr(self._solver.tour_solver if self._solver else None, "close", None)
+        if callable(close):
+            close()
+
+    # -- readiness -----------------------------------------------------------------------
+
+    def _probe(self) -> None:
+        assert self._solver is not None  # only called once loaded
+        result = self._solver.solve(_PROBE_PROBLEM, SolveOptions())
+        if not (np.isfinite(result.lengths).all() and result.makespan > 0):
+            raise RuntimeError(f"implausible probe result {result.lengths.tolist()}")
+
+    async def readiness(self, force: bool = False) -> str | None:
+        """None when ready, else the reason."""
+        if self._solver is None:
+            return self._not_ready_reason
+        async with self._probe_lock:
+            if not force and time.monotonic() - self._probed_at < self.settings.readiness_ttl_s:
+                return self._not_ready_reason or None
+            try:
+                await asyncio.get_running_loop().run_in_executor(None, self._probe)
+            except Exception as exc:
+                self._not_ready_reason = f"readiness probe failed: {type(exc).__name__}: {exc}"
+                logger.error("readiness probe failed", exc_info=exc)
+            else:
+                self._not_ready_reason = ""
+            self._probed_at = time.monotonic()
+            self._metrics.ready.set(0 if self._not_ready_reason else 1)
+            return self._not_ready_reason or None
+
+    def require_model(self) -> ServedModel:
+        if self.model is None:
+            raise ApiError(503, "model_unavailable", f"not ready: {self._not_ready_reason}")
+        return self.model
+
+    # -- solving -------------------------------------------------------------------------
+
+    def _solve(
+        self, problem: Problem, request: AllocateRequest, admitted_at: float
+    ) -> SolveOutcome:
+        assert self._solver is not None and self.model is not None  # checked before admission
+        queue_ms = (time.perf_counter() - admitted_at) * 1e3
+        time_limit_ms = request.options.time_limit_ms
+        if time_limit_ms > 0:
+            # The budget counts from admission; at least 1 ms keeps "refine" from becoming
+            # the fast path (0) for a request that waited its whole budget.
+            time_limit_ms = max(1, int(time_limit_ms - queue_ms))
+        result = self._solver.solve(problem, to_solve_options(request, time_limit_ms))
+        response = to_response(request, result, self.model.info, queue_ms)
+        return SolveOutcome(
+            body=response.model_dump_json().encode(),
+            timings_ms={**result.timings_ms, "queue_ms": queue_ms},
+        )
+
+    async def solve(self, problem: Problem, request: AllocateRequest) -> SolveOutcome:
+        self.require_model()
+        if self._admitted >= self._max_admitted:
+            raise ApiError(
+                503,
+                "overloaded",
+                f"{self._admitted} solves are running or queued (limit {self._max_admitted}); "
+                "retry later",
+                headers={"retry-after": "1"},
+            )
+        self._admitted += 1  # the event loop is single-threaded: no lock needed
+        self._metrics.solves_in_progress.inc()
+        try:
+            outcome = await asyncio.get_running_loop().run_in_executor(
+                self._executor, self._solve, problem, request, time.perf_counter()
+            )
+        finally:
+            self._admitted -= 1
+            self._metrics.solves_in_progress.dec()
+        self._metrics.observe_solve(outcome.timings_ms, problem.num_tasks, problem.num_robots)
+        return outcome
+
+
+def load_default_solver(settings: ApiSettings) -> Solver:
+    """The shipped pipeline: the checkpoint at ``settings.model_path``, LKH (isolated in child
+    processes unless configured otherwise) and the search for ``time_limit_ms > 0``."""
+    from ..factory import build_solver
+    from ..policy.checkpoint import load_policy  # torch is imported here, in the loader thread
+
+    policy = load_policy(settings.model_path, threads=settings.torch_threads)
+    return build_solver(policy, tour_solver=build_tour_solver(settings), refine=True)
+
+
+def build_tour_solver(settings: ApiSettings) -> TourSolver:
+    """LKH keeps global C state and can crash or hang on input it does not expect; isolated,
+    such a failure costs one request (a RoutingError) instead of the process."""
+    from ..routing.lkh import LKHSolver
+
+    if not settings.isolate_routing:
+        return LKHSolver()
+    from ..routing.isolated import IsolatedTourSolver
+
+    solver = IsolatedTourSolver(
+        LKHSolver(),
+        timeout_s=settings.routing_timeout_s,
+        # One child per concurrent solve: solves route in parallel instead of queueing on LKH.
+        workers=settings.solve_concurrency,
+    )
+    solver.warm_up()  # start-up cost paid before readiness, not by the first requests
+    return solver

@@ -1,0 +1,230 @@
+"""The one place where errors become RFC 9457 ``application/problem+json`` responses.
+
+Every response with status >= 400 is built by ``problem_response``: the exception handlers
+installed here (the service's own ``ApiError``, the core's ``GnpnError`` taxonomy, FastAPI's
+validation errors, Starlette's 404/405) and the ASGI middleware (413 before the body is read,
+500 for anything unexpected) all call it, so every error has the same shape and a stable
+``code``.
+"""
+
+from __future__ import annotations
+
+import email.message
+import http
+import json
+import logging
+from collections.abc import Iterable, Sequence
+from typing import Any
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.responses import Response
+
+from ..core.errors import (
+    GnpnError,
+    InvalidParameterError,
+    InvalidProblemError,
+    InvalidSolutionError,
+    ModelError,
+    RoutingError,
+)
+
+PROBLEM_MEDIA_TYPE = "application/problem+json"
+
+logger = logging.getLogger("gnpn.api")
+
+# The core's taxonomy -> HTTP. Input errors are the caller's; a routing failure (the native
+# solver crashed or hung) and an invalid solution (a bug) are ours.
+_STATUS_OF_CORE_ERROR: tuple[tuple[type[GnpnError], int], ...] = (
+    (InvalidProblemError, 422),
+    (InvalidParameterError, 422),
+    (ModelError, 503),
+    (RoutingError, 500),
+    (InvalidSolutionError, 500),
+)
+
+_CODE_OF_HTTP_STATUS = {
+    400: "malformed_body",
+    404: "not_found",
+    405: "method_not_allowed",
+    413: "body_too_large",
+    415: "unsupported_media_type",
+}
+
+
+class ApiError(Exception):
+    """An error with its HTTP status and stable code, raised by the service's own code."""
+
+    def __init__(
+        self,
+        status: int,
+        code: str,
+        detail: str,
+        *,
+        errors: Sequence[dict[str, str]] | None = None,
+        limit: int | None = None,
+        headers: dict[str, str] | None = None,
+    ) -> None:
+        super().__init__(detail)
+        self.status = status
+        self.code = code
+        self.detail = detail
+        self.errors = list(errors) if errors is not None else None
+        self.limit = limit
+        self.headers = headers or {}
+
+
+def field_error(pointer: str, detail: str, code: str) -> dict[str, str]:
+    return {"pointer": pointer, "detail": detail, "code": code}
+
+
+def invalid_input(errors: Sequence[dict[str, str]]) -> ApiError:
+    """422 listing every offending field; the detail names the first one."""
+    first = errors[0]
+    more = f" (and {len(errors) - 1} more)" if len(errors) > 1 else ""
+    where = first["pointer"] or "the request body"
+    return ApiError(422, "invalid_input", f"{where}: {first['detail']}{more}", errors=errors)
+
+
+def json_pointer(parts: Iterable[str | int]) -> str:
+    """RFC 6901: ``("tasks", 3, "location")`` -> ``/tasks/3/location``."""
+    return "".join("/" + str(p).replace("~", "~0").replace("/", "~1") for p in parts)
+
+
+def problem_response(
+    status: int,
+    code: str,
+    detail: str,
+    *,
+    request_id: str | None = None,
+    errors: Sequence[dict[str, str]] | None = None,
+    limit: int | None = None,
+    headers: dict[str, str] | None = None,
+) -> Response:
+    body: dict[str, Any] = {
+        "type": "about:blank",
+        "title": http.HTTPStatus(status).phrase,
+        "status": status,
+        "detail": detail,
+        "code": code,
+    }
+    if request_id is not None:
+        body["request_id"] = request_id
+    if errors is not None:
+        body["errors"] = list(errors)
+    if limit is not None:
+        body["limit"] = limit
+    # ensure_ascii: a detail can quote client text; escaped, it is always valid UTF-8.
+    content = json.dumps(body, ensure_ascii=True, allow_nan=False).encode()
+    return Response(content, status_code=status, headers=headers, media_type=PROBLEM_MEDIA_TYPE)
+
+
+def unexpected_error_response(request_id: str | None) -> Response:
+    return problem_response(
+        500, "internal_error", "unexpected server error; it was logged", request_id=request_id
+    )
+
+
+def _request_id(request: Request) -> str | None:
+    return getattr(request.state, "request_id", None)
+
+
+def _respond(request: Request, error: ApiError) -> Response:
+    # The access log line reports the code of every error response.
+    request.state.error_code = error.code
+    return problem_response(
+        error.status,
+        error.code,
+        error.detail,
+        request_id=_request_id(request),
+        errors=error.errors,
+        limit=error.limit,
+        headers=error.headers,
+    )
+
+
+def _is_json_media_type(content_type: str | None) -> bool:
+    if not content_type:
+        return False
+    message = email.message.Message()
+    message["content-type"] = content_type
+    subtype = message.get_content_subtype()
+    return message.get_content_maintype() == "application" and (
+        subtype == "json" or subtype.endswith("+json")
+    )
+
+
+def from_validation_error(request: Request, exc: RequestValidationError) -> ApiError:
+    failures = list(exc.errors())
+    body_failures = [f for f in failures if f.get("loc", ())[:1] == ("body",)]
+    # FastAPI leaves a body that is not declared as JSON unparsed and then fails to validate
+    # the raw bytes: that is a wrong content type, not a wrong field.
+    raw_body = any(len(f["loc"]) == 1 and f.get("type") != "missing" for f in body_failures)
+    if raw_body and not _is_json_media_type(request.headers.get("content-type")):
+        return ApiError(
+            415,
+            "unsupported_media_type",
+            f"the body must be application/json, got {request.headers.get('content-type')!r}",
+        )
+    for failure in failures:
+        if failure.get("type") == "json_invalid":
+            position = failure["loc"][1] if len(failure["loc"]) > 1 else "?"
+            reason = (failure.get("ctx") or {}).get("error", "invalid JSON")
+            return ApiError(
+                400, "malformed_json", f"the body is not valid JSON: {reason} at byte {position}"
+            )
+    errors = []
+    for failure in failures:
+        location = list(failure.get("loc", ()))
+        if location[:1] == ["body"]:
+            location = location[1:]
+        pointer = json_pointer(location)
+        detail = str(failure.get("msg", "invalid value"))
+        if failure.get("type") == "missing" and not location:
+            detail = "a JSON request body is required"
+        errors.append(field_error(pointer, detail, str(failure.get("type", "invalid"))))
+    return invalid_input(errors)
+
+
+def from_core_error(exc: GnpnError) -> ApiError:
+    status = next((s for kind, s in _STATUS_OF_CORE_ERROR if isinstance(exc, kind)), 500)
+    if isinstance(exc, InvalidProblemError):
+        return invalid_input([field_error(exc.field, str(exc), exc.code)])
+    if status >= 500 and not isinstance(exc, ModelError):
+        # The solver failed on input we accepted: the details are for the log, not the client.
+        return ApiError(status, exc.code, f"the solver failed on this request ({exc.code})")
+    return ApiError(status, exc.code, str(exc))
+
+
+def install_error_handlers(app: FastAPI) -> None:
+    async def on_api_error(request: Request, exc: ApiError) -> Response:
+        return _respond(request, exc)
+
+    async def on_validation_error(request: Request, exc: RequestValidationError) -> Response:
+        return _respond(request, from_validation_error(request, exc))
+
+    async def on_core_error(request: Request, exc: GnpnError) -> Response:
+        error = from_core_error(exc)
+        if error.status >= 500:
+            logger.error(
+                "solve failed: %s",
+                exc,
+                exc_info=exc,
+                extra={"fields": {"request_id": _request_id(request), "code": error.code}},
+            )
+        return _respond(request, error)
+
+    async def on_http_error(request: Request, exc: StarletteHTTPException) -> Response:
+        code = _CODE_OF_HTTP_STATUS.get(exc.status_code, "http_error")
+        phrase = http.HTTPStatus(exc.status_code).phrase
+        detail = exc.detail if isinstance(exc.detail, str) else phrase
+        if exc.status_code == 400 and exc.__cause__ is not None:
+            # FastAPI's "error parsing the body": e.g. JSON nested deeper than the parser allows.
+            detail = f"the body could not be parsed ({type(exc.__cause__).__name__})"
+        return _respond(request, ApiError(exc.status_code, code, detail, headers=exc.headers))
+
+    app.add_exception_handler(ApiError, on_api_error)
+    app.add_exception_handler(RequestValidationError, on_validation_error)
+    app.add_exception_handler(GnpnError, on_core_error)
+    app.add_exception_handler(StarletteHTTPException, on_http_error)

@@ -1,0 +1,156 @@
+"""Schema <-> core: the request becomes a ``core.Problem`` and ``SolveOptions``, a
+``SolveResult`` becomes the response. The deployment's limits are checked here, before any
+solving."""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+from ..core.errors import InvalidProblemError
+from ..core.problem import Problem
+from ..solver import SolveOptions, SolveResult
+from .errors import ApiError, field_error, invalid_input
+from .schemas import (
+    AllocateRequest,
+    AllocateResponse,
+    ComputingTimes,
+    ModelInfo,
+    Route,
+    Summary,
+)
+
+
+@dataclass(frozen=True)
+class Limits:
+    max_tasks: int
+    max_robots: int
+    max_time_limit_ms: int
+    max_samples: int
+
+
+def check_limits(request: AllocateRequest, limits: Limits) -> None:
+    """413 for a problem larger than this deployment serves, 422 for an option above its cap."""
+    if len(request.tasks) > limits.max_tasks:
+        raise ApiError(
+            413,
+            "too_many_tasks",
+            f"{len(request.tasks)} tasks exceed this server's limit of {limits.max_tasks}",
+            limit=limits.max_tasks,
+        )
+    if len(request.robots) > limits.max_robots:
+        raise ApiError(
+            413,
+            "too_many_robots",
+            f"{len(request.robots)} robots exceed this server's limit of {limits.max_robots}",
+            limit=limits.max_robots,
+        )
+    errors = []
+    options = request.options
+    if options.time_limit_ms > limits.max_time_limit_ms:
+        errors.append(
+            field_error(
+                "/options/time_limit_ms",
+                f"{options.time_limit_ms} exceeds this server's cap of "
+                f"{limits.max_time_limit_ms} ms",
+                "above_cap",
+            )
+        )
+    if options.samples > limits.max_samples:
+        errors.append(
+            field_error(
+                "/options/samples",
+                f"{options.samples} exceeds this server's cap of {limits.max_samples} samples",
+                "above_cap",
+            )
+        )
+    if errors:
+        raise invalid_input(errors)
+
+
+def _duplicates(kind: str, ids: list[str]) -> list[dict[str, str]]:
+    first_index: dict[str, int] = {}
+    errors = []
+    for index, identifier in enumerate(ids):
+        if identifier in first_index:
+            errors.append(
+                field_error(
+                    f"/{kind}/{index}/id",
+                    f"duplicate id, already used by /{kind}/{first_index[identifier]}/id",
+                    "duplicate_id",
+                )
+            )
+        else:
+            first_index[identifier] = index
+    return errors
+
+
+# The core names its fields after its own arrays; the request names them per item.
+_CORE_FIELD = re.compile(r"^/(depots|tasks)/(\d+)$")
+
+
+def _request_pointer(core_field: str) -> str:
+    match = _CORE_FIELD.match(core_field)
+    if match is None:
+        return {"/depots": "/robots", "/tasks": "/tasks"}.get(core_field, core_field)
+    kind, index = match.groups()
+    return f"/robots/{index}/depot" if kind == "depots" else f"/tasks/{index}/location"
+
+
+def to_problem(request: AllocateRequest) -> Problem:
+    errors = _duplicates("robots", [r.id for r in request.robots])
+    errors += _duplicates("tasks", [t.id for t in request.tasks])
+    if errors:
+        raise invalid_input(errors)
+    try:
+        return Problem(
+            [robot.depot for robot in request.robots], [task.location for task in request.tasks]
+        )
+    except InvalidProblemError as exc:
+        # The schema already holds these rules; this is the core's own check agreeing.
+        raise invalid_input(
+            [field_error(_request_pointer(exc.field), str(exc), exc.code)]
+        ) from exc
+
+
+def to_solve_options(request: AllocateRequest, time_limit_ms: int) -> SolveOptions:
+    options = request.options
+    return SolveOptions(
+        time_limit_ms=time_limit_ms,
+        seed=options.seed,
+        makespan_weight=request.objective.makespan_weight,
+        samples=options.samples,
+        max_iterations=options.max_iterations,
+    )
+
+
+def to_response(
+    request: AllocateRequest, result: SolveResult, model: ModelInfo, queue_ms: float
+) -> AllocateResponse:
+    task_ids = [task.id for task in request.tasks]
+    routes = [
+        Route(
+            robot_id=robot.id,
+            task_ids=[task_ids[t] for t in result.solution.routes[index]],
+            length=float(result.lengths[index]),
+        )
+        for index, robot in enumerate(request.robots)
+    ]
+    timings = result.timings_ms
+    return AllocateResponse(
+        routes=routes,
+        summary=Summary(
+            makespan=result.makespan,
+            total_length=result.total_length,
+            mean_length=result.mean_length,
+            objective=float(result.objective),
+        ),
+        model=model,
+        computing_times=ComputingTimes(
+            inference_ms=timings.get("inference_ms", 0.0),
+            routing_ms=timings.get("routing_ms", 0.0),
+            search_ms=timings.get("search_ms", 0.0),
+            total_ms=timings.get("total_ms", 0.0),
+            queue_ms=queue_ms,
+        ),
+    )

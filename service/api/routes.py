@@ -1,0 +1,152 @@
+"""The endpoints. Handlers stay thin: limits and mapping (cheap, on the loop), then the engine
+(the solve, on a worker thread)."""
+
+from __future__ import annotations
+
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Body, Depends, Request
+from fastapi.responses import PlainTextResponse, Response
+
+from .engine import SolveEngine
+from .errors import ApiError
+from .mapping import check_limits, to_problem
+from .schemas import (
+    AllocateRequest,
+    AllocateResponse,
+    Health,
+    ModelsResponse,
+    ProblemDetails,
+    Readiness,
+    ServedModel,
+)
+from .security import require_api_key
+
+_STATUS_MEANING = {
+    400: "The body is not parseable JSON (code malformed_json or malformed_body).",
+    401: "An API key is configured and the request did not carry it (code unauthorized).",
+    413: (
+        "Too large for this server: body bytes (body_too_large), tasks (too_many_tasks) or "
+        "robots (too_many_robots); `limit` holds the limit."
+    ),
+    415: "The body is not declared as application/json (code unsupported_media_type).",
+    422: (
+        "Invalid input (code invalid_input): `errors` lists each offending field as a JSON "
+        "pointer, e.g. /tasks/3/location; an option above the server's cap names the cap."
+    ),
+    500: (
+        "The solver failed on this request (code routing_failed when the native TSP solver "
+        "crashed or hung); the service itself keeps serving."
+    ),
+    503: (
+        "Not ready (code model_unavailable: model missing, truncated or tampered) or "
+        "overloaded (code overloaded, with Retry-After)."
+    ),
+}
+
+
+def _problems(*statuses: int) -> dict[int | str, dict[str, Any]]:
+    # Declared with the ProblemDetails model; app.openapi() files them under
+    # application/problem+json, the media type they are sent with.
+    return {s: {"model": ProblemDetails, "description": _STATUS_MEANING[s]} for s in statuses}
+
+
+def get_engine(request: Request) -> SolveEngine:
+    return request.app.state.engine
+
+
+EngineDependency = Annotated[SolveEngine, Depends(get_engine)]
+
+_ALLOCATE_EXAMPLES = {
+    "two robots, one depot": {
+        "summary": "the contract's example",
+        "value": AllocateRequest.model_config["json_schema_extra"]["examples"][0],
+    }
+}
+
+
+router = APIRouter()
+
+
+@router.post(
+    "/allocate",
+    operation_id="allocate",
+    summary="Allocate tasks to robots and route each robot",
+    response_model=AllocateResponse,
+    responses=_problems(400, 401, 413, 415, 422, 500, 503),
+    dependencies=[Depends(require_api_key)],
+    tags=["allocation"],
+)
+async def allocate(
+    request: Request,
+    body: Annotated[AllocateRequest, Body(openapi_examples=_ALLOCATE_EXAMPLES)],
+    engine: EngineDependency,
+) -> Response:
+    """Every robot gets a route (in request order) that starts and ends at its depot and visits
+    its `task_ids` in order; every task is in exactly one route."""
+    engine.require_model()
+    check_limits(body, engine.limits)
+    problem = to_problem(body)
+    state = request.state
+    state.num_tasks, state.num_robots = problem.num_tasks, problem.num_robots
+    state.time_limit_ms = body.options.time_limit_ms
+    outcome = await engine.solve(problem, body)
+    state.timings_ms = {k: round(v, 3) for k, v in outcome.timings_ms.items()}
+    # Serialized on the worker thread already: returned as is, not validated a second time.
+    return Response(outcome.body, media_type="application/json")
+
+
+@router.get(
+    "/healthz",
+    operation_id="health",
+    summary="The process is up",
+    response_model=Health,
+    tags=["operations"],
+)
+async def healthz() -> Health:
+    return Health()
+
+
+@router.get(
+    "/readyz",
+    operation_id="readiness",
+    summary="The model is loaded and a tiny real allocation works",
+    response_model=Readiness,
+    responses=_problems(503),
+    tags=["operations"],
+)
+async def readyz(engine: EngineDependency) -> Readiness:
+    reason = await engine.readiness()
+    if reason is not None or engine.model is None:
+        raise ApiError(503, "not_ready", reason or "not ready")
+    return Readiness(model=engine.model.info)
+
+
+@router.get(
+    "/models",
+    operation_id="listModels",
+    summary="The served checkpoint and its model card",
+    response_model=ModelsResponse,
+    responses=_problems(401, 503),
+    dependencies=[Depends(require_api_key)],
+    tags=["operations"],
+)
+async def models(engine: EngineDependency) -> ModelsResponse:
+    model = engine.require_model()
+    served = ServedModel(
+        name=model.name, version=model.version, sha256=model.sha256, card=model.card
+    )
+    return ModelsResponse(models=[served])
+
+
+@router.get(
+    "/metrics",
+    operation_id="metrics",
+    summary="Prometheus metrics",
+    response_class=PlainTextResponse,
+    responses={200: {"content": {"text/plain": {"schema": {"type": "string"}}}}},
+    tags=["operations"],
+)
+async def metrics(request: Request) -> Response:
+    content, content_type = request.app.state.metrics.render()
+    return Response(content, media_type=content_type)

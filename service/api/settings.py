@@ -1,0 +1,84 @@
+"""Service settings: ``GNPN_*`` environment variables, read by the app factory (never at import).
+
+Limits that depend on the deployment (task and robot counts, body size, time budget) live
+here rather than in the request schema, so the committed OpenAPI spec is the same for every
+deployment; the schema only carries bounds that no deployment would ever lift.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from pathlib import Path
+
+from pydantic import Field, SecretStr, field_validator
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+from ..factory import DEFAULT_MODEL_PATH
+
+ENV_PREFIX = "GNPN_"
+
+logger = logging.getLogger("gnpn.api")
+
+
+def _default_solve_concurrency() -> int:
+    # One solve per core: the policy runs with ``torch_threads`` threads and LKH is serialized,
+    # so more parallel solves than cores only adds context switches.
+    return max(1, os.cpu_count() or 1)
+
+
+class ApiSettings(BaseSettings):
+    model_config = SettingsConfigDict(
+        env_prefix=ENV_PREFIX, extra="forbid", protected_namespaces=(), frozen=True
+    )
+
+    model_path: Path = Field(
+        DEFAULT_MODEL_PATH, description="checkpoint directory (card.json + model.safetensors)"
+    )
+    max_tasks: int = Field(5000, ge=0, description="more tasks in one request: 413")
+    max_robots: int = Field(500, ge=1, description="more robots in one request: 413")
+    max_body_bytes: int = Field(
+        4 * 1024 * 1024, ge=1024, description="larger request bodies: 413, before parsing"
+    )
+    max_time_limit_ms: int = Field(
+        30_000, ge=0, description="cap on options.time_limit_ms; above it: 422 naming the cap"
+    )
+    max_samples: int = Field(16, ge=0, description="cap on options.samples; above it: 422")
+    api_key: SecretStr | None = Field(
+        None, description="when set, /allocate and /models need 'Authorization: Bearer <key>'"
+    )
+    torch_threads: int = Field(1, ge=1, le=256, description="intra-op threads of the policy")
+    solve_concurrency: int = Field(
+        default_factory=_default_solve_concurrency,
+        ge=1,
+        le=256,
+        description="solves running at once; the others wait in a queue",
+    )
+    max_queued_requests: int = Field(
+        64, ge=0, description="solves waiting beyond solve_concurrency; more: 503 overloaded"
+    )
+    isolate_routing: bool = Field(
+        True, description="run the native LKH solver in a child process (a crash costs one call)"
+    )
+    routing_timeout_s: float = Field(
+        60.0, gt=0, description="a single routing call in the child process longer than this fails"
+    )
+    readiness_ttl_s: float = Field(
+        10.0, ge=0, description="/readyz re-runs its tiny allocation at most this often"
+    )
+
+    @field_validator("api_key", mode="before")
+    @classmethod
+    def _empty_key_means_none(cls, value: object) -> object:
+        # ``GNPN_API_KEY=`` in a compose file means "no key", not "the empty key".
+        return None if value in ("", None) else value
+
+
+def load_settings() -> ApiSettings:
+    """Read the environment now, warning about ``GNPN_*`` variables that match no setting."""
+    settings = ApiSettings()
+    known = {ENV_PREFIX + name.upper() for name in ApiSettings.model_fields}
+    unknown = sorted(k for k in os.environ if k.startswith(ENV_PREFIX) and k.upper() not in known)
+    if unknown:
+        logger.warning("ignoring unknown settings %s (a typo?)", ", ".join(unknown))
+    return settings

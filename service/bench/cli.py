@@ -1,0 +1,166 @@
+"""``gnpn bench``: the quality benchmark, or with ``--http URL`` the service speed benchmark."""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+from pathlib import Path
+
+from .instances import GROUPS, catalogue
+from .methods import DEFAULT_METHODS, DEFAULT_ORTOOLS_INSTANCES, DEFAULT_TORCH_THREADS
+
+_METHODS_HELP = (
+    "comma-separated method rows (default: {}). Keys: gnpn | untrained | sweep | nearest-depot "
+    "| baseline, optionally with -bestK (best of greedy + K samples) and -refine[MS] (search "
+    "within MS ms, or the set's budget T without MS); ortools (T), ortools-10x (10 T), "
+    "ortoolsMS. Methods that need the checkpoint or the search package are skipped with a "
+    "message when those are missing.".format(",".join(DEFAULT_METHODS))
+)
+
+
+def _int_list(text: str) -> tuple[int, ...]:
+    try:
+        return tuple(int(x) for x in text.split(",") if x.strip())
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected integers like 0,100, got {text!r}") from exc
+
+
+def _sizes(text: str) -> tuple[tuple[int, int], ...]:
+    try:
+        return tuple(tuple(int(v) for v in pair.split("x")) for pair in text.split(","))
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected sizes like 50x5,100x10, got {text!r}") from exc
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "bench",
+        help="benchmark quality and speed (tables, JSON, plots)",
+        description=__doc__,
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    parser.add_argument("--quick", action="store_true",
+                        help="a small subset (5 instances of 50x5 and 100x10, eil51, 100 ms "
+                             "budgets) that runs in well under two minutes")
+    parser.add_argument("--sets", default=None,
+                        help=f"comma-separated set or group names ({', '.join(GROUPS)}; sets: "
+                             f"{', '.join(catalogue())}); default: all")
+    parser.add_argument("--methods", default=None, help=_METHODS_HELP)
+    parser.add_argument("--instances", type=int, default=None,
+                        help="instances per random set (default: 200 up to n = 200, 50 for "
+                             "n = 500, 20 for n = 1000)")
+    parser.add_argument("--ortools-instances", type=int, default=None,
+                        help=f"OR-Tools runs on the first N instances of each set "
+                             f"(default {DEFAULT_ORTOOLS_INSTANCES}; 0 = all)")
+    parser.add_argument("--time-limit-ms", type=int, default=None,
+                        help="override the refine budget T of every set (default: 1 s up to "
+                             "n = 200, 5 s n = 500, 10 s n = 1000, 2 s mTSPLib)")
+    parser.add_argument("--model", type=Path, default=None,
+                        help="checkpoint directory (default: model_store/gnpn)")
+    parser.add_argument("--threads", type=int, default=DEFAULT_TORCH_THREADS,
+                        help="torch threads of the policy (0: torch's default)")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="output folder (default benchmarks/results, or "
+                             "benchmarks/results/quick with --quick)")
+    parser.add_argument("--curve-set", default=None, help="set of the quality-versus-time curve "
+                        "(default uniform-100x10)")
+    parser.add_argument("--curve-instances", type=int, default=None,
+                        help="instances of the curve (default 20)")
+    parser.add_argument("--curve-budgets", type=_int_list, default=None,
+                        help="curve budgets in ms (default 0,100,300,1000,3000)")
+    parser.add_argument("--no-curve", action="store_true", help="skip the quality-time curve")
+    parser.add_argument("--no-plots", action="store_true", help="write no figures")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    http = parser.add_argument_group("service speed (--http)")
+    http.add_argument("--http", metavar="URL", default=None,
+                      help="drive the service at URL instead of running the quality benchmark")
+    http.add_argument("--http-sizes", type=_sizes, default=None,
+                      help="sizes as NxM (default 50x5,100x10,200x10,500x10,1000x10)")
+    http.add_argument("--http-requests", type=int, default=100,
+                      help="fast-path requests per size and concurrency for n < 500")
+    http.add_argument("--http-large-requests", type=int, default=20,
+                      help="fast-path requests per size and concurrency for n >= 500")
+    http.add_argument("--http-refine-requests", type=int, default=20,
+                      help="refine requests per size and concurrency")
+    http.add_argument("--http-refine-ms", type=int, default=1000,
+                      help="time_limit_ms of the refine requests (0: fast path only)")
+    http.add_argument("--http-concurrency", type=_int_list, default=(1, 8),
+                      help="concurrency levels")
+    parser.set_defaults(func=main)
+
+
+def main(args: argparse.Namespace) -> int:
+    from .runner import BenchmarkFailure
+
+    command = "gnpn " + shlex.join(sys.argv[1:]) if sys.argv[1:2] == ["bench"] else "gnpn bench"
+    try:
+        if args.http:
+            return _main_http(args, command)
+        return _main_suite(args, command)
+    except BenchmarkFailure as exc:
+        print(f"gnpn bench: FAILED: {exc}", file=sys.stderr)
+        return 1
+    except ValueError as exc:  # bad --sets / --methods
+        print(f"gnpn bench: {exc}", file=sys.stderr)
+        return 2
+
+
+def _main_suite(args: argparse.Namespace, command: str) -> int:
+    from .suite import SuiteConfig, quick_config, run_suite
+
+    ortools = args.ortools_instances
+    overrides = {
+        "sets": args.sets,
+        "methods": args.methods,
+        "instances": args.instances,
+        "ortools_instances": None if ortools is None else (ortools or None),
+        "time_limit_ms": args.time_limit_ms,
+        "model_path": args.model,
+        "torch_threads": args.threads or None,
+        "out_dir": args.out,
+        "curve_set": args.curve_set,
+        "curve_instances": args.curve_instances,
+        "curve_budgets_ms": args.curve_budgets,
+    }
+    if args.quick:
+        config = quick_config(**overrides)
+    else:
+        config = SuiteConfig()
+        for key, value in overrides.items():
+            if value is not None:
+                setattr(config, key, value)
+        if ortools == 0:
+            config.ortools_instances = None  # 0 means every instance
+    config.curve = not args.no_curve
+    config.plots = not args.no_plots
+    config.progress = not args.no_progress
+    config.command = command
+    run_suite(config)
+    return 0
+
+
+def _main_http(args: argparse.Namespace, command: str) -> int:
+    import httpx
+
+    from .http_driver import DEFAULT_SIZES, run_http
+
+    try:
+        run_http(
+            args.http,
+            out_dir=args.out or Path("benchmarks/results"),
+            model_path=args.model,
+            torch_threads=args.threads or None,
+            command=command,
+            progress=not args.no_progress,
+            sizes=args.http_sizes or DEFAULT_SIZES,
+            requests=args.http_requests,
+            large_requests=args.http_large_requests,
+            refine_requests=args.http_refine_requests,
+            refine_ms=args.http_refine_ms,
+            concurrencies=args.http_concurrency,
+        )
+    except httpx.HTTPError as exc:
+        print(f"gnpn bench: cannot reach the service at {args.http}: {exc}", file=sys.stderr)
+        return 1
+    return 0

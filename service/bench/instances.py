@@ -1,0 +1,166 @@
+"""The benchmark's instance sets: the paper's protocol (section 5.2), fleet and layout variants,
+and the mTSPLib maps of Figure 7.
+
+Seeds are fixed here and printed with every report, so anyone can regenerate the exact
+instances; training must draw from other seeds (it never sees these sets). A set's seed encodes
+its family and size (``family * 1_000_000 + n * 100 + m``) so that no two sets share instances.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..core import Fleet, Problem, TaskLayout, instance_set, load_mtsplib, mtsplib_best_known
+
+#: Seed families: a set of family f with n tasks and m robots uses f * 1e6 + 100 n + m.
+_FAMILY_SEEDS = {
+    ("single", "uniform"): 41,
+    ("multi", "uniform"): 42,
+    ("mixed", "uniform"): 43,
+    ("single", "clustered"): 44,
+}
+
+#: The paper's sizes (Tables 1-2) that this benchmark runs, with its default instance counts.
+PROTOCOL_SIZES = (
+    (50, 5), (50, 10), (100, 5), (100, 10), (200, 5), (200, 10), (500, 10), (1000, 10),
+)
+
+_FLEET_WORDS = {"single": "single depot", "multi": "one depot per robot", "mixed": "mixed fleet"}
+
+
+def default_count(num_tasks: int) -> int:
+    """200 instances up to n = 200, 50 for n = 500 and 20 for n = 1000 (the issue's protocol)."""
+    if num_tasks <= 200:
+        return 200
+    return 50 if num_tasks <= 500 else 20
+
+
+def default_time_limit_ms(num_tasks: int) -> int:
+    """The refine budget per instance that issue 5 sets its targets at."""
+    if num_tasks <= 200:
+        return 1000
+    return 5000 if num_tasks <= 500 else 10000
+
+
+#: mTSPLib maps are solved with this budget (issue 5: within 3 % of best known in 2 s).
+MTSPLIB_TIME_LIMIT_MS = 2000
+
+
+@dataclass(frozen=True)
+class BenchSet:
+    """One column of the report: a named, reproducible list of problems."""
+
+    name: str
+    group: str  # "protocol", "fleets" or "mtsplib": which table the set appears in
+    num_tasks: int
+    num_robots: int
+    fleet: str
+    layout: str
+    count: int
+    seed: int | None  # None for mTSPLib (a fixed map)
+    time_limit_ms: int  # the refine budget of this set
+    best_known: float | None = None  # mTSPLib only: best known max tour length
+
+    def problems(self) -> list[Problem]:
+        if self.group == "mtsplib":
+            return [load_mtsplib(self.name.removeprefix("mtsplib-"), self.num_robots)]
+        return instance_set(
+            self.num_tasks, self.num_robots, self.count, self.seed, self.fleet, self.layout
+        )
+
+    def describe(self) -> str:
+        if self.group == "mtsplib":
+            return (f"{self.name}: n={self.num_tasks}, m={self.num_robots}, "
+                    f"best known {self.best_known}")
+        return (
+            f"{self.name}: n={self.num_tasks}, m={self.num_robots}, {_FLEET_WORDS[self.fleet]}, "
+            f"{self.layout} tasks, {self.count} instances, seed {self.seed}"
+        )
+
+
+def random_set(
+    num_tasks: int,
+    num_robots: int,
+    fleet: str = "single",
+    layout: str = "uniform",
+    count: int | None = None,
+    group: str = "protocol",
+) -> BenchSet:
+    fleet, layout = Fleet(fleet).value, TaskLayout(layout).value
+    family = _FAMILY_SEEDS[(fleet, layout)]
+    prefix = "uniform" if (fleet, layout) == ("single", "uniform") else (
+        "clustered" if layout == "clustered" else fleet
+    )
+    return BenchSet(
+        name=f"{prefix}-{num_tasks}x{num_robots}",
+        group=group,
+        num_tasks=num_tasks,
+        num_robots=num_robots,
+        fleet=fleet,
+        layout=layout,
+        count=default_count(num_tasks) if count is None else count,
+        seed=family * 1_000_000 + num_tasks * 100 + num_robots,
+        time_limit_ms=default_time_limit_ms(num_tasks),
+    )
+
+
+def mtsplib_set(name: str, num_robots: int = 5) -> BenchSet:
+    problem = load_mtsplib(name, num_robots)
+    known = mtsplib_best_known().get(name, {})
+    best = known.get("best_known") if known.get("m") == num_robots else None
+    return BenchSet(
+        name=f"mtsplib-{name}",
+        group="mtsplib",
+        num_tasks=problem.num_tasks,
+        num_robots=num_robots,
+        fleet="single",
+        layout="mtsplib",
+        count=1,
+        seed=None,
+        time_limit_ms=MTSPLIB_TIME_LIMIT_MS,
+        best_known=best,
+    )
+
+
+def catalogue() -> dict[str, BenchSet]:
+    """Every set the benchmark knows, by name, at its default instance count."""
+    sets = [random_set(n, m) for n, m in PROTOCOL_SIZES]
+    for n, m in ((50, 5), (100, 10)):
+        sets.append(random_set(n, m, fleet="multi", group="fleets"))
+        sets.append(random_set(n, m, fleet="mixed", group="fleets"))
+    sets.append(random_set(100, 5, layout="clustered", group="fleets"))
+    sets += [mtsplib_set(name) for name in ("eil51", "berlin52", "eil76", "rat99")]
+    return {s.name: s for s in sets}
+
+
+#: ``--sets`` accepts these group names as well as set names.
+GROUPS = ("protocol", "fleets", "mtsplib")
+
+
+def select_sets(spec: str | None, count: int | None = None) -> list[BenchSet]:
+    """Sets named in a comma list of set or group names (``None``: all), with ``count`` applied
+    to the random sets."""
+    known = catalogue()
+    if not spec:
+        chosen = list(known.values())
+    else:
+        chosen = []
+        for token in (t.strip() for t in spec.split(",") if t.strip()):
+            if token in GROUPS:
+                chosen += [s for s in known.values() if s.group == token]
+            elif token in known:
+                chosen.append(known[token])
+            else:
+                raise ValueError(
+                    f"unknown set {token!r}; choose from {', '.join(GROUPS)} or {', '.join(known)}"
+                )
+    unique = list(dict.fromkeys(chosen))
+    if count is not None:
+        unique = [with_count(s, count) for s in unique]
+    return unique
+
+
+def with_count(bench_set: BenchSet, count: int) -> BenchSet:
+    if bench_set.group == "mtsplib":
+        return bench_set
+    return BenchSet(**{**bench_set.__dict__, "count": count})

@@ -1,0 +1,72 @@
+"""What a result was measured on: hardware, load, versions, date and commit."""
+
+from __future__ import annotations
+
+import datetime as dt
+import os
+import platform
+import subprocess
+import sys
+from importlib import metadata
+from pathlib import Path
+
+_PACKAGES = ("numpy", "torch", "elkai", "ortools", "matplotlib", "httpx", "gnpn")
+
+
+def _cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def _git(*args: str) -> str | None:
+    root = Path(__file__).resolve().parents[2]
+    try:
+        result = subprocess.run(
+            ["git", *args], cwd=root, capture_output=True, text=True, timeout=10, check=True
+        )
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return result.stdout.strip()
+
+
+def _version(package: str) -> str | None:
+    try:
+        return metadata.version(package)
+    except metadata.PackageNotFoundError:
+        return None
+
+
+def _torch_threads() -> int | None:
+    # Only reported when torch is already loaded: importing it just to ask would cost seconds.
+    torch = sys.modules.get("torch")
+    return torch.get_num_threads() if torch is not None else None
+
+
+def finish_machine_info(machine: dict) -> dict:
+    """Add what is only known once the run is over: torch's threads, the load at the end."""
+    machine["torch_threads"] = _torch_threads()
+    machine["load_average_end_1_5_15"] = [round(x, 2) for x in os.getloadavg()]
+    return machine
+
+
+def machine_info() -> dict:
+    """Hardware, load at the start, versions, date and commit of a run."""
+    status = _git("status", "--porcelain")
+    return {
+        "date_utc": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+        "cpu_model": _cpu_model(),
+        "cpu_cores": os.cpu_count(),
+        "load_average_1_5_15": [round(x, 2) for x in os.getloadavg()],
+        "niceness": os.nice(0),
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "versions": {name: _version(name) for name in _PACKAGES},
+        "torch_threads": _torch_threads(),
+        "git_commit": _git("rev-parse", "HEAD"),
+        "git_dirty": bool(status) if status is not None else None,
+    }

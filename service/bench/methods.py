@@ -1,0 +1,272 @@
+"""The benchmark's rows: parsing ``--methods`` and running one method on one problem.
+
+A method key names an allocator and what is done after it, e.g.::
+
+    gnpn              gnPN greedy, LKH routing (the fast path)
+    gnpn-best16       best of the greedy and 16 sampled allocations
+    gnpn-refine       fast path + search within the set's budget (1 s / 5 s / 10 s, 2 s mTSPLib)
+    gnpn-refine300    ... within 300 ms
+    untrained         the same network with fresh random weights (what training bought)
+    sweep, nearest-depot, baseline     non-learned allocators + the same LKH routing
+    baseline-refine   the non-learned allocation + the same search (what the policy adds)
+    ortools           OR-Tools within the set's budget; ortools-10x within 10x it;
+    ortools1000       OR-Tools within 1000 ms
+
+Methods that need the trained checkpoint or the search package are skipped, with the reason,
+when those are not there, so the benchmark also runs on a bare checkout.
+"""
+
+from __future__ import annotations
+
+import importlib
+import re
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..core import GnpnError, Problem, Solution
+from .instances import BenchSet
+
+ALLOCATOR_FAMILIES = ("gnpn", "untrained", "sweep", "nearest-depot", "baseline")
+_ALLOCATOR_KEY = re.compile(
+    r"^(?P<family>gnpn|untrained|sweep|nearest-depot|baseline)"
+    r"(?:-best(?P<samples>\d+))?(?:-refine(?P<refine_ms>\d+)?(?P<refine>))?$"
+)
+_ORTOOLS_KEY = re.compile(r"^ortools(?:-(?P<factor>\d+)x|(?P<ms>\d+))?$")
+
+_ALLOCATOR_LABELS = {
+    "gnpn": "gnPN",
+    "untrained": "untrained gnPN (random weights)",
+    "sweep": "sweep + LKH",
+    "nearest-depot": "nearest depot + LKH",
+    "baseline": "sweep / nearest depot + LKH",
+}
+
+DEFAULT_METHODS = (
+    "gnpn", "gnpn-best16", "gnpn-refine100", "gnpn-refine", "untrained",
+    "sweep", "nearest-depot", "baseline-refine", "ortools", "ortools-10x",
+)
+
+#: OR-Tools is slow: by default it runs on the first instances of each set only.
+DEFAULT_ORTOOLS_INSTANCES = 20
+
+#: The untrained network's weights are drawn from this seed (fixed, so the row reproduces).
+UNTRAINED_SEED = 0
+
+
+@dataclass(frozen=True)
+class MethodSpec:
+    """A parsed method key; the time limit may depend on the set (its budget)."""
+
+    key: str
+    family: str  # an allocator family or "ortools"
+    samples: int = 0
+    refine: bool = False
+    fixed_ms: int | None = None  # a fixed time limit; None: the set's budget (times factor)
+    factor: int = 1
+
+    @property
+    def needs_model(self) -> bool:
+        return self.family in ("gnpn", "untrained")
+
+    def time_limit_ms(self, bench_set: BenchSet) -> int:
+        if self.family != "ortools" and not self.refine:
+            return 0
+        return self.fixed_ms if self.fixed_ms is not None else bench_set.time_limit_ms * self.factor
+
+    def label(self, time_limit_ms: int | None = None) -> str:
+        """Human label; with ``time_limit_ms`` the actual limit, else the symbolic one (T)."""
+        limit = format_limit(time_limit_ms) if time_limit_ms is not None else (
+            format_limit(self.fixed_ms) if self.fixed_ms is not None
+            else ("T" if self.factor == 1 else f"{self.factor}×T")
+        )
+        if self.family == "ortools":
+            return f"OR-Tools ({limit})"
+        text = _ALLOCATOR_LABELS[self.family]
+        if self.family in ("gnpn", "untrained") and not self.samples and not self.refine:
+            text += " greedy"
+        if self.samples:
+            text += f", best of greedy + {self.samples} samples"
+        if self.refine:
+            text += f" + refine ({limit})"
+        return text
+
+
+def format_limit(ms: int) -> str:
+    """A time limit for a label: "100 ms", "1 s", "2.5 s"."""
+    return f"{ms / 1000:g} s" if ms >= 1000 and ms % 100 == 0 else f"{ms} ms"
+
+
+def parse_method(key: str) -> MethodSpec:
+    key = key.strip()
+    match = _ORTOOLS_KEY.match(key)
+    if match:
+        if match["ms"] is not None:
+            return MethodSpec(key, "ortools", fixed_ms=int(match["ms"]))
+        return MethodSpec(key, "ortools", factor=int(match["factor"] or 1))
+    match = _ALLOCATOR_KEY.match(key)
+    if not match:
+        raise ValueError(
+            f"unknown method {key!r}: use gnpn|untrained|sweep|nearest-depot|baseline with "
+            "optional -bestK and -refine[MS], or ortools, ortools-10x, ortoolsMS"
+        )
+    refine = match["refine"] is not None
+    return MethodSpec(
+        key,
+        match["family"],
+        samples=int(match["samples"] or 0),
+        refine=refine,
+        fixed_ms=int(match["refine_ms"]) if match["refine_ms"] else None,
+    )
+
+
+def parse_methods(text: str | None) -> list[MethodSpec]:
+    keys = [k for k in (text.split(",") if text else DEFAULT_METHODS) if k.strip()]
+    specs = [parse_method(k) for k in keys]
+    return list({spec.key: spec for spec in specs}.values())
+
+
+@dataclass(frozen=True)
+class Run:
+    """One method on one problem: the solution (None if the method found none in time)."""
+
+    solution: Solution | None
+    seconds: float
+    timings_ms: dict[str, float] = field(default_factory=dict)
+    reported_max_length: float | None = None  # what the method itself claims, cross-checked
+
+
+class Method:
+    """A runnable row: a spec bound to its solver (built once, reused for every problem)."""
+
+    def __init__(self, spec: MethodSpec, solver=None, max_instances: int | None = None) -> None:
+        self.spec = spec
+        self.solver = solver  # a service.solver.Solver; None for OR-Tools
+        self.max_instances = max_instances  # None: every instance of the set
+
+    @property
+    def key(self) -> str:
+        return self.spec.key
+
+    def time_limit_ms(self, bench_set: BenchSet) -> int:
+        return self.spec.time_limit_ms(bench_set)
+
+    def label(self, bench_set: BenchSet | None = None) -> str:
+        return self.spec.label(None if bench_set is None else self.time_limit_ms(bench_set))
+
+    def instances(self, bench_set: BenchSet) -> int:
+        count = bench_set.count if bench_set.group != "mtsplib" else 1
+        return count if self.max_instances is None else min(count, self.max_instances)
+
+    def run(self, problem: Problem, bench_set: BenchSet) -> Run:
+        limit_ms = self.time_limit_ms(bench_set)
+        if self.spec.family == "ortools":
+            from .ortools_mtsp import solve_ortools
+
+            outcome = solve_ortools(problem, limit_ms)
+            return Run(outcome.solution, outcome.seconds, {"total_ms": outcome.seconds * 1e3})
+        from ..solver import SolveOptions
+
+        options = SolveOptions(time_limit_ms=limit_ms, samples=self.spec.samples, seed=0)
+        start = time.perf_counter()
+        result = self.solver.solve(problem, options)
+        seconds = time.perf_counter() - start
+        return Run(result.solution, seconds, dict(result.timings_ms), result.makespan)
+
+    def warm_up(self, problem: Problem) -> None:
+        """One untimed fast-path solve, so one-off costs (lazy init, caches) stay out of timings."""
+        if self.solver is not None:
+            from ..solver import SolveOptions
+
+            self.solver.solve(problem, SolveOptions(time_limit_ms=0, samples=self.spec.samples))
+
+
+#: torch threads of the policy during benchmarks: one instance at a time on one core. On a
+#: loaded 2-core machine a second intra-op thread makes the forward pass 100x slower, not 2x
+#: faster (measured: 1.5 ms -> 300 ms at n = 100 while a training run holds the cores).
+DEFAULT_TORCH_THREADS = 1
+
+
+@dataclass
+class MethodContext:
+    model_path: Path | None
+    ortools_instances: int | None = DEFAULT_ORTOOLS_INSTANCES
+    torch_threads: int | None = DEFAULT_TORCH_THREADS
+    _policy: object = None
+    _policy_error: str | None = None
+
+    def policy(self):
+        """The trained policy, loaded once; raises ``LookupError`` with the reason to skip."""
+        if self._policy is None and self._policy_error is None:
+            self._policy, self._policy_error = _load_policy(self.model_path, self.torch_threads)
+        if self._policy is None:
+            raise LookupError(self._policy_error)
+        return self._policy
+
+
+def _load_policy(model_path: Path | None, threads: int | None = DEFAULT_TORCH_THREADS):
+    from ..factory import DEFAULT_MODEL_PATH
+
+    path = Path(model_path or DEFAULT_MODEL_PATH)
+    try:
+        checkpoint = importlib.import_module("service.policy.checkpoint")
+    except ImportError as exc:
+        return None, f"the policy package is not available ({exc})"
+    if not path.exists() or (path.is_dir() and not any(path.iterdir())):
+        return None, f"no checkpoint at {path} (train one with `gnpn train`)"
+    try:
+        return checkpoint.load_policy(path, threads=threads), None
+    except (GnpnError, OSError, ValueError) as exc:
+        return None, f"checkpoint at {path} could not be loaded: {exc}"
+
+
+def _untrained(policy):
+    checkpoint = importlib.import_module("service.policy.checkpoint")
+    if not hasattr(checkpoint, "untrained_like"):
+        raise LookupError("service.policy.checkpoint has no untrained_like(policy, seed)")
+    return checkpoint.untrained_like(policy, UNTRAINED_SEED)
+
+
+def _search_available() -> str | None:
+    try:
+        search = importlib.import_module("service.search")
+    except ImportError as exc:
+        return f"the search package is not available ({exc})"
+    if not hasattr(search, "LocalSearchRefiner"):
+        return "service.search has no LocalSearchRefiner"
+    return None
+
+
+def build_methods(
+    specs: list[MethodSpec], context: MethodContext
+) -> tuple[list[Method], list[tuple[str, str]]]:
+    """The runnable methods and, for the others, (key, why it is skipped)."""
+    from ..factory import build_solver
+
+    methods: list[Method] = []
+    skipped: list[tuple[str, str]] = []
+    for spec in specs:
+        if spec.family == "ortools":
+            try:
+                importlib.import_module("ortools")
+            except ImportError as exc:
+                skipped.append((spec.key, f"OR-Tools is not installed ({exc})"))
+                continue
+            methods.append(Method(spec, None, context.ortools_instances))
+            continue
+        if spec.refine and (reason := _search_available()):
+            skipped.append((spec.key, reason))
+            continue
+        try:
+            if spec.family == "gnpn":
+                allocator = context.policy()
+            elif spec.family == "untrained":
+                allocator = _untrained(context.policy())
+            else:
+                allocator = spec.family
+        except LookupError as exc:
+            skipped.append((spec.key, str(exc.args[0]) if exc.args else "model unavailable"))
+            continue
+        solver = build_solver(allocator, refine=spec.refine)
+        methods.append(Method(spec, solver))
+    return methods, skipped

@@ -1,0 +1,280 @@
+"""Markdown tables and the JSON file of a benchmark run (written in one place)."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict
+from pathlib import Path
+
+from .instances import BenchSet
+from .methods import Method, format_limit
+from .published import APPROACHES, SOURCE, published_for
+from .runner import CellSummary, InstanceRecord
+
+SCHEMA_VERSION = 1
+
+_GROUP_TITLES = {
+    "protocol": "Paper protocol: single depot, depot and tasks uniform in the unit square",
+    "fleets": "Fleets and layouts: one depot per robot (multi), mixed fleets, clustered tasks",
+    "mtsplib": "mTSPLib maps (m = 5), against the best known max tour length",
+}
+
+
+def format_seconds(seconds: float) -> str:
+    if seconds < 1.0:
+        return f"{seconds * 1e3:.1f} ms"
+    return f"{seconds:.2f} s"
+
+
+def _gap(value: float | None) -> str:
+    return "—" if value is None else f"{value * 100:+.1f}%"
+
+
+def _length(value: float | None) -> str:
+    if value is None:
+        return "—"
+    return f"{value:.3f}" if abs(value) < 100 else f"{value:.1f}"
+
+
+def _published_approach(method: Method) -> str | None:
+    """The paper's approach that a row of ours reproduces, if any."""
+    spec = method.spec
+    if spec.family == "ortools":
+        return "OR-Tools"
+    if spec.family == "gnpn" and not spec.samples and not spec.refine:
+        return "gnPN"
+    return None
+
+
+def _subset_mark(cell: CellSummary, bench_set: BenchSet) -> str:
+    return " †" if bench_set.group != "mtsplib" and cell.attempted < bench_set.count else ""
+
+
+def _cell_text(cell: CellSummary) -> str:
+    if cell.solved == 0:
+        return f"no solution in time (0/{cell.attempted})"
+    text = (f"{_length(cell.mean_max_length)} · {_gap(cell.gap)} · "
+            f"{format_seconds(cell.mean_seconds)}")
+    if cell.solved < cell.attempted:
+        text += f" ({cell.solved}/{cell.attempted} solved)"
+    return text
+
+
+def headline_table(group: str, sets: list[BenchSet], methods: list[Method],
+                   cells: dict[tuple[str, str], CellSummary]) -> list[str]:
+    """Rows = methods, columns = sets; each cell: mean max tour · gap · mean time."""
+    chosen = [s for s in sets if s.group == group]
+    if not chosen:
+        return []
+    lines = [f"## {_GROUP_TITLES[group]}", ""]
+    lines.append("Each cell: mean max tour length · gap to the best answer any row found on the "
+                 "same instances · mean time per instance.")
+    lines.append("")
+    header = ["method"] + [s.name.removeprefix("mtsplib-") for s in chosen]
+    lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    subset_rows = False
+    for method in methods:
+        row = [method.label()]
+        for s in chosen:
+            cell = cells.get((s.name, method.key))
+            if cell is None:
+                row.append("")
+                continue
+            mark = _subset_mark(cell, s)
+            subset_rows |= bool(mark)
+            text = _cell_text(cell)
+            if s.group == "mtsplib" and cell.gap_best_known is not None:
+                text += f" · {_gap(cell.gap_best_known)} vs best known"
+            row.append(text + mark)
+        lines.append("| " + " | ".join(row) + " |")
+    if group == "mtsplib":
+        lines.append("| best known | " + " | ".join(_length(s.best_known) for s in chosen) + " |")
+    if group == "protocol":
+        for approach in APPROACHES:
+            values = [published_for(s.num_tasks, s.num_robots).get(approach) for s in chosen]
+            if any(values):
+                lines.append(
+                    f"| {approach} (published) | "
+                    + " | ".join(f"{v[0]:.3f} · {v[1]:g} s" if v else "—" for v in values)
+                    + " |"
+                )
+    lines.append("")
+    lines += _footnotes(group, chosen, subset_rows)
+    return lines
+
+
+def _footnotes(group: str, chosen: list[BenchSet], subset_rows: bool) -> list[str]:
+    notes = []
+    budgets = sorted({s.time_limit_ms for s in chosen})
+    per_budget = []
+    for budget in budgets:
+        names = ", ".join(s.name.removeprefix("mtsplib-") for s in chosen
+                          if s.time_limit_ms == budget)
+        per_budget.append(f"{format_limit(budget)} ({names})")
+    notes.append("T = the refine budget per instance: " + "; ".join(per_budget) + ".")
+    if subset_rows:
+        notes.append("† run on the first instances of the set only (OR-Tools is slow); its gap is "
+                     "to the best answer found on those same instances.")
+    if group == "protocol":
+        notes.append(f"Published rows: {SOURCE}; they are references, not part of the gaps.")
+    return [f"- {n}" for n in notes] + [""]
+
+
+def detail_table(bench_set: BenchSet, methods: list[Method],
+                 cells: dict[tuple[str, str], CellSummary]) -> list[str]:
+    """All four numbers of every cell of one set, plus the paper's value where there is one."""
+    published = published_for(bench_set.num_tasks, bench_set.num_robots) if (
+        bench_set.group == "protocol") else {}
+    lines = [f"### {bench_set.describe()}", ""]
+    header = ["method", "instances", "mean max tour", "mean total length", "mean time",
+              "gap to best", "p99 (wall − limit)"]
+    if bench_set.best_known:
+        header.append("gap to best known")
+    if published:
+        header.append("published max tour (time)")
+    lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    shown: set[str] = set()
+    for method in methods:
+        cell = cells.get((bench_set.name, method.key))
+        if cell is None:
+            continue
+        instances = f"{cell.attempted}" if cell.solved == cell.attempted else (
+            f"{cell.solved}/{cell.attempted} solved")
+        row = [
+            cell.label + _subset_mark(cell, bench_set), instances, _length(cell.mean_max_length),
+            _length(cell.mean_total_length), format_seconds(cell.mean_seconds), _gap(cell.gap),
+            "—" if cell.p99_overrun_ms is None else f"{cell.p99_overrun_ms:+.0f} ms",
+        ]
+        if bench_set.best_known:
+            row.append(_gap(cell.gap_best_known))
+        if published:
+            approach = _published_approach(method)
+            value = published.get(approach) if approach else None
+            row.append(f"{approach}: {value[0]:.3f} ({value[1]:g} s)" if value else "")
+            if value:
+                shown.add(approach)
+        lines.append("| " + " | ".join(row) + " |")
+    for approach, value in published.items():
+        if approach not in shown:
+            empty = [""] * (len(header) - 2)
+            lines.append(f"| {approach} (published only) | "
+                         + " | ".join(empty) + f" | {value[0]:.3f} ({value[1]:g} s) |")
+    lines.append("")
+    return lines
+
+
+def stage_table(sets: list[BenchSet], methods: list[Method],
+                cells: dict[tuple[str, str], CellSummary]) -> list[str]:
+    """Where the fast path's time goes: median inference / routing / total ms per instance."""
+    fast = [m for m in methods if m.spec.family != "ortools" and not m.spec.refine]
+    if not fast:
+        return []
+    lines = ["## Where the time goes (fast path, median ms per instance: "
+             "allocation / routing / total)", ""]
+    header = ["method"] + [s.name for s in sets]
+    lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for method in fast:
+        row = [method.label()]
+        for s in sets:
+            stages = cells.get((s.name, method.key))
+            stages = stages.median_stage_ms if stages else {}
+            row.append(
+                " / ".join(f"{stages[k]:.1f}" for k in ("inference_ms", "routing_ms", "total_ms"))
+                if all(k in stages for k in ("inference_ms", "routing_ms", "total_ms")) else ""
+            )
+        lines.append("| " + " | ".join(row) + " |")
+    return lines + [""]
+
+
+def curve_table(curve: dict) -> list[str]:
+    if not curve or not curve.get("points"):
+        return []
+    lines = [f"## Quality versus time on {curve['set']} (first {curve['instances']} instances)", ""]
+    lines.append("Each cell: mean max tour length · mean wall time per instance.")
+    lines.append("")
+    series = list(dict.fromkeys(p["series"] for p in curve["points"]))
+    header = ["budget"] + series
+    lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for budget in curve["budgets_ms"]:
+        row = [format_limit(budget) if budget else "0 (fast path)"]
+        for name in series:
+            point = next((p for p in curve["points"]
+                          if p["series"] == name and p["budget_ms"] == budget), None)
+            row.append(f"{_length(point['mean_max_length'])} · "
+                       f"{format_seconds(point['mean_seconds'])}" if point else "—")
+        lines.append("| " + " | ".join(row) + " |")
+    if curve.get("skipped"):
+        lines.append("")
+        lines += [f"- `{key}` not on the curve: {reason}" for key, reason in curve["skipped"]]
+    return lines + [""]
+
+
+def markdown_report(*, command: str, machine: dict, sets: list[BenchSet], methods: list[Method],
+                    skipped: list[tuple[str, str]], cells: list[CellSummary], curve: dict | None,
+                    plots: list[str]) -> str:
+    by_key = {(c.set, c.method): c for c in cells}
+    versions = machine["versions"]
+    lines = [
+        "# gnPN benchmark",
+        "",
+        f"`{command}`",
+        "",
+        f"Measured {machine['date_utc']} on {machine['cpu_model']} ({machine['cpu_cores']} cores; "
+        f"load average {machine['load_average_1_5_15'][0]} at the start and "
+        f"{machine['load_average_end_1_5_15'][0]} at the end, nice {machine['niceness']}), "
+        f"Python {machine['python']}, torch {versions.get('torch')}, "
+        f"elkai {versions.get('elkai')}, "
+        f"OR-Tools {versions.get('ortools')}, commit {(machine['git_commit'] or 'unknown')[:12]}"
+        f"{' (uncommitted changes)' if machine.get('git_dirty') else ''}.",
+        "Every solution was validated (each task exactly once, closed tours from each robot's "
+        "own depot) and its lengths recomputed before scoring. Times are wall-clock per instance, "
+        "one instance at a time, after one untimed warm-up solve per method and set.",
+        "",
+    ]
+    if skipped:
+        lines += ["Skipped methods:", ""] + [f"- `{k}`: {why}" for k, why in skipped] + [""]
+    for group in ("protocol", "fleets", "mtsplib"):
+        lines += headline_table(group, sets, methods, by_key)
+    lines += curve_table(curve or {})
+    lines += stage_table([s for s in sets if s.group != "mtsplib"], methods, by_key)
+    if plots:
+        lines += ["## Plots", ""] + [f"![{Path(p).stem}]({Path(p).name})" for p in plots] + [""]
+    lines += ["## Every cell", ""]
+    for bench_set in sets:
+        lines += detail_table(bench_set, methods, by_key)
+    return "\n".join(lines).rstrip() + "\n"
+
+
+def json_report(*, command: str, machine: dict, config: dict, sets: list[BenchSet],
+                methods: list[Method], skipped: list[tuple[str, str]], cells: list[CellSummary],
+                records: list[InstanceRecord], curve: dict | None) -> dict:
+    return {
+        "schema_version": SCHEMA_VERSION,
+        "command": command,
+        "machine": machine,
+        "config": config,
+        "sets": [asdict(s) for s in sets],
+        "methods": [{"key": m.key, "label": m.label()} for m in methods],
+        "skipped": [{"method": k, "reason": why} for k, why in skipped],
+        "cells": [asdict(c) for c in cells],
+        "instances": [asdict(r) for r in records],
+        "curve": curve,
+        "published": {
+            "source": SOURCE,
+            "values": [
+                {"n": s.num_tasks, "m": s.num_robots, "approach": a, "max_length": v[0],
+                 "seconds": v[1]}
+                for s in sets if s.group == "protocol"
+                for a, v in published_for(s.num_tasks, s.num_robots).items()
+            ],
+        },
+    }
+
+
+def write_json(path: Path, data: dict, *, compact: bool = False) -> None:
+    """Strict JSON (no NaN); ``compact`` for the per-instance file of a full run (~15k rows)."""
+    if compact:
+        text = json.dumps(data, separators=(",", ":"), allow_nan=False)
+    else:
+        text = json.dumps(data, indent=1, allow_nan=False)
+    path.write_text(text + "\n")

@@ -1,0 +1,173 @@
+"""Runs methods over instance sets, validates every answer, and reduces them to table cells.
+
+Scoring never trusts a method's own numbers: every solution is validated against its problem
+(each task exactly once, every robot on a closed tour from its own depot) and its lengths are
+recomputed from the coordinates. An invalid solution, or a method whose reported makespan
+disagrees with the recomputed one, stops the run with ``BenchmarkFailure``.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass, field
+
+import numpy as np
+from tqdm import tqdm
+
+from ..core import InvalidSolutionError, Objective, Problem
+from .instances import BenchSet
+from .methods import Method
+
+#: Relative tolerance for a method's reported makespan against the recomputed one.
+_REPORT_TOLERANCE = 1e-6
+
+
+class BenchmarkFailure(RuntimeError):
+    """A method returned an invalid or misreported solution: the benchmark result is void."""
+
+
+@dataclass
+class InstanceRecord:
+    """Every number measured for one method on one problem (the JSON's per-instance rows)."""
+
+    set: str
+    method: str
+    instance: int
+    solved: bool
+    seconds: float
+    time_limit_ms: int
+    max_length: float | None = None
+    total_length: float | None = None
+    objective: float | None = None
+    lengths: list[float] | None = None
+    timings_ms: dict[str, float] = field(default_factory=dict)
+    routes: list[list[int]] | None = None  # kept for the maps that are drawn (mTSPLib)
+
+
+@dataclass
+class CellSummary:
+    """One table cell: a method on a set, averaged over the instances it ran."""
+
+    set: str
+    method: str
+    label: str
+    time_limit_ms: int
+    attempted: int
+    solved: int
+    mean_max_length: float | None
+    mean_total_length: float | None
+    mean_seconds: float
+    gap: float | None  # to the best answer any method found on the same instances
+    gap_best_known: float | None = None  # mTSPLib only
+    median_stage_ms: dict[str, float] = field(default_factory=dict)
+    p99_overrun_ms: float | None = None  # time-limited methods: p99 of (wall - limit)
+
+
+def score(problem: Problem, method: Method, bench_set: BenchSet, index: int, keep_routes: bool,
+          run) -> InstanceRecord:
+    """Validate ``run`` and turn it into a record; raises ``BenchmarkFailure`` if invalid."""
+    record = InstanceRecord(
+        set=bench_set.name, method=method.key, instance=index, solved=run.solution is not None,
+        seconds=run.seconds, time_limit_ms=method.time_limit_ms(bench_set),
+        timings_ms={k: float(v) for k, v in run.timings_ms.items()},
+    )
+    if run.solution is None:
+        return record
+    where = f"{method.key} on {bench_set.name} instance {index}"
+    try:
+        run.solution.validate(problem)
+    except InvalidSolutionError as exc:
+        raise BenchmarkFailure(f"invalid solution from {where}: {exc}") from exc
+    lengths = run.solution.lengths(problem)
+    max_length = float(lengths.max()) if len(lengths) else 0.0
+    reported = run.reported_max_length
+    if reported is not None and abs(reported - max_length) > _REPORT_TOLERANCE * max(
+        1.0, max_length
+    ):
+        raise BenchmarkFailure(
+            f"{where} reports makespan {reported} but its routes measure {max_length}"
+        )
+    record.max_length = max_length
+    record.total_length = float(lengths.sum())
+    record.objective = float(Objective()(lengths))  # eq. 10 at the service's default weight
+    record.lengths = [float(x) for x in lengths]
+    if keep_routes:
+        record.routes = [list(route) for route in run.solution.routes]
+    return record
+
+
+def run_benchmark(
+    sets: list[BenchSet], methods: list[Method], *, progress: bool = True
+) -> list[InstanceRecord]:
+    """Every method on every set (OR-Tools on its first instances only), validated."""
+    total = sum(method.instances(s) for s in sets for method in methods)
+    records: list[InstanceRecord] = []
+    with tqdm(total=total, unit="solve", disable=not progress, file=sys.stderr,
+              dynamic_ncols=True, mininterval=1.0) as bar:
+        for bench_set in sets:
+            problems = bench_set.problems()
+            keep_routes = bench_set.group == "mtsplib"
+            for method in methods:
+                bar.set_description(f"{bench_set.name} {method.key}")
+                count = min(method.instances(bench_set), len(problems))
+                if count:
+                    method.warm_up(problems[0])
+                for index in range(count):
+                    run = method.run(problems[index], bench_set)
+                    records.append(score(problems[index], method, bench_set, index, keep_routes,
+                                         run))
+                    bar.update(1)
+    return records
+
+
+def summarize(
+    sets: list[BenchSet], methods: list[Method], records: list[InstanceRecord]
+) -> list[CellSummary]:
+    """One cell per (set, method) with the gap to the best answer found on each instance."""
+    best: dict[tuple[str, int], float] = {}
+    for r in records:
+        if r.solved:
+            key = (r.set, r.instance)
+            best[key] = min(best.get(key, np.inf), r.max_length)
+    cells = []
+    for bench_set in sets:
+        for method in methods:
+            rows = [r for r in records if r.set == bench_set.name and r.method == method.key]
+            if not rows:
+                continue
+            solved = [r for r in rows if r.solved]
+            mean_max = float(np.mean([r.max_length for r in solved])) if solved else None
+            gap = None
+            if solved:
+                reference = float(np.mean([best[(r.set, r.instance)] for r in solved]))
+                gap = mean_max / reference - 1.0 if reference > 0 else 0.0
+            limit = method.time_limit_ms(bench_set)
+            stages = {}
+            for stage in ("inference_ms", "routing_ms", "search_ms", "total_ms"):
+                values = [r.timings_ms[stage] for r in rows if stage in r.timings_ms]
+                if values:
+                    stages[stage] = float(np.median(values))
+            cells.append(CellSummary(
+                set=bench_set.name,
+                method=method.key,
+                label=method.label(bench_set),
+                time_limit_ms=limit,
+                attempted=len(rows),
+                solved=len(solved),
+                mean_max_length=mean_max,
+                mean_total_length=(
+                    float(np.mean([r.total_length for r in solved])) if solved else None
+                ),
+                mean_seconds=float(np.mean([r.seconds for r in rows])),
+                gap=gap,
+                gap_best_known=(
+                    mean_max / bench_set.best_known - 1.0
+                    if bench_set.best_known and mean_max is not None else None
+                ),
+                median_stage_ms=stages,
+                p99_overrun_ms=(
+                    float(np.percentile([r.seconds * 1e3 - limit for r in rows], 99))
+                    if limit > 0 else None
+                ),
+            ))
+    return cells

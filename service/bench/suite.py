@@ -1,0 +1,190 @@
+"""The quality benchmark end to end: sets x methods, the quality-versus-time curve, plots,
+the markdown report and the JSON file."""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from .instances import BenchSet, select_sets, with_count
+from .machine import finish_machine_info, machine_info
+from .methods import (
+    DEFAULT_METHODS,
+    DEFAULT_ORTOOLS_INSTANCES,
+    DEFAULT_TORCH_THREADS,
+    Method,
+    MethodContext,
+    build_methods,
+    parse_methods,
+)
+from .report import format_seconds, json_report, markdown_report, write_json
+from .runner import InstanceRecord, run_benchmark, summarize
+
+DEFAULT_CURVE_SET = "uniform-100x10"
+DEFAULT_CURVE_BUDGETS_MS = (0, 100, 300, 1000, 3000)
+DEFAULT_CURVE_INSTANCES = 20
+
+
+@dataclass
+class SuiteConfig:
+    sets: str | None = None  # comma list of set / group names; None: all
+    methods: str | None = None  # comma list of method keys; None: DEFAULT_METHODS
+    instances: int | None = None  # override the count of every random set
+    ortools_instances: int | None = DEFAULT_ORTOOLS_INSTANCES
+    time_limit_ms: int | None = None  # override every set's refine budget T
+    model_path: Path | None = None
+    torch_threads: int | None = DEFAULT_TORCH_THREADS
+    out_dir: Path = Path("benchmarks/results")
+    curve: bool = True
+    curve_set: str = DEFAULT_CURVE_SET
+    curve_instances: int = DEFAULT_CURVE_INSTANCES
+    curve_budgets_ms: tuple[int, ...] = DEFAULT_CURVE_BUDGETS_MS
+    plots: bool = True
+    progress: bool = True
+    command: str = "gnpn bench"
+
+
+def quick_config(**overrides) -> SuiteConfig:
+    """A small subset that runs in well under two minutes: 5 instances of (50, 5) and (100, 10),
+    eil51, 100 ms budgets, a 3-instance curve."""
+    methods = ",".join(k for k in DEFAULT_METHODS if k != "gnpn-refine100")  # T is 100 ms here
+    config = SuiteConfig(
+        sets="uniform-50x5,uniform-100x10,mtsplib-eil51",
+        methods=methods,
+        instances=5,
+        ortools_instances=5,
+        time_limit_ms=100,
+        out_dir=Path("benchmarks/results/quick"),
+        curve_set="uniform-50x5",
+        curve_instances=3,
+        curve_budgets_ms=(0, 50, 100, 200),
+    )
+    for key, value in overrides.items():
+        if value is not None:
+            setattr(config, key, value)
+    return config
+
+
+def estimated_seconds(sets: list[BenchSet], methods: list[Method]) -> float:
+    """A lower bound on the run's wall time: the time limits alone."""
+    return sum(method.instances(s) * method.time_limit_ms(s) / 1000 for s in sets
+               for method in methods)
+
+
+def run_curve(config: SuiteConfig, context: MethodContext) -> tuple[dict, list[InstanceRecord]]:
+    """Refine at each budget next to OR-Tools at the same budgets, on one set."""
+    bench_set = with_count(select_sets(config.curve_set)[0], config.curve_instances)
+    try:
+        context.policy()
+        family = "gnpn"
+    except LookupError:
+        family = "baseline"  # no checkpoint: the curve still shows what search and time buy
+    keys = [family if b == 0 else f"{family}-refine{b}" for b in config.curve_budgets_ms]
+    keys += [f"ortools{b}" for b in config.curve_budgets_ms if b > 0]
+    # The curve's few instances all get OR-Tools; the policy is shared, not loaded again.
+    curve_context = replace(context, ortools_instances=None)
+    methods, skipped = build_methods(parse_methods(",".join(keys)), curve_context)
+    records = run_benchmark([bench_set], methods, progress=config.progress)
+    points = []
+    for method in methods:
+        rows = [r for r in records if r.method == method.key]
+        solved = [r for r in rows if r.solved]
+        series = "OR-Tools" if method.spec.family == "ortools" else (
+            ("gnPN" if family == "gnpn" else "sweep / nearest depot") + " + refine")
+        points.append({
+            "series": series,
+            "method": method.key,
+            "budget_ms": method.time_limit_ms(bench_set),
+            "attempted": len(rows),
+            "solved": len(solved),
+            "mean_max_length": float(np.mean([r.max_length for r in solved])) if solved else None,
+            "mean_total_length": (
+                float(np.mean([r.total_length for r in solved])) if solved else None),
+            "mean_seconds": float(np.mean([r.seconds for r in rows])),
+        })
+    curve = {
+        "set": bench_set.name,
+        "seed": bench_set.seed,
+        "instances": bench_set.count,
+        "budgets_ms": list(config.curve_budgets_ms),
+        "allocator": family,
+        "points": points,
+        "skipped": skipped,
+        # Kept apart from the main table's rows: the same set and keys can appear in both.
+        "records": [asdict(r) for r in records],
+    }
+    return curve, records
+
+
+def _route_panels(sets, methods, records, cells_by_key) -> list[list[dict]]:
+    panels = []
+    for bench_set in (s for s in sets if s.group == "mtsplib"):
+        problem = bench_set.problems()[0]
+        row = []
+        for method in methods:
+            record = next((r for r in records if r.set == bench_set.name
+                           and r.method == method.key and r.routes is not None), None)
+            if record is None:
+                continue
+            cell = cells_by_key[(bench_set.name, method.key)]
+            known = (f" ({cell.gap_best_known * 100:+.1f}% vs best known)"
+                     if cell.gap_best_known is not None else "")
+            row.append({
+                "problem": problem,
+                "routes": record.routes,
+                "title": f"{bench_set.name.removeprefix('mtsplib-')}: {method.label(bench_set)}\n"
+                         f"max tour {record.max_length:.1f}{known}",
+            })
+        if row:
+            panels.append(row)
+    return panels
+
+
+def run_suite(config: SuiteConfig) -> dict:
+    """Run everything the config asks for and write the report files; returns the JSON data."""
+    sets = select_sets(config.sets, config.instances)
+    if config.time_limit_ms is not None:  # the set carries its budget T into every label
+        sets = [replace(s, time_limit_ms=config.time_limit_ms) for s in sets]
+    context = MethodContext(config.model_path, config.ortools_instances,
+                            torch_threads=config.torch_threads)
+    machine = machine_info()
+    methods, skipped = build_methods(parse_methods(config.methods), context)
+    for key, reason in skipped:
+        print(f"gnpn bench: skipping {key}: {reason}", file=sys.stderr)
+    if not methods:
+        raise SystemExit("gnpn bench: no method can run (see the reasons above)")
+    print(f"gnpn bench: {len(sets)} sets x {len(methods)} methods; time limits alone need "
+          f"{format_seconds(estimated_seconds(sets, methods))}", file=sys.stderr)
+
+    records = run_benchmark(sets, methods, progress=config.progress)
+    cells = summarize(sets, methods, records)
+    curve = run_curve(config, context)[0] if config.curve else None
+    finish_machine_info(machine)
+
+    config.out_dir.mkdir(parents=True, exist_ok=True)
+    plots: list[str] = []
+    if config.plots:
+        from .plots import curve_figure, route_figure
+
+        panels = _route_panels(sets, methods, records, {(c.set, c.method): c for c in cells})
+        if panels:
+            plots.append(str(route_figure(config.out_dir / "mtsplib-routes.png", panels)))
+        if curve and curve["points"]:
+            plots.append(str(curve_figure(config.out_dir / "quality-vs-time.png", curve)))
+
+    markdown = markdown_report(command=config.command, machine=machine, sets=sets,
+                               methods=methods, skipped=skipped, cells=cells, curve=curve,
+                               plots=plots)
+    (config.out_dir / "bench.md").write_text(markdown)
+    settings = {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(config).items()}
+    data = json_report(command=config.command, machine=machine, config=settings, sets=sets,
+                       methods=methods, skipped=skipped, cells=cells,
+                       records=records, curve=curve)
+    write_json(config.out_dir / "bench.json", data, compact=True)
+    print(markdown)
+    print(f"gnpn bench: wrote {config.out_dir / 'bench.md'}, {config.out_dir / 'bench.json'}"
+          + "".join(f", {p}" for p in plots), file=sys.stderr)
+    return data

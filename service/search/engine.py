@@ -1,0 +1,223 @@
+"""The search engine: descent with inter-route moves, and ruin-and-recreate to leave optima.
+
+``descend`` repeatedly scores the granular neighbourhood (see ``moves``) of the routes that
+changed, plus the longest route, and applies the best improving moves on disjoint route pairs
+in one pass (each re-checked against the lengths of the moment), polishing the two changed
+routes with 2-opt / or-opt. Improving means a lower objective, or an equal objective with a
+shorter longer-of-the-two routes (the lexicographic order on sorted lengths, which matters
+on the plateaus of a pure makespan objective).
+
+``ruin_recreate`` removes a cluster of tasks around a seed task (often one on the longest
+route), either as strings cut from the routes that pass by (as in SISR, Christiaens and
+Vanden Berghe 2020) or as the seed's nearest tasks, and puts them back one by one at the
+position that increases the objective least, sometimes skipping a position ("blinks") so
+that repeated ruins do not rebuild the same routes.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from .moves import Candidates, NeighbourPairs, apply_move, neighbourhood
+from .state import Geometry, SearchState
+from .tour import improve_route
+
+#: Improving moves applied per neighbourhood evaluation at most (on disjoint route pairs).
+MOVES_PER_PASS = 64
+
+
+class Engine:
+    def __init__(self, geometry: Geometry, neighbours: np.ndarray, rng: np.random.Generator):
+        self.geometry = geometry
+        self.neighbours = neighbours
+        self.pairs = NeighbourPairs(neighbours)
+        self.rng = rng
+        self.moves_applied = 0
+
+    # -- helpers ---------------------------------------------------------------------------
+
+    def _tolerance(self, state: SearchState) -> float:
+        return 1e-10 * (1.0 + float(state.lengths.max(initial=0.0)))
+
+    def empty_routes(self, state: SearchState) -> np.ndarray:
+        """One empty route per distinct depot location (they are interchangeable)."""
+        empty = np.flatnonzero(state.sizes == 0)
+        if len(empty) <= 1:
+            return empty
+        depots = np.stack([self.geometry.x[state.num_tasks + empty],
+                           self.geometry.y[state.num_tasks + empty]], axis=1)
+        _, first = np.unique(depots, axis=0, return_index=True)
+        return empty[np.sort(first)]
+
+    def polish(self, state: SearchState, robot: int, sequence: np.ndarray, deadline: float,
+               focus=None) -> None:
+        """Set robot's route to ``sequence`` after 2-opt / or-opt (around ``focus`` only, for
+        long routes, when given)."""
+        improved = improve_route(self.geometry, state.num_tasks + robot, sequence, deadline,
+                                 focus)
+        state.set_route(robot, improved)
+
+    # -- descent ---------------------------------------------------------------------------
+
+    def improving(self, state: SearchState, moves: Candidates) -> np.ndarray:
+        """Mask of the candidates that improve the state (score, then lexicographic)."""
+        values = state.pair_scores(moves.route_a, moves.route_b, moves.new_a, moves.new_b)
+        current = state.score()
+        tol = self._tolerance(state)
+        old_pair = np.maximum(state.lengths[moves.route_a], state.lengths[moves.route_b])
+        new_pair = np.maximum(moves.new_a, moves.new_b)
+        return (values < current - tol) | ((values <= current + tol) & (new_pair < old_pair - tol))
+
+    def descend(self, state: SearchState, dirty: np.ndarray | None, deadline: float,
+                max_passes: int = 1_000_000) -> None:
+        """Apply improving moves until none is left (or the deadline).
+
+        Each pass first tries the moves out of the longest route (the only ones that can
+        lower the makespan; cheap to score) and applies the best. When there is none, it
+        scores the moves touching the ``dirty`` routes (changed since they were last
+        checked; None: all) and applies the improving ones on disjoint route pairs, best
+        first, each re-checked against the lengths of the moment.
+        """
+        n, m = state.num_tasks, state.num_robots
+        if n == 0 or m == 1:
+            return
+        dirty = np.ones(m, dtype=bool) if dirty is None else dirty.copy()
+        for _ in range(max_passes):
+            if time.perf_counter() > deadline:
+                return
+            longest = int(np.argmax(state.lengths))
+            sources = state.sequences[longest]
+            x, y = self.pairs.forward(sources)
+            moves = neighbourhood(state, x, y, sources, self.empty_routes(state))
+            good = np.flatnonzero(self.improving(state, moves)) if len(moves) else []
+            if len(good):
+                moves = moves.take(good)
+                values = state.pair_scores(moves.route_a, moves.route_b, moves.new_a,
+                                           moves.new_b)
+                index = int(np.argmin(values))
+                self.apply(state, moves, index, deadline)
+                dirty[moves.route_a[index]] = dirty[moves.route_b[index]] = True
+                continue
+            dirty[longest] = False
+            if not dirty.any():
+                return
+            task_routes = state.route_of[:n]
+            sources = np.flatnonzero((task_routes >= 0) & dirty[np.maximum(task_routes, 0)])
+            x, y = self.pairs.both(sources)
+            moves = neighbourhood(state, x, y, sources, self.empty_routes(state))
+            good = np.flatnonzero(self.improving(state, moves)) if len(moves) else []
+            if len(good) == 0:
+                return
+            moves = moves.take(good)
+            values = state.pair_scores(moves.route_a, moves.route_b, moves.new_a, moves.new_b)
+            dirty[:] = False
+            touched = np.zeros(m, dtype=bool)
+            applied = 0
+            for index in np.argsort(values, kind="stable").tolist():
+                a, b = int(moves.route_a[index]), int(moves.route_b[index])
+                if touched[a] or touched[b]:
+                    continue
+                if applied and not self.improving(state, moves.take([index]))[0]:
+                    continue
+                self.apply(state, moves, index, deadline)
+                touched[a] = touched[b] = True
+                dirty[a] = dirty[b] = True
+                applied += 1
+                if applied >= MOVES_PER_PASS or time.perf_counter() > deadline:
+                    break
+
+    def apply(self, state: SearchState, moves: Candidates, index: int, deadline: float) -> None:
+        route_a, seq_a, spots_a, route_b, seq_b, spots_b = apply_move(
+            state, int(moves.kind[index]), int(moves.first[index]), int(moves.last[index]),
+            int(moves.anchor[index]), int(moves.flag[index]),
+        )
+        self.polish(state, route_a, seq_a, deadline, spots_a)
+        self.polish(state, route_b, seq_b, deadline, spots_b)
+        self.moves_applied += 1
+
+    # -- ruin and recreate -------------------------------------------------------------------
+
+    def ruin(self, state: SearchState, count: int, max_string: int) -> tuple[np.ndarray,
+                                                                             np.ndarray]:
+        """Remove about ``count`` tasks near a seed; returns (removed tasks, touched mask)."""
+        n, m = state.num_tasks, state.num_robots
+        rng = self.rng
+        longest = int(np.argmax(state.lengths))
+        if rng.random() < 0.5 and state.sizes[longest] > 0:
+            seed = int(rng.choice(state.sequences[longest]))
+        else:
+            seed = int(rng.integers(n))
+        distance = self.geometry.distance(np.full(n, seed), np.arange(n))
+        reach = min(n, max(4 * count, 32))
+        nearest = np.argpartition(distance, reach - 1)[:reach] if reach < n else np.arange(n)
+        nearest = nearest[np.argsort(distance[nearest], kind="stable")]
+        touched = np.zeros(m, dtype=bool)
+        removed: list[np.ndarray] = []
+        total = 0
+        if rng.random() < 0.5:
+            # strings: one per route that passes near the seed
+            for task in nearest.tolist():
+                if total >= count:
+                    break
+                robot = int(state.route_of[task])
+                if robot < 0 or touched[robot]:
+                    continue
+                sequence = state.sequences[robot]
+                size = len(sequence)
+                length = int(rng.integers(1, min(max_string, size, count - total) + 1))
+                where = int(state.position[task]) - 1
+                low, high = max(0, where - length + 1), min(where, size - length)
+                start = int(rng.integers(low, high + 1))
+                removed.append(sequence[start : start + length])
+                state.set_route(robot, np.concatenate([sequence[:start],
+                                                       sequence[start + length :]]))
+                touched[robot] = True
+                total += length
+        else:
+            chosen = nearest[:count]
+            chosen = chosen[state.route_of[chosen] >= 0]
+            removed.append(chosen)
+            robots = np.unique(state.route_of[chosen])
+            keep = np.ones(n + m, dtype=bool)
+            keep[chosen] = False
+            for robot in robots.tolist():
+                sequence = state.sequences[robot]
+                state.set_route(robot, sequence[keep[sequence]])
+                touched[robot] = True
+        tasks = np.concatenate(removed) if removed else np.zeros(0, dtype=np.int64)
+        state.unroute(tasks)
+        return tasks, touched
+
+    def recreate(self, state: SearchState, tasks: np.ndarray, touched: np.ndarray,
+                 blink: float) -> None:
+        """Insert ``tasks`` one by one where the objective grows least."""
+        d = self.geometry.distance
+        for task in tasks.tolist():
+            nodes = np.flatnonzero(state.route_of >= 0)  # routed tasks and every depot
+            after = state.successor[nodes]
+            added = d(nodes, task) + d(task, after) - d(nodes, after)
+            robots = state.route_of[nodes]
+            increase = state.scores_after(robots, state.lengths[robots] + added)
+            if blink > 0 and len(increase) > 1:
+                skip = self.rng.random(len(increase)) < blink
+                if not skip.all():
+                    increase = np.where(skip, np.inf, increase)
+            best = int(np.argmin(increase))
+            node, robot = int(nodes[best]), int(robots[best])
+            sequence = state.sequences[robot]
+            cut = int(state.position[node])
+            state.set_route(robot, np.concatenate([sequence[:cut], [task], sequence[cut:]]))
+            touched[robot] = True
+
+    def order_for_insertion(self, state: SearchState, tasks: np.ndarray) -> np.ndarray:
+        """Random, farthest-from-depot first, or nearest first (SISR's sort orders)."""
+        choice = self.rng.random()
+        if choice < 0.4:
+            return self.rng.permutation(tasks)
+        depots = state.num_tasks + np.arange(state.num_robots)
+        # distance to the nearest depot (the one that could serve it most cheaply)
+        far = self.geometry.distance(tasks[:, None], depots[None, :]).min(axis=1)
+        order = np.argsort(-far if choice < 0.8 else far, kind="stable")
+        return tasks[order]

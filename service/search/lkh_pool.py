@@ -1,0 +1,111 @@
+"""Re-routing tours with the tour solver (LKH), planned against the deadline.
+
+LKH is far better than 2-opt / or-opt on long tours but costs ~0.5 ms at 10 stops, ~60 ms at
+100 and seconds at 500 (roughly quadratic), so it is called only on routes whose task set it
+has not seen yet, longest first, and only when its predicted time fits before the deadline.
+The prediction is ``rate * stops^2`` with ``rate`` learnt from the calls made so far (the
+larger of a slow running average and the last observation, so a loaded machine is noticed
+at once). Results are cached by (depot location, task set): ruin-and-recreate rebuilds the
+same routes again and again.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..core.problem import Problem
+from ..routing.protocol import TourSolver
+from .state import SearchState
+from .tour import route_length
+
+#: Seconds per stop^2 before anything was measured (LKH through elkai, one core).
+INITIAL_RATE = 8e-6
+#: Fixed cost per call (process round trip of an isolated solver, parsing).
+CALL_OVERHEAD_S = 0.0005
+#: A call is made only if ``SAFETY`` times its predicted duration fits before the deadline.
+SAFETY = 2.0
+#: Tours of at most 3 stops are ordered in closed form; no need to ask the solver.
+TRIVIAL_STOPS = 3
+
+
+class TourPool:
+    def __init__(self, problem: Problem, tour_solver: TourSolver) -> None:
+        self.problem = problem
+        self.tour_solver = tour_solver
+        _, group = np.unique(problem.depots, axis=0, return_inverse=True)
+        self.depot_group = group.reshape(-1)
+        self.cache: dict[tuple[int, frozenset], np.ndarray] = {}
+        self.rate = INITIAL_RATE
+        self.seconds = 0.0
+        self.calls = 0
+
+    def key(self, robot: int, sequence: np.ndarray) -> tuple[int, frozenset]:
+        return int(self.depot_group[robot]), frozenset(sequence.tolist())
+
+    def predict(self, stops: int) -> float:
+        return self.rate * stops * stops + CALL_OVERHEAD_S
+
+    def known(self, robot: int, sequence: np.ndarray) -> bool:
+        return len(sequence) <= TRIVIAL_STOPS or self.key(robot, sequence) in self.cache
+
+    def reroute(self, state: SearchState, robots: list[int], stop: float,
+                budget: float | None = None) -> list[int]:
+        """LKH the given routes of ``state`` (in this order of priority) as far as time allows;
+        keep each new order when it is shorter. Returns the robots whose route changed."""
+        geometry = state.geometry
+        changed: list[int] = []
+        wanted = []
+        for robot in robots:
+            sequence = state.sequences[robot]
+            if len(sequence) <= TRIVIAL_STOPS:
+                continue
+            cached = self.cache.get(self.key(robot, sequence))
+            if cached is not None:
+                if not np.array_equal(cached, sequence):
+                    depot = state.num_tasks + robot
+                    if route_length(geometry, depot, cached) < state.lengths[robot] - 1e-12:
+                        state.set_route(robot, cached)
+                        changed.append(robot)
+                continue
+            wanted.append(robot)
+        # plan: the longest prefix of ``wanted`` that fits before ``stop`` (and the budget)
+        chosen, planned = [], 0.0
+        now = time.perf_counter()
+        for robot in wanted:
+            cost = self.predict(len(state.sequences[robot]))
+            if now + SAFETY * (planned + cost) > stop:
+                break
+            if budget is not None and planned + cost > budget and chosen:
+                break
+            chosen.append(robot)
+            planned += cost
+        if not chosen:
+            return changed
+        tours = [(self.problem.depots[robot], self.problem.tasks[state.sequences[robot]])
+                 for robot in chosen]
+        began = time.perf_counter()
+        orders = self.tour_solver.order_many(tours)
+        elapsed = time.perf_counter() - began
+        self._learn(elapsed, [len(state.sequences[robot]) for robot in chosen])
+        for robot, order in zip(chosen, orders):
+            sequence = state.sequences[robot]
+            candidate = sequence[np.asarray(order, dtype=np.int64)]
+            depot = state.num_tasks + robot
+            better = route_length(geometry, depot, candidate) < state.lengths[robot] - 1e-12
+            self.cache[self.key(robot, sequence)] = candidate if better else sequence
+            if better:
+                state.set_route(robot, candidate)
+                changed.append(robot)
+        return changed
+
+    def _learn(self, elapsed: float, sizes: list[int]) -> None:
+        self.seconds += elapsed
+        self.calls += len(sizes)
+        work = float(sum(k * k for k in sizes))
+        if work <= 0:
+            return
+        observed = max(elapsed - CALL_OVERHEAD_S * len(sizes), 0.0) / work
+        average = 0.7 * self.rate + 0.3 * observed
+        self.rate = max(average, observed, 1e-9)

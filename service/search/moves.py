@@ -1,0 +1,284 @@
+"""Moves between two routes: compute gain (vectorised over candidates), check, apply.
+
+Candidates come from granular neighbour lists: a move is only tried when it creates an edge
+between a task ``x`` and one of its ``K`` nearest tasks ``y`` (in another route), which is
+where improving moves almost always are. Three families:
+
+* ``SEGMENT``: move a string of 1-3 consecutive tasks starting or ending at ``x`` next to
+  ``y`` (relocate when it is one task), either orientation; also into empty routes;
+* ``SWAP``: exchange ``x`` and ``y`` in place;
+* ``TAILS`` (2-opt*): cut both routes and reconnect the four pieces so that ``x - y`` becomes
+  an edge, in the two ways a symmetric problem allows (prefix+suffix, or prefix+reversed
+  prefix), with each route still closing at its own depot.
+
+Every candidate carries the exact new lengths of both routes as they will be right after
+``apply`` (before any intra-route clean-up, which can only shorten them), so the objective
+change is exact, not an estimate.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .state import SearchState
+
+SEGMENT, SWAP, TAILS = 0, 1, 2
+MAX_SEGMENT = 3
+
+
+@dataclass
+class Candidates:
+    """Parallel arrays, one entry per candidate move.
+
+    SEGMENT: ``first``..``last`` of x's route (by position) go after node ``anchor``
+    (a task or a depot node) in the other route, reversed if ``flag``.
+    SWAP: ``first`` and ``anchor`` change places.
+    TAILS: cut after ``first`` (node of route a, possibly its depot) and after ``anchor``
+    (route b); ``flag`` 0 joins prefix a + suffix b, 1 joins prefix a + reversed prefix b.
+    """
+
+    kind: np.ndarray
+    route_a: np.ndarray
+    route_b: np.ndarray
+    new_a: np.ndarray
+    new_b: np.ndarray
+    first: np.ndarray
+    last: np.ndarray
+    anchor: np.ndarray
+    flag: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.kind)
+
+    @staticmethod
+    def concatenate(parts: list[Candidates]) -> Candidates:
+        parts = [p for p in parts if len(p)]
+        if not parts:
+            empty_i = np.zeros(0, dtype=np.int64)
+            empty_f = np.zeros(0, dtype=np.float64)
+            return Candidates(empty_i, empty_i, empty_i, empty_f, empty_f, empty_i, empty_i,
+                              empty_i, empty_i)
+        return Candidates(
+            *(np.concatenate([getattr(p, name) for p in parts]) for name in _FIELDS)
+        )
+
+    def take(self, index) -> Candidates:
+        return Candidates(*(getattr(self, name)[index] for name in _FIELDS))
+
+
+_FIELDS = ("kind", "route_a", "route_b", "new_a", "new_b", "first", "last", "anchor", "flag")
+
+
+def _walk(state: SearchState, nodes: np.ndarray, steps: int, forward: bool) -> np.ndarray:
+    step = state.successor if forward else state.predecessor
+    for _ in range(steps):
+        nodes = step[nodes]
+    return nodes
+
+
+def segment_candidates(
+    state: SearchState, first: np.ndarray, last: np.ndarray, anchor: np.ndarray,
+    reverse: np.ndarray,
+) -> Candidates:
+    """Move tasks ``first..last`` (same route, ``position[first] <= position[last]``) to just
+    after ``anchor`` in another route, reversed where ``reverse``."""
+    d = state.geometry.distance
+    route_a = state.route_of[first]
+    route_b = state.route_of[anchor]
+    before = state.predecessor[first]
+    after = state.successor[last]
+    inner = state.prefix[last] - state.prefix[first]
+    new_a = (state.lengths[route_a] - d(before, first) - d(last, after) - inner
+             + d(before, after))
+    follower = state.successor[anchor]
+    join = np.where(
+        reverse,
+        d(anchor, last) + d(first, follower),
+        d(anchor, first) + d(last, follower),
+    )
+    new_b = state.lengths[route_b] - d(anchor, follower) + inner + join
+    kind = np.full(len(first), SEGMENT, dtype=np.int64)
+    return Candidates(kind, route_a, route_b, new_a, new_b, first, last, anchor,
+                      reverse.astype(np.int64))
+
+
+def swap_candidates(state: SearchState, x: np.ndarray, y: np.ndarray) -> Candidates:
+    """``x`` and ``y`` (different routes) exchange places."""
+    d = state.geometry.distance
+    route_a, route_b = state.route_of[x], state.route_of[y]
+    px, sx = state.predecessor[x], state.successor[x]
+    py, sy = state.predecessor[y], state.successor[y]
+    new_a = state.lengths[route_a] - d(px, x) - d(x, sx) + d(px, y) + d(y, sx)
+    new_b = state.lengths[route_b] - d(py, y) - d(y, sy) + d(py, x) + d(x, sy)
+    kind = np.full(len(x), SWAP, dtype=np.int64)
+    return Candidates(kind, route_a, route_b, new_a, new_b, x, x, y, np.zeros(len(x), np.int64))
+
+
+def tails_candidates(
+    state: SearchState, cut_a: np.ndarray, cut_b: np.ndarray, reverse: np.ndarray
+) -> Candidates:
+    """2-opt* after node ``cut_a`` of route a and after node ``cut_b`` of route b.
+
+    ``reverse`` False: a' = prefix a + suffix b, b' = prefix b + suffix a.
+    ``reverse`` True:  a' = prefix a + reversed prefix b, b' = reversed suffix a + suffix b.
+    Nodes may be depots (an empty prefix); the depot nodes are each route's own.
+    """
+    d = state.geometry.distance
+    n = state.num_tasks
+    route_a, route_b = state.route_of[cut_a], state.route_of[cut_b]
+    depot_a, depot_b = n + route_a, n + route_b
+    next_a, next_b = state.successor[cut_a], state.successor[cut_b]
+    last_a, last_b = state.predecessor[depot_a], state.predecessor[depot_b]
+    first_b = state.successor[depot_b]
+    pre_a, pre_b = state.prefix[cut_a], state.prefix[cut_b]  # depots have prefix 0
+    a_suffix = next_a < n  # is the suffix of a (after cut_a) non-empty?
+    b_suffix = next_b < n
+    b_prefix = cut_b < n
+    # length of the path from next_x to the last task, inclusive (0 when empty)
+    inner_a = np.where(a_suffix, state.prefix[last_a] - state.prefix[next_a], 0.0)
+    inner_b = np.where(b_suffix, state.prefix[last_b] - state.prefix[next_b], 0.0)
+    # prefix a + suffix b, closing at depot a
+    plain_a = pre_a + np.where(
+        b_suffix, d(cut_a, next_b) + inner_b + d(last_b, depot_a), d(cut_a, depot_a)
+    )
+    plain_b = pre_b + np.where(
+        a_suffix, d(cut_b, next_a) + inner_a + d(last_a, depot_b), d(cut_b, depot_b)
+    )
+    # prefix a + reversed prefix b (back to depot a); reversed suffix a + suffix b (depot b)
+    crossed_a = pre_a + np.where(
+        b_prefix, d(cut_a, cut_b) + pre_b - state.prefix[first_b] + d(first_b, depot_a),
+        d(cut_a, depot_a),
+    )
+    tail_b = np.where(b_suffix, state.lengths[route_b] - state.prefix[next_b], 0.0)
+    crossed_b = tail_b + np.where(
+        a_suffix, d(next_b, next_a) + inner_a + d(last_a, depot_b), d(next_b, depot_b)
+    )
+    new_a = np.where(reverse, crossed_a, plain_a)
+    new_b = np.where(reverse, crossed_b, plain_b)
+    kind = np.full(len(cut_a), TAILS, dtype=np.int64)
+    return Candidates(kind, route_a, route_b, new_a, new_b, cut_a, cut_a, cut_b,
+                      reverse.astype(np.int64))
+
+
+class NeighbourPairs:
+    """Granular pairs ``(x, y)``: ``y`` among the ``K`` nearest tasks of ``x``, and the reverse
+    lists, so that the moves touching a set of routes can be found from their tasks alone."""
+
+    def __init__(self, neighbours: np.ndarray) -> None:
+        self.neighbours = neighbours
+        n, k = neighbours.shape
+        owners = np.repeat(np.arange(n), k)
+        order = np.argsort(neighbours.reshape(-1), kind="stable")
+        self.reverse_owner = owners[order]  # x for each (x, y) sorted by y
+        counts = np.bincount(neighbours.reshape(-1), minlength=n)
+        self.reverse_start = np.concatenate([[0], np.cumsum(counts)])
+
+    def forward(self, sources: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        k = self.neighbours.shape[1]
+        return np.repeat(sources, k), self.neighbours[sources].reshape(-1)
+
+    def both(self, sources: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Pairs with ``x`` a source, and pairs whose neighbour ``y`` is a source."""
+        x, y = self.forward(sources)
+        starts, stops = self.reverse_start[sources], self.reverse_start[sources + 1]
+        counts = stops - starts
+        total = int(counts.sum())
+        if total == 0:
+            return x, y
+        # ragged gather: for each source s, the owners x with s in KNN(x)
+        offsets = np.repeat(starts - np.concatenate([[0], np.cumsum(counts)[:-1]]), counts)
+        owners = self.reverse_owner[np.arange(total) + offsets]
+        return np.concatenate([x, owners]), np.concatenate([y, np.repeat(sources, counts)])
+
+
+def neighbourhood(
+    state: SearchState,
+    x: np.ndarray,
+    y: np.ndarray,
+    sources: np.ndarray,
+    empty_routes: np.ndarray,
+) -> Candidates:
+    """All candidates that make an edge of each pair ``(x[i], y[i])`` (tasks; pairs in one
+    route are skipped), plus moving each of ``sources`` into each of ``empty_routes``.
+
+    Index arrays of each family are built first and scored in one call per family: with
+    small routes the cost is numpy's per-call overhead, not the arithmetic.
+    """
+    n = state.num_tasks
+    keep = (state.route_of[y] >= 0) & (state.route_of[y] != state.route_of[x])
+    x, y = x[keep], y[keep]
+    if len(x) == 0 and not (len(empty_routes) and len(sources)):
+        return Candidates.concatenate([])
+    position, size = state.position[x], state.sizes[state.route_of[x]]
+    before_y = state.predecessor[y]
+    firsts, lasts, anchors, reverses = [], [], [], []
+
+    def add(first, last, anchor, reverse: bool) -> None:
+        firsts.append(first)
+        lasts.append(last)
+        anchors.append(anchor)
+        reverses.append(np.full(len(first), reverse))
+
+    for span in range(1, MAX_SEGMENT + 1):
+        # string starting at x, running forward; x lands next to y on either side of y
+        ok = np.flatnonzero(position + span - 1 <= size)
+        if len(ok):
+            end = _walk(state, x[ok], span - 1, forward=True)
+            add(x[ok], end, y[ok], False)
+            add(x[ok], end, before_y[ok], True)
+        if span == 1:
+            continue
+        # string ending at x, running backward
+        ok = np.flatnonzero(position - span + 1 >= 1)
+        if len(ok):
+            start = _walk(state, x[ok], span - 1, forward=False)
+            add(start, x[ok], y[ok], True)
+            add(start, x[ok], before_y[ok], False)
+    if len(empty_routes) and len(sources):
+        xs = np.repeat(sources, len(empty_routes))
+        add(xs, xs, np.tile(n + empty_routes, len(sources)), False)
+    parts = [segment_candidates(state, np.concatenate(firsts), np.concatenate(lasts),
+                                np.concatenate(anchors), np.concatenate(reverses))]
+    parts.append(swap_candidates(state, x, y))
+    before_x = state.predecessor[x]
+    # a[..x] + b[y..];  b[..y] + a[x..];  a[..x] + rev b[..y];  rev a[x..] + b[y..]
+    cut_a = np.concatenate([x, before_x, x, before_x])
+    cut_b = np.concatenate([before_y, y, y, before_y])
+    reverse = np.repeat(np.array([False, False, True, True]), len(x))
+    parts.append(tails_candidates(state, cut_a, cut_b, reverse))
+    return Candidates.concatenate(parts)
+
+
+def apply_move(state: SearchState, kind: int, first: int, last: int, anchor: int, flag: int):
+    """New task sequences of the two routes a move changes and where they changed:
+    ``(route_a, seq_a, spots_a, route_b, seq_b, spots_b)`` (spots: 1-based positions next to
+    the new edges); the state itself is not modified."""
+    route_a, route_b = int(state.route_of[first]), int(state.route_of[anchor])
+    seq_a, seq_b = state.sequences[route_a], state.sequences[route_b]
+    if kind == SEGMENT:
+        i0, i1 = state.position[first] - 1, state.position[last]
+        segment = seq_a[i0:i1]
+        if flag:
+            segment = segment[::-1]
+        cut = state.position[anchor]  # 0 for a depot node
+        new_a = np.concatenate([seq_a[:i0], seq_a[i1:]])
+        new_b = np.concatenate([seq_b[:cut], segment, seq_b[cut:]])
+        spots_a, spots_b = [i0], [cut, cut + len(segment) + 1]
+    elif kind == SWAP:
+        new_a, new_b = seq_a.copy(), seq_b.copy()
+        new_a[state.position[first] - 1] = anchor
+        new_b[state.position[anchor] - 1] = first
+        spots_a, spots_b = [int(state.position[first])], [int(state.position[anchor])]
+    else:
+        i, j = int(state.position[first]), int(state.position[anchor])
+        if flag:
+            new_a = np.concatenate([seq_a[:i], seq_b[:j][::-1]])
+            new_b = np.concatenate([seq_a[i:][::-1], seq_b[j:]])
+            spots_a, spots_b = [i], [len(seq_a) - i]
+        else:
+            new_a = np.concatenate([seq_a[:i], seq_b[j:]])
+            new_b = np.concatenate([seq_b[:j], seq_a[i:]])
+            spots_a, spots_b = [i], [j]
+    return route_a, new_a, spots_a, route_b, new_b, spots_b

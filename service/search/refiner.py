@@ -1,0 +1,231 @@
+"""``LocalSearchRefiner``: the time-boxed search behind ``time_limit_ms > 0``.
+
+One run, in three phases, all against one deadline (a ``time.perf_counter`` value that
+already includes the policy's and the routing's time):
+
+1. descent from each of the first ``max_starts`` starts (the policy's greedy allocation and its
+   best samples, best first), within a quarter of the time; the best local optimum goes on;
+2. iterated ruin-and-recreate + descent (an LNS with a cooling threshold acceptance); every
+   new best is re-routed with the tour solver (LKH) where its task sets are new, while LKH
+   has used less than ``lkh_share`` of the time;
+3. a final LKH pass over the best's routes that LKH has not seen, longest first, planned so
+   that it ends before the deadline; what is left after it goes to descent again.
+
+With ``max_iterations`` the run does exactly that many ruin-and-recreate iterations and takes
+no decision from the clock except the deadline itself, so a run that ends before its deadline
+is reproducible for a given seed. Without it the answer depends on how fast the machine is at
+that moment.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..core.errors import InvalidParameterError
+from ..core.objective import Objective
+from ..core.problem import Problem
+from ..core.solution import Solution
+from ..routing.protocol import TourSolver
+from .engine import Engine
+from .lkh_pool import SAFETY, TourPool
+from .state import Geometry, SearchState
+
+
+@dataclass
+class SearchStats:
+    iterations: int = 0
+    improvements: int = 0
+    lkh_calls: int = 0
+    lkh_seconds: float = 0.0
+    start_value: float = 0.0
+    final_value: float = 0.0
+
+
+@dataclass
+class LocalSearchRefiner:
+    """Inter-route local search + ruin-and-recreate under the objective of eq. 10."""
+
+    tour_solver: TourSolver
+    neighbours: int = 12  # granular neighbour list length
+    max_starts: int = 4  # starts that get a descent of their own
+    start_share: float = 0.25  # time share of phase 1 at most
+    min_removed: int = 3  # tasks removed by one ruin: between these ...
+    max_removed: int = 30
+    removed_fraction: float = 0.2  # ... and at most this fraction of the tasks
+    max_string: int = 10  # longest string cut from one route
+    blink: float = 0.01  # chance to skip an insertion position
+    start_temperature: float = 0.01  # accept up to this relative worsening, cooling to 0
+    lkh_share: float = 0.35  # LKH time of phase 2 at most this share of the time spent
+    final_share: float = 0.25  # time reserved at most for the final LKH pass
+    safety_s: float = 0.004  # stop this long before the deadline
+    power: float | None = None  # search on a power-norm surrogate of the makespan (None: off)
+
+    def __post_init__(self) -> None:
+        if self.neighbours < 1 or self.max_starts < 1 or self.min_removed < 1:
+            raise InvalidParameterError("neighbours, max_starts and min_removed must be >= 1")
+        if self.max_removed < self.min_removed:
+            raise InvalidParameterError("max_removed must be >= min_removed")
+        self.last_stats = SearchStats()
+
+    def refine(
+        self,
+        problem: Problem,
+        starts: Sequence[Solution],
+        objective: Objective,
+        deadline: float,
+        seed: int,
+        max_iterations: int | None,
+    ) -> Solution:
+        if not starts:
+            raise InvalidParameterError("refine needs at least one start solution")
+        scores = [objective(s.lengths(problem)) for s in starts]
+        best_start = starts[int(np.argmin(scores))]
+        self.last_stats = SearchStats(start_value=min(scores), final_value=min(scores))
+        if problem.num_tasks == 0 or problem.num_robots == 1:
+            return best_start  # nothing to move between routes; starts are routed already
+        if time.perf_counter() >= deadline - self.safety_s:
+            return best_start
+        run = _Run(self, problem, objective, deadline, seed, max_iterations)
+        solution = run.solve([starts[int(i)] for i in np.argsort(scores, kind="stable")])
+        value = objective(solution.lengths(problem))
+        if value > min(scores):  # cannot happen (the search only keeps improvements); cheap
+            return best_start
+        self.last_stats = run.stats
+        self.last_stats.start_value = min(scores)
+        self.last_stats.final_value = value
+        return solution
+
+
+class _Run:
+    def __init__(self, options: LocalSearchRefiner, problem: Problem, objective: Objective,
+                 deadline: float, seed: int, max_iterations: int | None) -> None:
+        self.options = options
+        self.problem = problem
+        self.objective = objective
+        self.began = time.perf_counter()
+        self.stop = deadline - options.safety_s
+        self.max_iterations = max_iterations
+        self.rng = np.random.default_rng(seed)
+        self.geometry = Geometry(problem)
+        self.engine = Engine(self.geometry, self.geometry.task_neighbours(options.neighbours),
+                             self.rng)
+        self.pool = TourPool(problem, options.tour_solver)
+        self.stats = SearchStats()
+
+    # -- time ------------------------------------------------------------------------------
+
+    def now(self) -> float:
+        return time.perf_counter()
+
+    def final_reserve(self, best: SearchState) -> float:
+        """Time to keep for the final LKH pass over the best's routes LKH has not seen."""
+        need = sum(
+            self.pool.predict(len(seq))
+            for robot, seq in enumerate(best.sequences)
+            if not self.pool.known(robot, seq)
+        )
+        return min(SAFETY * need, self.options.final_share * (self.stop - self.began))
+
+    # -- phases ----------------------------------------------------------------------------
+
+    def solve(self, starts: list[Solution]) -> Solution:
+        options = self.options
+        engine = self.engine
+        phase_one_end = self.began + options.start_share * (self.stop - self.began)
+        states = []
+        for start in starts[: options.max_starts]:
+            state = SearchState(self.geometry, self.objective, start, options.power)
+            # the starts are LKH-routed already: remember their tours
+            for robot, seq in enumerate(state.sequences):
+                self.pool.cache.setdefault(self.pool.key(robot, seq), seq)
+            limit = self.stop if not states else min(self.stop, phase_one_end)
+            if self.max_iterations is not None:
+                limit = self.stop
+            engine.descend(state, None, limit)
+            states.append(state)
+            if self.max_iterations is None and self.now() >= phase_one_end:
+                break
+        best = min(states, key=SearchState.key)
+        best = self.lkh_improve(best, self.stop)
+        current = best.copy()
+        best, current = self.iterate(best, current)
+        best = self.finish(best)
+        self.stats.lkh_calls = self.pool.calls
+        self.stats.lkh_seconds = self.pool.seconds
+        return best.to_solution()
+
+    def lkh_improve(self, state: SearchState, stop: float) -> SearchState:
+        """Re-route the state's unseen routes with LKH (longest first); descend if shorter."""
+        robots = np.argsort(-state.lengths, kind="stable").tolist()
+        robots = [r for r in robots if not self.pool.known(r, state.sequences[r])]
+        if not robots:
+            return state
+        improved = state.copy()
+        changed = self.pool.reroute(improved, robots, stop)
+        if not changed:
+            return state
+        dirty = np.zeros(state.num_robots, dtype=bool)
+        dirty[changed] = True
+        self.engine.descend(improved, dirty, stop)
+        return improved if improved.key() < state.key() else state
+
+    def iterate(self, best: SearchState, current: SearchState):
+        options, engine, rng = self.options, self.engine, self.rng
+        n = self.problem.num_tasks
+        high = max(options.min_removed, min(options.max_removed,
+                                            int(options.removed_fraction * n)))
+        low = min(options.min_removed, n)
+        high = min(high, n)
+        reserve = self.final_reserve(best)
+        span = max(self.stop - self.began, 1e-9)
+        iteration = 0
+        while True:
+            if self.max_iterations is not None:
+                if iteration >= self.max_iterations or self.now() >= self.stop:
+                    break
+                progress = iteration / max(self.max_iterations, 1)
+            else:
+                now = self.now()
+                if now >= self.stop - reserve:
+                    break
+                progress = (now - self.began) / span
+            iteration += 1
+            candidate = current.copy()
+            removed, touched = engine.ruin(candidate, int(rng.integers(low, high + 1)),
+                                           options.max_string)
+            engine.recreate(candidate, engine.order_for_insertion(candidate, removed), touched,
+                            options.blink)
+            for robot in np.flatnonzero(touched).tolist():
+                engine.polish(candidate, robot, candidate.sequences[robot], self.stop)
+            engine.descend(candidate, touched, self.stop)
+            if candidate.key() < best.key():
+                self.stats.improvements += 1
+                best = candidate
+                if self.lkh_allowed():
+                    best = self.lkh_improve(best, self.stop - reserve)
+                    candidate = best
+                reserve = self.final_reserve(best)
+            temperature = options.start_temperature * (1.0 - progress) * current.score()
+            if candidate.score() < current.score() + temperature * rng.random():
+                current = candidate
+        self.stats.iterations = iteration
+        return best, current
+
+    def lkh_allowed(self) -> bool:
+        if self.max_iterations is not None:
+            return True
+        spent = self.now() - self.began
+        return self.pool.seconds <= self.options.lkh_share * spent
+
+    def finish(self, best: SearchState) -> SearchState:
+        best = self.lkh_improve(best, self.stop)
+        if self.now() < self.stop:
+            polished = best.copy()
+            self.engine.descend(polished, None, self.stop)
+            if polished.key() < best.key():
+                best = polished
+        return best

@@ -1,0 +1,119 @@
+"""``gnpn train``: run, resume and export a training run.
+
+    gnpn train --run-dir runs/main                      # new run with the default config
+    gnpn train --run-dir runs/main --resume             # continue where it stopped
+    gnpn train --run-dir runs/main --resume --export model_store/gnpn --export-only
+    torchrun --nproc_per_node 2 -m service.training.cli --run-dir runs/ddp   # DDP scale-out
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ..core.generators import instance_set
+
+# Groups of the trainer's evaluation table in the model card (seeds disjoint from benchmarks).
+CARD_EVALUATION_GROUPS = (
+    ("single", 50, 5),
+    ("single", 100, 10),
+    ("multi", 50, 5),
+    ("mixed", 50, 5),
+)
+CARD_EVALUATION_SEED = 4242
+CARD_EVALUATION_COUNT = 32
+
+
+def evaluation_table(network) -> dict:
+    """Greedy gnPN vs the non-learned baseline allocator, mean max tour, same LKH routing."""
+    from ..baselines.allocators import default_allocation
+    from ..core.normalize import normalize
+    from ..routing.lkh import LKHSolver
+    from ..routing.protocol import route_assignment
+    from .trainer import greedy_allocations
+
+    solver = LKHSolver()
+    table = {}
+    for fleet, n, m in CARD_EVALUATION_GROUPS:
+        problems = instance_set(n, m, CARD_EVALUATION_COUNT, CARD_EVALUATION_SEED, fleet)
+        allocations = greedy_allocations(network, [normalize(p) for p in problems])
+        learned = [
+            route_assignment(p, a, solver).makespan(p) for p, a in zip(problems, allocations)
+        ]
+        baseline = [
+            route_assignment(p, default_allocation(p), solver).makespan(p) for p in problems
+        ]
+        table[f"{fleet} n={n} m={m}"] = {
+            "instances": CARD_EVALUATION_COUNT,
+            "seed": CARD_EVALUATION_SEED,
+            "gnpn_greedy_max_tour": round(float(np.mean(learned)), 4),
+            "baseline_allocator_max_tour": round(float(np.mean(baseline)), 4),
+        }
+    return table
+
+
+def _add_arguments(parser: argparse.ArgumentParser) -> None:
+    from .trainer import TrainConfig
+
+    parser.add_argument("--run-dir", default="runs/main", help="logs and resumable state")
+    parser.add_argument("--resume", action="store_true", help="continue from --run-dir")
+    parser.add_argument("--until-step", type=int, default=None, help="stop after this step")
+    parser.add_argument("--export", default=None, help="write the served checkpoint here")
+    parser.add_argument("--export-only", action="store_true", help="no training, just export")
+    parser.add_argument("--quiet", action="store_true")
+    for field in dataclasses.fields(TrainConfig):
+        if field.type in ("int", "float", "int | None") and field.name != "architecture":
+            kind = float if field.type == "float" else int
+            flag = "--" + field.name.replace("_", "-")
+            parser.add_argument(flag, dest=field.name, type=kind, default=None)
+
+
+def run(args: argparse.Namespace) -> int:
+    from .trainer import TrainConfig, Trainer
+
+    overrides = {
+        f.name: getattr(args, f.name)
+        for f in dataclasses.fields(TrainConfig)
+        if getattr(args, f.name, None) is not None
+    }
+    run_dir = Path(args.run_dir)
+    if args.resume:
+        trainer = Trainer.resume(run_dir, quiet=args.quiet, **overrides)
+    else:
+        if (run_dir / "state.json").exists():
+            raise SystemExit(f"{run_dir} already holds a run: pass --resume or another --run-dir")
+        trainer = Trainer(TrainConfig(**overrides), run_dir, quiet=args.quiet)
+        run_dir.mkdir(parents=True, exist_ok=True)
+        (run_dir / "config.json").write_text(json.dumps(trainer.config.to_dict(), indent=2))
+    try:
+        if not args.export_only:
+            trainer.run(until_step=args.until_step)
+        if args.export and trainer.rank == 0:
+            network = trainer.baseline if trainer.step > trainer.config.imitation_steps else (
+                trainer.network
+            )
+            card = trainer.export(args.export, evaluation_table(network))
+            print(json.dumps(card["evaluation"], indent=2))
+    finally:
+        trainer.close()
+    return 0
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser("train", help="train the gnPN policy (Algorithm 1)")
+    _add_arguments(parser)
+    parser.set_defaults(func=run)
+
+
+def main() -> int:  # torchrun entry point: python -m service.training.cli
+    parser = argparse.ArgumentParser(prog="gnpn-train")
+    _add_arguments(parser)
+    return run(parser.parse_args())
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,204 @@
+"""Model loading, readiness, bounded concurrency and the time budget of the serving engine."""
+
+from __future__ import annotations
+
+import logging
+import shutil
+import threading
+import time
+
+import pytest
+
+from service.core.errors import RoutingError
+from service.routing.lkh import LKHSolver
+
+from .helpers import allocate_body, assert_problem, heuristic_loader
+
+
+def _broken_copy(model_dir, tmp_path, damage):
+    target = tmp_path / "model"
+    shutil.copytree(model_dir, target)
+    damage(target)
+    return target
+
+
+def _truncate(directory):
+    weights = directory / "model.safetensors"
+    weights.write_bytes(weights.read_bytes()[: weights.stat().st_size // 2])
+
+
+def _tamper(directory):
+    weights = directory / "model.safetensors"
+    data = bytearray(weights.read_bytes())
+    data[-5] ^= 0x01  # one bit of one weight
+    weights.write_bytes(bytes(data))
+
+
+def _remove(directory):
+    shutil.rmtree(directory)
+
+
+@pytest.mark.parametrize(
+    ("damage", "reason"),
+    [(_remove, "no model card"), (_truncate, "sha256"), (_tamper, "sha256")],
+    ids=["missing", "truncated", "tampered"],
+)
+def test_a_bad_checkpoint_keeps_the_service_unready(
+    make_client, model_dir, tmp_path, caplog, damage, reason
+):
+    """Missing, truncated or tampered weights: /readyz 503 with the reason, logged; /allocate
+    503; /healthz still up (the process does not crash-loop)."""
+    broken = _broken_copy(model_dir, tmp_path, damage)
+    with caplog.at_level(logging.ERROR, logger="gnpn.api"), make_client(model_path=broken) as c:
+        problem = assert_problem(c.get("/readyz"), 503, "not_ready")
+        assert reason in problem["detail"] and "model not loaded" in problem["detail"]
+        response = c.post("/allocate", json=allocate_body())
+        problem = assert_problem(response, 503, "model_unavailable")
+        assert reason in problem["detail"]
+        assert_problem(c.get("/models"), 503, "model_unavailable")
+        assert c.get("/healthz").status_code == 200
+        assert "gnpn_ready 0.0" in c.get("/metrics").text
+    logged = [r for r in caplog.records if r.getMessage().startswith("model not loaded")]
+    assert len(logged) == 1 and reason in logged[0].fields["reason"]
+
+
+class FailingAfterStart:
+    """LKH until ``broken`` is set, then a routing failure (as a crashed child would give)."""
+
+    name = "lkh"
+
+    def __init__(self):
+        self.broken = False
+        self.inner = LKHSolver()
+
+    def order(self, depot, stops):
+        return self.order_many([(depot, stops)])[0]
+
+    def order_many(self, tours):
+        if self.broken:
+            raise RoutingError("LKH child process died (SIGSEGV)")
+        return self.inner.order_many(tours)
+
+
+def test_readiness_follows_the_solver(make_client):
+    """/readyz re-runs its tiny real allocation: a solver that breaks makes it 503."""
+    solver = FailingAfterStart()
+    with make_client(heuristic_loader(tour_solver=solver), readiness_ttl_s=0) as c:
+        assert c.get("/readyz").status_code == 200
+        solver.broken = True
+        problem = assert_problem(c.get("/readyz"), 503, "not_ready")
+        assert "RoutingError" in problem["detail"]
+        solver.broken = False
+        assert c.get("/readyz").status_code == 200
+
+
+def test_a_routing_failure_costs_one_request(make_client):
+    """RoutingError is a problem+json 500 routing_failed; the next request is served."""
+    solver = FailingAfterStart()
+    body = allocate_body(num_tasks=30, num_robots=2)
+    with make_client(heuristic_loader(tour_solver=solver)) as c:
+        solver.broken = True
+        problem = assert_problem(c.post("/allocate", json=body), 500, "routing_failed")
+        assert "SIGSEGV" not in problem["detail"]
+        solver.broken = False
+        assert c.post("/allocate", json=body).status_code == 200
+
+
+def _gate():
+    """An allocator hook that blocks solves of 9-task problems until released."""
+    entered, release = threading.Event(), threading.Event()
+
+    def before_propose(problem):
+        if problem.num_tasks == 9:
+            entered.set()
+            assert release.wait(10)
+
+    return before_propose, entered, release
+
+
+def test_a_burst_beyond_the_queue_is_refused_with_503(make_client):
+    """With every solver busy and the queue full, a request is refused at once (overloaded,
+    Retry-After) instead of piling up; the running one still finishes."""
+    before_propose, entered, release = _gate()
+    loader = heuristic_loader(before_propose)
+    with make_client(loader, solve_concurrency=1, max_queued_requests=0) as c:
+        results = {}
+        blocked = threading.Thread(
+            target=lambda: results.update(first=c.post("/allocate", json=allocate_body(9, 2)))
+        )
+        blocked.start()
+        assert entered.wait(10)
+        assert "gnpn_solves_admitted 1.0" in c.get("/metrics").text
+        started = time.perf_counter()
+        refused = c.post("/allocate", json=allocate_body(5, 2))
+        assert time.perf_counter() - started < 1.0
+        problem = assert_problem(refused, 503, "overloaded")
+        assert refused.headers["retry-after"] == "1" and "limit 1" in problem["detail"]
+        assert c.get("/healthz").status_code == 200  # the event loop is free meanwhile
+        release.set()
+        blocked.join(10)
+        assert results["first"].status_code == 200
+
+
+def test_queued_time_counts_against_the_time_limit(make_client):
+    """A request that waited for a solver gets its time limit minus the wait, and says so."""
+    before_propose, entered, release = _gate()
+    seen_limits = []
+
+    def loader(settings):
+        solver = heuristic_loader(before_propose)(settings)
+        inner_solve = solver.solve
+
+        def solve(problem, options):
+            seen_limits.append(options.time_limit_ms)
+            return inner_solve(problem, options)
+
+        solver.solve = solve
+        return solver
+
+    with make_client(loader, solve_concurrency=1) as c:
+        seen_limits.clear()  # the readiness probe's solve
+        first = threading.Thread(target=lambda: c.post("/allocate", json=allocate_body(9, 2)))
+        first.start()
+        assert entered.wait(10)
+        results = {}
+        second = threading.Thread(
+            target=lambda: results.update(
+                r=c.post("/allocate", json=allocate_body(12, 2, time_limit_ms=1000))
+            )
+        )
+        second.start()
+        time.sleep(0.3)
+        release.set()
+        first.join(10)
+        second.join(10)
+        answer = results["r"].json()
+        assert answer["computing_times"]["queue_ms"] >= 250
+        assert seen_limits[0] == 0  # the fast-path request
+        assert seen_limits[1] <= 1000 - 250 and seen_limits[1] >= 1
+
+
+def test_the_model_loads_once(make_client):
+    """The loader runs once per app, in the lifespan, however many requests follow."""
+    calls = []
+
+    def loader(settings):
+        calls.append(settings.model_path)
+        return heuristic_loader()(settings)
+
+    with make_client(loader) as c:
+        for _ in range(3):
+            assert c.post("/allocate", json=allocate_body()).status_code == 200
+    assert len(calls) == 1
+
+
+def test_the_default_pipeline_isolates_routing(make_client):
+    """With isolate_routing (the default) LKH runs in child processes, one per concurrent solve,
+    and they are stopped when the app shuts down."""
+    with make_client(isolate_routing=True, solve_concurrency=2) as client:
+        tour_solver = client.app.state.engine._solver.tour_solver
+        assert type(tour_solver).__name__ == "IsolatedTourSolver"
+        assert len(tour_solver.worker_pids) == 2
+        assert client.post("/allocate", json=allocate_body(30, 2)).status_code == 200
+        children = list(tour_solver._workers)
+    assert all(worker.process is None for worker in children)

@@ -1,0 +1,89 @@
+"""A Python client generated from the committed spec talks to a real server."""
+
+from __future__ import annotations
+
+import importlib
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from .helpers import REPO
+
+PACKAGE = "gnpn_generated_client"
+
+
+@pytest.fixture(scope="module")
+def generated(tmp_path_factory):
+    """openapi-python-client's package for openapi/openapi.json, importable for this module."""
+    generator = Path(sys.executable).with_name("openapi-python-client")
+    if not generator.exists():
+        generator = shutil.which("openapi-python-client")
+    assert generator, "openapi-python-client is a dev dependency"
+    root = tmp_path_factory.mktemp("client")
+    config = root / "config.yml"
+    # No post hooks: formatting the generated code is not what this test is about.
+    config.write_text(f"post_hooks: []\npackage_name_override: {PACKAGE}\n")
+    subprocess.run(
+        [str(generator), "generate", "--path", str(REPO / "openapi" / "openapi.json"),
+         "--config", str(config), "--meta", "none", "--output-path", str(root / PACKAGE)],
+        check=True, capture_output=True, text=True, timeout=120,
+    )
+    sys.path.insert(0, str(root))
+    try:
+        yield importlib.import_module(PACKAGE)
+    finally:
+        sys.path.remove(str(root))
+        for name in [m for m in sys.modules if m.split(".")[0] == PACKAGE]:
+            del sys.modules[name]
+
+
+def test_allocate_through_the_generated_client(generated, server):
+    """allocate() returns a typed AllocateResponse with the contract's fields."""
+    allocate = importlib.import_module(f"{PACKAGE}.api.allocation.allocate")
+    models = importlib.import_module(f"{PACKAGE}.models")
+    client = generated.Client(base_url=server.url, raise_on_unexpected_status=True)
+    request = models.AllocateRequest(
+        robots=[models.Robot(id="r1", depot=[0.5, 0.5]), models.Robot(id="r2", depot=[0.5, 0.5])],
+        tasks=[models.Task(id=f"t{i}", location=[i / 10, 1 - i / 10]) for i in range(1, 6)],
+        options=models.AllocateOptions(time_limit_ms=0, seed=0),
+    )
+    response = allocate.sync_detailed(client=client, body=request)
+    assert response.status_code == 200
+    answer = response.parsed
+    assert isinstance(answer, models.AllocateResponse)
+    assert [r.robot_id for r in answer.routes] == ["r1", "r2"]
+    assert sorted(t for r in answer.routes for t in r.task_ids) == [f"t{i}" for i in range(1, 6)]
+    assert answer.summary.makespan == max(r.length for r in answer.routes)
+    assert answer.model.name == "gnpn" and len(answer.model.sha256) == 64
+    assert answer.computing_times.total_ms > 0
+
+
+def test_a_422_through_the_generated_clients_error_path(generated, server):
+    """An invalid request parses into the typed ProblemDetails with its field pointers."""
+    allocate = importlib.import_module(f"{PACKAGE}.api.allocation.allocate")
+    models = importlib.import_module(f"{PACKAGE}.models")
+    client = generated.Client(base_url=server.url, raise_on_unexpected_status=True)
+    request = models.AllocateRequest(
+        robots=[models.Robot(id="r1", depot=[0.0, 0.0])],
+        tasks=[models.Task(id="t1", location=[1.0, 2.0]), models.Task(id="t1", location=[2, 1])],
+    )
+    response = allocate.sync_detailed(client=client, body=request)
+    assert response.status_code == 422
+    problem = response.parsed
+    assert isinstance(problem, models.ProblemDetails)
+    assert problem.code == "invalid_input"
+    assert [(e.pointer, e.code) for e in problem.errors] == [("/tasks/1/id", "duplicate_id")]
+
+
+def test_readiness_and_models_through_the_generated_client(generated, server):
+    """The operational endpoints are typed too."""
+    readiness = importlib.import_module(f"{PACKAGE}.api.operations.readiness")
+    list_models = importlib.import_module(f"{PACKAGE}.api.operations.list_models")
+    client = generated.Client(base_url=server.url)
+    ready = readiness.sync(client=client)
+    served = list_models.sync(client=client)
+    assert ready.status == "ready" and ready.model.sha256 == served.models[0].sha256
+    assert served.models[0].card.additional_properties["format"] == "gnpn-checkpoint"

@@ -1,0 +1,94 @@
+"""The committed OpenAPI spec: no drift from the app, every status declared, problem+json."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from service.api import create_app
+from service.api.cli import spec_json
+
+from .helpers import REPO
+
+SPEC_PATH = REPO / "openapi" / "openapi.json"
+
+
+@pytest.fixture(scope="module")
+def spec() -> dict:
+    return json.loads(SPEC_PATH.read_text())
+
+
+def test_committed_spec_matches_the_app(spec):
+    """openapi/openapi.json is exactly what the app serves (regenerate with `make openapi`)."""
+    assert spec == create_app().openapi(), "openapi/openapi.json drifted: run `make openapi`"
+    assert SPEC_PATH.read_text() == spec_json(), "run `make openapi` (formatting differs)"
+
+
+def test_the_spec_does_not_depend_on_the_deployment(make_settings):
+    """Limits and the API key are settings, not schema: every deployment serves one spec."""
+    other = create_app(make_settings(max_tasks=3, api_key="k", max_time_limit_ms=1))
+    assert other.openapi() == create_app().openapi()
+
+
+EXPECTED_STATUSES = {
+    ("/allocate", "post"): ("allocate", {"200", "400", "401", "413", "415", "422", "500", "503"}),
+    ("/healthz", "get"): ("health", {"200"}),
+    ("/readyz", "get"): ("readiness", {"200", "503"}),
+    ("/models", "get"): ("listModels", {"200", "401", "503"}),
+    ("/metrics", "get"): ("metrics", {"200"}),
+}
+
+
+def test_every_operation_and_status_is_declared(spec):
+    """Explicit operationIds, and every status each route can answer is in the spec."""
+    found = {
+        (path, method): (operation["operationId"], set(operation["responses"]))
+        for path, operations in spec["paths"].items()
+        for method, operation in operations.items()
+    }
+    assert found == EXPECTED_STATUSES
+
+
+def test_errors_are_declared_as_problem_json(spec):
+    """Every 4xx/5xx response is application/problem+json with the ProblemDetails schema."""
+    for operations in spec["paths"].values():
+        for operation in operations.values():
+            for status, response in operation["responses"].items():
+                if int(status) >= 400:
+                    assert set(response["content"]) == {"application/problem+json"}
+                    schema = response["content"]["application/problem+json"]["schema"]
+                    assert schema == {"$ref": "#/components/schemas/ProblemDetails"}
+                    assert response["description"]
+    problem = spec["components"]["schemas"]["ProblemDetails"]
+    assert {"type", "title", "status", "detail", "code"} <= set(problem["required"]) | {"type"}
+    assert "errors" in problem["properties"]
+
+
+def test_contract_field_names_are_in_the_spec(spec):
+    """The field names clients code against (ARCHITECTURE.md) are all there."""
+    schemas = spec["components"]["schemas"]
+    props = {name: set(schema.get("properties", {})) for name, schema in schemas.items()}
+    assert {"robots", "tasks", "objective", "options"} <= props["AllocateRequest"]
+    assert {"id", "depot"} <= props["Robot"] and {"id", "location"} <= props["Task"]
+    assert {"time_limit_ms", "seed"} <= props["AllocateOptions"]
+    assert props["ObjectiveSpec"] == {"makespan_weight"}
+    assert {"routes", "summary", "model", "computing_times"} <= props["AllocateResponse"]
+    assert {"robot_id", "task_ids", "length"} <= props["Route"]
+    assert {"makespan", "total_length", "mean_length", "objective"} <= props["Summary"]
+    assert {"name", "version", "sha256"} <= props["ModelInfo"]
+    assert {"inference_ms", "routing_ms", "search_ms", "total_ms"} <= props["ComputingTimes"]
+
+
+def test_allocate_has_an_example_and_bearer_auth(spec):
+    """The request body carries the contract's example; protected routes declare Bearer auth."""
+    operation = spec["paths"]["/allocate"]["post"]
+    examples = operation["requestBody"]["content"]["application/json"]["examples"]
+    assert examples["two robots, one depot"]["value"]["robots"][0] == {
+        "id": "r1", "depot": [0.5, 0.5]
+    }
+    # {}: a deployment without GNPN_API_KEY needs no auth at all.
+    assert operation["security"] == [{"HTTPBearer": []}, {}]
+    assert spec["paths"]["/models"]["get"]["security"] == [{"HTTPBearer": []}, {}]
+    assert "security" not in spec["paths"]["/healthz"]["get"]
+    assert spec["components"]["securitySchemes"]["HTTPBearer"]["scheme"] == "bearer"

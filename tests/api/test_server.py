@@ -1,0 +1,86 @@
+"""Against a real ``gnpn serve`` (uvicorn) process on loopback."""
+
+from __future__ import annotations
+
+import signal
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+
+import httpx
+import pytest
+
+from .helpers import allocate_body, assert_problem, assert_valid_answer, running_server
+
+
+def test_a_real_server_allocates_and_explains_errors(server):
+    """Over real HTTP: a valid answer, a problem+json 422, request ids and JSON access lines."""
+    body = allocate_body(num_tasks=25, num_robots=3, seed=8, multi_depot=True)
+    response = httpx.post(server.url + "/allocate", json=body, headers={"X-Request-ID": "real-1"})
+    assert response.status_code == 200 and response.headers["x-request-id"] == "real-1"
+    assert_valid_answer(body, response.json())
+    bad = httpx.post(server.url + "/allocate", json={**body, "robots": []})
+    problem = assert_problem(bad, 422, "invalid_input")
+    assert problem["errors"][0]["pointer"] == "/robots"
+    deadline = time.monotonic() + 5
+    while time.monotonic() < deadline:  # the log line is written after the response
+        lines = [e for e in server.log_lines() if e.get("request_id") == "real-1"]
+        if lines:
+            break
+        time.sleep(0.05)
+    (line,) = lines
+    assert line["event"] == "request" and line["status"] == 200 and line["num_tasks"] == 25
+    assert line["timings_ms"]["total_ms"] > 0
+
+
+@pytest.mark.parametrize(
+    "options",
+    [{"time_limit_ms": 0}, {"time_limit_ms": 8000, "max_iterations": 25, "seed": 3}],
+    ids=["fast path", "refine with fixed iterations"],
+)
+def test_concurrent_identical_requests_get_the_lone_answer(server, options):
+    """Sixteen identical requests, eight at a time, all get exactly the answer sent alone."""
+    body = allocate_body(num_tasks=80, num_robots=4, seed=11, multi_depot=True)
+    body["options"].update(options)
+    with httpx.Client(base_url=server.url, timeout=60) as client:
+        alone = client.post("/allocate", json=body).json()
+
+        def one(_):
+            with httpx.Client(base_url=server.url, timeout=60) as own:
+                return own.post("/allocate", json=body).json()
+
+        with ThreadPoolExecutor(8) as pool:
+            answers = list(pool.map(one, range(16)))
+    assert_valid_answer(body, alone)
+    for answer in answers:
+        assert answer["routes"] == alone["routes"]
+        assert answer["summary"] == alone["summary"]
+
+
+def test_sigterm_finishes_in_flight_requests_then_exits_0(model_dir, tmp_path):
+    """SIGTERM: the running request completes with 200, new connections are refused, the
+    process exits with status 0."""
+    with running_server(model_dir, tmp_path) as server:
+        body = allocate_body(num_tasks=150, num_robots=4, seed=2, time_limit_ms=2000)
+        result = {}
+
+        def in_flight():
+            result["response"] = httpx.post(server.url + "/allocate", json=body, timeout=30)
+
+        thread = threading.Thread(target=in_flight)
+        thread.start()
+        time.sleep(0.5)  # the request is being solved (it refines for 2 s)
+        sent = time.monotonic()
+        server.process.send_signal(signal.SIGTERM)
+        time.sleep(0.3)
+        with pytest.raises(httpx.ConnectError):
+            httpx.get(server.url + "/healthz", timeout=2)
+        thread.join(30)
+        assert server.process.wait(timeout=30) == 0
+        response = result["response"]
+        assert response.status_code == 200
+        assert_valid_answer(body, response.json())
+        assert response.json()["computing_times"]["search_ms"] > 1000
+        assert time.monotonic() - sent < 10
+        messages = [e.get("message") for e in server.log_lines()]
+        assert "Application shutdown complete." in messages

@@ -1,0 +1,63 @@
+"""Tests of the benchmark's method keys: parsing, time limits and labels."""
+
+import pytest
+
+from service.bench.instances import catalogue
+from service.bench.methods import (
+    DEFAULT_METHODS,
+    MethodContext,
+    build_methods,
+    parse_method,
+    parse_methods,
+)
+
+
+def test_allocator_keys_parse_samples_and_refine():
+    """-bestK sets the samples, -refine the set's budget, -refineMS a fixed limit."""
+    best = parse_method("gnpn-best16")
+    assert (best.family, best.samples, best.refine) == ("gnpn", 16, False)
+    budget = parse_method("gnpn-refine")
+    assert budget.refine and budget.fixed_ms is None
+    fixed = parse_method("baseline-best4-refine300")
+    assert (fixed.family, fixed.samples, fixed.refine, fixed.fixed_ms) == ("baseline", 4, True, 300)
+
+
+def test_ortools_keys_scale_the_budget():
+    """ortools runs at T, ortools-10x at 10 T, ortoolsMS at a fixed limit."""
+    small, large = catalogue()["uniform-50x5"], catalogue()["uniform-1000x10"]
+    assert parse_method("ortools").time_limit_ms(small) == 1000
+    assert parse_method("ortools-10x").time_limit_ms(large) == 100_000
+    assert parse_method("ortools250").time_limit_ms(large) == 250
+    assert parse_method("gnpn").time_limit_ms(large) == 0
+    assert parse_method("gnpn-refine").time_limit_ms(large) == 10_000
+
+
+def test_labels_name_what_the_row_did():
+    """Labels spell out greedy, samples, the refine limit and OR-Tools' limit."""
+    assert parse_method("gnpn").label() == "gnPN greedy"
+    assert parse_method("gnpn-best16").label() == "gnPN, best of greedy + 16 samples"
+    assert parse_method("gnpn-refine").label(1000) == "gnPN + refine (1 s)"
+    assert parse_method("ortools-10x").label() == "OR-Tools (10×T)"
+    assert parse_method("untrained").label().startswith("untrained gnPN (random weights)")
+
+
+@pytest.mark.parametrize("key", ["gnpn-fast", "ortools-x", "lkh", "sweep-refine-best2"])
+def test_unknown_keys_are_refused(key):
+    """A typo in --methods is an error, not a silently missing row."""
+    with pytest.raises(ValueError, match="unknown method"):
+        parse_method(key)
+
+
+def test_default_methods_parse_and_deduplicate():
+    """Every default key parses, and a repeated key yields one row."""
+    assert [s.key for s in parse_methods(None)] == list(DEFAULT_METHODS)
+    assert [s.key for s in parse_methods("sweep, sweep,ortools")] == ["sweep", "ortools"]
+
+
+def test_model_methods_are_skipped_with_the_reason(tmp_path):
+    """Without a checkpoint the gnPN rows are skipped and say why; the others still run."""
+    specs = parse_methods("gnpn,untrained,sweep")
+    methods, skipped = build_methods(specs, MethodContext(model_path=tmp_path / "missing"))
+    assert [m.key for m in methods] == ["sweep"]
+    assert {key for key, _ in skipped} == {"gnpn", "untrained"}
+    assert all("missing" in reason or "not available" in reason for _, reason in skipped)

@@ -1,0 +1,128 @@
+"""The trainer: Algorithm 1 steps, logs, resumable state, export, and DDP scale-out."""
+
+import hashlib
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from service.core import Problem
+from service.core.normalize import normalize
+from service.core.objective import Objective
+from service.policy.checkpoint import load_policy
+from service.policy.network import PolicyConfig
+from service.training.rewards import RewardComputer
+from service.training.teacher import teacher_labels
+from service.training.trainer import TrainConfig, Trainer, paired_one_sided_p
+
+TINY = TrainConfig(
+    n_min=8, n_max=16, m_min=2, m_max=4, batch_size=3, samples=3, imitation_steps=3,
+    imitation_batch_size=4, rl_steps=4, eval_every=2, eval_instances=6, save_every=1000,
+    reward_workers=0, architecture=PolicyConfig(hidden_dim=16, num_layers=2, neighbours=4),
+)
+
+
+def _weights_digest(network) -> str:
+    digest = hashlib.sha256()
+    for key, value in sorted(network.state_dict().items()):
+        digest.update(key.encode() + value.numpy().tobytes())
+    return digest.hexdigest()
+
+
+def test_reward_is_the_objective_of_the_lkh_routed_allocation():
+    """Eq. 10 on LKH tours: two robots at one depot, one task each, known lengths."""
+    problem = Problem([[0, 0], [0, 0]], [[3, 4], [0, 1]])
+    costs = RewardComputer(Objective(0.9)).costs([problem], [np.array([[0, 1], [0, 0]])])[0]
+    # [0,1]: tours 10 and 2 -> 0.9*10 + 0.1*6 = 9.6 ; [0,0]: robot 0 does 3-4 and 0-1
+    both = 5 + np.hypot(3, 3) + 1
+    np.testing.assert_allclose(costs, [9.6, 0.9 * both + 0.1 * both / 2])
+
+
+def test_paired_test_flags_only_a_clearly_better_candidate():
+    """A consistent improvement is significant; noise around zero is not."""
+    rng = np.random.default_rng(0)
+    base = rng.uniform(2, 3, 64)
+    assert paired_one_sided_p(base - 0.05, base) < 1e-6
+    assert paired_one_sided_p(base + rng.normal(0, 0.05, 64), base) > 0.05
+
+
+def test_teacher_labels_follow_the_sweep_sectors_in_the_canonical_frame():
+    """With one depot, labels are equal-count sectors: each robot gets n/m tasks."""
+    angles = np.linspace(0, 2 * np.pi, 12, endpoint=False) + 0.1
+    tasks = np.c_[np.cos(angles), np.sin(angles)]
+    labels = teacher_labels(normalize(Problem([[0.0, 0.0]] * 3, tasks)))
+    assert sorted(np.bincount(labels, minlength=3)) == [4, 4, 4]
+    # Contiguous sectors: going round the circle the label changes exactly 3 times.
+    assert int((labels != np.roll(labels, 1)).sum()) == 3
+
+
+def test_training_logs_every_step_and_exports_a_loadable_checkpoint(tmp_path):
+    """A short run writes one JSONL line per step (both phases) and a strict checkpoint."""
+    trainer = Trainer(TINY, tmp_path / "run", quiet=True)
+    trainer.run()
+    log = (tmp_path / "run" / "log.jsonl").read_text()
+    records = [json.loads(line) for line in log.splitlines()]
+    assert [r["step"] for r in records] == list(range(1, 8))
+    assert {r["phase"] for r in records} == {"imitation", "reinforce"}
+    assert all(np.isfinite(r["loss"]) for r in records)
+    evaluated = [r for r in records if "p_value" in r]
+    assert [r["step"] for r in evaluated] == [4, 6]
+    card = trainer.export(tmp_path / "model", {"table": 1})
+    trainer.close()
+    policy = load_policy(tmp_path / "model")
+    assert policy.card["training"]["steps"] == 7 and card["evaluation"] == {"table": 1}
+    assert policy.card["training"]["hardware"]["cpu_count"] == os.cpu_count()
+
+
+def test_resumed_run_equals_an_uninterrupted_run(tmp_path):
+    """Stop after 5 steps, resume, finish: the weights equal those of one straight run."""
+    straight = Trainer(TINY, tmp_path / "a", quiet=True)
+    straight.run()
+    expected = _weights_digest(straight.network)
+    straight.close()
+    first = Trainer(TINY, tmp_path / "b", quiet=True)
+    first.run(until_step=5)
+    first.save_state()
+    first.close()
+    resumed = Trainer.resume(tmp_path / "b", quiet=True)
+    assert resumed.step == 5
+    resumed.run()
+    assert _weights_digest(resumed.network) == expected
+    resumed.close()
+
+
+def test_fixed_seed_reproduces_a_run(tmp_path):
+    """Two runs with the same seed end with identical weights."""
+    digests = []
+    for name in ("x", "y"):
+        trainer = Trainer(TINY, tmp_path / name, quiet=True)
+        trainer.run()
+        digests.append(_weights_digest(trainer.network))
+        trainer.close()
+    assert digests[0] == digests[1]
+
+
+@pytest.mark.timeout(240)
+def test_two_ddp_processes_hold_identical_weights(tmp_path):
+    """torchrun with 2 gloo processes: after a few steps both ranks hold the same weights."""
+    worker = Path(__file__).with_name("ddp_worker.py")
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(Path.cwd())}
+    result = subprocess.run(
+        [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2",
+         "--master_port", "29517", str(worker), str(tmp_path)],
+        capture_output=True, text=True, timeout=220, env=env,
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    rank0 = (tmp_path / "rank0.sha256").read_text()
+    rank1 = (tmp_path / "rank1.sha256").read_text()
+    assert rank0 == rank1
+    # And training moved them away from the shared initialization.
+    torch.manual_seed(TINY.seed)
+    from service.policy.network import PolicyNetwork
+
+    assert _weights_digest(PolicyNetwork(PolicyConfig(16, 2, 4))) != rank0
