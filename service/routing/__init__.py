@@ -1,6 +1,21 @@
-"""Routing: order each robot's tasks (one TSP per robot)."""
+"""Routing: order each robot's tasks (one TSP per robot).
 
+``LKHSolver`` (the serving solver, the only module that imports elkai), ``TwoOptSolver`` (the
+pure-numpy fallback) and ``IsolatedTourSolver`` (either of them in crash-isolated child
+processes) all follow the ``TourSolver`` protocol.
+"""
+
+from .isolated import IsolatedTourSolver
 from .lkh import LKHSolver
-from .protocol import TourSolver, closed_form_order, route_assignment
+from .numpy_tsp import TwoOptSolver
+from .protocol import EXACT_MAX_STOPS, TourSolver, closed_form_order, route_assignment
 
-__all__ = ["LKHSolver", "TourSolver", "closed_form_order", "route_assignment"]
+__all__ = [
+    "EXACT_MAX_STOPS",
+    "IsolatedTourSolver",
+    "LKHSolver",
+    "TourSolver",
+    "TwoOptSolver",
+    "closed_form_order",
+    "route_assignment",
+]

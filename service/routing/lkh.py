@@ -130,6 +130,14 @@ class LKHSolver:
         tiny = closed_form_order(depot, stops)
         if tiny is not None:
             return tiny
+        return self.native_order(depot, stops)
+
+    def native_order(self, depot: np.ndarray, stops: np.ndarray) -> np.ndarray:
+        """The order LKH finds, even for tours the closed form would solve (for tuning)."""
+        depot = np.asarray(depot, dtype=np.float64)
+        stops = np.asarray(stops, dtype=np.float64).reshape(-1, 2)
+        if len(stops) <= 2:  # LKH needs at least three nodes; every order is optimal
+            return np.arange(len(stops))
         nodes = np.concatenate([depot[None], stops])
         low = nodes.min(axis=0)
         extent = float((nodes.max(axis=0) - low).max())

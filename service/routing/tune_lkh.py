@@ -3,22 +3,29 @@
     python -m service.routing.tune_lkh [--instances 20] [--sizes 5 10 20 50 100 200]
 
 Every setting solves exactly the same tours (depot and stops uniform in the unit square, drawn
-from one seed per size), so the length column compares like with like. Lengths are shown as the
-gap in percent to LKH's shipped defaults (``LKHSolver.lkh_defaults()``); times are wall-clock
-CPU milliseconds per tour (``time.process_time``: LKH is single-threaded and the machine may be
-shared, so CPU time is steadier than wall time), the best of ``--repeats`` passes.
+from one seed per size), so the length column compares like with like. LKH itself is measured
+(``LKHSolver.native_order``), also on tours that ``LKHSolver.order`` solves by exact
+enumeration instead (up to ``EXACT_MAX_STOPS`` stops); that path gets its own last row.
+Lengths are shown as the gap in percent to LKH's shipped defaults (``LKHSolver.lkh_defaults()``);
+times are CPU milliseconds per tour (``time.process_time``: LKH is single-threaded and the
+machine may be shared, so CPU time is steadier than wall time), the best of ``--repeats``
+passes.
 """
 
 from __future__ import annotations
 
 import argparse
 import time
+from collections.abc import Callable
 from dataclasses import replace
 
 import numpy as np
 
 from ..core.solution import tour_length
 from .lkh import LKHSolver
+from .protocol import EXACT_MAX_STOPS, closed_form_order
+
+EXACT_ROW = f"exact enumeration (<= {EXACT_MAX_STOPS} stops)"
 
 #: Candidate settings: name -> LKHSolver keyword arguments on top of LKH's shipped defaults.
 SETTINGS: dict[str, dict] = {
@@ -53,14 +60,16 @@ def random_tours(size: int, count: int, seed: int) -> list[tuple[np.ndarray, np.
 
 
 def measure(
-    solver: LKHSolver, tours: list[tuple[np.ndarray, np.ndarray]], repeats: int
+    order: Callable[[np.ndarray, np.ndarray], np.ndarray],
+    tours: list[tuple[np.ndarray, np.ndarray]],
+    repeats: int,
 ) -> tuple[float, float]:
     """(mean tour length, best-of-``repeats`` CPU milliseconds per tour)."""
     best = np.inf
     lengths: list[float] = []
     for _ in range(repeats):
         start = time.process_time()
-        orders = solver.order_many(tours)
+        orders = [order(depot, stops) for depot, stops in tours]
         best = min(best, (time.process_time() - start) * 1e3 / len(tours))
         lengths = [
             tour_length(depot, stops[order])
@@ -87,7 +96,15 @@ def main(argv: list[str] | None = None) -> int:
             solver = LKHSolver()
         else:
             solver = replace(LKHSolver.lkh_defaults(), **overrides)
-        results[name] = {size: measure(solver, tours[size], args.repeats) for size in args.sizes}
+        results[name] = {
+            size: measure(solver.native_order, tours[size], args.repeats) for size in args.sizes
+        }
+    exact_sizes = [size for size in args.sizes if size <= EXACT_MAX_STOPS]
+    if exact_sizes:
+        names.append(EXACT_ROW)
+        results[EXACT_ROW] = {
+            size: measure(closed_form_order, tours[size], args.repeats) for size in exact_sizes
+        }
 
     reference = results["default"]
     width = max(len(name) for name in names)
@@ -98,11 +115,14 @@ def main(argv: list[str] | None = None) -> int:
         cells = []
         gaps = []
         for size in args.sizes:
+            if size not in results[name]:
+                cells.append("-")
+                continue
             length, ms = results[name][size]
             gap = 100.0 * (length / reference[size][0] - 1.0)
             gaps.append(gap)
             cells.append(f"{gap:+7.3f} |{ms:7.2f}")
-        ten = f"{10 * results[name][100][1]:9.1f}" if 100 in args.sizes else f"{'-':>9}"
+        ten = f"{10 * results[name][100][1]:9.1f}" if 100 in results[name] else f"{'-':>9}"
         print(f"{name:<{width}} {' '.join(f'{c:>16}' for c in cells)} {max(gaps):+9.3f} {ten}")
     print(f"default mean lengths: {', '.join(f'{reference[s][0]:.4f}' for s in args.sizes)}")
     return 0

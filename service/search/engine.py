@@ -20,7 +20,13 @@ import time
 
 import numpy as np
 
-from .moves import Candidates, NeighbourPairs, apply_move, neighbourhood
+from .moves import (
+    Candidates,
+    NeighbourPairs,
+    anywhere_relocations,
+    apply_move,
+    neighbourhood,
+)
 from .state import Geometry, SearchState
 from .tour import improve_route
 
@@ -35,6 +41,9 @@ class Engine:
         self.pairs = NeighbourPairs(neighbours)
         self.rng = rng
         self.moves_applied = 0
+        self.spots: list[np.ndarray] = []
+        self.anywhere = True
+        self.pair_rule = False
 
     # -- helpers ---------------------------------------------------------------------------
 
@@ -68,6 +77,8 @@ class Engine:
         tol = self._tolerance(state)
         old_pair = np.maximum(state.lengths[moves.route_a], state.lengths[moves.route_b])
         new_pair = np.maximum(moves.new_a, moves.new_b)
+        if self.pair_rule:
+            return (values < current - tol) | (new_pair < old_pair - tol)
         return (values < current - tol) | ((values <= current + tol) & (new_pair < old_pair - tol))
 
     def descend(self, state: SearchState, dirty: np.ndarray | None, deadline: float,
@@ -91,6 +102,8 @@ class Engine:
             sources = state.sequences[longest]
             x, y = self.pairs.forward(sources)
             moves = neighbourhood(state, x, y, sources, self.empty_routes(state))
+            if self.anywhere:
+                moves = Candidates.concatenate([moves, anywhere_relocations(state, sources)])
             good = np.flatnonzero(self.improving(state, moves)) if len(moves) else []
             if len(good):
                 moves = moves.take(good)
@@ -155,6 +168,7 @@ class Engine:
         nearest = nearest[np.argsort(distance[nearest], kind="stable")]
         touched = np.zeros(m, dtype=bool)
         removed: list[np.ndarray] = []
+        self.spots = []
         total = 0
         if rng.random() < 0.5:
             # strings: one per route that passes near the seed
@@ -171,6 +185,7 @@ class Engine:
                 low, high = max(0, where - length + 1), min(where, size - length)
                 start = int(rng.integers(low, high + 1))
                 removed.append(sequence[start : start + length])
+                self.spots.append(sequence[max(start - 1, 0) : start + length + 1])
                 state.set_route(robot, np.concatenate([sequence[:start],
                                                        sequence[start + length :]]))
                 touched[robot] = True
@@ -179,6 +194,8 @@ class Engine:
             chosen = nearest[:count]
             chosen = chosen[state.route_of[chosen] >= 0]
             removed.append(chosen)
+            self.spots.append(state.predecessor[chosen])
+            self.spots.append(state.successor[chosen])
             robots = np.unique(state.route_of[chosen])
             keep = np.ones(n + m, dtype=bool)
             keep[chosen] = False
@@ -190,9 +207,23 @@ class Engine:
         state.unroute(tasks)
         return tasks, touched
 
+    def polish_touched(self, state: SearchState, touched: np.ndarray, spots: np.ndarray,
+                       deadline: float) -> None:
+        """2-opt / or-opt of the touched routes; long ones only around ``spots`` (tasks next
+        to which something was removed or inserted)."""
+        n = state.num_tasks
+        spots = spots[(spots < n)]
+        spots = spots[state.route_of[spots] >= 0]
+        owner = state.route_of[spots]
+        for robot in np.flatnonzero(touched).tolist():
+            focus = state.position[spots[owner == robot]]
+            self.polish(state, robot, state.sequences[robot], deadline,
+                        focus if len(focus) else None)
+
     def recreate(self, state: SearchState, tasks: np.ndarray, touched: np.ndarray,
-                 blink: float) -> None:
-        """Insert ``tasks`` one by one where the objective grows least."""
+                 blink: float) -> np.ndarray:
+        """Insert ``tasks`` one by one where the score grows least; returns the tasks next to
+        which something changed (for ``polish_touched``)."""
         d = self.geometry.distance
         for task in tasks.tolist():
             nodes = np.flatnonzero(state.route_of >= 0)  # routed tasks and every depot
@@ -210,6 +241,7 @@ class Engine:
             cut = int(state.position[node])
             state.set_route(robot, np.concatenate([sequence[:cut], [task], sequence[cut:]]))
             touched[robot] = True
+        return np.concatenate(self.spots + [tasks]) if self.spots else tasks
 
     def order_for_insertion(self, state: SearchState, tasks: np.ndarray) -> np.ndarray:
         """Random, farthest-from-depot first, or nearest first (SISR's sort orders)."""

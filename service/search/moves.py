@@ -251,6 +251,46 @@ def neighbourhood(
     return Candidates.concatenate(parts)
 
 
+#: Cap on (task x insertion position) pairs scored at once by ``anywhere_relocations``.
+ANYWHERE_CELLS = 400_000
+
+
+def anywhere_relocations(state: SearchState, sources: np.ndarray) -> Candidates:
+    """Each source task's cheapest insertion into every other route, wherever it is.
+
+    Granular lists only see routes next door; under a min-max objective the route with room
+    to spare is often farther away, and a detour that relieves the longest route still pays.
+    Returns one candidate per (source task, other route).
+    """
+    d = state.geometry.distance
+    n, m = state.num_tasks, state.num_robots
+    routed = np.flatnonzero(state.route_of >= 0)
+    owner = state.route_of[routed]
+    order = np.argsort(owner, kind="stable")
+    nodes, owner = routed[order], owner[order]
+    bounds = np.searchsorted(owner, np.arange(m + 1))
+    after = state.successor[nodes]
+    base = d(nodes, after)
+    if len(sources) * len(nodes) > ANYWHERE_CELLS:  # keep memory and time bounded
+        sources = sources[: max(1, ANYWHERE_CELLS // len(nodes))]
+    cost = d(sources[:, None], nodes[None, :]) + d(sources[:, None], after[None, :]) - base
+    source_route = state.route_of[sources]
+    firsts, anchors = [], []
+    for robot in range(m):
+        low, high = bounds[robot], bounds[robot + 1]
+        if low == high:
+            continue
+        best = low + np.argmin(cost[:, low:high], axis=1)
+        other = source_route != robot
+        firsts.append(sources[other])
+        anchors.append(nodes[best[other]])
+    if not firsts:
+        return Candidates.concatenate([])
+    first = np.concatenate(firsts)
+    return segment_candidates(state, first, first, np.concatenate(anchors),
+                              np.zeros(len(first), dtype=bool))
+
+
 def apply_move(state: SearchState, kind: int, first: int, last: int, anchor: int, flag: int):
     """New task sequences of the two routes a move changes and where they changed:
     ``(route_a, seq_a, spots_a, route_b, seq_b, spots_b)`` (spots: 1-based positions next to

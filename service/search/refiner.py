@@ -62,7 +62,8 @@ class LocalSearchRefiner:
     lkh_share: float = 0.35  # LKH time of phase 2 at most this share of the time spent
     final_share: float = 0.25  # time reserved at most for the final LKH pass
     safety_s: float = 0.004  # stop this long before the deadline
-    power: float | None = None  # search on a power-norm surrogate of the makespan (None: off)
+    target_gap: float | None = None  # search for total length under makespan (1 - gap) * best
+    penalty: float = 5.0  # per unit of a route's excess over that target
 
     def __post_init__(self) -> None:
         if self.neighbours < 1 or self.max_starts < 1 or self.min_removed < 1:
@@ -138,7 +139,7 @@ class _Run:
         phase_one_end = self.began + options.start_share * (self.stop - self.began)
         states = []
         for start in starts[: options.max_starts]:
-            state = SearchState(self.geometry, self.objective, start, options.power)
+            state = SearchState(self.geometry, self.objective, start)
             # the starts are LKH-routed already: remember their tours
             for robot, seq in enumerate(state.sequences):
                 self.pool.cache.setdefault(self.pool.key(robot, seq), seq)
@@ -197,10 +198,9 @@ class _Run:
             candidate = current.copy()
             removed, touched = engine.ruin(candidate, int(rng.integers(low, high + 1)),
                                            options.max_string)
-            engine.recreate(candidate, engine.order_for_insertion(candidate, removed), touched,
-                            options.blink)
-            for robot in np.flatnonzero(touched).tolist():
-                engine.polish(candidate, robot, candidate.sequences[robot], self.stop)
+            spots = engine.recreate(candidate, engine.order_for_insertion(candidate, removed),
+                                    touched, options.blink)
+            engine.polish_touched(candidate, touched, spots, self.stop)
             engine.descend(candidate, touched, self.stop)
             if candidate.key() < best.key():
                 self.stats.improvements += 1

@@ -85,11 +85,11 @@ class Geometry:
 class SearchState:
     """Routes of one solution with cached per-node values; see the module docstring."""
 
-    def __init__(self, geometry: Geometry, objective: Objective, solution: Solution,
-                 power: float | None = None) -> None:
+    def __init__(self, geometry: Geometry, objective: Objective, solution: Solution) -> None:
         self.geometry = geometry
         self.objective = objective
-        self.power = power
+        self.target: float | None = None
+        self.penalty = 0.0
         n, m = geometry.num_tasks, geometry.num_robots
         self.num_tasks, self.num_robots = n, m
         size = n + m
@@ -174,45 +174,49 @@ class SearchState:
         return indices, values
 
     def score(self) -> float:
-        """What the search minimises: the objective with the makespan replaced by the
-        ``power``-norm of the lengths (None: the objective itself).
-
-        A large-power norm is close to the max but, unlike it, rewards shortening the
-        second-longest route, which is how the longest one gets relief later: the min-max
-        objective alone is flat for every move that does not touch the longest route.
-        """
-        if self.power is None:
+        """What the search minimises (see ``set_target``): the objective, or the total length
+        plus a penalty on every route's excess over the target."""
+        if self.target is None:
             return self.value()
-        return float(self.scores_after(np.arange(1), self.lengths[:1])[0])
+        return float(self.lengths.sum() + self.penalty * self._excess(self.lengths).sum())
+
+    def set_target(self, target: float | None, penalty: float = 0.0) -> None:
+        """Search for the shortest total length with every route at most ``target``, routes
+        above it paying ``penalty`` per unit of excess (None: the objective itself).
+
+        The min-max objective is flat for every move that does not touch the longest route,
+        and when several routes tie for the longest, for every single move; a descent stalls
+        there with a poor total. Asking instead for the least total under a makespan just
+        below the best one found (a distance-constrained routing problem, with the
+        constraint relaxed into a penalty) rewards every move that saves length or relieves
+        any route that is too long, and each feasible answer is a new best makespan.
+        """
+        self.target = target
+        self.penalty = penalty
+
+    def _excess(self, lengths):
+        return np.maximum(lengths - self.target, 0.0)
 
     def scores_after(self, route, new_length) -> np.ndarray:
         """``score`` after one route takes a new length (arrays: one entry per candidate)."""
         lengths = self.lengths
-        w = self.objective.makespan_weight
-        total = lengths.sum() - lengths[route] + new_length
-        if self.power is None:
+        if self.target is None:
+            w = self.objective.makespan_weight
+            total = lengths.sum() - lengths[route] + new_length
             others = np.where(np.argmax(lengths) == route, _second(lengths), lengths.max())
             return w * np.maximum(others, new_length) + (1.0 - w) * total / self.num_robots
-        scale = max(float(lengths.max()), 1e-300)
-        powered = (lengths / scale) ** self.power
-        combined = powered.sum() - powered[route] + (new_length / scale) ** self.power
-        norm = scale * np.maximum(combined, 0.0) ** (1.0 / self.power)
-        return w * norm + (1.0 - w) * total / self.num_robots
+        old = lengths[route] + self.penalty * self._excess(lengths[route])
+        return self.score() - old + new_length + self.penalty * self._excess(new_length)
 
     def pair_scores(self, route_a, route_b, new_a, new_b) -> np.ndarray:
         """``score`` after routes a and b (distinct) take lengths new_a and new_b."""
-        if self.power is None:
+        if self.target is None:
             return self.pair_values(route_a, route_b, new_a, new_b)
-        lengths = self.lengths
-        scale = max(float(lengths.max()), 1e-300)
-        p = self.power
-        powered = (lengths / scale) ** p
-        rest = powered.sum() - powered[route_a] - powered[route_b]
-        combined = rest + (new_a / scale) ** p + (new_b / scale) ** p
-        norm = scale * np.maximum(combined, 0.0) ** (1.0 / p)
-        total = lengths.sum() - lengths[route_a] - lengths[route_b] + new_a + new_b
-        w = self.objective.makespan_weight
-        return w * norm + (1.0 - w) * total / self.num_robots
+        lengths, penalty = self.lengths, self.penalty
+        old = (lengths[route_a] + lengths[route_b]
+               + penalty * (self._excess(lengths[route_a]) + self._excess(lengths[route_b])))
+        new = new_a + new_b + penalty * (self._excess(new_a) + self._excess(new_b))
+        return self.score() - old + new
 
     def pair_values(self, route_a, route_b, new_a, new_b) -> np.ndarray:
         """Objective after routes ``route_a`` and ``route_b`` (distinct) take lengths ``new_a``

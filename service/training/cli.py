@@ -65,6 +65,9 @@ def _add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--export", default=None, help="write the served checkpoint here")
     parser.add_argument("--export-only", action="store_true", help="no training, just export")
     parser.add_argument("--quiet", action="store_true")
+    parser.add_argument("--init-from", default=None, help="start from this checkpoint's weights")
+    parser.add_argument("--teacher-dataset", dest="teacher_dataset", default=None,
+                        help="imitate search-refined allocations from this .npz")
     for field in dataclasses.fields(TrainConfig):
         if field.type in ("int", "float", "int | None") and field.name != "architecture":
             kind = float if field.type == "float" else int
@@ -87,6 +90,8 @@ def run(args: argparse.Namespace) -> int:
         if (run_dir / "state.json").exists():
             raise SystemExit(f"{run_dir} already holds a run: pass --resume or another --run-dir")
         trainer = Trainer(TrainConfig(**overrides), run_dir, quiet=args.quiet)
+        if args.init_from:
+            trainer.initialize_from(args.init_from)
         run_dir.mkdir(parents=True, exist_ok=True)
         (run_dir / "config.json").write_text(json.dumps(trainer.config.to_dict(), indent=2))
     try:

@@ -44,7 +44,7 @@ from ..policy.decoding import greedy, sample
 from ..policy.features import build_batch
 from ..policy.network import PolicyConfig, PolicyNetwork
 from .rewards import RewardComputer
-from .teacher import teacher_labels
+from .teacher import load_refined_dataset, teacher_labels
 
 FLEETS = (Fleet.SINGLE, Fleet.MULTI, Fleet.MIXED)
 
@@ -73,6 +73,9 @@ class TrainConfig:
     save_every: int = 100
     reward_workers: int = 2
     lkh_max_trials: int | None = None  # None: the serving LKH settings
+    # Imitation teacher: "" = the sweep / nearest-depot allocator on freshly drawn instances;
+    # otherwise an .npz of search-refined allocations (service.training.teacher).
+    teacher_dataset: str = ""
     architecture: PolicyConfig = field(default_factory=PolicyConfig)
 
     def to_dict(self) -> dict:
@@ -164,7 +167,9 @@ class Trainer:
         self.eval_problems = evaluation_set(config)
         self.eval_graphs = [normalize(p) for p in self.eval_problems]
         self._baseline_eval: np.ndarray | None = None
-        self.history: list[dict] = []
+        self.teacher_items = (
+            load_refined_dataset(config.teacher_dataset) if config.teacher_dataset else None
+        )
 
     # ---------------------------------------------------------------- evaluation
     def evaluate(self, network: PolicyNetwork) -> np.ndarray:
@@ -193,9 +198,14 @@ class Trainer:
 
     # ---------------------------------------------------------------- steps
     def imitation_step(self) -> dict:
-        problems = draw_instances(self.rng, self.config, self.config.imitation_batch_size)
-        graphs = [normalize(p) for p in problems]
-        labels = torch.from_numpy(np.concatenate([teacher_labels(g) for g in graphs]))
+        size = self.config.imitation_batch_size
+        if self.teacher_items is not None:
+            picked = self.rng.choice(len(self.teacher_items), size=size, replace=False)
+            graphs = [normalize(self.teacher_items[i][0]) for i in picked]
+            labels = torch.from_numpy(np.concatenate([self.teacher_items[i][1] for i in picked]))
+        else:
+            graphs = [normalize(p) for p in draw_instances(self.rng, self.config, size)]
+            labels = torch.from_numpy(np.concatenate([teacher_labels(g) for g in graphs]))
         log_probs = self.model(build_batch(graphs, self.network.config.neighbours))
         loss = torch.nn.functional.nll_loss(log_probs, labels)
         self._apply(loss)
@@ -276,6 +286,16 @@ class Trainer:
                 if self.rank == 0 and (self.step % config.save_every == 0 or self.step == end):
                     self.save_state()
         bar.close()
+
+    def initialize_from(self, directory: str | Path) -> None:
+        """Start from a served checkpoint's weights (e.g. to fine-tune it further)."""
+        from ..policy.checkpoint import load_network
+
+        network, _ = load_network(directory)
+        if network.config != self.network.config:
+            raise ValueError("the checkpoint's architecture differs from the run's")
+        self.network.load_state_dict(network.state_dict())
+        self.baseline.load_state_dict(network.state_dict())
 
     # ---------------------------------------------------------------- persistence
     def save_state(self) -> None:

@@ -54,6 +54,7 @@ def fuzz_server(model_dir, tmp_path_factory):
 @settings(
     max_examples=MAX_EXAMPLES,
     deadline=None,
+    derandomize=True,  # the same examples on every CI run: a failure reproduces
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much,
                            HealthCheck.function_scoped_fixture],
 )

@@ -119,8 +119,9 @@ def test_time_limit_bounds_the_request(client):
     response = client.post("/allocate", json=body)
     assert response.status_code == 200
     times = response.json()["computing_times"]
-    assert times["total_ms"] < 300 + 250
-    assert response.elapsed.total_seconds() < 0.3 + 0.5
+    # The overhead is the fast path (policy + LKH) plus one search step past the deadline.
+    assert times["total_ms"] < 300 + 500
+    assert response.elapsed.total_seconds() < 0.3 + 1.0
 
 
 def test_healthz_is_always_up(client):

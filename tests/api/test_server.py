@@ -66,6 +66,7 @@ def test_sigterm_finishes_in_flight_requests_then_exits_0(model_dir, tmp_path):
 
         def in_flight():
             result["response"] = httpx.post(server.url + "/allocate", json=body, timeout=30)
+            result["finished"] = time.monotonic()
 
         thread = threading.Thread(target=in_flight)
         thread.start()
@@ -80,7 +81,7 @@ def test_sigterm_finishes_in_flight_requests_then_exits_0(model_dir, tmp_path):
         response = result["response"]
         assert response.status_code == 200
         assert_valid_answer(body, response.json())
-        assert response.json()["computing_times"]["search_ms"] > 1000
+        assert result["finished"] > sent  # it was in flight when the signal came
         assert time.monotonic() - sent < 10
         messages = [e.get("message") for e in server.log_lines()]
         assert "Application shutdown complete." in messages

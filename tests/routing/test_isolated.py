@@ -7,7 +7,7 @@ import time
 import numpy as np
 import pytest
 
-from service.core import Problem, RoutingError
+from service.core import InvalidParameterError, Problem, RoutingError
 from service.routing.faults import DEFAULT_TRIGGER, FaultyTourSolver
 from service.routing.isolated import IsolatedTourSolver, pack_tours, unpack_tours
 from service.routing.lkh import LKHSolver
@@ -151,6 +151,14 @@ def test_concurrent_requests_get_their_own_answers(segfaulting):
     assert len(segfaulting.worker_pids) == 2
 
 
+def test_a_configured_solver_instance_is_used_as_is():
+    """Passing an LKHSolver instance runs exactly that configuration in the child."""
+    configured = LKHSolver(max_trials=3, initial_period=3, seed=99)
+    tours = _tours(10, sizes=(40, 80))
+    with IsolatedTourSolver(configured, timeout_s=10.0) as solver:
+        _assert_same_orders(solver.order_many(tours), configured.order_many(tours))
+
+
 def test_closed_solver_refuses_work():
     """After close() the workers are gone and a call is a RoutingError."""
     solver = IsolatedTourSolver(LKHSolver, timeout_s=10.0)
@@ -178,7 +186,14 @@ def test_messages_round_trip():
 )
 def test_invalid_settings_are_rejected(arguments):
     """Timeout and pool size must be positive, the start method must exist."""
-    from service.core import InvalidParameterError
-
     with pytest.raises(InvalidParameterError):
         IsolatedTourSolver(LKHSolver, **{"timeout_s": 1.0, **arguments})
+
+
+def test_fault_injection_only_fires_on_its_trigger():
+    """FaultyTourSolver is plain LKH on every other depot, and checks its mode."""
+    faulty = FaultyTourSolver(mode="segfault")
+    tours = _tours(11)
+    _assert_same_orders(faulty.order_many(tours), LKHSolver().order_many(tours))
+    with pytest.raises(ValueError, match="mode"):
+        FaultyTourSolver(mode="explode")

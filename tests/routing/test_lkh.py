@@ -108,3 +108,15 @@ def test_different_seeds_are_still_valid_tours():
     for seed in (1, 2, 3):
         order = LKHSolver(seed=seed).order(depot, stops)
         assert tour_length(depot, stops[order]) == pytest.approx(optimum, rel=1e-9)
+
+
+def test_native_order_solves_tiny_tours_with_lkh_too():
+    """native_order (LKH without the closed form) finds the same optimum on 3-6 stops."""
+    rng = np.random.default_rng(12)
+    for k in (3, 4, 5, 6):
+        depot, stops = rng.random(2), rng.random((k, 2))
+        order = LKHSolver().native_order(depot, stops)
+        assert sorted(order.tolist()) == list(range(k))
+        assert tour_length(depot, stops[order]) == pytest.approx(
+            held_karp_length(depot, stops), rel=1e-9
+        )

@@ -1,0 +1,171 @@
+"""``gnpn solve``: request files and mTSPLib instances in, tours and lengths out."""
+
+import io
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from service.cli import main
+from service.core import mtsplib_best_known
+
+ROOT = Path(__file__).resolve().parent.parent
+EXAMPLES = sorted((ROOT / "examples").glob("*.json"))
+
+
+def _solve_json(capsys, *argv):
+    assert main(["solve", *argv, "--json"]) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def _check_response(request, response):
+    """Every robot has a route in request order, every task is visited once, lengths add up."""
+    robots = {robot["id"]: robot["depot"] for robot in request["robots"]}
+    locations = {task["id"]: task["location"] for task in request["tasks"]}
+    assert [route["robot_id"] for route in response["routes"]] == list(robots)
+    visited = [task for route in response["routes"] for task in route["task_ids"]]
+    assert sorted(visited) == sorted(locations)
+    lengths = []
+    for route in response["routes"]:
+        depot = robots[route["robot_id"]]
+        path = np.array([depot, *[locations[t] for t in route["task_ids"]], depot], dtype=float)
+        lengths.append(np.hypot(*np.diff(path, axis=0).T).sum())
+        assert route["length"] == pytest.approx(lengths[-1], rel=1e-12)
+    summary = response["summary"]
+    assert summary["makespan"] == pytest.approx(max(lengths))
+    assert summary["total_length"] == pytest.approx(sum(lengths))
+    assert summary["mean_length"] == pytest.approx(sum(lengths) / len(lengths))
+    weight = request.get("objective", {}).get("makespan_weight", 0.9)
+    expected = weight * max(lengths) + (1 - weight) * sum(lengths) / len(lengths)
+    assert summary["objective"] == pytest.approx(expected)
+    return lengths
+
+
+def test_three_bundled_examples_exist():
+    """A single-depot, a multi-depot and a mixed-fleet example, each of 12-30 tasks."""
+    names = [path.name for path in EXAMPLES]
+    assert names == ["mixed_fleet.json", "multi_depot.json", "single_depot.json"]
+    for path in EXAMPLES:
+        request = json.loads(path.read_text())
+        assert 12 <= len(request["tasks"]) <= 30
+        depots = {tuple(robot["depot"]) for robot in request["robots"]}
+        kind = path.stem
+        if kind == "single_depot":
+            assert len(depots) == 1
+        elif kind == "multi_depot":
+            assert len(depots) == len(request["robots"])
+        else:
+            assert 1 < len(depots) < len(request["robots"])
+
+
+@pytest.mark.parametrize("path", EXAMPLES, ids=[p.stem for p in EXAMPLES])
+def test_examples_solve_to_valid_responses(capsys, path):
+    """Each example, with the sweep allocator, gives a response of the service's shape."""
+    response = _solve_json(capsys, str(path), "--allocator", "sweep")
+    _check_response(json.loads(path.read_text()), response)
+    assert response["model"]["name"] == "sweep"
+    assert set(response["computing_times"]) >= {"inference_ms", "routing_ms", "total_ms"}
+    assert response["computing_times"]["search_ms"] < 5.0  # time_limit_ms = 0: no search
+
+
+@pytest.mark.parametrize("path", EXAMPLES, ids=[p.stem for p in EXAMPLES])
+def test_text_output_lists_each_robots_tour(capsys, path):
+    """Without --json: one line per robot with its tasks in order and its length, then makespan."""
+    assert main(["solve", str(path), "--allocator", "baseline"]) == 0
+    out = capsys.readouterr().out
+    request = json.loads(path.read_text())
+    for robot in request["robots"]:
+        assert f"  {robot['id']} " in out
+    for task in request["tasks"]:
+        assert out.count(f" {task['id']} ") == 1
+    assert "makespan " in out
+
+
+def test_mtsplib_eil51_with_five_robots(capsys):
+    """eil51, m = 5, sweep: a valid solution whose max tour is above the bound, near best known."""
+    response = _solve_json(capsys, "--mtsplib", "eil51", "--robots", "5", "--allocator", "sweep")
+    assert len(response["routes"]) == 5
+    ids = [task for route in response["routes"] for task in route["task_ids"]]
+    visited = sorted(int(task.removeprefix("node-")) for task in ids)
+    assert visited == list(range(2, 52))  # TSPLIB nodes 2..51; node 1 is the depot
+    known = mtsplib_best_known()["eil51"]
+    makespan = response["summary"]["makespan"]
+    assert known["lower_bound"] <= makespan <= 1.25 * known["best_known"]
+    assert makespan == pytest.approx(max(r["length"] for r in response["routes"]))
+
+
+def test_mtsplib_text_output_prints_the_makespan(capsys):
+    """The human-readable output ends with the max-tour length."""
+    assert main(["solve", "--mtsplib", "eil51", "--robots", "5", "--allocator", "sweep"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("5 robots, 50 tasks, allocator sweep")
+    assert "robot-5" in out and "node-51" in out
+    assert float(out.split("makespan ")[1].split()[0]) > 112.07
+
+
+def test_time_limit_runs_the_search_and_does_not_worsen(capsys):
+    """--time-limit > 0 refines the allocation: the objective is no worse than the fast path."""
+    example = str(ROOT / "examples" / "mixed_fleet.json")
+    fast = _solve_json(capsys, example, "--allocator", "baseline")
+    refined = _solve_json(capsys, example, "--allocator", "baseline", "--time-limit", "200")
+    _check_response(json.loads(Path(example).read_text()), refined)
+    assert refined["summary"]["objective"] <= fast["summary"]["objective"] + 1e-9
+
+
+def _solve_stdin(monkeypatch, body: str) -> int:
+    monkeypatch.setattr(sys, "stdin", io.StringIO(body))
+    return main(["solve", "-", "--allocator", "sweep"])
+
+
+def test_request_from_stdin(monkeypatch, capsys):
+    """``gnpn solve -`` reads the request from standard input."""
+    body = (ROOT / "examples" / "multi_depot.json").read_text()
+    assert _solve_stdin(monkeypatch, body) == 0
+    assert "amr-north" in capsys.readouterr().out
+
+
+def test_invalid_request_names_the_field(monkeypatch, capsys):
+    """A request the service would reject is rejected here too (exit 2), with its pointer."""
+    duplicate = {
+        "robots": [{"id": "r1", "depot": [0, 0]}],
+        "tasks": [{"id": "t1", "location": [1, 1]}, {"id": "t1", "location": [2, 2]}],
+    }
+    assert _solve_stdin(monkeypatch, json.dumps(duplicate)) == 2
+    assert "/tasks/1/id: duplicate id" in capsys.readouterr().err
+    bad = '{"robots": [{"id": "r1", "depot": [0, "x"]}], "tasks": [], "extra": 1}'
+    assert _solve_stdin(monkeypatch, bad) == 2
+    err = capsys.readouterr().err
+    assert "/robots/0/depot/1" in err and "/extra" in err
+    assert _solve_stdin(monkeypatch, "{not json") == 2
+    assert "invalid request in stdin" in capsys.readouterr().err
+
+
+def test_missing_file_is_an_error(capsys):
+    """A file that cannot be read: exit 2 and a message, no traceback."""
+    missing = ROOT / "examples" / "no-such-request.json"
+    assert main(["solve", str(missing), "--allocator", "sweep"]) == 2
+    assert "cannot read" in capsys.readouterr().err
+
+
+def test_missing_model_is_reported(capsys):
+    """--allocator gnpn with a checkpoint directory that does not exist: exit 3, the reason."""
+    example = str(ROOT / "examples" / "single_depot.json")
+    assert main(["solve", example, "--model", str(ROOT / "model_store" / "no-such-model")]) == 3
+    assert "model_unavailable" in capsys.readouterr().err
+
+
+def test_sweep_solve_does_not_load_torch():
+    """``gnpn solve --allocator sweep`` never imports torch (a fresh interpreter checks)."""
+    code = (
+        "import sys; from service.cli import main; "
+        "assert main(['solve', '--mtsplib', 'eil51', '--allocator', 'sweep']) == 0; "
+        "assert 'torch' not in sys.modules, 'torch was imported'"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120
+    )
+    assert done.returncode == 0, done.stderr
+    assert "makespan" in done.stdout
