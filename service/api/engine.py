@@ -41,8 +41,12 @@ SolverLoader = Callable[[ApiSettings], Solver]
 
 # One robot and six tasks: more than the three stops that routing solves in closed form, so
 # the probe really goes through the policy and the native LKH solver.
+# One robot and 8 tasks: tours of up to 6 stops are solved by enumeration, so the probe needs
+# more stops than that to exercise the native LKH solver itself.
 _PROBE_PROBLEM = Problem(
-    [[0.0, 0.0]], [[1.0, 0.0], [2.0, 1.0], [1.0, 2.0], [-1.0, 2.0], [-2.0, 1.0], [-1.0, 0.0]]
+    [[0.0, 0.0]],
+    [[1.0, 0.0], [2.0, 1.0], [1.0, 2.0], [-1.0, 2.0], [-2.0, 1.0], [-1.0, 0.0], [0.5, 3.0],
+     [-0.5, 3.0]],
 )
 
 

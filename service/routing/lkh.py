@@ -14,9 +14,11 @@ Speed. LKH's own defaults are tuned for one large instance, not for thousands of
 tours. Most of its time goes into the subgradient ascent (at least 100 iterations of a minimum
 1-tree whatever N is, over 50 ascent candidates per node) and into MAX_TRIALS = N trials. The
 defaults below come from ``python -m service.routing.tune_lkh`` (the same tours for every
-setting): MAX_TRIALS = 10, INITIAL_PERIOD = 10, ASCENT_CANDIDATES = 20 and a greedy initial
-tour keep the mean tour length within 0.03 % of LKH's defaults on 10-200 stop tours at 4x
-(100 stops) to 7x (200 stops) less CPU time. SUBGRADIENT = NO is faster still but costs about
+setting): MAX_TRIALS = 5, INITIAL_PERIOD = 10, ASCENT_CANDIDATES = 20 and a greedy initial
+tour keep the mean tour length within 0.03 % of LKH's defaults on 10-200 stop tours at 5x
+(100 stops) to 8x (200 stops) less CPU time (on 500-stop tours: 0.2 % longer, 16x faster).
+MAX_TRIALS = 1 or 3 save another 8-15 % at 100 stops but lose up to 0.08 % at 200 stops;
+5 keeps a 4x margin under a 0.1 % budget. SUBGRADIENT = NO is faster still but costs about
 0.2 % at 200 stops. Tours of up to ``EXACT_MAX_STOPS`` stops never reach LKH (exact
 enumeration is cheaper).
 """
@@ -54,7 +56,7 @@ class LKHSolver:
     """
 
     runs: int = 1
-    max_trials: int | None = 10  # LKH default: the number of nodes
+    max_trials: int | None = 5  # LKH default: the number of nodes
     initial_period: int | None = 10  # LKH default: max(N / 2, 100) ascent iterations
     subgradient: bool = True  # the ascent that turns alpha-nearness into good candidates
     max_candidates: int | None = None  # LKH default: 5 candidate edges per node

@@ -41,15 +41,23 @@ SETTINGS: dict[str, dict] = {
     "T10 P10": {"max_trials": 10, "initial_period": 10},
     "T10 SG=NO": {"max_trials": 10, "subgradient": False},
     "T10 P10 A20": {"max_trials": 10, "initial_period": 10, "ascent_candidates": 20},
-    "T5 P10 A20 GREEDY": {
-        "max_trials": 5, "initial_period": 10, "ascent_candidates": 20,
+    "T1 P10 A20 GREEDY": {
+        "max_trials": 1, "initial_period": 10, "ascent_candidates": 20,
+        "initial_tour_algorithm": "GREEDY",
+    },
+    "T3 P10 A20 GREEDY": {
+        "max_trials": 3, "initial_period": 10, "ascent_candidates": 20,
+        "initial_tour_algorithm": "GREEDY",
+    },
+    "T10 P10 A20 GREEDY": {
+        "max_trials": 10, "initial_period": 10, "ascent_candidates": 20,
         "initial_tour_algorithm": "GREEDY",
     },
     "T10 P10 A20 GREEDY DELAUNAY": {
         "max_trials": 10, "initial_period": 10, "ascent_candidates": 20,
         "initial_tour_algorithm": "GREEDY", "candidate_set_type": "DELAUNAY",
     },
-    # T10 P10 A20 GREEDY, the defaults shipped in LKHSolver:
+    # T5 P10 A20 GREEDY, the defaults shipped in LKHSolver:
     "tuned = LKHSolver()": None,
 }
 

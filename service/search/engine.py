@@ -32,6 +32,8 @@ from .tour import improve_route
 
 #: Improving moves applied per neighbourhood evaluation at most (on disjoint route pairs).
 MOVES_PER_PASS = 64
+#: Tasks whose moves one descent pass scores at most (whole routes, at least one route).
+DIRTY_TASKS = 600
 
 
 class Engine:
@@ -44,6 +46,7 @@ class Engine:
         self.spots: list[np.ndarray] = []
         self.anywhere = True
         self.pair_rule = False
+        self.pass_seconds = 0.0  # recent longest descent pass (decaying), to plan passes
 
     # -- helpers ---------------------------------------------------------------------------
 
@@ -96,50 +99,72 @@ class Engine:
             return
         dirty = np.ones(m, dtype=bool) if dirty is None else dirty.copy()
         for _ in range(max_passes):
-            if time.perf_counter() > deadline:
+            began = time.perf_counter()
+            # a pass is not interrupted: do not start one that would end past the deadline
+            if began + self.pass_seconds > deadline:
                 return
-            longest = int(np.argmax(state.lengths))
-            sources = state.sequences[longest]
-            x, y = self.pairs.forward(sources)
-            moves = neighbourhood(state, x, y, sources, self.empty_routes(state))
-            if self.anywhere:
-                moves = Candidates.concatenate([moves, anywhere_relocations(state, sources)])
-            good = np.flatnonzero(self.improving(state, moves)) if len(moves) else []
-            if len(good):
-                moves = moves.take(good)
-                values = state.pair_scores(moves.route_a, moves.route_b, moves.new_a,
-                                           moves.new_b)
-                index = int(np.argmin(values))
-                self.apply(state, moves, index, deadline)
-                dirty[moves.route_a[index]] = dirty[moves.route_b[index]] = True
-                continue
-            dirty[longest] = False
-            if not dirty.any():
+            if not self._descent_pass(state, dirty, deadline):
+                self._time_pass(began)
                 return
-            task_routes = state.route_of[:n]
-            sources = np.flatnonzero((task_routes >= 0) & dirty[np.maximum(task_routes, 0)])
-            x, y = self.pairs.both(sources)
-            moves = neighbourhood(state, x, y, sources, self.empty_routes(state))
-            good = np.flatnonzero(self.improving(state, moves)) if len(moves) else []
-            if len(good) == 0:
-                return
+            self._time_pass(began)
+
+    def _time_pass(self, began: float) -> None:
+        elapsed = time.perf_counter() - began
+        self.pass_seconds = max(0.8 * self.pass_seconds, elapsed)
+
+    def _descent_pass(self, state: SearchState, dirty: np.ndarray, deadline: float) -> bool:
+        """One pass of ``descend``; False when the state is a local optimum."""
+        n, m = state.num_tasks, state.num_robots
+        longest = int(np.argmax(state.lengths))
+        sources = state.sequences[longest]
+        x, y = self.pairs.forward(sources)
+        moves = neighbourhood(state, x, y, sources, self.empty_routes(state))
+        if self.anywhere:
+            moves = Candidates.concatenate([moves, anywhere_relocations(state, sources)])
+        good = np.flatnonzero(self.improving(state, moves)) if len(moves) else []
+        if len(good):
             moves = moves.take(good)
-            values = state.pair_scores(moves.route_a, moves.route_b, moves.new_a, moves.new_b)
-            dirty[:] = False
-            touched = np.zeros(m, dtype=bool)
-            applied = 0
-            for index in np.argsort(values, kind="stable").tolist():
-                a, b = int(moves.route_a[index]), int(moves.route_b[index])
-                if touched[a] or touched[b]:
-                    continue
-                if applied and not self.improving(state, moves.take([index]))[0]:
-                    continue
-                self.apply(state, moves, index, deadline)
-                touched[a] = touched[b] = True
-                dirty[a] = dirty[b] = True
-                applied += 1
-                if applied >= MOVES_PER_PASS or time.perf_counter() > deadline:
-                    break
+            values = state.pair_scores(moves.route_a, moves.route_b, moves.new_a,
+                                       moves.new_b)
+            index = int(np.argmin(values))
+            self.apply(state, moves, index, deadline)
+            dirty[moves.route_a[index]] = dirty[moves.route_b[index]] = True
+            return True
+        dirty[longest] = False
+        if not dirty.any():
+            return False
+        # the dirty routes in turn, about DIRTY_TASKS tasks per pass, so that one pass stays
+        # short on huge instances (and the deadline can be planned pass by pass)
+        robots = np.flatnonzero(dirty)
+        sizes = np.cumsum(state.sizes[robots])
+        robots = robots[: max(1, int(np.searchsorted(sizes, DIRTY_TASKS)))]
+        checked = np.zeros(m, dtype=bool)
+        checked[robots] = True
+        task_routes = state.route_of[:n]
+        sources = np.flatnonzero((task_routes >= 0) & checked[np.maximum(task_routes, 0)])
+        x, y = self.pairs.both(sources)
+        moves = neighbourhood(state, x, y, sources, self.empty_routes(state))
+        good = np.flatnonzero(self.improving(state, moves)) if len(moves) else []
+        dirty[robots] = False
+        if len(good) == 0:
+            return bool(dirty.any())
+        moves = moves.take(good)
+        values = state.pair_scores(moves.route_a, moves.route_b, moves.new_a, moves.new_b)
+        touched = np.zeros(m, dtype=bool)
+        applied = 0
+        for index in np.argsort(values, kind="stable").tolist():
+            a, b = int(moves.route_a[index]), int(moves.route_b[index])
+            if touched[a] or touched[b]:
+                continue
+            if applied and not self.improving(state, moves.take([index]))[0]:
+                continue
+            self.apply(state, moves, index, deadline)
+            touched[a] = touched[b] = True
+            dirty[a] = dirty[b] = True
+            applied += 1
+            if applied >= MOVES_PER_PASS or time.perf_counter() > deadline:
+                break
+        return True
 
     def apply(self, state: SearchState, moves: Candidates, index: int, deadline: float) -> None:
         route_a, seq_a, spots_a, route_b, seq_b, spots_b = apply_move(

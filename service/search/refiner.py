@@ -153,7 +153,9 @@ class _Run:
         best = min(states, key=SearchState.key)
         best = self.lkh_improve(best, self.stop)
         current = best.copy()
+        self.retarget(current, best)
         best, current = self.iterate(best, current)
+        best.set_target(None)
         best = self.finish(best)
         self.stats.lkh_calls = self.pool.calls
         self.stats.lkh_seconds = self.pool.seconds
@@ -209,11 +211,20 @@ class _Run:
                     best = self.lkh_improve(best, self.stop - reserve)
                     candidate = best
                 reserve = self.final_reserve(best)
-            temperature = options.start_temperature * (1.0 - progress) * current.score()
+                self.retarget(current, best)
+                self.retarget(candidate, best)
+            scale = current.score() / (self.problem.num_robots if current.target else 1)
+            temperature = options.start_temperature * (1.0 - progress) * scale
             if candidate.score() < current.score() + temperature * rng.random():
                 current = candidate
         self.stats.iterations = iteration
         return best, current
+
+    def retarget(self, state: SearchState, best: SearchState) -> None:
+        """Target search: ask for a makespan a little below the best one found."""
+        gap = self.options.target_gap
+        if gap is not None:
+            state.set_target(float(best.lengths.max()) * (1.0 - gap), self.options.penalty)
 
     def lkh_allowed(self) -> bool:
         if self.max_iterations is not None:

@@ -98,10 +98,8 @@ def run(args: argparse.Namespace) -> int:
         if not args.export_only:
             trainer.run(until_step=args.until_step)
         if args.export and trainer.rank == 0:
-            network = trainer.baseline if trainer.step > trainer.config.imitation_steps else (
-                trainer.network
-            )
-            card = trainer.export(args.export, evaluation_table(network))
+            network = trainer.best_network()
+            card = trainer.export(args.export, evaluation_table(network), network=network)
             print(json.dumps(card["evaluation"], indent=2))
     finally:
         trainer.close()

@@ -19,9 +19,14 @@ from ..routing.protocol import route_assignment
 _worker_solver: LKHSolver | None = None
 
 
+def reward_solver(max_trials: int | None) -> LKHSolver:
+    """The serving LKH settings, or the same with another MAX_TRIALS."""
+    return LKHSolver() if max_trials is None else LKHSolver(max_trials=max_trials)
+
+
 def _init_worker(max_trials: int | None) -> None:
     global _worker_solver
-    _worker_solver = LKHSolver(max_trials=max_trials)
+    _worker_solver = reward_solver(max_trials)
 
 
 def route_lengths(
@@ -44,7 +49,7 @@ class RewardComputer:
         self.objective = objective
         self.max_trials = max_trials
         self._pool = None
-        self._solver = LKHSolver(max_trials=max_trials)
+        self._solver = reward_solver(max_trials)
         if workers > 0:
             context = multiprocessing.get_context("spawn")  # no fork after torch threads
             self._pool = context.Pool(workers, initializer=_init_worker, initargs=(max_trials,))

@@ -353,9 +353,24 @@ class Trainer:
             trainer._baseline_eval = np.array(meta["baseline_eval"])
         return trainer
 
-    def export(self, directory: str | Path, evaluation: dict | None = None) -> dict:
-        """The served checkpoint: the best-so-far (baseline) model once RL has started."""
-        network = self.baseline if self.step > self.config.imitation_steps else self.network
+    def best_network(self) -> PolicyNetwork:
+        """The current model or the bootstrapped baseline, whichever is better on the eval set.
+
+        The baseline is only replaced on a significant win, so a current model that is better
+        but not yet significantly so would otherwise be thrown away at the end of a run.
+        """
+        if self.step <= self.config.imitation_steps:
+            return self.network
+        if self._baseline_eval is None:
+            self._baseline_eval = self.evaluate(self.baseline)
+        current = self.evaluate(self.network)
+        return self.network if current.mean() < self._baseline_eval.mean() else self.baseline
+
+    def export(
+        self, directory: str | Path, evaluation: dict | None = None, network=None
+    ) -> dict:
+        """The served checkpoint (by default the better of current and baseline model)."""
+        network = network if network is not None else self.best_network()
         card = {
             "version": f"{time.strftime('%Y%m%d')}-s{self.config.seed}-step{self.step}",
             "training": {

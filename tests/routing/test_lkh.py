@@ -65,7 +65,7 @@ def test_parameter_file_lists_what_is_set():
     assert LKHSolver().parameters.splitlines() == [
         "RUNS = 1",
         "SEED = 12345",
-        "MAX_TRIALS = 10",
+        "MAX_TRIALS = 5",
         "INITIAL_PERIOD = 10",
         "ASCENT_CANDIDATES = 20",
         "INITIAL_TOUR_ALGORITHM = GREEDY",

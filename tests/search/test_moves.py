@@ -1,0 +1,113 @@
+"""Move evaluators: the lengths and objective they predict are the ones apply produces."""
+
+import numpy as np
+import pytest
+
+from service.core import Objective, Solution, random_problem
+from service.search.engine import Engine
+from service.search.moves import (
+    SEGMENT,
+    SWAP,
+    TAILS,
+    anywhere_relocations,
+    apply_move,
+    neighbourhood,
+)
+from service.search.state import Geometry, SearchState
+from service.search.tour import route_length
+
+
+def random_state(rng, fleet, n=None, m=None):
+    n = int(rng.integers(1, 25)) if n is None else n
+    m = int(rng.integers(2, 6)) if m is None else m
+    problem = random_problem(rng, n, m, fleet)
+    solution = Solution.from_assignment_order(rng.integers(0, m, n), m)
+    geometry = Geometry(problem)
+    return problem, geometry, SearchState(geometry, Objective(0.9), solution)
+
+
+def check_candidates(state, geometry, moves):
+    """Apply every candidate and compare predicted with recomputed lengths and objective."""
+    n, m = state.num_tasks, state.num_robots
+    for i in range(len(moves)):
+        route_a, seq_a, _, route_b, seq_b, _ = apply_move(
+            state, moves.kind[i], moves.first[i], moves.last[i], moves.anchor[i], moves.flag[i]
+        )
+        assert (route_a, route_b) == (moves.route_a[i], moves.route_b[i])
+        length_a = route_length(geometry, n + route_a, seq_a)
+        length_b = route_length(geometry, n + route_b, seq_b)
+        assert length_a == pytest.approx(moves.new_a[i], abs=1e-9)
+        assert length_b == pytest.approx(moves.new_b[i], abs=1e-9)
+        lengths = state.lengths.copy()
+        lengths[route_a], lengths[route_b] = length_a, length_b
+        predicted = state.pair_values(route_a, route_b, moves.new_a[i], moves.new_b[i])
+        assert float(predicted) == pytest.approx(state.objective(lengths), abs=1e-9)
+        others = [state.sequences[r] for r in range(m) if r not in (route_a, route_b)]
+        visited = np.concatenate([seq_a, seq_b, *others]).tolist()
+        assert sorted(visited) == list(range(n))
+
+
+@pytest.mark.parametrize("fleet", ["single", "multi", "mixed"])
+def test_granular_moves_predict_exact_lengths_and_objective(fleet):
+    """Relocate/string, swap and 2-opt* gains equal the recomputed change, every fleet."""
+    rng = np.random.default_rng(11)
+    kinds = set()
+    for _ in range(6):
+        problem, geometry, state = random_state(rng, fleet)
+        engine = Engine(geometry, geometry.task_neighbours(6), rng)
+        sources = np.arange(problem.num_tasks)
+        x, y = engine.pairs.both(sources)
+        moves = neighbourhood(state, x, y, sources, engine.empty_routes(state))
+        kinds.update(moves.kind.tolist())
+        check_candidates(state, geometry, moves)
+    assert kinds == {SEGMENT, SWAP, TAILS}
+
+
+def test_anywhere_relocation_is_the_cheapest_insertion_of_each_route():
+    """The long-range relocation finds, per route, the best insertion position (brute force)."""
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        problem, geometry, state = random_state(rng, "mixed", n=12, m=4)
+        moves = anywhere_relocations(state, np.arange(problem.num_tasks))
+        check_candidates(state, geometry, moves)
+        n = problem.num_tasks
+        for i in range(len(moves)):
+            robot, task = int(moves.route_b[i]), int(moves.first[i])
+            sequence = state.sequences[robot]
+            brute = min(route_length(geometry, n + robot, np.insert(sequence, k, task))
+                        for k in range(len(sequence) + 1))
+            assert moves.new_b[i] == pytest.approx(brute, abs=1e-9)
+
+
+def test_empty_routes_are_offered_once_per_depot_location():
+    """Moving a task into an empty route costs the round trip, one empty route per depot."""
+    rng = np.random.default_rng(2)
+    problem = random_problem(rng, 6, 4, "single")
+    geometry = Geometry(problem)
+    state = SearchState(geometry, Objective(), Solution.from_lists([list(range(6)), [], [], []]))
+    engine = Engine(geometry, geometry.task_neighbours(3), rng)
+    empty = engine.empty_routes(state)
+    assert len(empty) == 1  # three empty robots share one depot
+    x, y = engine.pairs.both(np.arange(6))
+    moves = neighbourhood(state, x, y, np.arange(6), empty)
+    into_empty = moves.take(np.flatnonzero(moves.route_b == empty[0]))
+    depot = problem.depots[0]
+    expected = 2 * np.hypot(*(problem.tasks[into_empty.first] - depot).T)
+    np.testing.assert_allclose(into_empty.new_b, expected, atol=1e-12)
+
+
+def test_target_scores_match_recomputed_penalised_total():
+    """In target mode the pair score is total length plus penalty times excess, recomputed."""
+    rng = np.random.default_rng(8)
+    problem, geometry, state = random_state(rng, "single", n=15, m=3)
+    target = float(np.median(state.lengths))
+    state.set_target(target, 4.0)
+    engine = Engine(geometry, geometry.task_neighbours(5), rng)
+    x, y = engine.pairs.both(np.arange(15))
+    moves = neighbourhood(state, x, y, np.arange(15), engine.empty_routes(state))
+    scores = state.pair_scores(moves.route_a, moves.route_b, moves.new_a, moves.new_b)
+    for i in range(0, len(moves), 7):
+        lengths = state.lengths.copy()
+        lengths[moves.route_a[i]], lengths[moves.route_b[i]] = moves.new_a[i], moves.new_b[i]
+        expected = lengths.sum() + 4.0 * np.maximum(lengths - target, 0).sum()
+        assert scores[i] == pytest.approx(expected, abs=1e-9)

@@ -1,0 +1,159 @@
+"""LocalSearchRefiner: valid, never worse than its starts, reproducible, on time."""
+
+import time
+
+import numpy as np
+import pytest
+
+from service.baselines.allocators import default_allocation, sweep_allocation
+from service.core import Objective, Problem, Solution, instance_set, random_problem
+from service.routing import LKHSolver, closed_form_order, route_assignment
+from service.search import LocalSearchRefiner
+
+LKH = LKHSolver()
+OBJECTIVE = Objective(0.9)
+
+
+class CountingSolver:
+    """A tour solver that keeps the given order (sorted indices) and counts its calls."""
+
+    name = "counting"
+
+    def __init__(self):
+        self.calls = 0
+
+    def order(self, depot, stops):
+        self.calls += 1
+        tiny = closed_form_order(depot, stops)
+        return tiny if tiny is not None else np.arange(len(stops))
+
+    def order_many(self, tours):
+        return [self.order(depot, stops) for depot, stops in tours]
+
+
+def start_for(problem):
+    return route_assignment(problem, default_allocation(problem), LKH)
+
+
+def refine(problem, starts, max_iterations=30, seed=0, budget_s=30.0, **options):
+    refiner = LocalSearchRefiner(tour_solver=LKH, **options)
+    deadline = time.perf_counter() + budget_s
+    return refiner.refine(problem, starts, OBJECTIVE, deadline, seed, max_iterations)
+
+
+@pytest.mark.parametrize("fleet", ["single", "multi", "mixed"])
+def test_refined_solution_is_valid_and_better_than_the_start(fleet):
+    """Every task exactly once, and a clearly better objective than the heuristic start."""
+    problem = instance_set(60, 5, 1, 4242, fleet=fleet)[0]
+    start = start_for(problem)
+    result = refine(problem, [start], max_iterations=40)
+    result.validate(problem)
+    before = OBJECTIVE(start.lengths(problem))
+    after = OBJECTIVE(result.lengths(problem))
+    assert after < before * 0.99
+
+
+def test_never_worse_than_the_best_of_several_starts():
+    """With a good and a bad start, the answer beats the good one (not only the first)."""
+    problem = instance_set(40, 4, 1, 99)[0]
+    good = route_assignment(problem, sweep_allocation(problem), LKH)
+    bad = route_assignment(problem, np.arange(40) % 4, LKH)
+    best_start = min(OBJECTIVE(s.lengths(problem)) for s in (good, bad))
+    for starts in ([bad, good], [good, bad]):
+        result = refine(problem, starts, max_iterations=5)
+        assert OBJECTIVE(result.lengths(problem)) <= best_start + 1e-12
+
+
+def test_zero_iterations_still_returns_a_local_optimum_no_worse_than_the_start():
+    """max_iterations=0 skips ruin-and-recreate but keeps the descent and the guarantee."""
+    problem = instance_set(30, 3, 1, 7)[0]
+    start = start_for(problem)
+    result = refine(problem, [start], max_iterations=0)
+    assert OBJECTIVE(result.lengths(problem)) <= OBJECTIVE(start.lengths(problem))
+
+
+def test_same_seed_and_iterations_give_the_same_solution():
+    """Deterministic for a fixed seed and max_iterations; another seed explores differently."""
+    problem = instance_set(50, 5, 1, 31)[0]
+    start = start_for(problem)
+    first = refine(problem, [start], max_iterations=25, seed=3)
+    second = refine(problem, [start], max_iterations=25, seed=3)
+    assert first.routes == second.routes
+    values = {refine(problem, [start], max_iterations=25, seed=s).routes for s in range(4)}
+    assert len(values) >= 2
+
+
+@pytest.mark.parametrize(
+    "depots, tasks",
+    [
+        ([[0.5, 0.5]] * 3, np.zeros((0, 2))),  # no task
+        ([[0.5, 0.5]] * 4, [[0.1, 0.2]]),  # one task, many robots
+        ([[0.0, 0.0], [1.0, 1.0], [0.0, 1.0]], [[0.9, 0.9], [0.1, 0.1]]),  # n < m, multi depot
+        ([[0.3, 0.3]], np.random.default_rng(1).random((25, 2))),  # one robot
+        ([[0.5, 0.5]] * 3, [[0.5, 0.5]] * 8),  # every task on the depot
+        ([[0.2, 0.2]] * 2, [[0.7, 0.7]] * 5 + [[0.1, 0.9]] * 5),  # coincident tasks
+    ],
+)
+def test_edge_cases_do_not_fail(depots, tasks):
+    """Empty, tiny, single-robot and coincident instances give valid, no-worse answers."""
+    problem = Problem(depots, tasks)
+    start = start_for(problem)
+    result = refine(problem, [start], max_iterations=10)
+    result.validate(problem)
+    assert OBJECTIVE(result.lengths(problem)) <= OBJECTIVE(start.lengths(problem)) + 1e-12
+
+
+def test_multi_depot_task_moves_to_the_robot_next_door():
+    """One task far from its robot's depot is handed to the robot whose depot it sits on."""
+    problem = Problem([[0.0, 0.0], [1.0, 1.0]], [[0.95, 0.95]])
+    start = Solution.from_lists([[0], []])
+    result = refine(problem, [start], max_iterations=0)
+    assert result.routes == ((), (0,))
+
+
+def test_deadline_in_the_past_returns_the_best_start_at_once():
+    """No time left: the best start comes back untouched, immediately."""
+    problem = instance_set(80, 8, 1, 5)[0]
+    start = start_for(problem)
+    refiner = LocalSearchRefiner(tour_solver=LKH)
+    began = time.perf_counter()
+    result = refiner.refine(problem, [start], OBJECTIVE, began - 1.0, 0, None)
+    assert result is start
+    assert time.perf_counter() - began < 0.05
+
+
+@pytest.mark.parametrize("n, m, budget_s", [(200, 10, 0.3), (600, 4, 0.5)])
+def test_time_limited_run_returns_by_the_deadline(n, m, budget_s):
+    """Without max_iterations the run stops at the deadline (generous 0.25 s margin)."""
+    problem = instance_set(n, m, 1, 17)[0]
+    start = start_for(problem)
+    refiner = LocalSearchRefiner(tour_solver=LKH)
+    deadline = time.perf_counter() + budget_s
+    result = refiner.refine(problem, [start], OBJECTIVE, deadline, 0, None)
+    assert time.perf_counter() < deadline + 0.25
+    result.validate(problem)
+    assert OBJECTIVE(result.lengths(problem)) <= OBJECTIVE(start.lengths(problem))
+
+
+def test_only_the_protocol_methods_of_the_tour_solver_are_used():
+    """Any TourSolver works (here one without LKH); its calls are counted, not required."""
+    problem = instance_set(30, 3, 1, 12)[0]
+    solver = CountingSolver()
+    start = route_assignment(problem, sweep_allocation(problem), solver)
+    refiner = LocalSearchRefiner(tour_solver=solver)
+    result = refiner.refine(problem, [start], OBJECTIVE, time.perf_counter() + 30, 0, 10)
+    result.validate(problem)
+    assert solver.calls > 3  # the starts' routing plus re-routing during the search
+    assert OBJECTIVE(result.lengths(problem)) < OBJECTIVE(start.lengths(problem))
+
+
+def test_pure_makespan_and_pure_total_weights_are_supported():
+    """w = 1 (makespan only) and w = 0 (total only) refine without failing or worsening."""
+    problem = random_problem(np.random.default_rng(3), 40, 4)
+    start = start_for(problem)
+    for weight in (1.0, 0.0):
+        objective = Objective(weight)
+        refiner = LocalSearchRefiner(tour_solver=LKH)
+        result = refiner.refine(problem, [start], objective, time.perf_counter() + 30, 0, 10)
+        result.validate(problem)
+        assert objective(result.lengths(problem)) <= objective(start.lengths(problem)) + 1e-12
