@@ -1,17 +1,26 @@
 """The search engine: descent with inter-route moves, and ruin-and-recreate to leave optima.
 
-``descend`` repeatedly scores the granular neighbourhood (see ``moves``) of the routes that
-changed, plus the longest route, and applies the best improving moves on disjoint route pairs
-in one pass (each re-checked against the lengths of the moment), polishing the two changed
-routes with 2-opt / or-opt. Improving means a lower objective, or an equal objective with a
-shorter longer-of-the-two routes (the lexicographic order on sorted lengths, which matters
-on the plateaus of a pure makespan objective).
+``descend`` alternates two steps until neither finds an improving move:
 
-``ruin_recreate`` removes a cluster of tasks around a seed task (often one on the longest
+* *focus*: the moves out of the longest route, the only ones that can lower the makespan:
+  the granular neighbourhood of its tasks (see ``moves``) plus each task's cheapest insertion
+  into every other route, wherever it is (the route with room to spare is often not next
+  door). The best one is applied.
+* *dirty routes*: the granular moves touching routes changed since they were last checked
+  (about ``DIRTY_TASKS`` tasks per step), for the mean part of the objective and to make
+  room; the improving ones are applied on disjoint route pairs, best first, each re-checked
+  against the lengths of the moment.
+
+Improving means a lower objective, or an equal one with a shorter longer-of-the-two routes
+(the lexicographic order on sorted lengths, for the plateaus of a pure makespan objective).
+The two routes a move changed are polished with 2-opt / or-opt (around the change only, on
+long routes). Steps are planned against the deadline from the time recent steps took.
+
+``ruin`` removes a cluster of tasks around a seed task (half the time one on the longest
 route), either as strings cut from the routes that pass by (as in SISR, Christiaens and
-Vanden Berghe 2020) or as the seed's nearest tasks, and puts them back one by one at the
-position that increases the objective least, sometimes skipping a position ("blinks") so
-that repeated ruins do not rebuild the same routes.
+Vanden Berghe 2020) or as the seed's nearest tasks; ``recreate`` puts them back one by one
+(random, far-first or near-first order) where the objective grows least, sometimes skipping
+a position ("blinks") so that repeated ruins do not rebuild the same routes.
 """
 
 from __future__ import annotations
@@ -44,9 +53,8 @@ class Engine:
         self.rng = rng
         self.moves_applied = 0
         self.spots: list[np.ndarray] = []
-        self.anywhere = True
-        self.pair_rule = False
-        self.pass_seconds = 0.0  # recent longest descent pass (decaying), to plan passes
+        # seconds per source task of recent descent steps, to plan them against deadlines
+        self.step_rate = {"focus": 0.0, "dirty": 0.0}
 
     # -- helpers ---------------------------------------------------------------------------
 
@@ -74,14 +82,12 @@ class Engine:
     # -- descent ---------------------------------------------------------------------------
 
     def improving(self, state: SearchState, moves: Candidates) -> np.ndarray:
-        """Mask of the candidates that improve the state (score, then lexicographic)."""
-        values = state.pair_scores(moves.route_a, moves.route_b, moves.new_a, moves.new_b)
-        current = state.score()
+        """Mask of the candidates that improve the state (objective, then lexicographic)."""
+        values = state.pair_values(moves.route_a, moves.route_b, moves.new_a, moves.new_b)
+        current = state.value()
         tol = self._tolerance(state)
         old_pair = np.maximum(state.lengths[moves.route_a], state.lengths[moves.route_b])
         new_pair = np.maximum(moves.new_a, moves.new_b)
-        if self.pair_rule:
-            return (values < current - tol) | (new_pair < old_pair - tol)
         return (values < current - tol) | ((values <= current + tol) & (new_pair < old_pair - tol))
 
     def descend(self, state: SearchState, dirty: np.ndarray | None, deadline: float,
@@ -99,37 +105,42 @@ class Engine:
             return
         dirty = np.ones(m, dtype=bool) if dirty is None else dirty.copy()
         for _ in range(max_passes):
-            began = time.perf_counter()
-            # a pass is not interrupted: do not start one that would end past the deadline
-            if began + self.pass_seconds > deadline:
+            if time.perf_counter() > deadline or not self._descent_pass(state, dirty, deadline):
                 return
-            if not self._descent_pass(state, dirty, deadline):
-                self._time_pass(began)
-                return
-            self._time_pass(began)
 
-    def _time_pass(self, began: float) -> None:
-        elapsed = time.perf_counter() - began
-        self.pass_seconds = max(0.8 * self.pass_seconds, elapsed)
+    def _fits(self, kind: str, sources: int, deadline: float) -> bool:
+        """Will scoring (and applying) the moves of ``sources`` tasks end by the deadline?
+        A step is not interrupted, so it is planned from the seconds per source task that
+        steps of this kind took lately (the larger of a decaying memory and the last)."""
+        return time.perf_counter() + 1.5 * self.step_rate[kind] * sources <= deadline
+
+    def _learn_step(self, kind: str, sources: int, began: float) -> None:
+        observed = (time.perf_counter() - began) / max(sources, 1)
+        self.step_rate[kind] = max(0.9 * self.step_rate[kind], observed)
 
     def _descent_pass(self, state: SearchState, dirty: np.ndarray, deadline: float) -> bool:
-        """One pass of ``descend``; False when the state is a local optimum."""
+        """One pass of ``descend``; False when the state is a local optimum (or the next
+        step would not end before the deadline)."""
         n, m = state.num_tasks, state.num_robots
         longest = int(np.argmax(state.lengths))
         sources = state.sequences[longest]
+        if not self._fits("focus", len(sources), deadline):
+            return False
+        began = time.perf_counter()
         x, y = self.pairs.forward(sources)
         moves = neighbourhood(state, x, y, sources, self.empty_routes(state))
-        if self.anywhere:
-            moves = Candidates.concatenate([moves, anywhere_relocations(state, sources)])
+        moves = Candidates.concatenate([moves, anywhere_relocations(state, sources)])
         good = np.flatnonzero(self.improving(state, moves)) if len(moves) else []
         if len(good):
             moves = moves.take(good)
-            values = state.pair_scores(moves.route_a, moves.route_b, moves.new_a,
+            values = state.pair_values(moves.route_a, moves.route_b, moves.new_a,
                                        moves.new_b)
             index = int(np.argmin(values))
             self.apply(state, moves, index, deadline)
             dirty[moves.route_a[index]] = dirty[moves.route_b[index]] = True
+            self._learn_step("focus", len(sources), began)
             return True
+        self._learn_step("focus", len(sources), began)
         dirty[longest] = False
         if not dirty.any():
             return False
@@ -142,14 +153,18 @@ class Engine:
         checked[robots] = True
         task_routes = state.route_of[:n]
         sources = np.flatnonzero((task_routes >= 0) & checked[np.maximum(task_routes, 0)])
+        if not self._fits("dirty", len(sources), deadline):
+            return False
+        began = time.perf_counter()
         x, y = self.pairs.both(sources)
         moves = neighbourhood(state, x, y, sources, self.empty_routes(state))
         good = np.flatnonzero(self.improving(state, moves)) if len(moves) else []
         dirty[robots] = False
         if len(good) == 0:
+            self._learn_step("dirty", len(sources), began)
             return bool(dirty.any())
         moves = moves.take(good)
-        values = state.pair_scores(moves.route_a, moves.route_b, moves.new_a, moves.new_b)
+        values = state.pair_values(moves.route_a, moves.route_b, moves.new_a, moves.new_b)
         touched = np.zeros(m, dtype=bool)
         applied = 0
         for index in np.argsort(values, kind="stable").tolist():
@@ -164,6 +179,7 @@ class Engine:
             applied += 1
             if applied >= MOVES_PER_PASS or time.perf_counter() > deadline:
                 break
+        self._learn_step("dirty", len(sources), began)
         return True
 
     def apply(self, state: SearchState, moves: Candidates, index: int, deadline: float) -> None:
@@ -247,7 +263,7 @@ class Engine:
 
     def recreate(self, state: SearchState, tasks: np.ndarray, touched: np.ndarray,
                  blink: float) -> np.ndarray:
-        """Insert ``tasks`` one by one where the score grows least; returns the tasks next to
+        """Insert ``tasks`` one by one where the objective grows least; returns the tasks next to
         which something changed (for ``polish_touched``)."""
         d = self.geometry.distance
         for task in tasks.tolist():
@@ -255,7 +271,7 @@ class Engine:
             after = state.successor[nodes]
             added = d(nodes, task) + d(task, after) - d(nodes, after)
             robots = state.route_of[nodes]
-            increase = state.scores_after(robots, state.lengths[robots] + added)
+            increase = state.values_after(robots, state.lengths[robots] + added)
             if blink > 0 and len(increase) > 1:
                 skip = self.rng.random(len(increase)) < blink
                 if not skip.all():

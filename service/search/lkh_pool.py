@@ -26,6 +26,10 @@ INITIAL_RATE = 8e-6
 CALL_OVERHEAD_S = 0.0005
 #: A call is made only if ``SAFETY`` times its predicted duration fits before the deadline.
 SAFETY = 2.0
+#: Only calls on tours at least this long teach the rate.
+LEARN_MIN_STOPS = 16
+#: The rate never drops below this (a floor against a run of lucky timings).
+MIN_RATE = 2e-6
 #: Tours of at most 3 stops are ordered in closed form; no need to ask the solver.
 TRIVIAL_STOPS = 3
 
@@ -70,27 +74,22 @@ class TourPool:
                         changed.append(robot)
                 continue
             wanted.append(robot)
-        # plan: the longest prefix of ``wanted`` that fits before ``stop`` (and the budget)
-        chosen, planned = [], 0.0
-        now = time.perf_counter()
+        # one call per route, each planned with the latest rate: a batch planned as a whole
+        # would overrun by all of its calls at once when the machine slows down
+        spent = 0.0
         for robot in wanted:
-            cost = self.predict(len(state.sequences[robot]))
-            if now + SAFETY * (planned + cost) > stop:
-                break
-            if budget is not None and planned + cost > budget and chosen:
-                break
-            chosen.append(robot)
-            planned += cost
-        if not chosen:
-            return changed
-        tours = [(self.problem.depots[robot], self.problem.tasks[state.sequences[robot]])
-                 for robot in chosen]
-        began = time.perf_counter()
-        orders = self.tour_solver.order_many(tours)
-        elapsed = time.perf_counter() - began
-        self._learn(elapsed, [len(state.sequences[robot]) for robot in chosen])
-        for robot, order in zip(chosen, orders):
             sequence = state.sequences[robot]
+            cost = self.predict(len(sequence))
+            if time.perf_counter() + SAFETY * cost > stop:
+                break
+            if budget is not None and spent + cost > budget:
+                break
+            tour = (self.problem.depots[robot], self.problem.tasks[sequence])
+            began = time.perf_counter()
+            order = self.tour_solver.order_many([tour])[0]
+            elapsed = time.perf_counter() - began
+            spent += elapsed
+            self._learn(elapsed, len(sequence))
             candidate = sequence[np.asarray(order, dtype=np.int64)]
             depot = state.num_tasks + robot
             better = route_length(geometry, depot, candidate) < state.lengths[robot] - 1e-12
@@ -100,12 +99,11 @@ class TourPool:
                 changed.append(robot)
         return changed
 
-    def _learn(self, elapsed: float, sizes: list[int]) -> None:
+    def _learn(self, elapsed: float, stops: int) -> None:
         self.seconds += elapsed
-        self.calls += len(sizes)
-        work = float(sum(k * k for k in sizes))
-        if work <= 0:
+        self.calls += 1
+        if stops < LEARN_MIN_STOPS:  # tiny tours time the call overhead, not the quadratic
             return
-        observed = max(elapsed - CALL_OVERHEAD_S * len(sizes), 0.0) / work
+        observed = max(elapsed - CALL_OVERHEAD_S, 0.0) / (stops * stops)
         average = 0.7 * self.rate + 0.3 * observed
-        self.rate = max(average, observed, 1e-9)
+        self.rate = max(average, observed, MIN_RATE)

@@ -11,6 +11,9 @@ where improving moves almost always are. Three families:
   an edge, in the two ways a symmetric problem allows (prefix+suffix, or prefix+reversed
   prefix), with each route still closing at its own depot.
 
+``anywhere_relocations`` adds the non-granular relocations the min-max objective needs: each
+task of the longest route into the cheapest position of every other route.
+
 Every candidate carries the exact new lengths of both routes as they will be right after
 ``apply`` (before any intra-route clean-up, which can only shorten them), so the objective
 change is exact, not an estimate.
@@ -263,7 +266,7 @@ def anywhere_relocations(state: SearchState, sources: np.ndarray) -> Candidates:
     Returns one candidate per (source task, other route).
     """
     d = state.geometry.distance
-    n, m = state.num_tasks, state.num_robots
+    m = state.num_robots
     routed = np.flatnonzero(state.route_of >= 0)
     owner = state.route_of[routed]
     order = np.argsort(owner, kind="stable")

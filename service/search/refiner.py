@@ -50,7 +50,7 @@ class LocalSearchRefiner:
     """Inter-route local search + ruin-and-recreate under the objective of eq. 10."""
 
     tour_solver: TourSolver
-    neighbours: int = 12  # granular neighbour list length
+    neighbours: int = 10  # granular neighbour list length
     max_starts: int = 4  # starts that get a descent of their own
     start_share: float = 0.25  # time share of phase 1 at most
     min_removed: int = 3  # tasks removed by one ruin: between these ...
@@ -62,8 +62,6 @@ class LocalSearchRefiner:
     lkh_share: float = 0.35  # LKH time of phase 2 at most this share of the time spent
     final_share: float = 0.25  # time reserved at most for the final LKH pass
     safety_s: float = 0.004  # stop this long before the deadline
-    target_gap: float | None = None  # search for total length under makespan (1 - gap) * best
-    penalty: float = 5.0  # per unit of a route's excess over that target
 
     def __post_init__(self) -> None:
         if self.neighbours < 1 or self.max_starts < 1 or self.min_removed < 1:
@@ -123,13 +121,20 @@ class _Run:
         return time.perf_counter()
 
     def final_reserve(self, best: SearchState) -> float:
-        """Time to keep for the final LKH pass over the best's routes LKH has not seen."""
-        need = sum(
-            self.pool.predict(len(seq))
-            for robot, seq in enumerate(best.sequences)
-            if not self.pool.known(robot, seq)
-        )
-        return min(SAFETY * need, self.options.final_share * (self.stop - self.began))
+        """Time to keep for the final LKH pass over the best's routes LKH has not seen: the
+        longest-first prefix of them that fits in ``final_share`` of the time (the pass
+        plans the same way, so time kept for a route it would skip is not wasted)."""
+        cap = self.options.final_share * (self.stop - self.began)
+        need = 0.0
+        for robot in np.argsort(-best.lengths, kind="stable").tolist():
+            sequence = best.sequences[robot]
+            if self.pool.known(robot, sequence):
+                continue
+            cost = SAFETY * self.pool.predict(len(sequence))
+            if need + cost > cap:
+                break
+            need += cost
+        return need
 
     # -- phases ----------------------------------------------------------------------------
 
@@ -153,10 +158,11 @@ class _Run:
         best = min(states, key=SearchState.key)
         best = self.lkh_improve(best, self.stop)
         current = best.copy()
-        self.retarget(current, best)
-        best, current = self.iterate(best, current)
-        best.set_target(None)
+        best, current = self.iterate(best, current, tail=False)
         best = self.finish(best)
+        if self.max_iterations is None and self.now() < self.stop:
+            # the final LKH pass was planned with a safety margin: spend what it left over
+            best, current = self.iterate(best, best.copy(), tail=True)
         self.stats.lkh_calls = self.pool.calls
         self.stats.lkh_seconds = self.pool.seconds
         return best.to_solution()
@@ -176,16 +182,18 @@ class _Run:
         self.engine.descend(improved, dirty, stop)
         return improved if improved.key() < state.key() else state
 
-    def iterate(self, best: SearchState, current: SearchState):
+    def iterate(self, best: SearchState, current: SearchState, tail: bool):
+        """Ruin-and-recreate + descent from ``current``; ``tail``: the time after the final
+        LKH pass (no LKH, no reserve)."""
         options, engine, rng = self.options, self.engine, self.rng
         n = self.problem.num_tasks
         high = max(options.min_removed, min(options.max_removed,
                                             int(options.removed_fraction * n)))
         low = min(options.min_removed, n)
         high = min(high, n)
-        reserve = self.final_reserve(best)
+        reserve = 0.0 if tail else self.final_reserve(best)
         span = max(self.stop - self.began, 1e-9)
-        iteration = 0
+        iteration = self.stats.iterations
         while True:
             if self.max_iterations is not None:
                 if iteration >= self.max_iterations or self.now() >= self.stop:
@@ -207,24 +215,16 @@ class _Run:
             if candidate.key() < best.key():
                 self.stats.improvements += 1
                 best = candidate
-                if self.lkh_allowed():
+                if not tail and self.lkh_allowed():
                     best = self.lkh_improve(best, self.stop - reserve)
                     candidate = best
-                reserve = self.final_reserve(best)
-                self.retarget(current, best)
-                self.retarget(candidate, best)
-            scale = current.score() / (self.problem.num_robots if current.target else 1)
-            temperature = options.start_temperature * (1.0 - progress) * scale
-            if candidate.score() < current.score() + temperature * rng.random():
+                if not tail:
+                    reserve = self.final_reserve(best)
+            temperature = options.start_temperature * (1.0 - progress) * current.value()
+            if candidate.value() < current.value() + temperature * rng.random():
                 current = candidate
         self.stats.iterations = iteration
         return best, current
-
-    def retarget(self, state: SearchState, best: SearchState) -> None:
-        """Target search: ask for a makespan a little below the best one found."""
-        gap = self.options.target_gap
-        if gap is not None:
-            state.set_target(float(best.lengths.max()) * (1.0 - gap), self.options.penalty)
 
     def lkh_allowed(self) -> bool:
         if self.max_iterations is not None:

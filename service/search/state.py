@@ -88,8 +88,6 @@ class SearchState:
     def __init__(self, geometry: Geometry, objective: Objective, solution: Solution) -> None:
         self.geometry = geometry
         self.objective = objective
-        self.target: float | None = None
-        self.penalty = 0.0
         n, m = geometry.num_tasks, geometry.num_robots
         self.num_tasks, self.num_robots = n, m
         size = n + m
@@ -120,9 +118,6 @@ class SearchState:
         return Solution(tuple(tuple(int(t) for t in seq) for seq in self.sequences))
 
     # -- updates ---------------------------------------------------------------------------
-
-    def depot(self, robot: int) -> int:
-        return self.num_tasks + robot
 
     def set_route(self, robot: int, sequence: np.ndarray) -> None:
         """Replace robot's route; the tasks it no longer visits must be re-homed by the caller
@@ -173,50 +168,13 @@ class SearchState:
         values[:count] = self.lengths[order]
         return indices, values
 
-    def score(self) -> float:
-        """What the search minimises (see ``set_target``): the objective, or the total length
-        plus a penalty on every route's excess over the target."""
-        if self.target is None:
-            return self.value()
-        return float(self.lengths.sum() + self.penalty * self._excess(self.lengths).sum())
-
-    def set_target(self, target: float | None, penalty: float = 0.0) -> None:
-        """Search for the shortest total length with every route at most ``target``, routes
-        above it paying ``penalty`` per unit of excess (None: the objective itself).
-
-        The min-max objective is flat for every move that does not touch the longest route,
-        and when several routes tie for the longest, for every single move; a descent stalls
-        there with a poor total. Asking instead for the least total under a makespan just
-        below the best one found (a distance-constrained routing problem, with the
-        constraint relaxed into a penalty) rewards every move that saves length or relieves
-        any route that is too long, and each feasible answer is a new best makespan.
-        """
-        self.target = target
-        self.penalty = penalty
-
-    def _excess(self, lengths):
-        return np.maximum(lengths - self.target, 0.0)
-
-    def scores_after(self, route, new_length) -> np.ndarray:
-        """``score`` after one route takes a new length (arrays: one entry per candidate)."""
+    def values_after(self, route, new_length) -> np.ndarray:
+        """Objective after one route takes a new length (arrays: one entry per candidate)."""
         lengths = self.lengths
-        if self.target is None:
-            w = self.objective.makespan_weight
-            total = lengths.sum() - lengths[route] + new_length
-            others = np.where(np.argmax(lengths) == route, _second(lengths), lengths.max())
-            return w * np.maximum(others, new_length) + (1.0 - w) * total / self.num_robots
-        old = lengths[route] + self.penalty * self._excess(lengths[route])
-        return self.score() - old + new_length + self.penalty * self._excess(new_length)
-
-    def pair_scores(self, route_a, route_b, new_a, new_b) -> np.ndarray:
-        """``score`` after routes a and b (distinct) take lengths new_a and new_b."""
-        if self.target is None:
-            return self.pair_values(route_a, route_b, new_a, new_b)
-        lengths, penalty = self.lengths, self.penalty
-        old = (lengths[route_a] + lengths[route_b]
-               + penalty * (self._excess(lengths[route_a]) + self._excess(lengths[route_b])))
-        new = new_a + new_b + penalty * (self._excess(new_a) + self._excess(new_b))
-        return self.score() - old + new
+        w = self.objective.makespan_weight
+        total = lengths.sum() - lengths[route] + new_length
+        others = np.where(np.argmax(lengths) == route, _second(lengths), lengths.max())
+        return w * np.maximum(others, new_length) + (1.0 - w) * total / self.num_robots
 
     def pair_values(self, route_a, route_b, new_a, new_b) -> np.ndarray:
         """Objective after routes ``route_a`` and ``route_b`` (distinct) take lengths ``new_a``

@@ -96,18 +96,32 @@ def test_empty_routes_are_offered_once_per_depot_location():
     np.testing.assert_allclose(into_empty.new_b, expected, atol=1e-12)
 
 
-def test_target_scores_match_recomputed_penalised_total():
-    """In target mode the pair score is total length plus penalty times excess, recomputed."""
-    rng = np.random.default_rng(8)
-    problem, geometry, state = random_state(rng, "single", n=15, m=3)
-    target = float(np.median(state.lengths))
-    state.set_target(target, 4.0)
-    engine = Engine(geometry, geometry.task_neighbours(5), rng)
-    x, y = engine.pairs.both(np.arange(15))
-    moves = neighbourhood(state, x, y, np.arange(15), engine.empty_routes(state))
-    scores = state.pair_scores(moves.route_a, moves.route_b, moves.new_a, moves.new_b)
-    for i in range(0, len(moves), 7):
+def test_single_route_change_objective_matches_recomputation():
+    """values_after (used to place re-inserted tasks) equals the objective recomputed."""
+    rng = np.random.default_rng(6)
+    _, _, state = random_state(rng, "multi", n=20, m=4)
+    new_lengths = rng.random(4) * 3
+    for route in range(4):
         lengths = state.lengths.copy()
-        lengths[moves.route_a[i]], lengths[moves.route_b[i]] = moves.new_a[i], moves.new_b[i]
-        expected = lengths.sum() + 4.0 * np.maximum(lengths - target, 0).sum()
-        assert scores[i] == pytest.approx(expected, abs=1e-9)
+        lengths[route] = new_lengths[route]
+        expected = state.objective(lengths)
+        assert float(state.values_after(route, new_lengths[route])) == pytest.approx(expected)
+
+
+@pytest.mark.parametrize("fleet", ["single", "mixed"])
+def test_ruin_and_recreate_keep_every_task_exactly_once(fleet):
+    """After a ruin and the re-insertion, the state is a valid solution again."""
+    rng = np.random.default_rng(13)
+    for _ in range(10):
+        problem, geometry, state = random_state(rng, fleet, n=30, m=4)
+        engine = Engine(geometry, geometry.task_neighbours(6), rng)
+        removed, touched = engine.ruin(state, int(rng.integers(1, 12)), max_string=5)
+        assert len(removed) >= 1 and (state.route_of[removed] == -1).all()
+        spots = engine.recreate(state, engine.order_for_insertion(state, removed), touched,
+                                blink=0.01)
+        engine.polish_touched(state, touched, spots, deadline=float("inf"))
+        state.to_solution().validate(problem)
+        for robot in range(4):
+            depot = problem.num_tasks + robot
+            assert state.lengths[robot] == pytest.approx(
+                route_length(geometry, depot, state.sequences[robot]))
