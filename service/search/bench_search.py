@@ -75,14 +75,14 @@ def run(instances: int, seed: int, quick: bool, scale: float) -> list[dict]:
     return rows
 
 
-HEADER = (f"{'set':<18}{'n':>6}{'m':>5}{'limit s':>9}{'start':>9}{'refined':>9}{'target':>9}"
+HEADER = (f"{'set':<18}{'n':>6}{'m':>5}{'limit s':>9}{'start':>11}{'refined':>11}{'target':>11}"
           f"{'met':>5}{'p99 over ms':>13}")
 
 
 def _print_row(row: dict) -> None:
     met = "yes" if row["refined"] <= row["target"] else "no"
-    print(f"{row['set']:<18}{row['n']:>6}{row['m']:>5}{row['limit']:>9.2f}{row['start']:>9.4f}"
-          f"{row['refined']:>9.4f}{row['target']:>9.4f}{met:>5}{row['p99_ms']:>13.1f}",
+    print(f"{row['set']:<18}{row['n']:>6}{row['m']:>5}{row['limit']:>9.2f}{row['start']:>11.4f}"
+          f"{row['refined']:>11.4f}{row['target']:>11.4f}{met:>5}{row['p99_ms']:>13.1f}",
           flush=True)
 
 

@@ -55,6 +55,7 @@ class Engine:
         self.spots: list[np.ndarray] = []
         # seconds per source task of recent descent steps, to plan them against deadlines
         self.step_rate = {"focus": 0.0, "dirty": 0.0}
+        self.lexicographic = False
 
     # -- helpers ---------------------------------------------------------------------------
 
@@ -88,6 +89,11 @@ class Engine:
         tol = self._tolerance(state)
         old_pair = np.maximum(state.lengths[moves.route_a], state.lengths[moves.route_b])
         new_pair = np.maximum(moves.new_a, moves.new_b)
+        if self.lexicographic:
+            old_low = np.minimum(state.lengths[moves.route_a], state.lengths[moves.route_b])
+            new_low = np.minimum(moves.new_a, moves.new_b)
+            return (new_pair < old_pair - tol) | (
+                (new_pair <= old_pair + tol) & (new_low < old_low - tol))
         return (values < current - tol) | ((values <= current + tol) & (new_pair < old_pair - tol))
 
     def descend(self, state: SearchState, dirty: np.ndarray | None, deadline: float,

@@ -9,12 +9,14 @@ already includes the policy's and the routing's time):
    new best is re-routed with the tour solver (LKH) where its task sets are new, while LKH
    has used less than ``lkh_share`` of the time;
 3. a final LKH pass over the best's routes that LKH has not seen, longest first, planned so
-   that it ends before the deadline; what is left after it goes to descent again.
+   that it ends before the deadline (time for it is kept back during phase 2); whatever the
+   safety margin leaves over goes back to ruin-and-recreate.
 
-With ``max_iterations`` the run does exactly that many ruin-and-recreate iterations and takes
-no decision from the clock except the deadline itself, so a run that ends before its deadline
-is reproducible for a given seed. Without it the answer depends on how fast the machine is at
-that moment.
+With ``max_iterations`` the run does exactly that many ruin-and-recreate iterations (every
+start gets its full descent) and consults the clock only so as not to run past the deadline
+(a descent step or an LKH call whose predicted time does not fit is skipped), so with a
+generous deadline the answer is reproducible for a given seed. Without it the answer depends
+on how fast the machine is at that moment.
 """
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ from ..core.solution import Solution
 from ..routing.protocol import TourSolver
 from .engine import Engine
 from .lkh_pool import SAFETY, TourPool
-from .state import Geometry, SearchState
+from .state import SETUP_SECONDS_PER_PAIR, Geometry, SearchState
 
 
 @dataclass
@@ -47,7 +49,11 @@ class SearchStats:
 
 @dataclass
 class LocalSearchRefiner:
-    """Inter-route local search + ruin-and-recreate under the objective of eq. 10."""
+    """Inter-route local search + ruin-and-recreate under the objective of eq. 10.
+
+    One instance may serve many requests (each ``refine`` builds its own run state);
+    ``last_stats`` describes the latest run only and is meant for benchmarks.
+    """
 
     tour_solver: TourSolver
     neighbours: int = 10  # granular neighbour list length
@@ -61,7 +67,8 @@ class LocalSearchRefiner:
     start_temperature: float = 0.01  # accept up to this relative worsening, cooling to 0
     lkh_share: float = 0.35  # LKH time of phase 2 at most this share of the time spent
     final_share: float = 0.25  # time reserved at most for the final LKH pass
-    safety_s: float = 0.004  # stop this long before the deadline
+    lexicographic: bool = False  # descent on sorted lengths (pair max first) instead of eq. 10
+    safety_s: float = 0.008  # stop this long before the deadline (scheduling jitter)
 
     def __post_init__(self) -> None:
         if self.neighbours < 1 or self.max_starts < 1 or self.min_removed < 1:
@@ -86,8 +93,10 @@ class LocalSearchRefiner:
         self.last_stats = SearchStats(start_value=min(scores), final_value=min(scores))
         if problem.num_tasks == 0 or problem.num_robots == 1:
             return best_start  # nothing to move between routes; starts are routed already
-        if time.perf_counter() >= deadline - self.safety_s:
-            return best_start
+        nodes = problem.num_tasks + problem.num_robots
+        setup = SETUP_SECONDS_PER_PAIR * nodes * nodes
+        if time.perf_counter() + setup >= deadline - self.safety_s:
+            return best_start  # not even the neighbour lists would be ready in time
         run = _Run(self, problem, objective, deadline, seed, max_iterations)
         solution = run.solve([starts[int(i)] for i in np.argsort(scores, kind="stable")])
         value = objective(solution.lengths(problem))
@@ -114,6 +123,7 @@ class _Run:
                              self.rng)
         self.pool = TourPool(problem, options.tour_solver)
         self.stats = SearchStats()
+        self.engine.lexicographic = options.lexicographic
 
     # -- time ------------------------------------------------------------------------------
 

@@ -22,9 +22,13 @@ from ..core.objective import Objective
 from ..core.problem import Problem
 from ..core.solution import Solution
 
-# A full distance matrix up to this many nodes (8 bytes * N^2: 50 MB at 2500); above it,
-# distances are computed from coordinates on demand (same np.hypot, so identical values).
-FULL_MATRIX_NODES = 2500
+# A full distance matrix up to this many nodes (8 bytes * N^2: 18 MB at 1500, built in tens of
+# ms); above it, distances are computed from coordinates on demand (same np.hypot, so the
+# same values, about three times slower per lookup).
+FULL_MATRIX_NODES = 1500
+#: Seconds per (node count)^2 that building the geometry and neighbour lists may take, at most
+#: (measured 10-25 ns on one loaded core), used to decide whether a search can start at all.
+SETUP_SECONDS_PER_PAIR = 4e-8
 # Nodes per chunk when neighbour lists are built without a full matrix.
 _NEIGHBOUR_CHUNK = 512
 

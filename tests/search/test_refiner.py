@@ -157,3 +157,14 @@ def test_pure_makespan_and_pure_total_weights_are_supported():
         result = refiner.refine(problem, [start], objective, time.perf_counter() + 30, 0, 10)
         result.validate(problem)
         assert objective(result.lengths(problem)) <= objective(start.lengths(problem)) + 1e-12
+
+
+def test_large_instance_with_a_short_budget_returns_on_time():
+    """n = 3000 with 0.15 s: the run either improves or returns the start, by the deadline."""
+    problem = random_problem(np.random.default_rng(8), 3000, 20)
+    start = route_assignment(problem, sweep_allocation(problem), CountingSolver())
+    refiner = LocalSearchRefiner(tour_solver=CountingSolver())
+    deadline = time.perf_counter() + 0.15
+    result = refiner.refine(problem, [start], OBJECTIVE, deadline, 0, None)
+    assert time.perf_counter() < deadline + 0.25
+    assert OBJECTIVE(result.lengths(problem)) <= OBJECTIVE(start.lengths(problem))
