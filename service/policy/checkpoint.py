@@ -20,6 +20,7 @@ from pathlib import Path
 
 import safetensors.torch
 import torch
+from safetensors.torch import load as load_safetensors_bytes  # no pickle: raw tensors
 
 from ..core.errors import ModelError
 from .network import PolicyConfig, PolicyNetwork
@@ -100,7 +101,7 @@ def load_network(directory: str | Path) -> tuple[PolicyNetwork, dict]:
             "refusing a truncated or tampered checkpoint"
         )
     try:
-        state = safetensors.torch.load(data)
+        state = load_safetensors_bytes(data)
     except Exception as exc:  # safetensors raises its own error types
         raise ModelError(f"malformed safetensors file {weights_path}: {exc}") from exc
     network = PolicyNetwork(config)
