@@ -126,3 +126,51 @@ def test_two_ddp_processes_hold_identical_weights(tmp_path):
     from service.policy.network import PolicyNetwork
 
     assert _weights_digest(PolicyNetwork(PolicyConfig(16, 2, 4))) != rank0
+
+
+def test_relabelling_undoes_a_permutation_of_robots_at_a_shared_depot():
+    """Refined teacher labels: any renaming of interchangeable robots maps back to sweep order."""
+    from service.core import instance_set
+    from service.training.teacher import relabel_like_sweep
+
+    problem = instance_set(40, 4, 1, 12)[0]
+    graph = normalize(problem)
+    labels = teacher_labels(graph)
+    permuted = np.array([2, 0, 3, 1])[labels]
+    np.testing.assert_array_equal(relabel_like_sweep(graph, permuted), labels)
+
+
+def test_relabelling_keeps_robots_with_their_own_depots():
+    """With one depot per robot nothing is interchangeable: the labels stay as they are."""
+    from service.core import instance_set
+    from service.training.teacher import relabel_like_sweep
+
+    problem = instance_set(30, 3, 1, 5, fleet="multi")[0]
+    labels = np.random.default_rng(0).integers(0, 3, 30)
+    np.testing.assert_array_equal(relabel_like_sweep(normalize(problem), labels), labels)
+
+
+def test_refined_dataset_round_trips_without_pickle(tmp_path):
+    """Generated teacher data load back as valid problems with one robot label per task."""
+    from service.training.teacher import generate_refined_dataset, load_refined_dataset
+
+    path = tmp_path / "teacher.npz"
+    generate_refined_dataset(path, 3, seed=4, n_range=(8, 12), m_range=(2, 3), time_limit_ms=50)
+    items = load_refined_dataset(path)
+    assert len(items) == 3
+    for problem, labels in items:
+        assert 8 <= problem.num_tasks <= 12 and labels.shape == (problem.num_tasks,)
+        assert ((labels >= 0) & (labels < problem.num_robots)).all()
+
+
+def test_a_run_can_start_from_a_served_checkpoints_weights(tmp_path):
+    """--init-from: the run's model and baseline both start as the checkpoint's network."""
+    from service.policy.checkpoint import random_checkpoint
+
+    random_checkpoint(tmp_path / "ckpt", TINY.architecture, seed=9)
+    trainer = Trainer(TINY, tmp_path / "run", quiet=True)
+    trainer.initialize_from(tmp_path / "ckpt")
+    expected = _weights_digest(load_policy(tmp_path / "ckpt").network)
+    assert _weights_digest(trainer.network) == expected
+    assert _weights_digest(trainer.baseline) == expected
+    trainer.close()
