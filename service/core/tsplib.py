@@ -9,7 +9,6 @@ from __future__ import annotations
 import json
 from functools import lru_cache
 from importlib import resources
-from pathlib import Path
 
 import numpy as np
 
@@ -73,7 +72,3 @@ def mtsplib_best_known() -> dict[str, dict[str, float]]:
     """Best known min-max values for m = 5 and the lower bound 2 max_i d(depot, i)."""
     data = json.loads(_data_file("best_known.json").read_text())
     return {k: v for k, v in data.items() if not k.startswith("_")}
-
-
-def load_tsplib_file(path: str | Path, num_robots: int) -> Problem:
-    return problem_from_tsplib(Path(path).read_text(), num_robots)

@@ -15,10 +15,3 @@ def sample(log_probs: torch.Tensor, count: int, generator: torch.Generator) -> t
     if log_probs.shape[0] == 0:
         return torch.zeros((count, 0), dtype=torch.long)
     return torch.multinomial(log_probs.exp(), count, replacement=True, generator=generator).T
-
-
-def allocation_log_prob(log_probs: torch.Tensor, choices: torch.Tensor) -> torch.Tensor:
-    """log pi(a) summed per instance is done by the caller; here (..., T) per-task terms."""
-    return log_probs.gather(1, choices.T).T if choices.dim() == 2 else log_probs.gather(
-        1, choices[:, None]
-    )[:, 0]

@@ -33,7 +33,7 @@ import elkai._elkai as _native
 import numpy as np
 
 from ..core.errors import InvalidParameterError, RoutingError
-from .protocol import closed_form_order
+from .protocol import OrderEachTour, as_tour_arrays, closed_form_order, unit_frame
 
 # Large enough that rounding to integers loses nothing that matters (relative error ~1e-6),
 # small enough that LKH's integer costs (times its PRECISION of 100) never overflow.
@@ -48,7 +48,7 @@ _native_lock = threading.Lock()
 
 
 @dataclass(frozen=True)
-class LKHSolver:
+class LKHSolver(OrderEachTour):
     """Near-optimal TSP for one robot. ``None`` for a parameter means "LKH's own default".
 
     The defaults are the tuned ones (module docstring); ``LKHSolver.lkh_defaults()`` is LKH
@@ -123,12 +123,8 @@ class LKHSolver:
         lines.append("PROBLEM_FILE = :stdin:")
         return "\n".join(lines) + "\n"
 
-    def order_many(self, tours) -> list[np.ndarray]:
-        return [self.order(depot, stops) for depot, stops in tours]
-
     def order(self, depot: np.ndarray, stops: np.ndarray) -> np.ndarray:
-        depot = np.asarray(depot, dtype=np.float64)
-        stops = np.asarray(stops, dtype=np.float64).reshape(-1, 2)
+        depot, stops = as_tour_arrays(depot, stops)
         tiny = closed_form_order(depot, stops)
         if tiny is not None:
             return tiny
@@ -136,24 +132,22 @@ class LKHSolver:
 
     def native_order(self, depot: np.ndarray, stops: np.ndarray) -> np.ndarray:
         """The order LKH finds, even for tours the closed form would solve (for tuning)."""
-        depot = np.asarray(depot, dtype=np.float64)
-        stops = np.asarray(stops, dtype=np.float64).reshape(-1, 2)
+        depot, stops = as_tour_arrays(depot, stops)
         if len(stops) <= 2:  # LKH needs at least three nodes; every order is optimal
             return np.arange(len(stops))
-        nodes = np.concatenate([depot[None], stops])
-        low = nodes.min(axis=0)
-        extent = float((nodes.max(axis=0) - low).max())
-        if extent == 0.0:  # all stops on the depot: every order is optimal (length 0)
+        unit = unit_frame(depot, stops)
+        if unit is None:  # all stops on the depot: every order is optimal (length 0)
             return np.arange(len(stops))
-        scaled = (nodes - low) * (COORDINATE_RANGE / extent)
+        scaled = unit * COORDINATE_RANGE
         problem = (
-            f"TYPE : TSP\nDIMENSION : {len(nodes)}\nEDGE_WEIGHT_TYPE : EUC_2D\nNODE_COORD_SECTION\n"
+            f"TYPE : TSP\nDIMENSION : {len(scaled)}\n"
+            "EDGE_WEIGHT_TYPE : EUC_2D\nNODE_COORD_SECTION\n"
             + "".join(f"{i + 1} {x:.2f} {y:.2f}\n" for i, (x, y) in enumerate(scaled.tolist()))
         )
         with _native_lock:
             tour = _native.solve_problem(self.parameters, problem)
         tour = np.asarray(tour, dtype=np.int64) - 1
-        if len(tour) != len(nodes) or set(tour.tolist()) != set(range(len(nodes))):
+        if len(tour) != len(scaled) or set(tour.tolist()) != set(range(len(scaled))):
             raise RoutingError(f"LKH returned a malformed tour of {len(tour)} nodes")
         start = int(np.flatnonzero(tour == 0)[0])
         return np.roll(tour, -start)[1:] - 1  # drop the depot, back to stop indices

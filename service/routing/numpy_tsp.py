@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.errors import InvalidParameterError
-from .protocol import closed_form_order
+from .protocol import OrderEachTour, as_tour_arrays, closed_form_order, unit_frame
 
 # A move must shorten the tour by more than this fraction of its length: it keeps rounding
 # noise (a "gain" of 1e-17) from cycling between equal tours.
@@ -142,7 +142,7 @@ def improve(distances: np.ndarray, tour: np.ndarray, max_segment: int, max_moves
 
 
 @dataclass(frozen=True)
-class TwoOptSolver:
+class TwoOptSolver(OrderEachTour):
     """Nearest neighbour + best-improvement 2-opt + or-opt (segments of 1..``max_segment``)."""
 
     max_segment: int = 3
@@ -153,22 +153,15 @@ class TwoOptSolver:
         if self.max_segment < 1 or self.max_moves_per_stop < 1:
             raise InvalidParameterError("max_segment and max_moves_per_stop must be positive")
 
-    def order_many(self, tours) -> list[np.ndarray]:
-        return [self.order(depot, stops) for depot, stops in tours]
-
     def order(self, depot: np.ndarray, stops: np.ndarray) -> np.ndarray:
-        depot = np.asarray(depot, dtype=np.float64)
-        stops = np.asarray(stops, dtype=np.float64).reshape(-1, 2)
+        depot, stops = as_tour_arrays(depot, stops)
         tiny = closed_form_order(depot, stops)
         if tiny is not None:
             return tiny
-        nodes = np.concatenate([depot[None], stops])
-        low = nodes.min(axis=0)
-        extent = float((nodes.max(axis=0) - low).max())
-        if extent == 0.0:  # all stops on the depot: every order is optimal (length 0)
+        unit = unit_frame(depot, stops)
+        if unit is None:  # all stops on the depot: every order is optimal (length 0)
             return np.arange(len(stops))
-        # The same frame for every unit, so metres and kilometres give the same moves.
-        distances = distance_matrix((nodes - low) / extent)
+        distances = distance_matrix(unit)
         tour = nearest_neighbour_tour(distances)
-        tour = improve(distances, tour, self.max_segment, self.max_moves_per_stop * len(nodes))
+        tour = improve(distances, tour, self.max_segment, self.max_moves_per_stop * len(unit))
         return tour[1:] - 1

@@ -71,6 +71,36 @@ def closed_form_order(depot: np.ndarray, stops: np.ndarray) -> np.ndarray | None
     return tours[int(np.argmin(lengths)), 1:-1] - 1
 
 
+def as_tour_arrays(depot, stops) -> tuple[np.ndarray, np.ndarray]:
+    """The depot as ``(2,)`` and the stops as ``(k, 2)`` float arrays."""
+    return (
+        np.asarray(depot, dtype=np.float64),
+        np.asarray(stops, dtype=np.float64).reshape(-1, 2),
+    )
+
+
+def unit_frame(depot: np.ndarray, stops: np.ndarray) -> np.ndarray | None:
+    """Depot then stops, shifted and scaled into the unit box; None when all coincide.
+
+    The same frame for every unit, so metres, kilometres and the unit square give the same
+    tour. Dividing by the extent (rather than multiplying by its inverse) keeps subnormal
+    extents finite.
+    """
+    nodes = np.concatenate([depot[None], stops])
+    low = nodes.min(axis=0)
+    extent = float((nodes.max(axis=0) - low).max())
+    if extent == 0.0:
+        return None
+    return (nodes - low) / extent
+
+
+class OrderEachTour:
+    """``order_many`` for solvers that order one tour at a time in this process."""
+
+    def order_many(self, tours) -> list[np.ndarray]:
+        return [self.order(depot, stops) for depot, stops in tours]
+
+
 def route_assignment(problem: Problem, assignment: np.ndarray, solver: TourSolver) -> Solution:
     """One TSP per robot: ``assignment[i]`` is the robot of task ``i``."""
     assignment = np.asarray(assignment, dtype=np.int64)
