@@ -10,17 +10,9 @@ import sys
 from importlib import metadata
 from pathlib import Path
 
+from ..hardware import cpu_model
+
 _PACKAGES = ("numpy", "torch", "elkai", "ortools", "matplotlib", "httpx", "gnpn")
-
-
-def _cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 def _git(*args: str) -> str | None:
@@ -59,7 +51,7 @@ def machine_info() -> dict:
     status = _git("status", "--porcelain")
     return {
         "date_utc": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
-        "cpu_model": _cpu_model(),
+        "cpu_model": cpu_model(),
         "cpu_cores": os.cpu_count(),
         "load_average_1_5_15": [round(x, 2) for x in os.getloadavg()],
         "niceness": os.nice(0),

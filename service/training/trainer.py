@@ -39,9 +39,10 @@ from ..core.generators import Fleet, random_problem
 from ..core.normalize import NormalizedGraph, normalize
 from ..core.objective import Objective
 from ..core.problem import Problem
+from ..hardware import cpu_model
 from ..policy.checkpoint import save_checkpoint
 from ..policy.decoding import greedy, sample
-from ..policy.features import build_batch
+from ..policy.features import GraphBatch, build_batch
 from ..policy.network import PolicyConfig, PolicyNetwork
 from .rewards import RewardComputer
 from .teacher import load_refined_dataset, teacher_labels
@@ -112,9 +113,13 @@ def split_by_instance(values: torch.Tensor, graphs: list[NormalizedGraph]) -> li
     return list(torch.split(values, sizes, dim=-1))
 
 
-def greedy_allocations(network: PolicyNetwork, graphs: list[NormalizedGraph]) -> list[np.ndarray]:
+def greedy_allocations(
+    network: PolicyNetwork, graphs: list[NormalizedGraph], batch: GraphBatch | None = None
+) -> list[np.ndarray]:
+    """Greedy allocation of every instance; pass ``batch`` when it is already built."""
+    batch = batch if batch is not None else build_batch(graphs, network.config.neighbours)
     with torch.inference_mode():
-        log_probs = network(build_batch(graphs, network.config.neighbours))
+        log_probs = network(batch)
     return [block.numpy() for block in split_by_instance(greedy(log_probs), graphs)]
 
 
@@ -166,6 +171,8 @@ class Trainer:
         self.baseline_replacements = 0
         self.eval_problems = evaluation_set(config)
         self.eval_graphs = [normalize(p) for p in self.eval_problems]
+        # The evaluation set is fixed, so its graph batch is built once for every evaluation.
+        self.eval_batch = build_batch(self.eval_graphs, config.architecture.neighbours)
         self._baseline_eval: np.ndarray | None = None
         self.teacher_items = (
             load_refined_dataset(config.teacher_dataset) if config.teacher_dataset else None
@@ -173,7 +180,7 @@ class Trainer:
 
     # ---------------------------------------------------------------- evaluation
     def evaluate(self, network: PolicyNetwork) -> np.ndarray:
-        allocations = greedy_allocations(network, self.eval_graphs)
+        allocations = greedy_allocations(network, self.eval_graphs, self.eval_batch)
         costs = self.rewards.costs(self.eval_problems, allocations)
         return np.array([c[0] for c in costs])
 
@@ -216,11 +223,12 @@ class Trainer:
         config = self.config
         problems = draw_instances(self.rng, config, config.batch_size)
         graphs = [normalize(p) for p in problems]
-        log_probs = self.model(build_batch(graphs, self.network.config.neighbours))
+        batch = build_batch(graphs, self.network.config.neighbours)
+        log_probs = self.model(batch)
         choices = sample(log_probs.detach(), config.samples, self.sampler)  # (K, T)
         per_task = log_probs.gather(1, choices.T)  # (T, K)
         sample_blocks = split_by_instance(choices, graphs)
-        baseline_blocks = greedy_allocations(self.baseline, graphs)
+        baseline_blocks = greedy_allocations(self.baseline, graphs, batch)  # same batch
         costs = self.rewards.costs(problems, [b.numpy() for b in sample_blocks])
         baseline_costs = self.rewards.costs(problems, baseline_blocks)
         advantages = []
@@ -384,7 +392,7 @@ class Trainer:
                 "processes": self.world,
                 "hardware": {
                     "machine": platform.machine(),
-                    "processor": _cpu_model(),
+                    "processor": cpu_model(),
                     "cpu_count": os.cpu_count(),
                     "torch": torch.__version__,
                     "torch_threads": torch.get_num_threads(),
@@ -396,13 +404,3 @@ class Trainer:
 
     def close(self) -> None:
         self.rewards.close()
-
-
-def _cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
