@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .baselines.allocators import ALLOCATORS
+from .heuristics.allocators import ALLOCATORS
 from .routing.lkh import LKHSolver
 from .routing.protocol import TourSolver
 from .solver import Allocator, HeuristicAllocator, Solver

@@ -1,9 +1,9 @@
 """The one composition root: problem in, result out, with per-stage computing times.
 
-    allocate (gnPN policy or a non-learned allocator)
-      -> route (one TSP per robot)
-      -> refine (optional, time-boxed search when ``time_limit_ms > 0``)
-      -> validate
+allocate (gnPN policy or a non-learned allocator)
+  -> route (one TSP per robot)
+  -> refine (optional, time-boxed search when ``time_limit_ms > 0``)
+  -> validate
 """
 
 from __future__ import annotations

@@ -14,17 +14,14 @@ NUMPY_LAYERS = [
     "service.routing",
     "service.routing.isolated",
     "service.routing.numpy_tsp",
-    "service.baselines",
+    "service.heuristics",
     "service.search",
     "service.solver",
 ]
 
 
 def _imported_after(statement: str) -> set[str]:
-    code = (
-        f"import sys; {statement}; "
-        f"print(' '.join(m for m in {HEAVY!r} if m in sys.modules))"
-    )
+    code = f"import sys; {statement}; print(' '.join(m for m in {HEAVY!r} if m in sys.modules))"
     done = subprocess.run(
         [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120
     )
@@ -41,9 +38,9 @@ def test_numpy_layers_import_neither_torch_nor_fastapi(module):
 def test_all_numpy_layers_together_and_a_solve():
     """Importing every numpy layer and solving with a baseline still loads nothing heavy."""
     statement = (
-        "import service.core, service.routing, service.baselines, service.search; "
+        "import service.core, service.routing, service.heuristics, service.search; "
         "from service.solver import Solver, HeuristicAllocator; "
-        "from service.baselines import sweep_allocation; "
+        "from service.heuristics import sweep_allocation; "
         "from service.routing import LKHSolver; "
         "from service.core import load_mtsplib; "
         "Solver(HeuristicAllocator('sweep', sweep_allocation), LKHSolver())"

@@ -1,4 +1,4 @@
-"""The app factory: the one place that wires settings, engine, routes, errors and middleware."""
+"""The app factory: the one place that wires settings, solve service, routes, errors, middleware."""
 
 from __future__ import annotations
 
@@ -10,12 +10,12 @@ from typing import Any
 from fastapi import FastAPI
 from fastapi.openapi.utils import get_openapi
 
-from .engine import SolveEngine, SolverLoader, load_default_solver
 from .errors import PROBLEM_MEDIA_TYPE, install_error_handlers
 from .metrics import ApiMetrics
 from .middleware import BodySizeLimitMiddleware, RequestContextMiddleware
 from .routes import router
 from .settings import ApiSettings, load_settings
+from .solve_service import SolverLoader, SolveService, load_default_solver
 
 TITLE = "gnPN allocation service"
 DESCRIPTION = (
@@ -53,15 +53,15 @@ def create_app(
     (called once, in the lifespan, on a worker thread) defaults to the shipped checkpoint."""
     settings = settings or load_settings()
     metrics = ApiMetrics()
-    engine = SolveEngine(settings, solver_loader or load_default_solver, metrics)
+    solve_service = SolveService(settings, solver_loader or load_default_solver, metrics)
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        await engine.start()
+        await solve_service.start()
         try:
             yield
         finally:
-            await engine.stop()
+            await solve_service.stop()
             metrics.close()
 
     app = FastAPI(
@@ -75,7 +75,7 @@ def create_app(
     )
     app.state.settings = settings
     app.state.metrics = metrics
-    app.state.engine = engine
+    app.state.solve_service = solve_service
     app.include_router(router)
     install_error_handlers(app)
     # Added innermost first: RequestContext wraps BodySizeLimit, so a 413 is logged and counted.

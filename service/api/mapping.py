@@ -108,9 +108,7 @@ def to_problem(request: AllocateRequest) -> Problem:
         )
     except InvalidProblemError as exc:
         # The schema already holds these rules; this is the core's own check agreeing.
-        raise invalid_input(
-            [field_error(_request_pointer(exc.field), str(exc), exc.code)]
-        ) from exc
+        raise invalid_input([field_error(_request_pointer(exc.field), str(exc), exc.code)]) from exc
 
 
 def to_solve_options(request: AllocateRequest, time_limit_ms: int) -> SolveOptions:

@@ -59,11 +59,15 @@ class ApiMetrics:
             registry=registry,
         )
         self.problem_tasks = Histogram(
-            "gnpn_problem_tasks", "Tasks per solved request", buckets=_SIZE_BUCKETS,
+            "gnpn_problem_tasks",
+            "Tasks per solved request",
+            buckets=_SIZE_BUCKETS,
             registry=registry,
         )
         self.problem_robots = Histogram(
-            "gnpn_problem_robots", "Robots per solved request", buckets=_SIZE_BUCKETS,
+            "gnpn_problem_robots",
+            "Robots per solved request",
+            buckets=_SIZE_BUCKETS,
             registry=registry,
         )
         self.solves_in_progress = Gauge(
@@ -80,8 +84,10 @@ class ApiMetrics:
             multiprocess_mode="max",
         )
         self.ready = Gauge(
-            "gnpn_ready", "1 when the model is loaded and the readiness probe passed",
-            registry=registry, multiprocess_mode="min",
+            "gnpn_ready",
+            "1 when the model is loaded and the readiness probe passed",
+            registry=registry,
+            multiprocess_mode="min",
         )
 
     def observe_request(self, method: str, route: str, status: int, seconds: float) -> None:

@@ -1,5 +1,5 @@
-"""The endpoints. Handlers stay thin: limits and mapping (cheap, on the loop), then the engine
-(the solve, on a worker thread)."""
+"""The endpoints. Handlers stay thin: limits and mapping (cheap, on the loop), then the solve
+service (the solve, on a worker thread)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,6 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Body, Depends, Request
 from fastapi.responses import PlainTextResponse, Response
 
-from .engine import SolveEngine
 from .errors import ApiError
 from .mapping import check_limits, to_problem
 from .schemas import (
@@ -21,6 +20,7 @@ from .schemas import (
     ServedModel,
 )
 from .security import require_api_key
+from .solve_service import SolveService
 
 _STATUS_MEANING = {
     400: "The body is not parseable JSON (code malformed_json or malformed_body).",
@@ -51,11 +51,11 @@ def _problems(*statuses: int) -> dict[int | str, dict[str, Any]]:
     return {s: {"model": ProblemDetails, "description": _STATUS_MEANING[s]} for s in statuses}
 
 
-def get_engine(request: Request) -> SolveEngine:
-    return request.app.state.engine
+def get_solve_service(request: Request) -> SolveService:
+    return request.app.state.solve_service
 
 
-EngineDependency = Annotated[SolveEngine, Depends(get_engine)]
+SolveServiceDependency = Annotated[SolveService, Depends(get_solve_service)]
 
 _ALLOCATE_EXAMPLES = {
     "two robots, one depot": {
@@ -80,17 +80,17 @@ router = APIRouter()
 async def allocate(
     request: Request,
     body: Annotated[AllocateRequest, Body(openapi_examples=_ALLOCATE_EXAMPLES)],
-    engine: EngineDependency,
+    solve_service: SolveServiceDependency,
 ) -> Response:
     """Every robot gets a route (in request order) that starts and ends at its depot and visits
     its `task_ids` in order; every task is in exactly one route."""
-    engine.require_model()
-    check_limits(body, engine.limits)
+    solve_service.require_model()
+    check_limits(body, solve_service.limits)
     problem = to_problem(body)
     state = request.state
     state.num_tasks, state.num_robots = problem.num_tasks, problem.num_robots
     state.time_limit_ms = body.options.time_limit_ms
-    outcome = await engine.solve(problem, body)
+    outcome = await solve_service.solve(problem, body)
     state.timings_ms = {k: round(v, 3) for k, v in outcome.timings_ms.items()}
     # Serialized on the worker thread already: returned as is, not validated a second time.
     return Response(outcome.body, media_type="application/json")
@@ -115,11 +115,11 @@ async def healthz() -> Health:
     responses=_problems(503),
     tags=["operations"],
 )
-async def readyz(engine: EngineDependency) -> Readiness:
-    reason = await engine.readiness()
-    if reason is not None or engine.model is None:
+async def readyz(solve_service: SolveServiceDependency) -> Readiness:
+    reason = await solve_service.readiness()
+    if reason is not None or solve_service.model is None:
         raise ApiError(503, "not_ready", reason or "not ready")
-    return Readiness(model=engine.model.info)
+    return Readiness(model=solve_service.model.info)
 
 
 @router.get(
@@ -131,8 +131,8 @@ async def readyz(engine: EngineDependency) -> Readiness:
     dependencies=[Depends(require_api_key)],
     tags=["operations"],
 )
-async def models(engine: EngineDependency) -> ModelsResponse:
-    model = engine.require_model()
+async def models(solve_service: SolveServiceDependency) -> ModelsResponse:
+    model = solve_service.require_model()
     served = ServedModel(
         name=model.name, version=model.version, sha256=model.sha256, card=model.card
     )

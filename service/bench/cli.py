@@ -40,53 +40,112 @@ def register(subparsers) -> None:
         description=__doc__,
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    parser.add_argument("--quick", action="store_true",
-                        help="a small subset (5 instances of 50x5 and 100x10, eil51, 100 ms "
-                             "budgets) that runs in well under two minutes")
-    parser.add_argument("--sets", default=None,
-                        help=f"comma-separated set or group names ({', '.join(GROUPS)}; sets: "
-                             f"{', '.join(catalogue())}); default: all")
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help="a small subset (5 instances of 50x5 and 100x10, eil51, 100 ms "
+        "budgets) that runs in well under two minutes",
+    )
+    parser.add_argument(
+        "--sets",
+        default=None,
+        help=f"comma-separated set or group names ({', '.join(GROUPS)}; sets: "
+        f"{', '.join(catalogue())}); default: all",
+    )
     parser.add_argument("--methods", default=None, help=_METHODS_HELP)
-    parser.add_argument("--instances", type=int, default=None,
-                        help="instances per random set (default: 200 up to n = 200, 50 for "
-                             "n = 500, 20 for n = 1000)")
-    parser.add_argument("--ortools-instances", type=int, default=None,
-                        help=f"OR-Tools runs on the first N instances of each set "
-                             f"(default {DEFAULT_ORTOOLS_INSTANCES}; 0 = all)")
-    parser.add_argument("--time-limit-ms", type=int, default=None,
-                        help="override the refine budget T of every set (default: 1 s up to "
-                             "n = 200, 5 s n = 500, 10 s n = 1000, 2 s mTSPLib)")
-    parser.add_argument("--model", type=Path, default=None,
-                        help="checkpoint directory (default: model_store/gnpn)")
-    parser.add_argument("--threads", type=int, default=DEFAULT_TORCH_THREADS,
-                        help="torch threads of the policy (0: torch's default)")
-    parser.add_argument("--out", type=Path, default=None,
-                        help="output folder (default benchmarks/results, or "
-                             "benchmarks/results/quick with --quick)")
-    parser.add_argument("--curve-set", default=None, help="set of the quality-versus-time curve "
-                        "(default uniform-100x10)")
-    parser.add_argument("--curve-instances", type=int, default=None,
-                        help="instances of the curve (default 20)")
-    parser.add_argument("--curve-budgets", type=_int_list, default=None,
-                        help="curve budgets in ms (default 0,100,300,1000,3000)")
+    parser.add_argument(
+        "--instances",
+        type=int,
+        default=None,
+        help="instances per random set (default: 200 up to n = 200, 50 for "
+        "n = 500, 20 for n = 1000)",
+    )
+    parser.add_argument(
+        "--ortools-instances",
+        type=int,
+        default=None,
+        help=f"OR-Tools runs on the first N instances of each set "
+        f"(default {DEFAULT_ORTOOLS_INSTANCES}; 0 = all)",
+    )
+    parser.add_argument(
+        "--time-limit-ms",
+        type=int,
+        default=None,
+        help="override the refine budget T of every set (default: 1 s up to "
+        "n = 200, 5 s n = 500, 10 s n = 1000, 2 s mTSPLib)",
+    )
+    parser.add_argument(
+        "--model", type=Path, default=None, help="checkpoint directory (default: model_store/gnpn)"
+    )
+    parser.add_argument(
+        "--threads",
+        type=int,
+        default=DEFAULT_TORCH_THREADS,
+        help="torch threads of the policy (0: torch's default)",
+    )
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="output folder (default benchmarks/results, or benchmarks/results/quick with --quick)",
+    )
+    parser.add_argument(
+        "--curve-set",
+        default=None,
+        help="set of the quality-versus-time curve (default uniform-100x10)",
+    )
+    parser.add_argument(
+        "--curve-instances", type=int, default=None, help="instances of the curve (default 20)"
+    )
+    parser.add_argument(
+        "--curve-budgets",
+        type=_int_list,
+        default=None,
+        help="curve budgets in ms (default 0,100,300,1000,3000)",
+    )
     parser.add_argument("--no-curve", action="store_true", help="skip the quality-time curve")
     parser.add_argument("--no-plots", action="store_true", help="write no figures")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
     http = parser.add_argument_group("service speed (--http)")
-    http.add_argument("--http", metavar="URL", default=None,
-                      help="drive the service at URL instead of running the quality benchmark")
-    http.add_argument("--http-sizes", type=_sizes, default=None,
-                      help="sizes as NxM (default 50x5,100x10,200x10,500x10,1000x10)")
-    http.add_argument("--http-requests", type=int, default=100,
-                      help="fast-path requests per size and concurrency for n < 500")
-    http.add_argument("--http-large-requests", type=int, default=20,
-                      help="fast-path requests per size and concurrency for n >= 500")
-    http.add_argument("--http-refine-requests", type=int, default=20,
-                      help="refine requests per size and concurrency")
-    http.add_argument("--http-refine-ms", type=int, default=1000,
-                      help="time_limit_ms of the refine requests (0: fast path only)")
-    http.add_argument("--http-concurrency", type=_int_list, default=(1, 8),
-                      help="concurrency levels")
+    http.add_argument(
+        "--http",
+        metavar="URL",
+        default=None,
+        help="drive the service at URL instead of running the quality benchmark",
+    )
+    http.add_argument(
+        "--http-sizes",
+        type=_sizes,
+        default=None,
+        help="sizes as NxM (default 50x5,100x10,200x10,500x10,1000x10)",
+    )
+    http.add_argument(
+        "--http-requests",
+        type=int,
+        default=100,
+        help="fast-path requests per size and concurrency for n < 500",
+    )
+    http.add_argument(
+        "--http-large-requests",
+        type=int,
+        default=20,
+        help="fast-path requests per size and concurrency for n >= 500",
+    )
+    http.add_argument(
+        "--http-refine-requests",
+        type=int,
+        default=20,
+        help="refine requests per size and concurrency",
+    )
+    http.add_argument(
+        "--http-refine-ms",
+        type=int,
+        default=1000,
+        help="time_limit_ms of the refine requests (0: fast path only)",
+    )
+    http.add_argument(
+        "--http-concurrency", type=_int_list, default=(1, 8), help="concurrency levels"
+    )
     parser.set_defaults(func=main)
 
 

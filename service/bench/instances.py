@@ -22,7 +22,14 @@ _FAMILY_SEEDS = {
 
 #: The paper's sizes (Tables 1-2) that this benchmark runs, with its default instance counts.
 PROTOCOL_SIZES = (
-    (50, 5), (50, 10), (100, 5), (100, 10), (200, 5), (200, 10), (500, 10), (1000, 10),
+    (50, 5),
+    (50, 10),
+    (100, 5),
+    (100, 10),
+    (200, 5),
+    (200, 10),
+    (500, 10),
+    (1000, 10),
 )
 
 _FLEET_WORDS = {"single": "single depot", "multi": "one depot per robot", "mixed": "mixed fleet"}
@@ -70,8 +77,10 @@ class BenchSet:
 
     def describe(self) -> str:
         if self.group == "mtsplib":
-            return (f"{self.name}: n={self.num_tasks}, m={self.num_robots}, "
-                    f"best known {self.best_known}")
+            return (
+                f"{self.name}: n={self.num_tasks}, m={self.num_robots}, "
+                f"best known {self.best_known}"
+            )
         return (
             f"{self.name}: n={self.num_tasks}, m={self.num_robots}, {_FLEET_WORDS[self.fleet]}, "
             f"{self.layout} tasks, {self.count} instances, seed {self.seed}"
@@ -88,8 +97,10 @@ def random_set(
 ) -> BenchSet:
     fleet, layout = Fleet(fleet).value, TaskLayout(layout).value
     family = _FAMILY_SEEDS[(fleet, layout)]
-    prefix = "uniform" if (fleet, layout) == ("single", "uniform") else (
-        "clustered" if layout == "clustered" else fleet
+    prefix = (
+        "uniform"
+        if (fleet, layout) == ("single", "uniform")
+        else ("clustered" if layout == "clustered" else fleet)
     )
     return BenchSet(
         name=f"{prefix}-{num_tasks}x{num_robots}",

@@ -43,8 +43,16 @@ _ALLOCATOR_LABELS = {
 }
 
 DEFAULT_METHODS = (
-    "gnpn", "gnpn-best16", "gnpn-refine100", "gnpn-refine", "untrained",
-    "sweep", "nearest-depot", "baseline-refine", "ortools", "ortools-10x",
+    "gnpn",
+    "gnpn-best16",
+    "gnpn-refine100",
+    "gnpn-refine",
+    "untrained",
+    "sweep",
+    "nearest-depot",
+    "baseline-refine",
+    "ortools",
+    "ortools-10x",
 )
 
 #: OR-Tools is slow: by default it runs on the first instances of each set only.
@@ -76,9 +84,14 @@ class MethodSpec:
 
     def label(self, time_limit_ms: int | None = None) -> str:
         """Human label; with ``time_limit_ms`` the actual limit, else the symbolic one (T)."""
-        limit = format_limit(time_limit_ms) if time_limit_ms is not None else (
-            format_limit(self.fixed_ms) if self.fixed_ms is not None
-            else ("T" if self.factor == 1 else f"{self.factor}×T")
+        limit = (
+            format_limit(time_limit_ms)
+            if time_limit_ms is not None
+            else (
+                format_limit(self.fixed_ms)
+                if self.fixed_ms is not None
+                else ("T" if self.factor == 1 else f"{self.factor}×T")
+            )
         )
         if self.family == "ortools":
             return f"OR-Tools ({limit})"

@@ -64,14 +64,10 @@ def solve_ortools(problem: Problem, time_limit_ms: int) -> ORToolsOutcome:
     # Capacity: no route can be longer than visiting every node from the farthest pair.
     capacity = int(distances.max()) * (n + m + 1)
     routing.AddDimension(transit, 0, capacity, True, "distance")
-    routing.GetDimensionOrDie("distance").SetGlobalSpanCostCoefficient(
-        GLOBAL_SPAN_COST_COEFFICIENT
-    )
+    routing.GetDimensionOrDie("distance").SetGlobalSpanCostCoefficient(GLOBAL_SPAN_COST_COEFFICIENT)
 
     parameters = pywrapcp.DefaultRoutingSearchParameters()
-    parameters.first_solution_strategy = (
-        routing_enums_pb2.FirstSolutionStrategy.PATH_CHEAPEST_ARC
-    )
+    parameters.first_solution_strategy = routing_enums_pb2.FirstSolutionStrategy.PATH_CHEAPEST_ARC
     parameters.local_search_metaheuristic = (
         routing_enums_pb2.LocalSearchMetaheuristic.GUIDED_LOCAL_SEARCH
     )

@@ -34,11 +34,22 @@ def _draw_routes(axis, problem: Problem, routes: list[list[int]]) -> None:
             if np.allclose(a, b):
                 continue
             middle, step = (a + b) / 2, (b - a) * 0.01
-            axis.annotate("", xy=middle + step, xytext=middle - step,
-                          arrowprops={"arrowstyle": "-|>", "color": colour, "lw": 0,
-                                      "mutation_scale": 9, "shrinkA": 0, "shrinkB": 0})
-        axis.plot(problem.tasks[route, 0], problem.tasks[route, 1], "o", color=colour,
-                  markersize=2.5)
+            axis.annotate(
+                "",
+                xy=middle + step,
+                xytext=middle - step,
+                arrowprops={
+                    "arrowstyle": "-|>",
+                    "color": colour,
+                    "lw": 0,
+                    "mutation_scale": 9,
+                    "shrinkA": 0,
+                    "shrinkB": 0,
+                },
+            )
+        axis.plot(
+            problem.tasks[route, 0], problem.tasks[route, 1], "o", color=colour, markersize=2.5
+        )
     axis.plot(problem.depots[:, 0], problem.depots[:, 1], "ks", markersize=6)
     axis.set_aspect("equal")
     axis.set_xticks([])
@@ -78,13 +89,19 @@ def curve_figure(path: Path, curve: dict) -> Path:
         seconds = [max(p["mean_seconds"], 1e-4) for p in points]
         axis.plot(seconds, [p["mean_max_length"] for p in points], "o-", label=series)
         for p, x in zip(points, seconds, strict=True):
-            axis.annotate(f"{p['budget_ms']} ms", (x, p["mean_max_length"]), fontsize=7,
-                          textcoords="offset points", xytext=(3, 3))
+            axis.annotate(
+                f"{p['budget_ms']} ms",
+                (x, p["mean_max_length"]),
+                fontsize=7,
+                textcoords="offset points",
+                xytext=(3, 3),
+            )
     axis.set_xscale("log")
     axis.set_xlabel("mean wall time per instance (s, log scale)")
     axis.set_ylabel("mean max tour length")
-    axis.set_title(f"Quality versus time, {curve['set']} (first {curve['instances']} instances)",
-                   fontsize=9)
+    axis.set_title(
+        f"Quality versus time, {curve['set']} (first {curve['instances']} instances)", fontsize=9
+    )
     axis.grid(True, which="both", alpha=0.3)
     axis.legend(fontsize=8)
     figure.tight_layout()

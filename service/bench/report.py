@@ -53,22 +53,29 @@ def _subset_mark(cell: CellSummary, bench_set: BenchSet) -> str:
 def _cell_text(cell: CellSummary) -> str:
     if cell.solved == 0:
         return f"no solution in time (0/{cell.attempted})"
-    text = (f"{_length(cell.mean_max_length)} · {_gap(cell.gap)} · "
-            f"{format_seconds(cell.mean_seconds)}")
+    text = (
+        f"{_length(cell.mean_max_length)} · {_gap(cell.gap)} · {format_seconds(cell.mean_seconds)}"
+    )
     if cell.solved < cell.attempted:
         text += f" ({cell.solved}/{cell.attempted} solved)"
     return text
 
 
-def headline_table(group: str, sets: list[BenchSet], methods: list[Method],
-                   cells: dict[tuple[str, str], CellSummary]) -> list[str]:
+def headline_table(
+    group: str,
+    sets: list[BenchSet],
+    methods: list[Method],
+    cells: dict[tuple[str, str], CellSummary],
+) -> list[str]:
     """Rows = methods, columns = sets; each cell: mean max tour · gap · mean time."""
     chosen = [s for s in sets if s.group == group]
     if not chosen:
         return []
     lines = [f"## {_GROUP_TITLES[group]}", ""]
-    lines.append("Each cell: mean max tour length · gap to the best answer any row found on the "
-                 "same instances · mean time per instance.")
+    lines.append(
+        "Each cell: mean max tour length · gap to the best answer any row found on the "
+        "same instances · mean time per instance."
+    )
     lines.append("")
     header = ["method"] + [s.name.removeprefix("mtsplib-") for s in chosen]
     lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
@@ -108,26 +115,40 @@ def _footnotes(group: str, chosen: list[BenchSet], subset_rows: bool) -> list[st
     budgets = sorted({s.time_limit_ms for s in chosen})
     per_budget = []
     for budget in budgets:
-        names = ", ".join(s.name.removeprefix("mtsplib-") for s in chosen
-                          if s.time_limit_ms == budget)
+        names = ", ".join(
+            s.name.removeprefix("mtsplib-") for s in chosen if s.time_limit_ms == budget
+        )
         per_budget.append(f"{format_limit(budget)} ({names})")
     notes.append("T = the refine budget per instance: " + "; ".join(per_budget) + ".")
     if subset_rows:
-        notes.append("† run on the first instances of the set only (OR-Tools is slow); its gap is "
-                     "to the best answer found on those same instances.")
+        notes.append(
+            "† run on the first instances of the set only (OR-Tools is slow); its gap is "
+            "to the best answer found on those same instances."
+        )
     if group == "protocol":
         notes.append(f"Published rows: {SOURCE}; they are references, not part of the gaps.")
     return [f"- {n}" for n in notes] + [""]
 
 
-def detail_table(bench_set: BenchSet, methods: list[Method],
-                 cells: dict[tuple[str, str], CellSummary]) -> list[str]:
+def detail_table(
+    bench_set: BenchSet, methods: list[Method], cells: dict[tuple[str, str], CellSummary]
+) -> list[str]:
     """All four numbers of every cell of one set, plus the paper's value where there is one."""
-    published = published_for(bench_set.num_tasks, bench_set.num_robots) if (
-        bench_set.group == "protocol") else {}
+    published = (
+        published_for(bench_set.num_tasks, bench_set.num_robots)
+        if (bench_set.group == "protocol")
+        else {}
+    )
     lines = [f"### {bench_set.describe()}", ""]
-    header = ["method", "instances", "mean max tour", "mean total length", "mean time",
-              "gap to best", "p99 (wall − limit)"]
+    header = [
+        "method",
+        "instances",
+        "mean max tour",
+        "mean total length",
+        "mean time",
+        "gap to best",
+        "p99 (wall − limit)",
+    ]
     if bench_set.best_known:
         header.append("gap to best known")
     if published:
@@ -138,11 +159,18 @@ def detail_table(bench_set: BenchSet, methods: list[Method],
         cell = cells.get((bench_set.name, method.key))
         if cell is None:
             continue
-        instances = f"{cell.attempted}" if cell.solved == cell.attempted else (
-            f"{cell.solved}/{cell.attempted} solved")
+        instances = (
+            f"{cell.attempted}"
+            if cell.solved == cell.attempted
+            else (f"{cell.solved}/{cell.attempted} solved")
+        )
         row = [
-            cell.label + _subset_mark(cell, bench_set), instances, _length(cell.mean_max_length),
-            _length(cell.mean_total_length), format_seconds(cell.mean_seconds), _gap(cell.gap),
+            cell.label + _subset_mark(cell, bench_set),
+            instances,
+            _length(cell.mean_max_length),
+            _length(cell.mean_total_length),
+            format_seconds(cell.mean_seconds),
+            _gap(cell.gap),
             "—" if cell.p99_overrun_ms is None else f"{cell.p99_overrun_ms:+.0f} ms",
         ]
         if bench_set.best_known:
@@ -157,20 +185,26 @@ def detail_table(bench_set: BenchSet, methods: list[Method],
     for approach, value in published.items():
         if approach not in shown:
             empty = [""] * (len(header) - 2)
-            lines.append(f"| {approach} (published only) | "
-                         + " | ".join(empty) + f" | {value[0]:.3f} ({value[1]:g} s) |")
+            lines.append(
+                f"| {approach} (published only) | "
+                + " | ".join(empty)
+                + f" | {value[0]:.3f} ({value[1]:g} s) |"
+            )
     lines.append("")
     return lines
 
 
-def stage_table(sets: list[BenchSet], methods: list[Method],
-                cells: dict[tuple[str, str], CellSummary]) -> list[str]:
+def stage_table(
+    sets: list[BenchSet], methods: list[Method], cells: dict[tuple[str, str], CellSummary]
+) -> list[str]:
     """Where the fast path's time goes: median inference / routing / total ms per instance."""
     fast = [m for m in methods if m.spec.family != "ortools" and not m.spec.refine]
     if not fast:
         return []
-    lines = ["## Where the time goes (fast path, median ms per instance: "
-             "allocation / routing / total)", ""]
+    lines = [
+        "## Where the time goes (fast path, median ms per instance: allocation / routing / total)",
+        "",
+    ]
     header = ["method"] + [s.name for s in sets]
     lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for method in fast:
@@ -180,7 +214,8 @@ def stage_table(sets: list[BenchSet], methods: list[Method],
             stages = stages.median_stage_ms if stages else {}
             row.append(
                 " / ".join(f"{stages[k]:.1f}" for k in ("inference_ms", "routing_ms", "total_ms"))
-                if all(k in stages for k in ("inference_ms", "routing_ms", "total_ms")) else ""
+                if all(k in stages for k in ("inference_ms", "routing_ms", "total_ms"))
+                else ""
             )
         lines.append("| " + " | ".join(row) + " |")
     return lines + [""]
@@ -198,10 +233,15 @@ def curve_table(curve: dict) -> list[str]:
     for budget in curve["budgets_ms"]:
         row = [format_limit(budget) if budget else "0 (fast path)"]
         for name in series:
-            point = next((p for p in curve["points"]
-                          if p["series"] == name and p["budget_ms"] == budget), None)
-            row.append(f"{_length(point['mean_max_length'])} · "
-                       f"{format_seconds(point['mean_seconds'])}" if point else "—")
+            point = next(
+                (p for p in curve["points"] if p["series"] == name and p["budget_ms"] == budget),
+                None,
+            )
+            row.append(
+                f"{_length(point['mean_max_length'])} · {format_seconds(point['mean_seconds'])}"
+                if point
+                else "—"
+            )
         lines.append("| " + " | ".join(row) + " |")
     if curve.get("skipped"):
         lines.append("")
@@ -209,9 +249,17 @@ def curve_table(curve: dict) -> list[str]:
     return lines + [""]
 
 
-def markdown_report(*, command: str, machine: dict, sets: list[BenchSet], methods: list[Method],
-                    skipped: list[tuple[str, str]], cells: list[CellSummary], curve: dict | None,
-                    plots: list[str]) -> str:
+def markdown_report(
+    *,
+    command: str,
+    machine: dict,
+    sets: list[BenchSet],
+    methods: list[Method],
+    skipped: list[tuple[str, str]],
+    cells: list[CellSummary],
+    curve: dict | None,
+    plots: list[str],
+) -> str:
     by_key = {(c.set, c.method): c for c in cells}
     versions = machine["versions"]
     lines = [
@@ -245,9 +293,18 @@ def markdown_report(*, command: str, machine: dict, sets: list[BenchSet], method
     return "\n".join(lines).rstrip() + "\n"
 
 
-def json_report(*, command: str, machine: dict, config: dict, sets: list[BenchSet],
-                methods: list[Method], skipped: list[tuple[str, str]], cells: list[CellSummary],
-                records: list[InstanceRecord], curve: dict | None) -> dict:
+def json_report(
+    *,
+    command: str,
+    machine: dict,
+    config: dict,
+    sets: list[BenchSet],
+    methods: list[Method],
+    skipped: list[tuple[str, str]],
+    cells: list[CellSummary],
+    records: list[InstanceRecord],
+    curve: dict | None,
+) -> dict:
     return {
         "schema_version": SCHEMA_VERSION,
         "command": command,
@@ -262,9 +319,15 @@ def json_report(*, command: str, machine: dict, config: dict, sets: list[BenchSe
         "published": {
             "source": SOURCE,
             "values": [
-                {"n": s.num_tasks, "m": s.num_robots, "approach": a, "max_length": v[0],
-                 "seconds": v[1]}
-                for s in sets if s.group == "protocol"
+                {
+                    "n": s.num_tasks,
+                    "m": s.num_robots,
+                    "approach": a,
+                    "max_length": v[0],
+                    "seconds": v[1],
+                }
+                for s in sets
+                if s.group == "protocol"
                 for a, v in published_for(s.num_tasks, s.num_robots).items()
             ],
         },

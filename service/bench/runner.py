@@ -63,12 +63,17 @@ class CellSummary:
     p99_overrun_ms: float | None = None  # time-limited methods: p99 of (wall - limit)
 
 
-def score(problem: Problem, method: Method, bench_set: BenchSet, index: int, keep_routes: bool,
-          run) -> InstanceRecord:
+def score(
+    problem: Problem, method: Method, bench_set: BenchSet, index: int, keep_routes: bool, run
+) -> InstanceRecord:
     """Validate ``run`` and turn it into a record; raises ``BenchmarkFailure`` if invalid."""
     record = InstanceRecord(
-        set=bench_set.name, method=method.key, instance=index, solved=run.solution is not None,
-        seconds=run.seconds, time_limit_ms=method.time_limit_ms(bench_set),
+        set=bench_set.name,
+        method=method.key,
+        instance=index,
+        solved=run.solution is not None,
+        seconds=run.seconds,
+        time_limit_ms=method.time_limit_ms(bench_set),
         timings_ms={k: float(v) for k, v in run.timings_ms.items()},
     )
     if run.solution is None:
@@ -102,8 +107,14 @@ def run_benchmark(
     """Every method on every set (OR-Tools on its first instances only), validated."""
     total = sum(method.instances(s) for s in sets for method in methods)
     records: list[InstanceRecord] = []
-    with tqdm(total=total, unit="solve", disable=not progress, file=sys.stderr,
-              dynamic_ncols=True, mininterval=1.0) as bar:
+    with tqdm(
+        total=total,
+        unit="solve",
+        disable=not progress,
+        file=sys.stderr,
+        dynamic_ncols=True,
+        mininterval=1.0,
+    ) as bar:
         for bench_set in sets:
             problems = bench_set.problems()
             keep_routes = bench_set.group == "mtsplib"
@@ -114,8 +125,9 @@ def run_benchmark(
                     method.warm_up(problems[0])
                 for index in range(count):
                     run = method.run(problems[index], bench_set)
-                    records.append(score(problems[index], method, bench_set, index, keep_routes,
-                                         run))
+                    records.append(
+                        score(problems[index], method, bench_set, index, keep_routes, run)
+                    )
                     bar.update(1)
     return records
 
@@ -147,27 +159,31 @@ def summarize(
                 values = [r.timings_ms[stage] for r in rows if stage in r.timings_ms]
                 if values:
                     stages[stage] = float(np.median(values))
-            cells.append(CellSummary(
-                set=bench_set.name,
-                method=method.key,
-                label=method.label(bench_set),
-                time_limit_ms=limit,
-                attempted=len(rows),
-                solved=len(solved),
-                mean_max_length=mean_max,
-                mean_total_length=(
-                    float(np.mean([r.total_length for r in solved])) if solved else None
-                ),
-                mean_seconds=float(np.mean([r.seconds for r in rows])),
-                gap=gap,
-                gap_best_known=(
-                    mean_max / bench_set.best_known - 1.0
-                    if bench_set.best_known and mean_max is not None else None
-                ),
-                median_stage_ms=stages,
-                p99_overrun_ms=(
-                    float(np.percentile([r.seconds * 1e3 - limit for r in rows], 99))
-                    if limit > 0 else None
-                ),
-            ))
+            cells.append(
+                CellSummary(
+                    set=bench_set.name,
+                    method=method.key,
+                    label=method.label(bench_set),
+                    time_limit_ms=limit,
+                    attempted=len(rows),
+                    solved=len(solved),
+                    mean_max_length=mean_max,
+                    mean_total_length=(
+                        float(np.mean([r.total_length for r in solved])) if solved else None
+                    ),
+                    mean_seconds=float(np.mean([r.seconds for r in rows])),
+                    gap=gap,
+                    gap_best_known=(
+                        mean_max / bench_set.best_known - 1.0
+                        if bench_set.best_known and mean_max is not None
+                        else None
+                    ),
+                    median_stage_ms=stages,
+                    p99_overrun_ms=(
+                        float(np.percentile([r.seconds * 1e3 - limit for r in rows], 99))
+                        if limit > 0
+                        else None
+                    ),
+                )
+            )
     return cells

@@ -70,8 +70,9 @@ def quick_config(**overrides) -> SuiteConfig:
 
 def estimated_seconds(sets: list[BenchSet], methods: list[Method]) -> float:
     """A lower bound on the run's wall time: the time limits alone."""
-    return sum(method.instances(s) * method.time_limit_ms(s) / 1000 for s in sets
-               for method in methods)
+    return sum(
+        method.instances(s) * method.time_limit_ms(s) / 1000 for s in sets for method in methods
+    )
 
 
 def run_curve(config: SuiteConfig, context: MethodContext) -> tuple[dict, list[InstanceRecord]]:
@@ -92,19 +93,27 @@ def run_curve(config: SuiteConfig, context: MethodContext) -> tuple[dict, list[I
     for method in methods:
         rows = [r for r in records if r.method == method.key]
         solved = [r for r in rows if r.solved]
-        series = "OR-Tools" if method.spec.family == "ortools" else (
-            ("gnPN" if family == "gnpn" else "sweep / nearest depot") + " + refine")
-        points.append({
-            "series": series,
-            "method": method.key,
-            "budget_ms": method.time_limit_ms(bench_set),
-            "attempted": len(rows),
-            "solved": len(solved),
-            "mean_max_length": float(np.mean([r.max_length for r in solved])) if solved else None,
-            "mean_total_length": (
-                float(np.mean([r.total_length for r in solved])) if solved else None),
-            "mean_seconds": float(np.mean([r.seconds for r in rows])),
-        })
+        series = (
+            "OR-Tools"
+            if method.spec.family == "ortools"
+            else (("gnPN" if family == "gnpn" else "sweep / nearest depot") + " + refine")
+        )
+        points.append(
+            {
+                "series": series,
+                "method": method.key,
+                "budget_ms": method.time_limit_ms(bench_set),
+                "attempted": len(rows),
+                "solved": len(solved),
+                "mean_max_length": float(np.mean([r.max_length for r in solved]))
+                if solved
+                else None,
+                "mean_total_length": (
+                    float(np.mean([r.total_length for r in solved])) if solved else None
+                ),
+                "mean_seconds": float(np.mean([r.seconds for r in rows])),
+            }
+        )
     curve = {
         "set": bench_set.name,
         "seed": bench_set.seed,
@@ -125,19 +134,32 @@ def _route_panels(sets, methods, records, cells_by_key) -> list[list[dict]]:
         problem = bench_set.problems()[0]
         row = []
         for method in methods:
-            record = next((r for r in records if r.set == bench_set.name
-                           and r.method == method.key and r.routes is not None), None)
+            record = next(
+                (
+                    r
+                    for r in records
+                    if r.set == bench_set.name and r.method == method.key and r.routes is not None
+                ),
+                None,
+            )
             if record is None:
                 continue
             cell = cells_by_key[(bench_set.name, method.key)]
-            known = (f" ({cell.gap_best_known * 100:+.1f}% vs best known)"
-                     if cell.gap_best_known is not None else "")
-            row.append({
-                "problem": problem,
-                "routes": record.routes,
-                "title": f"{bench_set.name.removeprefix('mtsplib-')}: {method.label(bench_set)}\n"
-                         f"max tour {record.max_length:.1f}{known}",
-            })
+            known = (
+                f" ({cell.gap_best_known * 100:+.1f}% vs best known)"
+                if cell.gap_best_known is not None
+                else ""
+            )
+            row.append(
+                {
+                    "problem": problem,
+                    "routes": record.routes,
+                    "title": (
+                        f"{bench_set.name.removeprefix('mtsplib-')}: {method.label(bench_set)}"
+                        f"\nmax tour {record.max_length:.1f}{known}"
+                    ),
+                }
+            )
         if row:
             panels.append(row)
     return panels
@@ -148,16 +170,20 @@ def run_suite(config: SuiteConfig) -> dict:
     sets = select_sets(config.sets, config.instances)
     if config.time_limit_ms is not None:  # the set carries its budget T into every label
         sets = [replace(s, time_limit_ms=config.time_limit_ms) for s in sets]
-    context = MethodContext(config.model_path, config.ortools_instances,
-                            torch_threads=config.torch_threads)
+    context = MethodContext(
+        config.model_path, config.ortools_instances, torch_threads=config.torch_threads
+    )
     machine = machine_info()
     methods, skipped = build_methods(parse_methods(config.methods), context)
     for key, reason in skipped:
         print(f"gnpn bench: skipping {key}: {reason}", file=sys.stderr)
     if not methods:
         raise SystemExit("gnpn bench: no method can run (see the reasons above)")
-    print(f"gnpn bench: {len(sets)} sets x {len(methods)} methods; time limits alone need "
-          f"{format_seconds(estimated_seconds(sets, methods))}", file=sys.stderr)
+    print(
+        f"gnpn bench: {len(sets)} sets x {len(methods)} methods; time limits alone need "
+        f"{format_seconds(estimated_seconds(sets, methods))}",
+        file=sys.stderr,
+    )
 
     records = run_benchmark(sets, methods, progress=config.progress)
     cells = summarize(sets, methods, records)
@@ -175,16 +201,34 @@ def run_suite(config: SuiteConfig) -> dict:
         if curve and curve["points"]:
             plots.append(str(curve_figure(config.out_dir / "quality-vs-time.png", curve)))
 
-    markdown = markdown_report(command=config.command, machine=machine, sets=sets,
-                               methods=methods, skipped=skipped, cells=cells, curve=curve,
-                               plots=plots)
+    markdown = markdown_report(
+        command=config.command,
+        machine=machine,
+        sets=sets,
+        methods=methods,
+        skipped=skipped,
+        cells=cells,
+        curve=curve,
+        plots=plots,
+    )
     (config.out_dir / "bench.md").write_text(markdown)
     settings = {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(config).items()}
-    data = json_report(command=config.command, machine=machine, config=settings, sets=sets,
-                       methods=methods, skipped=skipped, cells=cells,
-                       records=records, curve=curve)
+    data = json_report(
+        command=config.command,
+        machine=machine,
+        config=settings,
+        sets=sets,
+        methods=methods,
+        skipped=skipped,
+        cells=cells,
+        records=records,
+        curve=curve,
+    )
     write_json(config.out_dir / "bench.json", data, compact=True)
     print(markdown)
-    print(f"gnpn bench: wrote {config.out_dir / 'bench.md'}, {config.out_dir / 'bench.json'}"
-          + "".join(f", {p}" for p in plots), file=sys.stderr)
+    print(
+        f"gnpn bench: wrote {config.out_dir / 'bench.md'}, {config.out_dir / 'bench.json'}"
+        + "".join(f", {p}" for p in plots),
+        file=sys.stderr,
+    )
     return data

@@ -74,9 +74,11 @@ def convex_hull_indices(points: np.ndarray) -> np.ndarray:
     def half(indices):
         chain: list[int] = []
         for k in indices:
-            while len(chain) >= 2 and _cross(
-                sorted_points[chain[-2]], sorted_points[chain[-1]], sorted_points[k]
-            ) <= 0:
+            while (
+                len(chain) >= 2
+                and _cross(sorted_points[chain[-2]], sorted_points[chain[-1]], sorted_points[k])
+                <= 0
+            ):
                 chain.pop()
             chain.append(k)
         return chain
@@ -122,9 +124,7 @@ def normalize(problem: Problem) -> NormalizedGraph:
         mean_first = np.hypot(*(points - points[first]).T).mean()
         mean_second = np.hypot(*(points - points[second]).T).mean()
         # Eq. 14 (our reading): the denser end, i.e. smaller mean distance, is the origin.
-        origin_index, far_index = (
-            (second, first) if mean_second < mean_first else (first, second)
-        )
+        origin_index, far_index = (second, first) if mean_second < mean_first else (first, second)
         v = points[far_index] - points[origin_index]
         # Eq. 16-17 with the scale fixed: T / |v|^2 = R(-theta) / |v|. Written with the unit
         # vector and one division by |v| so that a tiny diameter cannot underflow |v|^2 to 0.

@@ -46,9 +46,7 @@ class Solution:
     def validate(self, problem: Problem) -> None:
         """Raise ``InvalidSolutionError`` unless every task is visited exactly once (eq. 3-4)."""
         if len(self.routes) != problem.num_robots:
-            raise InvalidSolutionError(
-                f"{len(self.routes)} routes for {problem.num_robots} robots"
-            )
+            raise InvalidSolutionError(f"{len(self.routes)} routes for {problem.num_robots} robots")
         seen = np.zeros(problem.num_tasks, dtype=np.int64)
         for robot, route in enumerate(self.routes):
             for task in route:

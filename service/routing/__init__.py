@@ -5,10 +5,11 @@ pure-numpy fallback) and ``IsolatedTourSolver`` (either of them in crash-isolate
 processes) all follow the ``TourSolver`` protocol.
 """
 
+from .exact import EXACT_MAX_STOPS, closed_form_order
 from .isolated import IsolatedTourSolver
 from .lkh import LKHSolver
 from .numpy_tsp import TwoOptSolver
-from .protocol import EXACT_MAX_STOPS, TourSolver, closed_form_order, route_assignment
+from .protocol import TourSolver, route_assignment
 
 __all__ = [
     "EXACT_MAX_STOPS",

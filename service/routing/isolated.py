@@ -351,4 +351,3 @@ class IsolatedTourSolver:
 
     def order(self, depot: np.ndarray, stops: np.ndarray) -> np.ndarray:
         return self.order_many([(depot, stops)])[0]
-

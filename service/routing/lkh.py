@@ -13,7 +13,7 @@ Why the extra care:
 Speed. LKH's own defaults are tuned for one large instance, not for thousands of 5-200 stop
 tours. Most of its time goes into the subgradient ascent (at least 100 iterations of a minimum
 1-tree whatever N is, over 50 ascent candidates per node) and into MAX_TRIALS = N trials. The
-defaults below come from ``python -m service.routing.tune_lkh`` (the same tours for every
+defaults below come from ``.venv/bin/python benchmarks/tools/tune_lkh.py`` (the same tours for every
 setting): MAX_TRIALS = 5, INITIAL_PERIOD = 10, ASCENT_CANDIDATES = 20 and a greedy initial
 tour keep the mean tour length within 0.03 % of LKH's defaults on 10-200 stop tours at 5x
 (100 stops) to 8x (200 stops) less CPU time (on 500-stop tours: 0.2 % longer, 16x faster).
@@ -33,7 +33,9 @@ import elkai._elkai as _native
 import numpy as np
 
 from ..core.errors import InvalidParameterError, RoutingError
-from .protocol import OrderEachTour, as_tour_arrays, closed_form_order, unit_frame
+from .exact import closed_form_order
+from .protocol import OrderEachTour
+from .unit_frame import as_tour_arrays, unit_frame
 
 # Large enough that rounding to integers loses nothing that matters (relative error ~1e-6),
 # small enough that LKH's integer costs (times its PRECISION of 100) never overflow.

@@ -17,7 +17,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.errors import InvalidParameterError
-from .protocol import OrderEachTour, as_tour_arrays, closed_form_order, unit_frame
+from .exact import closed_form_order
+from .protocol import OrderEachTour
+from .unit_frame import as_tour_arrays, unit_frame
 
 # A move must shorten the tour by more than this fraction of its length: it keeps rounding
 # noise (a "gain" of 1e-17) from cycling between equal tours.

@@ -61,11 +61,10 @@ class Candidates:
         if not parts:
             empty_i = np.zeros(0, dtype=np.int64)
             empty_f = np.zeros(0, dtype=np.float64)
-            return Candidates(empty_i, empty_i, empty_i, empty_f, empty_f, empty_i, empty_i,
-                              empty_i, empty_i)
-        return Candidates(
-            *(np.concatenate([getattr(p, name) for p in parts]) for name in _FIELDS)
-        )
+            return Candidates(
+                empty_i, empty_i, empty_i, empty_f, empty_f, empty_i, empty_i, empty_i, empty_i
+            )
+        return Candidates(*(np.concatenate([getattr(p, name) for p in parts]) for name in _FIELDS))
 
     def take(self, index) -> Candidates:
         return Candidates(*(getattr(self, name)[index] for name in _FIELDS))
@@ -82,7 +81,10 @@ def _walk(state: SearchState, nodes: np.ndarray, steps: int, forward: bool) -> n
 
 
 def segment_candidates(
-    state: SearchState, first: np.ndarray, last: np.ndarray, anchor: np.ndarray,
+    state: SearchState,
+    first: np.ndarray,
+    last: np.ndarray,
+    anchor: np.ndarray,
     reverse: np.ndarray,
 ) -> Candidates:
     """Move tasks ``first..last`` (same route, ``position[first] <= position[last]``) to just
@@ -93,8 +95,7 @@ def segment_candidates(
     before = state.predecessor[first]
     after = state.successor[last]
     inner = state.prefix[last] - state.prefix[first]
-    new_a = (state.lengths[route_a] - d(before, first) - d(last, after) - inner
-             + d(before, after))
+    new_a = state.lengths[route_a] - d(before, first) - d(last, after) - inner + d(before, after)
     follower = state.successor[anchor]
     join = np.where(
         reverse,
@@ -103,8 +104,9 @@ def segment_candidates(
     )
     new_b = state.lengths[route_b] - d(anchor, follower) + inner + join
     kind = np.full(len(first), SEGMENT, dtype=np.int64)
-    return Candidates(kind, route_a, route_b, new_a, new_b, first, last, anchor,
-                      reverse.astype(np.int64))
+    return Candidates(
+        kind, route_a, route_b, new_a, new_b, first, last, anchor, reverse.astype(np.int64)
+    )
 
 
 def swap_candidates(state: SearchState, x: np.ndarray, y: np.ndarray) -> Candidates:
@@ -151,7 +153,8 @@ def tails_candidates(
     )
     # prefix a + reversed prefix b (back to depot a); reversed suffix a + suffix b (depot b)
     crossed_a = pre_a + np.where(
-        b_prefix, d(cut_a, cut_b) + pre_b - state.prefix[first_b] + d(first_b, depot_a),
+        b_prefix,
+        d(cut_a, cut_b) + pre_b - state.prefix[first_b] + d(first_b, depot_a),
         d(cut_a, depot_a),
     )
     tail_b = np.where(b_suffix, state.lengths[route_b] - state.prefix[next_b], 0.0)
@@ -161,8 +164,9 @@ def tails_candidates(
     new_a = np.where(reverse, crossed_a, plain_a)
     new_b = np.where(reverse, crossed_b, plain_b)
     kind = np.full(len(cut_a), TAILS, dtype=np.int64)
-    return Candidates(kind, route_a, route_b, new_a, new_b, cut_a, cut_a, cut_b,
-                      reverse.astype(np.int64))
+    return Candidates(
+        kind, route_a, route_b, new_a, new_b, cut_a, cut_a, cut_b, reverse.astype(np.int64)
+    )
 
 
 class NeighbourPairs:
@@ -242,8 +246,15 @@ def neighbourhood(
     if len(empty_routes) and len(sources):
         xs = np.repeat(sources, len(empty_routes))
         add(xs, xs, np.tile(n + empty_routes, len(sources)), False)
-    parts = [segment_candidates(state, np.concatenate(firsts), np.concatenate(lasts),
-                                np.concatenate(anchors), np.concatenate(reverses))]
+    parts = [
+        segment_candidates(
+            state,
+            np.concatenate(firsts),
+            np.concatenate(lasts),
+            np.concatenate(anchors),
+            np.concatenate(reverses),
+        )
+    ]
     parts.append(swap_candidates(state, x, y))
     before_x = state.predecessor[x]
     # a[..x] + b[y..];  b[..y] + a[x..];  a[..x] + rev b[..y];  rev a[x..] + b[y..]
@@ -290,8 +301,9 @@ def anywhere_relocations(state: SearchState, sources: np.ndarray) -> Candidates:
     if not firsts:
         return Candidates.concatenate([])
     first = np.concatenate(firsts)
-    return segment_candidates(state, first, first, np.concatenate(anchors),
-                              np.zeros(len(first), dtype=bool))
+    return segment_candidates(
+        state, first, first, np.concatenate(anchors), np.zeros(len(first), dtype=bool)
+    )
 
 
 def apply_move(state: SearchState, kind: int, first: int, last: int, anchor: int, flag: int):

@@ -32,8 +32,8 @@ from ..core.objective import Objective
 from ..core.problem import Problem
 from ..core.solution import Solution
 from ..routing.protocol import TourSolver
-from .engine import Engine
-from .lkh_pool import SAFETY, TourPool
+from .local_search import LocalSearch
+from .rerouting import SAFETY, Rerouter
 from .state import SETUP_SECONDS_PER_PAIR, Geometry, SearchState
 
 
@@ -109,8 +109,15 @@ class LocalSearchRefiner:
 
 
 class _Run:
-    def __init__(self, options: LocalSearchRefiner, problem: Problem, objective: Objective,
-                 deadline: float, seed: int, max_iterations: int | None) -> None:
+    def __init__(
+        self,
+        options: LocalSearchRefiner,
+        problem: Problem,
+        objective: Objective,
+        deadline: float,
+        seed: int,
+        max_iterations: int | None,
+    ) -> None:
         self.options = options
         self.problem = problem
         self.objective = objective
@@ -119,11 +126,12 @@ class _Run:
         self.max_iterations = max_iterations
         self.rng = np.random.default_rng(seed)
         self.geometry = Geometry(problem)
-        self.engine = Engine(self.geometry, self.geometry.task_neighbours(options.neighbours),
-                             self.rng)
-        self.pool = TourPool(problem, options.tour_solver)
+        self.local_search = LocalSearch(
+            self.geometry, self.geometry.task_neighbours(options.neighbours), self.rng
+        )
+        self.rerouter = Rerouter(problem, options.tour_solver)
         self.stats = SearchStats()
-        self.engine.lexicographic = options.lexicographic
+        self.local_search.lexicographic = options.lexicographic
 
     # -- time ------------------------------------------------------------------------------
 
@@ -138,9 +146,9 @@ class _Run:
         need = 0.0
         for robot in np.argsort(-best.lengths, kind="stable").tolist():
             sequence = best.sequences[robot]
-            if self.pool.known(robot, sequence):
+            if self.rerouter.known(robot, sequence):
                 continue
-            cost = SAFETY * self.pool.predict(len(sequence))
+            cost = SAFETY * self.rerouter.predict(len(sequence))
             if need + cost > cap:
                 break
             need += cost
@@ -150,18 +158,18 @@ class _Run:
 
     def solve(self, starts: list[Solution]) -> Solution:
         options = self.options
-        engine = self.engine
+        search = self.local_search
         phase_one_end = self.began + options.start_share * (self.stop - self.began)
         states = []
         for start in starts[: options.max_starts]:
             state = SearchState(self.geometry, self.objective, start)
             # the starts are LKH-routed already: remember their tours
             for robot, seq in enumerate(state.sequences):
-                self.pool.cache.setdefault(self.pool.key(robot, seq), seq)
+                self.rerouter.cache.setdefault(self.rerouter.key(robot, seq), seq)
             limit = self.stop if not states else min(self.stop, phase_one_end)
             if self.max_iterations is not None:
                 limit = self.stop
-            engine.descend(state, None, limit)
+            search.descend(state, None, limit)
             states.append(state)
             if self.max_iterations is None and self.now() >= phase_one_end:
                 break
@@ -173,32 +181,31 @@ class _Run:
         if self.max_iterations is None and self.now() < self.stop:
             # the final LKH pass was planned with a safety margin: spend what it left over
             best, current = self.iterate(best, best.copy(), tail=True)
-        self.stats.lkh_calls = self.pool.calls
-        self.stats.lkh_seconds = self.pool.seconds
+        self.stats.lkh_calls = self.rerouter.calls
+        self.stats.lkh_seconds = self.rerouter.seconds
         return best.to_solution()
 
     def lkh_improve(self, state: SearchState, stop: float) -> SearchState:
         """Re-route the state's unseen routes with LKH (longest first); descend if shorter."""
         robots = np.argsort(-state.lengths, kind="stable").tolist()
-        robots = [r for r in robots if not self.pool.known(r, state.sequences[r])]
+        robots = [r for r in robots if not self.rerouter.known(r, state.sequences[r])]
         if not robots:
             return state
         improved = state.copy()
-        changed = self.pool.reroute(improved, robots, stop)
+        changed = self.rerouter.reroute(improved, robots, stop)
         if not changed:
             return state
         dirty = np.zeros(state.num_robots, dtype=bool)
         dirty[changed] = True
-        self.engine.descend(improved, dirty, stop)
+        self.local_search.descend(improved, dirty, stop)
         return improved if improved.key() < state.key() else state
 
     def iterate(self, best: SearchState, current: SearchState, tail: bool):
         """Ruin-and-recreate + descent from ``current``; ``tail``: the time after the final
         LKH pass (no LKH, no reserve)."""
-        options, engine, rng = self.options, self.engine, self.rng
+        options, search, rng = self.options, self.local_search, self.rng
         n = self.problem.num_tasks
-        high = max(options.min_removed, min(options.max_removed,
-                                            int(options.removed_fraction * n)))
+        high = max(options.min_removed, min(options.max_removed, int(options.removed_fraction * n)))
         low = min(options.min_removed, n)
         high = min(high, n)
         reserve = 0.0 if tail else self.final_reserve(best)
@@ -216,12 +223,14 @@ class _Run:
                 progress = (now - self.began) / span
             iteration += 1
             candidate = current.copy()
-            removed, touched = engine.ruin(candidate, int(rng.integers(low, high + 1)),
-                                           options.max_string)
-            spots = engine.recreate(candidate, engine.order_for_insertion(candidate, removed),
-                                    touched, options.blink)
-            engine.polish_touched(candidate, touched, spots, self.stop)
-            engine.descend(candidate, touched, self.stop)
+            removed, touched = search.ruin(
+                candidate, int(rng.integers(low, high + 1)), options.max_string
+            )
+            spots = search.recreate(
+                candidate, search.order_for_insertion(candidate, removed), touched, options.blink
+            )
+            search.polish_touched(candidate, touched, spots, self.stop)
+            search.descend(candidate, touched, self.stop)
             if candidate.key() < best.key():
                 self.stats.improvements += 1
                 best = candidate
@@ -240,13 +249,13 @@ class _Run:
         if self.max_iterations is not None:
             return True
         spent = self.now() - self.began
-        return self.pool.seconds <= self.options.lkh_share * spent
+        return self.rerouter.seconds <= self.options.lkh_share * spent
 
     def finish(self, best: SearchState) -> SearchState:
         best = self.lkh_improve(best, self.stop)
         if self.now() < self.stop:
             polished = best.copy()
-            self.engine.descend(polished, None, self.stop)
+            self.local_search.descend(polished, None, self.stop)
             if polished.key() < best.key():
                 best = polished
         return best

@@ -112,8 +112,15 @@ class SearchState:
     def copy(self) -> SearchState:
         twin = object.__new__(SearchState)
         twin.__dict__.update(self.__dict__)
-        for name in ("route_of", "position", "successor", "predecessor", "prefix", "lengths",
-                     "sizes"):
+        for name in (
+            "route_of",
+            "position",
+            "successor",
+            "predecessor",
+            "prefix",
+            "lengths",
+            "sizes",
+        ):
             setattr(twin, name, getattr(self, name).copy())
         twin.sequences = list(self.sequences)
         return twin

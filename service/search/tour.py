@@ -55,8 +55,18 @@ def _move_table(count: int):
         e = a + span - 1
         for reverse in (False, True) if span > 1 else (False,):
             near, far = (e, a) if reverse else (a, e)
-            add((a - 1) * count + e + 1, cols * count + near, far * count + cols + 1,
-                a - 1, e, cols, span, a, cols, reverse)
+            add(
+                (a - 1) * count + e + 1,
+                cols * count + near,
+                far * count + cols + 1,
+                a - 1,
+                e,
+                cols,
+                span,
+                a,
+                cols,
+                reverse,
+            )
     return tuple(np.concatenate(c) for c in columns)
 
 

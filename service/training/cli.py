@@ -1,9 +1,9 @@
 """``gnpn train``: run, resume and export a training run.
 
-    gnpn train --run-dir runs/main                      # new run with the default config
-    gnpn train --run-dir runs/main --resume             # continue where it stopped
-    gnpn train --run-dir runs/main --resume --export model_store/gnpn --export-only
-    torchrun --nproc_per_node 2 -m service.training.cli --run-dir runs/ddp   # DDP scale-out
+gnpn train --run-dir runs/main                      # new run with the default config
+gnpn train --run-dir runs/main --resume             # continue where it stopped
+gnpn train --run-dir runs/main --resume --export model_store/gnpn --export-only
+torchrun --nproc_per_node 2 -m service.training.cli --run-dir runs/ddp   # DDP scale-out
 """
 
 from __future__ import annotations
@@ -30,8 +30,8 @@ CARD_EVALUATION_COUNT = 32
 
 def evaluation_table(network) -> dict:
     """Greedy gnPN vs the non-learned baseline allocator, mean max tour, same LKH routing."""
-    from ..baselines.allocators import default_allocation
     from ..core.normalize import normalize
+    from ..heuristics.allocators import default_allocation
     from ..routing.lkh import LKHSolver
     from ..routing.protocol import route_assignment
     from .trainer import greedy_allocations
@@ -66,8 +66,12 @@ def _add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--export-only", action="store_true", help="no training, just export")
     parser.add_argument("--quiet", action="store_true")
     parser.add_argument("--init-from", default=None, help="start from this checkpoint's weights")
-    parser.add_argument("--teacher-dataset", dest="teacher_dataset", default=None,
-                        help="imitate search-refined allocations from this .npz")
+    parser.add_argument(
+        "--teacher-dataset",
+        dest="teacher_dataset",
+        default=None,
+        help="imitate search-refined allocations from this .npz",
+    )
     for field in dataclasses.fields(TrainConfig):
         if field.type in ("int", "float", "int | None") and field.name != "architecture":
             kind = float if field.type == "float" else int

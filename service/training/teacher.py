@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..baselines.allocators import default_allocation
 from ..core.normalize import NormalizedGraph
 from ..core.problem import Problem
+from ..heuristics.allocators import default_allocation
 
 
 def canonical_problem(graph: NormalizedGraph) -> Problem:
@@ -144,8 +144,9 @@ def main() -> None:  # python -m service.training.teacher OUT COUNT SEED [TIME_M
     out, count, seed = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
     time_ms = int(sys.argv[4]) if len(sys.argv) > 4 else 300
     workers = int(sys.argv[5]) if len(sys.argv) > 5 else 1
-    generate_refined_dataset(out, count, seed, (20, 120), (2, 10), time_limit_ms=time_ms,
-                             workers=workers)
+    generate_refined_dataset(
+        out, count, seed, (20, 120), (2, 10), time_limit_ms=time_ms, workers=workers
+    )
 
 
 if __name__ == "__main__":

@@ -156,9 +156,7 @@ class Trainer:
         self.quiet = quiet or self.rank != 0
         torch.manual_seed(config.seed)  # identical initial weights in every process
         self.network = PolicyNetwork(config.architecture)
-        self.model = (
-            DistributedDataParallel(self.network) if self.world > 1 else self.network
-        )
+        self.model = DistributedDataParallel(self.network) if self.world > 1 else self.network
         self.baseline = copy.deepcopy(self.network).eval()
         self.optimizer = torch.optim.Adam(self.network.parameters(), lr=config.imitation_lr)
         self.rng = np.random.default_rng([config.seed, self.rank])
@@ -374,9 +372,7 @@ class Trainer:
         current = self.evaluate(self.network)
         return self.network if current.mean() < self._baseline_eval.mean() else self.baseline
 
-    def export(
-        self, directory: str | Path, evaluation: dict | None = None, network=None
-    ) -> dict:
+    def export(self, directory: str | Path, evaluation: dict | None = None, network=None) -> dict:
         """The served checkpoint (by default the better of current and baseline model)."""
         network = network if network is not None else self.best_network()
         card = {

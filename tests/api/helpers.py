@@ -110,9 +110,22 @@ def running_server(model_dir: Path, log_dir: Path, **env_settings) -> Iterator[S
     log_path = log_dir / f"server-{port}.log"
     with log_path.open("w") as log:
         process = subprocess.Popen(
-            [sys.executable, "-m", "service.cli", "serve", "--host", "127.0.0.1",
-             "--port", str(port), "--model", str(model_dir)],
-            cwd=REPO, env=env, stdout=log, stderr=subprocess.STDOUT,
+            [
+                sys.executable,
+                "-m",
+                "service.cli",
+                "serve",
+                "--host",
+                "127.0.0.1",
+                "--port",
+                str(port),
+                "--model",
+                str(model_dir),
+            ],
+            cwd=REPO,
+            env=env,
+            stdout=log,
+            stderr=subprocess.STDOUT,
         )
     server = ServerProcess(process, f"http://127.0.0.1:{port}", log_path)
     try:
@@ -147,7 +160,7 @@ class DevelopmentModel:
         self.before_propose = before_propose
 
     def propose(self, problem, samples, seed):
-        from service.baselines.allocators import default_allocation
+        from service.heuristics.allocators import default_allocation
 
         if self.before_propose is not None:
             self.before_propose(problem)

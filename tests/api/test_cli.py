@@ -32,7 +32,11 @@ def test_openapi_prints_the_committed_spec():
     """`gnpn openapi` writes exactly openapi/openapi.json (what `make openapi` commits)."""
     completed = subprocess.run(
         [sys.executable, "-m", "service.cli", "openapi"],
-        cwd=REPO, capture_output=True, text=True, check=True, timeout=60,
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=60,
     )
     assert completed.stdout == (REPO / "openapi" / "openapi.json").read_text()
     assert json.loads(completed.stdout)["paths"]["/allocate"]["post"]["operationId"] == "allocate"

@@ -178,8 +178,12 @@ def test_every_invalid_field_is_listed(small_limits_client):
     assert "and 1 more" in problem["detail"]
 
 
-NON_FINITE_TOKENS = {"NaN": b"NaN", "Infinity": b"Infinity", "-Infinity": b"-Infinity",
-                     "overflowing 1e400": b"1e400"}
+NON_FINITE_TOKENS = {
+    "NaN": b"NaN",
+    "Infinity": b"Infinity",
+    "-Infinity": b"-Infinity",
+    "overflowing 1e400": b"1e400",
+}
 
 
 @pytest.mark.parametrize("token", NON_FINITE_TOKENS.values(), ids=NON_FINITE_TOKENS.keys())
@@ -205,10 +209,18 @@ RAW_BODIES = {
     ),
     "not UTF-8": (b'{"robots": "\xff\xfe"}', "application/json", 400, "malformed_body"),
     "deeply nested": (b"[" * 20_000 + b"]" * 20_000, "application/json", 400, "malformed_body"),
-    "nested within the limit": (b'{"robots": ' + b"[" * 500 + b"]" * 500 + b', "tasks": []}',
-                                "application/json", 422, "invalid_input"),
-    "huge integer": (b'{"robots": [], "tasks": [], "options": {"seed": 1' + b"0" * 5000 + b"}}",
-                     "application/json", 400, "malformed_body"),
+    "nested within the limit": (
+        b'{"robots": ' + b"[" * 500 + b"]" * 500 + b', "tasks": []}',
+        "application/json",
+        422,
+        "invalid_input",
+    ),
+    "huge integer": (
+        b'{"robots": [], "tasks": [], "options": {"seed": 1' + b"0" * 5000 + b"}}",
+        "application/json",
+        400,
+        "malformed_body",
+    ),
     "empty body": (b"", "application/json", 422, "invalid_input"),
     "text/plain": (json.dumps(VALID).encode(), "text/plain", 415, "unsupported_media_type"),
     "form data": (b"robots=1", "application/x-www-form-urlencoded", 415, "unsupported_media_type"),

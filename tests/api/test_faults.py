@@ -35,8 +35,9 @@ def trigger_body():
     return body
 
 
-@pytest.mark.parametrize(("mode", "timeout_s"), [("segfault", 30.0), ("abort", 30.0),
-                                                 ("hang", 1.0)])
+@pytest.mark.parametrize(
+    ("mode", "timeout_s"), [("segfault", 30.0), ("abort", 30.0), ("hang", 1.0)]
+)
 def test_a_crashing_native_solver_costs_one_request(make_client, mode, timeout_s):
     """The crashing (or hanging) call is a problem+json 500 routing_failed; the service, the
     readiness probe and the next requests carry on with a fresh solver process."""

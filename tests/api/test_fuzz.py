@@ -55,8 +55,11 @@ def fuzz_server(model_dir, tmp_path_factory):
     max_examples=MAX_EXAMPLES,
     deadline=None,
     derandomize=True,  # the same examples on every CI run: a failure reproduces
-    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much,
-                           HealthCheck.function_scoped_fixture],
+    suppress_health_check=[
+        HealthCheck.too_slow,
+        HealthCheck.filter_too_much,
+        HealthCheck.function_scoped_fixture,
+    ],
 )
 def test_no_server_errors_and_conforming_responses(case, fuzz_server):
     """Generated requests never get a 5xx; status, content type, headers and body match the

@@ -27,9 +27,22 @@ def generated(tmp_path_factory):
     # No post hooks: formatting the generated code is not what this test is about.
     config.write_text(f"post_hooks: []\npackage_name_override: {PACKAGE}\n")
     subprocess.run(
-        [str(generator), "generate", "--path", str(REPO / "openapi" / "openapi.json"),
-         "--config", str(config), "--meta", "none", "--output-path", str(root / PACKAGE)],
-        check=True, capture_output=True, text=True, timeout=120,
+        [
+            str(generator),
+            "generate",
+            "--path",
+            str(REPO / "openapi" / "openapi.json"),
+            "--config",
+            str(config),
+            "--meta",
+            "none",
+            "--output-path",
+            str(root / PACKAGE),
+        ],
+        check=True,
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     sys.path.insert(0, str(root))
     try:

@@ -16,10 +16,30 @@ from .helpers import REPO
 def test_the_load_script_reports_latency_throughput_errors_and_memory(server):
     """N requests at concurrency C: all succeed; p50 <= p99; RSS before and after reported."""
     completed = subprocess.run(
-        [sys.executable, "-m", "service.api.loadtest", "--url", server.url,
-         "--requests", "40", "--concurrency", "4", "--tasks", "30", "--robots", "3",
-         "--warmup", "2", "--pid", str(server.process.pid), "--json"],
-        cwd=REPO, capture_output=True, text=True, timeout=120,
+        [
+            sys.executable,
+            "-m",
+            "service.api.loadtest",
+            "--url",
+            server.url,
+            "--requests",
+            "40",
+            "--concurrency",
+            "4",
+            "--tasks",
+            "30",
+            "--robots",
+            "3",
+            "--warmup",
+            "2",
+            "--pid",
+            str(server.process.pid),
+            "--json",
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert completed.returncode == 0, completed.stdout + completed.stderr
     report = json.loads(completed.stdout)
@@ -33,9 +53,24 @@ def test_the_load_script_reports_latency_throughput_errors_and_memory(server):
 def test_errors_make_the_script_fail(server):
     """Every non-200 counts as an error, by kind, and the exit status says so."""
     completed = subprocess.run(
-        [sys.executable, "-m", "service.api.loadtest", "--url", server.url + "/nowhere",
-         "--requests", "5", "--concurrency", "2", "--warmup", "0", "--json"],
-        cwd=REPO, capture_output=True, text=True, timeout=120,
+        [
+            sys.executable,
+            "-m",
+            "service.api.loadtest",
+            "--url",
+            server.url + "/nowhere",
+            "--requests",
+            "5",
+            "--concurrency",
+            "2",
+            "--warmup",
+            "0",
+            "--json",
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert completed.returncode == 1
     report = json.loads(completed.stdout)

@@ -44,6 +44,10 @@ def test_the_uvicorn_config_is_valid():
     logging.config.dictConfig(log_config("WARNING"))
     assert logging.getLogger("gnpn").level == logging.WARNING
     assert isinstance(logging.getLogger("gnpn").handlers[0].formatter, JsonFormatter)
-    logging.config.dictConfig({"version": 1, "disable_existing_loggers": False,
-                               "loggers": {"gnpn": {"handlers": [], "level": "NOTSET",
-                                                    "propagate": True}}})
+    logging.config.dictConfig(
+        {
+            "version": 1,
+            "disable_existing_loggers": False,
+            "loggers": {"gnpn": {"handlers": [], "level": "NOTSET", "propagate": True}},
+        }
+    )

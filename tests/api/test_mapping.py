@@ -76,7 +76,10 @@ def test_options_map_one_to_one():
     req = request(time_limit_ms=50, seed=9, samples=2, max_iterations=7)
     options = to_solve_options(req, time_limit_ms=40)
     assert (options.time_limit_ms, options.seed, options.samples, options.max_iterations) == (
-        40, 9, 2, 7
+        40,
+        9,
+        2,
+        7,
     )
     assert options.makespan_weight == 0.9
 

@@ -23,8 +23,15 @@ def test_solve_observations_fill_stage_and_size_histograms():
     """Every stage in the timings lands in gnpn_solve_stage_seconds; sizes in their histograms."""
     metrics = ApiMetrics()
     metrics.observe_solve(
-        {"inference_ms": 2.0, "routing_ms": 30.0, "search_ms": 0.0, "total_ms": 32.0,
-         "queue_ms": 1.0}, num_tasks=120, num_robots=6,
+        {
+            "inference_ms": 2.0,
+            "routing_ms": 30.0,
+            "search_ms": 0.0,
+            "total_ms": 32.0,
+            "queue_ms": 1.0,
+        },
+        num_tasks=120,
+        num_robots=6,
     )
     text, content_type = metrics.render()
     text = text.decode()
@@ -45,12 +52,16 @@ def test_workers_are_aggregated_in_multiprocess_mode(tmp_path):
     for _ in range(2):  # two worker processes, one request each
         subprocess.run([sys.executable, "-c", worker], env=env, cwd=REPO, check=True, timeout=60)
     scrape = (
-        "from service.api.metrics import ApiMetrics\n"
-        "print(ApiMetrics().render()[0].decode())\n"
+        "from service.api.metrics import ApiMetrics\nprint(ApiMetrics().render()[0].decode())\n"
     )
     completed = subprocess.run(
-        [sys.executable, "-c", scrape], env=env, cwd=REPO, check=True, timeout=60,
-        capture_output=True, text=True,
+        [sys.executable, "-c", scrape],
+        env=env,
+        cwd=REPO,
+        check=True,
+        timeout=60,
+        capture_output=True,
+        text=True,
     )
     assert (
         'gnpn_http_requests_total{method="POST",route="/allocate",status="200"} 2.0'

@@ -43,7 +43,11 @@ def test_one_structured_access_line_per_request(client, caplog):
     assert fields["request_bytes"] == len(json.dumps(body, separators=(",", ":")))
     assert fields["response_bytes"] == len(response.content)
     assert set(fields["timings_ms"]) == {
-        "inference_ms", "routing_ms", "search_ms", "total_ms", "queue_ms"
+        "inference_ms",
+        "routing_ms",
+        "search_ms",
+        "total_ms",
+        "queue_ms",
     }
     assert fields["duration_ms"] > 0
     json.dumps(fields)  # serializable as it stands

@@ -85,7 +85,8 @@ def test_allocate_has_an_example_and_bearer_auth(spec):
     operation = spec["paths"]["/allocate"]["post"]
     examples = operation["requestBody"]["content"]["application/json"]["examples"]
     assert examples["two robots, one depot"]["value"]["robots"][0] == {
-        "id": "r1", "depot": [0.5, 0.5]
+        "id": "r1",
+        "depot": [0.5, 0.5],
     }
     # {}: a deployment without GNPN_API_KEY needs no auth at all.
     assert operation["security"] == [{"HTTPBearer": []}, {}]

@@ -32,8 +32,11 @@ def valid_requests(draw):
     pick = st.one_of(st.sampled_from(pool), point)
     num_robots = draw(st.integers(1, 6))
     num_tasks = draw(st.integers(0, 40))
-    ids = draw(st.lists(st.text(min_size=1, max_size=20), min_size=num_tasks,
-                        max_size=num_tasks, unique=True))
+    ids = draw(
+        st.lists(
+            st.text(min_size=1, max_size=20), min_size=num_tasks, max_size=num_tasks, unique=True
+        )
+    )
     return {
         "robots": [{"id": f"robot-{j}", "depot": draw(pick)} for j in range(num_robots)],
         "tasks": [{"id": ids[i], "location": draw(pick)} for i in range(num_tasks)],
@@ -47,8 +50,12 @@ def valid_requests(draw):
     }
 
 
-@settings(max_examples=40, deadline=None, derandomize=True,
-          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@settings(
+    max_examples=40,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
 @given(body=valid_requests())
 def test_any_valid_request_gets_a_valid_answer(module_client, body):
     """Every task exactly once, routes in request order, lengths and summary consistent."""

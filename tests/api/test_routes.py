@@ -45,8 +45,7 @@ def _body(depots, tasks, ids=None):
     return {
         "robots": [{"id": f"r{j}", "depot": list(map(float, d))} for j, d in enumerate(depots)],
         "tasks": [
-            {"id": i, "location": list(map(float, p))}
-            for i, p in zip(task_ids, tasks, strict=True)
+            {"id": i, "location": list(map(float, p))} for i, p in zip(task_ids, tasks, strict=True)
         ],
     }
 
@@ -167,7 +166,7 @@ def test_metrics_count_requests_stages_and_sizes(client):
         assert f'gnpn_solve_stage_seconds_count{{stage="{stage}"}} 1.0' in text
     assert 'gnpn_problem_tasks_bucket{le="20.0"} 1.0' in text
     assert 'gnpn_problem_tasks_bucket{le="10.0"} 0.0' in text
-    assert 'gnpn_problem_robots_sum 3.0' in text
+    assert "gnpn_problem_robots_sum 3.0" in text
     assert "gnpn_ready 1.0" in text
     assert 'gnpn_model_info{name="gnpn"' in text
 

@@ -19,8 +19,13 @@ def keyed_client(make_client):
 
 @pytest.mark.parametrize(
     "headers",
-    [{}, {"Authorization": "Bearer wrong"}, {"Authorization": f"Basic {KEY}"},
-     {"Authorization": f"Bearer {KEY}x"}, {"Authorization": "Bearer "}],
+    [
+        {},
+        {"Authorization": "Bearer wrong"},
+        {"Authorization": f"Basic {KEY}"},
+        {"Authorization": f"Bearer {KEY}x"},
+        {"Authorization": "Bearer "},
+    ],
     ids=["missing", "wrong key", "wrong scheme", "key plus a byte", "empty key"],
 )
 def test_protected_routes_need_the_key(keyed_client, headers):

@@ -39,16 +39,23 @@ def sweep_service(body, drop_a_task=False):
     """The contract's answer, computed with the sweep allocator and LKH."""
     problem = Problem([r["depot"] for r in body["robots"]], [t["location"] for t in body["tasks"]])
     result = build_solver("baseline", refine=False).solve(problem)
-    routes = [{"robot_id": robot["id"],
-               "task_ids": [body["tasks"][t]["id"] for t in route],
-               "length": float(length)}
-              for robot, route, length in zip(body["robots"], result.solution.routes,
-                                              result.lengths, strict=True)]
+    routes = [
+        {
+            "robot_id": robot["id"],
+            "task_ids": [body["tasks"][t]["id"] for t in route],
+            "length": float(length),
+        }
+        for robot, route, length in zip(
+            body["robots"], result.solution.routes, result.lengths, strict=True
+        )
+    ]
     if drop_a_task:
         routes[0]["task_ids"] = routes[0]["task_ids"][1:]
-    return {"routes": routes,
-            "summary": {"makespan": result.makespan, "total_length": result.total_length},
-            "computing_times": dict(result.timings_ms)}
+    return {
+        "routes": routes,
+        "summary": {"makespan": result.makespan, "total_length": result.total_length},
+        "computing_times": dict(result.timings_ms),
+    }
 
 
 def test_request_body_follows_the_contract():
@@ -64,15 +71,29 @@ def test_driver_measures_latency_per_size_and_concurrency():
     """Each (mode, size, concurrency) gets its requests, percentiles and throughput."""
     server, url = serve(sweep_service)
     try:
-        results = http_benchmark(url, sizes=((20, 3), (40, 4)), requests=6, refine_ms=50,
-                                 refine_requests=3, concurrencies=(1, 3), warmup=1,
-                                 progress=False)
+        results = http_benchmark(
+            url,
+            sizes=((20, 3), (40, 4)),
+            requests=6,
+            refine_ms=50,
+            refine_requests=3,
+            concurrencies=(1, 3),
+            warmup=1,
+            progress=False,
+        )
     finally:
         server.shutdown()
     keys = [(r.mode, r.num_tasks, r.concurrency) for r in results]
-    assert keys == [("fast path", 20, 1), ("fast path", 20, 3), ("fast path", 40, 1),
-                    ("fast path", 40, 3), ("refine", 20, 1), ("refine", 20, 3),
-                    ("refine", 40, 1), ("refine", 40, 3)]
+    assert keys == [
+        ("fast path", 20, 1),
+        ("fast path", 20, 3),
+        ("fast path", 40, 1),
+        ("fast path", 40, 3),
+        ("refine", 20, 1),
+        ("refine", 20, 3),
+        ("refine", 40, 1),
+        ("refine", 40, 3),
+    ]
     assert [r.requests for r in results] == [6, 6, 6, 6, 3, 3, 3, 3]
     for r in results:
         assert 0 < r.p50_ms <= r.p99_ms
@@ -85,8 +106,15 @@ def test_an_invalid_answer_fails_the_http_benchmark():
     server, url = serve(lambda body: sweep_service(body, drop_a_task=True))
     try:
         with pytest.raises(BenchmarkFailure, match="exactly once"):
-            http_benchmark(url, sizes=((10, 2),), requests=2, refine_ms=0, concurrencies=(1,),
-                           warmup=0, progress=False)
+            http_benchmark(
+                url,
+                sizes=((10, 2),),
+                requests=2,
+                refine_ms=0,
+                concurrencies=(1,),
+                warmup=0,
+                progress=False,
+            )
     finally:
         server.shutdown()
 
@@ -95,9 +123,18 @@ def test_http_report_states_the_targets(tmp_path):
     """http.md shows each fast-path target with the measured p50 and a verdict."""
     server, url = serve(sweep_service)
     try:
-        data = run_http(url, out_dir=tmp_path, model_path=tmp_path / "none", command="test",
-                        progress=False, sizes=((50, 5),), requests=4, refine_ms=0,
-                        concurrencies=(1,), warmup=1)
+        data = run_http(
+            url,
+            out_dir=tmp_path,
+            model_path=tmp_path / "none",
+            command="test",
+            progress=False,
+            sizes=((50, 5),),
+            requests=4,
+            refine_ms=0,
+            concurrencies=(1,),
+            warmup=1,
+        )
     finally:
         server.shutdown()
     text = (tmp_path / "http.md").read_text()

@@ -45,7 +45,10 @@ def test_groups_expand_and_mtsplib_has_best_known():
     """--sets mtsplib gives the four maps of Figure 7 with m = 5 and their best known values."""
     maps = select_sets("mtsplib", count=7)
     assert [s.name for s in maps] == [
-        "mtsplib-eil51", "mtsplib-berlin52", "mtsplib-eil76", "mtsplib-rat99"
+        "mtsplib-eil51",
+        "mtsplib-berlin52",
+        "mtsplib-eil76",
+        "mtsplib-rat99",
     ]
     assert maps[0].best_known == 118.13 and maps[0].count == 1
     assert maps[3].problems()[0].num_tasks == 98

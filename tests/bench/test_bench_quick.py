@@ -66,15 +66,33 @@ def test_policy_rows_run_on_a_checkpoint(tmp_path):
     """With a checkpoint, gnPN greedy, best-of-K and the untrained network are all rows."""
     checkpoint = pytest.importorskip("service.policy.checkpoint")
     checkpoint.random_checkpoint(tmp_path / "model")
-    status = main(["bench", "--sets", "uniform-50x5", "--instances", "2", "--methods",
-                   "gnpn,gnpn-best4,untrained", "--model", str(tmp_path / "model"),
-                   "--out", str(tmp_path / "out"), "--no-curve", "--no-plots", "--no-progress"])
+    status = main(
+        [
+            "bench",
+            "--sets",
+            "uniform-50x5",
+            "--instances",
+            "2",
+            "--methods",
+            "gnpn,gnpn-best4,untrained",
+            "--model",
+            str(tmp_path / "model"),
+            "--out",
+            str(tmp_path / "out"),
+            "--no-curve",
+            "--no-plots",
+            "--no-progress",
+        ]
+    )
     assert status == 0
     data = json.loads((tmp_path / "out" / "bench.json").read_text())
     assert data["skipped"] == []
     labels = [m["label"] for m in data["methods"]]
-    assert labels == ["gnPN greedy", "gnPN, best of greedy + 4 samples",
-                      "untrained gnPN (random weights) greedy"]
+    assert labels == [
+        "gnPN greedy",
+        "gnPN, best of greedy + 4 samples",
+        "untrained gnPN (random weights) greedy",
+    ]
     assert len(data["instances"]) == 6 and all(r["solved"] for r in data["instances"])
     assert all(r["timings_ms"]["inference_ms"] > 0 for r in data["instances"])
 

@@ -31,13 +31,15 @@ def one_robot_does_all(problem):
 
 
 def round_robin(problem):
-    routes = [list(range(j, problem.num_tasks, problem.num_robots))
-              for j in range(problem.num_robots)]
+    routes = [
+        list(range(j, problem.num_tasks, problem.num_robots)) for j in range(problem.num_robots)
+    ]
     return Solution.from_lists(routes), None
 
 
 def test_an_invalid_solution_fails_the_run():
     """A solution that drops a task stops the benchmark instead of being scored."""
+
     def drops_a_task(problem):
         solution, _ = round_robin(problem)
         return Solution(solution.routes[:-1] + (solution.routes[-1][1:],)), None
@@ -49,6 +51,7 @@ def test_an_invalid_solution_fails_the_run():
 
 def test_a_misreported_makespan_fails_the_run():
     """A method whose own makespan disagrees with its routes is not trusted."""
+
     def lies(problem):
         solution, _ = round_robin(problem)
         return solution, solution.makespan(problem) * 0.5
@@ -62,8 +65,11 @@ def test_lengths_are_recomputed_and_gaps_use_the_same_instances():
     """Max and total come from the coordinates; a row run on fewer instances is compared on
     those instances only."""
     sets = select_sets("uniform-50x5", count=3)
-    methods = [FixedMethod("lazy", one_robot_does_all), FixedMethod("spread", round_robin),
-               FixedMethod("subset", round_robin, max_instances=1)]
+    methods = [
+        FixedMethod("lazy", one_robot_does_all),
+        FixedMethod("spread", round_robin),
+        FixedMethod("subset", round_robin, max_instances=1),
+    ]
     records = run_benchmark(sets, methods, progress=False)
     problems = sets[0].problems()
     lazy = [r for r in records if r.method == "lazy"]

@@ -6,9 +6,10 @@ import pytest
 from service.core import Problem, RoutingError
 from service.core.solution import tour_length
 from service.routing import LKHSolver, TourSolver
+from service.routing.exact import EXACT_MAX_STOPS, closed_form_order
 from service.routing.isolated import IsolatedTourSolver
 from service.routing.numpy_tsp import TwoOptSolver
-from service.routing.protocol import EXACT_MAX_STOPS, closed_form_order, route_assignment
+from service.routing.protocol import route_assignment
 
 from .exact import held_karp_length
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from service.core import Objective, Solution, random_problem
-from service.search.engine import Engine
+from service.search.local_search import LocalSearch
 from service.search.moves import (
     SEGMENT,
     SWAP,
@@ -54,10 +54,10 @@ def test_granular_moves_predict_exact_lengths_and_objective(fleet):
     kinds = set()
     for _ in range(6):
         problem, geometry, state = random_state(rng, fleet)
-        engine = Engine(geometry, geometry.task_neighbours(6), rng)
+        search = LocalSearch(geometry, geometry.task_neighbours(6), rng)
         sources = np.arange(problem.num_tasks)
-        x, y = engine.pairs.both(sources)
-        moves = neighbourhood(state, x, y, sources, engine.empty_routes(state))
+        x, y = search.pairs.both(sources)
+        moves = neighbourhood(state, x, y, sources, search.empty_routes(state))
         kinds.update(moves.kind.tolist())
         check_candidates(state, geometry, moves)
     assert kinds == {SEGMENT, SWAP, TAILS}
@@ -74,8 +74,10 @@ def test_anywhere_relocation_is_the_cheapest_insertion_of_each_route():
         for i in range(len(moves)):
             robot, task = int(moves.route_b[i]), int(moves.first[i])
             sequence = state.sequences[robot]
-            brute = min(route_length(geometry, n + robot, np.insert(sequence, k, task))
-                        for k in range(len(sequence) + 1))
+            brute = min(
+                route_length(geometry, n + robot, np.insert(sequence, k, task))
+                for k in range(len(sequence) + 1)
+            )
             assert moves.new_b[i] == pytest.approx(brute, abs=1e-9)
 
 
@@ -85,10 +87,10 @@ def test_empty_routes_are_offered_once_per_depot_location():
     problem = random_problem(rng, 6, 4, "single")
     geometry = Geometry(problem)
     state = SearchState(geometry, Objective(), Solution.from_lists([list(range(6)), [], [], []]))
-    engine = Engine(geometry, geometry.task_neighbours(3), rng)
-    empty = engine.empty_routes(state)
+    search = LocalSearch(geometry, geometry.task_neighbours(3), rng)
+    empty = search.empty_routes(state)
     assert len(empty) == 1  # three empty robots share one depot
-    x, y = engine.pairs.both(np.arange(6))
+    x, y = search.pairs.both(np.arange(6))
     moves = neighbourhood(state, x, y, np.arange(6), empty)
     into_empty = moves.take(np.flatnonzero(moves.route_b == empty[0]))
     depot = problem.depots[0]
@@ -114,14 +116,16 @@ def test_ruin_and_recreate_keep_every_task_exactly_once(fleet):
     rng = np.random.default_rng(13)
     for _ in range(10):
         problem, geometry, state = random_state(rng, fleet, n=30, m=4)
-        engine = Engine(geometry, geometry.task_neighbours(6), rng)
-        removed, touched = engine.ruin(state, int(rng.integers(1, 12)), max_string=5)
+        search = LocalSearch(geometry, geometry.task_neighbours(6), rng)
+        removed, touched = search.ruin(state, int(rng.integers(1, 12)), max_string=5)
         assert len(removed) >= 1 and (state.route_of[removed] == -1).all()
-        spots = engine.recreate(state, engine.order_for_insertion(state, removed), touched,
-                                blink=0.01)
-        engine.polish_touched(state, touched, spots, deadline=float("inf"))
+        spots = search.recreate(
+            state, search.order_for_insertion(state, removed), touched, blink=0.01
+        )
+        search.polish_touched(state, touched, spots, deadline=float("inf"))
         state.to_solution().validate(problem)
         for robot in range(4):
             depot = problem.num_tasks + robot
             assert state.lengths[robot] == pytest.approx(
-                route_length(geometry, depot, state.sequences[robot]))
+                route_length(geometry, depot, state.sequences[robot])
+            )

@@ -5,8 +5,8 @@ import time
 import numpy as np
 import pytest
 
-from service.baselines.allocators import default_allocation, sweep_allocation
 from service.core import Objective, Problem, Solution, instance_set, random_problem
+from service.heuristics.allocators import default_allocation, sweep_allocation
 from service.routing import LKHSolver, closed_form_order, route_assignment
 from service.search import LocalSearchRefiner
 

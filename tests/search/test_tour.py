@@ -65,8 +65,7 @@ def test_path_ends_stay_fixed_in_windows_of_a_long_route():
     sequence = rng.permutation(size)
     improved = tour.improve_route(geometry, size, sequence, focus=np.array([10, 200, 390]))
     assert sorted(improved.tolist()) == list(range(size))
-    assert tour.route_length(geometry, size, improved) < tour.route_length(geometry, size,
-                                                                             sequence)
+    assert tour.route_length(geometry, size, improved) < tour.route_length(geometry, size, sequence)
     window = np.concatenate([[size], sequence[:60]])
     fixed = tour.improve_path(geometry, window)
     assert fixed[0] == window[0] and fixed[-1] == window[-1]

@@ -21,9 +21,20 @@ from service.training.teacher import teacher_labels
 from service.training.trainer import TrainConfig, Trainer, paired_one_sided_p
 
 TINY = TrainConfig(
-    n_min=8, n_max=16, m_min=2, m_max=4, batch_size=3, samples=3, imitation_steps=3,
-    imitation_batch_size=4, rl_steps=4, eval_every=2, eval_instances=6, save_every=1000,
-    reward_workers=0, architecture=PolicyConfig(hidden_dim=16, num_layers=2, neighbours=4),
+    n_min=8,
+    n_max=16,
+    m_min=2,
+    m_max=4,
+    batch_size=3,
+    samples=3,
+    imitation_steps=3,
+    imitation_batch_size=4,
+    rl_steps=4,
+    eval_every=2,
+    eval_instances=6,
+    save_every=1000,
+    reward_workers=0,
+    architecture=PolicyConfig(hidden_dim=16, num_layers=2, neighbours=4),
 )
 
 
@@ -113,9 +124,21 @@ def test_two_ddp_processes_hold_identical_weights(tmp_path):
     worker = Path(__file__).with_name("ddp_worker.py")
     env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(Path.cwd())}
     result = subprocess.run(
-        [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2",
-         "--master_port", "29517", str(worker), str(tmp_path)],
-        capture_output=True, text=True, timeout=220, env=env,
+        [
+            sys.executable,
+            "-m",
+            "torch.distributed.run",
+            "--nproc_per_node",
+            "2",
+            "--master_port",
+            "29517",
+            str(worker),
+            str(tmp_path),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=220,
+        env=env,
     )
     assert result.returncode == 0, result.stderr[-3000:]
     rank0 = (tmp_path / "rank0.sha256").read_text()

@@ -1,8 +1,8 @@
-"""Development benchmark of the refiner: ``python -m service.search.bench_search``.
+"""Development benchmark of the refiner: ``.venv/bin/python benchmarks/tools/search_targets.py``.
 
 Starts from the sweep allocation routed with LKH (the policy's answer once it exists), refines
 with ``LocalSearchRefiner`` under each size's time limit, and prints one row per set: start and
-refined mean makespan, the target (issue 5), and the p99 of (wall time - limit). The clock
+refined mean makespan, the search's quality target, and the p99 of (wall time - limit). The clock
 starts after the start is routed, so the limit is the refiner's alone (in the service the
 deadline also covers the policy and the routing); the overshoot is the refiner's own.
 
@@ -16,12 +16,12 @@ import time
 
 import numpy as np
 
-from ..baselines.allocators import sweep_allocation
-from ..core import Objective, instance_set, load_mtsplib, mtsplib_best_known
-from ..routing import LKHSolver, route_assignment
-from .refiner import LocalSearchRefiner
+from service.core import Objective, instance_set, load_mtsplib, mtsplib_best_known
+from service.heuristics.allocators import sweep_allocation
+from service.routing import LKHSolver, route_assignment
+from service.search.refiner import LocalSearchRefiner
 
-# (n, m, time limit s, target mean makespan) from issue 5
+# (n, m, time limit s, target mean makespan): the search's quality targets (docs/BENCHMARKS.md)
 RANDOM_SETS = [
     (50, 5, 1.0, 2.02),
     (50, 10, 1.0, 1.93),
@@ -58,9 +58,18 @@ def run(instances: int, seed: int, quick: bool, scale: float) -> list[dict]:
             starts.append(start.makespan(problem))
             refined.append(result.makespan(problem))
             overshoot.append(over)
-        rows.append(dict(set=f"uniform/{seed}", n=n, m=m, limit=limit_s, start=np.mean(starts),
-                         refined=np.mean(refined), target=target,
-                         p99_ms=1e3 * float(np.percentile(overshoot, 99))))
+        rows.append(
+            dict(
+                set=f"uniform/{seed}",
+                n=n,
+                m=m,
+                limit=limit_s,
+                start=np.mean(starts),
+                refined=np.mean(refined),
+                target=target,
+                p99_ms=1e3 * float(np.percentile(overshoot, 99)),
+            )
+        )
         _print_row(rows[-1])
     best_known = mtsplib_best_known()
     for name, known in best_known.items():
@@ -68,22 +77,35 @@ def run(instances: int, seed: int, quick: bool, scale: float) -> list[dict]:
         start = route_assignment(problem, sweep_allocation(problem), tour_solver)
         result, over = _refine_one(refiner, problem, start, MTSPLIB_LIMIT_S * scale, seed)
         target = known["best_known"] * (1 + MTSPLIB_TOLERANCE)
-        rows.append(dict(set=f"mtsplib/{name}", n=problem.num_tasks, m=problem.num_robots,
-                         limit=MTSPLIB_LIMIT_S * scale, start=start.makespan(problem),
-                         refined=result.makespan(problem), target=target, p99_ms=1e3 * over))
+        rows.append(
+            dict(
+                set=f"mtsplib/{name}",
+                n=problem.num_tasks,
+                m=problem.num_robots,
+                limit=MTSPLIB_LIMIT_S * scale,
+                start=start.makespan(problem),
+                refined=result.makespan(problem),
+                target=target,
+                p99_ms=1e3 * over,
+            )
+        )
         _print_row(rows[-1])
     return rows
 
 
-HEADER = (f"{'set':<18}{'n':>6}{'m':>5}{'limit s':>9}{'start':>11}{'refined':>11}{'target':>11}"
-          f"{'met':>5}{'p99 over ms':>13}")
+HEADER = (
+    f"{'set':<18}{'n':>6}{'m':>5}{'limit s':>9}{'start':>11}{'refined':>11}{'target':>11}"
+    f"{'met':>5}{'p99 over ms':>13}"
+)
 
 
 def _print_row(row: dict) -> None:
     met = "yes" if row["refined"] <= row["target"] else "no"
-    print(f"{row['set']:<18}{row['n']:>6}{row['m']:>5}{row['limit']:>9.2f}{row['start']:>11.4f}"
-          f"{row['refined']:>11.4f}{row['target']:>11.4f}{met:>5}{row['p99_ms']:>13.1f}",
-          flush=True)
+    print(
+        f"{row['set']:<18}{row['n']:>6}{row['m']:>5}{row['limit']:>9.2f}{row['start']:>11.4f}"
+        f"{row['refined']:>11.4f}{row['target']:>11.4f}{met:>5}{row['p99_ms']:>13.1f}",
+        flush=True,
+    )
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -91,8 +113,12 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--instances", type=int, default=10, help="instances per random set")
     parser.add_argument("--seed", type=int, default=777, help="instance-set seed")
     parser.add_argument("--quick", action="store_true", help="only the sets with n <= 200")
-    parser.add_argument("--time-scale", type=float, default=1.0,
-                        help="multiply every time limit (e.g. 0.1 for a smoke run)")
+    parser.add_argument(
+        "--time-scale",
+        type=float,
+        default=1.0,
+        help="multiply every time limit (e.g. 0.1 for a smoke run)",
+    )
     args = parser.parse_args(argv)
     print(HEADER, flush=True)
     run(args.instances, args.seed, args.quick, args.time_scale)

@@ -45,13 +45,21 @@ SolverLoader = Callable[[ApiSettings], Solver]
 # more stops than that to exercise the native LKH solver itself.
 _PROBE_PROBLEM = Problem(
     [[0.0, 0.0]],
-    [[1.0, 0.0], [2.0, 1.0], [1.0, 2.0], [-1.0, 2.0], [-2.0, 1.0], [-1.0, 0.0], [0.5, 3.0],
-     [-0.5, 3.0]],
+    [
+        [1.0, 0.0],
+        [2.0, 1.0],
+        [1.0, 2.0],
+        [-1.0, 2.0],
+        [-2.0, 1.0],
+        [-1.0, 0.0],
+        [0.5, 3.0],
+        [-0.5, 3.0],
+    ],
 )
 
 
 @dataclass(frozen=True)
-class ServedModel:
+class LoadedModel:
     name: str
     version: str
     sha256: str
@@ -68,9 +76,9 @@ class SolveOutcome:
     timings_ms: dict[str, float] = field(default_factory=dict)
 
 
-def served_model_of(solver: Solver) -> ServedModel:
+def loaded_model_of(solver: Solver) -> LoadedModel:
     allocator = solver.allocator
-    return ServedModel(
+    return LoadedModel(
         name=str(allocator.name),
         version=str(getattr(allocator, "version", "unknown")),
         sha256=str(getattr(allocator, "sha256", "")),
@@ -78,7 +86,7 @@ def served_model_of(solver: Solver) -> ServedModel:
     )
 
 
-class SolveEngine:
+class SolveService:
     def __init__(self, settings: ApiSettings, loader: SolverLoader, metrics: ApiMetrics) -> None:
         self.settings = settings
         self.limits = Limits(
@@ -93,7 +101,7 @@ class SolveEngine:
             max_workers=settings.solve_concurrency, thread_name_prefix="gnpn-solve"
         )
         self._solver: Solver | None = None
-        self.model: ServedModel | None = None
+        self.model: LoadedModel | None = None
         self._not_ready_reason = "the model is loading"
         self._probed_at = -float("inf")
         self._probe_lock = asyncio.Lock()
@@ -116,7 +124,7 @@ class SolveEngine:
             )
             self._metrics.ready.set(0)
             return
-        self.model = served_model_of(self._solver)
+        self.model = loaded_model_of(self._solver)
         model = self.model
         self._metrics.model_info.labels(model.name, model.version, model.sha256).set(1)
         logger.info(
@@ -158,7 +166,7 @@ class SolveEngine:
             self._metrics.ready.set(0 if self._not_ready_reason else 1)
             return self._not_ready_reason or None
 
-    def require_model(self) -> ServedModel:
+    def require_model(self) -> LoadedModel:
         if self.model is None:
             raise ApiError(503, "model_unavailable", f"not ready: {self._not_ready_reason}")
         return self.model

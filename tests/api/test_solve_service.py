@@ -196,7 +196,7 @@ def test_the_default_pipeline_isolates_routing(make_client):
     """With isolate_routing (the default) LKH runs in child processes, one per concurrent solve,
     and they are stopped when the app shuts down."""
     with make_client(isolate_routing=True, solve_concurrency=2) as client:
-        tour_solver = client.app.state.engine._solver.tour_solver
+        tour_solver = client.app.state.solve_service._solver.tour_solver
         assert type(tour_solver).__name__ == "IsolatedTourSolver"
         assert len(tour_solver.worker_pids) == 2
         assert client.post("/allocate", json=allocate_body(30, 2)).status_code == 200

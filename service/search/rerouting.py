@@ -34,7 +34,7 @@ MIN_RATE = 2e-6
 TRIVIAL_STOPS = 3
 
 
-class TourPool:
+class Rerouter:
     def __init__(self, problem: Problem, tour_solver: TourSolver) -> None:
         self.problem = problem
         self.tour_solver = tour_solver
@@ -54,8 +54,9 @@ class TourPool:
     def known(self, robot: int, sequence: np.ndarray) -> bool:
         return len(sequence) <= TRIVIAL_STOPS or self.key(robot, sequence) in self.cache
 
-    def reroute(self, state: SearchState, robots: list[int], stop: float,
-                budget: float | None = None) -> list[int]:
+    def reroute(
+        self, state: SearchState, robots: list[int], stop: float, budget: float | None = None
+    ) -> list[int]:
         """LKH the given routes of ``state`` (in this order of priority) as far as time allows;
         keep each new order when it is shorter. Returns the robots whose route changed."""
         geometry = state.geometry

@@ -45,7 +45,7 @@ MOVES_PER_PASS = 64
 DIRTY_TASKS = 600
 
 
-class Engine:
+class LocalSearch:
     def __init__(self, geometry: Geometry, neighbours: np.ndarray, rng: np.random.Generator):
         self.geometry = geometry
         self.neighbours = neighbours
@@ -67,17 +67,19 @@ class Engine:
         empty = np.flatnonzero(state.sizes == 0)
         if len(empty) <= 1:
             return empty
-        depots = np.stack([self.geometry.x[state.num_tasks + empty],
-                           self.geometry.y[state.num_tasks + empty]], axis=1)
+        depots = np.stack(
+            [self.geometry.x[state.num_tasks + empty], self.geometry.y[state.num_tasks + empty]],
+            axis=1,
+        )
         _, first = np.unique(depots, axis=0, return_index=True)
         return empty[np.sort(first)]
 
-    def polish(self, state: SearchState, robot: int, sequence: np.ndarray, deadline: float,
-               focus=None) -> None:
+    def polish(
+        self, state: SearchState, robot: int, sequence: np.ndarray, deadline: float, focus=None
+    ) -> None:
         """Set robot's route to ``sequence`` after 2-opt / or-opt (around ``focus`` only, for
         long routes, when given)."""
-        improved = improve_route(self.geometry, state.num_tasks + robot, sequence, deadline,
-                                 focus)
+        improved = improve_route(self.geometry, state.num_tasks + robot, sequence, deadline, focus)
         state.set_route(robot, improved)
 
     # -- descent ---------------------------------------------------------------------------
@@ -93,11 +95,17 @@ class Engine:
             old_low = np.minimum(state.lengths[moves.route_a], state.lengths[moves.route_b])
             new_low = np.minimum(moves.new_a, moves.new_b)
             return (new_pair < old_pair - tol) | (
-                (new_pair <= old_pair + tol) & (new_low < old_low - tol))
+                (new_pair <= old_pair + tol) & (new_low < old_low - tol)
+            )
         return (values < current - tol) | ((values <= current + tol) & (new_pair < old_pair - tol))
 
-    def descend(self, state: SearchState, dirty: np.ndarray | None, deadline: float,
-                max_passes: int = 1_000_000) -> None:
+    def descend(
+        self,
+        state: SearchState,
+        dirty: np.ndarray | None,
+        deadline: float,
+        max_passes: int = 1_000_000,
+    ) -> None:
         """Apply improving moves until none is left (or the deadline).
 
         Each pass first tries the moves out of the longest route (the only ones that can
@@ -139,8 +147,7 @@ class Engine:
         good = np.flatnonzero(self.improving(state, moves)) if len(moves) else []
         if len(good):
             moves = moves.take(good)
-            values = state.pair_values(moves.route_a, moves.route_b, moves.new_a,
-                                       moves.new_b)
+            values = state.pair_values(moves.route_a, moves.route_b, moves.new_a, moves.new_b)
             index = int(np.argmin(values))
             self.apply(state, moves, index, deadline)
             dirty[moves.route_a[index]] = dirty[moves.route_b[index]] = True
@@ -190,8 +197,12 @@ class Engine:
 
     def apply(self, state: SearchState, moves: Candidates, index: int, deadline: float) -> None:
         route_a, seq_a, spots_a, route_b, seq_b, spots_b = apply_move(
-            state, int(moves.kind[index]), int(moves.first[index]), int(moves.last[index]),
-            int(moves.anchor[index]), int(moves.flag[index]),
+            state,
+            int(moves.kind[index]),
+            int(moves.first[index]),
+            int(moves.last[index]),
+            int(moves.anchor[index]),
+            int(moves.flag[index]),
         )
         self.polish(state, route_a, seq_a, deadline, spots_a)
         self.polish(state, route_b, seq_b, deadline, spots_b)
@@ -199,8 +210,9 @@ class Engine:
 
     # -- ruin and recreate -------------------------------------------------------------------
 
-    def ruin(self, state: SearchState, count: int, max_string: int) -> tuple[np.ndarray,
-                                                                             np.ndarray]:
+    def ruin(
+        self, state: SearchState, count: int, max_string: int
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Remove about ``count`` tasks near a seed; returns (removed tasks, touched mask)."""
         n, m = state.num_tasks, state.num_robots
         rng = self.rng
@@ -233,8 +245,9 @@ class Engine:
                 start = int(rng.integers(low, high + 1))
                 removed.append(sequence[start : start + length])
                 self.spots.append(sequence[max(start - 1, 0) : start + length + 1])
-                state.set_route(robot, np.concatenate([sequence[:start],
-                                                       sequence[start + length :]]))
+                state.set_route(
+                    robot, np.concatenate([sequence[:start], sequence[start + length :]])
+                )
                 touched[robot] = True
                 total += length
         else:
@@ -254,8 +267,9 @@ class Engine:
         state.unroute(tasks)
         return tasks, touched
 
-    def polish_touched(self, state: SearchState, touched: np.ndarray, spots: np.ndarray,
-                       deadline: float) -> None:
+    def polish_touched(
+        self, state: SearchState, touched: np.ndarray, spots: np.ndarray, deadline: float
+    ) -> None:
         """2-opt / or-opt of the touched routes; long ones only around ``spots`` (tasks next
         to which something was removed or inserted)."""
         n = state.num_tasks
@@ -264,11 +278,13 @@ class Engine:
         owner = state.route_of[spots]
         for robot in np.flatnonzero(touched).tolist():
             focus = state.position[spots[owner == robot]]
-            self.polish(state, robot, state.sequences[robot], deadline,
-                        focus if len(focus) else None)
+            self.polish(
+                state, robot, state.sequences[robot], deadline, focus if len(focus) else None
+            )
 
-    def recreate(self, state: SearchState, tasks: np.ndarray, touched: np.ndarray,
-                 blink: float) -> np.ndarray:
+    def recreate(
+        self, state: SearchState, tasks: np.ndarray, touched: np.ndarray, blink: float
+    ) -> np.ndarray:
         """Insert ``tasks`` one by one where the objective grows least; returns the tasks next to
         which something changed (for ``polish_touched``)."""
         d = self.geometry.distance

@@ -1,6 +1,6 @@
 """Measure LKH parameter settings on the same random tours: mean length and time per tour.
 
-    python -m service.routing.tune_lkh [--instances 20] [--sizes 5 10 20 50 100 200]
+    .venv/bin/python benchmarks/tools/tune_lkh.py [--instances 20] [--sizes 5 10 20 50 100 200]
 
 Every setting solves exactly the same tours (depot and stops uniform in the unit square, drawn
 from one seed per size), so the length column compares like with like. LKH itself is measured
@@ -21,9 +21,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..core.solution import tour_length
-from .lkh import LKHSolver
-from .protocol import EXACT_MAX_STOPS, closed_form_order
+from service.core.solution import tour_length
+from service.routing.exact import EXACT_MAX_STOPS, closed_form_order
+from service.routing.lkh import LKHSolver
 
 EXACT_ROW = f"exact enumeration (<= {EXACT_MAX_STOPS} stops)"
 
@@ -42,20 +42,29 @@ SETTINGS: dict[str, dict] = {
     "T10 SG=NO": {"max_trials": 10, "subgradient": False},
     "T10 P10 A20": {"max_trials": 10, "initial_period": 10, "ascent_candidates": 20},
     "T1 P10 A20 GREEDY": {
-        "max_trials": 1, "initial_period": 10, "ascent_candidates": 20,
+        "max_trials": 1,
+        "initial_period": 10,
+        "ascent_candidates": 20,
         "initial_tour_algorithm": "GREEDY",
     },
     "T3 P10 A20 GREEDY": {
-        "max_trials": 3, "initial_period": 10, "ascent_candidates": 20,
+        "max_trials": 3,
+        "initial_period": 10,
+        "ascent_candidates": 20,
         "initial_tour_algorithm": "GREEDY",
     },
     "T10 P10 A20 GREEDY": {
-        "max_trials": 10, "initial_period": 10, "ascent_candidates": 20,
+        "max_trials": 10,
+        "initial_period": 10,
+        "ascent_candidates": 20,
         "initial_tour_algorithm": "GREEDY",
     },
     "T10 P10 A20 GREEDY DELAUNAY": {
-        "max_trials": 10, "initial_period": 10, "ascent_candidates": 20,
-        "initial_tour_algorithm": "GREEDY", "candidate_set_type": "DELAUNAY",
+        "max_trials": 10,
+        "initial_period": 10,
+        "ascent_candidates": 20,
+        "initial_tour_algorithm": "GREEDY",
+        "candidate_set_type": "DELAUNAY",
     },
     # T5 P10 A20 GREEDY, the defaults shipped in LKHSolver:
     "tuned = LKHSolver()": None,

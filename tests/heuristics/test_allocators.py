@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from service.baselines import ALLOCATORS, nearest_depot_allocation, sweep_allocation
-from service.baselines.allocators import default_allocation
 from service.core import Fleet, Problem, instance_set
+from service.heuristics import ALLOCATORS, nearest_depot_allocation, sweep_allocation
+from service.heuristics.allocators import default_allocation
 from service.routing import LKHSolver, route_assignment
 
 

@@ -1,4 +1,4 @@
-"""TourPool: LKH calls are planned against the deadline, cached, and only ever shorten routes."""
+"""Rerouter: LKH calls are planned against the deadline, cached, and only ever shorten routes."""
 
 import time
 
@@ -6,7 +6,7 @@ import numpy as np
 
 from service.core import Objective, Solution, random_problem
 from service.routing import LKHSolver, closed_form_order
-from service.search.lkh_pool import TourPool
+from service.search.rerouting import Rerouter
 from service.search.state import Geometry, SearchState
 
 
@@ -37,23 +37,23 @@ def scrambled_state(n=40, m=3, seed=0):
 def test_reroute_shortens_scrambled_routes_and_caches_them():
     """LKH shortens each scrambled route; a second request is served from the cache."""
     problem, state = scrambled_state()
-    pool = TourPool(problem, LKHSolver())
+    rerouter = Rerouter(problem, LKHSolver())
     before = state.lengths.copy()
-    changed = pool.reroute(state, [0, 1, 2], time.perf_counter() + 30)
+    changed = rerouter.reroute(state, [0, 1, 2], time.perf_counter() + 30)
     assert sorted(changed) == [0, 1, 2]
     assert (state.lengths < before - 1e-9).all()
-    calls = pool.calls
-    assert all(pool.known(r, state.sequences[r]) for r in range(3))
-    assert pool.reroute(state, [0, 1, 2], time.perf_counter() + 30) == []
-    assert pool.calls == calls
+    calls = rerouter.calls
+    assert all(rerouter.known(r, state.sequences[r]) for r in range(3))
+    assert rerouter.reroute(state, [0, 1, 2], time.perf_counter() + 30) == []
+    assert rerouter.calls == calls
 
 
 def test_no_call_is_made_when_the_prediction_does_not_fit_the_deadline():
     """With the deadline already near, the solver is not called at all."""
     problem, state = scrambled_state(n=300, m=1)
     solver = ReversingSolver()
-    pool = TourPool(problem, solver)
-    assert pool.reroute(state, [0], time.perf_counter() + 0.001) == []
+    rerouter = Rerouter(problem, solver)
+    assert rerouter.reroute(state, [0], time.perf_counter() + 0.001) == []
     assert solver.stops_seen == []
 
 
@@ -61,9 +61,9 @@ def test_an_order_that_is_not_shorter_is_not_taken():
     """A tour solver answer no shorter than the current route leaves the route unchanged."""
     problem, state = scrambled_state(n=20, m=2, seed=3)
     solver = ReversingSolver()
-    pool = TourPool(problem, solver)
+    rerouter = Rerouter(problem, solver)
     sequences = [seq.copy() for seq in state.sequences]
-    assert pool.reroute(state, [0, 1], time.perf_counter() + 30) == []
+    assert rerouter.reroute(state, [0, 1], time.perf_counter() + 30) == []
     assert all(np.array_equal(a, b) for a, b in zip(sequences, state.sequences))
     assert len(solver.stops_seen) == 2
 
@@ -71,10 +71,10 @@ def test_an_order_that_is_not_shorter_is_not_taken():
 def test_rate_learns_from_slow_calls_at_once():
     """A call slower than predicted raises the prediction immediately (never too low)."""
     problem, _ = scrambled_state()
-    pool = TourPool(problem, LKHSolver())
-    before = pool.predict(100)
-    pool._learn(elapsed=1.0, stops=100)
-    assert pool.predict(100) >= 0.99
-    assert pool.predict(100) > before
-    pool._learn(elapsed=0.0, stops=8)  # tiny tours do not teach the rate
-    assert pool.predict(100) >= 0.99
+    rerouter = Rerouter(problem, LKHSolver())
+    before = rerouter.predict(100)
+    rerouter._learn(elapsed=1.0, stops=100)
+    assert rerouter.predict(100) >= 0.99
+    assert rerouter.predict(100) > before
+    rerouter._learn(elapsed=0.0, stops=8)  # tiny tours do not teach the rate
+    assert rerouter.predict(100) >= 0.99

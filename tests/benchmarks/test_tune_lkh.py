@@ -1,8 +1,7 @@
 """The LKH tuning script runs and compares every setting on the same tours."""
 
 import numpy as np
-
-from service.routing.tune_lkh import SETTINGS, main, random_tours
+from tune_lkh import SETTINGS, main, random_tours
 
 
 def test_tours_are_the_same_for_every_setting():

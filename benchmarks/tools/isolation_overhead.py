@@ -1,4 +1,4 @@
-"""The per-call overhead of crash isolation: ``python -m service.routing.bench_isolated``.
+"""The per-call overhead of crash isolation (run: python benchmarks/tools/isolation_overhead.py).
 
 Times ``order_many`` on tiny tours (so the solver's own work is negligible) in process and
 through ``IsolatedTourSolver``; the difference is the pipe round trip and the packing.
@@ -10,8 +10,8 @@ import time
 
 import numpy as np
 
-from .isolated import IsolatedTourSolver
-from .lkh import LKHSolver
+from service.routing.isolated import IsolatedTourSolver
+from service.routing.lkh import LKHSolver
 
 
 def measure_overhead(calls: int = 2000, tours: int = 10, stops: int = 2) -> dict[str, float]:
