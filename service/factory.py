@@ -6,9 +6,10 @@ from __future__ import annotations
 from pathlib import Path
 
 from .heuristics.allocators import ALLOCATORS
-from .routing.lkh import LKHSolver
 from .routing.protocol import TourSolver
-from .solver import Allocator, HeuristicAllocator, Solver
+from .search.params import SearchParams
+from .solve_params import SolveParams
+from .solver import Allocator, HeuristicAllocator, Refiner, Solver
 
 #: The checkpoint shipped in the repository (trained by ``gnpn train``).
 DEFAULT_MODEL_PATH = Path(__file__).resolve().parent.parent / "model_store" / "gnpn"
@@ -24,10 +25,10 @@ def build_allocator(name: str = "gnpn", model_path: str | Path | None = None) ->
     raise ValueError(f"unknown allocator {name!r}; choose gnpn or one of {sorted(ALLOCATORS)}")
 
 
-def build_refiner(tour_solver: TourSolver):
+def build_refiner(tour_solver: TourSolver, params: SearchParams | None = None) -> Refiner:
     from .search import LocalSearchRefiner
 
-    return LocalSearchRefiner(tour_solver=tour_solver)
+    return LocalSearchRefiner(tour_solver=tour_solver, params=params or SearchParams())
 
 
 def build_solver(
@@ -35,8 +36,12 @@ def build_solver(
     model_path: str | Path | None = None,
     tour_solver: TourSolver | None = None,
     refine: bool = True,
+    params: SolveParams | None = None,
 ) -> Solver:
-    tour_solver = tour_solver or LKHSolver()
+    """``params`` set the search and, when no ``tour_solver`` is given, LKH's parameters."""
+    params = params or SolveParams()
+    routing: TourSolver = tour_solver if tour_solver is not None else params.lkh
     if isinstance(allocator, str):
         allocator = build_allocator(allocator, model_path)
-    return Solver(allocator, tour_solver, build_refiner(tour_solver) if refine else None)
+    refiner = build_refiner(routing, params.search) if refine else None
+    return Solver(allocator, routing, refiner)

@@ -20,6 +20,7 @@ from .core.objective import DEFAULT_MAKESPAN_WEIGHT, Objective, makespan, mean_l
 from .core.problem import Problem
 from .core.solution import Solution
 from .routing.protocol import TourSolver, route_assignment
+from .search.result import SearchResult, SearchStats
 
 
 class Allocator(Protocol):
@@ -29,7 +30,8 @@ class Allocator(Protocol):
     followed by up to ``samples`` sampled ones.
     """
 
-    name: str
+    @property
+    def name(self) -> str: ...
 
     def propose(self, problem: Problem, samples: int, seed: int) -> list[np.ndarray]: ...
 
@@ -46,7 +48,8 @@ class HeuristicAllocator:
 
 
 class Refiner(Protocol):
-    """Improves solutions under the objective until ``deadline`` (a ``time.perf_counter``)."""
+    """Improves solutions under the objective until ``deadline`` (a ``time.perf_counter``);
+    returns the best solution with the run's statistics."""
 
     def refine(
         self,
@@ -56,7 +59,7 @@ class Refiner(Protocol):
         deadline: float,
         seed: int,
         max_iterations: int | None,
-    ) -> Solution: ...
+    ) -> SearchResult: ...
 
 
 @dataclass(frozen=True)
@@ -84,6 +87,7 @@ class SolveResult:
     objective: float
     allocator: str
     timings_ms: dict[str, float] = field(default_factory=dict)
+    search_stats: SearchStats | None = None  # None on the fast path
 
     @property
     def makespan(self) -> float:
@@ -119,11 +123,13 @@ class Solver:
         best = candidates[int(order[0])]
         routed = time.perf_counter()
 
+        search_stats = None
         if options.time_limit_ms > 0 and self.refiner is not None:
             starts = [candidates[int(k)] for k in order]
-            best = self.refiner.refine(
+            refined = self.refiner.refine(
                 problem, starts, objective, deadline, options.seed, options.max_iterations
             )
+            best, search_stats = refined.solution, refined.stats
         finished = time.perf_counter()
 
         best.validate(problem)
@@ -139,4 +145,5 @@ class Solver:
                 "search_ms": (finished - routed) * 1e3,
                 "total_ms": (time.perf_counter() - start) * 1e3,
             },
+            search_stats=search_stats,
         )

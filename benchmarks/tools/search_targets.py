@@ -38,7 +38,7 @@ MTSPLIB_TOLERANCE = 0.03
 def _refine_one(refiner, problem, start, limit_s, seed):
     objective = Objective()
     began = time.perf_counter()
-    result = refiner.refine(problem, [start], objective, began + limit_s, seed, None)
+    result = refiner.refine(problem, [start], objective, began + limit_s, seed, None).solution
     wall = time.perf_counter() - began
     result.validate(problem)
     return result, wall - limit_s

@@ -71,6 +71,11 @@ def _serve(args: argparse.Namespace) -> int:
     if args.model is not None:
         # Settings are read by the app factory in each worker, from the environment.
         os.environ["GNPN_MODEL_PATH"] = str(Path(args.model).resolve())
+    if args.params is not None:
+        from ..solve_params import SolveParams
+
+        SolveParams.from_toml(args.params)  # a bad file fails here, before any worker starts
+        os.environ["GNPN_SOLVE_PARAMS"] = str(Path(args.params).resolve())
     _prepare_multiprocess_metrics(args.workers)
     _exit_cleanly_after_graceful_stop()
     uvicorn.run(
@@ -96,6 +101,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     serve.add_argument(
         "--model", default=None, help="checkpoint directory (default: GNPN_MODEL_PATH or shipped)"
+    )
+    serve.add_argument(
+        "--params",
+        default=None,
+        help="TOML file of search and LKH parameters (sets GNPN_SOLVE_PARAMS; checked now)",
     )
     serve.add_argument("--log-level", default="info", choices=["debug", "info", "warning", "error"])
     serve.add_argument(

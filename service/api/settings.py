@@ -63,6 +63,10 @@ class ApiSettings(BaseSettings):
     routing_timeout_s: float = Field(
         60.0, gt=0, description="a single routing call in the child process longer than this fails"
     )
+    solve_params: Path | None = Field(
+        None,
+        description="TOML file of search and LKH parameters ([search], [lkh]); unset: defaults",
+    )
     readiness_ttl_s: float = Field(
         10.0, ge=0, description="/readyz re-runs its tiny allocation at most this often"
     )

@@ -40,4 +40,4 @@ class Objective:
     def batch(self, lengths: np.ndarray) -> np.ndarray:
         """Objective of each row of a ``(batch, m)`` array of tour lengths."""
         w = self.makespan_weight
-        return w * lengths.max(axis=-1) + (1.0 - w) * lengths.mean(axis=-1)
+        return np.asarray(w * lengths.max(axis=-1) + (1.0 - w) * lengths.mean(axis=-1))

@@ -72,11 +72,21 @@ class Problem:
         """All nodes in the paper's order: tasks ``0..n-1`` then depots ``n..n+m-1``."""
         return np.concatenate([self.tasks, self.depots], axis=0)
 
-    def transformed(self, *, shift=(0.0, 0.0), scale: float = 1.0, angle: float = 0.0) -> Problem:
+    def transformed(
+        self,
+        *,
+        shift: tuple[float, float] = (0.0, 0.0),
+        scale: float = 1.0,
+        angle: float = 0.0,
+    ) -> Problem:
         """A shifted, scaled and rotated copy (rotation by ``angle`` radians about the origin)."""
         c, s = np.cos(angle), np.sin(angle)
         rotation = np.array([[c, s], [-s, c]])  # row vectors: p @ rotation rotates by +angle
-        move = lambda p: (p @ rotation) * scale + np.asarray(shift, dtype=np.float64)  # noqa: E731
+        offset = np.asarray(shift, dtype=np.float64)
+
+        def move(points: np.ndarray) -> np.ndarray:
+            return np.asarray((points @ rotation) * scale + offset)
+
         return Problem(move(self.depots), move(self.tasks))
 
     def __repr__(self) -> str:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 from functools import lru_cache
 from importlib import resources
+from importlib.resources.abc import Traversable
 
 import numpy as np
 
@@ -57,7 +58,7 @@ def problem_from_tsplib(text: str, num_robots: int) -> Problem:
     return Problem(np.repeat(coordinates[:1], num_robots, axis=0), coordinates[1:])
 
 
-def _data_file(name: str):
+def _data_file(name: str) -> Traversable:
     return resources.files("service.core").joinpath("data", "mtsplib", name)
 
 

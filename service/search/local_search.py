@@ -144,7 +144,7 @@ class LocalSearch:
         x, y = self.pairs.forward(sources)
         moves = neighbourhood(state, x, y, sources, self.empty_routes(state))
         moves = Candidates.concatenate([moves, anywhere_relocations(state, sources)])
-        good = np.flatnonzero(self.improving(state, moves)) if len(moves) else []
+        good = np.flatnonzero(self.improving(state, moves)) if len(moves) else np.zeros(0, np.int64)
         if len(good):
             moves = moves.take(good)
             values = state.pair_values(moves.route_a, moves.route_b, moves.new_a, moves.new_b)
@@ -171,7 +171,7 @@ class LocalSearch:
         began = time.perf_counter()
         x, y = self.pairs.both(sources)
         moves = neighbourhood(state, x, y, sources, self.empty_routes(state))
-        good = np.flatnonzero(self.improving(state, moves)) if len(moves) else []
+        good = np.flatnonzero(self.improving(state, moves)) if len(moves) else np.zeros(0, np.int64)
         dirty[robots] = False
         if len(good) == 0:
             self._learn_step("dirty", len(sources), began)

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -33,49 +33,22 @@ from ..core.problem import Problem
 from ..core.solution import Solution
 from ..routing.protocol import TourSolver
 from .local_search import LocalSearch
+from .params import SearchParams
 from .rerouting import SAFETY, Rerouter
+from .result import SearchResult, SearchStats
 from .state import SETUP_SECONDS_PER_PAIR, Geometry, SearchState
 
 
-@dataclass
-class SearchStats:
-    iterations: int = 0
-    improvements: int = 0
-    lkh_calls: int = 0
-    lkh_seconds: float = 0.0
-    start_value: float = 0.0
-    final_value: float = 0.0
-
-
-@dataclass
+@dataclass(frozen=True)
 class LocalSearchRefiner:
     """Inter-route local search + ruin-and-recreate under the objective of eq. 10.
 
-    One instance may serve many requests (each ``refine`` builds its own run state);
-    ``last_stats`` describes the latest run only and is meant for benchmarks.
+    Stateless between calls: one instance serves concurrent requests, each ``refine`` builds
+    its own run state and returns its statistics with the solution.
     """
 
     tour_solver: TourSolver
-    neighbours: int = 10  # granular neighbour list length
-    max_starts: int = 4  # starts that get a descent of their own
-    start_share: float = 0.25  # time share of phase 1 at most
-    min_removed: int = 3  # tasks removed by one ruin: between these ...
-    max_removed: int = 30
-    removed_fraction: float = 0.2  # ... and at most this fraction of the tasks
-    max_string: int = 10  # longest string cut from one route
-    blink: float = 0.01  # chance to skip an insertion position
-    start_temperature: float = 0.01  # accept up to this relative worsening, cooling to 0
-    lkh_share: float = 0.35  # LKH time of phase 2 at most this share of the time spent
-    final_share: float = 0.25  # time reserved at most for the final LKH pass
-    lexicographic: bool = False  # descent on sorted lengths (pair max first) instead of eq. 10
-    safety_s: float = 0.008  # stop this long before the deadline (scheduling jitter)
-
-    def __post_init__(self) -> None:
-        if self.neighbours < 1 or self.max_starts < 1 or self.min_removed < 1:
-            raise InvalidParameterError("neighbours, max_starts and min_removed must be >= 1")
-        if self.max_removed < self.min_removed:
-            raise InvalidParameterError("max_removed must be >= min_removed")
-        self.last_stats = SearchStats()
+    params: SearchParams = field(default_factory=SearchParams)
 
     def refine(
         self,
@@ -85,33 +58,39 @@ class LocalSearchRefiner:
         deadline: float,
         seed: int,
         max_iterations: int | None,
-    ) -> Solution:
+    ) -> SearchResult:
         if not starts:
             raise InvalidParameterError("refine needs at least one start solution")
         scores = [objective(s.lengths(problem)) for s in starts]
         best_start = starts[int(np.argmin(scores))]
-        self.last_stats = SearchStats(start_value=min(scores), final_value=min(scores))
+        unchanged = SearchResult(
+            best_start, SearchStats(start_value=min(scores), final_value=min(scores))
+        )
         if problem.num_tasks == 0 or problem.num_robots == 1:
-            return best_start  # nothing to move between routes; starts are routed already
+            return unchanged  # nothing to move between routes; starts are routed already
         nodes = problem.num_tasks + problem.num_robots
         setup = SETUP_SECONDS_PER_PAIR * nodes * nodes
-        if time.perf_counter() + setup >= deadline - self.safety_s:
-            return best_start  # not even the neighbour lists would be ready in time
-        run = _Run(self, problem, objective, deadline, seed, max_iterations)
+        if time.perf_counter() + setup >= deadline - self.params.safety_s:
+            return unchanged  # not even the neighbour lists would be ready in time
+        run = _Run(
+            self.params, self.tour_solver, problem, objective, deadline, seed, max_iterations
+        )
         solution = run.solve([starts[int(i)] for i in np.argsort(scores, kind="stable")])
         value = objective(solution.lengths(problem))
+        stats = run.stats
+        stats.start_value = min(scores)
         if value > min(scores):  # cannot happen (the search only keeps improvements); cheap
-            return best_start
-        self.last_stats = run.stats
-        self.last_stats.start_value = min(scores)
-        self.last_stats.final_value = value
-        return solution
+            stats.final_value = min(scores)
+            return SearchResult(best_start, stats)
+        stats.final_value = value
+        return SearchResult(solution, stats)
 
 
 class _Run:
     def __init__(
         self,
-        options: LocalSearchRefiner,
+        options: SearchParams,
+        tour_solver: TourSolver,
         problem: Problem,
         objective: Objective,
         deadline: float,
@@ -129,7 +108,7 @@ class _Run:
         self.local_search = LocalSearch(
             self.geometry, self.geometry.task_neighbours(options.neighbours), self.rng
         )
-        self.rerouter = Rerouter(problem, options.tour_solver)
+        self.rerouter = Rerouter(problem, tour_solver)
         self.stats = SearchStats()
         self.local_search.lexicographic = options.lexicographic
 
@@ -148,7 +127,7 @@ class _Run:
             sequence = best.sequences[robot]
             if self.rerouter.known(robot, sequence):
                 continue
-            cost = SAFETY * self.rerouter.predict(len(sequence))
+            cost = SAFETY * self.rerouter.predict(sequence)
             if need + cost > cap:
                 break
             need += cost
@@ -160,7 +139,7 @@ class _Run:
         options = self.options
         search = self.local_search
         phase_one_end = self.began + options.start_share * (self.stop - self.began)
-        states = []
+        states: list[SearchState] = []
         for start in starts[: options.max_starts]:
             state = SearchState(self.geometry, self.objective, start)
             # the starts are LKH-routed already: remember their tours
@@ -183,6 +162,7 @@ class _Run:
             best, current = self.iterate(best, best.copy(), tail=True)
         self.stats.lkh_calls = self.rerouter.calls
         self.stats.lkh_seconds = self.rerouter.seconds
+        self.stats.routing_failures = getattr(self.rerouter, "failures", 0)
         return best.to_solution()
 
     def lkh_improve(self, state: SearchState, stop: float) -> SearchState:

@@ -5,151 +5,25 @@ Everything works on a *path* ``p_0 .. p_L`` with fixed ends. A whole route is th
 the same code improves a 60-task route whole and a 2000-task route piece by piece (a full
 ``k x k`` delta matrix per round would be too slow and too large there).
 
-Each round scores every 2-opt and or-opt move of the path at once from its distance block
-(``O(L^2)`` numbers) and applies the best one; starting from a good tour with a few changed
-spots, a handful of rounds reach the 2-opt/or-opt local optimum.
+The moves themselves live in ``service.routing.path_opt`` (shared with ``TwoOptSolver``);
+this module picks the paths and windows to improve.
 """
 
 from __future__ import annotations
 
 import time
-from functools import lru_cache
+from collections.abc import Iterable
 
 import numpy as np
 
+from ..routing.path_opt import TABLE_NODES
+from ..routing.path_opt import improve_path as improve_path_block
 from .state import Geometry
 
 #: Paths up to this many nodes are optimised whole; longer routes in overlapping windows.
 WINDOW_NODES = 160
-#: Up to this many nodes, every move of a path is listed once in a cached table and scored
-#: with six gathers (small paths: numpy's per-call overhead, not arithmetic, is the cost).
-TABLE_NODES = 72
 #: Window around a changed spot of a long route (small enough for the move table).
 FOCUS_NODES = 48
-_SEGMENT_LENGTHS = (1, 2, 3)
-
-
-@lru_cache(maxsize=TABLE_NODES + 1)
-def _move_table(count: int):
-    """All 2-opt and or-opt moves of a path of ``count`` nodes, as index arrays.
-
-    The change of a move is ``sum(block[t]) - sum(edges[u])`` over three flat block indices
-    ``t`` and three edge indices ``u`` (edge ``last`` is a zero sentinel; block entry 0 is
-    the zero distance of node 0 to itself, padding the 2-opt moves' third term).
-    Returns ``(t1, t2, t3, u1, u2, u3, kind, a, b, reverse)``.
-    """
-    last = count - 1
-    columns = [[] for _ in range(10)]
-
-    def add(t1, t2, t3, u1, u2, u3, kind, a, b, reverse):
-        for column, values in zip(columns, (t1, t2, t3, u1, u2, u3, kind, a, b, reverse)):
-            column.append(np.broadcast_to(values, np.shape(a)).ravel())
-
-    i, j = np.nonzero(_two_opt_mask(last)) if last >= 3 else (np.zeros(0, int),) * 2
-    add(i * count + j, (i + 1) * count + j + 1, 0, i, j, last, 0, i, j, False)
-    for span in _SEGMENT_LENGTHS:
-        if last - span < 1 or last < span + 2:
-            continue
-        rows, cols = np.nonzero(_or_opt_mask(last, span))
-        a = rows + 1
-        e = a + span - 1
-        for reverse in (False, True) if span > 1 else (False,):
-            near, far = (e, a) if reverse else (a, e)
-            add(
-                (a - 1) * count + e + 1,
-                cols * count + near,
-                far * count + cols + 1,
-                a - 1,
-                e,
-                cols,
-                span,
-                a,
-                cols,
-                reverse,
-            )
-    return tuple(np.concatenate(c) for c in columns)
-
-
-def _best_move_table(block: np.ndarray, tolerance: float):
-    count = block.shape[0]
-    t1, t2, t3, u1, u2, u3, kind, a, b, reverse = _move_table(count)
-    if len(t1) == 0:
-        return None
-    flat = block.ravel()
-    edges = np.zeros(count)
-    edges[:-1] = block[np.arange(count - 1), np.arange(1, count)]
-    delta = flat[t1] + flat[t2] + flat[t3] - edges[u1] - edges[u2] - edges[u3]
-    best = int(np.argmin(delta))
-    if delta[best] < -tolerance:
-        return (delta[best], int(kind[best]), int(a[best]), int(b[best]), bool(reverse[best]))
-    return None
-
-
-@lru_cache(maxsize=512)
-def _two_opt_mask(last: int) -> np.ndarray:
-    """Valid 2-opt pairs (i, j) of a path p_0..p_last: 0 <= i, i + 2 <= j <= last - 1."""
-    i = np.arange(last)[:, None]
-    j = np.arange(last)[None, :]
-    return (j >= i + 2) & (j <= last - 1)
-
-
-@lru_cache(maxsize=1536)
-def _or_opt_mask(last: int, span: int) -> np.ndarray:
-    """Valid (segment start a, insertion edge j): 1 <= a, a + span - 1 <= last - 1, and the
-    edge j (between p_j and p_j+1) does not touch the segment."""
-    a = np.arange(1, last - span + 1)[:, None]
-    j = np.arange(last)[None, :]
-    return (j < a - 1) | (j > a + span - 1)
-
-
-def _best_move(block: np.ndarray, tolerance: float):
-    """The best improving move on the path whose distance block is ``block``, or None.
-
-    Returns ``(delta, kind, a, b, reverse)``: kind 0 is a 2-opt reversing p_{a+1}..p_b;
-    kind ``s >= 1`` moves the segment p_a..p_{a+s-1} to edge ``b``, reversed if ``reverse``.
-    """
-    last = block.shape[0] - 1
-    edges = block[np.arange(last), np.arange(1, last + 1)]  # edges[i] = d(p_i, p_i+1)
-    best = None
-    if last >= 3:
-        reconnect = block[:last, :last] + block[1:, 1:]
-        delta = reconnect - edges[:, None] - edges[None, :]
-        delta = np.where(_two_opt_mask(last), delta, np.inf)
-        flat = int(np.argmin(delta))
-        value = delta.flat[flat]
-        if value < -tolerance:
-            best = (value, 0, flat // last, flat % last, False)
-    for span in _SEGMENT_LENGTHS:
-        if last - span < 1 or last < span + 2:
-            continue
-        starts = np.arange(1, last - span + 1)
-        ends = starts + span - 1
-        removal = block[starts - 1, ends + 1] - edges[starts - 1] - edges[ends]
-        # insert between p_j and p_j+1: forward p_j, p_a .. p_e, p_j+1 (or reversed)
-        forward = block[starts][:, :last] + block[ends][:, 1:] - edges[None, :]
-        options = [(forward, False)]
-        if span > 1:
-            options.append((block[ends][:, :last] + block[starts][:, 1:] - edges[None, :], True))
-        mask = _or_opt_mask(last, span)
-        for insertion, reverse in options:
-            delta = np.where(mask, insertion + removal[:, None], np.inf)
-            flat = int(np.argmin(delta))
-            value = delta.flat[flat]
-            if value < -tolerance and (best is None or value < best[0]):
-                best = (value, span, int(starts[flat // last]), flat % last, reverse)
-    return best
-
-
-def _apply(path: np.ndarray, move) -> np.ndarray:
-    _, kind, a, b, reverse = move
-    if kind == 0:
-        return np.concatenate([path[: a + 1], path[a + 1 : b + 1][::-1], path[b + 1 :]])
-    segment = path[a : a + kind]
-    if reverse:
-        segment = segment[::-1]
-    rest = np.concatenate([path[:a], path[a + kind :]])
-    cut = b + 1 if b < a else b + 1 - kind  # edge b's left node, counted in ``rest``
-    return np.concatenate([rest[:cut], segment, rest[cut:]])
 
 
 def improve_path(
@@ -158,23 +32,10 @@ def improve_path(
     deadline: float | None = None,
     max_rounds: int = 10_000,
 ) -> np.ndarray:
-    """2-opt / or-opt local optimum of the path (its two end nodes stay fixed)."""
+    """2-opt / or-opt local optimum of the path of geometry nodes (its two ends stay fixed)."""
     if len(path) < 4:
         return path
-    block = geometry.block(path)
-    tolerance = 1e-12 * (1.0 + float(block.max()))
-    finder = _best_move_table if len(path) <= TABLE_NODES else _best_move
-    for _ in range(max_rounds):
-        move = finder(block, tolerance)
-        if move is None:
-            break
-        new_path = _apply(path, move)
-        order = _apply(np.arange(len(path)), move)
-        block = block[np.ix_(order, order)]
-        path = new_path
-        if deadline is not None and time.perf_counter() > deadline:
-            break
-    return path
+    return improve_path_block(path, geometry.block(path), deadline, max_rounds)
 
 
 def improve_route(
@@ -182,7 +43,7 @@ def improve_route(
     depot: int,
     sequence: np.ndarray,
     deadline: float | None = None,
-    focus=None,
+    focus: Iterable[int] | None = None,
 ) -> np.ndarray:
     """Improved order of ``sequence`` (a route of depot node ``depot``).
 

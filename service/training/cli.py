@@ -34,7 +34,7 @@ def evaluation_table(network) -> dict:
     from ..heuristics.allocators import default_allocation
     from ..routing.lkh import LKHSolver
     from ..routing.protocol import route_assignment
-    from .trainer import greedy_allocations
+    from .baseline import greedy_allocations
 
     solver = LKHSolver()
     table = {}
@@ -57,7 +57,7 @@ def evaluation_table(network) -> dict:
 
 
 def _add_arguments(parser: argparse.ArgumentParser) -> None:
-    from .trainer import TrainConfig
+    from .config import TrainConfig
 
     parser.add_argument("--run-dir", default="runs/main", help="logs and resumable state")
     parser.add_argument("--resume", action="store_true", help="continue from --run-dir")
@@ -65,6 +65,9 @@ def _add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--export", default=None, help="write the served checkpoint here")
     parser.add_argument("--export-only", action="store_true", help="no training, just export")
     parser.add_argument("--quiet", action="store_true")
+    parser.add_argument(
+        "--config", default=None, help="TOML file of TrainConfig fields (flags override it)"
+    )
     parser.add_argument("--init-from", default=None, help="start from this checkpoint's weights")
     parser.add_argument(
         "--teacher-dataset",
@@ -80,6 +83,15 @@ def _add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..core.errors import InvalidParameterError
+
+    try:
+        return _run(args)
+    except InvalidParameterError as exc:  # a bad config value or file: say which, no trace
+        raise SystemExit(f"gnpn train: {exc}") from exc
+
+
+def _run(args: argparse.Namespace) -> int:
     from .trainer import TrainConfig, Trainer
 
     overrides = {
@@ -93,7 +105,9 @@ def run(args: argparse.Namespace) -> int:
     else:
         if (run_dir / "state.json").exists():
             raise SystemExit(f"{run_dir} already holds a run: pass --resume or another --run-dir")
-        trainer = Trainer(TrainConfig(**overrides), run_dir, quiet=args.quiet)
+        base = TrainConfig.from_toml(args.config) if args.config else TrainConfig()
+        config = TrainConfig.from_dict({**base.to_dict(), **overrides})
+        trainer = Trainer(config, run_dir, quiet=args.quiet)
         if args.init_from:
             trainer.initialize_from(args.init_from)
         run_dir.mkdir(parents=True, exist_ok=True)

@@ -37,8 +37,9 @@ def route_lengths(
     return np.stack([route_assignment(problem, a, solver).lengths(problem) for a in assignments])
 
 
-def _route_job(job):
+def _route_job(job: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
     depots, tasks, assignments = job
+    assert _worker_solver is not None, "the pool initializer sets the worker's solver"
     return route_lengths(depots, tasks, assignments, _worker_solver)
 
 

@@ -8,7 +8,7 @@ import pytest
 from service.core import Objective, Problem, Solution, instance_set, random_problem
 from service.heuristics.allocators import default_allocation, sweep_allocation
 from service.routing import LKHSolver, closed_form_order, route_assignment
-from service.search import LocalSearchRefiner
+from service.search import LocalSearchRefiner, SearchParams
 
 LKH = LKHSolver()
 OBJECTIVE = Objective(0.9)
@@ -36,9 +36,9 @@ def start_for(problem):
 
 
 def refine(problem, starts, max_iterations=30, seed=0, budget_s=30.0, **options):
-    refiner = LocalSearchRefiner(tour_solver=LKH, **options)
+    refiner = LocalSearchRefiner(tour_solver=LKH, params=SearchParams(**options))
     deadline = time.perf_counter() + budget_s
-    return refiner.refine(problem, starts, OBJECTIVE, deadline, seed, max_iterations)
+    return refiner.refine(problem, starts, OBJECTIVE, deadline, seed, max_iterations).solution
 
 
 @pytest.mark.parametrize("fleet", ["single", "multi", "mixed"])
@@ -117,7 +117,7 @@ def test_deadline_in_the_past_returns_the_best_start_at_once():
     start = start_for(problem)
     refiner = LocalSearchRefiner(tour_solver=LKH)
     began = time.perf_counter()
-    result = refiner.refine(problem, [start], OBJECTIVE, began - 1.0, 0, None)
+    result = refiner.refine(problem, [start], OBJECTIVE, began - 1.0, 0, None).solution
     assert result is start
     assert time.perf_counter() - began < 0.05
 
@@ -129,7 +129,7 @@ def test_time_limited_run_returns_by_the_deadline(n, m, budget_s):
     start = start_for(problem)
     refiner = LocalSearchRefiner(tour_solver=LKH)
     deadline = time.perf_counter() + budget_s
-    result = refiner.refine(problem, [start], OBJECTIVE, deadline, 0, None)
+    result = refiner.refine(problem, [start], OBJECTIVE, deadline, 0, None).solution
     assert time.perf_counter() < deadline + 0.25
     result.validate(problem)
     assert OBJECTIVE(result.lengths(problem)) <= OBJECTIVE(start.lengths(problem))
@@ -141,7 +141,7 @@ def test_only_the_protocol_methods_of_the_tour_solver_are_used():
     solver = CountingSolver()
     start = route_assignment(problem, sweep_allocation(problem), solver)
     refiner = LocalSearchRefiner(tour_solver=solver)
-    result = refiner.refine(problem, [start], OBJECTIVE, time.perf_counter() + 30, 0, 10)
+    result = refiner.refine(problem, [start], OBJECTIVE, time.perf_counter() + 30, 0, 10).solution
     result.validate(problem)
     assert solver.calls > 3  # the starts' routing plus re-routing during the search
     assert OBJECTIVE(result.lengths(problem)) < OBJECTIVE(start.lengths(problem))
@@ -154,7 +154,9 @@ def test_pure_makespan_and_pure_total_weights_are_supported():
     for weight in (1.0, 0.0):
         objective = Objective(weight)
         refiner = LocalSearchRefiner(tour_solver=LKH)
-        result = refiner.refine(problem, [start], objective, time.perf_counter() + 30, 0, 10)
+        result = refiner.refine(
+            problem, [start], objective, time.perf_counter() + 30, 0, 10
+        ).solution
         result.validate(problem)
         assert objective(result.lengths(problem)) <= objective(start.lengths(problem)) + 1e-12
 
@@ -165,6 +167,21 @@ def test_large_instance_with_a_short_budget_returns_on_time():
     start = route_assignment(problem, sweep_allocation(problem), CountingSolver())
     refiner = LocalSearchRefiner(tour_solver=CountingSolver())
     deadline = time.perf_counter() + 0.15
-    result = refiner.refine(problem, [start], OBJECTIVE, deadline, 0, None)
+    result = refiner.refine(problem, [start], OBJECTIVE, deadline, 0, None).solution
     assert time.perf_counter() < deadline + 0.25
     assert OBJECTIVE(result.lengths(problem)) <= OBJECTIVE(start.lengths(problem))
+
+
+def test_statistics_come_back_with_each_result():
+    """Each refine returns its own statistics: iterations run, start and final objective."""
+    problem = random_problem(np.random.default_rng(21), 40, 4)
+    start = start_for(problem)
+    refiner = LocalSearchRefiner(tour_solver=LKH)
+    deadline = time.perf_counter() + 30
+    first = refiner.refine(problem, [start], OBJECTIVE, deadline, 0, 12)
+    second = refiner.refine(problem, [start], OBJECTIVE, deadline, 0, 3)
+    assert first.stats.iterations == 12 and second.stats.iterations == 3
+    start_value = OBJECTIVE(start.lengths(problem))
+    assert first.stats.start_value == pytest.approx(start_value)
+    assert first.stats.final_value == pytest.approx(OBJECTIVE(first.solution.lengths(problem)))
+    assert first.stats.final_value <= start_value

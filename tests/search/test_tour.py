@@ -44,18 +44,6 @@ def test_improve_route_keeps_stops_and_never_lengthens(size):
     assert two_opt_improvement_left(geometry, path) < 1e-9
 
 
-def test_table_and_matrix_move_finders_agree():
-    """The cached move table and the delta-matrix finder reach the same tour."""
-    rng = np.random.default_rng(4)
-    problem = random_problem(rng, 30, 1)
-    geometry = Geometry(problem)
-    path = np.concatenate([[30], rng.permutation(30), [30]])
-    block = geometry.block(path)
-    tolerance = 1e-12
-    table, matrix = tour._best_move_table(block, tolerance), tour._best_move(block, tolerance)
-    assert table[0] == pytest.approx(matrix[0], abs=1e-12)
-
-
 def test_path_ends_stay_fixed_in_windows_of_a_long_route():
     """Long routes are improved in windows; the depot ends and the stop set are kept."""
     rng = np.random.default_rng(9)

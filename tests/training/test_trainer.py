@@ -1,5 +1,6 @@
 """The trainer: Algorithm 1 steps, logs, resumable state, export, and DDP scale-out."""
 
+import dataclasses
 import hashlib
 import json
 import os
@@ -11,7 +12,7 @@ import numpy as np
 import pytest
 import torch
 
-from service.core import Problem
+from service.core import InvalidParameterError, Problem
 from service.core.normalize import normalize
 from service.core.objective import Objective
 from service.policy.checkpoint import load_policy
@@ -195,5 +196,39 @@ def test_a_run_can_start_from_a_served_checkpoints_weights(tmp_path):
     trainer.initialize_from(tmp_path / "ckpt")
     expected = _weights_digest(load_policy(tmp_path / "ckpt").network)
     assert _weights_digest(trainer.network) == expected
-    assert _weights_digest(trainer.baseline) == expected
+    assert _weights_digest(trainer.baseline.network) == expected
     trainer.close()
+
+
+@pytest.mark.parametrize(
+    "change, match",
+    [
+        ({"n_min": 0}, "n_min"),
+        ({"n_min": 50, "n_max": 40}, "n_max"),
+        ({"fleet_weights": (0.5, 0.5, 0.5)}, "fleet_weights"),
+        ({"fleet_weights": (1.0, -0.5, 0.5)}, "fleet_weights"),
+        ({"learning_rate": 0.0}, "learning_rate"),
+        ({"learning_rate": float("nan")}, "learning_rate"),
+        ({"makespan_weight": 1.5}, "makespan_weight"),
+        ({"significance": 1.0}, "significance"),
+        ({"eval_instances": 1}, "eval_instances"),
+        ({"samples": True}, "samples"),
+        ({"lkh_max_trials": 0}, "lkh_max_trials"),
+    ],
+)
+def test_train_config_refuses_bad_values(change, match):
+    """Every out-of-range or mistyped TrainConfig field is refused, naming the field."""
+    with pytest.raises(InvalidParameterError, match=match):
+        dataclasses.replace(TINY, **change)
+
+
+def test_train_config_from_toml(tmp_path):
+    """A TOML file sets fields (architecture as a table); unknown keys are refused."""
+    path = tmp_path / "train.toml"
+    path.write_text("n_max = 300\nrl_steps = 10\n[architecture]\nhidden_dim = 32\n")
+    config = TrainConfig.from_toml(path)
+    assert (config.n_max, config.rl_steps, config.architecture.hidden_dim) == (300, 10, 32)
+    assert config.n_min == TrainConfig().n_min
+    path.write_text("n_mx = 300\n")
+    with pytest.raises(InvalidParameterError, match="n_mx"):
+        TrainConfig.from_toml(path)

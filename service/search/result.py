@@ -1,0 +1,31 @@
+"""What one search run returns: the solution and the run's own statistics.
+
+Returned per call rather than kept on the refiner, so concurrent solves sharing one refiner
+never read each other's numbers.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+from ..core.solution import Solution
+
+
+@dataclass
+class SearchStats:
+    iterations: int = 0  # ruin-and-recreate iterations
+    improvements: int = 0  # new best solutions found by them
+    lkh_calls: int = 0
+    lkh_seconds: float = 0.0
+    routing_failures: int = 0  # tour-solver calls that failed; their routes were kept
+    start_value: float = 0.0  # objective of the best start
+    final_value: float = 0.0  # objective of the answer
+
+    def to_dict(self) -> dict[str, float]:
+        return {k: float(v) for k, v in asdict(self).items()}
+
+
+@dataclass(frozen=True)
+class SearchResult:
+    solution: Solution
+    stats: SearchStats = field(default_factory=SearchStats)

@@ -1,0 +1,124 @@
+"""The training run's parameters: one frozen dataclass that checks every value it is given.
+
+A run's config is stored in its state (``run_state``) and in the exported card, so a resumed
+run and a reader of the card see exactly what was trained.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ..core.errors import InvalidParameterError
+from ..policy.network import PolicyConfig
+
+
+def _is_real(value: object) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def _require_int(name: str, value: object, minimum: int) -> None:
+    if not isinstance(value, int) or isinstance(value, bool) or value < minimum:
+        raise InvalidParameterError(f"{name} must be an int >= {minimum}, got {value!r}")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    seed: int = 1
+    n_min: int = 20
+    n_max: int = 120
+    m_min: int = 2
+    m_max: int = 10
+    fleet_weights: tuple[float, float, float] = (0.5, 0.25, 0.25)  # single, multi, mixed
+    batch_size: int = 16  # instances per step (per process under torchrun)
+    samples: int = 8  # K sampled allocations per instance
+    imitation_steps: int = 1000
+    imitation_batch_size: int = 32
+    imitation_lr: float = 1e-3
+    rl_steps: int = 4000
+    learning_rate: float = 1e-4
+    grad_clip: float = 1.0
+    makespan_weight: float = 0.9
+    eval_every: int = 100  # T of Algorithm 1
+    eval_instances: int = 64
+    eval_seed: int = 20_261_213  # never used by the benchmark sets (seeds 0-2)
+    significance: float = 0.05
+    save_every: int = 100
+    reward_workers: int = 2
+    lkh_max_trials: int | None = None  # None: the serving LKH settings
+    # Imitation teacher: "" = the sweep / nearest-depot allocator on freshly drawn instances;
+    # otherwise an .npz of search-refined allocations (service.training.teacher).
+    teacher_dataset: str = ""
+    architecture: PolicyConfig = field(default_factory=PolicyConfig)
+
+    def __post_init__(self) -> None:
+        positive = (
+            "n_min",
+            "m_min",
+            "batch_size",
+            "samples",
+            "imitation_batch_size",
+            "eval_every",
+            "eval_instances",
+            "save_every",
+        )
+        for name in positive:
+            _require_int(name, getattr(self, name), minimum=1)
+        for name in ("seed", "imitation_steps", "rl_steps", "reward_workers", "eval_seed"):
+            _require_int(name, getattr(self, name), minimum=0)
+        if self.n_max < self.n_min or self.m_max < self.m_min:
+            raise InvalidParameterError("n_max must be >= n_min and m_max >= m_min")
+        if self.eval_instances < 2:
+            raise InvalidParameterError("eval_instances must be >= 2 (the paired t-test)")
+        weights = self.fleet_weights
+        if (
+            len(weights) != 3
+            or not all(_is_real(w) and math.isfinite(w) and w >= 0 for w in weights)
+            or sum(weights) <= 0
+            or not math.isclose(sum(weights), 1.0, rel_tol=1e-9)
+        ):
+            raise InvalidParameterError(
+                f"fleet_weights must be 3 non-negative numbers summing to 1, got {weights!r}"
+            )
+        for name in ("imitation_lr", "learning_rate", "grad_clip"):
+            value = getattr(self, name)
+            if not (_is_real(value) and math.isfinite(value) and value > 0):
+                raise InvalidParameterError(f"{name} must be a finite number > 0, got {value!r}")
+        if not (_is_real(self.makespan_weight) and 0.0 <= self.makespan_weight <= 1.0):
+            raise InvalidParameterError("makespan_weight must be in [0, 1]")
+        if not (_is_real(self.significance) and 0.0 < self.significance < 1.0):
+            raise InvalidParameterError("significance must be in (0, 1)")
+        if self.lkh_max_trials is not None:
+            _require_int("lkh_max_trials", self.lkh_max_trials, minimum=1)
+        if not isinstance(self.architecture, PolicyConfig):
+            raise InvalidParameterError("architecture must be a PolicyConfig")
+
+    def to_dict(self) -> dict[str, Any]:
+        data = asdict(self)
+        data["architecture"] = self.architecture.to_dict()
+        return data
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> TrainConfig:
+        """A config from a TOML file of top-level keys (``[architecture]`` as a table)."""
+        try:
+            with open(path, "rb") as handle:
+                data = tomllib.load(handle)
+        except (OSError, tomllib.TOMLDecodeError) as exc:
+            raise InvalidParameterError(f"cannot read training config {path}: {exc}") from exc
+        defaults = cls().to_dict()
+        unknown = sorted(set(data) - set(defaults))
+        if unknown:
+            raise InvalidParameterError(f"unknown training parameters {unknown}")
+        architecture = {**defaults["architecture"], **data.get("architecture", {})}
+        return cls.from_dict({**defaults, **data, "architecture": architecture})
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
+        data = dict(data)
+        data["architecture"] = PolicyConfig.from_dict(data["architecture"])
+        data["fleet_weights"] = tuple(data["fleet_weights"])
+        return cls(**data)

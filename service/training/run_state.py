@@ -1,0 +1,126 @@
+"""A training run on disk: resumable state (safetensors + JSON) and the exported checkpoint.
+
+``state.safetensors`` holds the model, the REINFORCE baseline, Adam's moments and the torch
+sampler's RNG state; ``state.json`` the config, step, wall time, baseline bookkeeping, Adam's
+parameter groups and the numpy RNG state. Both are replaced atomically, so a run killed while
+saving resumes from the previous save. Nothing is pickled.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import time
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import safetensors.torch
+import torch
+
+from ..hardware import cpu_model
+from ..policy.checkpoint import save_checkpoint
+from ..policy.network import PolicyNetwork
+
+if TYPE_CHECKING:  # the trainer imports this module
+    from .trainer import Trainer
+
+STATE_TENSORS = "state.safetensors"
+STATE_META = "state.json"
+
+
+def save_run_state(trainer: Trainer) -> None:
+    """Resumable state: weights, baseline, optimizer and RNGs (safetensors + JSON)."""
+    baseline = trainer.baseline
+    tensors = {f"model.{k}": v for k, v in trainer.network.state_dict().items()}
+    tensors.update({f"baseline.{k}": v for k, v in baseline.network.state_dict().items()})
+    optimizer_state = trainer.optimizer.state_dict()
+    for index, slots in optimizer_state["state"].items():
+        for key, value in slots.items():
+            tensors[f"optimizer.{index}.{key}"] = value
+    tensors["rng.torch_sampler"] = trainer.sampler.get_state()
+    tensors = {k: v.detach().contiguous().clone() for k, v in tensors.items()}
+    meta = {
+        "config": trainer.config.to_dict(),
+        "step": trainer.step,
+        "wall_time_s": trainer.wall_time,
+        "baseline_replacements": baseline.replacements,
+        "optimizer_param_groups": optimizer_state["param_groups"],
+        "numpy_rng": trainer.rng.bit_generator.state,
+        "baseline_eval": None if baseline.costs is None else baseline.costs.tolist(),
+    }
+    run_dir = trainer.run_dir
+    state_path = run_dir / STATE_TENSORS
+    safetensors.torch.save_file(tensors, str(state_path) + ".tmp")
+    os.replace(str(state_path) + ".tmp", state_path)
+    (run_dir / (STATE_META + ".tmp")).write_text(json.dumps(meta, indent=1))
+    os.replace(run_dir / (STATE_META + ".tmp"), run_dir / STATE_META)
+
+
+def read_run_config(run_dir: str | Path) -> dict[str, Any]:
+    """The config a run was started with (to rebuild its trainer before loading the state)."""
+    meta = json.loads((Path(run_dir) / STATE_META).read_text())
+    config: dict[str, Any] = meta["config"]
+    return config
+
+
+def load_run_state(trainer: Trainer) -> None:
+    """Restore everything ``save_run_state`` wrote into a trainer built from the same config."""
+    run_dir = trainer.run_dir
+    meta = json.loads((run_dir / STATE_META).read_text())
+    tensors = safetensors.torch.load_file(str(run_dir / STATE_TENSORS))
+    trainer.network.load_state_dict(
+        {k[6:]: v for k, v in tensors.items() if k.startswith("model.")}, strict=True
+    )
+    baseline = trainer.baseline
+    baseline.network.load_state_dict(
+        {k[9:]: v for k, v in tensors.items() if k.startswith("baseline.")}, strict=True
+    )
+    slots: dict[int, dict[str, torch.Tensor]] = {}
+    for key, value in tensors.items():
+        if key.startswith("optimizer."):
+            _, index, name = key.split(".", 2)
+            slots.setdefault(int(index), {})[name] = value
+    trainer.optimizer.load_state_dict(
+        {"state": slots, "param_groups": meta["optimizer_param_groups"]}
+    )
+    trainer.sampler.set_state(tensors["rng.torch_sampler"])
+    trainer.rng.bit_generator.state = meta["numpy_rng"]
+    trainer.step = meta["step"]
+    trainer.wall_time = meta["wall_time_s"]
+    baseline.replacements = meta["baseline_replacements"]
+    if meta["baseline_eval"] is not None:
+        baseline.costs = np.array(meta["baseline_eval"])
+
+
+def export_checkpoint(
+    trainer: Trainer,
+    directory: str | Path,
+    network: PolicyNetwork,
+    evaluation: dict[str, Any] | None = None,
+) -> dict[str, Any]:
+    """The served checkpoint of ``network``, with a card saying how it was trained."""
+    config = trainer.config
+    card = {
+        "version": f"{time.strftime('%Y%m%d')}-s{config.seed}-step{trainer.step}",
+        "training": {
+            "config": config.to_dict(),
+            "seed": config.seed,
+            "steps": trainer.step,
+            "imitation_steps": min(trainer.step, config.imitation_steps),
+            "reinforce_steps": max(0, trainer.step - config.imitation_steps),
+            "baseline_replacements": trainer.baseline.replacements,
+            "wall_time_s": round(trainer.wall_time, 1),
+            "processes": trainer.world,
+            "hardware": {
+                "machine": platform.machine(),
+                "processor": cpu_model(),
+                "cpu_count": os.cpu_count(),
+                "torch": torch.__version__,
+                "torch_threads": torch.get_num_threads(),
+            },
+        },
+        "evaluation": evaluation or {},
+    }
+    return save_checkpoint(directory, network, card)
