@@ -16,6 +16,7 @@ from .normalize import NormalizedGraph, normalize
 from .objective import DEFAULT_MAKESPAN_WEIGHT, Objective, makespan, mean_length
 from .problem import Problem
 from .solution import Solution, tour_length
+from .travel import TravelCosts
 from .tsplib import MTSPLIB_INSTANCES, load_mtsplib, mtsplib_best_known
 
 __all__ = [
@@ -33,6 +34,7 @@ __all__ = [
     "RoutingError",
     "Solution",
     "TaskLayout",
+    "TravelCosts",
     "instance_set",
     "load_mtsplib",
     "makespan",

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import InvalidProblemError
+from .travel import TravelCosts
 
 # Coordinates beyond this magnitude risk overflow in squared distances and sums of tour
 # lengths; no planar map in any unit needs more.
@@ -47,17 +48,29 @@ class Problem:
     repeat its coordinates, so single depot, one depot per robot and mixed fleets are the
     same type. ``tasks`` has shape ``(n, 2)``; ``n = 0``, ``n < m`` and coincident points are
     valid problems.
+
+    ``costs`` (optional): explicit travel costs (``TravelCosts``), the metric of every length
+    when given; the coordinates are then what the policy sees (the request's own, or an
+    embedding of the matrix) and never enter a length.
     """
 
     depots: np.ndarray
     tasks: np.ndarray
+    costs: TravelCosts | None
 
-    def __init__(self, depots: object, tasks: object) -> None:
+    def __init__(self, depots: object, tasks: object, costs: TravelCosts | None = None) -> None:
         depots_array = _as_points("depots", depots, allow_empty=False)
         if depots_array.shape[0] == 0:
             raise InvalidProblemError("a problem needs at least one robot", field="/depots")
+        tasks_array = _as_points("tasks", tasks, allow_empty=True)
+        nodes = len(depots_array) + len(tasks_array)
+        if costs is not None and len(costs.locations) != nodes:
+            raise InvalidProblemError(
+                f"travel costs locate {len(costs.locations)} nodes, the problem has {nodes}"
+            )
         object.__setattr__(self, "depots", depots_array)
-        object.__setattr__(self, "tasks", _as_points("tasks", tasks, allow_empty=True))
+        object.__setattr__(self, "tasks", tasks_array)
+        object.__setattr__(self, "costs", costs)
 
     @property
     def num_robots(self) -> int:
@@ -87,7 +100,17 @@ class Problem:
         def move(points: np.ndarray) -> np.ndarray:
             return np.asarray((points @ rotation) * scale + offset)
 
-        return Problem(move(self.depots), move(self.tasks))
+        costs = self.costs.scaled(scale) if self.costs is not None else None
+        return Problem(move(self.depots), move(self.tasks), costs)
+
+    def node_distances(self, a: np.ndarray | int, b: np.ndarray | int) -> np.ndarray:
+        """Travel cost from nodes ``a`` to nodes ``b`` (tasks ``0..n-1``, depots ``n..``):
+        the matrix when the problem has one, else the Euclidean distance."""
+        if self.costs is not None:
+            return self.costs.between(a, b)
+        points = self.points
+        delta = points[np.asarray(a)] - points[np.asarray(b)]
+        return np.asarray(np.hypot(delta[..., 0], delta[..., 1]))
 
     def __repr__(self) -> str:
         return f"Problem(num_robots={self.num_robots}, num_tasks={self.num_tasks})"

@@ -69,7 +69,17 @@ class Solution:
         return result
 
     def lengths(self, problem: Problem) -> np.ndarray:
-        """Per-robot tour lengths, unrounded Euclidean."""
+        """Per-robot tour lengths: from the travel-cost matrix when the problem has one, else
+        unrounded Euclidean."""
+        if problem.costs is not None:
+            n = problem.num_tasks
+            return np.array(
+                [
+                    problem.costs.route_length(n + robot, np.asarray(route, dtype=np.int64))
+                    for robot, route in enumerate(self.routes)
+                ],
+                dtype=np.float64,
+            )
         return np.array(
             [
                 tour_length(problem.depots[robot], problem.tasks[list(route)])

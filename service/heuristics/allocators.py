@@ -58,10 +58,18 @@ def nearest_depot_allocation(problem: Problem, slack: float = 1.2) -> np.ndarray
     if n == 0:
         return assignment
     locations, members = _depot_groups(problem)
-    distances = np.hypot(
-        problem.tasks[:, None, 0] - locations[None, :, 0],
-        problem.tasks[:, None, 1] - locations[None, :, 1],
-    )
+    if problem.costs is not None:
+        # On a cost matrix "near" is the round trip depot -> task -> depot (one-way aisles).
+        depot_nodes = np.array([n + group[0] for group in members])
+        tasks = np.arange(n)[:, None]
+        distances = problem.node_distances(depot_nodes[None, :], tasks) + problem.node_distances(
+            tasks, depot_nodes[None, :]
+        )
+    else:
+        distances = np.hypot(
+            problem.tasks[:, None, 0] - locations[None, :, 0],
+            problem.tasks[:, None, 1] - locations[None, :, 1],
+        )
     per_robot = math.ceil(slack * n / m)
     room = np.array([per_robot * len(group) for group in members], dtype=np.int64)
     ranked = np.argsort(distances, axis=1, kind="stable")

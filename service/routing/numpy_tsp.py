@@ -16,6 +16,7 @@ import numpy as np
 
 from ..core.errors import InvalidParameterError
 from .exact import closed_form_order
+from .matrix import matrix_closed_form_order, nearest_neighbour_order
 from .path_opt import improve_path
 from .protocol import OrderEachTour
 from .unit_frame import as_tour_arrays, unit_frame
@@ -67,3 +68,16 @@ class TwoOptSolver(OrderEachTour):
         rounds = self.max_moves_per_stop * len(unit)
         improved = path[improve_path(np.arange(len(path)), block, max_rounds=rounds)]
         return improved[1:-1] - 1
+
+    def order_matrix(self, block: np.ndarray) -> np.ndarray:
+        """The same on a cost block (node 0 the depot); forward moves only when asymmetric."""
+        tiny = matrix_closed_form_order(block)
+        if tiny is not None:
+            return tiny
+        order = nearest_neighbour_order(block)
+        path = np.concatenate([[0], order + 1, [0]])
+        rounds = self.max_moves_per_stop * len(block)
+        symmetric = bool(np.array_equal(block, block.T))
+        sub_block = block[np.ix_(path, path)]
+        improved = improve_path(np.arange(len(path)), sub_block, None, rounds, symmetric)
+        return path[improved][1:-1] - 1

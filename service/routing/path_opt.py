@@ -67,7 +67,7 @@ def _move_table(count: int):
     return tuple(np.concatenate(c) for c in columns)
 
 
-def _best_move_table(block: np.ndarray, tolerance: float):
+def _best_move_table(block: np.ndarray, tolerance: float, symmetric: bool = True):
     count = block.shape[0]
     t1, t2, t3, u1, u2, u3, kind, a, b, reverse = _move_table(count)
     if len(t1) == 0:
@@ -76,6 +76,8 @@ def _best_move_table(block: np.ndarray, tolerance: float):
     edges = np.zeros(count)
     edges[:-1] = block[np.arange(count - 1), np.arange(1, count)]
     delta = flat[t1] + flat[t2] + flat[t3] - edges[u1] - edges[u2] - edges[u3]
+    if not symmetric:  # reversing a stretch changes its own cost: only forward or-opt
+        delta = np.where((kind == 0) | reverse, np.inf, delta)
     best = int(np.argmin(delta))
     if delta[best] < -tolerance:
         return (delta[best], int(kind[best]), int(a[best]), int(b[best]), bool(reverse[best]))
@@ -99,7 +101,7 @@ def _or_opt_mask(last: int, span: int) -> np.ndarray:
     return (j < a - 1) | (j > a + span - 1)
 
 
-def _best_move(block: np.ndarray, tolerance: float):
+def _best_move(block: np.ndarray, tolerance: float, symmetric: bool = True):
     """The best improving move on the path whose distance block is ``block``, or None.
 
     Returns ``(delta, kind, a, b, reverse)``: kind 0 is a 2-opt reversing p_{a+1}..p_b;
@@ -108,7 +110,7 @@ def _best_move(block: np.ndarray, tolerance: float):
     last = block.shape[0] - 1
     edges = block[np.arange(last), np.arange(1, last + 1)]  # edges[i] = d(p_i, p_i+1)
     best = None
-    if last >= 3:
+    if last >= 3 and symmetric:
         reconnect = block[:last, :last] + block[1:, 1:]
         delta = reconnect - edges[:, None] - edges[None, :]
         delta = np.where(_two_opt_mask(last), delta, np.inf)
@@ -123,9 +125,10 @@ def _best_move(block: np.ndarray, tolerance: float):
         ends = starts + span - 1
         removal = block[starts - 1, ends + 1] - edges[starts - 1] - edges[ends]
         # insert between p_j and p_j+1: forward p_j, p_a .. p_e, p_j+1 (or reversed)
-        forward = block[starts][:, :last] + block[ends][:, 1:] - edges[None, :]
+        # p_j -> p_a and p_e -> p_j+1, in the direction of travel (asymmetric costs)
+        forward = block[:last, starts].T + block[ends][:, 1:] - edges[None, :]
         options = [(forward, False)]
-        if span > 1:
+        if span > 1 and symmetric:
             options.append((block[ends][:, :last] + block[starts][:, 1:] - edges[None, :], True))
         mask = _or_opt_mask(last, span)
         for insertion, reverse in options:
@@ -154,17 +157,20 @@ def improve_path(
     block: np.ndarray,
     deadline: float | None = None,
     max_rounds: int = 10_000,
+    symmetric: bool = True,
 ) -> np.ndarray:
     """2-opt / or-opt local optimum of ``path`` (its two end nodes stay fixed).
 
-    ``block[i, j]`` is the distance from ``path[i]`` to ``path[j]``.
+    ``block[i, j]`` is the cost from ``path[i]`` to ``path[j]``. With ``symmetric`` False
+    (some cost differs from its reverse) only moves that keep every stretch in its direction
+    are made: forward or-opt, whose gains are exact on any matrix.
     """
     if len(path) < 4:
         return path
     tolerance = 1e-12 * (1.0 + float(block.max()))
     finder = _best_move_table if len(path) <= TABLE_NODES else _best_move
     for _ in range(max_rounds):
-        move = finder(block, tolerance)
+        move = finder(block, tolerance, symmetric)
         if move is None:
             break
         new_path = _apply(path, move)

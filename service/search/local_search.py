@@ -67,10 +67,11 @@ class LocalSearch:
         empty = np.flatnonzero(state.sizes == 0)
         if len(empty) <= 1:
             return empty
-        depots = np.stack(
-            [self.geometry.x[state.num_tasks + empty], self.geometry.y[state.num_tasks + empty]],
-            axis=1,
-        )
+        nodes = state.num_tasks + empty
+        if self.geometry.costs is not None:  # same location, same costs
+            depots = self.geometry.costs.locations[nodes][:, None]
+        else:
+            depots = np.stack([self.geometry.x[nodes], self.geometry.y[nodes]], axis=1)
         _, first = np.unique(depots, axis=0, return_index=True)
         return empty[np.sort(first)]
 

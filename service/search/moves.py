@@ -262,7 +262,22 @@ def neighbourhood(
     cut_b = np.concatenate([before_y, y, y, before_y])
     reverse = np.repeat(np.array([False, False, True, True]), len(x))
     parts.append(tails_candidates(state, cut_a, cut_b, reverse))
-    return Candidates.concatenate(parts)
+    candidates = Candidates.concatenate(parts)
+    if not state.geometry.symmetric:
+        candidates = without_reversals(candidates)
+    return candidates
+
+
+def without_reversals(candidates: Candidates) -> Candidates:
+    """Only the moves that keep every stretch of route in its direction of travel: with
+    asymmetric costs a reversed stretch costs something else, and the gains above assume
+    it does not (a reversed single task is no reversal)."""
+    reversed_stretch = (candidates.flag == 1) & (
+        (candidates.kind != SEGMENT) | (candidates.first != candidates.last)
+    )
+    if not reversed_stretch.any():
+        return candidates
+    return candidates.take(np.flatnonzero(~reversed_stretch))
 
 
 #: Cap on (task x insertion position) pairs scored at once by ``anywhere_relocations``.

@@ -34,7 +34,12 @@ _NEIGHBOUR_CHUNK = 512
 
 
 class Geometry:
-    """Coordinates of all nodes and Euclidean distances between them (unrounded)."""
+    """Coordinates of all nodes and the travel costs between them (unrounded).
+
+    Costs are the problem's matrix when it has one (``symmetric`` False when some cost
+    differs from its reverse: the moves that reverse a stretch of a route are then left
+    out, since their gains would not be exact), else Euclidean distances.
+    """
 
     def __init__(self, problem: Problem) -> None:
         self.num_tasks = problem.num_tasks
@@ -43,26 +48,35 @@ class Geometry:
         self.x = np.ascontiguousarray(points[:, 0])
         self.y = np.ascontiguousarray(points[:, 1])
         self.count = count = len(points)
-        self.matrix = None
+        self.costs = problem.costs
+        self.symmetric = self.costs is None or self.costs.symmetric
+        self.matrix: np.ndarray | None = None
         if count <= FULL_MATRIX_NODES:
-            self.matrix = np.hypot(
-                self.x[:, None] - self.x[None, :], self.y[:, None] - self.y[None, :]
-            )
+            if self.costs is not None:
+                self.matrix = self.costs.node_block(np.arange(count))
+            else:
+                self.matrix = np.hypot(
+                    self.x[:, None] - self.x[None, :], self.y[:, None] - self.y[None, :]
+                )
             self._flat = self.matrix.ravel()
 
-    def distance(self, a, b) -> np.ndarray:
-        """Distances between node index arrays ``a`` and ``b`` (broadcast together)."""
+    def distance(self, a: np.ndarray | int, b: np.ndarray | int) -> np.ndarray:
+        """Costs from node index arrays ``a`` to ``b`` (broadcast together)."""
         if self.matrix is not None:
             # a flat ``take`` is several times faster than 2-d fancy indexing
-            return self._flat.take(np.asarray(a) * self.count + b)
-        return np.hypot(self.x[a] - self.x[b], self.y[a] - self.y[b])
+            return np.asarray(self._flat.take(np.asarray(a) * self.count + b))
+        if self.costs is not None:  # large matrix problems: looked up by location
+            return self.costs.between(a, b)
+        return np.asarray(np.hypot(self.x[a] - self.x[b], self.y[a] - self.y[b]))
 
     def block(self, nodes: np.ndarray) -> np.ndarray:
-        """The ``len(nodes) x len(nodes)`` distance matrix among ``nodes``."""
+        """The ``len(nodes) x len(nodes)`` cost matrix among ``nodes`` (row = from)."""
         if self.matrix is not None:
-            return self.matrix[np.ix_(nodes, nodes)]
+            return np.asarray(self.matrix[np.ix_(nodes, nodes)])
+        if self.costs is not None:
+            return self.costs.node_block(nodes)
         x, y = self.x[nodes], self.y[nodes]
-        return np.hypot(x[:, None] - x[None, :], y[:, None] - y[None, :])
+        return np.asarray(np.hypot(x[:, None] - x[None, :], y[:, None] - y[None, :]))
 
     def task_neighbours(self, count: int) -> np.ndarray:
         """``(n, count)``: for each task, the ``count`` nearest other tasks, nearest first.
@@ -79,6 +93,8 @@ class Geometry:
         for start in range(0, n, _NEIGHBOUR_CHUNK):
             rows = np.arange(start, min(n, start + _NEIGHBOUR_CHUNK))
             block = self.distance(rows[:, None], np.arange(n)[None, :]).copy()
+            if not self.symmetric:  # near in either direction
+                block += self.distance(np.arange(n)[None, :], rows[:, None])
             block[np.arange(len(rows)), rows] = np.inf  # not its own neighbour
             nearest = np.argpartition(block, count - 1, axis=1)[:, :count]
             order = np.argsort(np.take_along_axis(block, nearest, axis=1), axis=1, kind="stable")

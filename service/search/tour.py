@@ -35,7 +35,8 @@ def improve_path(
     """2-opt / or-opt local optimum of the path of geometry nodes (its two ends stay fixed)."""
     if len(path) < 4:
         return path
-    return improve_path_block(path, geometry.block(path), deadline, max_rounds)
+    block = geometry.block(path)
+    return improve_path_block(path, block, deadline, max_rounds, geometry.symmetric)
 
 
 def improve_route(
