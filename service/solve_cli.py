@@ -64,6 +64,16 @@ def register(subparsers) -> None:
     parser.add_argument("--seed", type=_non_negative_int, help="overrides options.seed")
     parser.add_argument("--model", type=Path, help="checkpoint directory for --allocator gnpn")
     parser.add_argument("--json", action="store_true", help="print the response JSON")
+    parser.add_argument(
+        "--plot",
+        type=Path,
+        metavar="OUT.png",
+        help="also draw the routes to this image (.png, .svg or .pdf; needs matplotlib, "
+        "in the dev and bench extras)",
+    )
+    parser.add_argument(
+        "--params", type=Path, help="TOML file of search and LKH parameters ([search], [lkh])"
+    )
     parser.set_defaults(func=run)
 
 
@@ -161,17 +171,190 @@ def format_tours(request, result, allocator_name: str) -> str:
     return "\n".join(lines)
 
 
+def _matplotlib_missing() -> bool:
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        return True
+    return False
+
+
+def plot_routes(path: Path, request, result, allocator_name: str) -> Path:
+    """The route viewer's picture, offline: depots (squares), robot starts and ends when the
+    request has them, tasks, each route in its colour with arrows for the direction of travel,
+    the longest route highlighted, the makespan in the title. matplotlib is imported only here
+    (Agg backend: files, never a display)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+    from matplotlib.lines import Line2D
+
+    tasks = np.array([task.location for task in request.tasks], dtype=float).reshape(-1, 2)
+    robots = request.robots
+    lengths = [float(length) for length in result.lengths]
+    longest = int(np.argmax(lengths)) if lengths else -1
+    palette = plt.get_cmap("tab10")
+
+    def colour(j: int):
+        if len(robots) <= 10:
+            return palette(j)
+        return matplotlib.colors.hsv_to_rgb(((j * 0.618034) % 1.0, 0.75, 0.55 + 0.15 * (j % 3)))
+
+    line = float(np.clip(40 / np.sqrt(len(tasks) + 1), 0.5, 1.6))
+    figure, axis = plt.subplots(figsize=(9.0, 8.0))
+    everything = [tasks, np.array([robot.depot for robot in robots], dtype=float)]
+    arrows: list[tuple[np.ndarray, np.ndarray, tuple]] = []
+    starts, ends = [], []
+    for j in [k for k in range(len(robots)) if k != longest] + [longest] * (longest >= 0):
+        robot = robots[j]
+        start = getattr(robot, "start", None) or robot.depot  # future fields, drawn when given
+        end = getattr(robot, "end", None) or robot.depot
+        if getattr(robot, "start", None):
+            starts.append(start)
+        if getattr(robot, "end", None):
+            ends.append(end)
+        tour = np.vstack([start, tasks[list(result.solution.routes[j])], end]).astype(float)
+        everything.append(tour)
+        is_longest = j == longest
+        if is_longest and len(tour) > 2:
+            axis.plot(
+                tour[:, 0],
+                tour[:, 1],
+                color="#f59e0b",
+                linewidth=line * 6,
+                alpha=0.35,
+                solid_capstyle="round",
+                solid_joinstyle="round",
+                zorder=2,
+            )
+        axis.plot(
+            tour[:, 0],
+            tour[:, 1],
+            color=colour(j),
+            linewidth=line * (2 if is_longest else 1),
+            alpha=1.0 if is_longest else 0.85,
+            zorder=3 if is_longest else 2,
+        )
+        legs = np.diff(tour, axis=0)
+        arrows.append((tour[:-1] + legs / 2, legs, colour(j)))
+    points = np.vstack(everything)
+    span = float(np.ptp(points, axis=0).max()) or 1.0
+    # One arrow head per leg (legs too short to read are skipped), all in one quiver call.
+    head_xy: list[np.ndarray] = []
+    head_uv: list[np.ndarray] = []
+    colours: list = []
+    for middle, leg, c in arrows:
+        keep = np.hypot(leg[:, 0], leg[:, 1]) > 0.03 * span
+        head_xy.append(middle[keep])
+        head_uv.append(leg[keep] / np.hypot(leg[keep, 0], leg[keep, 1])[:, None])
+        colours += [c] * int(keep.sum())
+    if colours:
+        every = max(1, len(colours) // 1500)  # a readable number of heads on big maps
+        xy, uv = np.vstack(head_xy)[::every], np.vstack(head_uv)[::every]
+        colours = colours[::every]
+        size = float(np.clip(0.9 / np.sqrt(len(tasks) + 1), 0.06, 0.11))
+        axis.quiver(
+            xy[:, 0],
+            xy[:, 1],
+            uv[:, 0],
+            uv[:, 1],
+            color=colours,
+            angles="xy",
+            pivot="middle",
+            scale_units="inches",
+            scale=1 / size,
+            width=0.0035,
+            headwidth=4.5,
+            headlength=5,
+            headaxislength=4.5,
+            zorder=4,
+        )
+    if len(tasks):
+        axis.scatter(
+            tasks[:, 0],
+            tasks[:, 1],
+            s=float(np.clip(900 / (len(tasks) + 1), 3, 22)),
+            color="#1e293b",
+            edgecolors="white",
+            linewidths=0.4,
+            zorder=5,
+        )
+    depots = np.unique(np.array([robot.depot for robot in robots], dtype=float), axis=0)
+    axis.scatter(
+        depots[:, 0],
+        depots[:, 1],
+        marker="s",
+        s=60,
+        color="#111827",
+        edgecolors="white",
+        linewidths=1.0,
+        zorder=6,
+    )
+    handles = [
+        Line2D([], [], marker="o", linestyle="", color="#1e293b", label="task"),
+        Line2D([], [], marker="s", linestyle="", color="#111827", label="depot"),
+    ]
+    for marks, marker, tint, label in (
+        (starts, "o", "#059669", "start"),
+        (ends, "D", "#dc2626", "end"),
+    ):
+        if marks:
+            xy = np.array(marks, dtype=float)
+            axis.scatter(
+                xy[:, 0], xy[:, 1], marker=marker, s=50, color=tint, edgecolors="white", zorder=6
+            )
+            handles.append(Line2D([], [], marker=marker, linestyle="", color=tint, label=label))
+    if longest >= 0:
+        handles.append(
+            Line2D(
+                [],
+                [],
+                color="#f59e0b",
+                linewidth=5,
+                alpha=0.6,
+                label=f"longest route ({robots[longest].id})",
+            )
+        )
+    axis.legend(
+        handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False
+    )
+    axis.set_aspect("equal")
+    axis.grid(True, color="#e2e8f0", linewidth=0.6)
+    axis.set_axisbelow(True)
+    axis.tick_params(labelsize=8, colors="#64748b")
+    for spine in axis.spines.values():
+        spine.set_color("#cbd5e1")
+    axis.set_title(
+        f"makespan {result.makespan:.4f}  ·  {len(robots)} robots, {len(tasks)} tasks  ·  "
+        f"{allocator_name}",
+        fontsize=11,
+    )
+    figure.tight_layout()
+    figure.savefig(path, dpi=130, bbox_inches="tight")
+    plt.close(figure)
+    return path
+
+
 def run(args: argparse.Namespace) -> int:
     from .api.errors import ApiError
     from .api.mapping import to_problem, to_response, to_solve_options
     from .api.schemas import ModelInfo
     from .core.errors import GnpnError
     from .factory import build_solver
+    from .solve_params import SolveParams
 
     loaded = read_request(args)
     if loaded is None:
         return EXIT_INVALID_INPUT
     request, source = loaded
+    if args.plot is not None and _matplotlib_missing():
+        print(
+            "gnpn solve: --plot needs matplotlib: pip install -e '.[dev]' (or the bench extra)",
+            file=sys.stderr,
+        )
+        return EXIT_INVALID_INPUT
     try:
         problem = to_problem(request)
     except ApiError as exc:
@@ -181,7 +364,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         options = to_solve_options(request, time_limit_ms)
         # The search is only wired in when it may run (it is a separate package).
-        solver = build_solver(args.allocator, args.model, refine=time_limit_ms > 0)
+        params = SolveParams.from_toml(args.params) if args.params else SolveParams()
+        solver = build_solver(args.allocator, args.model, refine=time_limit_ms > 0, params=params)
         result = solver.solve(problem, options)
     except GnpnError as exc:
         print(f"gnpn solve: {exc.code}: {exc}", file=sys.stderr)
@@ -198,4 +382,7 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(response.model_dump(mode="json"), indent=2))
     else:
         print(format_tours(request, result, allocator.name))
+    if args.plot is not None:
+        plot_routes(args.plot, request, result, str(allocator.name))
+        print(f"routes drawn to {args.plot}", file=sys.stderr)
     return 0

@@ -169,3 +169,44 @@ def test_sweep_solve_does_not_load_torch():
     )
     assert done.returncode == 0, done.stderr
     assert "makespan" in done.stdout
+
+
+def test_params_file_is_used_and_a_bad_one_is_refused(tmp_path, capsys):
+    """--params: a valid file solves (exit 0); a typo in it exits with the invalid-input code."""
+    good = tmp_path / "good.toml"
+    good.write_text("[search]\nneighbours = 5\n[lkh]\nmax_trials = 2\n")
+    example = ROOT / "examples" / "single_depot.json"
+    argv = ["solve", str(example), "--allocator", "sweep", "--time-limit", "50"]
+    assert main([*argv, "--params", str(good)]) == 0
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[search]\nneighbors = 5\n")
+    capsys.readouterr()
+    assert main([*argv, "--params", str(bad)]) == 2  # EXIT_INVALID_INPUT
+    assert "neighbors" in capsys.readouterr().err
+
+
+def test_plot_draws_the_routes_to_a_png(tmp_path, capsys):
+    """--plot OUT.png: the tours print as usual and OUT.png is a real PNG picture (width and
+    height from its header, well above a blank image's size)."""
+    out = tmp_path / "routes.png"
+    example = ROOT / "examples" / "mixed_fleet.json"
+    assert main(["solve", str(example), "--allocator", "sweep", "--plot", str(out)]) == 0
+    captured = capsys.readouterr()
+    assert "makespan " in captured.out and f"routes drawn to {out}" in captured.err
+    data = out.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n"
+    width, height = int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
+    assert width >= 800 and height >= 700
+    assert len(data) > 40_000
+
+
+def test_plot_without_matplotlib_says_what_to_install(tmp_path, capsys, monkeypatch):
+    """--plot when matplotlib cannot be imported: exit 2 before solving, a message naming the
+    extra to install, no file and no traceback."""
+    monkeypatch.setitem(sys.modules, "matplotlib", None)  # makes `import matplotlib` fail
+    out = tmp_path / "routes.png"
+    example = ROOT / "examples" / "single_depot.json"
+    assert main(["solve", str(example), "--allocator", "sweep", "--plot", str(out)]) == 2
+    captured = capsys.readouterr()
+    assert "--plot needs matplotlib" in captured.err and "[dev]" in captured.err
+    assert captured.out == "" and not out.exists()

@@ -1,0 +1,1011 @@
+/* gnPN route viewer: plain JavaScript, no library, no build step.
+ *
+ * The page calls POST /allocate like any client (relative URLs, same origin). Client data (ids,
+ * details) is only ever written with textContent or as SVG text nodes, never as HTML.
+ * The drawing is built in one pass: one <path> per route (with data-robot-id), one per route for
+ * its arrow heads, one for all tasks; hovering uses one listener and a grid index of the tasks.
+ */
+(function () {
+  "use strict";
+
+  var SVG_NS = "http://www.w3.org/2000/svg";
+  var VIEW_WIDTH = 1000;
+  var PADDING = 46;
+  var PALETTE = [
+    "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd",
+    "#8c564b", "#e377c2", "#17becf", "#bcbd22", "#7f7f7f",
+  ];
+  var HOVER_RADIUS_PX = 14;
+
+  var $ = function (id) { return document.getElementById(id); };
+  var els = {
+    example: $("example"), upload: $("upload"), format: $("format"), request: $("request"),
+    requestInfo: $("request-info"), timeLimit: $("time-limit"), weight: $("weight"),
+    overrideInfo: $("override-info"), run: $("run"), status: $("status"), error: $("error"),
+    apiKey: $("api-key"), model: $("model"), makespan: $("makespan"),
+    summaryRest: $("summary-rest"), times: $("times"), svg: $("drawing"),
+    wrap: $("drawing-wrap"), tooltip: $("tooltip"), emptyNote: $("empty-note"),
+    routesBody: $("routes-body"), routesTable: $("routes-table"), routesCount: $("routes-count"),
+    unassignedCard: $("unassigned-card"), unassignedBody: $("unassigned-body"),
+    unassignedCount: $("unassigned-count"), legend: $("legend"),
+    downloadJson: $("download-json"), downloadSvg: $("download-svg"),
+    downloadPng: $("download-png"),
+  };
+
+  // What is on screen: the request drawn, the answer (if any) and derived lookups.
+  var view = null;
+  var answerText = null;
+  var overrides = { timeLimit: false, weight: false };
+  var sort = { key: "index", dir: 1 };
+  var previewTimer = 0;
+
+  // ---------------------------------------------------------------- small helpers
+
+  function el(tag, className, text) {
+    var node = document.createElement(tag);
+    if (className) node.className = className;
+    if (text !== undefined && text !== null) node.textContent = String(text);
+    return node;
+  }
+
+  function svgEl(tag, attrs) {
+    var node = document.createElementNS(SVG_NS, tag);
+    for (var key in attrs) node.setAttribute(key, attrs[key]);
+    return node;
+  }
+
+  function clear(node) { while (node.firstChild) node.removeChild(node.firstChild); }
+
+  function isPoint(p) {
+    return Array.isArray(p) && p.length === 2 && isFinite(p[0]) && isFinite(p[1]) &&
+      typeof p[0] === "number" && typeof p[1] === "number";
+  }
+
+  function fmt(value, digits) {
+    if (typeof value !== "number" || !isFinite(value)) return String(value);
+    var d = digits === undefined ? 4 : digits;
+    var abs = Math.abs(value);
+    if (abs !== 0 && (abs >= 1e7 || abs < 1e-3)) return value.toExponential(3);
+    return value.toFixed(abs >= 1e4 ? Math.min(d, 1) : d);
+  }
+
+  function colourOf(index, count) {
+    if (count <= PALETTE.length) return PALETTE[index];
+    var hue = (index * 137.508) % 360;
+    var light = 38 + (index % 3) * 8;
+    return "hsl(" + hue.toFixed(1) + ", 68%, " + light + "%)";
+  }
+
+  function setState(state) { document.body.setAttribute("data-state", state); }
+
+  function setStatus(text) { els.status.textContent = text; }
+
+  function r2(v) { return Math.round(v * 100) / 100; }
+
+  // ---------------------------------------------------------------- errors
+
+  function hideError() {
+    els.error.hidden = true;
+    clear(els.error);
+    els.request.classList.remove("invalid");
+  }
+
+  /** A problem+json body (or a client-side one of the same shape) in #error, with each
+   * pointer as a button that selects the offending value in the textarea. */
+  function showProblem(problem) {
+    clear(els.error);
+    var title = [problem.status, problem.title].filter(Boolean).join(" ");
+    var head = el("p", "error-title", title || "Error");
+    if (problem.code) {
+      head.appendChild(document.createTextNode(" "));
+      head.appendChild(el("span", "error-code", "(" + problem.code + ")"));
+    }
+    els.error.appendChild(head);
+    if (problem.detail) els.error.appendChild(el("p", "error-detail", problem.detail));
+    var errors = Array.isArray(problem.errors) ? problem.errors : [];
+    if (errors.length) {
+      var list = el("ul");
+      errors.slice(0, 200).forEach(function (item) {
+        var li = el("li");
+        var pointer = typeof item.pointer === "string" ? item.pointer : "";
+        var button = el("button", "pointer", pointer || "/");
+        button.type = "button";
+        button.title = "select it in the request";
+        button.addEventListener("click", function () { selectPointer(pointer); });
+        li.appendChild(button);
+        li.appendChild(el("span", null, item.detail || ""));
+        if (item.code) li.appendChild(el("span", "error-code", item.code));
+        list.appendChild(li);
+      });
+      if (errors.length > 200) list.appendChild(el("li", null, "… and " + (errors.length - 200) + " more"));
+      els.error.appendChild(list);
+      els.request.classList.add("invalid");
+    }
+    els.error.hidden = false;
+    // Show the first offending value in the textarea, then the message next to it.
+    var first = errors.length && typeof errors[0].pointer === "string" ? errors[0].pointer : null;
+    if (first) selectPointer(first);
+    els.error.scrollIntoView({ block: "nearest" });
+  }
+
+  /** The [start, end) character range of the value at an RFC 6901 pointer in JSON text (the
+   * deepest existing prefix of the pointer), or null when the text cannot be scanned. */
+  function locatePointer(text, pointer) {
+    var target = pointer === "" ? [] : pointer.split("/").slice(1).map(function (s) {
+      return s.replace(/~1/g, "/").replace(/~0/g, "~");
+    });
+    var i = 0;
+    var best = null;
+    var n = text.length;
+    function ws() { while (i < n && " \t\n\r".indexOf(text[i]) >= 0) i++; }
+    function str() {
+      i++;
+      while (i < n && text[i] !== '"') { if (text[i] === "\\") i++; i++; }
+      if (i >= n) throw new Error("eof");
+      i++;
+    }
+    function value(depth, matches) {
+      ws();
+      if (i >= n) throw new Error("eof");
+      var start = i;
+      var c = text[i];
+      if (c === "{" || c === "[") {
+        var close = c === "{" ? "}" : "]";
+        var index = 0;
+        i++; ws();
+        if (text[i] === close) { i++; }
+        else {
+          for (;;) {
+            var key = String(index);
+            if (c === "{") {
+              ws();
+              var ks = i;
+              str();
+              key = JSON.parse(text.slice(ks, i));
+              ws();
+              if (text[i] !== ":") throw new Error("colon");
+              i++;
+            }
+            value(depth + 1, matches && depth < target.length && target[depth] === key);
+            index++;
+            ws();
+            if (text[i] === ",") { i++; continue; }
+            if (text[i] !== close) throw new Error("close");
+            i++;
+            break;
+          }
+        }
+      } else if (c === '"') {
+        str();
+      } else {
+        while (i < n && ",]} \t\n\r".indexOf(text[i]) < 0) i++;
+        if (i === start) throw new Error("token");
+      }
+      if (matches && (best === null || depth > best.depth)) best = { start: start, end: i, depth: depth };
+    }
+    try { value(0, true); } catch (e) { /* malformed: keep the deepest match so far */ }
+    return best;
+  }
+
+  function selectPointer(pointer) {
+    var text = els.request.value;
+    var found = locatePointer(text, pointer);
+    if (!found) return;
+    els.request.focus();
+    els.request.setSelectionRange(found.start, found.end);
+    var line = text.slice(0, found.start).split("\n").length - 1;
+    var lineHeight = parseFloat(getComputedStyle(els.request).lineHeight) || 18;
+    els.request.scrollTop = Math.max(0, line * lineHeight - els.request.clientHeight / 3);
+  }
+
+  // ---------------------------------------------------------------- request editing
+
+  function parseRequest(text) {
+    try { return { value: JSON.parse(text) }; } catch (e) { return { error: e.message }; }
+  }
+
+  /** Show the request's own time limit and weight in the controls (not overriding anything). */
+  function syncControls(request) {
+    overrides = { timeLimit: false, weight: false };
+    var options = request && typeof request.options === "object" && request.options || {};
+    var objective = request && typeof request.objective === "object" && request.objective || {};
+    els.timeLimit.value = options.time_limit_ms !== undefined ? String(options.time_limit_ms) : "";
+    els.timeLimit.placeholder = "0";
+    els.weight.value = objective.makespan_weight !== undefined ? String(objective.makespan_weight) : "";
+    els.weight.placeholder = "0.9";
+    renderOverrideInfo();
+  }
+
+  function renderOverrideInfo() {
+    els.timeLimit.classList.toggle("overridden", overrides.timeLimit);
+    els.weight.classList.toggle("overridden", overrides.weight);
+    var names = [];
+    if (overrides.timeLimit) names.push("time_limit_ms");
+    if (overrides.weight) names.push("makespan_weight");
+    els.overrideInfo.textContent = names.length
+      ? "Sent with " + names.join(" and ") + " from these controls (the text above is unchanged)."
+      : "These two override the request only once you change them.";
+  }
+
+  function describeRequest(request) {
+    if (!request || !Array.isArray(request.robots) || !Array.isArray(request.tasks)) return "";
+    var bytes = new Blob([els.request.value]).size;
+    return request.robots.length + " robots, " + request.tasks.length + " tasks, " +
+      (bytes >= 1024 ? (bytes / 1024).toFixed(1) + " KiB" : bytes + " bytes");
+  }
+
+  function setRequestText(text) {
+    els.request.value = text;
+    var parsed = parseRequest(text);
+    syncControls(parsed.value);
+    hideError();
+    preview();
+  }
+
+  function onRequestEdited() {
+    clearTimeout(previewTimer);
+    previewTimer = setTimeout(preview, 250);
+  }
+
+  /** Draw the request alone (no answer) while it is being edited. */
+  function preview() {
+    var parsed = parseRequest(els.request.value);
+    if (parsed.error) {
+      els.requestInfo.textContent = "not valid JSON yet: " + parsed.error;
+      return;
+    }
+    els.requestInfo.textContent = describeRequest(parsed.value);
+    showResult(parsed.value, null, null);
+  }
+
+  /** The body to send: the textarea's text as is, unless a control was changed. */
+  function bodyToSend() {
+    var text = els.request.value;
+    if (!overrides.timeLimit && !overrides.weight) return { text: text };
+    var parsed = parseRequest(text);
+    if (parsed.error || !parsed.value || typeof parsed.value !== "object" || Array.isArray(parsed.value)) {
+      return {
+        problem: {
+          title: "The request is not a JSON object", code: "client_invalid_json",
+          detail: (parsed.error || "expected {...}") +
+            " (the time-limit and weight controls can only be applied to a JSON object)",
+        },
+      };
+    }
+    var body = parsed.value;
+    if (overrides.timeLimit && els.timeLimit.value !== "") {
+      body.options = Object.assign({}, typeof body.options === "object" ? body.options : {});
+      body.options.time_limit_ms = Number(els.timeLimit.value);
+    }
+    if (overrides.weight && els.weight.value !== "") {
+      body.objective = Object.assign({}, typeof body.objective === "object" ? body.objective : {});
+      body.objective.makespan_weight = Number(els.weight.value);
+    }
+    return { text: JSON.stringify(body) };
+  }
+
+  // ---------------------------------------------------------------- running
+
+  function run() {
+    var body = bodyToSend();
+    hideError();
+    if (body.problem) {
+      showProblem(body.problem);
+      setState("error");
+      return;
+    }
+    var headers = { "Content-Type": "application/json", "Accept": "application/json" };
+    var key = els.apiKey.value.trim();
+    if (key) headers.Authorization = "Bearer " + key;
+    setState("running");
+    setStatus("Solving…");
+    els.run.disabled = true;
+    window.gnpnViewer.lastSentBody = body.text;
+    var started = performance.now();
+    fetch("allocate", { method: "POST", headers: headers, body: body.text, cache: "no-store" })
+      .then(function (response) {
+        return response.text().then(function (text) { return { response: response, text: text }; });
+      })
+      .then(function (got) {
+        var roundTrip = performance.now() - started;
+        var response = got.response;
+        var data = null;
+        try { data = JSON.parse(got.text); } catch (e) { data = null; }
+        if (!response.ok) {
+          var problem = data && typeof data === "object" ? data : {
+            status: response.status, title: response.statusText, detail: got.text.slice(0, 500),
+          };
+          showProblem(problem);
+          if (response.status === 401) els.apiKey.focus();
+          setStatus(response.status + " " + (problem.code || response.statusText) + " · " +
+            roundTrip.toFixed(0) + " ms");
+          setState("error");
+          return;
+        }
+        var request = JSON.parse(body.text);
+        answerText = got.text;
+        var timing = showResult(request, data, roundTrip);
+        setStatus(response.status + " OK · round trip " + roundTrip.toFixed(0) + " ms · drawn in " +
+          timing.toFixed(1) + " ms");
+        setState("done");
+      })
+      .catch(function (error) {
+        showProblem({ title: "The service could not be reached", code: "network_error", detail: String(error) });
+        setStatus("");
+        setState("error");
+      })
+      .then(function () { els.run.disabled = false; });
+  }
+
+  // ---------------------------------------------------------------- the drawing
+
+  /** Everything the drawing and the tables need, in view coordinates. */
+  function buildView(request, answer) {
+    var robots = Array.isArray(request && request.robots) ? request.robots : [];
+    var tasks = Array.isArray(request && request.tasks) ? request.tasks : [];
+    var xs = [], ys = [];
+    function add(p) { if (isPoint(p)) { xs.push(p[0]); ys.push(p[1]); } }
+    robots.forEach(function (r) { if (r) { add(r.depot); add(r.start); add(r.end); } });
+    tasks.forEach(function (t) { if (t) add(t.location); });
+    if (!xs.length) return null;
+    var minX = Infinity, maxX = -Infinity, minY = Infinity, maxY = -Infinity;
+    for (var i = 0; i < xs.length; i++) {
+      if (xs[i] < minX) minX = xs[i];
+      if (xs[i] > maxX) maxX = xs[i];
+      if (ys[i] < minY) minY = ys[i];
+      if (ys[i] > maxY) maxY = ys[i];
+    }
+    var spanX = maxX - minX, spanY = maxY - minY;
+    if (spanX <= 0 && spanY <= 0) { spanX = spanY = 1; minX -= 0.5; minY -= 0.5; maxY += 0.5; }
+    else if (spanX <= 0) { spanX = spanY * 0.1; minX -= spanX / 2; }
+    else if (spanY <= 0) { spanY = spanX * 0.1; minY -= spanY / 2; maxY += spanY / 2; }
+    var width = VIEW_WIDTH;
+    var height = Math.round(Math.min(1000, Math.max(560, width * spanY / spanX)));
+    var scale = Math.min((width - 2 * PADDING) / spanX, (height - 2 * PADDING) / spanY);
+    var ox = (width - spanX * scale) / 2, oy = (height - spanY * scale) / 2;
+    var project = function (p) { return [ox + (p[0] - minX) * scale, oy + (maxY - p[1]) * scale]; };
+    var n = tasks.length;
+    return {
+      request: request, answer: answer, robots: robots, tasks: tasks,
+      width: width, height: height, scale: scale, ox: ox, oy: oy, minX: minX, maxY: maxY,
+      project: project,
+      taskXY: tasks.map(function (t) { return t && isPoint(t.location) ? project(t.location) : null; }),
+      dot: Math.max(1.3, Math.min(4.2, 150 / Math.sqrt(n + 1))),
+      line: Math.max(0.9, Math.min(2.4, 95 / Math.sqrt(n + 1))),
+      info: new Array(n),
+      routes: [],
+      longest: -1,
+    };
+  }
+
+  function niceStep(span) {
+    var raw = span / 6;
+    var power = Math.pow(10, Math.floor(Math.log10(raw)));
+    var unit = raw / power;
+    return (unit < 1.5 ? 1 : unit < 3.5 ? 2 : unit < 7.5 ? 5 : 10) * power;
+  }
+
+  function drawAxes(group, v) {
+    var left = v.minX, right = v.minX + (v.width - 2 * v.ox) / v.scale;
+    var top = v.maxY, bottom = v.maxY - (v.height - 2 * v.oy) / v.scale;
+    var step = niceStep(Math.max(right - left, top - bottom));
+    var d = [];
+    var labels = svgEl("g", { "font-size": "11", fill: "#94a3b8", "font-family": "system-ui, sans-serif" });
+    var decimals = Math.max(0, -Math.floor(Math.log10(step)));
+    for (var x = Math.ceil(left / step) * step; x <= right + step * 1e-9; x += step) {
+      var px = r2(v.ox + (x - v.minX) * v.scale);
+      d.push("M" + px + " " + r2(v.oy) + "V" + r2(v.height - v.oy));
+      var tx = svgEl("text", { x: px, y: r2(v.height - v.oy + 15), "text-anchor": "middle" });
+      tx.textContent = x.toFixed(decimals);
+      labels.appendChild(tx);
+    }
+    for (var y = Math.ceil(bottom / step) * step; y <= top + step * 1e-9; y += step) {
+      var py = r2(v.oy + (v.maxY - y) * v.scale);
+      d.push("M" + r2(v.ox) + " " + py + "H" + r2(v.width - v.ox));
+      var ty = svgEl("text", { x: r2(v.ox - 6), y: r2(py + 4), "text-anchor": "end" });
+      ty.textContent = y.toFixed(decimals);
+      labels.appendChild(ty);
+    }
+    group.appendChild(svgEl("path", { d: d.join(""), stroke: "#eef2f6", "stroke-width": "1", fill: "none" }));
+    group.appendChild(labels);
+  }
+
+  /** Route geometry: the visited points (start or depot, tasks, end or depot), the cumulative
+   * distance at each task (in the request's unit) and the arrival times when given. */
+  function layoutRoutes(v) {
+    var answer = v.answer;
+    if (!answer || !Array.isArray(answer.routes)) return;
+    var robotIndex = new Map();
+    v.robots.forEach(function (r, i) { if (r && !robotIndex.has(r.id)) robotIndex.set(r.id, i); });
+    var taskIndex = new Map();
+    v.tasks.forEach(function (t, i) { if (t && !taskIndex.has(t.id)) taskIndex.set(t.id, i); });
+    var longestLength = -Infinity;
+    answer.routes.forEach(function (route, k) {
+      var robot = v.robots[robotIndex.has(route.robot_id) ? robotIndex.get(route.robot_id) : k] || {};
+      var from = isPoint(robot.start) ? robot.start : robot.depot;
+      var to = isPoint(robot.end) ? robot.end : robot.depot;
+      var ids = Array.isArray(route.task_ids) ? route.task_ids : [];
+      var points = [];
+      var cumulative = 0;
+      var previous = isPoint(from) ? from : null;
+      if (previous) points.push(v.project(previous));
+      var arrival = Array.isArray(route.arrival_times) ? route.arrival_times : null;
+      ids.forEach(function (id, position) {
+        var t = taskIndex.get(id);
+        if (t === undefined || !isPoint(v.tasks[t].location)) return;
+        var loc = v.tasks[t].location;
+        if (previous) cumulative += Math.hypot(loc[0] - previous[0], loc[1] - previous[1]);
+        previous = loc;
+        points.push(v.taskXY[t]);
+        v.info[t] = {
+          route: k, position: position, count: ids.length, distance: cumulative,
+          arrival: arrival && typeof arrival[position] === "number" ? arrival[position] : null,
+        };
+      });
+      if (isPoint(to)) points.push(v.project(to));
+      var length = typeof route.length === "number" ? route.length : NaN;
+      if (length > longestLength) { longestLength = length; v.longest = k; }
+      v.routes.push({
+        index: k, robotId: String(route.robot_id), tasks: ids.length, length: length,
+        duration: typeof route.duration === "number" ? route.duration : null,
+        points: points, colour: colourOf(k, answer.routes.length),
+      });
+    });
+  }
+
+  function routePathData(points) {
+    if (!points.length) return "";
+    var d = "M" + r2(points[0][0]) + " " + r2(points[0][1]);
+    for (var i = 1; i < points.length; i++) d += "L" + r2(points[i][0]) + " " + r2(points[i][1]);
+    return d;
+  }
+
+  function arrowPathData(points, size) {
+    var d = "";
+    for (var i = 1; i < points.length; i++) {
+      var a = points[i - 1], b = points[i];
+      var dx = b[0] - a[0], dy = b[1] - a[1];
+      var len = Math.hypot(dx, dy);
+      if (len < size * 3) continue;
+      var ux = dx / len, uy = dy / len;
+      var mx = (a[0] + b[0]) / 2 + ux * size / 2, my = (a[1] + b[1]) / 2 + uy * size / 2;
+      var bx = mx - ux * size, by = my - uy * size;
+      var hw = size * 0.55;
+      d += "M" + r2(mx) + " " + r2(my) + "L" + r2(bx - uy * hw) + " " + r2(by + ux * hw) +
+        "L" + r2(bx + uy * hw) + " " + r2(by - ux * hw) + "Z";
+    }
+    return d;
+  }
+
+  function markerPaths(v) {
+    var depots = "", starts = "", ends = "";
+    var seen = new Set();
+    var s = v.dot * 1.6 + 2;
+    v.robots.forEach(function (r) {
+      if (!r) return;
+      if (isPoint(r.depot)) {
+        var p = v.project(r.depot), key = r2(p[0]) + "," + r2(p[1]);
+        if (!seen.has(key)) {
+          seen.add(key);
+          depots += "M" + r2(p[0] - s) + " " + r2(p[1] - s) + "h" + r2(2 * s) + "v" + r2(2 * s) + "h" + r2(-2 * s) + "Z";
+        }
+      }
+      if (isPoint(r.start)) {
+        var q = v.project(r.start);
+        starts += "M" + r2(q[0]) + " " + r2(q[1]) + "h0";
+      }
+      if (isPoint(r.end)) {
+        var e = v.project(r.end);
+        ends += "M" + r2(e[0]) + " " + r2(e[1] - s) + "l" + r2(s) + " " + r2(s) + "l" + r2(-s) + " " + r2(s) + "l" + r2(-s) + " " + r2(-s) + "Z";
+      }
+    });
+    return { depots: depots, starts: starts, ends: ends, size: s };
+  }
+
+  function dotsPath(xy) {
+    var parts = [];
+    for (var i = 0; i < xy.length; i++) {
+      if (xy[i]) parts.push("M" + r2(xy[i][0]) + " " + r2(xy[i][1]) + "h0");
+    }
+    return parts.join("");
+  }
+
+  /** One pass over the request and the answer; returns the drawing time in ms. */
+  function draw(v) {
+    var svg = els.svg;
+    clear(svg);
+    if (!v) {
+      els.emptyNote.hidden = false;
+      return;
+    }
+    els.emptyNote.hidden = true;
+    svg.setAttribute("viewBox", "0 0 " + v.width + " " + v.height);
+    svg.appendChild(svgEl("rect", { x: 0, y: 0, width: v.width, height: v.height, fill: "#ffffff" }));
+    var axes = svgEl("g", { "class": "axes" });
+    drawAxes(axes, v);
+    svg.appendChild(axes);
+
+    var routesGroup = svgEl("g", { "class": "routes", fill: "none", "stroke-linejoin": "round", "stroke-linecap": "round" });
+    var arrowsGroup = svgEl("g", { "class": "arrows", stroke: "none" });
+    var arrowSize = Math.max(3, Math.min(9, v.line * 3.6));
+    var many = v.routes.length > 50;
+    v.routeElements = [];
+    v.arrowElements = [];
+    var order = v.routes.map(function (r) { return r.index; });
+    if (v.longest >= 0) order = order.filter(function (k) { return k !== v.longest; }).concat([v.longest]);
+    order.forEach(function (k) {
+      var route = v.routes[k];
+      var d = routePathData(route.points);
+      var isLongest = k === v.longest;
+      if (isLongest && d) {
+        routesGroup.appendChild(svgEl("path", {
+          d: d, stroke: "#f59e0b", "stroke-opacity": "0.45", "stroke-width": r2(v.line * 5 + 3), "class": "halo",
+        }));
+      }
+      var path = svgEl("path", {
+        d: d || "M0 0", stroke: route.colour, "stroke-width": r2(isLongest ? v.line * 1.9 : v.line),
+        "stroke-opacity": isLongest ? "1" : many ? "0.75" : "0.9",
+      });
+      if (!d) path.setAttribute("visibility", "hidden");
+      path.setAttribute("data-robot-id", route.robotId);
+      path.setAttribute("data-route-index", String(k));
+      if (isLongest) path.setAttribute("data-longest", "true");
+      routesGroup.appendChild(path);
+      v.routeElements[k] = path;
+      var arrows = svgEl("path", {
+        d: arrowPathData(route.points, isLongest ? arrowSize * 1.3 : arrowSize) || "M0 0",
+        fill: route.colour, "fill-opacity": isLongest ? "1" : "0.9",
+      });
+      arrowsGroup.appendChild(arrows);
+      v.arrowElements[k] = arrows;
+    });
+    svg.appendChild(routesGroup);
+    svg.appendChild(arrowsGroup);
+
+    var markers = markerPaths(v);
+    var tasks = dotsPath(v.taskXY);
+    var taskGroup = svgEl("g", { "class": "tasks", fill: "none", "stroke-linecap": "round" });
+    taskGroup.appendChild(svgEl("path", { d: tasks || "M0 0", stroke: "#ffffff", "stroke-width": r2(v.dot * 2 + 1.6) }));
+    taskGroup.appendChild(svgEl("path", { d: tasks || "M0 0", stroke: "#1e293b", "stroke-width": r2(v.dot * 2) }));
+    svg.appendChild(taskGroup);
+
+    var unassigned = v.answer && Array.isArray(v.answer.unassigned) ? v.answer.unassigned : [];
+    if (unassigned.length) {
+      var index = new Map();
+      v.tasks.forEach(function (t, i) { if (t) index.set(t.id, i); });
+      var xy = unassigned.map(function (u) { var i = index.get(u && u.task_id); return i === undefined ? null : v.taskXY[i]; });
+      svg.appendChild(svgEl("path", {
+        d: dotsPath(xy) || "M0 0", fill: "none", stroke: "#dc2626", "stroke-width": r2(v.dot * 2 + 3),
+        "stroke-linecap": "round", "stroke-opacity": "0.9", "class": "unassigned",
+      }));
+      svg.appendChild(svgEl("path", {
+        d: dotsPath(xy) || "M0 0", fill: "none", stroke: "#ffffff", "stroke-width": r2(v.dot * 2 - 0.5),
+        "stroke-linecap": "round",
+      }));
+    }
+
+    if (markers.depots) {
+      svg.appendChild(svgEl("path", { d: markers.depots, fill: "#111827", stroke: "#ffffff", "stroke-width": "1.5", "class": "depots" }));
+    }
+    if (markers.starts) {
+      svg.appendChild(svgEl("path", { d: markers.starts, fill: "none", stroke: "#ffffff", "stroke-width": r2(markers.size * 1.6 + 3), "stroke-linecap": "round" }));
+      svg.appendChild(svgEl("path", { d: markers.starts, fill: "none", stroke: "#059669", "stroke-width": r2(markers.size * 1.6), "stroke-linecap": "round", "class": "starts" }));
+    }
+    if (markers.ends) {
+      svg.appendChild(svgEl("path", { d: markers.ends, fill: "#dc2626", stroke: "#ffffff", "stroke-width": "1.5", "class": "ends" }));
+    }
+    v.ring = svgEl("circle", { r: r2(v.dot + 5), fill: "none", stroke: "#0f172a", "stroke-width": "2", visibility: "hidden", "class": "hover-ring" });
+    svg.appendChild(v.ring);
+    v.routesGroup = routesGroup;
+    v.arrowsGroup = arrowsGroup;
+    els.legend.querySelector(".legend-start").hidden = !markers.starts;
+    els.legend.querySelector(".legend-end").hidden = !markers.ends;
+    els.legend.querySelector(".legend-unassigned").hidden = !unassigned.length;
+  }
+
+  // ---------------------------------------------------------------- hover (one listener)
+
+  function buildGrid(v) {
+    var cell = Math.max(8, Math.sqrt((v.width * v.height) / Math.max(1, v.tasks.length)) * 1.5);
+    var cells = new Map();
+    v.taskXY.forEach(function (p, i) {
+      if (!p) return;
+      var key = Math.floor(p[0] / cell) * 65536 + Math.floor(p[1] / cell);
+      var bucket = cells.get(key);
+      if (bucket) bucket.push(i); else cells.set(key, [i]);
+    });
+    v.grid = { cell: cell, cells: cells };
+  }
+
+  function nearestTask(v, x, y, radius) {
+    var g = v.grid, cell = g.cell;
+    var reach = Math.ceil(radius / cell);
+    var cx = Math.floor(x / cell), cy = Math.floor(y / cell);
+    var best = -1, bestD = radius * radius;
+    for (var gx = cx - reach; gx <= cx + reach; gx++) {
+      for (var gy = cy - reach; gy <= cy + reach; gy++) {
+        var bucket = g.cells.get(gx * 65536 + gy);
+        if (!bucket) continue;
+        for (var j = 0; j < bucket.length; j++) {
+          var p = v.taskXY[bucket[j]];
+          var d = (p[0] - x) * (p[0] - x) + (p[1] - y) * (p[1] - y);
+          if (d <= bestD) { bestD = d; best = bucket[j]; }
+        }
+      }
+    }
+    return best;
+  }
+
+  var hoverFrame = 0, lastEvent = null;
+
+  function onPointerMove(event) {
+    lastEvent = event;
+    if (!hoverFrame) hoverFrame = requestAnimationFrame(updateHover);
+  }
+
+  function hideHover() {
+    els.tooltip.hidden = true;
+    if (view && view.ring) view.ring.setAttribute("visibility", "hidden");
+    els.svg.classList.remove("hovering");
+  }
+
+  function updateHover() {
+    hoverFrame = 0;
+    var v = view;
+    if (!v || !v.grid || !lastEvent) return;
+    var ctm = els.svg.getScreenCTM();
+    if (!ctm) return;
+    var point = new DOMPoint(lastEvent.clientX, lastEvent.clientY).matrixTransform(ctm.inverse());
+    var i = nearestTask(v, point.x, point.y, HOVER_RADIUS_PX / ctm.a);
+    if (i < 0) { hideHover(); return; }
+    var task = v.tasks[i], p = v.taskXY[i], info = v.info[i];
+    v.ring.setAttribute("cx", r2(p[0]));
+    v.ring.setAttribute("cy", r2(p[1]));
+    v.ring.setAttribute("visibility", "visible");
+    els.svg.classList.add("hovering");
+    var tip = els.tooltip;
+    clear(tip);
+    tip.appendChild(el("div", "tip-id", task.id));
+    tip.appendChild(el("div", "tip-muted", "at (" + fmt(task.location[0], 3) + ", " + fmt(task.location[1], 3) + ")"));
+    if (info) {
+      var route = v.routes[info.route];
+      tip.appendChild(el("div", null, "robot " + route.robotId + " · stop " + (info.position + 1) + " of " + info.count));
+      if (info.arrival !== null) {
+        tip.appendChild(el("div", null, "arrival time " + fmt(info.arrival, 3) + " (from the answer)"));
+      } else {
+        tip.appendChild(el("div", null, "distance along the route " + fmt(info.distance, 3)));
+        tip.appendChild(el("div", "tip-muted", "computed in the browser (the answer has no arrival_times)"));
+      }
+    } else if (v.unassignedById && v.unassignedById.has(task.id)) {
+      var u = v.unassignedById.get(task.id);
+      tip.appendChild(el("div", null, "unassigned: " + (u.code || "") + (u.detail ? " — " + u.detail : "")));
+    } else if (v.answer) {
+      tip.appendChild(el("div", "tip-muted", "not in any route"));
+    }
+    tip.hidden = false;
+    var box = els.wrap.getBoundingClientRect();
+    var left = lastEvent.clientX - box.left + 14, top = lastEvent.clientY - box.top + 14;
+    if (left + tip.offsetWidth > box.width - 4) left = lastEvent.clientX - box.left - tip.offsetWidth - 14;
+    if (top + tip.offsetHeight > box.height - 4) top = lastEvent.clientY - box.top - tip.offsetHeight - 14;
+    tip.style.left = Math.max(4, left) + "px";
+    tip.style.top = Math.max(4, top) + "px";
+  }
+
+  function focusRoute(k) {
+    var v = view;
+    if (!v || !v.routeElements) return;
+    v.routesGroup.classList.toggle("dimmed", k !== null);
+    v.arrowsGroup.classList.toggle("dimmed", k !== null);
+    v.routeElements.forEach(function (p, i) { p.classList.toggle("focus", i === k); });
+    v.arrowElements.forEach(function (p, i) { p.classList.toggle("focus", i === k); });
+  }
+
+  // ---------------------------------------------------------------- summary and tables
+
+  function metric(label, value, className) {
+    var box = el("div", "metric");
+    box.appendChild(el("span", "metric-label", label));
+    box.appendChild(el("span", "metric-value" + (className ? " " + className : ""), value));
+    return box;
+  }
+
+  function renderSummary(v, roundTrip) {
+    clear(els.summaryRest);
+    clear(els.times);
+    var answer = v && v.answer;
+    if (!answer || !answer.summary) {
+      els.makespan.textContent = "—";
+      els.model.hidden = true;
+      return;
+    }
+    var s = answer.summary;
+    // The full float exactly as the API returned it (tests compare it with the API's answer).
+    els.makespan.textContent = String(s.makespan);
+    var labels = { total_length: "Total length", mean_length: "Mean length", objective: "Objective" };
+    var known = ["total_length", "mean_length", "objective"];
+    var keys = known.filter(function (k) { return k in s; }).concat(
+      Object.keys(s).filter(function (k) { return k !== "makespan" && known.indexOf(k) < 0; }));
+    keys.forEach(function (key) {
+      els.summaryRest.appendChild(metric(labels[key] || key.replace(/_/g, " "), fmt(s[key])));
+    });
+    els.summaryRest.appendChild(metric("Robots · tasks", v.routes.length + " · " + v.tasks.length));
+    var times = answer.computing_times || {};
+    if (Object.keys(times).length) els.times.appendChild(el("span", "times-label", "Computing times"));
+    function time(label, ms) {
+      var item = el("span", null, label + " ");
+      item.appendChild(el("b", null, fmt(ms, 1) + " ms"));
+      els.times.appendChild(item);
+    }
+    Object.keys(times).forEach(function (key) {
+      time(key.replace(/_ms$/, "").replace(/_/g, " "), times[key]);
+    });
+    if (typeof roundTrip === "number") time("round trip (browser)", roundTrip);
+    if (answer.model) {
+      els.model.textContent = [answer.model.name, answer.model.version].filter(Boolean).join(" ");
+      els.model.title = "sha256 " + (answer.model.sha256 || "");
+      els.model.hidden = false;
+    }
+  }
+
+  var SORTERS = {
+    index: function (r) { return r.index; },
+    robot: function (r) { return r.robotId; },
+    tasks: function (r) { return r.tasks; },
+    length: function (r) { return r.length; },
+    duration: function (r) { return r.duration === null ? -Infinity : r.duration; },
+  };
+
+  function renderRoutesTable(v) {
+    var body = els.routesBody;
+    clear(body);
+    var routes = v ? v.routes : [];
+    var hasDuration = routes.some(function (r) { return r.duration !== null; });
+    els.routesTable.querySelectorAll(".duration-col").forEach(function (th) { th.hidden = !hasDuration; });
+    els.routesTable.querySelectorAll("th button[data-sort]").forEach(function (b) {
+      var th = b.parentNode;
+      if (b.getAttribute("data-sort") === sort.key) th.setAttribute("aria-sort", sort.dir > 0 ? "ascending" : "descending");
+      else th.removeAttribute("aria-sort");
+    });
+    els.routesCount.textContent = routes.length ? "(" + routes.length + ")" : "";
+    if (!routes.length) return;
+    var key = SORTERS[sort.key] || SORTERS.index;
+    var rows = routes.slice().sort(function (a, b) {
+      var x = key(a), y = key(b);
+      var c = typeof x === "string" ? x.localeCompare(y) : x - y;
+      return (c || a.index - b.index) * sort.dir;
+    });
+    var makespan = v.longest >= 0 ? v.routes[v.longest].length : 0;
+    var fragment = document.createDocumentFragment();
+    rows.forEach(function (r) {
+      var tr = el("tr");
+      tr.setAttribute("data-route-index", String(r.index));
+      if (r.index === v.longest) tr.className = "longest";
+      tr.appendChild(el("td", "num", r.index + 1));
+      var robot = el("td", "robot");
+      var dot = el("span", "dot");
+      dot.style.background = r.colour;
+      robot.appendChild(dot);
+      robot.appendChild(document.createTextNode(r.robotId));
+      tr.appendChild(robot);
+      tr.appendChild(el("td", "num", r.tasks));
+      tr.appendChild(el("td", "num", fmt(r.length)));
+      var duration = el("td", "num duration-col", r.duration === null ? "—" : fmt(r.duration));
+      duration.hidden = !hasDuration;
+      tr.appendChild(duration);
+      var barCell = el("td", "bar-col");
+      var bar = el("div", "bar");
+      var fill = el("span");
+      fill.style.width = (makespan > 0 ? Math.max(0, Math.min(100, 100 * r.length / makespan)) : 0).toFixed(1) + "%";
+      bar.appendChild(fill);
+      barCell.appendChild(bar);
+      tr.appendChild(barCell);
+      fragment.appendChild(tr);
+    });
+    body.appendChild(fragment);
+  }
+
+  function renderUnassigned(v) {
+    var list = v && v.answer && Array.isArray(v.answer.unassigned) ? v.answer.unassigned : null;
+    els.unassignedCard.hidden = list === null;
+    clear(els.unassignedBody);
+    if (list === null) return;
+    els.unassignedCount.textContent = "(" + list.length + ")";
+    var fragment = document.createDocumentFragment();
+    if (!list.length) {
+      var empty = el("tr");
+      var cell = el("td", null, "every task is in a route");
+      cell.colSpan = 3;
+      empty.appendChild(cell);
+      fragment.appendChild(empty);
+    }
+    list.forEach(function (u) {
+      var tr = el("tr");
+      tr.appendChild(el("td", "robot", u && u.task_id));
+      tr.appendChild(el("td", "mono", u && u.code));
+      tr.appendChild(el("td", null, u && u.detail));
+      fragment.appendChild(tr);
+    });
+    els.unassignedBody.appendChild(fragment);
+  }
+
+  /** Draw a request (and its answer, when given) and fill the tables; returns the ms taken. */
+  function showResult(request, answer, roundTrip) {
+    var started = performance.now();
+    hideHover();
+    var v = buildView(request, answer);
+    if (v) {
+      layoutRoutes(v);
+      if (answer && Array.isArray(answer.unassigned)) {
+        v.unassignedById = new Map();
+        answer.unassigned.forEach(function (u) { if (u) v.unassignedById.set(u.task_id, u); });
+      }
+      buildGrid(v);
+    }
+    view = v;
+    draw(v);
+    renderSummary(v, roundTrip);
+    renderRoutesTable(v);
+    renderUnassigned(v);
+    if (!answer) answerText = null;
+    var ready = Boolean(answer);
+    els.downloadJson.disabled = !ready;
+    els.downloadSvg.disabled = !v;
+    els.downloadPng.disabled = !v;
+    var elapsed = performance.now() - started;
+    els.svg.setAttribute("data-draw-ms", elapsed.toFixed(2));
+    window.gnpnViewer.lastDrawMs = elapsed;
+    window.gnpnViewer.lastRoundTripMs = roundTrip;
+    return elapsed;
+  }
+
+  // ---------------------------------------------------------------- downloads
+
+  function download(blob, name) {
+    var url = URL.createObjectURL(blob);
+    var a = document.createElement("a");
+    a.href = url;
+    a.download = name;
+    document.body.appendChild(a);
+    a.click();
+    a.remove();
+    setTimeout(function () { URL.revokeObjectURL(url); }, 2000);
+  }
+
+  /** A stand-alone SVG document of the drawing with a caption line (presentation attributes
+   * only, so it looks the same outside the page). */
+  function exportSvg() {
+    var v = view;
+    var caption = 36;
+    var out = svgEl("svg", {
+      xmlns: SVG_NS, width: v.width, height: v.height + caption,
+      viewBox: "0 0 " + v.width + " " + (v.height + caption),
+    });
+    out.appendChild(svgEl("rect", { x: 0, y: 0, width: v.width, height: v.height + caption, fill: "#ffffff" }));
+    var title = svgEl("text", { x: 16, y: 24, "font-size": "15", "font-weight": "600", fill: "#0f172a", "font-family": "system-ui, sans-serif" });
+    var parts = [v.robots.length + " robots", v.tasks.length + " tasks"];
+    if (v.answer && v.answer.summary) parts.unshift("makespan " + fmt(v.answer.summary.makespan));
+    if (v.answer && v.answer.model) parts.push(v.answer.model.name + " " + v.answer.model.version);
+    title.textContent = parts.join(" · ");
+    out.appendChild(title);
+    var body = svgEl("g", { transform: "translate(0 " + caption + ")" });
+    Array.prototype.forEach.call(els.svg.childNodes, function (child) {
+      if (child === v.ring) return;
+      var copy = child.cloneNode(true);
+      if (copy.classList) copy.classList.remove("dimmed");
+      body.appendChild(copy);
+    });
+    out.appendChild(body);
+    return new XMLSerializer().serializeToString(out);
+  }
+
+  /** The drawing as a PNG (twice the view's size), through the exported SVG. */
+  function exportPng() {
+    return new Promise(function (resolve, reject) {
+      var url = URL.createObjectURL(new Blob([exportSvg()], { type: "image/svg+xml" }));
+      var image = new Image();
+      image.onload = function () {
+        var scale = 2;
+        var canvas = document.createElement("canvas");
+        canvas.width = image.width * scale;
+        canvas.height = image.height * scale;
+        var context = canvas.getContext("2d");
+        context.scale(scale, scale);
+        context.drawImage(image, 0, 0);
+        URL.revokeObjectURL(url);
+        canvas.toBlob(function (blob) { if (blob) resolve(blob); else reject(new Error("no PNG")); }, "image/png");
+      };
+      image.onerror = function () { URL.revokeObjectURL(url); reject(new Error("the SVG did not render")); };
+      image.src = url;
+    });
+  }
+
+  // ---------------------------------------------------------------- examples and wiring
+
+  function loadExample(name) {
+    setState("loading");
+    return fetch("ui/examples/" + encodeURIComponent(name), { cache: "no-store" })
+      .then(function (r) { if (!r.ok) throw new Error("HTTP " + r.status); return r.text(); })
+      .then(function (text) { setRequestText(text); setStatus("Example " + name + " loaded."); setState("ready"); })
+      .catch(function (e) { showProblem({ title: "Could not load the example", detail: String(e) }); setState("error"); });
+  }
+
+  function init() {
+    // Read-only hooks for tests and the curious (the page itself does not use them).
+    window.gnpnViewer = {
+      lastDrawMs: null, lastRoundTripMs: null, lastSentBody: null,
+      locatePointer: locatePointer, exportSvg: exportSvg, exportPng: exportPng,
+      get view() { return view; },
+      /** Draw the current request and answer again; returns the time taken in ms. */
+      redraw: function () { return view ? showResult(view.request, view.answer, null) : null; },
+      /** Show a request and an answer as if /allocate had returned it (fields the service
+       * does not send yet, such as start, end, arrival_times, duration, unassigned, included). */
+      show: function (request, answer) {
+        answerText = JSON.stringify(answer);
+        return showResult(request, answer, null);
+      },
+    };
+    els.run.addEventListener("click", run);
+    els.request.addEventListener("input", onRequestEdited);
+    els.request.addEventListener("keydown", function (event) {
+      if ((event.ctrlKey || event.metaKey) && event.key === "Enter") { event.preventDefault(); run(); }
+    });
+    els.timeLimit.addEventListener("input", function () { overrides.timeLimit = true; renderOverrideInfo(); });
+    els.weight.addEventListener("input", function () { overrides.weight = true; renderOverrideInfo(); });
+    els.example.addEventListener("change", function () { loadExample(els.example.value); });
+    els.upload.addEventListener("change", function () {
+      var file = els.upload.files && els.upload.files[0];
+      if (!file) return;
+      file.text().then(function (text) {
+        setRequestText(text);
+        setStatus("Loaded " + file.name + ".");
+        els.upload.value = "";
+      });
+    });
+    els.format.addEventListener("click", function () {
+      var parsed = parseRequest(els.request.value);
+      if (parsed.error) { showProblem({ title: "Not valid JSON", code: "client_invalid_json", detail: parsed.error }); return; }
+      var tasks = parsed.value && Array.isArray(parsed.value.tasks) ? parsed.value.tasks.length : 0;
+      els.request.value = JSON.stringify(parsed.value, null, tasks > 2000 ? 0 : 2);
+      onRequestEdited();
+    });
+    els.svg.addEventListener("pointermove", onPointerMove);
+    els.svg.addEventListener("pointerleave", hideHover);
+    els.routesTable.querySelector("thead").addEventListener("click", function (event) {
+      var button = event.target.closest("button[data-sort]");
+      if (!button) return;
+      var key = button.getAttribute("data-sort");
+      sort = { key: key, dir: sort.key === key ? -sort.dir : key === "length" || key === "tasks" || key === "duration" ? -1 : 1 };
+      renderRoutesTable(view);
+    });
+    els.routesBody.addEventListener("pointerover", function (event) {
+      var row = event.target.closest("tr[data-route-index]");
+      focusRoute(row ? Number(row.getAttribute("data-route-index")) : null);
+    });
+    els.routesBody.addEventListener("pointerleave", function () { focusRoute(null); });
+    els.downloadJson.addEventListener("click", function () {
+      if (answerText) download(new Blob([answerText], { type: "application/json" }), "gnpn-answer.json");
+    });
+    els.downloadSvg.addEventListener("click", function () {
+      if (view) download(new Blob([exportSvg()], { type: "image/svg+xml" }), "gnpn-routes.svg");
+    });
+    els.downloadPng.addEventListener("click", function () {
+      if (view) exportPng().then(function (blob) { download(blob, "gnpn-routes.png"); });
+    });
+
+    fetch("ui/examples", { cache: "no-store" })
+      .then(function (r) { return r.json(); })
+      .then(function (data) {
+        var names = data.examples || [];
+        names.forEach(function (name) {
+          var option = el("option", null, name.replace(/_/g, " "));
+          option.value = name;
+          els.example.appendChild(option);
+        });
+        if (names.length) return loadExample(names[0]);
+        setState("ready");
+      })
+      .catch(function (e) { showProblem({ title: "Could not list the examples", detail: String(e) }); setState("error"); });
+  }
+
+  init();
+})();

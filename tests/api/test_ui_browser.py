@@ -1,0 +1,360 @@
+"""The route viewer in a real headless Chromium (selenium) against a real ``gnpn serve``.
+
+Needs the Debian packages chromium and chromium-driver (``make browser`` installs them as
+root); the driver path is given explicitly, so selenium never downloads anything.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import httpx
+import numpy as np
+import pytest
+
+from .helpers import REPO, running_server
+
+CHROMIUM = Path("/usr/bin/chromium")
+CHROMEDRIVER = Path("/usr/bin/chromedriver")
+SCREENSHOT = REPO / "docs" / "images" / "viewer.png"
+SHIPPED_MODEL = REPO / "model_store" / "gnpn"
+
+if not (os.access(CHROMIUM, os.X_OK) and os.access(CHROMEDRIVER, os.X_OK)):
+    pytest.skip(
+        "chromium/chromedriver not installed: run make browser as root", allow_module_level=True
+    )
+webdriver = pytest.importorskip(
+    "selenium.webdriver", reason="selenium not installed: pip install -e '.[dev]'"
+)
+from selenium.webdriver.chrome.service import Service  # noqa: E402
+from selenium.webdriver.common.by import By  # noqa: E402
+from selenium.webdriver.support.ui import WebDriverWait  # noqa: E402
+
+CHROMIUM_FLAGS = (
+    "--headless=new",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-dev-shm-usage",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+)
+
+
+@pytest.fixture(scope="module")
+def viewer_server(tmp_path_factory):
+    """``gnpn serve`` with the shipped checkpoint (what an operator sees), on a free port."""
+    with running_server(
+        SHIPPED_MODEL, tmp_path_factory.mktemp("viewer-logs"), solve_concurrency=2
+    ) as process:
+        yield process
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator:
+    options = webdriver.ChromeOptions()
+    options.binary_location = str(CHROMIUM)
+    for flag in CHROMIUM_FLAGS:
+        options.add_argument(flag)
+    with tempfile.TemporaryDirectory(prefix="gnpn-chromium-") as profile:
+        options.add_argument(f"--user-data-dir={profile}")
+        options.add_argument("--window-size=1440,1600")
+        driver = webdriver.Chrome(
+            service=Service(executable_path=str(CHROMEDRIVER)), options=options
+        )
+        try:
+            yield driver
+        finally:
+            driver.quit()
+
+
+def _wait_state(driver, *states: str, timeout: float = 60) -> str:
+    def state(d):
+        value = d.find_element(By.TAG_NAME, "body").get_attribute("data-state")
+        return value if value in states else None
+
+    return WebDriverWait(driver, timeout, poll_frequency=0.05).until(state)
+
+
+def _open(driver, url: str) -> None:
+    driver.get(url + "/")
+    assert _wait_state(driver, "ready", "error") == "ready", driver.find_element(
+        By.ID, "error"
+    ).text
+
+
+def _set_request(driver, text: str) -> None:
+    driver.execute_script(
+        "var t = document.getElementById('request'); t.value = arguments[0];"
+        "t.dispatchEvent(new Event('input'));",
+        text,
+    )
+
+
+def _run(driver, timeout: float = 120) -> str:
+    driver.find_element(By.ID, "run").click()
+    _wait_state(driver, "running", "done", "error", timeout=10)
+    return _wait_state(driver, "done", "error", timeout=timeout)
+
+
+def _api_answer(url: str, text: str) -> dict:
+    response = httpx.post(
+        url + "/allocate", content=text, headers={"content-type": "application/json"}, timeout=120
+    )
+    assert response.status_code == 200, response.text
+    return response.json()
+
+
+def test_first_example_runs_and_matches_the_api(viewer_server, browser):
+    """The page opens with the first bundled example; Run draws one route element per robot
+    (longest marked), #makespan is the API's own makespan for the same body, exactly, the table
+    has a row per robot, hovering a task names it; saves docs/images/viewer.png."""
+    _open(browser, viewer_server.url)
+    first = (REPO / "examples" / "mixed_fleet.json").read_text(encoding="utf-8")
+    text = browser.find_element(By.ID, "request").get_attribute("value")
+    assert text == first
+    assert _run(browser) == "done", browser.find_element(By.ID, "error").text
+    assert browser.execute_script("return window.gnpnViewer.lastSentBody") == text
+    request, answer = json.loads(text), _api_answer(viewer_server.url, text)
+
+    routes = browser.find_elements(By.CSS_SELECTOR, "#drawing [data-robot-id]")
+    assert sorted(r.get_attribute("data-robot-id") for r in routes) == sorted(
+        robot["id"] for robot in request["robots"]
+    )
+    makespan = browser.find_element(By.ID, "makespan").text
+    assert float(makespan) == answer["summary"]["makespan"]
+    longest = max(answer["routes"], key=lambda r: r["length"])["robot_id"]
+    (marked,) = browser.find_elements(By.CSS_SELECTOR, '#drawing [data-longest="true"]')
+    assert marked.get_attribute("data-robot-id") == longest
+    rows = browser.find_elements(By.CSS_SELECTOR, "#routes-body tr")
+    assert len(rows) == len(request["robots"])
+    assert browser.find_element(By.CSS_SELECTOR, "#routes-body tr.longest").text.find(longest) >= 0
+
+    # Hover the first task of the longest route: the tooltip names it (one listener, grid lookup).
+    task_id = next(r for r in answer["routes"] if r["robot_id"] == longest)["task_ids"][0]
+    index = [t["id"] for t in request["tasks"]].index(task_id)
+    tip = browser.execute_script(
+        "var p = window.gnpnViewer.view.taskXY[arguments[0]];"
+        "var s = document.getElementById('drawing'), m = s.getScreenCTM();"
+        "var q = new DOMPoint(p[0], p[1]).matrixTransform(m);"
+        "s.dispatchEvent(new PointerEvent('pointermove', {clientX: q.x, clientY: q.y, "
+        "bubbles: true}));"
+        "return new Promise(function (done) { requestAnimationFrame(function () {"
+        "done(document.getElementById('tooltip').textContent); }); });",
+        index,
+    )
+    assert task_id in tip and f"robot {longest} · stop 1 of" in tip
+    assert "distance along the route" in tip  # the answer has no arrival_times
+
+    SCREENSHOT.parent.mkdir(parents=True, exist_ok=True)
+    browser.execute_script("window.scrollTo(0, 0)")
+    browser.save_screenshot(str(SCREENSHOT))
+    assert SCREENSHOT.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert SCREENSHOT.stat().st_size > 50_000
+
+
+def test_routes_table_sorts_by_length(viewer_server, browser):
+    """Clicking the Length header orders the rows by length, longest first, then reverses."""
+    _open(browser, viewer_server.url)
+    assert _run(browser) == "done"
+    header = browser.find_element(By.CSS_SELECTOR, 'th button[data-sort="length"]')
+
+    def lengths() -> list[float]:
+        cells = browser.find_elements(By.CSS_SELECTOR, "#routes-body tr td:nth-child(4)")
+        return [float(c.text) for c in cells]
+
+    header.click()
+    assert lengths() == sorted(lengths(), reverse=True) and len(set(lengths())) > 1
+    header.click()
+    assert lengths() == sorted(lengths())
+
+
+def test_invalid_request_shows_the_pointer(viewer_server, browser):
+    """A task location with one coordinate: the API's 422 is shown in #error with the pointer
+    /tasks/0/location, and the offending value is selected in the textarea."""
+    _open(browser, viewer_server.url)
+    request = json.loads(browser.find_element(By.ID, "request").get_attribute("value"))
+    request["tasks"][0]["location"] = [0.5]
+    _set_request(browser, json.dumps(request, indent=2))
+    assert _run(browser) == "error"
+    error = browser.find_element(By.ID, "error")
+    assert error.is_displayed()
+    assert "/tasks/0/location" in error.text and "422" in error.text
+    pointers = [b.text for b in error.find_elements(By.CSS_SELECTOR, "button.pointer")]
+    assert pointers == ["/tasks/0/location"]
+    selected = browser.execute_script(
+        "var t = document.getElementById('request');"
+        "return t.value.slice(t.selectionStart, t.selectionEnd);"
+    )
+    assert json.loads(selected) == [0.5]
+    assert browser.find_elements(By.CSS_SELECTOR, "#drawing [data-robot-id]") == []
+
+
+def test_controls_override_the_body_only_once_changed(viewer_server, browser):
+    """Untouched, the textarea's text is sent verbatim; after changing makespan_weight and
+    time_limit_ms, the same JSON with those two values is sent and the answer matches the API."""
+    _open(browser, viewer_server.url)
+    text = browser.find_element(By.ID, "request").get_attribute("value")
+    for control, value in (("weight", "0.5"), ("time-limit", "150")):
+        field = browser.find_element(By.ID, control)
+        field.clear()
+        field.send_keys(value)
+    assert _run(browser) == "done"
+    sent = json.loads(browser.execute_script("return window.gnpnViewer.lastSentBody"))
+    expected = json.loads(text)
+    expected["objective"]["makespan_weight"] = 0.5
+    expected["options"]["time_limit_ms"] = 150
+    assert sent == expected
+    assert browser.find_element(By.ID, "request").get_attribute("value") == text
+
+
+def test_svg_and_png_exports(viewer_server, browser):
+    """The SVG export is a stand-alone document with every route path; the PNG export is a real
+    PNG of twice the drawing's size."""
+    _open(browser, viewer_server.url)
+    assert _run(browser) == "done"
+    svg = browser.execute_script("return window.gnpnViewer.exportSvg()")
+    assert svg.startswith('<svg xmlns="http://www.w3.org/2000/svg"')
+    assert svg.count("data-robot-id=") == 5 and "makespan" in svg
+    png = browser.execute_async_script(
+        "var done = arguments[arguments.length - 1];"
+        "window.gnpnViewer.exportPng().then(function (b) { return b.arrayBuffer(); })"
+        ".then(function (buf) { var a = new Uint8Array(buf);"
+        "done({size: a.length, head: Array.from(a.slice(0, 8)),"
+        "width: new DataView(buf).getUint32(16), height: new DataView(buf).getUint32(20)}); })"
+        ".catch(function (e) { done({error: String(e)}); });"
+    )
+    assert png.get("error") is None, png
+    assert bytes(png["head"]) == b"\x89PNG\r\n\x1a\n" and png["size"] > 20_000
+    assert png["width"] == 2000  # the 1000-unit view at scale 2
+
+
+def _large_request(num_tasks=5000, num_robots=500, depots=25, seed=5) -> dict:
+    rng = np.random.default_rng(seed)
+    places = (rng.random((depots, 2)) * 1000).round(2)
+    tasks = (rng.random((num_tasks, 2)) * 1000).round(2)
+    return {
+        "robots": [
+            {"id": f"amr-{j:03d}", "depot": places[j % depots].tolist()} for j in range(num_robots)
+        ],
+        "tasks": [{"id": f"task-{i:04d}", "location": p.tolist()} for i, p in enumerate(tasks)],
+        "options": {"time_limit_ms": 0, "seed": 0},
+    }
+
+
+def test_a_5000_task_500_robot_answer_draws_in_one_pass(viewer_server, browser):
+    """At the API's caps (5,000 tasks, 500 robots): 500 route paths, all tasks in one path (plus
+    its outline), no per-task elements, drawn in well under a second."""
+    _open(browser, viewer_server.url)
+    text = json.dumps(_large_request())
+    _set_request(browser, text)
+    started = time.monotonic()
+    assert _run(browser, timeout=180) == "done", browser.find_element(By.ID, "error").text
+    assert time.monotonic() - started < 150
+    routes = browser.find_elements(By.CSS_SELECTOR, "#drawing [data-robot-id]")
+    assert len(routes) == 500
+    elements = browser.execute_script("return document.querySelectorAll('#drawing *').length")
+    assert elements < 3 * 500 + 200  # route + arrows per robot, a few shared paths and labels
+    assert len(browser.find_elements(By.CSS_SELECTOR, "#drawing .tasks path")) == 2
+    draw_ms = browser.execute_script("return window.gnpnViewer.lastDrawMs")
+    print(f"5000 tasks / 500 robots: drawn in {draw_ms:.1f} ms")
+    assert draw_ms < 1500
+    assert len(browser.find_elements(By.CSS_SELECTOR, "#routes-body tr")) == 500
+
+
+def test_upload_replaces_the_request(viewer_server, browser):
+    """Choosing a file in the upload field puts its text, unchanged, in the textarea."""
+    _open(browser, viewer_server.url)
+    path = REPO / "examples" / "single_depot.json"
+    browser.find_element(By.ID, "upload").send_keys(str(path))
+    WebDriverWait(browser, 10).until(
+        lambda d: (
+            d.find_element(By.ID, "request").get_attribute("value")
+            == path.read_text(encoding="utf-8")
+        )
+    )
+    assert browser.find_element(By.ID, "request-info").text.startswith("4 robots, 20 tasks")
+
+
+def test_behind_an_api_key_the_page_loads_and_sends_the_key(model_dir, browser, tmp_path):
+    """With GNPN_API_KEY set: the page and the example load without a key; Run without it
+    shows the 401 in #error; with the key typed in the field the run succeeds."""
+    with running_server(model_dir, tmp_path, api_key="viewer-key") as server:
+        _open(browser, server.url)
+        assert _run(browser) == "error"
+        assert "401" in browser.find_element(By.ID, "error").text
+        browser.find_element(By.ID, "api-key").send_keys("viewer-key")
+        assert _run(browser) == "done", browser.find_element(By.ID, "error").text
+        assert browser.find_element(By.ID, "error").is_displayed() is False
+        assert len(browser.find_elements(By.CSS_SELECTOR, "#drawing [data-robot-id]")) == 5
+
+
+def test_future_fields_and_hostile_ids_are_drawn_as_text(viewer_server, browser):
+    """An answer with start/end robots, arrival_times, durations and an unassigned list: starts
+    and ends are drawn, the duration column appears, the tooltip gives the arrival time, the
+    unassigned table lists code and detail; an id full of HTML stays text (no element made)."""
+    _open(browser, viewer_server.url)
+    hostile = '<img src=x onerror="window.pwned=1">'
+    request = {
+        "robots": [
+            {"id": hostile, "depot": [0, 0], "start": [1, 9], "end": [9, 1]},
+            {"id": "r2", "depot": [10, 10]},
+        ],
+        "tasks": [
+            {"id": "a", "location": [2, 5]},
+            {"id": "b", "location": [5, 5]},
+            {"id": "c", "location": [8, 8]},
+            {"id": "d", "location": [4, 1]},
+        ],
+    }
+    answer = {
+        "routes": [
+            {
+                "robot_id": hostile,
+                "task_ids": ["a", "b"],
+                "length": 14.0,
+                "arrival_times": [4.5, 7.25],
+                "duration": 20.5,
+            },
+            {"robot_id": "r2", "task_ids": ["c"], "length": 5.66, "duration": 6.0},
+        ],
+        "summary": {
+            "makespan": 14.0,
+            "total_length": 19.66,
+            "mean_length": 9.83,
+            "objective": 13.583,
+        },
+        "unassigned": [{"task_id": "d", "code": "unreachable", "detail": "no robot can reach d"}],
+    }
+    tip = browser.execute_script(
+        "window.gnpnViewer.show(arguments[0], arguments[1]);"
+        "var p = window.gnpnViewer.view.taskXY[1];"
+        "var s = document.getElementById('drawing'), m = s.getScreenCTM();"
+        "var q = new DOMPoint(p[0], p[1]).matrixTransform(m);"
+        "s.dispatchEvent(new PointerEvent('pointermove', {clientX: q.x, clientY: q.y, "
+        "bubbles: true}));"
+        "return new Promise(function (done) { requestAnimationFrame(function () {"
+        "done(document.getElementById('tooltip').textContent); }); });",
+        request,
+        answer,
+    )
+    assert "arrival time 7.250 (from the answer)" in tip and "stop 2 of 2" in tip
+    assert browser.find_element(By.ID, "makespan").text == "14"
+    for marker in ("starts", "ends", "unassigned", "depots"):
+        assert browser.find_elements(By.CSS_SELECTOR, f"#drawing path.{marker}"), marker
+    assert browser.find_element(By.CSS_SELECTOR, "th.duration-col").is_displayed()
+    cells = [c.text for c in browser.find_elements(By.CSS_SELECTOR, "#routes-body td")]
+    assert hostile in cells and "20.5000" in cells
+    unassigned = browser.find_element(By.ID, "unassigned-body").text
+    assert "unreachable" in unassigned and "no robot can reach d" in unassigned
+    route = browser.find_elements(By.CSS_SELECTOR, "#drawing [data-robot-id]")[0]
+    assert route.get_attribute("data-robot-id") in (hostile, "r2")
+    assert browser.find_elements(By.CSS_SELECTOR, "img") == []
+    assert browser.execute_script("return window.pwned === undefined")
