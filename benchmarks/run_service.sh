@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Service-level measurements quoted in the README: starts `gnpn serve` on loopback, calls it
 # with curl and with a client generated from openapi/openapi.json, drives it with the HTTP
-# benchmark (p50/p99 at concurrency 1 and 8) and with the 2-minute load test at concurrency 8,
-# then stops it with SIGTERM. Everything stays on 127.0.0.1.
+# driver twice (`gnpn bench --http`: the latency table, p50/p99 at concurrency 1 and 8; then
+# `--load`: the 2-minute load test at concurrency 8, with the server's memory), then stops it
+# with SIGTERM. Everything stays on 127.0.0.1.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=benchmarks/results/service
@@ -48,8 +49,8 @@ PY
 )
 rm -rf "$OUT/gnpn_client"
 .venv/bin/gnpn bench --no-progress --http "$URL" --out "$OUT" > "$OUT/http-bench.log" 2>&1
-.venv/bin/python -m service.api.loadtest --url "$URL" --duration 120 --concurrency 8 \
-  --pid "$SERVER" > "$OUT/loadtest.txt" 2>&1
+.venv/bin/gnpn bench --http "$URL" --load --duration 120 --concurrency 8 \
+  --server-pid "$SERVER" > "$OUT/loadtest.txt" 2>&1
 kill -TERM $SERVER
 wait $SERVER || true
 trap - EXIT

@@ -1,4 +1,5 @@
-"""``gnpn bench``: the quality benchmark, or with ``--http URL`` the service speed benchmark."""
+"""``gnpn bench``: the quality benchmark, or with ``--http URL`` the service speed benchmark
+(``--load``: a bounded load test of the service instead)."""
 
 from __future__ import annotations
 
@@ -6,6 +7,7 @@ import argparse
 import shlex
 import sys
 from pathlib import Path
+from typing import Any
 
 from .instances import GROUPS, catalogue
 from .methods import DEFAULT_METHODS, DEFAULT_ORTOOLS_INSTANCES, DEFAULT_TORCH_THREADS
@@ -27,13 +29,20 @@ def _int_list(text: str) -> tuple[int, ...]:
 
 
 def _sizes(text: str) -> tuple[tuple[int, int], ...]:
-    try:
-        return tuple(tuple(int(v) for v in pair.split("x")) for pair in text.split(","))
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"expected sizes like 50x5,100x10, got {text!r}") from exc
+    sizes = []
+    for pair in text.split(","):
+        try:
+            n, m = (int(v) for v in pair.split("x"))
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(
+                f"expected sizes like 50x5,100x10, got {text!r}"
+            ) from exc
+        sizes.append((n, m))
+    return tuple(sizes)
 
 
-def register(subparsers) -> None:
+def register(subparsers: Any) -> None:
+    """Add ``bench`` to ``gnpn``'s subparsers (argparse's ``_SubParsersAction``)."""
     parser = subparsers.add_parser(
         "bench",
         help="benchmark quality and speed (tables, JSON, plots)",
@@ -146,7 +155,48 @@ def register(subparsers) -> None:
     http.add_argument(
         "--http-concurrency", type=_int_list, default=(1, 8), help="concurrency levels"
     )
-    parser.set_defaults(func=main)
+    http.add_argument(
+        "--api-key", default=None, help="sent as a Bearer token (a service with GNPN_API_KEY)"
+    )
+    http.add_argument(
+        "--timeout",
+        type=float,
+        default=None,
+        help="per request, seconds (default 120, with --load 60)",
+    )
+    load = parser.add_argument_group(
+        "service load (--http URL --load): stops after --requests or --duration, "
+        "whichever comes first"
+    )
+    load.add_argument(
+        "--load",
+        action="store_true",
+        help="a bounded load test at one concurrency instead of the latency table",
+    )
+    load.add_argument("--duration", type=float, default=None, help="stop after S seconds")
+    load.add_argument("--requests", type=int, default=None, help="stop after N requests")
+    load.add_argument("--concurrency", type=int, default=8, help="requests in flight")
+    load.add_argument("--load-tasks", type=int, default=100, help="tasks per request")
+    load.add_argument("--load-robots", type=int, default=5, help="robots per request")
+    load.add_argument(
+        "--load-time-limit-ms", type=int, default=0, help="time_limit_ms (0: the fast path)"
+    )
+    load.add_argument(
+        "--load-problems", type=int, default=16, help="distinct seeded problems, cycled"
+    )
+    load.add_argument("--load-seed", type=int, default=0, help="seed of the problem pool")
+    load.add_argument(
+        "--warmup", type=int, default=10, help="requests before measuring (not counted)"
+    )
+    load.add_argument(
+        "--server-pid",
+        type=int,
+        default=None,
+        help="the server's pid: report its resident memory (child processes included) "
+        "before, after and at the peak",
+    )
+    load.add_argument("--json", action="store_true", help="print the load report as JSON")
+    parser.set_defaults(func=main, bench_parser=parser)
 
 
 def main(args: argparse.Namespace) -> int:
@@ -154,6 +204,8 @@ def main(args: argparse.Namespace) -> int:
 
     command = "gnpn " + shlex.join(sys.argv[1:]) if sys.argv[1:2] == ["bench"] else "gnpn bench"
     try:
+        if args.load:
+            return _main_load(args, command)
         if args.http:
             return _main_http(args, command)
         return _main_suite(args, command)
@@ -218,8 +270,54 @@ def _main_http(args: argparse.Namespace, command: str) -> int:
             refine_requests=args.http_refine_requests,
             refine_ms=args.http_refine_ms,
             concurrencies=args.http_concurrency,
+            timeout_s=120.0 if args.timeout is None else args.timeout,
+            api_key=args.api_key,
         )
     except httpx.HTTPError as exc:
         print(f"gnpn bench: cannot reach the service at {args.http}: {exc}", file=sys.stderr)
         return 1
     return 0
+
+
+def _main_load(args: argparse.Namespace, command: str) -> int:
+    """``--http URL --load``: prints the load report; exit status 1 when any request failed."""
+    import json
+    from dataclasses import asdict
+
+    from .http_driver import format_load, load_calls, run_load
+
+    parser: argparse.ArgumentParser = args.bench_parser
+    if not args.http:
+        parser.error("--load needs --http URL")
+    if args.duration is None and args.requests is None:
+        parser.error("--load needs --requests or --duration: the load test must stop by itself")
+    if args.concurrency < 1 or (args.requests is not None and args.requests < 1):
+        parser.error("--concurrency and --requests must be positive")
+    if args.duration is not None and args.duration <= 0:
+        parser.error("--duration must be positive")
+    if args.load_problems < 1 or args.load_robots < 1 or args.load_tasks < 0:
+        parser.error("--load-problems and --load-robots must be positive")
+    calls = load_calls(
+        args.load_problems,
+        args.load_tasks,
+        args.load_robots,
+        args.load_seed,
+        args.load_time_limit_ms,
+    )
+    report = run_load(
+        args.http,
+        calls,
+        concurrency=args.concurrency,
+        requests=args.requests,
+        duration_s=args.duration,
+        warmup=args.warmup,
+        timeout_s=60.0 if args.timeout is None else args.timeout,
+        api_key=args.api_key,
+        pid=args.server_pid,
+    )
+    if args.json:
+        print(json.dumps({"command": command, **asdict(report)}, indent=2))
+    else:
+        print(f"`{command}`")
+        print(format_load(report))
+    return 0 if report.errors == 0 else 1

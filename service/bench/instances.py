@@ -36,20 +36,21 @@ _FLEET_WORDS = {"single": "single depot", "multi": "one depot per robot", "mixed
 
 
 def default_count(num_tasks: int) -> int:
-    """200 instances up to n = 200, 50 for n = 500 and 20 for n = 1000 (the issue's protocol)."""
+    """200 instances up to n = 200, 50 for n = 500 and 20 for n = 1000 (docs/BENCHMARKS.md)."""
     if num_tasks <= 200:
         return 200
     return 50 if num_tasks <= 500 else 20
 
 
 def default_time_limit_ms(num_tasks: int) -> int:
-    """The refine budget per instance that issue 5 sets its targets at."""
+    """The refine budget T per instance, at which the search's targets are set
+    (docs/BENCHMARKS.md)."""
     if num_tasks <= 200:
         return 1000
     return 5000 if num_tasks <= 500 else 10000
 
 
-#: mTSPLib maps are solved with this budget (issue 5: within 3 % of best known in 2 s).
+#: mTSPLib maps are solved with this budget (target: within 3 % of best known in 2 s).
 MTSPLIB_TIME_LIMIT_MS = 2000
 
 
@@ -71,6 +72,8 @@ class BenchSet:
     def problems(self) -> list[Problem]:
         if self.group == "mtsplib":
             return [load_mtsplib(self.name.removeprefix("mtsplib-"), self.num_robots)]
+        if self.seed is None:
+            raise ValueError(f"random set {self.name} has no seed")
         return instance_set(
             self.num_tasks, self.num_robots, self.count, self.seed, self.fleet, self.layout
         )

@@ -9,6 +9,7 @@ import subprocess
 import sys
 from importlib import metadata
 from pathlib import Path
+from typing import Any
 
 from ..hardware import cpu_model
 
@@ -39,14 +40,14 @@ def _torch_threads() -> int | None:
     return torch.get_num_threads() if torch is not None else None
 
 
-def finish_machine_info(machine: dict) -> dict:
+def finish_machine_info(machine: dict[str, Any]) -> dict[str, Any]:
     """Add what is only known once the run is over: torch's threads, the load at the end."""
     machine["torch_threads"] = _torch_threads()
     machine["load_average_end_1_5_15"] = [round(x, 2) for x in os.getloadavg()]
     return machine
 
 
-def machine_info() -> dict:
+def machine_info() -> dict[str, Any]:
     """Hardware, load at the start, versions, date and commit of a run."""
     status = _git("status", "--porcelain")
     return {

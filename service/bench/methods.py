@@ -23,9 +23,13 @@ import re
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..core import GnpnError, Problem, Solution
 from .instances import BenchSet
+
+if TYPE_CHECKING:
+    from ..solver import Allocator, Solver
 
 ALLOCATOR_FAMILIES = ("gnpn", "untrained", "sweep", "nearest-depot", "baseline")
 _ALLOCATOR_KEY = re.compile(
@@ -152,7 +156,9 @@ class Run:
 class Method:
     """A runnable row: a spec bound to its solver (built once, reused for every problem)."""
 
-    def __init__(self, spec: MethodSpec, solver=None, max_instances: int | None = None) -> None:
+    def __init__(
+        self, spec: MethodSpec, solver: Solver | None = None, max_instances: int | None = None
+    ) -> None:
         self.spec = spec
         self.solver = solver  # a service.solver.Solver; None for OR-Tools
         self.max_instances = max_instances  # None: every instance of the set
@@ -180,6 +186,8 @@ class Method:
             return Run(outcome.solution, outcome.seconds, {"total_ms": outcome.seconds * 1e3})
         from ..solver import SolveOptions
 
+        if self.solver is None:
+            raise ValueError(f"method {self.key} has no solver")
         options = SolveOptions(time_limit_ms=limit_ms, samples=self.spec.samples, seed=0)
         start = time.perf_counter()
         result = self.solver.solve(problem, options)
@@ -205,10 +213,10 @@ class MethodContext:
     model_path: Path | None
     ortools_instances: int | None = DEFAULT_ORTOOLS_INSTANCES
     torch_threads: int | None = DEFAULT_TORCH_THREADS
-    _policy: object = None
+    _policy: Allocator | None = None
     _policy_error: str | None = None
 
-    def policy(self):
+    def policy(self) -> Allocator:
         """The trained policy, loaded once; raises ``LookupError`` with the reason to skip."""
         if self._policy is None and self._policy_error is None:
             self._policy, self._policy_error = _load_policy(self.model_path, self.torch_threads)
@@ -217,7 +225,10 @@ class MethodContext:
         return self._policy
 
 
-def _load_policy(model_path: Path | None, threads: int | None = DEFAULT_TORCH_THREADS):
+def _load_policy(
+    model_path: Path | None, threads: int | None = DEFAULT_TORCH_THREADS
+) -> tuple[Allocator | None, str | None]:
+    """The checkpoint's policy and ``None``, or ``None`` and why it cannot be loaded."""
     from ..factory import DEFAULT_MODEL_PATH
 
     path = Path(model_path or DEFAULT_MODEL_PATH)
@@ -233,11 +244,12 @@ def _load_policy(model_path: Path | None, threads: int | None = DEFAULT_TORCH_TH
         return None, f"checkpoint at {path} could not be loaded: {exc}"
 
 
-def _untrained(policy):
+def _untrained(policy: Allocator) -> Allocator:
     checkpoint = importlib.import_module("service.policy.checkpoint")
     if not hasattr(checkpoint, "untrained_like"):
         raise LookupError("service.policy.checkpoint has no untrained_like(policy, seed)")
-    return checkpoint.untrained_like(policy, UNTRAINED_SEED)
+    untrained: Allocator = checkpoint.untrained_like(policy, UNTRAINED_SEED)
+    return untrained
 
 
 def _search_available() -> str | None:
@@ -270,6 +282,7 @@ def build_methods(
         if spec.refine and (reason := _search_available()):
             skipped.append((spec.key, reason))
             continue
+        allocator: str | Allocator
         try:
             if spec.family == "gnpn":
                 allocator = context.policy()

@@ -9,6 +9,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import matplotlib
 
@@ -19,8 +20,11 @@ import numpy as np  # noqa: E402
 
 from ..core import Problem  # noqa: E402
 
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
 
-def _draw_routes(axis, problem: Problem, routes: list[list[int]]) -> None:
+
+def _draw_routes(axis: Axes, problem: Problem, routes: list[list[int]]) -> None:
     colours = plt.get_cmap("tab10" if len(routes) <= 10 else "tab20")
     for robot, route in enumerate(routes):
         if not route:
@@ -56,7 +60,7 @@ def _draw_routes(axis, problem: Problem, routes: list[list[int]]) -> None:
     axis.set_yticks([])
 
 
-def route_figure(path: Path, panels: list[list[dict]]) -> Path:
+def route_figure(path: Path, panels: list[list[dict[str, Any]]]) -> Path:
     """``panels[row][col]`` = {problem, routes, title}; rows are maps, columns methods."""
     rows = len(panels)
     cols = max(len(row) for row in panels)
@@ -76,7 +80,7 @@ def route_figure(path: Path, panels: list[list[dict]]) -> Path:
     return path
 
 
-def curve_figure(path: Path, curve: dict) -> Path:
+def curve_figure(path: Path, curve: dict[str, Any]) -> Path:
     """Mean max tour length against mean wall time, one line per series."""
     figure, axis = plt.subplots(figsize=(6.0, 4.0))
     for series in dict.fromkeys(p["series"] for p in curve["points"]):

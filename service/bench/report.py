@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from dataclasses import asdict
 from pathlib import Path
+from typing import Any
 
 from .instances import BenchSet
 from .methods import Method, format_limit
@@ -179,7 +180,7 @@ def detail_table(
             approach = _published_approach(method)
             value = published.get(approach) if approach else None
             row.append(f"{approach}: {value[0]:.3f} ({value[1]:g} s)" if value else "")
-            if value:
+            if value and approach:
                 shown.add(approach)
         lines.append("| " + " | ".join(row) + " |")
     for approach, value in published.items():
@@ -210,8 +211,8 @@ def stage_table(
     for method in fast:
         row = [method.label()]
         for s in sets:
-            stages = cells.get((s.name, method.key))
-            stages = stages.median_stage_ms if stages else {}
+            cell = cells.get((s.name, method.key))
+            stages = cell.median_stage_ms if cell else {}
             row.append(
                 " / ".join(f"{stages[k]:.1f}" for k in ("inference_ms", "routing_ms", "total_ms"))
                 if all(k in stages for k in ("inference_ms", "routing_ms", "total_ms"))
@@ -221,7 +222,7 @@ def stage_table(
     return lines + [""]
 
 
-def curve_table(curve: dict) -> list[str]:
+def curve_table(curve: dict[str, Any]) -> list[str]:
     if not curve or not curve.get("points"):
         return []
     lines = [f"## Quality versus time on {curve['set']} (first {curve['instances']} instances)", ""]
@@ -252,12 +253,12 @@ def curve_table(curve: dict) -> list[str]:
 def markdown_report(
     *,
     command: str,
-    machine: dict,
+    machine: dict[str, Any],
     sets: list[BenchSet],
     methods: list[Method],
     skipped: list[tuple[str, str]],
     cells: list[CellSummary],
-    curve: dict | None,
+    curve: dict[str, Any] | None,
     plots: list[str],
 ) -> str:
     by_key = {(c.set, c.method): c for c in cells}
@@ -296,15 +297,15 @@ def markdown_report(
 def json_report(
     *,
     command: str,
-    machine: dict,
-    config: dict,
+    machine: dict[str, Any],
+    config: dict[str, Any],
     sets: list[BenchSet],
     methods: list[Method],
     skipped: list[tuple[str, str]],
     cells: list[CellSummary],
     records: list[InstanceRecord],
-    curve: dict | None,
-) -> dict:
+    curve: dict[str, Any] | None,
+) -> dict[str, Any]:
     return {
         "schema_version": SCHEMA_VERSION,
         "command": command,
@@ -334,7 +335,7 @@ def json_report(
     }
 
 
-def write_json(path: Path, data: dict, *, compact: bool = False) -> None:
+def write_json(path: Path, data: dict[str, Any], *, compact: bool = False) -> None:
     """Strict JSON (no NaN); ``compact`` for the per-instance file of a full run (~15k rows)."""
     if compact:
         text = json.dumps(data, separators=(",", ":"), allow_nan=False)

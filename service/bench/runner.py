@@ -8,15 +8,14 @@ disagrees with the recomputed one, stops the run with ``BenchmarkFailure``.
 
 from __future__ import annotations
 
-import sys
 from dataclasses import dataclass, field
 
 import numpy as np
-from tqdm import tqdm
 
 from ..core import InvalidSolutionError, Objective, Problem
 from .instances import BenchSet
-from .methods import Method
+from .methods import Method, Run
+from .progress import progress_bar
 
 #: Relative tolerance for a method's reported makespan against the recomputed one.
 _REPORT_TOLERANCE = 1e-6
@@ -64,7 +63,12 @@ class CellSummary:
 
 
 def score(
-    problem: Problem, method: Method, bench_set: BenchSet, index: int, keep_routes: bool, run
+    problem: Problem,
+    method: Method,
+    bench_set: BenchSet,
+    index: int,
+    keep_routes: bool,
+    run: Run,
 ) -> InstanceRecord:
     """Validate ``run`` and turn it into a record; raises ``BenchmarkFailure`` if invalid."""
     record = InstanceRecord(
@@ -107,14 +111,7 @@ def run_benchmark(
     """Every method on every set (OR-Tools on its first instances only), validated."""
     total = sum(method.instances(s) for s in sets for method in methods)
     records: list[InstanceRecord] = []
-    with tqdm(
-        total=total,
-        unit="solve",
-        disable=not progress,
-        file=sys.stderr,
-        dynamic_ncols=True,
-        mininterval=1.0,
-    ) as bar:
+    with progress_bar(total, "solve", enabled=progress) as bar:
         for bench_set in sets:
             problems = bench_set.problems()
             keep_routes = bench_set.group == "mtsplib"
@@ -138,7 +135,7 @@ def summarize(
     """One cell per (set, method) with the gap to the best answer found on each instance."""
     best: dict[tuple[str, int], float] = {}
     for r in records:
-        if r.solved:
+        if r.solved and r.max_length is not None:
             key = (r.set, r.instance)
             best[key] = min(best.get(key, np.inf), r.max_length)
     cells = []
@@ -147,10 +144,10 @@ def summarize(
             rows = [r for r in records if r.set == bench_set.name and r.method == method.key]
             if not rows:
                 continue
-            solved = [r for r in rows if r.solved]
+            solved = [r for r in rows if r.solved and r.max_length is not None]
             mean_max = float(np.mean([r.max_length for r in solved])) if solved else None
             gap = None
-            if solved:
+            if mean_max is not None:
                 reference = float(np.mean([best[(r.set, r.instance)] for r in solved]))
                 gap = mean_max / reference - 1.0 if reference > 0 else 0.0
             limit = method.time_limit_ms(bench_set)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import sys
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -21,7 +22,7 @@ from .methods import (
     parse_methods,
 )
 from .report import format_seconds, json_report, markdown_report, write_json
-from .runner import InstanceRecord, run_benchmark, summarize
+from .runner import CellSummary, InstanceRecord, run_benchmark, summarize
 
 DEFAULT_CURVE_SET = "uniform-100x10"
 DEFAULT_CURVE_BUDGETS_MS = (0, 100, 300, 1000, 3000)
@@ -47,7 +48,7 @@ class SuiteConfig:
     command: str = "gnpn bench"
 
 
-def quick_config(**overrides) -> SuiteConfig:
+def quick_config(**overrides: Any) -> SuiteConfig:
     """A small subset that runs in well under two minutes: 5 instances of (50, 5) and (100, 10),
     eil51, 100 ms budgets, a 3-instance curve."""
     methods = ",".join(k for k in DEFAULT_METHODS if k != "gnpn-refine100")  # T is 100 ms here
@@ -75,7 +76,9 @@ def estimated_seconds(sets: list[BenchSet], methods: list[Method]) -> float:
     )
 
 
-def run_curve(config: SuiteConfig, context: MethodContext) -> tuple[dict, list[InstanceRecord]]:
+def run_curve(
+    config: SuiteConfig, context: MethodContext
+) -> tuple[dict[str, Any], list[InstanceRecord]]:
     """Refine at each budget next to OR-Tools at the same budgets, on one set."""
     bench_set = with_count(select_sets(config.curve_set)[0], config.curve_instances)
     try:
@@ -128,7 +131,12 @@ def run_curve(config: SuiteConfig, context: MethodContext) -> tuple[dict, list[I
     return curve, records
 
 
-def _route_panels(sets, methods, records, cells_by_key) -> list[list[dict]]:
+def _route_panels(
+    sets: list[BenchSet],
+    methods: list[Method],
+    records: list[InstanceRecord],
+    cells_by_key: dict[tuple[str, str], CellSummary],
+) -> list[list[dict[str, Any]]]:
     panels = []
     for bench_set in (s for s in sets if s.group == "mtsplib"):
         problem = bench_set.problems()[0]
@@ -165,7 +173,7 @@ def _route_panels(sets, methods, records, cells_by_key) -> list[list[dict]]:
     return panels
 
 
-def run_suite(config: SuiteConfig) -> dict:
+def run_suite(config: SuiteConfig) -> dict[str, Any]:
     """Run everything the config asks for and write the report files; returns the JSON data."""
     sets = select_sets(config.sets, config.instances)
     if config.time_limit_ms is not None:  # the set carries its budget T into every label

@@ -9,7 +9,7 @@ import pytest
 from service.api import create_app
 from service.api.cli import spec_json
 
-from .helpers import REPO
+from .helpers import REPO, TestClient
 
 SPEC_PATH = REPO / "openapi" / "openapi.json"
 
@@ -25,10 +25,31 @@ def test_committed_spec_matches_the_app(spec):
     assert SPEC_PATH.read_text() == spec_json(), "run `make openapi` (formatting differs)"
 
 
-def test_the_spec_does_not_depend_on_the_deployment(make_settings):
-    """Limits and the API key are settings, not schema: every deployment serves one spec."""
-    other = create_app(make_settings(max_tasks=3, api_key="k", max_time_limit_ms=1))
-    assert other.openapi() == create_app().openapi()
+def _caps(spec: dict) -> dict:
+    schemas = spec["components"]["schemas"]
+    request, options = schemas["AllocateRequest"], schemas["AllocateOptions"]
+    return {
+        "tasks": request["properties"]["tasks"].get("maxItems"),
+        "robots": request["properties"]["robots"].get("maxItems"),
+        "time_limit_ms": options["properties"]["time_limit_ms"]["maximum"],
+        "samples": options["properties"]["samples"]["maximum"],
+    }
+
+
+def test_the_served_spec_carries_the_deployments_caps(make_settings, spec):
+    """/openapi.json states the configured caps; the committed spec states the defaults, and
+    the API key setting does not change the spec."""
+    settings = make_settings(
+        max_tasks=3, max_robots=2, max_time_limit_ms=1, max_samples=4, api_key="k"
+    )
+    with TestClient(create_app(settings)) as client:
+        served = client.get("/openapi.json").json()
+    assert _caps(served) == {"tasks": 3, "robots": 2, "time_limit_ms": 1, "samples": 4}
+    assert _caps(spec) == {"tasks": 5000, "robots": 500, "time_limit_ms": 30000, "samples": 16}
+    unkeyed = create_app(
+        make_settings(max_tasks=3, max_robots=2, max_time_limit_ms=1, max_samples=4)
+    )
+    assert unkeyed.openapi() == served
 
 
 EXPECTED_STATUSES = {
@@ -66,7 +87,7 @@ def test_errors_are_declared_as_problem_json(spec):
 
 
 def test_contract_field_names_are_in_the_spec(spec):
-    """The field names clients code against (ARCHITECTURE.md) are all there."""
+    """The field names clients code against (docs/ARCHITECTURE.md) are all there."""
     schemas = spec["components"]["schemas"]
     props = {name: set(schema.get("properties", {})) for name, schema in schemas.items()}
     assert {"robots", "tasks", "objective", "options"} <= props["AllocateRequest"]

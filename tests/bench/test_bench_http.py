@@ -1,88 +1,66 @@
-"""Tests of the HTTP driver against a small stand-in service that speaks the API contract."""
+"""Tests of the HTTP driver's latency table against a stand-in service (tests/bench/conftest.py)."""
 
 import json
-import threading
-from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
 import pytest
 
-from service.bench.http_driver import http_benchmark, request_body, run_http
+from service.api.schemas import AllocateRequest
+from service.bench.http_driver import (
+    drive,
+    http_benchmark,
+    latency_calls,
+    percentiles,
+    request_body,
+    run_http,
+)
 from service.bench.runner import BenchmarkFailure
-from service.core import Problem, instance_set
-from service.factory import build_solver
-
-
-def serve(answer):
-    """A loopback server whose POST /allocate returns ``answer(request_json)``."""
-
-    class Handler(BaseHTTPRequestHandler):
-        protocol_version = "HTTP/1.1"  # keep-alive, like a real client-server pair
-
-        def do_POST(self):  # noqa: N802 (the http.server naming)
-            body = json.loads(self.rfile.read(int(self.headers["Content-Length"])))
-            data = json.dumps(answer(body)).encode()
-            self.send_response(200 if self.path == "/allocate" else 404)
-            self.send_header("Content-Type", "application/json")
-            self.send_header("Content-Length", str(len(data)))
-            self.end_headers()
-            self.wfile.write(data)
-
-        def log_message(self, *args):
-            pass
-
-    server = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
-    threading.Thread(target=server.serve_forever, daemon=True).start()
-    return server, f"http://127.0.0.1:{server.server_address[1]}"
-
-
-def sweep_service(body, drop_a_task=False):
-    """The contract's answer, computed with the sweep allocator and LKH."""
-    problem = Problem([r["depot"] for r in body["robots"]], [t["location"] for t in body["tasks"]])
-    result = build_solver("baseline", refine=False).solve(problem)
-    routes = [
-        {
-            "robot_id": robot["id"],
-            "task_ids": [body["tasks"][t]["id"] for t in route],
-            "length": float(length),
-        }
-        for robot, route, length in zip(
-            body["robots"], result.solution.routes, result.lengths, strict=True
-        )
-    ]
-    if drop_a_task:
-        routes[0]["task_ids"] = routes[0]["task_ids"][1:]
-    return {
-        "routes": routes,
-        "summary": {"makespan": result.makespan, "total_length": result.total_length},
-        "computing_times": dict(result.timings_ms),
-    }
+from service.core import instance_set
 
 
 def test_request_body_follows_the_contract():
-    """robots [{id, depot}], tasks [{id, location}], objective and options."""
-    body = request_body(instance_set(3, 2, 1, seed=1)[0], time_limit_ms=250)
+    """robots [{id, depot}], tasks [{id, location}], objective and options, as the API parses it."""
+    problem = instance_set(3, 2, 1, seed=1)[0]
+    raw = request_body(problem, time_limit_ms=250)
+    body = json.loads(raw)
     assert [r["id"] for r in body["robots"]] == ["r0", "r1"]
-    assert len(body["robots"][0]["depot"]) == 2 and len(body["tasks"]) == 3
+    assert [t["id"] for t in body["tasks"]] == ["t0", "t1", "t2"]
+    assert body["tasks"][2]["location"] == problem.tasks[2].tolist()
     assert body["options"] == {"time_limit_ms": 250, "seed": 0}
     assert body["objective"] == {"makespan_weight": 0.9}
+    parsed = AllocateRequest.model_validate_json(raw)
+    assert parsed.options.time_limit_ms == 250 and parsed.options.samples == 0
 
 
-def test_driver_measures_latency_per_size_and_concurrency():
+def test_percentiles_are_numpy_linear_with_max_and_mean():
+    """The one percentile function: p50/p90/p99 interpolate linearly; no values give {}."""
+    assert percentiles([4.0, 1.0, 3.0, 2.0]) == pytest.approx(
+        {"p50": 2.5, "p90": 3.7, "p99": 3.97, "max": 4.0, "mean": 2.5}
+    )
+    assert percentiles([]) == {}
+
+
+def test_driver_sends_the_api_key_as_a_bearer_token(stand_in):
+    """--api-key reaches the service as Authorization: Bearer KEY on every request."""
+    service = stand_in()
+    calls = latency_calls(instance_set(5, 2, 3, seed=2), 0)
+    result = drive(service.url, calls, concurrency=2, api_key="s3cret")
+    assert len(result.outcomes) == 3 and not result.errors
+    assert [h["authorization"] for h in service.headers] == ["Bearer s3cret"] * 3
+
+
+def test_driver_measures_latency_per_size_and_concurrency(stand_in):
     """Each (mode, size, concurrency) gets its requests, percentiles and throughput."""
-    server, url = serve(sweep_service)
-    try:
-        results = http_benchmark(
-            url,
-            sizes=((20, 3), (40, 4)),
-            requests=6,
-            refine_ms=50,
-            refine_requests=3,
-            concurrencies=(1, 3),
-            warmup=1,
-            progress=False,
-        )
-    finally:
-        server.shutdown()
+    service = stand_in()
+    results = http_benchmark(
+        service.url,
+        sizes=((20, 3), (40, 4)),
+        requests=6,
+        refine_ms=50,
+        refine_requests=3,
+        concurrencies=(1, 3),
+        warmup=1,
+        progress=False,
+    )
     keys = [(r.mode, r.num_tasks, r.concurrency) for r in results]
     assert keys == [
         ("fast path", 20, 1),
@@ -101,43 +79,56 @@ def test_driver_measures_latency_per_size_and_concurrency():
         assert r.server_total_ms_p50 is not None
 
 
-def test_an_invalid_answer_fails_the_http_benchmark():
+def test_an_invalid_answer_fails_the_http_benchmark(stand_in):
     """A service that loses a task is caught, not timed."""
-    server, url = serve(lambda body: sweep_service(body, drop_a_task=True))
-    try:
-        with pytest.raises(BenchmarkFailure, match="exactly once"):
-            http_benchmark(
-                url,
-                sizes=((10, 2),),
-                requests=2,
-                refine_ms=0,
-                concurrencies=(1,),
-                warmup=0,
-                progress=False,
-            )
-    finally:
-        server.shutdown()
-
-
-def test_http_report_states_the_targets(tmp_path):
-    """http.md shows each fast-path target with the measured p50 and a verdict."""
-    server, url = serve(sweep_service)
-    try:
-        data = run_http(
-            url,
-            out_dir=tmp_path,
-            model_path=tmp_path / "none",
-            command="test",
+    service = stand_in(drop_a_task=True)
+    with pytest.raises(BenchmarkFailure, match="exactly once"):
+        http_benchmark(
+            service.url,
+            sizes=((10, 2),),
+            requests=2,
+            refine_ms=0,
+            concurrencies=(1,),
+            warmup=0,
             progress=False,
-            sizes=((50, 5),),
-            requests=4,
+        )
+    assert len(service.headers) == 1  # stopped at the first invalid answer
+
+
+def test_a_non_200_fails_the_http_benchmark_with_the_status(stand_in):
+    """The latency table refuses to time errors: a 404 stops it with the status and body."""
+    service = stand_in()
+    with pytest.raises(BenchmarkFailure, match="HTTP 404"):
+        http_benchmark(
+            service.url + "/nowhere",
+            sizes=((10, 2),),
+            requests=2,
             refine_ms=0,
             concurrencies=(1,),
             warmup=1,
+            progress=False,
         )
-    finally:
-        server.shutdown()
+
+
+def test_http_report_states_the_targets(tmp_path, stand_in):
+    """http.md shows each fast-path target with the measured p50 and a verdict."""
+    service = stand_in()
+    data = run_http(
+        service.url,
+        out_dir=tmp_path,
+        model_path=tmp_path / "none",
+        command="test",
+        progress=False,
+        sizes=((50, 5),),
+        requests=4,
+        refine_ms=0,
+        concurrencies=(1,),
+        warmup=1,
+        api_key="not-recorded",
+    )
     text = (tmp_path / "http.md").read_text()
     assert "| 50, 5 | ≤ 10 ms |" in text and "| 1000, 10 | ≤ 500 ms | not measured |" in text
     assert data["policy_forward"] == [] and "no checkpoint" in data["policy_forward_skipped"]
-    assert json.loads((tmp_path / "http.json").read_text())["load"][0]["requests"] == 4
+    recorded = json.loads((tmp_path / "http.json").read_text())
+    assert recorded["load"][0]["requests"] == 4 and recorded["load"][0]["num_tasks"] == 50
+    assert recorded["options"]["sizes"] == [[50, 5]] and "api_key" not in recorded["options"]
