@@ -1,31 +1,67 @@
 # gnPN allocation service: CPU-only image serving POST /allocate on port 8000.
-#   docker build -t gnpn .
-#   docker run --rm -p 8000:8000 gnpn
-FROM python:3.11-slim
+#   docker build -t gnpn .                       # anywhere with internet: python:3.11-slim + PyPI
+#   docker run --rm -p 127.0.0.1:8000:8000 gnpn
+# Offline (what `make docker-image` does without a registry, see deploy/docker/build-image.sh):
+#   --build-arg BASE_IMAGE=gnpn-base:bookworm    a local Debian bookworm image with python3-venv
+#   --build-arg WHEELHOUSE=deploy/docker/wheelhouse   wheels in the build context; no index used
+ARG BASE_IMAGE=python:3.11-slim
 
-ENV PYTHONDONTWRITEBYTECODE=1 \
-    PYTHONUNBUFFERED=1 \
-    PIP_NO_CACHE_DIR=1 \
+# ---- build stage: a virtual environment with CPU torch and the project (not editable) -------
+FROM ${BASE_IMAGE} AS build
+ARG WHEELHOUSE=
+ENV PIP_NO_CACHE_DIR=1 \
     PIP_DISABLE_PIP_VERSION_CHECK=1 \
+    PYTHONDONTWRITEBYTECODE=1
+# python3 -m venv works on both bases: python:3.11-slim and Debian's python3 + python3-venv.
+RUN python3 -m venv /opt/venv
+ENV PATH=/opt/venv/bin:$PATH
+# Offline: the wheelhouse's wheels go to /wheels. Online there is none (.dockerignore keeps it
+# out) and COPY, which needs a source, puts only pyproject.toml there, which pip ignores.
+COPY ${WHEELHOUSE:-pyproject.toml} /wheels/
+# torch first, from the CPU index: the pin in pyproject.toml (torch==2.13.0) is then already
+# satisfied by 2.13.0+cpu, and pip does not pull the much larger CUDA build from PyPI.
+RUN if [ -n "$WHEELHOUSE" ]; then \
+        pip install --no-index --find-links /wheels torch==2.13.0; \
+    else \
+        pip install --index-url https://download.pytorch.org/whl/cpu torch==2.13.0; \
+    fi \
+    # What serving never uses (about 200 MB): torch's C++ test binaries and the headers and
+    # tools for building C++ extensions.
+    && torch=$(python -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')/torch \
+    && rm -rf "$torch/test" "$torch/include" "$torch"/bin/*Test "$torch"/bin/test_* \
+        "$torch"/bin/protoc*
+# The project itself, not editable (the Makefile's dev install is `pip install -e '.[dev]'`),
+# without the dev extras; then pip and setuptools go: the runtime image installs nothing.
+COPY pyproject.toml README.md /src/
+COPY service/ /src/service/
+RUN if [ -n "$WHEELHOUSE" ]; then \
+        pip install --no-index --find-links /wheels /src; \
+    else \
+        pip install /src; \
+    fi \
+    && pip uninstall --yes pip setuptools wheel
+
+# ---- runtime stage: the base, the venv, the checkpoint; no wheels, caches or build tools ----
+FROM ${BASE_IMAGE}
+
+ENV PATH=/opt/venv/bin:$PATH \
+    PYTHONDONTWRITEBYTECODE=1 \
+    PYTHONUNBUFFERED=1 \
+    # The shipped checkpoint, independent of where the package is installed.
+    GNPN_MODEL_PATH=/app/model_store/gnpn \
     # One intra-op thread per process; scale with replicas or --workers (README, "Scaling out").
     GNPN_TORCH_THREADS=1
 
+RUN groupadd --gid 10001 gnpn \
+    && useradd --uid 10001 --gid 10001 --no-create-home --home-dir /tmp \
+        --shell /usr/sbin/nologin gnpn
+
+COPY --from=build /opt/venv /opt/venv
+COPY model_store/ /app/model_store/
 WORKDIR /app
 
-# torch first, from the CPU index: the pin in pyproject.toml (torch==2.13.0) is then already
-# satisfied by 2.13.0+cpu, and pip does not pull the much larger CUDA build from PyPI.
-RUN pip install --index-url https://download.pytorch.org/whl/cpu torch==2.13.0
-
-# The same install as the Makefile's tested path (`pip install -e .`), without the dev extras.
-COPY pyproject.toml README.md ./
-COPY service/ service/
-RUN pip install -e .
-
-# The shipped checkpoint (service.factory.DEFAULT_MODEL_PATH = /app/model_store/gnpn).
-COPY model_store/ model_store/
-
-RUN useradd --system --uid 10001 --no-create-home --shell /usr/sbin/nologin gnpn
-USER gnpn
+# Numeric, so that Kubernetes' runAsNonRoot can verify it without reading /etc/passwd.
+USER 10001:10001
 
 EXPOSE 8000
 HEALTHCHECK --interval=30s --timeout=5s --start-period=30s --retries=3 \
