@@ -30,6 +30,15 @@ def _check_response(request, response):
     assert sorted(visited) == sorted(locations)
     lengths = []
     for route in response["routes"]:
+        if "matrices" in request:  # lengths along the matrix, in the direction driven
+            index = {t["id"]: t["location_index"] for t in request["tasks"]}
+            depot_index = {r["id"]: r["depot_index"] for r in request["robots"]}[route["robot_id"]]
+            stops = [index[t] for t in route["task_ids"]]
+            nodes = [depot_index, *stops, depot_index] if stops else []
+            matrix = request["matrices"]["distances"]
+            lengths.append(sum(matrix[a][b] for a, b in zip(nodes[:-1], nodes[1:])))
+            assert route["length"] == pytest.approx(lengths[-1], rel=1e-12)
+            continue
         depot = robots[route["robot_id"]]
         path = np.array([depot, *[locations[t] for t in route["task_ids"]], depot], dtype=float)
         lengths.append(np.hypot(*np.diff(path, axis=0).T).sum())
@@ -44,10 +53,16 @@ def _check_response(request, response):
     return lengths
 
 
-def test_three_bundled_examples_exist():
-    """A single-depot, a multi-depot and a mixed-fleet example, each of 12-30 tasks."""
+def test_bundled_examples_exist():
+    """A single-depot, a multi-depot, a mixed-fleet and a one-way warehouse (matrix) example,
+    each of 12-30 tasks."""
     names = [path.name for path in EXAMPLES]
-    assert names == ["mixed_fleet.json", "multi_depot.json", "single_depot.json"]
+    assert names == [
+        "mixed_fleet.json",
+        "multi_depot.json",
+        "single_depot.json",
+        "warehouse_one_way.json",
+    ]
     for path in EXAMPLES:
         request = json.loads(path.read_text())
         assert 12 <= len(request["tasks"]) <= 30
@@ -55,7 +70,7 @@ def test_three_bundled_examples_exist():
         kind = path.stem
         if kind == "single_depot":
             assert len(depots) == 1
-        elif kind == "multi_depot":
+        elif kind in ("multi_depot", "warehouse_one_way"):
             assert len(depots) == len(request["robots"])
         else:
             assert 1 < len(depots) < len(request["robots"])

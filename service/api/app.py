@@ -11,11 +11,13 @@ from fastapi import FastAPI
 from fastapi.openapi.utils import get_openapi
 
 from .errors import PROBLEM_MEDIA_TYPE, install_error_handlers
+from .mapping import spec_with_limits
 from .metrics import ApiMetrics
 from .middleware import BodySizeLimitMiddleware, RequestContextMiddleware
-from .routes import router
+from .routes import contract_router, router
 from .settings import ApiSettings, load_settings
 from .solve_service import SolverLoader, SolveService, load_default_solver
+from .ui_routes import router as ui_router
 
 TITLE = "gnPN allocation service"
 DESCRIPTION = (
@@ -77,6 +79,7 @@ def create_app(
     app.state.metrics = metrics
     app.state.solve_service = solve_service
     app.include_router(router)
+    app.include_router(ui_router)  # the route viewer page at /, left out of the spec
     install_error_handlers(app)
     # Added innermost first: RequestContext wraps BodySizeLimit, so a 413 is logged and counted.
     app.add_middleware(BodySizeLimitMiddleware, max_bytes=settings.max_body_bytes)
@@ -89,9 +92,11 @@ def create_app(
                     title=app.title,
                     version=app.version,
                     description=app.description,
-                    routes=app.routes,
-                )
+                    routes=[*contract_router.routes, *app.routes],
+                ),
             )
+            # The served spec states this deployment's caps (the committed one, the defaults).
+            spec_with_limits(app.openapi_schema, solve_service.limits)
         return app.openapi_schema
 
     app.openapi = openapi  # type: ignore[method-assign]

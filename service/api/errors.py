@@ -13,7 +13,7 @@ import email.message
 import http
 import json
 import logging
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 from fastapi import FastAPI, Request
@@ -31,6 +31,9 @@ from ..core.errors import (
 )
 
 PROBLEM_MEDIA_TYPE = "application/problem+json"
+
+#: A 422 lists at most this many field errors; ``errors_truncated`` counts the rest.
+MAX_LISTED_ERRORS = 100
 
 logger = logging.getLogger("gnpn.api")
 
@@ -63,6 +66,7 @@ class ApiError(Exception):
         detail: str,
         *,
         errors: Sequence[dict[str, str]] | None = None,
+        errors_truncated: int | None = None,
         limit: int | None = None,
         headers: dict[str, str] | None = None,
     ) -> None:
@@ -71,6 +75,7 @@ class ApiError(Exception):
         self.code = code
         self.detail = detail
         self.errors = list(errors) if errors is not None else None
+        self.errors_truncated = errors_truncated
         self.limit = limit
         self.headers = headers or {}
 
@@ -79,12 +84,54 @@ def field_error(pointer: str, detail: str, code: str) -> dict[str, str]:
     return {"pointer": pointer, "detail": detail, "code": code}
 
 
-def invalid_input(errors: Sequence[dict[str, str]]) -> ApiError:
-    """422 listing every offending field; the detail names the first one."""
+def invalid_input(errors: Sequence[dict[str, str]], total: int | None = None) -> ApiError:
+    """422 listing the offending fields (at most ``MAX_LISTED_ERRORS``, the rest counted in
+    ``errors_truncated``); the detail names the first one. ``total``: how many there were, when
+    ``errors`` holds only the first of them."""
+    total = len(errors) if total is None else total
     first = errors[0]
-    more = f" (and {len(errors) - 1} more)" if len(errors) > 1 else ""
+    more = f" (and {total - 1} more)" if total > 1 else ""
     where = first["pointer"] or "the request body"
-    return ApiError(422, "invalid_input", f"{where}: {first['detail']}{more}", errors=errors)
+    listed = list(errors[:MAX_LISTED_ERRORS])
+    return ApiError(
+        422,
+        "invalid_input",
+        f"{where}: {first['detail']}{more}",
+        errors=listed,
+        errors_truncated=total - len(listed) if total > len(listed) else None,
+    )
+
+
+def unsupported_media_type(content_type: str | None) -> ApiError:
+    return ApiError(
+        415,
+        "unsupported_media_type",
+        f"the body must be application/json, got {content_type!r}",
+    )
+
+
+def malformed_json(reason: str, position: object) -> ApiError:
+    return ApiError(
+        400, "malformed_json", f"the body is not valid JSON: {reason} at byte {position}"
+    )
+
+
+def unparseable_body(exc: BaseException) -> ApiError:
+    """A body the JSON parser failed on in another way (nesting too deep, not UTF-8, ...)."""
+    return ApiError(400, "malformed_body", f"the body could not be parsed ({type(exc).__name__})")
+
+
+def field_errors(failures: Sequence[Mapping[str, Any]], total: int | None = None) -> ApiError:
+    """422 from pydantic's error dicts (locations without the leading "body")."""
+    errors = []
+    for failure in failures[:MAX_LISTED_ERRORS]:
+        location = list(failure.get("loc", ()))
+        pointer = json_pointer(location)
+        detail = str(failure.get("msg", "invalid value"))
+        if failure.get("type") == "missing" and not location:
+            detail = "a JSON request body is required"
+        errors.append(field_error(pointer, detail, str(failure.get("type", "invalid"))))
+    return invalid_input(errors, total=len(failures) if total is None else total)
 
 
 def json_pointer(parts: Iterable[str | int]) -> str:
@@ -99,6 +146,7 @@ def problem_response(
     *,
     request_id: str | None = None,
     errors: Sequence[dict[str, str]] | None = None,
+    errors_truncated: int | None = None,
     limit: int | None = None,
     headers: dict[str, str] | None = None,
 ) -> Response:
@@ -113,6 +161,8 @@ def problem_response(
         body["request_id"] = request_id
     if errors is not None:
         body["errors"] = list(errors)
+    if errors_truncated:
+        body["errors_truncated"] = errors_truncated
     if limit is not None:
         body["limit"] = limit
     # ensure_ascii: a detail can quote client text; escaped, it is always valid UTF-8.
@@ -139,12 +189,13 @@ def _respond(request: Request, error: ApiError) -> Response:
         error.detail,
         request_id=_request_id(request),
         errors=error.errors,
+        errors_truncated=error.errors_truncated,
         limit=error.limit,
         headers=error.headers,
     )
 
 
-def _is_json_media_type(content_type: str | None) -> bool:
+def is_json_media_type(content_type: str | None) -> bool:
     if not content_type:
         return False
     message = email.message.Message()
@@ -161,30 +212,20 @@ def from_validation_error(request: Request, exc: RequestValidationError) -> ApiE
     # FastAPI leaves a body that is not declared as JSON unparsed and then fails to validate
     # the raw bytes: that is a wrong content type, not a wrong field.
     raw_body = any(len(f["loc"]) == 1 and f.get("type") != "missing" for f in body_failures)
-    if raw_body and not _is_json_media_type(request.headers.get("content-type")):
-        return ApiError(
-            415,
-            "unsupported_media_type",
-            f"the body must be application/json, got {request.headers.get('content-type')!r}",
-        )
+    if raw_body and not is_json_media_type(request.headers.get("content-type")):
+        return unsupported_media_type(request.headers.get("content-type"))
     for failure in failures:
         if failure.get("type") == "json_invalid":
             position = failure["loc"][1] if len(failure["loc"]) > 1 else "?"
             reason = (failure.get("ctx") or {}).get("error", "invalid JSON")
-            return ApiError(
-                400, "malformed_json", f"the body is not valid JSON: {reason} at byte {position}"
-            )
-    errors = []
-    for failure in failures:
-        location = list(failure.get("loc", ()))
-        if location[:1] == ["body"]:
-            location = location[1:]
-        pointer = json_pointer(location)
-        detail = str(failure.get("msg", "invalid value"))
-        if failure.get("type") == "missing" and not location:
-            detail = "a JSON request body is required"
-        errors.append(field_error(pointer, detail, str(failure.get("type", "invalid"))))
-    return invalid_input(errors)
+            return malformed_json(reason, position)
+    unprefixed = [
+        {**failure, "loc": tuple(failure.get("loc", ()))[1:]}
+        if tuple(failure.get("loc", ()))[:1] == ("body",)
+        else failure
+        for failure in failures
+    ]
+    return field_errors(unprefixed)
 
 
 def from_core_error(exc: GnpnError) -> ApiError:
@@ -198,13 +239,17 @@ def from_core_error(exc: GnpnError) -> ApiError:
 
 
 def install_error_handlers(app: FastAPI) -> None:
-    async def on_api_error(request: Request, exc: ApiError) -> Response:
+    # Starlette types every handler as taking an Exception; each is registered for one class.
+    async def on_api_error(request: Request, exc: Exception) -> Response:
+        assert isinstance(exc, ApiError)
         return _respond(request, exc)
 
-    async def on_validation_error(request: Request, exc: RequestValidationError) -> Response:
+    async def on_validation_error(request: Request, exc: Exception) -> Response:
+        assert isinstance(exc, RequestValidationError)
         return _respond(request, from_validation_error(request, exc))
 
-    async def on_core_error(request: Request, exc: GnpnError) -> Response:
+    async def on_core_error(request: Request, exc: Exception) -> Response:
+        assert isinstance(exc, GnpnError)
         error = from_core_error(exc)
         if error.status >= 500:
             logger.error(
@@ -215,14 +260,16 @@ def install_error_handlers(app: FastAPI) -> None:
             )
         return _respond(request, error)
 
-    async def on_http_error(request: Request, exc: StarletteHTTPException) -> Response:
+    async def on_http_error(request: Request, exc: Exception) -> Response:
+        assert isinstance(exc, StarletteHTTPException)
         code = _CODE_OF_HTTP_STATUS.get(exc.status_code, "http_error")
         phrase = http.HTTPStatus(exc.status_code).phrase
         detail = exc.detail if isinstance(exc.detail, str) else phrase
         if exc.status_code == 400 and exc.__cause__ is not None:
             # FastAPI's "error parsing the body": e.g. JSON nested deeper than the parser allows.
             detail = f"the body could not be parsed ({type(exc.__cause__).__name__})"
-        return _respond(request, ApiError(exc.status_code, code, detail, headers=exc.headers))
+        headers = dict(exc.headers) if exc.headers else None
+        return _respond(request, ApiError(exc.status_code, code, detail, headers=headers))
 
     app.add_exception_handler(ApiError, on_api_error)
     app.add_exception_handler(RequestValidationError, on_validation_error)

@@ -6,12 +6,25 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
 
 from ..core.errors import InvalidProblemError
 from ..core.problem import Problem
+from ..core.solution import Solution
+from ..core.travel import TravelCosts
 from ..solver import SolveOptions, SolveResult
 from .errors import ApiError, field_error, invalid_input
+from .matrices import (
+    check_location_limit,
+    check_no_indices,
+    to_matrix_problem,
+    validate_matrix_request,
+)
 from .schemas import (
+    ABSOLUTE_MAX_SAMPLES,
+    ABSOLUTE_MAX_TIME_LIMIT_MS,
     AllocateRequest,
     AllocateResponse,
     ComputingTimes,
@@ -27,6 +40,27 @@ class Limits:
     max_robots: int
     max_time_limit_ms: int
     max_samples: int
+    max_locations: int = 2000
+
+
+def spec_with_limits(spec: dict[str, Any], limits: Limits) -> dict[str, Any]:
+    """The deployment's caps in the spec (in place): ``tasks`` and ``robots`` get ``maxItems``,
+    ``time_limit_ms`` and ``samples`` their ``maximum``, so a client generated from a server's
+    /openapi.json never sends what that server refuses."""
+    schemas = spec.get("components", {}).get("schemas", {})
+    request = schemas.get("AllocateRequest", {}).get("properties", {})
+    if "tasks" in request:
+        request["tasks"]["maxItems"] = limits.max_tasks
+    if "robots" in request:
+        request["robots"]["maxItems"] = limits.max_robots
+    options = schemas.get("AllocateOptions", {}).get("properties", {})
+    if "time_limit_ms" in options:
+        options["time_limit_ms"]["maximum"] = min(
+            limits.max_time_limit_ms, ABSOLUTE_MAX_TIME_LIMIT_MS
+        )
+    if "samples" in options:
+        options["samples"]["maximum"] = min(limits.max_samples, ABSOLUTE_MAX_SAMPLES)
+    return spec
 
 
 def check_limits(request: AllocateRequest, limits: Limits) -> None:
@@ -45,6 +79,8 @@ def check_limits(request: AllocateRequest, limits: Limits) -> None:
             f"{len(request.robots)} robots exceed this server's limit of {limits.max_robots}",
             limit=limits.max_robots,
         )
+    if request.matrices is not None:
+        check_location_limit(request.matrices, limits.max_locations)
     errors = []
     options = request.options
     if options.time_limit_ms > limits.max_time_limit_ms:
@@ -100,8 +136,12 @@ def _request_pointer(core_field: str) -> str:
 def to_problem(request: AllocateRequest) -> Problem:
     errors = _duplicates("robots", [r.id for r in request.robots])
     errors += _duplicates("tasks", [t.id for t in request.tasks])
+    if request.matrices is None:
+        errors += check_no_indices(request)
     if errors:
         raise invalid_input(errors)
+    if request.matrices is not None:
+        return to_matrix_problem(request, validate_matrix_request(request))
     try:
         return Problem(
             [robot.depot for robot in request.robots], [task.location for task in request.tasks]
@@ -126,11 +166,17 @@ def to_response(
     request: AllocateRequest, result: SolveResult, model: ModelInfo, queue_ms: float
 ) -> AllocateResponse:
     task_ids = [task.id for task in request.tasks]
+    durations = result.lengths  # the objective's metric: durations when the request has them
+    lengths = durations
+    matrices = request.matrices
+    if matrices is not None and matrices.distances is not None and matrices.durations is not None:
+        lengths = distance_lengths(result.solution, np.array(matrices.distances), request)
     routes = [
         Route(
             robot_id=robot.id,
             task_ids=[task_ids[t] for t in result.solution.routes[index]],
-            length=float(result.lengths[index]),
+            length=float(lengths[index]),
+            duration=float(durations[index]),
         )
         for index, robot in enumerate(request.robots)
     ]
@@ -139,8 +185,9 @@ def to_response(
         routes=routes,
         summary=Summary(
             makespan=result.makespan,
-            total_length=result.total_length,
-            mean_length=result.mean_length,
+            total_length=float(lengths.sum()),
+            mean_length=float(lengths.mean()),
+            total_duration=float(durations.sum()),
             objective=float(result.objective),
         ),
         model=model,
@@ -151,4 +198,21 @@ def to_response(
             total_ms=timings.get("total_ms", 0.0),
             queue_ms=queue_ms,
         ),
+    )
+
+
+def distance_lengths(
+    solution: Solution, distances: np.ndarray, request: AllocateRequest
+) -> np.ndarray:
+    """Route lengths on the distances matrix of a request whose objective ran on durations."""
+    locations = [task.location_index for task in request.tasks] + [
+        robot.depot_index for robot in request.robots
+    ]
+    costs = TravelCosts(distances, np.array(locations, dtype=np.int64))
+    n = len(request.tasks)
+    return np.array(
+        [
+            costs.route_length(n + j, np.asarray(route, dtype=np.int64))
+            for j, route in enumerate(solution.routes)
+        ]
     )

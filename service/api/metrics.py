@@ -51,6 +51,11 @@ class ApiMetrics:
         self.errors = Counter(
             "gnpn_errors", "Error responses by stable error code", ["code"], registry=registry
         )
+        self.search_routing_failures = Counter(
+            "gnpn_search_routing_failures",
+            "Tour-solver failures inside the search; the request still got its best valid answer",
+            registry=registry,
+        )
         self.stage_seconds = Histogram(
             "gnpn_solve_stage_seconds",
             "Solve time per stage (inference, routing, search, total) and time queued",
@@ -105,11 +110,12 @@ class ApiMetrics:
     def close(self) -> None:
         if multiprocess_mode():
             # Drops this worker's live gauges (solves in progress) from the aggregate.
-            mark_process_dead(os.getpid())
+            # prometheus_client's multiprocess helpers carry no annotations.
+            mark_process_dead(os.getpid())  # type: ignore[no-untyped-call]
 
     def render(self) -> tuple[bytes, str]:
         if multiprocess_mode():
             registry = CollectorRegistry()
-            MultiProcessCollector(registry)
+            MultiProcessCollector(registry)  # type: ignore[no-untyped-call]
             return generate_latest(registry), CONTENT_TYPE_LATEST
         return generate_latest(self.registry), CONTENT_TYPE_LATEST

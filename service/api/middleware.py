@@ -9,6 +9,7 @@ import time
 import uuid
 from typing import Any
 
+from starlette.responses import Response
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from .errors import problem_response, unexpected_error_response
@@ -25,7 +26,7 @@ logger = logging.getLogger("gnpn.api")
 def _header(scope: Scope, name: bytes) -> bytes | None:
     for key, value in scope.get("headers", ()):
         if key.lower() == name:
-            return value
+            return bytes(value)
     return None
 
 
@@ -92,7 +93,12 @@ class RequestContextMiddleware:
             self._record(scope, state, outcome, request_bytes["count"], started)
 
     def _record(
-        self, scope: Scope, state: dict[str, Any], outcome: dict, request_bytes: int, started: float
+        self,
+        scope: Scope,
+        state: dict[str, Any],
+        outcome: dict[str, Any],
+        request_bytes: int,
+        started: float,
     ) -> None:
         seconds = time.perf_counter() - started
         route = scope.get("route")
@@ -134,7 +140,7 @@ class BodySizeLimitMiddleware:
         self.app = app
         self.max_bytes = max_bytes
 
-    def _too_large(self, scope: Scope):
+    def _too_large(self, scope: Scope) -> Response:
         state = scope.setdefault("state", {})
         state["error_code"] = "body_too_large"
         return problem_response(

@@ -10,7 +10,9 @@ from fastapi.responses import PlainTextResponse, Response
 
 from .errors import ApiError
 from .mapping import check_limits, to_problem
+from .request_body import read_allocate_request
 from .schemas import (
+    EXAMPLE_REQUEST,
     AllocateRequest,
     AllocateResponse,
     Health,
@@ -52,7 +54,8 @@ def _problems(*statuses: int) -> dict[int | str, dict[str, Any]]:
 
 
 def get_solve_service(request: Request) -> SolveService:
-    return request.app.state.solve_service
+    service: SolveService = request.app.state.solve_service
+    return service
 
 
 SolveServiceDependency = Annotated[SolveService, Depends(get_solve_service)]
@@ -60,30 +63,39 @@ SolveServiceDependency = Annotated[SolveService, Depends(get_solve_service)]
 _ALLOCATE_EXAMPLES = {
     "two robots, one depot": {
         "summary": "the contract's example",
-        "value": AllocateRequest.model_config["json_schema_extra"]["examples"][0],
+        "value": EXAMPLE_REQUEST,
     }
 }
 
 
 router = APIRouter()
+#: Routes that only describe the contract in the spec (never served): see ``allocate``.
+contract_router = APIRouter()
+
+_ALLOCATE_OPERATION: dict[str, Any] = {
+    "operation_id": "allocate",
+    "summary": "Allocate tasks to robots and route each robot",
+    "response_model": AllocateResponse,
+    "responses": _problems(400, 401, 413, 415, 422, 500, 503),
+    "dependencies": [Depends(require_api_key)],
+    "tags": ["allocation"],
+}
 
 
-@router.post(
-    "/allocate",
-    operation_id="allocate",
-    summary="Allocate tasks to robots and route each robot",
-    response_model=AllocateResponse,
-    responses=_problems(400, 401, 413, 415, 422, 500, 503),
-    dependencies=[Depends(require_api_key)],
-    tags=["allocation"],
-)
-async def allocate(
-    request: Request,
+@contract_router.post("/allocate", **_ALLOCATE_OPERATION)
+async def allocate_contract(
     body: Annotated[AllocateRequest, Body(openapi_examples=_ALLOCATE_EXAMPLES)],
-    solve_service: SolveServiceDependency,
 ) -> Response:
     """Every robot gets a route (in request order) that starts and ends at its depot and visits
     its `task_ids` in order; every task is in exactly one route."""
+    raise NotImplementedError("spec only; the served route is allocate")
+
+
+@router.post("/allocate", include_in_schema=False, **_ALLOCATE_OPERATION)
+async def allocate(request: Request, solve_service: SolveServiceDependency) -> Response:
+    """The served /allocate: the body is read raw and parsed by ``request_body`` (off the event
+    loop when large); its declaration for the spec is ``allocate_contract``."""
+    body = await read_allocate_request(request)
     solve_service.require_model()
     check_limits(body, solve_service.limits)
     problem = to_problem(body)

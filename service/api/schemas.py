@@ -20,6 +20,8 @@ ABSOLUTE_MAX_SAMPLES = 1024
 ABSOLUTE_MAX_ITERATIONS = 1_000_000_000
 MAX_SEED = 2**32 - 1
 MAX_ID_LENGTH = 256
+#: No deployment serves matrices over more locations (the served cap is a setting).
+ABSOLUTE_MAX_LOCATIONS = 20_000
 
 
 # pydantic rejects lone surrogates ("\ud800" escapes) itself, so every id can be echoed as UTF-8.
@@ -37,14 +39,50 @@ class _Request(BaseModel):
     model_config = ConfigDict(strict=True, extra="forbid")
 
 
+LocationIndex = Annotated[int, Field(ge=0, le=ABSOLUTE_MAX_LOCATIONS - 1)]
+#: A travel cost: finite and non-negative (checked in numpy, with the offending entry's pointer,
+#: so that millions of entries validate in milliseconds).
+Cost = Annotated[float, Field(json_schema_extra={"minimum": 0})]
+
+
 class Robot(_Request):
     id: ClientId = Field(description="the client's id, echoed back as robot_id")
-    depot: Point = Field(description="where the robot starts and ends its tour")
+    depot: Point | None = Field(
+        default=None,
+        description=(
+            "where the robot starts and ends its tour; required unless the request has "
+            "matrices (then optional: it places the location for the policy)"
+        ),
+    )
+    depot_index: LocationIndex | None = Field(
+        default=None, description="with matrices: the depot's row/column in them (required there)"
+    )
 
 
 class Task(_Request):
     id: ClientId = Field(description="the client's id, echoed back in task_ids")
-    location: Point
+    location: Point | None = Field(
+        default=None, description="[x, y]; required unless the request has matrices (then optional)"
+    )
+    location_index: LocationIndex | None = Field(
+        default=None, description="with matrices: the task's row/column in them (required there)"
+    )
+
+
+class Matrices(_Request):
+    """Travel costs between locations 0..L-1 (row = from, column = to; may be asymmetric,
+    e.g. one-way aisles). Square, finite, non-negative; the diagonal is taken as 0."""
+
+    distances: list[list[Cost]] | None = Field(
+        default=None, description="route lengths come from this matrix"
+    )
+    durations: list[list[Cost]] | None = Field(
+        default=None,
+        description=(
+            "travel times; when given, the objective (makespan) is on durations and route "
+            "durations come from it"
+        ),
+    )
 
 
 class ObjectiveSpec(_Request):
@@ -85,7 +123,8 @@ class AllocateOptions(_Request):
     )
 
 
-_EXAMPLE_REQUEST = {
+#: The contract's example request (also the spec's example body).
+EXAMPLE_REQUEST: dict[str, Any] = {
     "robots": [{"id": "r1", "depot": [0.5, 0.5]}, {"id": "r2", "depot": [0.5, 0.5]}],
     "tasks": [
         {"id": "t1", "location": [0.1, 0.9]},
@@ -99,15 +138,22 @@ _EXAMPLE_REQUEST = {
 
 class AllocateRequest(_Request):
     model_config = ConfigDict(
-        strict=True, extra="forbid", json_schema_extra={"examples": [_EXAMPLE_REQUEST]}
+        strict=True, extra="forbid", json_schema_extra={"examples": [EXAMPLE_REQUEST]}
     )
 
     robots: list[Robot] = Field(
         min_length=1, description="the fleet; robots sharing a depot repeat its coordinates"
     )
     tasks: list[Task] = Field(description="the tasks to allocate; may be empty")
-    objective: ObjectiveSpec = Field(default_factory=ObjectiveSpec)
-    options: AllocateOptions = Field(default_factory=AllocateOptions)
+    objective: ObjectiveSpec = Field(default_factory=lambda: ObjectiveSpec.model_validate({}))
+    options: AllocateOptions = Field(default_factory=lambda: AllocateOptions.model_validate({}))
+    matrices: Matrices | None = Field(
+        default=None,
+        description=(
+            "travel costs that are not straight lines; robots then give depot_index and tasks "
+            "location_index (coordinates become optional)"
+        ),
+    )
 
 
 class Route(BaseModel):
@@ -115,14 +161,33 @@ class Route(BaseModel):
     task_ids: list[str] = Field(
         description="visited in this order, starting and ending at the robot's depot"
     )
-    length: float = Field(description="closed tour length, in the request's unit")
+    length: float = Field(
+        description=(
+            "closed tour length, in the request's unit (from the distances matrix when given, "
+            "else the durations matrix)"
+        )
+    )
+    duration: float = Field(
+        description=(
+            "travel time of the tour: from the durations matrix when given, else equal to "
+            "length (speed 1)"
+        )
+    )
 
 
 class Summary(BaseModel):
-    makespan: float = Field(description="the longest route")
+    makespan: float = Field(
+        description="the longest route: its duration (equal to its length without durations)"
+    )
     total_length: float
     mean_length: float = Field(description="total_length / number of robots")
-    objective: float = Field(description="makespan_weight * makespan + (1 - w) * mean_length")
+    total_duration: float = Field(description="sum of the routes' durations")
+    objective: float = Field(
+        description=(
+            "makespan_weight * makespan + (1 - w) * mean route duration (= mean_length without "
+            "durations)"
+        )
+    )
 
 
 class ModelInfo(BaseModel):
@@ -148,13 +213,19 @@ class AllocateResponse(BaseModel):
             "examples": [
                 {
                     "routes": [
-                        {"robot_id": "r1", "task_ids": ["t1"], "length": 0.894},
-                        {"robot_id": "r2", "task_ids": ["t2", "t3"], "length": 1.335},
+                        {"robot_id": "r1", "task_ids": ["t1"], "length": 0.894, "duration": 0.894},
+                        {
+                            "robot_id": "r2",
+                            "task_ids": ["t2", "t3"],
+                            "length": 1.335,
+                            "duration": 1.335,
+                        },
                     ],
                     "summary": {
                         "makespan": 1.335,
                         "total_length": 2.229,
                         "mean_length": 1.115,
+                        "total_duration": 2.229,
                         "objective": 1.313,
                     },
                     "model": {"name": "gnpn", "version": "1", "sha256": "5f1c..."},
@@ -194,7 +265,10 @@ class ProblemDetails(BaseModel):
     code: str = Field(description="stable machine-readable error code")
     request_id: str | None = None
     errors: list[FieldError] | None = Field(
-        None, description="for invalid input: each offending field"
+        None, description="for invalid input: the offending fields (at most 100)"
+    )
+    errors_truncated: int | None = Field(
+        None, ge=1, description="for invalid input: how many more errors were not listed"
     )
     limit: int | None = Field(None, description="for a limit that was exceeded: its value")
 

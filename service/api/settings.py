@@ -1,8 +1,9 @@
 """Service settings: ``GNPN_*`` environment variables, read by the app factory (never at import).
 
-Limits that depend on the deployment (task and robot counts, body size, time budget) live
-here rather than in the request schema, so the committed OpenAPI spec is the same for every
-deployment; the schema only carries bounds that no deployment would ever lift.
+Limits that depend on the deployment (task and robot counts, body size, time budget, samples)
+live here rather than in the request schema; the schema carries bounds that no deployment
+would ever lift, and the served /openapi.json states this deployment's caps
+(``mapping.spec_with_limits``; the committed openapi/openapi.json states the defaults).
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ from __future__ import annotations
 import logging
 import os
 from pathlib import Path
+from typing import Any
 
 from pydantic import Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
@@ -44,6 +46,15 @@ class ApiSettings(BaseSettings):
         30_000, ge=0, description="cap on options.time_limit_ms; above it: 422 naming the cap"
     )
     max_samples: int = Field(16, ge=0, description="cap on options.samples; above it: 422")
+    max_locations: int = Field(
+        2000,
+        ge=1,
+        le=20_000,
+        description=(
+            "matrices over more locations: 413 (a 2,000-location matrix is ~30 MB of JSON: "
+            "raise max_body_bytes with it)"
+        ),
+    )
     api_key: SecretStr | None = Field(
         None, description="when set, /allocate and /models need 'Authorization: Bearer <key>'"
     )
@@ -63,6 +74,12 @@ class ApiSettings(BaseSettings):
     routing_timeout_s: float = Field(
         60.0, gt=0, description="a single routing call in the child process longer than this fails"
     )
+    routing_worker_max_calls: int = Field(
+        2000, ge=1, description="an LKH worker process is replaced after this many calls"
+    )
+    routing_worker_max_rss_mib: float = Field(
+        512.0, gt=0, description="an LKH worker process above this resident memory is replaced"
+    )
     solve_params: Path | None = Field(
         None,
         description="TOML file of search and LKH parameters ([search], [lkh]); unset: defaults",
@@ -80,7 +97,8 @@ class ApiSettings(BaseSettings):
 
 def load_settings() -> ApiSettings:
     """Read the environment now, warning about ``GNPN_*`` variables that match no setting."""
-    settings = ApiSettings()
+    from_environment: dict[str, Any] = {}  # every value comes from GNPN_* variables
+    settings = ApiSettings(**from_environment)
     known = {ENV_PREFIX + name.upper() for name in ApiSettings.model_fields}
     unknown = sorted(k for k in os.environ if k.startswith(ENV_PREFIX) and k.upper() not in known)
     if unknown:

@@ -10,7 +10,10 @@ with bounded concurrency.
   out of ``time_limit_ms``, so a refined answer arrives within its time limit plus the fast
   path even under load.
 * Readiness means "the model is loaded and a tiny real allocation (policy + LKH) works"; the
-  check runs at start-up and again at most every ``readiness_ttl_s`` when /readyz is asked.
+  check runs at start-up and again at most every ``readiness_ttl_s`` when /readyz is asked. The
+  re-check runs on its own thread in the background: /readyz waits for it at most
+  ``READINESS_WAIT_S`` and otherwise answers with the last known state, so a probe queued
+  behind long solves (it shares their LKH workers) never makes /readyz slow.
 """
 
 from __future__ import annotations
@@ -27,7 +30,9 @@ import numpy as np
 
 from ..core.errors import GnpnError
 from ..core.problem import Problem
+from ..routing.lkh import LKHSolver
 from ..routing.protocol import TourSolver
+from ..solve_params import SolveParams
 from ..solver import SolveOptions, Solver
 from .errors import ApiError
 from .mapping import Limits, to_response, to_solve_options
@@ -70,10 +75,15 @@ class LoadedModel:
         return ModelInfo(name=self.name, version=self.version, sha256=self.sha256)
 
 
+#: Longest /readyz waits for a probe it started before answering with the last known state.
+READINESS_WAIT_S = 0.5
+
+
 @dataclass(frozen=True)
 class SolveOutcome:
     body: bytes  # the serialized AllocateResponse, built on the worker thread
     timings_ms: dict[str, float] = field(default_factory=dict)
+    search_routing_failures: int = 0  # tour-solver failures the search contained
 
 
 def loaded_model_of(solver: Solver) -> LoadedModel:
@@ -94,6 +104,7 @@ class SolveService:
             max_robots=settings.max_robots,
             max_time_limit_ms=settings.max_time_limit_ms,
             max_samples=settings.max_samples,
+            max_locations=settings.max_locations,
         )
         self._loader = loader
         self._metrics = metrics
@@ -104,7 +115,9 @@ class SolveService:
         self.model: LoadedModel | None = None
         self._not_ready_reason = "the model is loading"
         self._probed_at = -float("inf")
-        self._probe_lock = asyncio.Lock()
+        # The probe's own thread: it never waits behind solves for an executor slot.
+        self._probe_executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="gnpn-probe")
+        self._probe_task: asyncio.Task[None] | None = None
         self._admitted = 0
         self._max_admitted = settings.solve_concurrency + settings.max_queued_requests
 
@@ -136,6 +149,9 @@ class SolveService:
     async def stop(self) -> None:
         # uvicorn has already waited for in-flight requests; nothing is queued any more.
         await asyncio.get_running_loop().run_in_executor(None, self._executor.shutdown, True)
+        if self._probe_task is not None and not self._probe_task.done():
+            self._probe_task.cancel()
+        self._probe_executor.shutdown(wait=False)
         close = getattr(self._solver.tour_solver if self._solver else None, "close", None)
         if callable(close):
             close()
@@ -148,23 +164,32 @@ class SolveService:
         if not (np.isfinite(result.lengths).all() and result.makespan > 0):
             raise RuntimeError(f"implausible probe result {result.lengths.tolist()}")
 
+    async def _run_probe(self) -> None:
+        try:
+            await asyncio.get_running_loop().run_in_executor(self._probe_executor, self._probe)
+        except Exception as exc:
+            self._not_ready_reason = f"readiness probe failed: {type(exc).__name__}: {exc}"
+            logger.error("readiness probe failed", exc_info=exc)
+        else:
+            self._not_ready_reason = ""
+        self._probed_at = time.monotonic()
+        self._metrics.ready.set(0 if self._not_ready_reason else 1)
+
     async def readiness(self, force: bool = False) -> str | None:
-        """None when ready, else the reason."""
+        """None when ready, else the reason. ``force`` (start-up) waits for a fresh probe;
+        otherwise a stale state starts one in the background and waits for it at most
+        ``READINESS_WAIT_S``, then answers with the last known state."""
         if self._solver is None:
             return self._not_ready_reason
-        async with self._probe_lock:
-            if not force and time.monotonic() - self._probed_at < self.settings.readiness_ttl_s:
-                return self._not_ready_reason or None
-            try:
-                await asyncio.get_running_loop().run_in_executor(None, self._probe)
-            except Exception as exc:
-                self._not_ready_reason = f"readiness probe failed: {type(exc).__name__}: {exc}"
-                logger.error("readiness probe failed", exc_info=exc)
-            else:
-                self._not_ready_reason = ""
-            self._probed_at = time.monotonic()
-            self._metrics.ready.set(0 if self._not_ready_reason else 1)
-            return self._not_ready_reason or None
+        task = self._probe_task
+        running = task is not None and not task.done()
+        stale = time.monotonic() - self._probed_at >= self.settings.readiness_ttl_s
+        if not running and (force or stale):
+            task = self._probe_task = asyncio.create_task(self._run_probe())
+            running = True
+        if running and task is not None:
+            await asyncio.wait({task}, timeout=None if force else READINESS_WAIT_S)
+        return self._not_ready_reason or None
 
     def require_model(self) -> LoadedModel:
         if self.model is None:
@@ -185,9 +210,11 @@ class SolveService:
             time_limit_ms = max(1, int(time_limit_ms - queue_ms))
         result = self._solver.solve(problem, to_solve_options(request, time_limit_ms))
         response = to_response(request, result, self.model.info, queue_ms)
+        stats = result.search_stats
         return SolveOutcome(
             body=response.model_dump_json().encode(),
             timings_ms={**result.timings_ms, "queue_ms": queue_ms},
+            search_routing_failures=stats.routing_failures if stats is not None else 0,
         )
 
     async def solve(self, problem: Problem, request: AllocateRequest) -> SolveOutcome:
@@ -210,6 +237,8 @@ class SolveService:
             self._admitted -= 1
             self._metrics.solves_in_progress.dec()
         self._metrics.observe_solve(outcome.timings_ms, problem.num_tasks, problem.num_robots)
+        if outcome.search_routing_failures:
+            self._metrics.search_routing_failures.inc(outcome.search_routing_failures)
         return outcome
 
 
@@ -219,22 +248,32 @@ def load_default_solver(settings: ApiSettings) -> Solver:
     from ..factory import build_solver
     from ..policy.checkpoint import load_policy  # torch is imported here, in the loader thread
 
+    params = load_solve_params(settings)
     policy = load_policy(settings.model_path, threads=settings.torch_threads)
-    return build_solver(policy, tour_solver=build_tour_solver(settings), refine=True)
+    tour_solver = build_tour_solver(settings, params.lkh)
+    return build_solver(policy, tour_solver=tour_solver, refine=True, params=params)
 
 
-def build_tour_solver(settings: ApiSettings) -> TourSolver:
+def load_solve_params(settings: ApiSettings) -> SolveParams:
+    """The search and LKH parameters: ``settings.solve_params`` (a TOML file) or the defaults."""
+    if settings.solve_params is None:
+        return SolveParams()
+    return SolveParams.from_toml(settings.solve_params)
+
+
+def build_tour_solver(settings: ApiSettings, lkh: LKHSolver | None = None) -> TourSolver:
     """LKH keeps global C state and can crash or hang on input it does not expect; isolated,
     such a failure costs one request (a RoutingError) instead of the process."""
-    from ..routing.lkh import LKHSolver
-
+    lkh = lkh or LKHSolver()
     if not settings.isolate_routing:
-        return LKHSolver()
+        return lkh
     from ..routing.isolated import IsolatedTourSolver
 
     solver = IsolatedTourSolver(
-        LKHSolver(),
+        lkh,
         timeout_s=settings.routing_timeout_s,
+        max_calls=settings.routing_worker_max_calls,
+        max_rss_mib=settings.routing_worker_max_rss_mib,
         # One child per concurrent solve: solves route in parallel instead of queueing on LKH.
         workers=settings.solve_concurrency,
     )

@@ -12,6 +12,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from .problem import Problem
+from .travel import TravelCosts
+
 #: Up to this many locations a full eigendecomposition (fast enough); above it, a randomised
 #: range finder: a full ``eigh`` of a 2,000 x 2,000 matrix costs seconds, the range finder
 #: tens of milliseconds (only the top two eigenpairs are wanted).
@@ -61,3 +64,18 @@ def classical_mds(costs: np.ndarray, dimensions: int = 2, seed: int = 0) -> np.n
         padding = np.zeros((count, dimensions - coordinates.shape[1]))
         coordinates = np.concatenate([coordinates, padding], axis=1)
     return np.asarray(coordinates)
+
+
+def matrix_problem(
+    matrix: np.ndarray,
+    task_locations: np.ndarray,
+    depot_locations: np.ndarray,
+    coordinates: np.ndarray | None = None,
+) -> Problem:
+    """A problem on a travel-cost matrix; ``coordinates[l]`` places location ``l`` for the
+    policy, and without them the locations are embedded by classical MDS of the matrix."""
+    costs = TravelCosts(matrix, np.concatenate([task_locations, depot_locations]))
+    if coordinates is None:
+        coordinates = classical_mds(costs.matrix)
+    points = np.asarray(coordinates, dtype=np.float64)
+    return Problem(points[np.asarray(depot_locations)], points[np.asarray(task_locations)], costs)

@@ -57,6 +57,17 @@ class PolicyConfig:
         return config
 
 
+#: Bytes of gathered decoder keys (tasks x robots x d float32) built at once.
+DECODER_CHUNK_BYTES = 32 * 1024 * 1024
+#: Fewest tasks in one decoder chunk.
+MIN_CHUNK_ROWS = 16
+
+
+def chunk_rows(num_robots: int, dim: int, budget_bytes: int) -> int:
+    """Tasks per decoder chunk so that one chunk's gathered keys fit ``budget_bytes``."""
+    return max(MIN_CHUNK_ROWS, budget_bytes // max(1, num_robots * dim * 4))
+
+
 def _mlp(inputs: int, hidden: int, outputs: int) -> nn.Sequential:
     return nn.Sequential(nn.Linear(inputs, hidden), nn.ReLU(), nn.Linear(hidden, outputs))
 
@@ -102,6 +113,28 @@ class PolicyNetwork(nn.Module):
         self.key = nn.Linear(d, d, bias=False)  # eq. 24, W^r
         # softplus(-1) ~ 0.31: a mild pull towards near depots at initialization.
         self.distance_weight = nn.Parameter(torch.tensor(-1.0))
+        self.decoder_chunk_bytes = DECODER_CHUNK_BYTES
+
+    def compatibility(
+        self, queries: torch.Tensor, keys: torch.Tensor, task_graph: torch.Tensor
+    ) -> torch.Tensor:
+        """(T, M) q_i . k_j over the robots of each task's instance (eq. 24).
+
+        The keys gathered per task are a (T, M, d) tensor: 1.2 GiB at 5000 tasks, 500 robots
+        and d = 128. It is built ``chunk_rows(M)`` tasks at a time; each task's row is the same
+        per-task product whatever the chunk, so the result does not depend on the chunking
+        (tested bit for bit)."""
+        rows = chunk_rows(keys.shape[1], keys.shape[2], self.decoder_chunk_bytes)
+        if queries.shape[0] <= rows:
+            return torch.einsum("td,tmd->tm", queries, keys[task_graph])
+        # Near-equal chunks of at least MIN_CHUNK_ROWS tasks: a single-row product would go
+        # through a different kernel (matrix-vector) and could round differently.
+        count = -(-queries.shape[0] // rows)
+        parts = [
+            torch.einsum("td,tmd->tm", queries[index], keys[task_graph[index]])
+            for index in torch.arange(queries.shape[0]).tensor_split(count)
+        ]
+        return torch.cat(parts)
 
     def forward(self, batch: GraphBatch) -> torch.Tensor:
         """Log-probabilities (T, M) of each task going to each robot of its instance."""
@@ -113,7 +146,7 @@ class PolicyNetwork(nn.Module):
         h = self.combine(torch.cat(outputs, dim=1))
         queries = self.query(h[batch.task_nodes])  # (T, d)
         keys = self.key(h)[batch.robot_nodes]  # (B, M, d)
-        compat = torch.einsum("td,tmd->tm", queries, keys[batch.task_graph])
+        compat = self.compatibility(queries, keys, batch.task_graph)
         compat = compat / math.sqrt(self.config.hidden_dim)
         compat = compat - nn.functional.softplus(self.distance_weight) * batch.task_robot_distance
         clip = self.config.logit_clip

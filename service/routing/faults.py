@@ -13,6 +13,7 @@ from __future__ import annotations
 import ctypes
 import os
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -54,3 +55,11 @@ class FaultyTourSolver:
         if tuple(np.asarray(depot, dtype=np.float64).tolist()) == tuple(self.trigger):
             self._fail()
         return self.inner.order(depot, stops)
+
+    def order_many_matrices(self, blocks: Sequence[np.ndarray]) -> list[np.ndarray]:
+        """Cost blocks carry no depot coordinate to trigger on: a block whose depot row costs
+        ``abs(trigger[0])`` to every stop fails (built on purpose), the others go to LKH."""
+        for block in blocks:
+            if len(block) > 1 and np.all(np.asarray(block)[0, 1:] == abs(self.trigger[0])):
+                self._fail()
+        return self.inner.order_many_matrices(blocks)

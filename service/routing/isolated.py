@@ -12,7 +12,11 @@ of persistent worker processes, each running its own inner solver (``LKHSolver``
   fresh one is started at once, and only that call raises ``RoutingError``; the next call is
   served by the replacement;
 * an exception raised by the inner solver itself (a Python error, not a crash) comes back as
-  ``RoutingError`` and the worker stays alive.
+  ``RoutingError`` and the worker stays alive;
+* a worker is recycled (stopped and replaced by a fresh process) after ``max_calls`` calls or
+  when its resident memory exceeds ``max_rss_mib``: LKH's native heap grows slowly over
+  thousands of calls (~30 -> 40 MiB over ~5,400 requests). The replacement starts at once and
+  the next call waits for it only if it arrives before the new process is ready.
 
 Workers use the "spawn" start method by default: the parent may hold threads (a web server, a
 torch thread pool), which ``fork`` does not copy safely. ``start_method="forkserver"`` restarts
@@ -22,6 +26,7 @@ faster on Linux.
 from __future__ import annotations
 
 import multiprocessing
+import os
 import queue
 import threading
 import time
@@ -29,23 +34,56 @@ import weakref
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from multiprocessing.connection import Connection
+from multiprocessing.context import ForkContext, ForkServerContext, SpawnContext
+from multiprocessing.process import BaseProcess
+from typing import cast
 
 import numpy as np
 
 from ..core.errors import InvalidParameterError, RoutingError
+from .coincident import group_coincident
 from .lkh import LKHSolver
 from .protocol import TourSolver
+from .unit_frame import as_tour_arrays
 
 #: How long a fresh worker may take to import numpy and the solver and report ready.
 DEFAULT_STARTUP_TIMEOUT_S = 60.0
+#: Calls a worker process answers before it is replaced by a fresh one.
+DEFAULT_MAX_CALLS = 2000
+#: Resident memory above which a worker is replaced after its call.
+DEFAULT_MAX_RSS_MIB = 512.0
+
+_PAGE_BYTES = os.sysconf("SC_PAGE_SIZE") if hasattr(os, "sysconf") else 4096
 
 
 # Messages are raw bytes, not pickles: packing all tours into one float array costs a few
 # microseconds, pickling one small array per depot and per tour costs ten times more.
-# request:  int64 count T, int64 sizes[T], float64 points[(sum(sizes) + T) * 2] (depot, stops...)
+# request:  b"t" + int64 count T, int64 sizes[T], float64 points[(sum(sizes) + T) * 2] (depot,
+#           stops...) | b"m" + int64 count T, int64 sizes[T], float64 cost blocks (size+1)^2 each
 # response: b"o" + int64 orders concatenated | b"e" + utf-8 message | b"r" + solver name
 # shutdown: an empty message
 _OK, _ERROR, _READY = b"o", b"e", b"r"
+_TOURS, _MATRICES = b"t", b"m"
+
+
+def pack_matrices(blocks: Sequence[np.ndarray]) -> bytes:
+    """Cost blocks (node 0 the depot) as one message body; sizes are stop counts."""
+    sizes = np.array([len(block) - 1 for block in blocks], dtype=np.int64)
+    flat = [np.asarray(block, dtype=np.float64).reshape(-1) for block in blocks]
+    values = np.concatenate(flat) if flat else np.zeros(0)
+    return np.int64(len(sizes)).tobytes() + sizes.tobytes() + values.tobytes()
+
+
+def unpack_matrices(message: bytes) -> list[np.ndarray]:
+    count = int(np.frombuffer(message, dtype=np.int64, count=1)[0])
+    sizes = np.frombuffer(message, dtype=np.int64, count=count, offset=8)
+    values = np.frombuffer(message, dtype=np.float64, offset=8 * (1 + count))
+    blocks, position = [], 0
+    for size in sizes.tolist():
+        side = size + 1
+        blocks.append(values[position : position + side * side].reshape(side, side))
+        position += side * side
+    return blocks
 
 
 def pack_tours(tours: Sequence[tuple[np.ndarray, np.ndarray]]) -> bytes:
@@ -73,14 +111,27 @@ def unpack_tours(message: bytes) -> list[tuple[np.ndarray, np.ndarray]]:
     return tours
 
 
-def _build_inner(inner: TourSolver | Callable[[], TourSolver]) -> TourSolver:
+InnerFactory = TourSolver | Callable[[], TourSolver]
+WorkerContext = SpawnContext | ForkServerContext | ForkContext
+
+
+def _worker_context(start_method: str) -> WorkerContext:
+    if start_method == "fork":
+        return multiprocessing.get_context("fork")
+    if start_method == "forkserver":
+        return multiprocessing.get_context("forkserver")
+    return multiprocessing.get_context("spawn")
+
+
+def _build_inner(inner: InnerFactory) -> TourSolver:
     """``inner`` is a solver (used as is) or a zero-argument factory of one (a class too)."""
     if not isinstance(inner, type) and hasattr(inner, "order_many"):
-        return inner
-    return inner()
+        return cast(TourSolver, inner)  # duck-typed: an order_many is all the worker calls
+    built: TourSolver = cast(Callable[[], TourSolver], inner)()
+    return built
 
 
-def _worker_main(connection: Connection, inner_factory: Callable[[], TourSolver]) -> None:
+def _worker_main(connection: Connection, inner_factory: InnerFactory) -> None:
     """The child's loop: build the solver once, then answer one message per request."""
     try:
         solver = _build_inner(inner_factory)
@@ -96,7 +147,11 @@ def _worker_main(connection: Connection, inner_factory: Callable[[], TourSolver]
         if not message:
             return  # orderly shutdown
         try:
-            orders = solver.order_many(unpack_tours(message))
+            kind, body = message[:1], message[1:]
+            if kind == _MATRICES:
+                orders = solver.order_many_matrices(unpack_matrices(body))
+            else:
+                orders = solver.order_many(unpack_tours(body))
             flat = np.concatenate(
                 [np.asarray(order, dtype=np.int64).reshape(-1) for order in orders]
                 or [np.zeros(0, dtype=np.int64)]
@@ -110,13 +165,14 @@ def _worker_main(connection: Connection, inner_factory: Callable[[], TourSolver]
 class _Worker:
     """One child process and the parent's end of its pipe."""
 
-    def __init__(self, context, inner_factory: Callable[[], TourSolver]) -> None:
+    def __init__(self, context: WorkerContext, inner_factory: InnerFactory) -> None:
         self._context = context
         self._inner_factory = inner_factory
-        self.process = None
+        self.process: BaseProcess | None = None
         self.connection: Connection | None = None
         self.ready = False
         self.retired = False  # set by the pool's close(): never start again
+        self.calls = 0  # answered by the current process
         self.start()
 
     def start(self) -> None:
@@ -131,6 +187,24 @@ class _Worker:
         process.start()
         child_end.close()  # only the child holds it now, so its death gives us EOF
         self.process, self.connection, self.ready = process, parent_end, False
+        self.calls = 0
+
+    def rss_mib(self) -> float | None:
+        """Resident memory of the child (Linux /proc), None where unknown."""
+        if self.process is None or self.process.pid is None:
+            return None
+        try:
+            with open(f"/proc/{self.process.pid}/statm") as handle:
+                pages = int(handle.read().split()[1])
+        except (OSError, ValueError, IndexError):
+            return None
+        return pages * _PAGE_BYTES / (1024 * 1024)
+
+    def recycle(self) -> None:
+        """An orderly stop, then a fresh process (started, not waited for)."""
+        self.stop(kill=False)
+        if not self.retired:
+            self.start()
 
     def stop(self, *, kill: bool) -> None:
         process, connection = self.process, self.connection
@@ -173,7 +247,7 @@ class _Worker:
             self.restart()
             raise RoutingError(f"the tour solver process did not start within {timeout_s:g} s")
         try:
-            reply = self.connection.recv_bytes()
+            reply = self._live_connection().recv_bytes()
         except (EOFError, OSError):
             reason = self.describe_exit()
             reply = _ERROR + f"the tour solver process died at start-up ({reason})".encode()
@@ -258,6 +332,8 @@ class IsolatedTourSolver:
         start_method: str = "spawn",
         startup_timeout_s: float = DEFAULT_STARTUP_TIMEOUT_S,
         name: str | None = None,
+        max_calls: int | None = DEFAULT_MAX_CALLS,
+        max_rss_mib: float | None = DEFAULT_MAX_RSS_MIB,
     ) -> None:
         if not (isinstance(timeout_s, (int, float)) and timeout_s > 0):
             raise InvalidParameterError(f"timeout_s must be positive, got {timeout_s!r}")
@@ -265,11 +341,18 @@ class IsolatedTourSolver:
             raise InvalidParameterError(f"workers must be a positive int, got {workers!r}")
         if start_method not in multiprocessing.get_all_start_methods():
             raise InvalidParameterError(f"start method {start_method!r} is not available")
+        if max_calls is not None and not (isinstance(max_calls, int) and max_calls >= 1):
+            raise InvalidParameterError(f"max_calls must be a positive int, got {max_calls!r}")
+        if max_rss_mib is not None and not max_rss_mib > 0:
+            raise InvalidParameterError(f"max_rss_mib must be positive, got {max_rss_mib!r}")
+        self.max_calls = max_calls
+        self.max_rss_mib = max_rss_mib
+        self.recycled = 0  # workers replaced for their call count or memory
         self.inner_factory = inner_factory or _DefaultFactory()
         self.timeout_s = float(timeout_s)
         self.startup_timeout_s = float(startup_timeout_s)
         self.name = name or f"isolated-{getattr(self.inner_factory, 'name', 'solver')}"
-        self._context = multiprocessing.get_context(start_method)
+        self._context = _worker_context(start_method)
         self._size = workers
         self._lock = threading.Lock()  # guards the creation of workers
         self._workers: list[_Worker] = []
@@ -324,13 +407,32 @@ class IsolatedTourSolver:
     @property
     def worker_pids(self) -> list[int]:
         """Process ids of the live workers (for tests and diagnostics)."""
-        return [w.process.pid for w in self._workers if w.process is not None]
+        return [w.process.pid for w in self._workers if w.process is not None and w.process.pid]
 
     # -- TourSolver protocol ---------------------------------------------------------------
 
     def order_many(self, tours: Sequence[tuple[np.ndarray, np.ndarray]]) -> list[np.ndarray]:
-        message = pack_tours(tours)
-        sizes = [len(stops) for _, stops in tours]
+        # Coincident stops travel (and are ordered) once: see routing.coincident.
+        arrays = [as_tour_arrays(depot, stops) for depot, stops in tours]
+        groups = [group_coincident(stops) for _, stops in arrays]
+        distinct = [
+            (depot, stops if group is None else stops[group.representatives])
+            for (depot, stops), group in zip(arrays, groups, strict=True)
+        ]
+        orders = self._order_many(distinct)
+        return [
+            order if group is None else group.expand(order)
+            for order, group in zip(orders, groups, strict=True)
+        ]
+
+    def order_many_matrices(self, blocks: Sequence[np.ndarray]) -> list[np.ndarray]:
+        sizes = [len(block) - 1 for block in blocks]
+        return self._request(_MATRICES + pack_matrices(blocks), sizes)
+
+    def _order_many(self, tours: Sequence[tuple[np.ndarray, np.ndarray]]) -> list[np.ndarray]:
+        return self._request(_TOURS + pack_tours(tours), [len(stops) for _, stops in tours])
+
+    def _request(self, message: bytes, sizes: list[int]) -> list[np.ndarray]:
         worker = self._acquire()
         try:
             worker.wait_ready(self.startup_timeout_s)
@@ -345,9 +447,21 @@ class IsolatedTourSolver:
                     orders = worker.request(message, sizes, remaining)
                 except _WorkerGone as exc:
                     raise RoutingError(f"the tour solver process is unavailable: {exc}") from exc
+            worker.calls += 1
+            if self._worn_out(worker):
+                self.recycled += 1
+                worker.recycle()
         finally:
             self._release(worker)
         return orders
+
+    def _worn_out(self, worker: _Worker) -> bool:
+        if self.max_calls is not None and worker.calls >= self.max_calls:
+            return True
+        if self.max_rss_mib is None:
+            return False
+        rss = worker.rss_mib()
+        return rss is not None and rss > self.max_rss_mib
 
     def order(self, depot: np.ndarray, stops: np.ndarray) -> np.ndarray:
         return self.order_many([(depot, stops)])[0]

@@ -21,6 +21,12 @@ MAX_TRIALS = 1 or 3 save another 8-15 % at 100 stops but lose up to 0.08 % at 20
 5 keeps a 4x margin under a 0.1 % budget. SUBGRADIENT = NO is faster still but costs about
 0.2 % at 200 stops. Tours of up to ``EXACT_MAX_STOPS`` stops never reach LKH (exact
 enumeration is cheaper).
+
+Very long tours (more than ``large_tour_stops``, default 2000) switch to Delaunay candidates
+without the subgradient ascent, whose cost grows faster than quadratically: on 5000 uniform
+stops 0.9 s instead of 6-10 s, for a tour 0.15 % longer (measured with
+``benchmarks/tools/fast_path_caps.py``'s instances), so one robot with the maximum number of
+tasks is routed well within the routing timeout.
 """
 
 from __future__ import annotations
@@ -33,7 +39,9 @@ import elkai._elkai as _native
 import numpy as np
 
 from ..core.errors import InvalidParameterError, RoutingError
+from .coincident import group_coincident
 from .exact import closed_form_order
+from .matrix import explicit_problem, matrix_closed_form_order
 from .protocol import OrderEachTour
 from .unit_frame import as_tour_arrays, unit_frame
 
@@ -66,6 +74,7 @@ class LKHSolver(OrderEachTour):
     ascent_candidates: int | None = 20  # LKH default: 50 edges per node kept for the ascent
     initial_tour_algorithm: str | None = "GREEDY"  # LKH default: WALK
     seed: int = 12345
+    large_tour_stops: int | None = 2000  # longer tours: Delaunay candidates, no ascent
     name: str = "lkh"
 
     @classmethod
@@ -80,7 +89,14 @@ class LKHSolver(OrderEachTour):
         )
 
     def __post_init__(self) -> None:
-        counts = ("runs", "max_trials", "initial_period", "max_candidates", "ascent_candidates")
+        counts = (
+            "runs",
+            "max_trials",
+            "initial_period",
+            "max_candidates",
+            "ascent_candidates",
+            "large_tour_stops",
+        )
         for field_name in counts:
             value = getattr(self, field_name)
             if value is None and field_name != "runs":
@@ -107,16 +123,26 @@ class LKHSolver(OrderEachTour):
     @cached_property
     def parameters(self) -> str:
         """The LKH parameter file, built once per solver."""
+        return self._parameter_file(large=False)
+
+    @cached_property
+    def large_tour_parameters(self) -> str:
+        """The parameter file for tours longer than ``large_tour_stops``."""
+        return self._parameter_file(large=True)
+
+    def _parameter_file(self, *, large: bool) -> str:
         lines = [f"RUNS = {self.runs}", f"SEED = {self.seed}"]
         if self.max_trials is not None:
             lines.append(f"MAX_TRIALS = {self.max_trials}")
         if self.initial_period is not None:
             lines.append(f"INITIAL_PERIOD = {self.initial_period}")
-        if not self.subgradient:
+        if not self.subgradient or large:
             lines.append("SUBGRADIENT = NO")
         if self.max_candidates is not None:
             lines.append(f"MAX_CANDIDATES = {self.max_candidates}")
-        if self.candidate_set_type is not None:
+        if large:
+            lines.append("CANDIDATE_SET_TYPE = DELAUNAY")
+        elif self.candidate_set_type is not None:
             lines.append(f"CANDIDATE_SET_TYPE = {self.candidate_set_type}")
         if self.ascent_candidates is not None:
             lines.append(f"ASCENT_CANDIDATES = {self.ascent_candidates}")
@@ -141,18 +167,48 @@ class LKHSolver(OrderEachTour):
         if unit is None:  # all stops on the depot: every order is optimal (length 0)
             return np.arange(len(stops))
         scaled = unit * COORDINATE_RANGE
+        # Stops that LKH's integer grid cannot tell apart are one node for it (zero-length
+        # edges make it slow, see routing.coincident); they are visited consecutively.
+        groups = group_coincident(np.rint(scaled[1:]))
+        if groups is not None:
+            if groups.num_distinct <= 2:
+                return groups.expand(np.arange(groups.num_distinct))
+            kept = np.concatenate([[0], groups.representatives + 1])
+            return groups.expand(self._solve_scaled(scaled[kept]))
+        return self._solve_scaled(scaled)
+
+    def _solve_scaled(self, scaled: np.ndarray) -> np.ndarray:
+        """LKH on depot + stops already in its integer range; the order of the stops."""
         problem = (
             f"TYPE : TSP\nDIMENSION : {len(scaled)}\n"
             "EDGE_WEIGHT_TYPE : EUC_2D\nNODE_COORD_SECTION\n"
             + "".join(f"{i + 1} {x:.2f} {y:.2f}\n" for i, (x, y) in enumerate(scaled.tolist()))
         )
+        large = self.large_tour_stops is not None and len(scaled) - 1 > self.large_tour_stops
+        parameters = self.large_tour_parameters if large else self.parameters
         with _native_lock:
-            tour = _native.solve_problem(self.parameters, problem)
+            tour = _native.solve_problem(parameters, problem)
         tour = np.asarray(tour, dtype=np.int64) - 1
         if len(tour) != len(scaled) or set(tour.tolist()) != set(range(len(scaled))):
             raise RoutingError(f"LKH returned a malformed tour of {len(tour)} nodes")
         start = int(np.flatnonzero(tour == 0)[0])
         return np.roll(tour, -start)[1:] - 1  # drop the depot, back to stop indices
+
+    def order_matrix(self, block: np.ndarray) -> np.ndarray:
+        """LKH on one tour's cost block (node 0 the depot; ATSP when asymmetric)."""
+        block = np.asarray(block, dtype=np.float64)
+        tiny = matrix_closed_form_order(block)
+        if tiny is not None:
+            return tiny
+        if float(block.max()) == 0.0:  # every order costs nothing
+            return np.arange(len(block) - 1)
+        with _native_lock:
+            tour = _native.solve_problem(self.parameters, explicit_problem(block))
+        tour = np.asarray(tour, dtype=np.int64) - 1
+        if len(tour) != len(block) or set(tour.tolist()) != set(range(len(block))):
+            raise RoutingError(f"LKH returned a malformed tour of {len(tour)} nodes")
+        start = int(np.flatnonzero(tour == 0)[0])
+        return np.roll(tour, -start)[1:] - 1  # an ATSP tour runs in its direction of travel
 
 
 def solve_tsplib(text: str, runs: int = 1, seed: int = 12345) -> list[int]:

@@ -36,7 +36,7 @@ def _move_table(count: int):
     Returns ``(t1, t2, t3, u1, u2, u3, kind, a, b, reverse)``.
     """
     last = count - 1
-    columns = [[] for _ in range(10)]
+    columns: list[list[np.ndarray]] = [[] for _ in range(10)]
 
     def add(t1, t2, t3, u1, u2, u3, kind, a, b, reverse):
         for column, values in zip(columns, (t1, t2, t3, u1, u2, u3, kind, a, b, reverse)):

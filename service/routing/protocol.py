@@ -10,27 +10,76 @@ import numpy as np
 from ..core.errors import RoutingError
 from ..core.problem import Problem
 from ..core.solution import Solution
+from .coincident import group_coincident, order_distinct
 
 
 @runtime_checkable
 class TourSolver(Protocol):
     """Orders the stops of one robot; ``order(depot, stops)`` is a permutation of ``range(k)``.
 
-    The tour is depot -> stops[order[0]] -> ... -> stops[order[-1]] -> depot.
+    The tour is depot -> stops[order[0]] -> ... -> stops[order[-1]] -> depot. On an explicit
+    cost matrix a tour is its cost block instead (node 0 the depot, ``routing.matrix``):
+    ``order_many_matrices``.
     """
 
-    name: str
+    @property
+    def name(self) -> str: ...
 
     def order(self, depot: np.ndarray, stops: np.ndarray) -> np.ndarray: ...
 
     def order_many(self, tours: Sequence[tuple[np.ndarray, np.ndarray]]) -> list[np.ndarray]: ...
 
+    def order_many_matrices(self, blocks: Sequence[np.ndarray]) -> list[np.ndarray]: ...
+
 
 class OrderEachTour:
-    """``order_many`` for solvers that order one tour at a time in this process."""
+    """``order_many`` for solvers that order one tour at a time in this process; coincident
+    stops are merged before ``order`` sees them (``routing.coincident``)."""
 
-    def order_many(self, tours) -> list[np.ndarray]:
-        return [self.order(depot, stops) for depot, stops in tours]
+    name: str
+
+    def order(self, depot: np.ndarray, stops: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def order_many(self, tours: Sequence[tuple[np.ndarray, np.ndarray]]) -> list[np.ndarray]:
+        return [order_distinct(self.order, depot, stops) for depot, stops in tours]
+
+    def order_matrix(self, block: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def order_many_matrices(self, blocks: Sequence[np.ndarray]) -> list[np.ndarray]:
+        return [self.order_matrix(np.asarray(block, dtype=np.float64)) for block in blocks]
+
+
+def order_tasks(
+    problem: Problem, solver: TourSolver, tours: Sequence[tuple[int, np.ndarray]]
+) -> list[np.ndarray]:
+    """The order of each ``(robot, task indices)`` tour, in one solver call for all of them.
+
+    On a travel-cost matrix the solver gets each tour's cost block, with tasks that share a
+    location merged into one stop (visited in a row, for free: the diagonal is 0) and
+    expanded afterwards; otherwise depot and stop coordinates.
+    """
+    if problem.costs is None:
+        return solver.order_many(
+            [(problem.depots[robot], problem.tasks[tasks]) for robot, tasks in tours]
+        )
+    n = problem.num_tasks
+    blocks, groups = [], []
+    for robot, tasks in tours:
+        tasks = np.asarray(tasks, dtype=np.int64)
+        where = problem.costs.locations[tasks]
+        group = group_coincident(where[:, None].astype(np.float64))
+        kept = tasks if group is None else tasks[group.representatives]
+        blocks.append(problem.costs.node_block(np.concatenate([[n + robot], kept])))
+        groups.append(group)
+    orders = solver.order_many_matrices(blocks)
+    if len(orders) != len(groups):
+        raise RoutingError(f"{solver.name} returned {len(orders)} tours for {len(groups)}")
+    return [
+        np.asarray(order, dtype=np.int64) if group is None else group.expand(order)
+        for order, group in zip(orders, groups, strict=True)
+    ]
 
 
 def route_assignment(problem: Problem, assignment: np.ndarray, solver: TourSolver) -> Solution:
@@ -38,9 +87,7 @@ def route_assignment(problem: Problem, assignment: np.ndarray, solver: TourSolve
     assignment = np.asarray(assignment, dtype=np.int64)
     members = [np.flatnonzero(assignment == robot) for robot in range(problem.num_robots)]
     # One call for all tours, so an out-of-process solver pays one round trip per allocation.
-    orders = solver.order_many(
-        [(problem.depots[robot], problem.tasks[tasks]) for robot, tasks in enumerate(members)]
-    )
+    orders = order_tasks(problem, solver, list(enumerate(members)))
     if len(orders) != len(members):
         raise RoutingError(f"{solver.name} returned {len(orders)} tours for {len(members)} robots")
     routes = []

@@ -6,7 +6,13 @@ has not seen yet, longest first, and only when its predicted time fits before th
 The prediction is ``rate * stops^2`` with ``rate`` learnt from the calls made so far (the
 larger of a slow running average and the last observation, so a loaded machine is noticed
 at once). Results are cached by (depot location, task set): ruin-and-recreate rebuilds the
-same routes again and again.
+same routes again and again. Tasks that share a location are one stop for the tour solver
+(``routing.coincident``), so the time model counts distinct locations.
+
+A routing failure (the isolated solver's worker crashed or hung: ``RoutingError``) costs only
+the re-routing: the route keeps its current order, the failure is counted in ``failures`` (the
+run's statistics carry it; the service exports it as ``gnpn_search_routing_failures_total``) and
+this run makes no further solver calls, so the search still returns its best valid solution.
 """
 
 from __future__ import annotations
@@ -15,8 +21,9 @@ import time
 
 import numpy as np
 
+from ..core.errors import RoutingError
 from ..core.problem import Problem
-from ..routing.protocol import TourSolver
+from ..routing.protocol import TourSolver, order_tasks
 from .state import SearchState
 from .tour import route_length
 
@@ -38,18 +45,36 @@ class Rerouter:
     def __init__(self, problem: Problem, tour_solver: TourSolver) -> None:
         self.problem = problem
         self.tour_solver = tour_solver
-        _, group = np.unique(problem.depots, axis=0, return_inverse=True)
-        self.depot_group = group.reshape(-1)
-        self.cache: dict[tuple[int, frozenset], np.ndarray] = {}
+        if problem.costs is not None:  # locations are the matrix's own indices
+            n = problem.num_tasks
+            self.depot_group = np.asarray(problem.costs.locations[n:])
+            self.task_location = np.asarray(problem.costs.locations[:n])
+        else:
+            _, group = np.unique(problem.depots, axis=0, return_inverse=True)
+            self.depot_group = group.reshape(-1)
+            # The location of every task: coincident tasks are one stop for the tour solver.
+            _, location = np.unique(problem.tasks.reshape(-1, 2), axis=0, return_inverse=True)
+            self.task_location = np.asarray(location).reshape(-1)
+        self.cache: dict[tuple[int, frozenset[int]], np.ndarray] = {}
         self.rate = INITIAL_RATE
         self.seconds = 0.0
         self.calls = 0
+        self.failures = 0  # RoutingErrors contained; after one, no more solver calls
+        self.last_failure: str | None = None
 
-    def key(self, robot: int, sequence: np.ndarray) -> tuple[int, frozenset]:
+    def key(self, robot: int, sequence: np.ndarray) -> tuple[int, frozenset[int]]:
         return int(self.depot_group[robot]), frozenset(sequence.tolist())
 
-    def predict(self, stops: int) -> float:
-        return self.rate * stops * stops + CALL_OVERHEAD_S
+    def stops(self, sequence: np.ndarray) -> int:
+        """Distinct locations among the tasks of ``sequence``: what the tour solver orders."""
+        if len(sequence) < 2:
+            return len(sequence)
+        return len(np.unique(self.task_location[np.asarray(sequence, dtype=np.int64)]))
+
+    def predict(self, stops: int | np.ndarray) -> float:
+        """Predicted seconds of one call: ``stops`` is a count or a route's task sequence."""
+        count = stops if isinstance(stops, int) else self.stops(stops)
+        return self.rate * count * count + CALL_OVERHEAD_S
 
     def known(self, robot: int, sequence: np.ndarray) -> bool:
         return len(sequence) <= TRIVIAL_STOPS or self.key(robot, sequence) in self.cache
@@ -79,18 +104,26 @@ class Rerouter:
         # would overrun by all of its calls at once when the machine slows down
         spent = 0.0
         for robot in wanted:
+            if self.failures:
+                break  # the solver failed in this run: keep the orders we have
             sequence = state.sequences[robot]
-            cost = self.predict(len(sequence))
+            stops = self.stops(sequence)
+            cost = self.predict(stops)
             if time.perf_counter() + SAFETY * cost > stop:
                 break
             if budget is not None and spent + cost > budget:
                 break
-            tour = (self.problem.depots[robot], self.problem.tasks[sequence])
             began = time.perf_counter()
-            order = self.tour_solver.order_many([tour])[0]
+            try:
+                order = order_tasks(self.problem, self.tour_solver, [(robot, sequence)])[0]
+            except RoutingError as exc:
+                self.failures += 1
+                self.last_failure = str(exc)
+                self.seconds += time.perf_counter() - began
+                break
             elapsed = time.perf_counter() - began
             spent += elapsed
-            self._learn(elapsed, len(sequence))
+            self._learn(elapsed, stops)
             candidate = sequence[np.asarray(order, dtype=np.int64)]
             depot = state.num_tasks + robot
             better = route_length(geometry, depot, candidate) < state.lengths[robot] - 1e-12

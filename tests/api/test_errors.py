@@ -293,3 +293,61 @@ def test_json_pointer_escapes_per_rfc_6901():
     assert json_pointer(["tasks", 3, "location"]) == "/tasks/3/location"
     assert json_pointer(["a/b", "c~d"]) == "/a~1b/c~0d"
     assert json_pointer([]) == ""
+
+
+def test_a_422_lists_at_most_100_errors_and_counts_the_rest(client):
+    """50,000 malformed tasks: 100 listed errors, errors_truncated counts the other 49,900, and
+    the body stays small (it was 7 MB)."""
+    body = (
+        b'{"robots": [{"id": "r", "depot": [0, 0]}], "tasks": ['
+        + b",".join([b'{"id": "t", "location": 1}'] * 50_000)
+        + b"]}"
+    )
+    response = client.post("/allocate", content=body, headers={"content-type": "application/json"})
+    problem = assert_problem(response, 422, "invalid_input")
+    assert len(problem["errors"]) == 100
+    assert problem["errors_truncated"] == 49_900
+    assert problem["errors"][0] == {
+        "pointer": "/tasks/0/location",
+        "detail": "Input should be a valid list",
+        "code": "list_type",
+    }
+    assert problem["detail"].endswith("(and 49999 more)")
+    assert len(response.content) < 20_000
+
+
+def test_a_short_error_list_has_no_truncation_field(small_limits_client):
+    """Up to 100 errors every one is listed and errors_truncated is absent."""
+    body = with_("tasks/0/location", "x")
+    problem = assert_problem(small_limits_client.post("/allocate", json=body), 422, "invalid_input")
+    assert len(problem["errors"]) == 1 and "errors_truncated" not in problem
+
+
+def test_large_bodies_are_parsed_and_validated_off_the_event_loop(client, monkeypatch):
+    """A body above OFFLOAD_BYTES is parsed and validated on a worker thread, a small one inline;
+    both give the same answer."""
+    import threading
+
+    from service.api import request_body
+
+    threads = []
+    parse = request_body.parse_allocate_request
+
+    def recording(raw):
+        threads.append(threading.current_thread().name)
+        return parse(raw)
+
+    monkeypatch.setattr(request_body, "parse_allocate_request", recording)
+    small = allocate_body(num_tasks=5, num_robots=2)
+    large = json.loads(json.dumps(small))
+    large["tasks"][0]["id"] = "t" * 200
+    padded = json.dumps(large, indent=request_body.OFFLOAD_BYTES // 50).encode()
+    assert len(padded) > request_body.OFFLOAD_BYTES
+    for content in (json.dumps(small).encode(), padded):
+        response = client.post(
+            "/allocate", content=content, headers={"content-type": "application/json"}
+        )
+        assert response.status_code == 200
+    inline, offloaded = threads
+    assert "AnyIO worker thread" not in inline  # the event loop's own thread
+    assert offloaded.startswith("AnyIO worker thread")

@@ -1,11 +1,16 @@
-"""Schemathesis against the committed spec and a real server: no 5xx, every response conforms.
+"""Schemathesis against a real server with small caps, from the spec that server serves (its
+/openapi.json states those caps): no 5xx, every response conforms.
 
 Both valid and invalid requests are generated (schemathesis' positive and negative modes); the
-number of examples is bounded so CI stays fast.
+number of examples is bounded so CI stays fast. The committed spec differs from the served one
+only in the caps (checked below), so it is fuzzed too.
 """
 
 from __future__ import annotations
 
+import json
+
+import httpx
 import pytest
 import schemathesis
 from hypothesis import HealthCheck, settings
@@ -18,12 +23,12 @@ from schemathesis.specs.openapi.checks import (
     status_code_conformance,
 )
 
+from service.api.mapping import Limits, spec_with_limits
+
 from .helpers import REPO, running_server
 
-MAX_EXAMPLES = 40
-
-schema = schemathesis.openapi.from_path(REPO / "openapi" / "openapi.json")
-schema.config.generation.update(max_examples=MAX_EXAMPLES)
+MAX_EXAMPLES = 100
+SMALL_CAPS = {"max_time_limit_ms": 20, "max_tasks": 200, "max_robots": 50, "max_samples": 4}
 
 CHECKS = [
     not_a_server_error,
@@ -41,13 +46,35 @@ def fuzz_server(model_dir, tmp_path_factory):
     with running_server(
         model_dir,
         tmp_path_factory.mktemp("fuzz-logs"),
-        max_time_limit_ms=20,
-        max_tasks=200,
-        max_robots=50,
         max_body_bytes=256 * 1024,
-        max_samples=4,
+        **SMALL_CAPS,
     ) as server:
         yield server
+
+
+def _committed_spec_with_small_caps() -> dict:
+    spec = json.loads((REPO / "openapi" / "openapi.json").read_text())
+    caps = SMALL_CAPS
+    limits = Limits(
+        caps["max_tasks"], caps["max_robots"], caps["max_time_limit_ms"], caps["max_samples"]
+    )
+    return spec_with_limits(spec, limits)
+
+
+# What the fuzz server serves (the next test checks it against the running server).
+schema = schemathesis.openapi.from_dict(_committed_spec_with_small_caps())
+schema.config.generation.update(max_examples=MAX_EXAMPLES)
+
+
+def test_the_served_spec_is_the_committed_one_with_the_servers_caps(fuzz_server):
+    """The fuzzed spec is what the server serves: the committed spec with the server's caps."""
+    served = httpx.get(fuzz_server.url + "/openapi.json").json()
+    schemas = served["components"]["schemas"]
+    assert schemas["AllocateRequest"]["properties"]["tasks"]["maxItems"] == 200
+    assert schemas["AllocateRequest"]["properties"]["robots"]["maxItems"] == 50
+    assert schemas["AllocateOptions"]["properties"]["time_limit_ms"]["maximum"] == 20
+    assert schemas["AllocateOptions"]["properties"]["samples"]["maximum"] == 4
+    assert served == _committed_spec_with_small_caps()
 
 
 @schema.parametrize()

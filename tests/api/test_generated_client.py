@@ -100,3 +100,32 @@ def test_readiness_and_models_through_the_generated_client(generated, server):
     served = list_models.sync(client=client)
     assert ready.status == "ready" and ready.model.sha256 == served.models[0].sha256
     assert served.models[0].card.additional_properties["format"] == "gnpn-checkpoint"
+
+
+def test_a_matrix_request_through_the_generated_client(generated, server):
+    """A one-way (asymmetric) matrix request built with the generated models: lengths are the
+    matrix sums along each route in its direction of travel."""
+    allocate = importlib.import_module(f"{PACKAGE}.api.allocation.allocate")
+    models = importlib.import_module(f"{PACKAGE}.models")
+    client = generated.Client(base_url=server.url, raise_on_unexpected_status=True)
+    size = 8
+    # a ring: cheap clockwise (1), dear the other way (5); location 0 is the depot
+    distances = [
+        [0.0 if i == j else 1.0 if j == (i + 1) % size else 5.0 for j in range(size)]
+        for i in range(size)
+    ]
+    request = models.AllocateRequest(
+        robots=[models.Robot(id="r1", depot_index=0), models.Robot(id="r2", depot_index=0)],
+        tasks=[models.Task(id=f"t{i}", location_index=i) for i in range(1, size)],
+        matrices=models.Matrices(distances=distances),
+        options=models.AllocateOptions(time_limit_ms=0, seed=0),
+    )
+    response = allocate.sync_detailed(client=client, body=request)
+    assert response.status_code == 200, response.content
+    answer = response.parsed
+    assert sorted(t for r in answer.routes for t in r.task_ids) == [f"t{i}" for i in range(1, size)]
+    for route in answer.routes:
+        path = [0, *(int(t[1:]) for t in route.task_ids), 0] if route.task_ids else []
+        expected = sum(distances[a][b] for a, b in zip(path[:-1], path[1:]))
+        assert route.length == expected
+        assert route.duration == expected

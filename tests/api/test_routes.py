@@ -22,7 +22,13 @@ def test_allocate_answers_the_contract_example(client, model_card):
     assert response.headers["content-type"] == "application/json"
     answer = response.json()
     assert set(answer) == {"routes", "summary", "model", "computing_times"}
-    assert set(answer["summary"]) == {"makespan", "total_length", "mean_length", "objective"}
+    assert set(answer["summary"]) == {
+        "makespan",
+        "total_length",
+        "mean_length",
+        "total_duration",
+        "objective",
+    }
     assert answer["model"] == {
         "name": "gnpn",
         "version": model_card["version"],

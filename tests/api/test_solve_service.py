@@ -12,7 +12,7 @@ import pytest
 from service.core.errors import RoutingError
 from service.routing.lkh import LKHSolver
 
-from .helpers import allocate_body, assert_problem, heuristic_loader
+from .helpers import allocate_body, assert_problem, assert_valid_answer, heuristic_loader
 
 
 def _broken_copy(model_dir, tmp_path, damage):
@@ -202,3 +202,87 @@ def test_the_default_pipeline_isolates_routing(make_client):
         assert client.post("/allocate", json=allocate_body(30, 2)).status_code == 200
         children = list(tour_solver._workers)
     assert all(worker.process is None for worker in children)
+
+
+class OneBusyWorker:
+    """LKH behind one lock, like a single isolated worker; a tour of ``slow_stops`` stops holds
+    it for ``seconds`` (a long request)."""
+
+    name = "lkh"
+
+    def __init__(self, slow_stops, seconds):
+        self.lock = threading.Lock()
+        self.inner = LKHSolver()
+        self.slow_stops, self.seconds = slow_stops, seconds
+
+    def order(self, depot, stops):
+        return self.order_many([(depot, stops)])[0]
+
+    def order_many(self, tours):
+        with self.lock:
+            if sum(len(stops) for _, stops in tours) == self.slow_stops:
+                time.sleep(self.seconds)
+            return self.inner.order_many(tours)
+
+
+def test_readyz_answers_within_a_second_while_every_solve_slot_is_busy(make_client):
+    """With both solve slots held by long requests that occupy the LKH worker, /readyz still
+    answers within 1 s with the last known state (its probe runs in the background)."""
+    solver = OneBusyWorker(slow_stops=30, seconds=2.5)
+    loader = heuristic_loader(tour_solver=solver)
+    with make_client(loader, solve_concurrency=2, readiness_ttl_s=0) as c:
+        threads = [
+            threading.Thread(target=lambda: c.post("/allocate", json=allocate_body(30, 1)))
+            for _ in range(2)
+        ]
+        for thread in threads:
+            thread.start()
+        time.sleep(0.3)
+        assert solver.lock.locked()  # the worker is busy with a long request
+        for _ in range(3):
+            started = time.perf_counter()
+            response = c.get("/readyz")
+            assert time.perf_counter() - started < 1.0
+            assert response.status_code == 200 and response.json()["status"] == "ready"
+        for thread in threads:
+            thread.join(15)
+
+
+class FailsInsideTheSearch:
+    """LKH for whole allocations (two robots: two tours); a single-tour call, as the search's
+    re-routing makes, fails like a crashed worker once ``broken`` is set."""
+
+    name = "lkh"
+
+    def __init__(self):
+        self.broken = False
+        self.failed = 0
+        self.inner = LKHSolver()
+
+    def order(self, depot, stops):
+        return self.order_many([(depot, stops)])[0]
+
+    def order_many(self, tours):
+        if self.broken and len(tours) == 1:
+            self.failed += 1
+            raise RoutingError("LKH child process died (SIGSEGV)")
+        return self.inner.order_many(tours)
+
+
+def test_a_routing_failure_inside_the_search_returns_the_best_valid_answer(make_client):
+    """A RoutingError during refinement is contained: 200 with a valid answer no worse than the
+    fast path, and gnpn_search_routing_failures_total counts it."""
+    solver = FailsInsideTheSearch()
+    fast = allocate_body(num_tasks=60, num_robots=2, seed=4)
+    refined = allocate_body(num_tasks=60, num_robots=2, seed=4, time_limit_ms=5000)
+    refined["options"]["max_iterations"] = 200
+    with make_client(heuristic_loader(tour_solver=solver), max_time_limit_ms=10_000) as c:
+        baseline = c.post("/allocate", json=fast).json()["summary"]["objective"]
+        solver.broken = True
+        response = c.post("/allocate", json=refined)
+        assert response.status_code == 200, response.text
+        answer = response.json()
+        assert_valid_answer(refined, answer)
+        assert answer["summary"]["objective"] <= baseline + 1e-12
+        assert solver.failed == 1  # one failure, then no further solver calls in that run
+        assert "gnpn_search_routing_failures_total 1.0" in c.get("/metrics").text

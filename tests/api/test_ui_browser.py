@@ -21,7 +21,9 @@ from .helpers import REPO, running_server
 
 CHROMIUM = Path("/usr/bin/chromium")
 CHROMEDRIVER = Path("/usr/bin/chromedriver")
-SCREENSHOT = REPO / "docs" / "images" / "viewer.png"
+#: The README's screenshot; a test run refreshes it only when asked (GNPN_UPDATE_SCREENSHOT=1),
+#: so running the suite never changes a committed file.
+README_SCREENSHOT = REPO / "docs" / "images" / "viewer.png"
 SHIPPED_MODEL = REPO / "model_store" / "gnpn"
 
 if not (os.access(CHROMIUM, os.X_OK) and os.access(CHROMEDRIVER, os.X_OK)):
@@ -115,7 +117,8 @@ def _api_answer(url: str, text: str) -> dict:
 def test_first_example_runs_and_matches_the_api(viewer_server, browser):
     """The page opens with the first bundled example; Run draws one route element per robot
     (longest marked), #makespan is the API's own makespan for the same body, exactly, the table
-    has a row per robot, hovering a task names it; saves docs/images/viewer.png."""
+    has a row per robot, hovering a task names it; takes a screenshot (docs/images/viewer.png with
+    GNPN_UPDATE_SCREENSHOT=1)."""
     _open(browser, viewer_server.url)
     first = (REPO / "examples" / "mixed_fleet.json").read_text(encoding="utf-8")
     text = browser.find_element(By.ID, "request").get_attribute("value")
@@ -153,11 +156,16 @@ def test_first_example_runs_and_matches_the_api(viewer_server, browser):
     assert task_id in tip and f"robot {longest} · stop 1 of" in tip
     assert "distance along the route" in tip  # the answer has no arrival_times
 
-    SCREENSHOT.parent.mkdir(parents=True, exist_ok=True)
+    screenshot = (
+        README_SCREENSHOT
+        if os.environ.get("GNPN_UPDATE_SCREENSHOT") == "1"
+        else Path(tempfile.mkdtemp()) / "viewer.png"
+    )
+    screenshot.parent.mkdir(parents=True, exist_ok=True)
     browser.execute_script("window.scrollTo(0, 0)")
-    browser.save_screenshot(str(SCREENSHOT))
-    assert SCREENSHOT.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert SCREENSHOT.stat().st_size > 50_000
+    browser.save_screenshot(str(screenshot))
+    assert screenshot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert screenshot.stat().st_size > 50_000
 
 
 def test_routes_table_sorts_by_length(viewer_server, browser):

@@ -8,7 +8,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from service.core import Fleet, Problem, normalize, random_problem
-from service.core.normalize import diameter_pair
+from service.core.normalize import TIE_TOLERANCE, diameter_pair
 
 # Instances are drawn from a seed (not as arbitrary floats), so that exact ties between two
 # candidate diameters, which a transform could break either way, have probability zero.
@@ -52,7 +52,8 @@ def test_features_are_invariant_to_reflection(problem, transform, axis):
 @fast
 @given(problem=problems)
 def test_canonical_frame_puts_the_reference_edge_on_the_unit_x_axis(problem):
-    """i* -> (0, 0), j* -> (1, 0), every node within the unit disc, mean y >= 0."""
+    """i* -> (0, 0), j* -> (1, 0), every node within the unit disc, mean y >= 0 (both within the
+    tie tolerance)."""
     graph = normalize(problem)
     points = graph.canonical_points
     origin, far = graph.reference_nodes
@@ -60,11 +61,12 @@ def test_canonical_frame_puts_the_reference_edge_on_the_unit_x_axis(problem):
     np.testing.assert_allclose(points[far], [1.0, 0.0], atol=1e-12)
     # The reference edge is the diameter, so nothing is farther than 1 from either end.
     assert np.hypot(*points.T).max() <= 1.0 + 1e-12
-    assert points[:, 1].mean() >= 0.0
+    assert points[:, 1].mean() >= -TIE_TOLERANCE
     # i* is the denser end of the diameter (eq. 14, our reading): smaller mean distance.
     raw = problem.points
     mean_distance = lambda k: np.hypot(*(raw - raw[k]).T).mean()  # noqa: E731
-    assert mean_distance(origin) <= mean_distance(far) + 1e-12
+    diameter = np.hypot(*(raw[far] - raw[origin]))
+    assert mean_distance(origin) <= mean_distance(far) + TIE_TOLERANCE * diameter * (1 + 1e-6)
     # to_canonical is the same map as the features.
     np.testing.assert_allclose(graph.to_canonical(raw), points, atol=1e-12)
 

@@ -6,7 +6,12 @@ import torch
 
 from service.core import Problem, instance_set, normalize
 from service.policy.features import build_batch
-from service.policy.network import PolicyConfig, PolicyNetwork
+from service.policy.network import (
+    DECODER_CHUNK_BYTES,
+    PolicyConfig,
+    PolicyNetwork,
+    chunk_rows,
+)
 from service.policy.policy import GnpnPolicy
 
 CONFIG = PolicyConfig(hidden_dim=32, num_layers=3, neighbours=5)
@@ -98,3 +103,42 @@ def test_distance_bias_prefers_the_near_depot_when_depots_differ():
     problem = Problem([[0.0, 0.0], [10.0, 0.0]], [[1.0, 0.5], [9.0, -0.5], [2.0, 1.0]])
     allocation = GnpnPolicy(network, {"version": "t"}).propose(problem, 0, 0)[0]
     np.testing.assert_array_equal(allocation, [0, 1, 0])
+
+
+def _chunking_cases():
+    from service.core import random_problem
+
+    rng = np.random.default_rng(11)
+    return [random_problem(rng, n, m, "single") for n, m in ((300, 40), (97, 5))]
+
+
+@pytest.mark.parametrize("network_kind", ["random small network", "shipped model"])
+def test_chunked_decoder_equals_unchunked_bit_for_bit(network_kind):
+    """Building the decoder's (tasks x robots x d) keys in chunks gives exactly the unchunked
+    log-probabilities and greedy allocations, for a random small network and the shipped one."""
+    from service.core.normalize import normalize
+    from service.factory import build_allocator
+    from service.policy.features import build_batch
+
+    if network_kind == "shipped model":
+        network = build_allocator("gnpn").network
+    else:
+        torch.manual_seed(0)
+        network = PolicyNetwork(PolicyConfig(hidden_dim=16, num_layers=2)).eval()
+    batch = build_batch([normalize(p) for p in _chunking_cases()], network.config.neighbours)
+    with torch.inference_mode():
+        network.decoder_chunk_bytes = 1 << 40  # one chunk
+        whole = network(batch)
+        # chunks of MIN_CHUNK_ROWS (16) tasks and of ~100 tasks
+        for budget in (1, 100 * 40 * network.config.hidden_dim * 4):
+            network.decoder_chunk_bytes = budget
+            chunked = network(batch)
+            assert torch.equal(chunked, whole)
+            assert torch.equal(chunked.argmax(dim=1), whole.argmax(dim=1))
+    network.decoder_chunk_bytes = DECODER_CHUNK_BYTES
+
+
+def test_decoder_chunks_bound_the_gathered_keys():
+    """At the caps (500 robots, d = 128) a chunk holds at most DECODER_CHUNK_BYTES of keys."""
+    rows = chunk_rows(500, 128, DECODER_CHUNK_BYTES)
+    assert rows * 500 * 128 * 4 <= DECODER_CHUNK_BYTES and rows >= 16

@@ -197,3 +197,29 @@ def test_fault_injection_only_fires_on_its_trigger():
     _assert_same_orders(faulty.order_many(tours), LKHSolver().order_many(tours))
     with pytest.raises(ValueError, match="mode"):
         FaultyTourSolver(mode="explode")
+
+
+def test_a_worker_is_replaced_after_max_calls_with_identical_answers():
+    """With max_calls=3 the worker process is replaced after every third call, and every
+    answer equals the in-process LKHSolver's."""
+    jobs = [_tours(seed) for seed in range(7)]
+    expected = [LKHSolver().order_many(tours) for tours in jobs]
+    with IsolatedTourSolver(LKHSolver(), timeout_s=10.0, max_calls=3) as solver:
+        pids = []
+        for tours, want in zip(jobs, expected, strict=True):
+            _assert_same_orders(solver.order_many(tours), want)
+            pids.append(solver.worker_pids[0])
+        assert solver.recycled == 2
+    # calls 1-2 on the first process, 3 recycles it (the pid seen after call 3 is the new one)
+    assert pids[0] == pids[1] != pids[2] == pids[3] == pids[4] != pids[5] == pids[6]
+
+
+def test_a_worker_above_the_memory_ceiling_is_replaced():
+    """A worker whose resident memory exceeds max_rss_mib is replaced after its call."""
+    tours = _tours(1)
+    with IsolatedTourSolver(LKHSolver(), timeout_s=10.0, max_calls=None, max_rss_mib=1.0) as s:
+        first = s.order_many(tours)
+        pid = s.worker_pids[0]
+        assert s.recycled == 1
+        _assert_same_orders(s.order_many(tours), first)
+        assert s.worker_pids[0] != pid

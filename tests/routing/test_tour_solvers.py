@@ -123,12 +123,20 @@ def test_deterministic_across_calls_and_instances(solver):
 
 
 @pytest.mark.parametrize("solver", SOLVERS, ids=ids)
-def test_order_many_equals_order_one_by_one(solver):
-    """order_many is the list of order() results, in order."""
+def test_order_many_tours_are_optimal_against_held_karp(solver):
+    """Each tour order_many returns (sizes 0-11, some with coincident stops) is a permutation
+    whose length equals the Held-Karp optimum (LKH: 1e-9 relative; 2-opt: within 5 %)."""
     rng = np.random.default_rng(7)
-    tours = [(rng.random(2), rng.random((k, 2))) for k in (0, 1, 5, 12, 30)]
-    for many, (depot, stops) in zip(solver.order_many(tours), tours, strict=True):
-        np.testing.assert_array_equal(many, solver.order(depot, stops))
+    tours = [(rng.random(2), rng.random((k, 2))) for k in (0, 1, 5, 8, 10, 11)]
+    shared = rng.random((4, 2))
+    tours.append((rng.random(2), shared[rng.integers(0, 4, 30)]))  # 30 tasks on 4 points
+    orders = solver.order_many(tours)
+    assert len(orders) == len(tours)
+    tolerance = 1e-9 if isinstance(solver, LKHSolver) else 0.05
+    for order, (depot, stops) in zip(orders, tours, strict=True):
+        assert _is_permutation(order, len(stops))
+        optimum = held_karp_length(depot, np.unique(stops, axis=0))
+        assert _length(depot, stops, order) == pytest.approx(optimum, rel=tolerance, abs=1e-15)
 
 
 @pytest.mark.parametrize("solver", SOLVERS, ids=ids)

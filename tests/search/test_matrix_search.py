@@ -1,6 +1,5 @@
 """The search on travel-cost matrices: exact gains on asymmetric costs, no reversal moves."""
 
-
 import numpy as np
 import pytest
 

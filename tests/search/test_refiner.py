@@ -53,23 +53,42 @@ def test_refined_solution_is_valid_and_better_than_the_start(fleet):
     assert after < before * 0.99
 
 
-def test_never_worse_than_the_best_of_several_starts():
-    """With a good and a bad start, the answer beats the good one (not only the first)."""
+def test_several_starts_the_answer_beats_the_best_start_by_5_percent():
+    """With a good and a bad start, in either order, 5 iterations beat the good one by more
+    than 5 % (measured: 7 %); returning a start unchanged would fail."""
     problem = instance_set(40, 4, 1, 99)[0]
     good = route_assignment(problem, sweep_allocation(problem), LKH)
     bad = route_assignment(problem, np.arange(40) % 4, LKH)
     best_start = min(OBJECTIVE(s.lengths(problem)) for s in (good, bad))
     for starts in ([bad, good], [good, bad]):
         result = refine(problem, starts, max_iterations=5)
-        assert OBJECTIVE(result.lengths(problem)) <= best_start + 1e-12
+        result.validate(problem)
+        assert OBJECTIVE(result.lengths(problem)) < 0.95 * best_start
 
 
-def test_zero_iterations_still_returns_a_local_optimum_no_worse_than_the_start():
-    """max_iterations=0 skips ruin-and-recreate but keeps the descent and the guarantee."""
+def test_zero_iterations_still_descends():
+    """max_iterations=0 skips ruin-and-recreate but keeps the descent: more than 5 % better
+    than the heuristic start (measured: 10.5 %)."""
     problem = instance_set(30, 3, 1, 7)[0]
     start = start_for(problem)
     result = refine(problem, [start], max_iterations=0)
-    assert OBJECTIVE(result.lengths(problem)) <= OBJECTIVE(start.lengths(problem))
+    result.validate(problem)
+    assert OBJECTIVE(result.lengths(problem)) < 0.95 * OBJECTIVE(start.lengths(problem))
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_a_random_allocation_is_nearly_halved(seed):
+    """From a random allocation (a deliberately bad start) 30 iterations cut the objective by
+    more than 40 % (measured: 46-53 %) and end no worse than 2 % above the heuristic start's
+    objective, which the search never saw."""
+    problem = instance_set(80, 5, 1, 1000 + seed)[0]
+    rng = np.random.default_rng(seed)
+    start = route_assignment(problem, rng.integers(0, 5, 80), LKH)
+    result = refine(problem, [start], max_iterations=30)
+    result.validate(problem)
+    value = OBJECTIVE(result.lengths(problem))
+    assert value < 0.6 * OBJECTIVE(start.lengths(problem))
+    assert value < 1.02 * OBJECTIVE(start_for(problem).lengths(problem))
 
 
 def test_same_seed_and_iterations_give_the_same_solution():

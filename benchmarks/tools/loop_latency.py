@@ -1,0 +1,143 @@
+"""/healthz latency while 4 MiB bodies are posted: parsing on the event loop vs off it.
+
+A real server (uvicorn, the shipped model, default settings but routing in-process) runs in a
+subprocess; two client threads post 4 MiB JSON bodies (5000 tasks and 501 robots: parsed and
+validated in full, then refused with 413 too_many_robots) back to back while a third asks
+/healthz every 20 ms. "on the loop" sets ``request_body.OFFLOAD_BYTES`` above the body size,
+which is how FastAPI's own body parameter parsed it before.
+
+    .venv/bin/python benchmarks/tools/loop_latency.py   # writes loop-latency.md
+"""
+
+from __future__ import annotations
+
+import json
+import socket
+import subprocess
+import sys
+import threading
+import time
+
+import httpx
+import numpy as np
+from provenance import REPO, header, write
+
+DURATION_S = 15.0
+
+
+def big_body() -> bytes:
+    """5000 tasks with 200-character ids and 501 robots, padded to 4 MiB: the largest body the
+    server parses and validates in full (then 413, one robot over the cap)."""
+    rng = np.random.default_rng(0)
+    tasks = [
+        {"id": f"{i:06d}" + "x" * 194, "location": p}
+        for i, p in enumerate(rng.random((5000, 2)).tolist())
+    ]
+    robots = [{"id": f"robot-{j}", "depot": [0.5, 0.5]} for j in range(501)]
+    body = {"robots": robots, "tasks": tasks}
+    raw = json.dumps(body).encode()
+    return raw + b" " * max(0, 4 * 1024 * 1024 - 64 - len(raw))
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def serve(offload_bytes: int, port: int) -> subprocess.Popen[bytes]:
+    code = (
+        "import uvicorn; from service.api import request_body, create_app; "
+        f"request_body.OFFLOAD_BYTES = {offload_bytes}; "
+        f"uvicorn.run(create_app(), host='127.0.0.1', port={port}, log_level='warning')"
+    )
+    env = {"GNPN_ISOLATE_ROUTING": "false", "GNPN_SOLVE_CONCURRENCY": "1", "PATH": "/usr/bin"}
+    return subprocess.Popen([sys.executable, "-c", code], cwd=REPO, env=env)
+
+
+def measure(offload_bytes: int, body: bytes) -> dict[str, float]:
+    port = free_port()
+    server = serve(offload_bytes, port)
+    url = f"http://127.0.0.1:{port}"
+    try:
+        for _ in range(600):
+            try:
+                if httpx.get(url + "/readyz", timeout=1).status_code == 200:
+                    break
+            except httpx.HTTPError:
+                pass
+            time.sleep(0.1)
+        stop = threading.Event()
+        posted: list[int] = []
+
+        def post() -> None:
+            with httpx.Client(timeout=60) as client:
+                while not stop.is_set():
+                    response = client.post(
+                        url + "/allocate",
+                        content=body,
+                        headers={"content-type": "application/json"},
+                    )
+                    posted.append(response.status_code)
+
+        posters = [threading.Thread(target=post) for _ in range(2)]
+        for thread in posters:
+            thread.start()
+        latencies = []
+        with httpx.Client(timeout=60) as client:
+            end = time.perf_counter() + DURATION_S
+            while time.perf_counter() < end:
+                began = time.perf_counter()
+                assert client.get(url + "/healthz").status_code == 200
+                latencies.append((time.perf_counter() - began) * 1e3)
+                time.sleep(0.02)
+        stop.set()
+        for thread in posters:
+            thread.join()
+        assert set(posted) == {413}, set(posted)
+        values = np.array(latencies)
+        return {
+            "bodies": len(posted),
+            "probes": len(values),
+            "p50": float(np.percentile(values, 50)),
+            "p99": float(np.percentile(values, 99)),
+            "max": float(values.max()),
+        }
+    finally:
+        server.terminate()
+        server.wait(30)
+
+
+def main() -> int:
+    body = big_body()
+    rows = [
+        "| parsing | 4 MiB bodies posted | /healthz probes | p50 ms | p99 ms | max ms |",
+        "|---|---:|---:|---:|---:|---:|",
+    ]
+    for label, offload in (
+        ("on the event loop (before)", 1 << 40),
+        ("off the loop (shipped)", None),
+    ):
+        from service.api.request_body import OFFLOAD_BYTES
+
+        r = measure(OFFLOAD_BYTES if offload is None else offload, body)
+        rows.append(
+            f"| {label} | {r['bodies']} | {r['probes']} | {r['p50']:.1f} | {r['p99']:.1f} | "
+            f"{r['max']:.1f} |"
+        )
+        print(rows[-1], flush=True)
+    lines = header(
+        "/healthz latency while 4 MiB bodies are posted", "benchmarks/tools/loop_latency.py"
+    )
+    lines += [
+        f"Body: {len(body)} bytes, 5000 tasks, 501 robots (parsed and validated, then 413); "
+        f"two posting clients back to back, /healthz every 20 ms for {DURATION_S:.0f} s.",
+        "",
+        *rows,
+    ]
+    print(write("loop-latency.md", lines).read_text())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
