@@ -34,6 +34,21 @@ stream_b() {
   # Time-boxed rows for n <= 200 and the other fleets (1 s budget), OR-Tools at 1 s and 10 s.
   run refine --sets $SMALL,$FLEETS --methods gnpn,gnpn-refine,baseline-refine,ortools,ortools-10x \
     --instances 10 --ortools-instances 10 --no-curve
+  # Travel-cost matrices (warehouse aisles, one-way aisles, a Euclidean matrix): one BLAS
+  # thread, as the service runs it per solve (the MDS embedding is a matrix product).
+  OPENBLAS_NUM_THREADS=1 run matrix --sets matrix,uniform-100x10 \
+    --methods gnpn,gnpn-served,gnpn-mds,gnpn-mds-served,nearest-depot,gnpn-refine,gnpn-mds-refine,nearest-depot-refine,ortools,ortools-10x \
+    --instances 50 --refine-instances 10 --ortools-instances 10 --no-curve
+}
+
+# Service-level measurements, one at a time on a quiet machine (benchmarks/results/hardening):
+# the fast path at the caps, a request's peak memory, the event loop under large bodies, LKH
+# worker memory, and a request with a 2,000-location matrix.
+hardening() {
+  local tool
+  for tool in fast_path_caps request_memory loop_latency worker_rss matrix_request; do
+    .venv/bin/python "benchmarks/tools/$tool.py" > "$OUT/hardening/$tool.log" 2>&1
+  done
 }
 
 stream_a &
@@ -42,4 +57,6 @@ stream_b &
 b=$!
 wait $a
 wait $b
-echo "done: $OUT/{fast,large,mtsplib,refine}/bench.md"
+mkdir -p "$OUT/hardening"
+hardening
+echo "done: $OUT/{fast,large,mtsplib,refine,matrix}/bench.md and $OUT/hardening/*.md"

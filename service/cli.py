@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 # subcommand -> module with ``register(subparsers)``; the module's parser sets ``func``.
@@ -36,8 +37,18 @@ def build_parser(argv: list[str]) -> argparse.ArgumentParser:
     return parser
 
 
+#: Subcommands that solve requests: numpy's BLAS gets one thread there (set before numpy is
+#: first imported). Its only large products are the MDS embedding of a matrix request, which a
+#: pool of threads made 100x slower on a loaded 2-core machine (85-130 ms against 1 ms for 100
+#: locations) while the solve threads already keep the cores busy.
+_ONE_BLAS_THREAD = ("serve", "solve")
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] in _ONE_BLAS_THREAD:
+        for variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+            os.environ.setdefault(variable, "1")
     args = build_parser(argv).parse_args(argv)
     return int(args.func(args) or 0)
 

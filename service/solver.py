@@ -88,6 +88,8 @@ class SolveResult:
     allocator: str
     timings_ms: dict[str, float] = field(default_factory=dict)
     search_stats: SearchStats | None = None  # None on the fast path
+    #: Which allocator's proposal the answer grew from (``allocator`` or the matrix companion).
+    allocated_by: str = ""
 
     @property
     def makespan(self) -> float:
@@ -104,9 +106,16 @@ class SolveResult:
 
 @dataclass
 class Solver:
+    """``matrix_companion``: on a problem with a travel-cost matrix, this (non-learned)
+    allocation is routed too and competes with the allocator's proposals. The policy reads
+    coordinates and was trained on open maps; on aisle graphs its allocations were measured
+    30-40 % longer than nearest depot's (``benchmarks/results/matrix``), and a fast path that
+    returns such a plan when a better one costs one more routing would fail its user."""
+
     allocator: Allocator
     tour_solver: TourSolver
     refiner: Refiner | None = None
+    matrix_companion: Allocator | None = None
 
     def solve(self, problem: Problem, options: SolveOptions | None = None) -> SolveResult:
         options = options or SolveOptions()
@@ -115,6 +124,10 @@ class Solver:
         objective = Objective(options.makespan_weight)
 
         proposals = self.allocator.propose(problem, options.samples, options.seed)
+        names = [self.allocator.name] * len(proposals)
+        if problem.costs is not None and self.matrix_companion is not None:
+            proposals.append(self.matrix_companion.propose(problem, 0, options.seed)[0])
+            names.append(self.matrix_companion.name)
         allocated = time.perf_counter()
 
         candidates = [route_assignment(problem, a, self.tour_solver) for a in proposals]
@@ -139,6 +152,7 @@ class Solver:
             lengths=lengths,
             objective=objective(lengths),
             allocator=self.allocator.name,
+            allocated_by=names[int(order[0])],
             timings_ms={
                 "inference_ms": (allocated - start) * 1e3,
                 "routing_ms": (routed - allocated) * 1e3,

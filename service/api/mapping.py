@@ -141,7 +141,14 @@ def to_problem(request: AllocateRequest) -> Problem:
     if errors:
         raise invalid_input(errors)
     if request.matrices is not None:
-        return to_matrix_problem(request, validate_matrix_request(request))
+        parsed = validate_matrix_request(request)
+        problem = to_matrix_problem(request, parsed)
+        if parsed.distances is not None and parsed.durations is not None:
+            request._report_distances = parsed.distances  # lengths, while durations optimise
+        # The arrays now hold the matrices: drop the request's lists of Python floats (about
+        # four times the array's memory) instead of keeping them alive for the whole solve.
+        request.matrices.distances = request.matrices.durations = None
+        return problem
     try:
         return Problem(
             [robot.depot for robot in request.robots], [task.location for task in request.tasks]
@@ -168,9 +175,8 @@ def to_response(
     task_ids = [task.id for task in request.tasks]
     durations = result.lengths  # the objective's metric: durations when the request has them
     lengths = durations
-    matrices = request.matrices
-    if matrices is not None and matrices.distances is not None and matrices.durations is not None:
-        lengths = distance_lengths(result.solution, np.array(matrices.distances), request)
+    if request._report_distances is not None:
+        lengths = distance_lengths(result.solution, request._report_distances, request)
     routes = [
         Route(
             robot_id=robot.id,

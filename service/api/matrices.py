@@ -76,7 +76,8 @@ def _matrix(name: str, rows: list[list[float]], errors: list[dict[str, str]]) ->
             errors.append(
                 field_error(
                     f"{pointer}/{row}/{column}",
-                    f"a travel cost must be finite and in [0, {MAX_COST:g}]: {reason} {value!r}",
+                    f"a travel cost must be finite and in [0, {MAX_COST:g}]: "
+                    f"{reason} {float(value)!r}",
                     "invalid_cost",
                 )
             )

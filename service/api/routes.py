@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any
 
+import anyio.to_thread
 from fastapi import APIRouter, Body, Depends, Request
 from fastapi.responses import PlainTextResponse, Response
 
@@ -98,7 +99,12 @@ async def allocate(request: Request, solve_service: SolveServiceDependency) -> R
     body = await read_allocate_request(request)
     solve_service.require_model()
     check_limits(body, solve_service.limits)
-    problem = to_problem(body)
+    if body.matrices is not None:
+        # numpy validation of up to millions of entries, and the MDS embedding of a matrix-only
+        # request (hundreds of ms at 2,000 locations): not on the event loop.
+        problem = await anyio.to_thread.run_sync(to_problem, body)
+    else:
+        problem = to_problem(body)
     state = request.state
     state.num_tasks, state.num_robots = problem.num_tasks, problem.num_robots
     state.time_limit_ms = body.options.time_limit_ms

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, StringConstraints
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, StringConstraints
 
 from ..core.objective import DEFAULT_MAKESPAN_WEIGHT
 from ..core.problem import MAX_ABS_COORDINATE
@@ -147,6 +147,9 @@ class AllocateRequest(_Request):
     tasks: list[Task] = Field(description="the tasks to allocate; may be empty")
     objective: ObjectiveSpec = Field(default_factory=lambda: ObjectiveSpec.model_validate({}))
     options: AllocateOptions = Field(default_factory=lambda: AllocateOptions.model_validate({}))
+    #: Set by ``mapping.to_problem`` on a request with both matrices: the distances array, for
+    #: the lengths reported while the objective runs on durations.
+    _report_distances: Any = PrivateAttr(default=None)
     matrices: Matrices | None = Field(
         default=None,
         description=(

@@ -16,8 +16,11 @@ _METHODS_HELP = (
     "comma-separated method rows (default: {}). Keys: gnpn | untrained | sweep | nearest-depot "
     "| baseline, optionally with -bestK (best of greedy + K samples) and -refine[MS] (search "
     "within MS ms, or the set's budget T without MS); ortools (T), ortools-10x (10 T), "
-    "ortoolsMS. Methods that need the checkpoint or the search package are skipped with a "
-    "message when those are missing.".format(",".join(DEFAULT_METHODS))
+    "ortoolsMS; -mds after the allocator (gnpn-mds, gnpn-mds-refine) solves the matrix-only "
+    "version of each problem (MDS coordinates). Methods that need the checkpoint or the "
+    "search package are skipped with a message when those are missing.".format(
+        ",".join(DEFAULT_METHODS)
+    )
 )
 
 
@@ -75,6 +78,12 @@ def register(subparsers: Any) -> None:
         default=None,
         help=f"OR-Tools runs on the first N instances of each set "
         f"(default {DEFAULT_ORTOOLS_INSTANCES}; 0 = all)",
+    )
+    parser.add_argument(
+        "--refine-instances",
+        type=int,
+        default=None,
+        help="refine rows (-refine) run on the first N instances of each set (default: all)",
     )
     parser.add_argument(
         "--time-limit-ms",
@@ -226,6 +235,7 @@ def _main_suite(args: argparse.Namespace, command: str) -> int:
         "methods": args.methods,
         "instances": args.instances,
         "ortools_instances": None if ortools is None else (ortools or None),
+        "refine_instances": args.refine_instances or None,
         "time_limit_ms": args.time_limit_ms,
         "model_path": args.model,
         "torch_threads": args.threads or None,

@@ -1,5 +1,6 @@
 """The benchmark's instance sets: the paper's protocol (section 5.2), fleet and layout variants,
-and the mTSPLib maps of Figure 7.
+the mTSPLib maps of Figure 7, and instances given as travel-cost matrices (warehouses,
+Euclidean matrices; ``matrix_sets``).
 
 Seeds are fixed here and printed with every report, so anyone can regenerate the exact
 instances; training must draw from other seeds (it never sees these sets). A set's seed encodes
@@ -9,8 +10,12 @@ its family and size (``family * 1_000_000 + n * 100 + m``) so that no two sets s
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from ..core import Fleet, Problem, TaskLayout, instance_set, load_mtsplib, mtsplib_best_known
+
+if TYPE_CHECKING:
+    from ..core.warehouse import WarehouseMap
 
 #: Seed families: a set of family f with n tasks and m robots uses f * 1e6 + 100 n + m.
 _FAMILY_SEEDS = {
@@ -18,7 +23,15 @@ _FAMILY_SEEDS = {
     ("multi", "uniform"): 42,
     ("mixed", "uniform"): 43,
     ("single", "clustered"): 44,
+    # 45: the HTTP driver's requests (service/bench/http_driver.py)
+    ("docks", "warehouse"): 46,
+    ("docks", "warehouse-oneway"): 47,
 }
+
+#: The matrix sets: warehouses (46 two-way, 47 with one-way aisles) and the Euclidean matrices
+#: of the first instances of a uniform set (that set's seed: the very same instances).
+MATRIX_SIZES = ((100, 5), (200, 10))
+EUCLID_MATRIX_SIZES = ((100, 10),)
 
 #: The paper's sizes (Tables 1-2) that this benchmark runs, with its default instance counts.
 PROTOCOL_SIZES = (
@@ -32,7 +45,20 @@ PROTOCOL_SIZES = (
     (1000, 10),
 )
 
-_FLEET_WORDS = {"single": "single depot", "multi": "one depot per robot", "mixed": "mixed fleet"}
+_FLEET_WORDS = {
+    "single": "single depot",
+    "multi": "one depot per robot",
+    "mixed": "mixed fleet",
+    "docks": "one dock per robot",
+}
+
+_MATRIX_WORDS = {
+    "warehouse": "two-way aisles, shortest-path costs on the aisle graph (symmetric), true "
+    "node coordinates",
+    "warehouse-oneway": "half of the aisles one-way (asymmetric costs), true node coordinates",
+    "euclid-matrix": "uniform tasks given only as their Euclidean distance matrix (MDS "
+    "coordinates), the same instances as uniform-{n}x{m}",
+}
 
 
 def default_count(num_tasks: int) -> int:
@@ -59,7 +85,7 @@ class BenchSet:
     """One column of the report: a named, reproducible list of problems."""
 
     name: str
-    group: str  # "protocol", "fleets" or "mtsplib": which table the set appears in
+    group: str  # "protocol", "fleets", "mtsplib" or "matrix": which table the set appears in
     num_tasks: int
     num_robots: int
     fleet: str
@@ -74,11 +100,32 @@ class BenchSet:
             return [load_mtsplib(self.name.removeprefix("mtsplib-"), self.num_robots)]
         if self.seed is None:
             raise ValueError(f"random set {self.name} has no seed")
+        if self.layout in ("warehouse", "warehouse-oneway"):
+            return [problem for problem, _ in self.warehouses()]
+        if self.layout == "euclid-matrix":
+            from .matrix_sets import euclid_matrix_instances
+
+            return euclid_matrix_instances(self.num_tasks, self.num_robots, self.count, self.seed)
         return instance_set(
             self.num_tasks, self.num_robots, self.count, self.seed, self.fleet, self.layout
         )
 
+    def warehouses(self) -> list[tuple[Problem, WarehouseMap]]:
+        """A warehouse set's problems with their maps (for drawing routes on the aisles)."""
+        from .matrix_sets import warehouse_instances
+
+        if self.seed is None or not self.layout.startswith("warehouse"):
+            raise ValueError(f"{self.name} is not a warehouse set")
+        one_way = self.layout == "warehouse-oneway"
+        return warehouse_instances(self.num_tasks, self.num_robots, self.count, self.seed, one_way)
+
     def describe(self) -> str:
+        if self.group == "matrix":
+            words = _MATRIX_WORDS[self.layout].format(n=self.num_tasks, m=self.num_robots)
+            return (
+                f"{self.name}: n={self.num_tasks}, m={self.num_robots}, {words}, "
+                f"{self.count} instances, seed {self.seed}"
+            )
         if self.group == "mtsplib":
             return (
                 f"{self.name}: n={self.num_tasks}, m={self.num_robots}, "
@@ -118,6 +165,27 @@ def random_set(
     )
 
 
+def matrix_set(num_tasks: int, num_robots: int, layout: str, count: int | None = None) -> BenchSet:
+    """A set of the matrix group: ``warehouse``, ``warehouse-oneway`` or ``euclid-matrix``."""
+    if layout == "euclid-matrix":
+        fleet = "single"
+        seed = _FAMILY_SEEDS[("single", "uniform")] * 1_000_000  # the uniform set's instances
+    else:
+        fleet = "docks"
+        seed = _FAMILY_SEEDS[(fleet, layout)] * 1_000_000
+    return BenchSet(
+        name=f"{layout}-{num_tasks}x{num_robots}",
+        group="matrix",
+        num_tasks=num_tasks,
+        num_robots=num_robots,
+        fleet=fleet,
+        layout=layout,
+        count=default_count(num_tasks) if count is None else count,
+        seed=seed + num_tasks * 100 + num_robots,
+        time_limit_ms=default_time_limit_ms(num_tasks),
+    )
+
+
 def mtsplib_set(name: str, num_robots: int = 5) -> BenchSet:
     problem = load_mtsplib(name, num_robots)
     known = mtsplib_best_known().get(name, {})
@@ -144,11 +212,14 @@ def catalogue() -> dict[str, BenchSet]:
         sets.append(random_set(n, m, fleet="mixed", group="fleets"))
     sets.append(random_set(100, 5, layout="clustered", group="fleets"))
     sets += [mtsplib_set(name) for name in ("eil51", "berlin52", "eil76", "rat99")]
+    for layout in ("warehouse", "warehouse-oneway"):
+        sets += [matrix_set(n, m, layout) for n, m in MATRIX_SIZES]
+    sets += [matrix_set(n, m, "euclid-matrix") for n, m in EUCLID_MATRIX_SIZES]
     return {s.name: s for s in sets}
 
 
 #: ``--sets`` accepts these group names as well as set names.
-GROUPS = ("protocol", "fleets", "mtsplib")
+GROUPS = ("protocol", "fleets", "mtsplib", "matrix")
 
 
 def select_sets(spec: str | None, count: int | None = None) -> list[BenchSet]:

@@ -11,6 +11,14 @@ A method key names an allocator and what is done after it, e.g.::
     baseline-refine   the non-learned allocation + the same search (what the policy adds)
     ortools           OR-Tools within the set's budget; ortools-10x within 10x it;
     ortools1000       OR-Tools within 1000 ms
+    gnpn-served       the fast path as the service runs it: on a travel-cost matrix the
+                      sweep / nearest-depot allocation is routed too and the better one kept
+    gnpn-mds, gnpn-mds-refine, ...   the same rows solved from the problem as a matrix-only
+                      request (its cost matrix or Euclidean distances, MDS coordinates): what
+                      the embedding costs against the true coordinates on the same instances
+
+On a problem with a travel-cost matrix every row scores, searches and routes on the matrix;
+OR-Tools gets the matrix too.
 
 Methods that need the trained checkpoint or the search package are skipped, with the reason,
 when those are not there, so the benchmark also runs on a bare checkout.
@@ -33,7 +41,7 @@ if TYPE_CHECKING:
 
 ALLOCATOR_FAMILIES = ("gnpn", "untrained", "sweep", "nearest-depot", "baseline")
 _ALLOCATOR_KEY = re.compile(
-    r"^(?P<family>gnpn|untrained|sweep|nearest-depot|baseline)"
+    r"^(?P<family>gnpn|untrained|sweep|nearest-depot|baseline)(?P<mds>-mds)?(?P<served>-served)?"
     r"(?:-best(?P<samples>\d+))?(?:-refine(?P<refine_ms>\d+)?(?P<refine>))?$"
 )
 _ORTOOLS_KEY = re.compile(r"^ortools(?:-(?P<factor>\d+)x|(?P<ms>\d+))?$")
@@ -76,6 +84,8 @@ class MethodSpec:
     refine: bool = False
     fixed_ms: int | None = None  # a fixed time limit; None: the set's budget (times factor)
     factor: int = 1
+    mds: bool = False  # solve the matrix-only version of the problem (MDS coordinates)
+    served: bool = False  # as the service solves it: on matrices, with the baseline companion
 
     @property
     def needs_model(self) -> bool:
@@ -102,6 +112,10 @@ class MethodSpec:
         text = _ALLOCATOR_LABELS[self.family]
         if self.family in ("gnpn", "untrained") and not self.samples and not self.refine:
             text += " greedy"
+        if self.mds:
+            text += ", matrix only (MDS coordinates)"
+        if self.served:
+            text += " as served (better of it and sweep / nearest depot on matrices)"
         if self.samples:
             text += f", best of greedy + {self.samples} samples"
         if self.refine:
@@ -125,7 +139,7 @@ def parse_method(key: str) -> MethodSpec:
     if not match:
         raise ValueError(
             f"unknown method {key!r}: use gnpn|untrained|sweep|nearest-depot|baseline with "
-            "optional -bestK and -refine[MS], or ortools, ortools-10x, ortoolsMS"
+            "optional -mds, -served, -bestK and -refine[MS], or ortools, ortools-10x, ortoolsMS"
         )
     refine = match["refine"] is not None
     return MethodSpec(
@@ -134,6 +148,8 @@ def parse_method(key: str) -> MethodSpec:
         samples=int(match["samples"] or 0),
         refine=refine,
         fixed_ms=int(match["refine_ms"]) if match["refine_ms"] else None,
+        mds=match["mds"] is not None,
+        served=match["served"] is not None,
     )
 
 
@@ -190,15 +206,26 @@ class Method:
             raise ValueError(f"method {self.key} has no solver")
         options = SolveOptions(time_limit_ms=limit_ms, samples=self.spec.samples, seed=0)
         start = time.perf_counter()
+        timings: dict[str, float] = {}
+        if self.spec.mds:  # the embedding is part of answering a matrix-only request
+            from .matrix_sets import matrix_only
+
+            problem = matrix_only(problem)
+            timings["embedding_ms"] = (time.perf_counter() - start) * 1e3
         result = self.solver.solve(problem, options)
         seconds = time.perf_counter() - start
-        return Run(result.solution, seconds, dict(result.timings_ms), result.makespan)
+        timings.update(result.timings_ms)
+        return Run(result.solution, seconds, timings, result.makespan)
 
     def warm_up(self, problem: Problem) -> None:
         """One untimed fast-path solve, so one-off costs (lazy init, caches) stay out of timings."""
         if self.solver is not None:
             from ..solver import SolveOptions
 
+            if self.spec.mds:
+                from .matrix_sets import matrix_only
+
+                problem = matrix_only(problem)
             self.solver.solve(problem, SolveOptions(time_limit_ms=0, samples=self.spec.samples))
 
 
@@ -213,6 +240,7 @@ class MethodContext:
     model_path: Path | None
     ortools_instances: int | None = DEFAULT_ORTOOLS_INSTANCES
     torch_threads: int | None = DEFAULT_TORCH_THREADS
+    refine_instances: int | None = None  # refine rows on the first N instances (None: all)
     _policy: Allocator | None = None
     _policy_error: str | None = None
 
@@ -293,6 +321,7 @@ def build_methods(
         except LookupError as exc:
             skipped.append((spec.key, str(exc.args[0]) if exc.args else "model unavailable"))
             continue
-        solver = build_solver(allocator, refine=spec.refine)
-        methods.append(Method(spec, solver))
+        # A row measures its allocator alone unless it is the "-served" pipeline.
+        solver = build_solver(allocator, refine=spec.refine, matrix_companion=spec.served)
+        methods.append(Method(spec, solver, context.refine_instances if spec.refine else None))
     return methods, skipped

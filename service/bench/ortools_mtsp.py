@@ -6,6 +6,9 @@ The model follows the usual min-max recipe for OR-Tools' routing solver:
   starts and ends at its own node, so single, multiple and mixed depots are one model;
 * arc costs are Euclidean distances scaled to integers (OR-Tools only knows integers), held in
   a transit matrix so the solver evaluates them in C++ rather than calling back into Python;
+  when the problem has a travel-cost matrix (``problem.costs``), the arc costs are that
+  matrix's node costs instead, scaled the same way and kept asymmetric (``matrix[a][b]`` is
+  the cost from ``a`` to ``b``: OR-Tools reads the transit matrix as from-row, to-column);
 * a "distance" dimension accumulates route length and carries a global span cost, which
   penalises the longest route (the min-max objective) on top of the sum of arc costs;
 * first solution by PATH_CHEAPEST_ARC, then guided local search until the time limit.
@@ -23,8 +26,9 @@ from ortools.constraint_solver import pywrapcp, routing_enums_pb2
 
 from ..core import Problem, Solution
 
-#: Distances are scaled so that the map's extent is this many integer units: 1e-5 relative
-#: resolution, while sums over 1000-node routes stay far from int64 limits.
+#: Distances are scaled so that the map's extent (with a cost matrix: its largest node cost)
+#: is this many integer units: 1e-5 relative resolution, while sums over 1000-node routes stay
+#: far from int64 limits.
 INTEGER_EXTENT = 100_000
 
 #: Weight of the longest route against the sum of all routes: large, so makespan comes first
@@ -39,6 +43,11 @@ class ORToolsOutcome:
 
 
 def _integer_distances(problem: Problem) -> np.ndarray:
+    """Arc costs between nodes (tasks, then one node per robot), as integers."""
+    if problem.costs is not None:
+        costs = problem.costs.node_block(np.arange(problem.num_tasks + problem.num_robots))
+        largest = float(costs.max()) or 1.0
+        return np.asarray(np.rint(costs * (INTEGER_EXTENT / largest)), dtype=np.int64)
     points = np.concatenate([problem.tasks, problem.depots])
     extent = float((points.max(axis=0) - points.min(axis=0)).max()) or 1.0
     scaled = points * (INTEGER_EXTENT / extent)

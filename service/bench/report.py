@@ -18,7 +18,30 @@ _GROUP_TITLES = {
     "protocol": "Paper protocol: single depot, depot and tasks uniform in the unit square",
     "fleets": "Fleets and layouts: one depot per robot (multi), mixed fleets, clustered tasks",
     "mtsplib": "mTSPLib maps (m = 5), against the best known max tour length",
+    "matrix": "Travel-cost matrices: warehouses (shortest paths along the aisles; one-way "
+    "aisles make them asymmetric) and uniform instances given only as a Euclidean matrix",
 }
+
+#: The comparisons the matrix sets are run for: (what, row A, layout prefix of A's sets or None
+#: for every matrix set, row B, B's set (None: A's set; a layout: A's instances in that
+#: coordinate set), target on mean A / mean B - 1 or None for a measurement).
+MATRIX_COMPARISONS: tuple[tuple[str, str, str | None, str, str | None, float | None], ...] = (
+    ("refine ≤ OR-Tools 10×T", "gnpn-refine", None, "ortools-10x", None, 0.0),
+    ("gnPN fast path ≤ nearest depot + LKH", "gnpn", "warehouse", "nearest-depot", None, 0.0),
+    ("refine vs nearest depot + refine", "gnpn-refine", None, "nearest-depot-refine", None, None),
+    ("refine vs OR-Tools T", "gnpn-refine", None, "ortools", None, None),
+    ("MDS vs true coordinates, fast path", "gnpn-mds", "warehouse", "gnpn", None, None),
+    ("MDS vs true coordinates, refine", "gnpn-mds-refine", "warehouse", "gnpn-refine", None, None),
+    ("matrix only vs coordinates, fast path", "gnpn", "euclid-matrix", "gnpn", "uniform", 0.01),
+    (
+        "matrix only vs coordinates, refine",
+        "gnpn-refine",
+        "euclid-matrix",
+        "gnpn-refine",
+        "uniform",
+        0.01,
+    ),
+)
 
 
 def format_seconds(seconds: float) -> str:
@@ -128,6 +151,14 @@ def _footnotes(group: str, chosen: list[BenchSet], subset_rows: bool) -> list[st
         )
     if group == "protocol":
         notes.append(f"Published rows: {SOURCE}; they are references, not part of the gaps.")
+    if group == "matrix":
+        notes.append(
+            "Every length is the matrix's (tours, the search's gains, LKH's tours and "
+            "OR-Tools' arc costs); coordinates are only what the policy and the allocators "
+            'see. Rows marked "matrix only (MDS coordinates)" solve the same instances as a '
+            "matrix-only request: the matrix over the locations used, coordinates from "
+            "classical MDS, the embedding's time included."
+        )
     return [f"- {n}" for n in notes] + [""]
 
 
@@ -250,6 +281,102 @@ def curve_table(curve: dict[str, Any]) -> list[str]:
     return lines + [""]
 
 
+def _matrix_partner(bench_set: BenchSet, layout: str | None, sets: list[BenchSet]) -> str | None:
+    """The set a comparison measures against: ``None`` = the same set; a layout (``uniform``)
+    = the coordinate set whose instances the matrix set holds, if the run has it."""
+    if layout is None:
+        return bench_set.name
+    name = bench_set.name.replace(bench_set.layout, layout, 1)
+    return name if any(s.name == name for s in sets) else None
+
+
+def matrix_comparisons(
+    sets: list[BenchSet], methods: list[Method], records: list[InstanceRecord]
+) -> list[dict[str, Any]]:
+    """``MATRIX_COMPARISONS`` on the instances both rows solved: means, ratio, verdict."""
+    keys = {m.key for m in methods}
+    solved: dict[tuple[str, str], dict[int, float]] = {}
+    for r in records:
+        if r.solved and r.max_length is not None:
+            solved.setdefault((r.set, r.method), {})[r.instance] = r.max_length
+    rows = []
+    for what, key_a, layout, key_b, partner, target in MATRIX_COMPARISONS:
+        if key_a not in keys or key_b not in keys:
+            continue
+        for bench_set in sets:
+            if bench_set.group != "matrix":
+                continue
+            if layout is not None and not bench_set.layout.startswith(layout):
+                continue
+            other = _matrix_partner(bench_set, partner, sets)
+            if other is None:
+                continue
+            a = solved.get((bench_set.name, key_a), {})
+            b = solved.get((other, key_b), {})
+            common = sorted(set(a) & set(b))
+            if not common:
+                continue
+            mean_a = float(sum(a[i] for i in common) / len(common))
+            mean_b = float(sum(b[i] for i in common) / len(common))
+            ratio = mean_a / mean_b - 1.0 if mean_b > 0 else 0.0
+            rows.append(
+                {
+                    "what": what,
+                    "a": {"set": bench_set.name, "method": key_a},
+                    "b": {"set": other, "method": key_b},
+                    "instances": len(common),
+                    "mean_a": mean_a,
+                    "mean_b": mean_b,
+                    "ratio_minus_1": ratio,
+                    "target": target,
+                    "met": None if target is None else bool(ratio <= target + 1e-12),
+                }
+            )
+    return rows
+
+
+def matrix_comparison_table(comparisons: list[dict[str, Any]]) -> list[str]:
+    if not comparisons:
+        return []
+    lines = [
+        "## Matrix sets: comparisons and targets",
+        "",
+        "Mean max tour of row A and of row B on the instances both solved (the first instances "
+        "of each set), and A / B − 1. Targets: refine ≤ OR-Tools 10×T on every matrix set; "
+        "the gnPN fast path ≤ nearest depot + LKH on the warehouses; the euclid-matrix "
+        "answers within 1 % of the same instances solved from coordinates. Rows without a "
+        "target are measurements.",
+        "",
+        "| comparison | A (set · row) | B (set · row) | instances | A | B | A / B − 1 | target |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for c in comparisons:
+        target = (
+            "—"
+            if c["target"] is None
+            else (f"≤ {c['target'] * 100:+.0f} %: " + ("met" if c["met"] else "**missed**"))
+        )
+        lines.append(
+            f"| {c['what']} | {c['a']['set']} · `{c['a']['method']}` | "
+            f"{c['b']['set']} · `{c['b']['method']}` | {c['instances']} | "
+            f"{_length(c['mean_a'])} | {_length(c['mean_b'])} | "
+            f"{c['ratio_minus_1'] * 100:+.2f} % | {target} |"
+        )
+    return lines + [""]
+
+
+def model_sha256(model_path: str | Path | None = None) -> str | None:
+    """The weights' sha256 from the checkpoint's card (the shipped model when None)."""
+    from ..factory import DEFAULT_MODEL_PATH
+
+    card = Path(model_path or DEFAULT_MODEL_PATH) / "card.json"
+    try:
+        value = json.loads(card.read_text()).get("weights_sha256")
+    except (OSError, ValueError):
+        return None
+    return str(value) if value else None
+
+
 def markdown_report(
     *,
     command: str,
@@ -260,6 +387,8 @@ def markdown_report(
     cells: list[CellSummary],
     curve: dict[str, Any] | None,
     plots: list[str],
+    model_path: str | Path | None = None,
+    comparisons: list[dict[str, Any]] | None = None,
 ) -> str:
     by_key = {(c.set, c.method): c for c in cells}
     versions = machine["versions"]
@@ -274,7 +403,8 @@ def markdown_report(
         f"Python {machine['python']}, torch {versions.get('torch')}, "
         f"elkai {versions.get('elkai')}, "
         f"OR-Tools {versions.get('ortools')}, commit {(machine['git_commit'] or 'unknown')[:12]}"
-        f"{' (uncommitted changes)' if machine.get('git_dirty') else ''}.",
+        f"{' (uncommitted changes)' if machine.get('git_dirty') else ''}, "
+        f"model sha256 {model_sha256(model_path) or 'unknown'}.",
         "Every solution was validated (each task exactly once, closed tours from each robot's "
         "own depot) and its lengths recomputed before scoring. Times are wall-clock per instance, "
         "one instance at a time, after one untimed warm-up solve per method and set.",
@@ -282,8 +412,9 @@ def markdown_report(
     ]
     if skipped:
         lines += ["Skipped methods:", ""] + [f"- `{k}`: {why}" for k, why in skipped] + [""]
-    for group in ("protocol", "fleets", "mtsplib"):
+    for group in ("protocol", "fleets", "mtsplib", "matrix"):
         lines += headline_table(group, sets, methods, by_key)
+    lines += matrix_comparison_table(comparisons or [])
     lines += curve_table(curve or {})
     lines += stage_table([s for s in sets if s.group != "mtsplib"], methods, by_key)
     if plots:
@@ -305,11 +436,13 @@ def json_report(
     cells: list[CellSummary],
     records: list[InstanceRecord],
     curve: dict[str, Any] | None,
+    comparisons: list[dict[str, Any]] | None = None,
 ) -> dict[str, Any]:
     return {
         "schema_version": SCHEMA_VERSION,
         "command": command,
         "machine": machine,
+        "model_sha256": model_sha256(config.get("model_path")),
         "config": config,
         "sets": [asdict(s) for s in sets],
         "methods": [{"key": m.key, "label": m.label()} for m in methods],
@@ -317,6 +450,7 @@ def json_report(
         "cells": [asdict(c) for c in cells],
         "instances": [asdict(r) for r in records],
         "curve": curve,
+        "matrix_comparisons": comparisons or [],
         "published": {
             "source": SOURCE,
             "values": [

@@ -2,8 +2,9 @@
 
 Scoring never trusts a method's own numbers: every solution is validated against its problem
 (each task exactly once, every robot on a closed tour from its own depot) and its lengths are
-recomputed from the coordinates. An invalid solution, or a method whose reported makespan
-disagrees with the recomputed one, stops the run with ``BenchmarkFailure``.
+recomputed from the coordinates, or from the travel-cost matrix when the problem has one. An
+invalid solution, or a method whose reported makespan disagrees with the recomputed one, stops
+the run with ``BenchmarkFailure``.
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ class InstanceRecord:
     objective: float | None = None
     lengths: list[float] | None = None
     timings_ms: dict[str, float] = field(default_factory=dict)
-    routes: list[list[int]] | None = None  # kept for the maps that are drawn (mTSPLib)
+    routes: list[list[int]] | None = None  # kept for mTSPLib and the matrix sets
 
 
 @dataclass
@@ -114,7 +115,9 @@ def run_benchmark(
     with progress_bar(total, "solve", enabled=progress) as bar:
         for bench_set in sets:
             problems = bench_set.problems()
-            keep_routes = bench_set.group == "mtsplib"
+            # Routes are kept where they are drawn (mTSPLib, warehouses) and on every matrix
+            # set, so its lengths can be recomputed from the JSON alone.
+            keep_routes = bench_set.group in ("mtsplib", "matrix")
             for method in methods:
                 bar.set_description(f"{bench_set.name} {method.key}")
                 count = min(method.instances(bench_set), len(problems))

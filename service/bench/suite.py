@@ -21,7 +21,13 @@ from .methods import (
     build_methods,
     parse_methods,
 )
-from .report import format_seconds, json_report, markdown_report, write_json
+from .report import (
+    format_seconds,
+    json_report,
+    markdown_report,
+    matrix_comparisons,
+    write_json,
+)
 from .runner import CellSummary, InstanceRecord, run_benchmark, summarize
 
 DEFAULT_CURVE_SET = "uniform-100x10"
@@ -35,6 +41,7 @@ class SuiteConfig:
     methods: str | None = None  # comma list of method keys; None: DEFAULT_METHODS
     instances: int | None = None  # override the count of every random set
     ortools_instances: int | None = DEFAULT_ORTOOLS_INSTANCES
+    refine_instances: int | None = None  # refine rows on the first N instances; None: all
     time_limit_ms: int | None = None  # override every set's refine budget T
     model_path: Path | None = None
     torch_threads: int | None = DEFAULT_TORCH_THREADS
@@ -173,13 +180,65 @@ def _route_panels(
     return panels
 
 
+#: Rows drawn on the aisle graph, in order of preference (the first one the run has).
+WAREHOUSE_DRAWN_METHODS = ("gnpn-refine", "gnpn", "nearest-depot-refine", "nearest-depot")
+
+
+def _warehouse_panels(
+    sets: list[BenchSet], methods: list[Method], records: list[InstanceRecord]
+) -> list[dict[str, Any]]:
+    """Instance 0 of the smallest two-way and one-way warehouse sets, drawn with the first row
+    of ``WAREHOUSE_DRAWN_METHODS`` that ran (else the first row with routes)."""
+    panels = []
+    keys = [m.key for m in methods]
+    by_key = {m.key: m for m in methods}
+    for layout in ("warehouse", "warehouse-oneway"):
+        chosen = sorted(
+            (s for s in sets if s.layout == layout), key=lambda s: (s.num_tasks, s.num_robots)
+        )
+        if not chosen:
+            continue
+        bench_set = chosen[0]
+        rows = {
+            r.method: r
+            for r in records
+            if r.set == bench_set.name and r.instance == 0 and r.routes is not None
+        }
+        preferred = [k for k in WAREHOUSE_DRAWN_METHODS if k in rows]
+        key = preferred[0] if preferred else next((k for k in keys if k in rows), None)
+        if key is None:
+            continue
+        record = rows[key]
+        problem, site = with_count(bench_set, 1).warehouses()[0]
+        panels.append(
+            {
+                "problem": problem,
+                "site": site,
+                "routes": record.routes,
+                "title": (
+                    f"{bench_set.name} instance 0: {by_key[key].label(bench_set)}\n"
+                    f"max tour {_length_text(record.max_length)} "
+                    f"along the aisles, total {_length_text(record.total_length)}"
+                ),
+            }
+        )
+    return panels
+
+
+def _length_text(value: float | None) -> str:
+    return "—" if value is None else f"{value:.1f}"
+
+
 def run_suite(config: SuiteConfig) -> dict[str, Any]:
     """Run everything the config asks for and write the report files; returns the JSON data."""
     sets = select_sets(config.sets, config.instances)
     if config.time_limit_ms is not None:  # the set carries its budget T into every label
         sets = [replace(s, time_limit_ms=config.time_limit_ms) for s in sets]
     context = MethodContext(
-        config.model_path, config.ortools_instances, torch_threads=config.torch_threads
+        config.model_path,
+        config.ortools_instances,
+        torch_threads=config.torch_threads,
+        refine_instances=config.refine_instances,
     )
     machine = machine_info()
     methods, skipped = build_methods(parse_methods(config.methods), context)
@@ -206,10 +265,19 @@ def run_suite(config: SuiteConfig) -> dict[str, Any]:
         panels = _route_panels(sets, methods, records, {(c.set, c.method): c for c in cells})
         if panels:
             plots.append(str(route_figure(config.out_dir / "mtsplib-routes.png", panels)))
+        aisle_panels = _warehouse_panels(sets, methods, records)
+        if aisle_panels:
+            from .plots import warehouse_figure
+
+            target = config.out_dir / "warehouse-routes.png"
+            plots.append(str(warehouse_figure(target, aisle_panels)))
         if curve and curve["points"]:
             plots.append(str(curve_figure(config.out_dir / "quality-vs-time.png", curve)))
 
+    comparisons = matrix_comparisons(sets, methods, records)
     markdown = markdown_report(
+        comparisons=comparisons,
+        model_path=config.model_path,
         command=config.command,
         machine=machine,
         sets=sets,
@@ -222,6 +290,7 @@ def run_suite(config: SuiteConfig) -> dict[str, Any]:
     (config.out_dir / "bench.md").write_text(markdown)
     settings = {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(config).items()}
     data = json_report(
+        comparisons=comparisons,
         command=config.command,
         machine=machine,
         config=settings,

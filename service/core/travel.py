@@ -74,8 +74,10 @@ class TravelCosts:
 
 
 def _as_matrix(values: object) -> np.ndarray:
+    """The validated matrix; a float64 array is used as it is (no copy of a large matrix), made
+    read-only, and copied only when its diagonal must be zeroed."""
     try:
-        array = np.array(values, dtype=np.float64)
+        array = np.array(values, dtype=np.float64, copy=None)
     except (TypeError, ValueError) as exc:
         raise InvalidProblemError("the matrix must be numeric", field="/matrices") from exc
     if array.ndim != 2 or array.shape[0] != array.shape[1] or array.shape[0] == 0:
@@ -92,6 +94,8 @@ def _as_matrix(values: object) -> np.ndarray:
         )
     # Staying at a location costs nothing: several tasks at one shelf are visited in a row
     # for free, which is what lets the tour solvers merge them into one stop.
-    np.fill_diagonal(array, 0.0)
+    if np.any(np.diagonal(array) != 0.0):
+        array = array.copy()
+        np.fill_diagonal(array, 0.0)
     array.setflags(write=False)
     return array

@@ -138,3 +138,33 @@ def warehouse_problem(
         TravelCosts(site.costs, locations),
     )
     return problem, site
+
+
+def shortest_path_nodes(site: WarehouseMap, a: int, b: int) -> list[int]:
+    """The graph nodes of a shortest path from node ``a`` to node ``b`` (both included), along
+    the directed edges of ``site``: from each node, the next one is a neighbour ``v`` with
+    ``edge(u, v) + costs[v, b] == costs[u, b]`` (for drawing routes along the aisles)."""
+    coordinates, costs = site.coordinates, site.costs
+    neighbours: dict[int, list[int]] = {}
+    for u, v in site.edges:
+        neighbours.setdefault(u, []).append(v)
+    tolerance = 1e-9 * max(1.0, float(costs.max()))
+    path = [int(a)]
+    while path[-1] != b:
+        u = path[-1]
+        remaining = float(costs[u, b])
+        step = next(
+            (
+                v
+                for v in neighbours.get(u, [])
+                if abs(
+                    float(np.hypot(*(coordinates[u] - coordinates[v]))) + costs[v, b] - remaining
+                )
+                <= tolerance
+            ),
+            None,
+        )
+        if step is None or len(path) > len(coordinates):
+            raise InvalidParameterError(f"no shortest path from node {a} to node {b}")
+        path.append(int(step))
+    return path

@@ -32,7 +32,7 @@ tasks is routed well within the routing timeout.
 from __future__ import annotations
 
 import threading
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 
 import elkai._elkai as _native
@@ -75,6 +75,9 @@ class LKHSolver(OrderEachTour):
     initial_tour_algorithm: str | None = "GREEDY"  # LKH default: WALK
     seed: int = 12345
     large_tour_stops: int | None = 2000  # longer tours: Delaunay candidates, no ascent
+    # Asymmetric cost blocks (one-way aisles) are solved as LKH's 2N-node symmetric transform,
+    # where 5 trials leave ~1.4 % on aisle maps and 20 trials 0.3 % (``tests/routing``).
+    atsp_min_trials: int = 20
     name: str = "lkh"
 
     @classmethod
@@ -96,6 +99,7 @@ class LKHSolver(OrderEachTour):
             "max_candidates",
             "ascent_candidates",
             "large_tour_stops",
+            "atsp_min_trials",
         )
         for field_name in counts:
             value = getattr(self, field_name)
@@ -124,6 +128,12 @@ class LKHSolver(OrderEachTour):
     def parameters(self) -> str:
         """The LKH parameter file, built once per solver."""
         return self._parameter_file(large=False)
+
+    @cached_property
+    def atsp_parameters(self) -> str:
+        """The parameter file for asymmetric cost blocks (at least ``atsp_min_trials``)."""
+        trials = None if self.max_trials is None else max(self.max_trials, self.atsp_min_trials)
+        return replace(self, max_trials=trials)._parameter_file(large=False)
 
     @cached_property
     def large_tour_parameters(self) -> str:
@@ -202,8 +212,10 @@ class LKHSolver(OrderEachTour):
             return tiny
         if float(block.max()) == 0.0:  # every order costs nothing
             return np.arange(len(block) - 1)
+        text = explicit_problem(block)
+        parameters = self.atsp_parameters if "TYPE : ATSP" in text[:16] else self.parameters
         with _native_lock:
-            tour = _native.solve_problem(self.parameters, explicit_problem(block))
+            tour = _native.solve_problem(parameters, text)
         tour = np.asarray(tour, dtype=np.int64) - 1
         if len(tour) != len(block) or set(tour.tolist()) != set(range(len(block))):
             raise RoutingError(f"LKH returned a malformed tour of {len(tour)} nodes")

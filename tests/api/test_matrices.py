@@ -83,9 +83,10 @@ def test_durations_drive_the_objective_and_distances_the_lengths(client):
     )
 
 
-def test_a_euclidean_matrix_answers_like_the_coordinates(client):
-    """Only the distance matrix of a uniform instance (policy on its MDS embedding): the
-    makespan is within 2 % of the coordinate request's."""
+def test_a_euclidean_matrix_answers_at_least_like_the_coordinates(client):
+    """Only the distance matrix of a uniform instance (policy on its MDS embedding, the
+    baseline allocation competing): the makespan is no more than 2 % above the coordinate
+    request's."""
     rng = np.random.default_rng(12)
     points = rng.random((51, 2))
     matrix_body = _matrix_body(_euclidean(points), range(1, 51), [0] * 5)
@@ -95,7 +96,7 @@ def test_a_euclidean_matrix_answers_like_the_coordinates(client):
     }
     from_matrix = client.post("/allocate", json=matrix_body).json()["summary"]["makespan"]
     from_points = client.post("/allocate", json=coordinate_body).json()["summary"]["makespan"]
-    assert from_matrix == pytest.approx(from_points, rel=0.02)
+    assert from_matrix <= from_points * 1.02
 
 
 def _errors(response):

@@ -98,3 +98,21 @@ def test_one_way_aisles_make_the_costs_asymmetric_and_stay_connected():
     assert problem.num_tasks == 60 and problem.num_robots == 4
     assert set(problem.costs.locations[:60].tolist()) <= set(site.pick_nodes.tolist())
     assert set(problem.costs.locations[60:].tolist()) <= set(site.dock_nodes.tolist())
+
+
+def test_policy_on_the_mds_embedding_allocates_like_on_the_coordinates():
+    """The shipped policy on a Euclidean matrix's MDS embedding gives the same allocation as on
+    the true coordinates (graph normalization removes the rotation and reflection)."""
+    from service.core.embedding import matrix_problem
+    from service.factory import build_solver
+    from service.solver import SolveOptions
+
+    solver = build_solver("gnpn", matrix_companion=False)
+    rng = np.random.default_rng(21)
+    for _ in range(3):
+        points = rng.random((61, 2))
+        coordinates = Problem(np.repeat(points[:1], 6, axis=0), points[1:])
+        embedded = matrix_problem(_euclidean(points), np.arange(1, 61), np.zeros(6, np.int64))
+        a = solver.solve(coordinates, SolveOptions())
+        b = solver.solve(embedded, SolveOptions())
+        assert b.makespan == pytest.approx(a.makespan, rel=1e-9)

@@ -92,3 +92,11 @@ def test_isolated_solver_orders_matrices_like_the_solver_in_process():
     want = LKHSolver().order_many_matrices(blocks)
     for a, b in zip(got, want, strict=True):
         np.testing.assert_array_equal(a, b)
+
+
+def test_asymmetric_blocks_get_at_least_the_atsp_trials():
+    """LKH's ATSP transform gets MAX_TRIALS >= atsp_min_trials; symmetric tours keep the tuned 5."""
+    solver = LKHSolver()
+    assert "MAX_TRIALS = 5\n" in solver.parameters
+    assert "MAX_TRIALS = 20\n" in solver.atsp_parameters
+    assert "MAX_TRIALS = 30\n" in LKHSolver(max_trials=30).atsp_parameters

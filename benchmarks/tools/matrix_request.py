@@ -1,0 +1,210 @@
+"""A request with a 2,000-location matrix: peak memory, stage times, and the event loop.
+
+Memory: each row is a fresh subprocess running the service's own path on one raw body (parse
+and validate, ``mapping.to_problem`` with the numpy checks and, for a matrix-only request, the
+MDS embedding, then the fast-path solve with the shipped model): ``ru_maxrss`` minus the RSS
+after a warm-up solve, against the size of the JSON body and of the float64 matrix itself.
+
+Event loop: a real server (uvicorn, shipped model) takes back-to-back matrix requests from two
+client threads while a third asks /healthz every 20 ms.
+
+    .venv/bin/python benchmarks/tools/matrix_request.py   # writes matrix-request.md
+"""
+
+from __future__ import annotations
+
+import json
+import resource
+import subprocess
+import sys
+import threading
+import time
+
+import httpx
+import numpy as np
+from loop_latency import free_port
+from provenance import REPO, header, write
+
+MIB = 1024 * 1024
+LOOP_DURATION_S = 20.0
+
+
+def matrix_body(locations: int, tasks: int, robots: int, coordinates: bool) -> bytes:
+    """Uniform points given as their Euclidean matrix (2 decimals, as a routing engine would
+    send them); tasks at locations 1.., robots at location 0."""
+    rng = np.random.default_rng(locations)
+    points = rng.random((locations, 2)) * 1000.0
+    delta = points[:, None, :] - points[None, :, :]
+    matrix = np.round(np.hypot(delta[..., 0], delta[..., 1]), 2)
+    spots = 1 + rng.integers(0, locations - 1, size=tasks)
+    body = {
+        "robots": [{"id": f"r{j}", "depot_index": 0} for j in range(robots)],
+        "tasks": [{"id": f"t{i}", "location_index": int(s)} for i, s in enumerate(spots)],
+        "matrices": {"distances": matrix.tolist()},
+    }
+    if coordinates:
+        for robot in body["robots"]:
+            robot["depot"] = points[0].tolist()
+        for task, spot in zip(body["tasks"], spots, strict=True):
+            task["location"] = points[int(spot)].tolist()
+    return json.dumps(body).encode()
+
+
+def _rss() -> int:
+    with open("/proc/self/statm") as handle:
+        return int(handle.read().split()[1]) * resource.getpagesize()
+
+
+def measure(locations: int, tasks: int, robots: int, coordinates: bool) -> dict[str, float]:
+    """In the child: the service's path on one body, timed per stage."""
+    from service.api.mapping import to_problem
+    from service.api.request_body import parse_allocate_request
+    from service.api.settings import ApiSettings
+    from service.api.solve_service import load_default_solver
+    from service.core.problem import Problem
+    from service.solver import SolveOptions
+
+    solver = load_default_solver(ApiSettings(solve_concurrency=1))
+    rng = np.random.default_rng(0)
+    solver.solve(Problem(rng.random((3, 2)), rng.random((20, 2))), SolveOptions())
+    raw = matrix_body(locations, tasks, robots, coordinates)
+    idle = _rss()
+    began = time.perf_counter()
+    request = parse_allocate_request(raw)
+    parsed = time.perf_counter()
+    problem = to_problem(request)
+    mapped = time.perf_counter()
+    result = solver.solve(problem, SolveOptions())
+    solved = time.perf_counter()
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    return {
+        "body_mib": len(raw) / MIB,
+        "matrix_mib": locations * locations * 8 / MIB,
+        "above_idle_mib": (peak - idle) / MIB,
+        "parse_s": parsed - began,
+        "to_problem_s": mapped - parsed,
+        "solve_s": solved - mapped,
+        "makespan": result.makespan,
+    }
+
+
+def run_child(locations: int, tasks: int, robots: int, coordinates: bool) -> dict[str, float]:
+    code = (
+        "import json, matrix_request as m; "
+        f"print(json.dumps(m.measure({locations}, {tasks}, {robots}, {coordinates})))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        cwd=REPO,
+        env={"PYTHONPATH": str(REPO / "benchmarks" / "tools"), "PATH": "/usr/bin"},
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    return dict(json.loads(out.stdout.strip().splitlines()[-1]))
+
+
+def loop_latency(body: bytes) -> dict[str, float]:
+    port = free_port()
+    code = (
+        "import uvicorn; from service.api import create_app; "
+        f"uvicorn.run(create_app(), host='127.0.0.1', port={port}, log_level='warning')"
+    )
+    env = {
+        "GNPN_ISOLATE_ROUTING": "false",
+        "GNPN_SOLVE_CONCURRENCY": "1",
+        "GNPN_MAX_BODY_BYTES": str(64 * MIB),
+        "PATH": "/usr/bin",
+    }
+    server = subprocess.Popen([sys.executable, "-c", code], cwd=REPO, env=env)
+    url = f"http://127.0.0.1:{port}"
+    try:
+        for _ in range(600):
+            try:
+                if httpx.get(url + "/readyz", timeout=1).status_code == 200:
+                    break
+            except httpx.HTTPError:
+                pass
+            time.sleep(0.1)
+        stop = threading.Event()
+        statuses: list[int] = []
+
+        def post() -> None:
+            with httpx.Client(timeout=120) as client:
+                while not stop.is_set():
+                    response = client.post(
+                        url + "/allocate",
+                        content=body,
+                        headers={"content-type": "application/json"},
+                    )
+                    statuses.append(response.status_code)
+
+        posters = [threading.Thread(target=post) for _ in range(2)]
+        for thread in posters:
+            thread.start()
+        latencies = []
+        with httpx.Client(timeout=60) as client:
+            end = time.perf_counter() + LOOP_DURATION_S
+            while time.perf_counter() < end:
+                began = time.perf_counter()
+                assert client.get(url + "/healthz").status_code == 200
+                latencies.append((time.perf_counter() - began) * 1e3)
+                time.sleep(0.02)
+        stop.set()
+        for thread in posters:
+            thread.join()
+        assert set(statuses) == {200}, set(statuses)
+        values = np.array(latencies)
+        return {
+            "requests": len(statuses),
+            "p50": float(np.percentile(values, 50)),
+            "p99": float(np.percentile(values, 99)),
+            "max": float(values.max()),
+        }
+    finally:
+        server.terminate()
+        server.wait(30)
+
+
+def main() -> int:
+    lines = header(
+        "A request with a large travel-cost matrix",
+        ".venv/bin/python benchmarks/tools/matrix_request.py",
+    )
+    lines += [
+        "One fresh process per row: parse + validate the raw body, `to_problem` (numpy checks; "
+        "MDS for a matrix-only request), fast-path solve with the shipped model. Peak RSS above "
+        "the idle pipeline.",
+        "",
+        "| locations | tasks x robots | coordinates | JSON body MiB | float64 matrix MiB | "
+        "peak above idle MiB | parse s | to_problem s | solve s |",
+        "|---:|---|---|---:|---:|---:|---:|---:|---:|",
+    ]
+    for locations, tasks, robots, coordinates in (
+        (500, 1000, 10, True),
+        (2000, 1000, 10, True),
+        (2000, 1000, 10, False),
+        (2000, 5000, 50, False),
+    ):
+        row = run_child(locations, tasks, robots, coordinates)
+        lines.append(
+            f"| {locations} | {tasks} x {robots} | {'yes' if coordinates else 'no (MDS)'} | "
+            f"{row['body_mib']:.1f} | {row['matrix_mib']:.1f} | {row['above_idle_mib']:.0f} | "
+            f"{row['parse_s']:.2f} | {row['to_problem_s']:.2f} | {row['solve_s']:.2f} |"
+        )
+        print(lines[-1], flush=True)
+    body = matrix_body(2000, 1000, 10, coordinates=False)
+    loop = loop_latency(body)
+    lines += [
+        "",
+        f"/healthz every 20 ms for {LOOP_DURATION_S:.0f} s while two clients post the 2,000-"
+        f"location matrix-only request back to back ({loop['requests']} requests answered 200):"
+        f" p50 {loop['p50']:.1f} ms, p99 {loop['p99']:.1f} ms, max {loop['max']:.1f} ms.",
+    ]
+    print(lines[-1])
+    print(write("matrix-request.md", lines))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,40 @@
+"""The composition root: on travel-cost matrices the baseline allocation competes with the
+allocator's; on coordinate maps only the allocator's proposals are routed."""
+
+import numpy as np
+
+from service.core import Objective, random_problem
+from service.core.warehouse import WarehouseLayout, warehouse_problem
+from service.factory import build_solver
+from service.heuristics.allocators import default_allocation
+from service.routing import LKHSolver, route_assignment
+from service.solver import SolveOptions
+
+OBJECTIVE = Objective()
+
+
+def test_matrix_fast_path_is_never_worse_than_the_baseline_or_the_policy():
+    """With a matrix the answer is the better of the policy's and the baseline's routed
+    allocation, and ``allocated_by`` names the one it came from."""
+    served, alone = build_solver("gnpn"), build_solver("gnpn", matrix_companion=False)
+    winners = set()
+    for i in range(6):
+        layout = WarehouseLayout(one_way_share=0.5 if i % 2 else 0.0)
+        problem, _ = warehouse_problem(np.random.default_rng([9, i]), 60, 4, layout)
+        result = served.solve(problem, SolveOptions())
+        baseline = route_assignment(problem, default_allocation(problem), LKHSolver())
+        policy = alone.solve(problem, SolveOptions())
+        assert result.objective <= OBJECTIVE(baseline.lengths(problem)) + 1e-9
+        assert result.objective <= policy.objective + 1e-9
+        expected = "gnpn" if result.objective == policy.objective else "baseline"
+        assert result.allocated_by == expected
+        winners.add(result.allocated_by)
+    assert winners == {"gnpn", "baseline"}  # on these instances each wins some
+
+
+def test_coordinate_problems_route_only_the_allocators_proposals():
+    """Without a matrix the companion is not consulted: the served answer is the policy's."""
+    served, alone = build_solver("gnpn"), build_solver("gnpn", matrix_companion=False)
+    problem = random_problem(np.random.default_rng(3), 80, 6, "multi")
+    a, b = served.solve(problem, SolveOptions()), alone.solve(problem, SolveOptions())
+    assert a.allocated_by == "gnpn" and a.solution == b.solution
