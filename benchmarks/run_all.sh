@@ -37,7 +37,7 @@ stream_b() {
   # Travel-cost matrices (warehouse aisles, one-way aisles, a Euclidean matrix): one BLAS
   # thread, as the service runs it per solve (the MDS embedding is a matrix product).
   OPENBLAS_NUM_THREADS=1 run matrix --sets matrix,uniform-100x10 \
-    --methods gnpn,gnpn-served,gnpn-mds,gnpn-mds-served,nearest-depot,gnpn-refine,gnpn-mds-refine,nearest-depot-refine,ortools,ortools-10x \
+    --methods gnpn,gnpn-served,gnpn-mds,gnpn-mds-served,nearest-depot,gnpn-refine,gnpn-served-refine,gnpn-mds-refine,nearest-depot-refine,ortools,ortools-10x \
     --instances 50 --refine-instances 10 --ortools-instances 10 --no-curve
 }
 

@@ -130,10 +130,16 @@ class PolicyNetwork(nn.Module):
         # Near-equal chunks of at least MIN_CHUNK_ROWS tasks: a single-row product would go
         # through a different kernel (matrix-vector) and could round differently.
         count = -(-queries.shape[0] // rows)
-        parts = [
-            torch.einsum("td,tmd->tm", queries[index], keys[task_graph[index]])
-            for index in torch.arange(queries.shape[0]).tensor_split(count)
-        ]
+        chunks = torch.arange(queries.shape[0]).tensor_split(count)
+        # One buffer for every chunk's gathered keys: a fresh 32 MiB tensor per chunk left the
+        # allocator's heap fragmented (peak RSS 0.7-0.9 GiB above idle at the caps, varying
+        # run to run); reused, the peak stays at one chunk. Same values, same kernel.
+        buffer = torch.empty((max(len(c) for c in chunks), *keys.shape[1:]), dtype=keys.dtype)
+        parts = []
+        for index in chunks:
+            gathered = buffer[: len(index)]
+            torch.index_select(keys, 0, task_graph[index], out=gathered)
+            parts.append(torch.einsum("td,tmd->tm", queries[index], gathered))
         return torch.cat(parts)
 
     def forward(self, batch: GraphBatch) -> torch.Tensor:
