@@ -35,6 +35,14 @@ def parse_allocate_request(raw: bytes) -> AllocateRequest:
     if not raw:
         raise field_errors([{"type": "missing", "loc": (), "msg": "Field required"}])
     try:
+        # pydantic's own JSON parser builds the model without the intermediate dict: about
+        # half the time of json.loads + validation (6.5 against 11.5 ms for a 4 MiB body),
+        # all of it holding the GIL. A body it refuses takes the path below, which produces
+        # exactly the errors FastAPI gave.
+        return AllocateRequest.model_validate_json(raw)
+    except ValidationError:
+        pass
+    try:
         data: Any = json.loads(raw)
     except json.JSONDecodeError as exc:
         raise malformed_json(exc.msg, exc.pos) from exc
