@@ -13,13 +13,13 @@ into it. ``GNPN_SOLVE_PARAMS=FILE`` (the service) and ``--params FILE`` (``gnpn 
 
 from __future__ import annotations
 
-import tomllib
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
 from .core.errors import InvalidParameterError
+from .core.params_file import read_toml
 from .routing.lkh import LKHSolver
 from .search.params import SearchParams
 
@@ -45,12 +45,7 @@ class SolveParams:
 
     @classmethod
     def from_toml(cls, path: str | Path) -> SolveParams:
-        try:
-            with open(path, "rb") as handle:
-                data = tomllib.load(handle)
-        except (OSError, tomllib.TOMLDecodeError) as exc:
-            raise InvalidParameterError(f"cannot read solve parameters {path}: {exc}") from exc
-        return cls.from_dict(data)
+        return cls.from_dict(read_toml(path, "solve parameters"))
 
     def to_dict(self) -> dict[str, Any]:
         lkh = {k: v for k, v in asdict(self.lkh).items() if k in _LKH_FIELDS}

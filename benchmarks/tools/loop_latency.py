@@ -55,54 +55,67 @@ def serve(offload_bytes: int, port: int) -> subprocess.Popen[bytes]:
     return subprocess.Popen([sys.executable, "-c", code], cwd=REPO, env=env)
 
 
+def wait_ready(url: str) -> None:
+    """Until /readyz says ready (at most a minute: the model loads first)."""
+    for _ in range(600):
+        try:
+            if httpx.get(url + "/readyz", timeout=1).status_code == 200:
+                return
+        except httpx.HTTPError:
+            pass
+        time.sleep(0.1)
+
+
+def probe_while_posting(
+    url: str, body: bytes, duration_s: float, expected_status: int
+) -> dict[str, float]:
+    """Two clients post ``body`` back to back while a third asks /healthz every 20 ms for
+    ``duration_s``: how many bodies were posted, and the probe's latency percentiles."""
+    stop = threading.Event()
+    posted: list[int] = []
+
+    def post() -> None:
+        with httpx.Client(timeout=120) as client:
+            while not stop.is_set():
+                response = client.post(
+                    url + "/allocate",
+                    content=body,
+                    headers={"content-type": "application/json"},
+                )
+                posted.append(response.status_code)
+
+    posters = [threading.Thread(target=post) for _ in range(2)]
+    for thread in posters:
+        thread.start()
+    latencies = []
+    with httpx.Client(timeout=60) as client:
+        end = time.perf_counter() + duration_s
+        while time.perf_counter() < end:
+            began = time.perf_counter()
+            assert client.get(url + "/healthz").status_code == 200
+            latencies.append((time.perf_counter() - began) * 1e3)
+            time.sleep(0.02)
+    stop.set()
+    for thread in posters:
+        thread.join()
+    assert set(posted) == {expected_status}, set(posted)
+    values = np.array(latencies)
+    return {
+        "bodies": len(posted),
+        "probes": len(values),
+        "p50": float(np.percentile(values, 50)),
+        "p99": float(np.percentile(values, 99)),
+        "max": float(values.max()),
+    }
+
+
 def measure(offload_bytes: int, body: bytes) -> dict[str, float]:
     port = free_port()
     server = serve(offload_bytes, port)
     url = f"http://127.0.0.1:{port}"
     try:
-        for _ in range(600):
-            try:
-                if httpx.get(url + "/readyz", timeout=1).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                pass
-            time.sleep(0.1)
-        stop = threading.Event()
-        posted: list[int] = []
-
-        def post() -> None:
-            with httpx.Client(timeout=60) as client:
-                while not stop.is_set():
-                    response = client.post(
-                        url + "/allocate",
-                        content=body,
-                        headers={"content-type": "application/json"},
-                    )
-                    posted.append(response.status_code)
-
-        posters = [threading.Thread(target=post) for _ in range(2)]
-        for thread in posters:
-            thread.start()
-        latencies = []
-        with httpx.Client(timeout=60) as client:
-            end = time.perf_counter() + DURATION_S
-            while time.perf_counter() < end:
-                began = time.perf_counter()
-                assert client.get(url + "/healthz").status_code == 200
-                latencies.append((time.perf_counter() - began) * 1e3)
-                time.sleep(0.02)
-        stop.set()
-        for thread in posters:
-            thread.join()
-        assert set(posted) == {413}, set(posted)
-        values = np.array(latencies)
-        return {
-            "bodies": len(posted),
-            "probes": len(values),
-            "p50": float(np.percentile(values, 50)),
-            "p99": float(np.percentile(values, 99)),
-            "max": float(values.max()),
-        }
+        wait_ready(url)
+        return probe_while_posting(url, body, DURATION_S, expected_status=413)
     finally:
         server.terminate()
         server.wait(30)

@@ -17,12 +17,10 @@ import json
 import resource
 import subprocess
 import sys
-import threading
 import time
 
-import httpx
 import numpy as np
-from loop_latency import free_port
+from loop_latency import free_port, probe_while_posting, wait_ready
 from provenance import REPO, header, write
 
 MIB = 1024 * 1024
@@ -119,48 +117,8 @@ def loop_latency(body: bytes) -> dict[str, float]:
     server = subprocess.Popen([sys.executable, "-c", code], cwd=REPO, env=env)
     url = f"http://127.0.0.1:{port}"
     try:
-        for _ in range(600):
-            try:
-                if httpx.get(url + "/readyz", timeout=1).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                pass
-            time.sleep(0.1)
-        stop = threading.Event()
-        statuses: list[int] = []
-
-        def post() -> None:
-            with httpx.Client(timeout=120) as client:
-                while not stop.is_set():
-                    response = client.post(
-                        url + "/allocate",
-                        content=body,
-                        headers={"content-type": "application/json"},
-                    )
-                    statuses.append(response.status_code)
-
-        posters = [threading.Thread(target=post) for _ in range(2)]
-        for thread in posters:
-            thread.start()
-        latencies = []
-        with httpx.Client(timeout=60) as client:
-            end = time.perf_counter() + LOOP_DURATION_S
-            while time.perf_counter() < end:
-                began = time.perf_counter()
-                assert client.get(url + "/healthz").status_code == 200
-                latencies.append((time.perf_counter() - began) * 1e3)
-                time.sleep(0.02)
-        stop.set()
-        for thread in posters:
-            thread.join()
-        assert set(statuses) == {200}, set(statuses)
-        values = np.array(latencies)
-        return {
-            "requests": len(statuses),
-            "p50": float(np.percentile(values, 50)),
-            "p99": float(np.percentile(values, 99)),
-            "max": float(values.max()),
-        }
+        wait_ready(url)
+        return probe_while_posting(url, body, LOOP_DURATION_S, expected_status=200)
     finally:
         server.terminate()
         server.wait(30)
@@ -198,7 +156,7 @@ def main() -> int:
     lines += [
         "",
         f"/healthz every 20 ms for {LOOP_DURATION_S:.0f} s while two clients post the 2,000-"
-        f"location matrix-only request back to back ({loop['requests']} requests answered 200):"
+        f"location matrix-only request back to back ({loop['bodies']:.0f} requests answered 200):"
         f" p50 {loop['p50']:.1f} ms, p99 {loop['p99']:.1f} ms, max {loop['max']:.1f} ms.",
     ]
     print(lines[-1])

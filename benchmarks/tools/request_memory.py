@@ -79,7 +79,10 @@ def main() -> int:
         print(rows[-1], flush=True)
     same = results["chunked (shipped)"]["makespan"] == results["unchunked"]["makespan"]
     lines = header("Peak memory of one request at the caps", "benchmarks/tools/request_memory.py")
-    lines += ["5000 uniform tasks, 500 robots each at its own depot (uniform), fast path.", ""] + rows
+    lines += [
+        "5000 uniform tasks, 500 robots each at its own depot (uniform), fast path.",
+        "",
+    ] + rows
     lines += ["", f"Same answer chunked and unchunked: {same}. Target: <= 300 MiB above idle."]
     print(write("request-memory.md", lines).read_text())
     return 0 if same and results["chunked (shipped)"]["above_idle_mib"] <= 300 else 1

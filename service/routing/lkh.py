@@ -196,13 +196,7 @@ class LKHSolver(OrderEachTour):
         )
         large = self.large_tour_stops is not None and len(scaled) - 1 > self.large_tour_stops
         parameters = self.large_tour_parameters if large else self.parameters
-        with _native_lock:
-            tour = _native.solve_problem(parameters, problem)
-        tour = np.asarray(tour, dtype=np.int64) - 1
-        if len(tour) != len(scaled) or set(tour.tolist()) != set(range(len(scaled))):
-            raise RoutingError(f"LKH returned a malformed tour of {len(tour)} nodes")
-        start = int(np.flatnonzero(tour == 0)[0])
-        return np.roll(tour, -start)[1:] - 1  # drop the depot, back to stop indices
+        return _solve_native(parameters, problem, len(scaled))
 
     def order_matrix(self, block: np.ndarray) -> np.ndarray:
         """LKH on one tour's cost block (node 0 the depot; ATSP when asymmetric)."""
@@ -214,13 +208,18 @@ class LKHSolver(OrderEachTour):
             return np.arange(len(block) - 1)
         text = explicit_problem(block)
         parameters = self.atsp_parameters if "TYPE : ATSP" in text[:16] else self.parameters
-        with _native_lock:
-            tour = _native.solve_problem(parameters, text)
-        tour = np.asarray(tour, dtype=np.int64) - 1
-        if len(tour) != len(block) or set(tour.tolist()) != set(range(len(block))):
-            raise RoutingError(f"LKH returned a malformed tour of {len(tour)} nodes")
-        start = int(np.flatnonzero(tour == 0)[0])
-        return np.roll(tour, -start)[1:] - 1  # an ATSP tour runs in its direction of travel
+        return _solve_native(parameters, text, len(block))  # an ATSP tour keeps its direction
+
+
+def _solve_native(parameters: str, problem: str, nodes: int) -> np.ndarray:
+    """LKH on a TSPLIB problem whose node 1 is the depot; the order of the other nodes."""
+    with _native_lock:
+        tour = _native.solve_problem(parameters, problem)
+    tour = np.asarray(tour, dtype=np.int64) - 1
+    if len(tour) != nodes or set(tour.tolist()) != set(range(nodes)):
+        raise RoutingError(f"LKH returned a malformed tour of {len(tour)} nodes")
+    start = int(np.flatnonzero(tour == 0)[0])
+    return np.roll(tour, -start)[1:] - 1  # drop the depot, back to stop indices
 
 
 def solve_tsplib(text: str, runs: int = 1, seed: int = 12345) -> list[int]:

@@ -7,12 +7,12 @@ run and a reader of the card see exactly what was trained.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 from ..core.errors import InvalidParameterError
+from ..core.params_file import read_toml
 from ..policy.network import PolicyConfig
 
 
@@ -104,11 +104,7 @@ class TrainConfig:
     @classmethod
     def from_toml(cls, path: str | Path) -> TrainConfig:
         """A config from a TOML file of top-level keys (``[architecture]`` as a table)."""
-        try:
-            with open(path, "rb") as handle:
-                data = tomllib.load(handle)
-        except (OSError, tomllib.TOMLDecodeError) as exc:
-            raise InvalidParameterError(f"cannot read training config {path}: {exc}") from exc
+        data = read_toml(path, "training config")
         defaults = cls().to_dict()
         unknown = sorted(set(data) - set(defaults))
         if unknown:
