@@ -2,7 +2,7 @@
 # The benchmark run whose tables the README quotes. Two streams run side by side (one per core,
 # every method is single-threaded), about 30 minutes on the 2-core development machine.
 #   bash benchmarks/run_all.sh            # then read benchmarks/results/*/bench.md
-# Instance counts are below the protocol's defaults (docs/BENCHMARKS.md) for the time-limited
+# Instance counts are below the protocol's defaults (docs/benchmarks.md) for the time-limited
 # rows (they cost 1-100 s per instance); every table states its counts, and `gnpn bench` with no
 # options runs the full protocol (several hours).
 set -euo pipefail

@@ -21,7 +21,7 @@ from service.heuristics.allocators import sweep_allocation
 from service.routing import LKHSolver, route_assignment
 from service.search.refiner import LocalSearchRefiner
 
-# (n, m, time limit s, target mean makespan): the search's quality targets (docs/BENCHMARKS.md)
+# (n, m, time limit s, target mean makespan): the search's quality targets (docs/benchmarks.md)
 RANDOM_SETS = [
     (50, 5, 1.0, 2.02),
     (50, 10, 1.0, 1.93),

@@ -18,8 +18,8 @@ serialized before the clock starts, every answer checked after it stops):
 Request bodies are built with the API's own request model (``service.api.schemas``), so the
 driver cannot send what the contract does not allow. Latency runs from sending a body to having
 the whole answer; percentiles come from ``percentiles`` (numpy's linear interpolation) in
-every mode and table. The contract and the targets are in docs/ARCHITECTURE.md and
-docs/BENCHMARKS.md.
+every mode and table. The contract and the targets are in docs/architecture.md and
+docs/benchmarks.md.
 """
 
 from __future__ import annotations
@@ -46,13 +46,13 @@ from .runner import BenchmarkFailure
 
 Size = tuple[int, int]
 
-#: (n, m) -> fast-path p50 target in ms, one request at a time, end to end (docs/BENCHMARKS.md).
+#: (n, m) -> fast-path p50 target in ms, one request at a time, end to end (docs/benchmarks.md).
 FAST_PATH_TARGETS_MS: dict[Size, float] = {(50, 5): 10.0, (100, 10): 20.0, (1000, 10): 500.0}
 
 DEFAULT_SIZES: tuple[Size, ...] = ((50, 5), (100, 10), (200, 10), (500, 10), (1000, 10))
 DEFAULT_CONCURRENCIES: tuple[int, ...] = (1, 8)
 DEFAULT_REFINE_MS = 1000
-#: (n, m) -> target for the policy's forward pass alone, on one core (docs/BENCHMARKS.md).
+#: (n, m) -> target for the policy's forward pass alone, on one core (docs/benchmarks.md).
 FORWARD_TARGETS_MS: dict[Size, float] = {(1000, 10): 20.0}
 #: Requests are drawn from their own seed family (45), apart from the quality sets.
 _SEED_FAMILY = 45

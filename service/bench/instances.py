@@ -62,7 +62,7 @@ _MATRIX_WORDS = {
 
 
 def default_count(num_tasks: int) -> int:
-    """200 instances up to n = 200, 50 for n = 500 and 20 for n = 1000 (docs/BENCHMARKS.md)."""
+    """200 instances up to n = 200, 50 for n = 500 and 20 for n = 1000 (docs/benchmarks.md)."""
     if num_tasks <= 200:
         return 200
     return 50 if num_tasks <= 500 else 20
@@ -70,7 +70,7 @@ def default_count(num_tasks: int) -> int:
 
 def default_time_limit_ms(num_tasks: int) -> int:
     """The refine budget T per instance, at which the search's targets are set
-    (docs/BENCHMARKS.md)."""
+    (docs/benchmarks.md)."""
     if num_tasks <= 200:
         return 1000
     return 5000 if num_tasks <= 500 else 10000

@@ -12,7 +12,7 @@ Algorithm 1 of the paper, step by step (line numbers of the paper in brackets):
   [13-15] every T steps the current model replaces the baseline model if it is better on the
         evaluation set by a one-sided paired t-test (as in Kool et al.).
 Before that, ``imitation_steps`` of cross-entropy on the sweep / nearest-depot allocation in
-the canonical frame move the greedy policy off the collapse it starts in (docs/TRAINING-NOTES.md).
+the canonical frame move the greedy policy off the collapse it starts in (docs/training-notes.md).
 
 The pieces live beside this loop: ``config`` (TrainConfig), ``baseline`` (the bootstrapped
 REINFORCE baseline and its t-test), ``run_state`` (save / resume / export), ``rewards`` (LKH

@@ -87,7 +87,7 @@ def test_errors_are_declared_as_problem_json(spec):
 
 
 def test_contract_field_names_are_in_the_spec(spec):
-    """The field names clients code against (docs/ARCHITECTURE.md) are all there."""
+    """The field names clients code against (docs/architecture.md) are all there."""
     schemas = spec["components"]["schemas"]
     props = {name: set(schema.get("properties", {})) for name, schema in schemas.items()}
     assert {"robots", "tasks", "objective", "options"} <= props["AllocateRequest"]

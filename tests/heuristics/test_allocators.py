@@ -121,7 +121,7 @@ def test_allocators_are_deterministic_and_handle_degenerate_maps():
 
 
 def test_sweep_with_lkh_reference_value():
-    """Sweep + LKH on uniform (n=50, m=5): mean max tour about 2.25 (docs/BENCHMARKS.md)."""
+    """Sweep + LKH on uniform (n=50, m=5): mean max tour about 2.25 (docs/benchmarks.md)."""
     problems = instance_set(50, 5, 50, seed=0)
     solver = LKHSolver()
     makespans = [route_assignment(p, sweep_allocation(p), solver).makespan(p) for p in problems]
