@@ -366,3 +366,42 @@ def test_future_fields_and_hostile_ids_are_drawn_as_text(viewer_server, browser)
     assert route.get_attribute("data-robot-id") in (hostile, "r2")
     assert browser.find_elements(By.CSS_SELECTOR, "img") == []
     assert browser.execute_script("return window.pwned === undefined")
+
+
+def test_a_matrix_only_request_fills_the_table_and_says_why_nothing_is_drawn(
+    viewer_server, browser
+):
+    """Travel-cost matrices without coordinates: the note explains the empty map, the routes
+    table has one row per robot and #makespan is the API's."""
+    _open(browser, viewer_server.url)
+    example = json.loads((REPO / "examples" / "warehouse_one_way.json").read_text())
+    for robot in example["robots"]:
+        del robot["depot"]
+    for task in example["tasks"]:
+        del task["location"]
+    text = json.dumps(example)
+    _set_request(browser, text)
+    assert _run(browser) == "done"
+    answer = _api_answer(viewer_server.url, text)
+    assert float(browser.find_element(By.ID, "makespan").text) == answer["summary"]["makespan"]
+    rows = browser.find_elements(By.CSS_SELECTOR, "#routes-body tr")
+    assert len(rows) == len(example["robots"])
+    note = browser.find_element(By.ID, "empty-note")
+    assert note.is_displayed() and "only travel-cost matrices" in note.text
+
+
+def test_running_right_after_an_edit_keeps_the_answer(viewer_server, browser):
+    """An edit then an immediate run: the pending preview of the edit does not draw over the
+    answer (the routes stay drawn and #makespan stays set)."""
+    _open(browser, viewer_server.url)
+    text = browser.find_element(By.ID, "request").get_attribute("value")
+    browser.execute_script(
+        "var t = document.getElementById('request'); t.value = arguments[0];"
+        "t.dispatchEvent(new Event('input')); document.getElementById('run').click();",
+        text,
+    )
+    assert _wait_state(browser, "done", "error", timeout=120) == "done"
+    time.sleep(0.6)  # past the preview's 250 ms debounce
+    robots = json.loads(text)["robots"]
+    assert len(browser.find_elements(By.CSS_SELECTOR, "#drawing [data-robot-id]")) == len(robots)
+    assert browser.find_element(By.ID, "makespan").text not in ("", "—")

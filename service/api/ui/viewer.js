@@ -287,6 +287,11 @@
   // ---------------------------------------------------------------- running
 
   function run() {
+    // A preview still pending from the last edit would draw over the answer when it fires:
+    // cancel it, keeping only its line about the request.
+    clearTimeout(previewTimer);
+    var edited = parseRequest(els.request.value);
+    if (!edited.error) els.requestInfo.textContent = describeRequest(edited.value);
     var body = bodyToSend();
     hideError();
     if (body.problem) {
@@ -347,7 +352,13 @@
     function add(p) { if (isPoint(p)) { xs.push(p[0]); ys.push(p[1]); } }
     robots.forEach(function (r) { if (r) { add(r.depot); add(r.start); add(r.end); } });
     tasks.forEach(function (t) { if (t) add(t.location); });
-    if (!xs.length) return null;
+    // Only travel-cost matrices, no coordinates: nothing to place on the map, but the answer's
+    // routes, summary and table are still shown (over an empty frame).
+    var noCoordinates = !xs.length;
+    if (noCoordinates) {
+      if (!answer) return null;
+      xs = [0, 1]; ys = [0, 1];
+    }
     var minX = Infinity, maxX = -Infinity, minY = Infinity, maxY = -Infinity;
     for (var i = 0; i < xs.length; i++) {
       if (xs[i] < minX) minX = xs[i];
@@ -375,6 +386,7 @@
       info: new Array(n),
       routes: [],
       longest: -1,
+      noCoordinates: noCoordinates,
     };
   }
 
@@ -510,15 +522,22 @@
     return parts.join("");
   }
 
+  var EMPTY_NOTE = "Load or paste a request, then run it.";
+  var MATRIX_ONLY_NOTE = "This request gives only travel-cost matrices, no coordinates: there " +
+    "is nothing to place on the map. Its routes are in the table below (send coordinates " +
+    "alongside the matrices to draw them).";
+
   /** One pass over the request and the answer; returns the drawing time in ms. */
   function draw(v) {
     var svg = els.svg;
     clear(svg);
     if (!v) {
+      els.emptyNote.textContent = EMPTY_NOTE;
       els.emptyNote.hidden = false;
       return;
     }
-    els.emptyNote.hidden = true;
+    els.emptyNote.textContent = v.noCoordinates ? MATRIX_ONLY_NOTE : EMPTY_NOTE;
+    els.emptyNote.hidden = !v.noCoordinates;
     svg.setAttribute("viewBox", "0 0 " + v.width + " " + v.height);
     svg.appendChild(svgEl("rect", { x: 0, y: 0, width: v.width, height: v.height, fill: "#ffffff" }));
     var axes = svgEl("g", { "class": "axes" });
