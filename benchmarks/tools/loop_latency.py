@@ -11,12 +11,14 @@ which is how FastAPI's own body parameter parsed it before.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import socket
 import subprocess
 import sys
 import threading
 import time
+from collections.abc import Iterator
 
 import httpx
 import numpy as np
@@ -45,14 +47,27 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def serve(offload_bytes: int, port: int) -> subprocess.Popen[bytes]:
+@contextlib.contextmanager
+def served(setup: str = "", **settings: str) -> Iterator[str]:
+    """A real server (uvicorn, the shipped model, routing in-process, one solve slot) in a
+    subprocess, after the Python statement ``setup``; ``settings`` are extra GNPN_* values.
+    Yields its URL once /readyz says ready."""
+    port = free_port()
     code = (
         "import uvicorn; from service.api import request_body, create_app; "
-        f"request_body.OFFLOAD_BYTES = {offload_bytes}; "
-        f"uvicorn.run(create_app(), host='127.0.0.1', port={port}, log_level='warning')"
+        + (f"{setup}; " if setup else "")
+        + f"uvicorn.run(create_app(), host='127.0.0.1', port={port}, log_level='warning')"
     )
     env = {"GNPN_ISOLATE_ROUTING": "false", "GNPN_SOLVE_CONCURRENCY": "1", "PATH": "/usr/bin"}
-    return subprocess.Popen([sys.executable, "-c", code], cwd=REPO, env=env)
+    env.update({f"GNPN_{k.upper()}": v for k, v in settings.items()})
+    server = subprocess.Popen([sys.executable, "-c", code], cwd=REPO, env=env)
+    try:
+        url = f"http://127.0.0.1:{port}"
+        wait_ready(url)
+        yield url
+    finally:
+        server.terminate()
+        server.wait(30)
 
 
 def wait_ready(url: str) -> None:
@@ -64,6 +79,7 @@ def wait_ready(url: str) -> None:
         except httpx.HTTPError:
             pass
         time.sleep(0.1)
+    raise RuntimeError(f"{url} did not become ready within a minute")
 
 
 def probe_while_posting(
@@ -110,15 +126,8 @@ def probe_while_posting(
 
 
 def measure(offload_bytes: int, body: bytes) -> dict[str, float]:
-    port = free_port()
-    server = serve(offload_bytes, port)
-    url = f"http://127.0.0.1:{port}"
-    try:
-        wait_ready(url)
+    with served(f"request_body.OFFLOAD_BYTES = {offload_bytes}") as url:
         return probe_while_posting(url, body, DURATION_S, expected_status=413)
-    finally:
-        server.terminate()
-        server.wait(30)
 
 
 def main() -> int:

@@ -20,7 +20,7 @@ import sys
 import time
 
 import numpy as np
-from loop_latency import free_port, probe_while_posting, wait_ready
+from loop_latency import probe_while_posting, served
 from provenance import REPO, header, write
 
 MIB = 1024 * 1024
@@ -103,25 +103,8 @@ def run_child(locations: int, tasks: int, robots: int, coordinates: bool) -> dic
 
 
 def loop_latency(body: bytes) -> dict[str, float]:
-    port = free_port()
-    code = (
-        "import uvicorn; from service.api import create_app; "
-        f"uvicorn.run(create_app(), host='127.0.0.1', port={port}, log_level='warning')"
-    )
-    env = {
-        "GNPN_ISOLATE_ROUTING": "false",
-        "GNPN_SOLVE_CONCURRENCY": "1",
-        "GNPN_MAX_BODY_BYTES": str(64 * MIB),
-        "PATH": "/usr/bin",
-    }
-    server = subprocess.Popen([sys.executable, "-c", code], cwd=REPO, env=env)
-    url = f"http://127.0.0.1:{port}"
-    try:
-        wait_ready(url)
+    with served(max_body_bytes=str(64 * MIB)) as url:
         return probe_while_posting(url, body, LOOP_DURATION_S, expected_status=200)
-    finally:
-        server.terminate()
-        server.wait(30)
 
 
 def main() -> int:

@@ -38,22 +38,8 @@ def _draw_routes(axis: Axes, problem: Problem, routes: list[list[int]]) -> None:
         axis.plot(path[:, 0], path[:, 1], "-", color=colour, linewidth=1.0)
         # One arrow head per leg, at its middle, sized in points so it reads on any map scale.
         for a, b in zip(path[:-1], path[1:], strict=True):
-            if np.allclose(a, b):
-                continue
-            middle, step = (a + b) / 2, (b - a) * 0.01
-            axis.annotate(
-                "",
-                xy=middle + step,
-                xytext=middle - step,
-                arrowprops={
-                    "arrowstyle": "-|>",
-                    "color": colour,
-                    "lw": 0,
-                    "mutation_scale": 9,
-                    "shrinkA": 0,
-                    "shrinkB": 0,
-                },
-            )
+            if not np.allclose(a, b):
+                _arrow(axis, a, b, colour, scale=9)
         axis.plot(
             problem.tasks[route, 0], problem.tasks[route, 1], "o", color=colour, markersize=2.5
         )

@@ -106,6 +106,22 @@ def _run(driver, timeout: float = 120) -> str:
     return _wait_state(driver, "done", "error", timeout=timeout)
 
 
+def _hover_task(driver, index: int) -> str:
+    """Move the pointer over task ``index`` of the drawing; the tooltip's text."""
+    return str(
+        driver.execute_script(
+            "var p = window.gnpnViewer.view.taskXY[arguments[0]];"
+            "var s = document.getElementById('drawing'), m = s.getScreenCTM();"
+            "var q = new DOMPoint(p[0], p[1]).matrixTransform(m);"
+            "s.dispatchEvent(new PointerEvent('pointermove', {clientX: q.x, clientY: q.y, "
+            "bubbles: true}));"
+            "return new Promise(function (done) { requestAnimationFrame(function () {"
+            "done(document.getElementById('tooltip').textContent); }); });",
+            index,
+        )
+    )
+
+
 def _api_answer(url: str, text: str) -> dict:
     response = httpx.post(
         url + "/allocate", content=text, headers={"content-type": "application/json"}, timeout=120
@@ -143,16 +159,7 @@ def test_first_example_runs_and_matches_the_api(viewer_server, browser):
     # Hover the first task of the longest route: the tooltip names it (one listener, grid lookup).
     task_id = next(r for r in answer["routes"] if r["robot_id"] == longest)["task_ids"][0]
     index = [t["id"] for t in request["tasks"]].index(task_id)
-    tip = browser.execute_script(
-        "var p = window.gnpnViewer.view.taskXY[arguments[0]];"
-        "var s = document.getElementById('drawing'), m = s.getScreenCTM();"
-        "var q = new DOMPoint(p[0], p[1]).matrixTransform(m);"
-        "s.dispatchEvent(new PointerEvent('pointermove', {clientX: q.x, clientY: q.y, "
-        "bubbles: true}));"
-        "return new Promise(function (done) { requestAnimationFrame(function () {"
-        "done(document.getElementById('tooltip').textContent); }); });",
-        index,
-    )
+    tip = _hover_task(browser, index)
     assert task_id in tip and f"robot {longest} · stop 1 of" in tip
     assert "distance along the route" in tip  # the answer has no arrival_times
 
@@ -341,18 +348,8 @@ def test_future_fields_and_hostile_ids_are_drawn_as_text(viewer_server, browser)
         },
         "unassigned": [{"task_id": "d", "code": "unreachable", "detail": "no robot can reach d"}],
     }
-    tip = browser.execute_script(
-        "window.gnpnViewer.show(arguments[0], arguments[1]);"
-        "var p = window.gnpnViewer.view.taskXY[1];"
-        "var s = document.getElementById('drawing'), m = s.getScreenCTM();"
-        "var q = new DOMPoint(p[0], p[1]).matrixTransform(m);"
-        "s.dispatchEvent(new PointerEvent('pointermove', {clientX: q.x, clientY: q.y, "
-        "bubbles: true}));"
-        "return new Promise(function (done) { requestAnimationFrame(function () {"
-        "done(document.getElementById('tooltip').textContent); }); });",
-        request,
-        answer,
-    )
+    browser.execute_script("window.gnpnViewer.show(arguments[0], arguments[1]);", request, answer)
+    tip = _hover_task(browser, 1)
     assert "arrival time 7.250 (from the answer)" in tip and "stop 2 of 2" in tip
     assert browser.find_element(By.ID, "makespan").text == "14"
     for marker in ("starts", "ends", "unassigned", "depots"):

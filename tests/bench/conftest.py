@@ -3,26 +3,19 @@ real ``gnpn serve`` process with a small random-weight checkpoint."""
 
 from __future__ import annotations
 
-import contextlib
 import json
-import os
-import signal
-import socket
-import subprocess
-import sys
 import threading
-import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 
-import httpx
 import pytest
 
 from service.core import Problem
 from service.factory import build_solver
 from service.policy.checkpoint import random_checkpoint
+from tests.api.helpers import ServerProcess, running_server
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -96,48 +89,11 @@ def stand_in() -> Iterator[Callable[..., StandIn]]:
         server.shutdown()
 
 
-@dataclass
-class RealServer:
-    process: subprocess.Popen
-    url: str
-
-
 @pytest.fixture(scope="module")
-def real_server(tmp_path_factory) -> Iterator[RealServer]:
+def real_server(tmp_path_factory) -> Iterator[ServerProcess]:
     """``gnpn serve`` on a free loopback port (production settings: LKH in isolated worker
-    processes), ready when yielded, stopped with SIGTERM."""
+    processes, a random-weight checkpoint), ready when yielded, stopped with SIGTERM."""
     model = tmp_path_factory.mktemp("model")
     random_checkpoint(model, seed=3)
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    env = {k: v for k, v in os.environ.items() if not k.startswith("GNPN_")}
-    env["GNPN_SOLVE_CONCURRENCY"] = "2"
-    log = tmp_path_factory.mktemp("logs") / "server.log"
-    with log.open("w") as out:
-        process = subprocess.Popen(
-            [sys.executable, "-m", "service.cli", "serve", "--host", "127.0.0.1"]
-            + ["--port", str(port), "--model", str(model)],
-            cwd=REPO,
-            env=env,
-            stdout=out,
-            stderr=subprocess.STDOUT,
-        )
-    server = RealServer(process, f"http://127.0.0.1:{port}")
-    try:
-        deadline = time.monotonic() + 60
-        while True:
-            assert process.poll() is None, f"server exited: {log.read_text()[-2000:]}"
-            with contextlib.suppress(httpx.HTTPError):
-                if httpx.get(server.url + "/readyz", timeout=2).status_code == 200:
-                    break
-            assert time.monotonic() < deadline, f"not ready: {log.read_text()[-2000:]}"
-            time.sleep(0.1)
+    with running_server(model, tmp_path_factory.mktemp("logs"), solve_concurrency=2) as server:
         yield server
-    finally:
-        process.send_signal(signal.SIGTERM)
-        try:
-            process.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait()
