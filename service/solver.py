@@ -1,9 +1,10 @@
 """The one composition root: problem in, result out, with per-stage computing times.
 
 allocate (gnPN policy or a non-learned allocator)
-  -> route (one TSP per robot)
+  -> route (one TSP per robot, or a path from start to end)
+  -> repair (with limits or skills: the proposal made feasible, ``search.repair``)
   -> refine (optional, time-boxed search when ``time_limit_ms > 0``)
-  -> validate
+  -> validate (every task at most once, no rule broken) and explain what was left out
 """
 
 from __future__ import annotations
@@ -15,12 +16,15 @@ from typing import Protocol
 
 import numpy as np
 
-from .core.errors import InvalidParameterError
+from .core.errors import InfeasibleError, InvalidParameterError, InvalidSolutionError
+from .core.feasibility import Unassigned, unassigned_reasons, violations
 from .core.objective import DEFAULT_MAKESPAN_WEIGHT, Objective, makespan, mean_length
 from .core.problem import Problem
 from .core.solution import Solution
 from .routing.protocol import TourSolver, route_assignment
+from .search.repair import construct, repair
 from .search.result import SearchResult, SearchStats
+from .search.state import Geometry, solution_rank
 
 
 class Allocator(Protocol):
@@ -69,6 +73,8 @@ class SolveOptions:
     makespan_weight: float = DEFAULT_MAKESPAN_WEIGHT
     samples: int = 0  # best-of-K sampled allocations on top of the greedy one
     max_iterations: int | None = None  # for reproducible refinement regardless of load
+    #: False: a problem whose tasks cannot all be served raises ``InfeasibleError``.
+    allow_unassigned: bool = True
 
     def __post_init__(self) -> None:
         if self.time_limit_ms < 0:
@@ -83,17 +89,25 @@ class SolveOptions:
 @dataclass(frozen=True)
 class SolveResult:
     solution: Solution
-    lengths: np.ndarray
-    objective: float
+    lengths: np.ndarray  # travel per route, start to end
+    objective: float  # eq. 10 on the durations
     allocator: str
     timings_ms: dict[str, float] = field(default_factory=dict)
     search_stats: SearchStats | None = None  # None on the fast path
-    #: Which allocator's proposal the answer grew from (``allocator`` or the matrix companion).
+    #: Which allocator's proposal the answer grew from (``allocator``, the matrix companion,
+    #: or ``insertion``: the constraint-aware construction).
     allocated_by: str = ""
+    #: travel / speed + service per route (equal to ``lengths`` for the paper's problem)
+    durations: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: per route, the time each task is reached (0: the route's start)
+    arrival_times: tuple[np.ndarray, ...] = ()
+    #: the tasks no route serves, each with its reason
+    unassigned: tuple[Unassigned, ...] = ()
 
     @property
     def makespan(self) -> float:
-        return makespan(self.lengths)
+        """The longest route duration."""
+        return makespan(self.durations)
 
     @property
     def total_length(self) -> float:
@@ -131,28 +145,45 @@ class Solver:
         allocated = time.perf_counter()
 
         candidates = [route_assignment(problem, a, self.tour_solver) for a in proposals]
-        scores = [objective(c.lengths(problem)) for c in candidates]
-        order = np.argsort(scores, kind="stable")
-        best = candidates[int(order[0])]
+        if problem.constraints.constrained:
+            geometry = Geometry(problem)
+            candidates = [repair(problem, c, objective, geometry) for c in candidates]
+            candidates.append(construct(problem, objective, geometry))
+            names.append("insertion")
+        ranks = [solution_rank(problem, c, objective) for c in candidates]
+        order = sorted(range(len(candidates)), key=lambda k: ranks[k])
+        best = candidates[order[0]]
         routed = time.perf_counter()
 
         search_stats = None
         if options.time_limit_ms > 0 and self.refiner is not None:
-            starts = [candidates[int(k)] for k in order]
+            starts = [candidates[k] for k in order]
             refined = self.refiner.refine(
                 problem, starts, objective, deadline, options.seed, options.max_iterations
             )
             best, search_stats = refined.solution, refined.stats
         finished = time.perf_counter()
 
-        best.validate(problem)
+        best.validate(problem, allow_unassigned=problem.constraints.constrained)
+        broken = violations(problem, best) if problem.constraints.constrained else []
+        if broken:  # a bug, never the caller's fault: the repair and the search keep rules
+            raise InvalidSolutionError("; ".join(broken[:5]))
+        unassigned = tuple(unassigned_reasons(problem, best.unassigned(problem.num_tasks)))
+        if unassigned and not options.allow_unassigned:
+            raise InfeasibleError(
+                f"{len(unassigned)} of {problem.num_tasks} tasks cannot be served", unassigned
+            )
         lengths = best.lengths(problem)
+        durations = best.durations(problem)
         return SolveResult(
             solution=best,
             lengths=lengths,
-            objective=objective(lengths),
+            durations=durations,
+            arrival_times=tuple(best.arrival_times(problem)),
+            unassigned=unassigned,
+            objective=objective(durations),
             allocator=self.allocator.name,
-            allocated_by=names[int(order[0])],
+            allocated_by=names[order[0]],
             timings_ms={
                 "inference_ms": (allocated - start) * 1e3,
                 "routing_ms": (routed - allocated) * 1e3,

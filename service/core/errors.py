@@ -42,3 +42,15 @@ class ModelError(GnpnError, RuntimeError):
     """A checkpoint is missing, malformed or does not match its card."""
 
     code = "model_unavailable"
+
+
+class InfeasibleError(GnpnError, ValueError):
+    """Not every task can be served and the caller asked for all of them
+    (``allow_unassigned: false``); ``unassigned`` holds each left-out task's reason."""
+
+    code = "infeasible"
+
+    def __init__(self, message: str, unassigned: tuple[object, ...]) -> None:
+        super().__init__(message)
+        #: ``core.feasibility.Unassigned`` entries (typed loosely: errors import nothing).
+        self.unassigned = unassigned

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .constraints import Constraints
 from .errors import InvalidProblemError
 from .travel import TravelCosts
 
@@ -44,33 +45,74 @@ def _as_points(name: str, values: object, *, allow_empty: bool) -> np.ndarray:
 class Problem:
     """A min-max multiple-TSP instance.
 
-    ``depots[j]`` is the depot of robot ``j`` (shape ``(m, 2)``); robots that share a depot
+    ``depots[j]`` is where robot ``j`` starts (shape ``(m, 2)``); robots that share a depot
     repeat its coordinates, so single depot, one depot per robot and mixed fleets are the
     same type. ``tasks`` has shape ``(n, 2)``; ``n = 0``, ``n < m`` and coincident points are
     valid problems.
 
+    ``ends[j]`` (default: the depot) is where robot ``j`` must finish, e.g. a charger;
+    ``open_tour[j]``: the route ends at its last task (no way back is paid). A route always
+    runs start -> its tasks -> end, so in the node costs (``node_distances``) robot ``j``'s
+    depot node ``n + j`` is its start when left and its end (or nowhere, at cost 0) when
+    entered: an empty route costs the start -> end leg.
+
     ``costs`` (optional): explicit travel costs (``TravelCosts``), the metric of every length
     when given; the coordinates are then what the policy sees (the request's own, or an
     embedding of the matrix) and never enter a length.
+
+    ``constraints``: speeds, limits, service times, skills and priorities (``Constraints``;
+    the defaults are the paper's problem).
     """
 
     depots: np.ndarray
     tasks: np.ndarray
     costs: TravelCosts | None
+    ends: np.ndarray
+    open_tour: np.ndarray
+    constraints: Constraints
 
-    def __init__(self, depots: object, tasks: object, costs: TravelCosts | None = None) -> None:
+    def __init__(
+        self,
+        depots: object,
+        tasks: object,
+        costs: TravelCosts | None = None,
+        *,
+        ends: object = None,
+        open_tour: object = None,
+        constraints: Constraints | None = None,
+    ) -> None:
         depots_array = _as_points("depots", depots, allow_empty=False)
         if depots_array.shape[0] == 0:
             raise InvalidProblemError("a problem needs at least one robot", field="/depots")
         tasks_array = _as_points("tasks", tasks, allow_empty=True)
-        nodes = len(depots_array) + len(tasks_array)
+        m, n = len(depots_array), len(tasks_array)
+        nodes = m + n
         if costs is not None and len(costs.locations) != nodes:
             raise InvalidProblemError(
                 f"travel costs locate {len(costs.locations)} nodes, the problem has {nodes}"
             )
+        ends_array = depots_array if ends is None else _as_points("ends", ends, allow_empty=False)
+        if ends_array.shape != depots_array.shape:
+            raise InvalidProblemError(
+                f"ends must have one point per robot ({m}), got {ends_array.shape}", field="/ends"
+            )
+        open_array = np.zeros(m, dtype=bool) if open_tour is None else np.array(open_tour)
+        if open_array.shape != (m,) or open_array.dtype != np.bool_:
+            raise InvalidProblemError(f"open_tour must be {m} booleans", field="/open_tour")
+        open_array.setflags(write=False)
+        if constraints is None:
+            constraints = Constraints(m, n)
+        elif (constraints.num_robots, constraints.num_tasks) != (m, n):
+            raise InvalidProblemError(
+                f"constraints are for {constraints.num_robots} robots and "
+                f"{constraints.num_tasks} tasks, the problem has {m} and {n}"
+            )
         object.__setattr__(self, "depots", depots_array)
         object.__setattr__(self, "tasks", tasks_array)
         object.__setattr__(self, "costs", costs)
+        object.__setattr__(self, "ends", ends_array)
+        object.__setattr__(self, "open_tour", open_array)
+        object.__setattr__(self, "constraints", constraints)
 
     @property
     def num_robots(self) -> int:
@@ -85,6 +127,24 @@ class Problem:
         """All nodes in the paper's order: tasks ``0..n-1`` then depots ``n..n+m-1``."""
         return np.concatenate([self.tasks, self.depots], axis=0)
 
+    @property
+    def free_ends(self) -> bool:
+        """Some robot ends elsewhere than it starts (another end point, or an open tour): the
+        costs of a depot node then depend on the direction of travel."""
+        if self.costs is not None:
+            return self.costs.free_ends
+        return bool(self.open_tour.any() or not np.array_equal(self.ends, self.depots))
+
+    def with_constraints(self, constraints: Constraints) -> Problem:
+        return Problem(
+            self.depots,
+            self.tasks,
+            self.costs,
+            ends=self.ends,
+            open_tour=self.open_tour,
+            constraints=constraints,
+        )
+
     def transformed(
         self,
         *,
@@ -92,7 +152,8 @@ class Problem:
         scale: float = 1.0,
         angle: float = 0.0,
     ) -> Problem:
-        """A shifted, scaled and rotated copy (rotation by ``angle`` radians about the origin)."""
+        """A shifted, scaled and rotated copy (rotation by ``angle`` radians about the origin);
+        limits and service times scale with the map, so the copy is the same problem."""
         c, s = np.cos(angle), np.sin(angle)
         rotation = np.array([[c, s], [-s, c]])  # row vectors: p @ rotation rotates by +angle
         offset = np.asarray(shift, dtype=np.float64)
@@ -101,16 +162,30 @@ class Problem:
             return np.asarray((points @ rotation) * scale + offset)
 
         costs = self.costs.scaled(scale) if self.costs is not None else None
-        return Problem(move(self.depots), move(self.tasks), costs)
+        return Problem(
+            move(self.depots),
+            move(self.tasks),
+            costs,
+            ends=move(self.ends),
+            open_tour=self.open_tour,
+            constraints=self.constraints.scaled(scale),
+        )
 
     def node_distances(self, a: np.ndarray | int, b: np.ndarray | int) -> np.ndarray:
         """Travel cost from nodes ``a`` to nodes ``b`` (tasks ``0..n-1``, depots ``n..``):
-        the matrix when the problem has one, else the Euclidean distance."""
+        the matrix when the problem has one, else the Euclidean distance. A depot node is its
+        robot's start as ``a`` and its end as ``b`` (cost 0 into an open tour's end)."""
         if self.costs is not None:
             return self.costs.between(a, b)
-        points = self.points
-        delta = points[np.asarray(a)] - points[np.asarray(b)]
-        return np.asarray(np.hypot(delta[..., 0], delta[..., 1]))
+        if not self.free_ends:
+            points = self.points
+            delta = points[np.asarray(a)] - points[np.asarray(b)]
+            return np.asarray(np.hypot(delta[..., 0], delta[..., 1]))
+        arrivals = np.concatenate([self.tasks, self.ends], axis=0)
+        b_index = np.asarray(b)
+        delta = self.points[np.asarray(a)] - arrivals[b_index]
+        closed = ~np.concatenate([np.zeros(self.num_tasks, dtype=bool), self.open_tour])
+        return np.asarray(np.hypot(delta[..., 0], delta[..., 1]) * closed[b_index])
 
     def __repr__(self) -> str:
         return f"Problem(num_robots={self.num_robots}, num_tasks={self.num_tasks})"

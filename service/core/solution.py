@@ -1,4 +1,5 @@
-"""A solution: one ordered task list per robot, each tour leaving and returning to its own depot."""
+"""A solution: one ordered task list per robot, each route from its start through its tasks to
+its end (its depot, unless the problem gives it another end or an open tour)."""
 
 from __future__ import annotations
 
@@ -43,8 +44,9 @@ class Solution:
             routes[robot].append(task)
         return cls.from_lists(routes)
 
-    def validate(self, problem: Problem) -> None:
-        """Raise ``InvalidSolutionError`` unless every task is visited exactly once (eq. 3-4)."""
+    def validate(self, problem: Problem, *, allow_unassigned: bool = False) -> None:
+        """Raise ``InvalidSolutionError`` unless every task is visited exactly once (eq. 3-4);
+        with ``allow_unassigned``, at most once (the rest is reported as unassigned)."""
         if len(self.routes) != problem.num_robots:
             raise InvalidSolutionError(f"{len(self.routes)} routes for {problem.num_robots} robots")
         seen = np.zeros(problem.num_tasks, dtype=np.int64)
@@ -53,9 +55,9 @@ class Solution:
                 if not (isinstance(task, (int, np.integer)) and 0 <= task < problem.num_tasks):
                     raise InvalidSolutionError(f"robot {robot} visits unknown task {task!r}")
                 seen[task] += 1
-        if (seen != 1).any():
-            missing = np.flatnonzero(seen == 0).tolist()
-            repeated = np.flatnonzero(seen > 1).tolist()
+        missing = [] if allow_unassigned else np.flatnonzero(seen == 0).tolist()
+        repeated = np.flatnonzero(seen > 1).tolist()
+        if missing or repeated:
             raise InvalidSolutionError(
                 f"every task must be visited exactly once; missing {missing[:10]}, "
                 f"repeated {repeated[:10]}"
@@ -68,9 +70,20 @@ class Solution:
             result[list(route)] = robot
         return result
 
+    def unassigned(self, num_tasks: int) -> np.ndarray:
+        """The tasks no route visits, in index order."""
+        return np.flatnonzero(self.assignment(num_tasks) < 0)
+
     def lengths(self, problem: Problem) -> np.ndarray:
-        """Per-robot tour lengths: from the travel-cost matrix when the problem has one, else
-        unrounded Euclidean."""
+        """Per-robot route lengths, start to end: from the travel-cost matrix when the problem
+        has one, else unrounded Euclidean."""
+        if problem.free_ends and problem.costs is None:
+            n = problem.num_tasks
+            lengths = []
+            for robot, route in enumerate(self.routes):
+                path = np.array([n + robot, *route, n + robot], dtype=np.int64)
+                lengths.append(float(problem.node_distances(path[:-1], path[1:]).sum()))
+            return np.array(lengths, dtype=np.float64)
         if problem.costs is not None:
             n = problem.num_tasks
             return np.array(
@@ -88,11 +101,41 @@ class Solution:
             dtype=np.float64,
         )
 
+    def durations(self, problem: Problem) -> np.ndarray:
+        """Per-robot route durations: length / speed + the service times of its tasks (equal
+        to the lengths when speeds are 1 and service times 0)."""
+        rules = problem.constraints
+        if rules.trivial:
+            return self.lengths(problem)
+        service = np.array(
+            [rules.service_time[list(route)].sum() for route in self.routes], dtype=np.float64
+        )
+        return np.asarray(self.lengths(problem) / rules.speed + service)
+
+    def arrival_times(self, problem: Problem) -> list[np.ndarray]:
+        """For each route, the time each task is reached (time 0: the route's start), before
+        its own service."""
+        rules = problem.constraints
+        n = problem.num_tasks
+        times = []
+        for robot, route in enumerate(self.routes):
+            if not route:
+                times.append(np.zeros(0, dtype=np.float64))
+                continue
+            tasks = np.asarray(route, dtype=np.int64)
+            path = np.concatenate([[n + robot], tasks])
+            legs = problem.node_distances(path[:-1], path[1:]) / rules.speed[robot]
+            waits = np.concatenate([[0.0], rules.service_time[tasks[:-1]]])
+            times.append(np.asarray(np.cumsum(legs + waits)))
+        return times
+
     def makespan(self, problem: Problem) -> float:
-        return makespan(self.lengths(problem))
+        """The longest route duration (the longest tour when speeds are 1, no service)."""
+        return makespan(self.durations(problem))
 
     def mean_length(self, problem: Problem) -> float:
         return mean_length(self.lengths(problem))
 
     def objective(self, problem: Problem, objective: Objective | None = None) -> float:
-        return (objective or Objective())(self.lengths(problem))
+        """Eq. 10 on the route durations."""
+        return (objective or Objective())(self.durations(problem))

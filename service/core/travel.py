@@ -8,6 +8,11 @@ Several nodes may share one location (several picks at one shelf), so the matrix
 expanded to nodes: node costs are looked up through the location index (``between``), which
 costs no copy of a 2,000 x 2,000 matrix.
 
+A robot that ends elsewhere than it starts (a charger, or an open tour that ends at its last
+task) has a depot node whose *arrival* location differs: ``arrivals[v]`` is the location
+entered when a route goes into node ``v`` (``locations[v]`` when it leaves it), -1 for an open
+tour's end, entered at cost 0.
+
 The matrix is the objective's metric: tour lengths, the search's move gains and LKH's tours
 all come from it. Coordinates, when a request has none, are an embedding of the matrix for
 the policy (``service.core.embedding``) and never enter a length.
@@ -29,23 +34,24 @@ MAX_COST = 1e15
 class TravelCosts:
     matrix: np.ndarray  # (L, L) float64, read-only
     locations: np.ndarray  # (n + m,) int64: location of each node (tasks, then depots)
-    symmetric: bool
+    arrivals: np.ndarray  # (n + m,) int64: location entered at each node (-1: nowhere)
+    symmetric: bool  # the matrix (so every cost between tasks) equals its transpose
+    free_ends: bool  # some node is entered elsewhere than it is left
 
-    def __init__(self, matrix: object, locations: object) -> None:
+    def __init__(self, matrix: object, locations: object, arrivals: object = None) -> None:
         array = _as_matrix(matrix)
-        index = np.asarray(locations)
-        if index.ndim != 1 or not np.issubdtype(index.dtype, np.integer):
-            raise InvalidProblemError("locations must be a 1-d array of location indices")
-        index = index.astype(np.int64)
-        if index.size and (index.min() < 0 or index.max() >= len(array)):
-            bad = int(np.flatnonzero((index < 0) | (index >= len(array)))[0])
-            raise InvalidProblemError(
-                f"node {bad} refers to location {int(index[bad])}, outside 0..{len(array) - 1}"
-            )
-        index.setflags(write=False)
+        index = _as_index("locations", locations, len(array), allow_none=False)
+        if arrivals is None:
+            entered = index
+        else:
+            entered = _as_index("arrivals", arrivals, len(array), allow_none=True)
+            if entered.shape != index.shape:
+                raise InvalidProblemError("arrivals must have one entry per node")
         object.__setattr__(self, "matrix", array)
         object.__setattr__(self, "locations", index)
+        object.__setattr__(self, "arrivals", entered)
         object.__setattr__(self, "symmetric", bool(np.array_equal(array, array.T)))
+        object.__setattr__(self, "free_ends", not np.array_equal(entered, index))
 
     @property
     def num_locations(self) -> int:
@@ -54,23 +60,46 @@ class TravelCosts:
     def between(self, a: np.ndarray | int, b: np.ndarray | int) -> np.ndarray:
         """Costs from nodes ``a`` to nodes ``b`` (index arrays, broadcast together)."""
         size = self.num_locations
-        flat = self.locations[np.asarray(a)] * size + self.locations[np.asarray(b)]
-        return np.asarray(self.matrix.ravel().take(flat))
+        if not self.free_ends:
+            flat = self.locations[np.asarray(a)] * size + self.locations[np.asarray(b)]
+            return np.asarray(self.matrix.ravel().take(flat))
+        entered = self.arrivals[np.asarray(b)]
+        flat = self.locations[np.asarray(a)] * size + np.maximum(entered, 0)
+        return np.asarray(self.matrix.ravel().take(flat) * (entered >= 0))
 
     def node_block(self, nodes: np.ndarray) -> np.ndarray:
         """``block[i, j]`` = cost from ``nodes[i]`` to ``nodes[j]`` (a copy of that block only)."""
-        where = self.locations[np.asarray(nodes)]
-        return np.asarray(self.matrix[np.ix_(where, where)])
+        nodes = np.asarray(nodes)
+        where = self.locations[nodes]
+        if not self.free_ends:
+            return np.asarray(self.matrix[np.ix_(where, where)])
+        entered = self.arrivals[nodes]
+        block = self.matrix[np.ix_(where, np.maximum(entered, 0))]
+        return np.asarray(block * (entered >= 0)[None, :])
 
     def route_length(self, depot_node: int, task_nodes: np.ndarray) -> float:
-        """Cost of depot -> tasks in order -> depot (0 for no task)."""
-        if len(task_nodes) == 0:
-            return 0.0
+        """Cost of start -> tasks in order -> end (the start -> end leg for no task)."""
         path = np.concatenate([[depot_node], np.asarray(task_nodes, dtype=np.int64), [depot_node]])
         return float(self.between(path[:-1], path[1:]).sum())
 
     def scaled(self, factor: float) -> TravelCosts:
-        return TravelCosts(self.matrix * factor, self.locations)
+        return TravelCosts(self.matrix * factor, self.locations, self.arrivals)
+
+
+def _as_index(name: str, values: object, size: int, *, allow_none: bool) -> np.ndarray:
+    index = np.asarray(values)
+    if index.ndim != 1 or not np.issubdtype(index.dtype, np.integer):
+        raise InvalidProblemError(f"{name} must be a 1-d array of location indices")
+    index = index.astype(np.int64)
+    low = -1 if allow_none else 0
+    bad = (index < low) | (index >= size)
+    if bad.any():
+        node = int(np.flatnonzero(bad)[0])
+        raise InvalidProblemError(
+            f"node {node} refers to location {int(index[node])}, outside 0..{size - 1}"
+        )
+    index.setflags(write=False)
+    return index
 
 
 def _as_matrix(values: object) -> np.ndarray:

@@ -129,7 +129,8 @@ def _best_move(block: np.ndarray, tolerance: float, symmetric: bool = True):
         forward = block[:last, starts].T + block[ends][:, 1:] - edges[None, :]
         options = [(forward, False)]
         if span > 1 and symmetric:
-            options.append((block[ends][:, :last] + block[starts][:, 1:] - edges[None, :], True))
+            # reversed: p_j -> p_e and p_a -> p_j+1 (p_j may be a start, p_j+1 an end)
+            options.append((block[:last, ends].T + block[starts][:, 1:] - edges[None, :], True))
         mask = _or_opt_mask(last, span)
         for insertion, reverse in options:
             delta = np.where(mask, insertion + removal[:, None], np.inf)

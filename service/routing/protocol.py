@@ -59,19 +59,51 @@ def order_tasks(
     On a travel-cost matrix the solver gets each tour's cost block, with tasks that share a
     location merged into one stop (visited in a row, for free: the diagonal is 0) and
     expanded afterwards; otherwise depot and stop coordinates.
+
+    A robot that ends elsewhere than it starts (another end, or an open tour) has a path to
+    order, not a closed tour. It is given as a cost block too, whose depot row holds the
+    costs from the start and whose depot column the costs into the end (0 for an open tour):
+    a closed tour on that block is exactly the path start -> stops -> end, an asymmetric TSP
+    (LKH solves it through its symmetric 2N-node transform).
     """
     if problem.costs is None:
-        return solver.order_many(
-            [(problem.depots[robot], problem.tasks[tasks]) for robot, tasks in tours]
-        )
+        if not problem.free_ends:
+            return solver.order_many(
+                [(problem.depots[robot], problem.tasks[tasks]) for robot, tasks in tours]
+            )
+        closed = (~problem.open_tour) & (problem.ends == problem.depots).all(axis=1)
+        paths = [k for k, (robot, _) in enumerate(tours) if not closed[robot]]
+        loops = [k for k, (robot, _) in enumerate(tours) if closed[robot]]
+        result: list[np.ndarray] = [np.zeros(0, dtype=np.int64)] * len(tours)
+        if loops:
+            loop_orders = solver.order_many(
+                [(problem.depots[tours[k][0]], problem.tasks[tours[k][1]]) for k in loops]
+            )
+            for k, order in zip(loops, loop_orders, strict=True):
+                result[k] = np.asarray(order, dtype=np.int64)
+        if paths:
+            path_orders = _order_blocks(problem, solver, [tours[k] for k in paths])
+            for k, order in zip(paths, path_orders, strict=True):
+                result[k] = order
+        return result
+    return _order_blocks(problem, solver, tours)
+
+
+def _order_blocks(
+    problem: Problem, solver: TourSolver, tours: Sequence[tuple[int, np.ndarray]]
+) -> list[np.ndarray]:
     n = problem.num_tasks
     blocks, groups = [], []
     for robot, tasks in tours:
         tasks = np.asarray(tasks, dtype=np.int64)
-        where = problem.costs.locations[tasks]
-        group = group_coincident(where[:, None].astype(np.float64))
+        if problem.costs is not None:
+            where = problem.costs.locations[tasks][:, None].astype(np.float64)
+        else:
+            where = problem.tasks[tasks]
+        group = group_coincident(where)
         kept = tasks if group is None else tasks[group.representatives]
-        blocks.append(problem.costs.node_block(np.concatenate([[n + robot], kept])))
+        nodes = np.concatenate([[n + robot], kept])
+        blocks.append(problem.node_distances(nodes[:, None], nodes[None, :]))
         groups.append(group)
     orders = solver.order_many_matrices(blocks)
     if len(orders) != len(groups):

@@ -9,10 +9,10 @@
 * *dirty routes*: the granular moves touching routes changed since they were last checked
   (about ``DIRTY_TASKS`` tasks per step), for the mean part of the objective and to make
   room; the improving ones are applied on disjoint route pairs, best first, each re-checked
-  against the lengths of the moment.
+  against the durations of the moment.
 
 Improving means a lower objective, or an equal one with a shorter longer-of-the-two routes
-(the lexicographic order on sorted lengths, for the plateaus of a pure makespan objective).
+(the lexicographic order on sorted durations, for the plateaus of a pure makespan objective).
 The two routes a move changed are polished with 2-opt / or-opt (around the change only, on
 long routes). Steps are planned against the deadline from the time recent steps took.
 
@@ -21,6 +21,12 @@ route), either as strings cut from the routes that pass by (as in SISR, Christia
 Vanden Berghe 2020) or as the seed's nearest tasks; ``recreate`` puts them back one by one
 (random, far-first or near-first order) where the objective grows least, sometimes skipping
 a position ("blinks") so that repeated ruins do not rebuild the same routes.
+
+With limits or skills, a task that fits nowhere stays out (the state's pool of unassigned
+tasks). Every descent first tries to insert the pool, highest priority first, at the
+feasible position where the objective grows least (any insertion beats any objective gain:
+``SearchState.key``), and recreate offers the pool again after every ruin, so a ruin that
+frees room lets a left-out task in, and a low-priority task may make way for a higher one.
 """
 
 from __future__ import annotations
@@ -60,19 +66,15 @@ class LocalSearch:
     # -- helpers ---------------------------------------------------------------------------
 
     def _tolerance(self, state: SearchState) -> float:
-        return 1e-10 * (1.0 + float(state.lengths.max(initial=0.0)))
+        return 1e-10 * (1.0 + float(state.durations.max(initial=0.0)))
 
     def empty_routes(self, state: SearchState) -> np.ndarray:
-        """One empty route per distinct depot location (they are interchangeable)."""
+        """One empty route per group of interchangeable robots (same start, end, speed,
+        limits and skills)."""
         empty = np.flatnonzero(state.sizes == 0)
         if len(empty) <= 1:
             return empty
-        nodes = state.num_tasks + empty
-        if self.geometry.costs is not None:  # same location, same costs
-            depots = self.geometry.costs.locations[nodes][:, None]
-        else:
-            depots = np.stack([self.geometry.x[nodes], self.geometry.y[nodes]], axis=1)
-        _, first = np.unique(depots, axis=0, return_index=True)
+        _, first = np.unique(self.geometry.robot_group[empty], return_index=True)
         return empty[np.sort(first)]
 
     def polish(
@@ -90,10 +92,10 @@ class LocalSearch:
         values = state.pair_values(moves.route_a, moves.route_b, moves.new_a, moves.new_b)
         current = state.value()
         tol = self._tolerance(state)
-        old_pair = np.maximum(state.lengths[moves.route_a], state.lengths[moves.route_b])
+        old_pair = np.maximum(state.durations[moves.route_a], state.durations[moves.route_b])
         new_pair = np.maximum(moves.new_a, moves.new_b)
         if self.lexicographic:
-            old_low = np.minimum(state.lengths[moves.route_a], state.lengths[moves.route_b])
+            old_low = np.minimum(state.durations[moves.route_a], state.durations[moves.route_b])
             new_low = np.minimum(moves.new_a, moves.new_b)
             return (new_pair < old_pair - tol) | (
                 (new_pair <= old_pair + tol) & (new_low < old_low - tol)
@@ -113,15 +115,83 @@ class LocalSearch:
         lower the makespan; cheap to score) and applies the best. When there is none, it
         scores the moves touching the ``dirty`` routes (changed since they were last
         checked; None: all) and applies the improving ones on disjoint route pairs, best
-        first, each re-checked against the lengths of the moment.
+        first, each re-checked against the durations of the moment.
         """
         n, m = state.num_tasks, state.num_robots
-        if n == 0 or m == 1:
+        if n == 0:
             return
         dirty = np.ones(m, dtype=bool) if dirty is None else dirty.copy()
+        self.insert_pool(state, dirty, deadline)
+        if m == 1:
+            return
         for _ in range(max_passes):
-            if time.perf_counter() > deadline or not self._descent_pass(state, dirty, deadline):
+            if time.perf_counter() > deadline:
                 return
+            if not self._descent_pass(state, dirty, deadline):
+                # a local optimum: the moves may have made room for a left-out task
+                if not self.insert_pool(state, dirty, deadline):
+                    return
+
+    def insert_pool(self, state: SearchState, dirty: np.ndarray, deadline: float) -> bool:
+        """Insert left-out tasks (highest priority first) where they fit; True if any did."""
+        if not self.geometry.constrained:
+            return False
+        pool = state.pool()
+        if len(pool) == 0:
+            return False
+        inserted = False
+        for task in pool.tolist():
+            if time.perf_counter() > deadline:
+                break
+            robot = self.insert_cheapest(state, task, blink=0.0)
+            if robot >= 0:
+                dirty[robot] = True
+                inserted = True
+        return inserted
+
+    def insertion_costs(self, state: SearchState, task: int):
+        """Every position ``task`` could be inserted at: (nodes it would follow, their robots,
+        the objective after each insertion; inf where a limit or a skill forbids it)."""
+        geometry = self.geometry
+        d = geometry.distance
+        nodes = np.flatnonzero(state.route_of >= 0)  # routed tasks and every depot
+        after = state.successor[nodes]
+        added = d(nodes, task) + d(task, after) - d(nodes, after)
+        robots = state.route_of[nodes]
+        if geometry.trivial:
+            new_duration = state.durations[robots] + added
+        else:
+            new_duration = (
+                state.durations[robots]
+                + added * geometry.inverse_speed[robots]
+                + geometry.service[task]
+            )
+        values = state.values_after(robots, new_duration)
+        if geometry.constrained:
+            ok = geometry.allowed[task, robots] & geometry.fits(
+                robots, state.travel[robots] + added, new_duration
+            )
+            values = np.where(ok, values, np.inf)
+        return nodes, robots, values
+
+    def insert_cheapest(self, state: SearchState, task: int, blink: float) -> int:
+        """Insert ``task`` where the objective grows least (skipping each position with
+        probability ``blink``); returns its robot, or -1 when it fits nowhere (left out)."""
+        nodes, robots, values = self.insertion_costs(state, task)
+        if blink > 0 and len(values) > 1:
+            skip = self.rng.random(len(values)) < blink
+            blinked = np.where(skip, np.inf, values)
+            if np.isfinite(blinked).any():
+                values = blinked
+        best = int(np.argmin(values)) if len(values) else -1
+        if best < 0 or not np.isfinite(values[best]):
+            state.unroute(np.array([task]))
+            return -1
+        node, robot = int(nodes[best]), int(robots[best])
+        sequence = state.sequences[robot]
+        cut = int(state.position[node])
+        state.set_route(robot, np.concatenate([sequence[:cut], [task], sequence[cut:]]))
+        return robot
 
     def _fits(self, kind: str, sources: int, deadline: float) -> bool:
         """Will scoring (and applying) the moves of ``sources`` tasks end by the deadline?
@@ -137,7 +207,7 @@ class LocalSearch:
         """One pass of ``descend``; False when the state is a local optimum (or the next
         step would not end before the deadline)."""
         n, m = state.num_tasks, state.num_robots
-        longest = int(np.argmax(state.lengths))
+        longest = int(np.argmax(state.durations))
         sources = state.sequences[longest]
         if not self._fits("focus", len(sources), deadline):
             return False
@@ -217,7 +287,7 @@ class LocalSearch:
         """Remove about ``count`` tasks near a seed; returns (removed tasks, touched mask)."""
         n, m = state.num_tasks, state.num_robots
         rng = self.rng
-        longest = int(np.argmax(state.lengths))
+        longest = int(np.argmax(state.durations))
         if rng.random() < 0.5 and state.sizes[longest] > 0:
             seed = int(rng.choice(state.sequences[longest]))
         else:
@@ -286,34 +356,30 @@ class LocalSearch:
     def recreate(
         self, state: SearchState, tasks: np.ndarray, touched: np.ndarray, blink: float
     ) -> np.ndarray:
-        """Insert ``tasks`` one by one where the objective grows least; returns the tasks next to
-        which something changed (for ``polish_touched``)."""
-        d = self.geometry.distance
+        """Insert ``tasks`` one by one where the objective grows least (those that fit nowhere
+        stay out); returns the tasks next to which something changed (for
+        ``polish_touched``)."""
         for task in tasks.tolist():
-            nodes = np.flatnonzero(state.route_of >= 0)  # routed tasks and every depot
-            after = state.successor[nodes]
-            added = d(nodes, task) + d(task, after) - d(nodes, after)
-            robots = state.route_of[nodes]
-            increase = state.values_after(robots, state.lengths[robots] + added)
-            if blink > 0 and len(increase) > 1:
-                skip = self.rng.random(len(increase)) < blink
-                if not skip.all():
-                    increase = np.where(skip, np.inf, increase)
-            best = int(np.argmin(increase))
-            node, robot = int(nodes[best]), int(robots[best])
-            sequence = state.sequences[robot]
-            cut = int(state.position[node])
-            state.set_route(robot, np.concatenate([sequence[:cut], [task], sequence[cut:]]))
-            touched[robot] = True
+            robot = self.insert_cheapest(state, task, blink)
+            if robot >= 0:
+                touched[robot] = True
         return np.concatenate(self.spots + [tasks]) if self.spots else tasks
 
     def order_for_insertion(self, state: SearchState, tasks: np.ndarray) -> np.ndarray:
-        """Random, farthest-from-depot first, or nearest first (SISR's sort orders)."""
+        """Random, farthest-from-depot first, or nearest first (SISR's sort orders); with
+        left-out tasks, they join the removed ones and higher priorities go first."""
+        if self.geometry.constrained:
+            pool = state.pool()
+            tasks = np.concatenate([tasks, pool[~np.isin(pool, tasks)]])
         choice = self.rng.random()
         if choice < 0.4:
-            return self.rng.permutation(tasks)
-        depots = state.num_tasks + np.arange(state.num_robots)
-        # distance to the nearest depot (the one that could serve it most cheaply)
-        far = self.geometry.distance(tasks[:, None], depots[None, :]).min(axis=1)
-        order = np.argsort(-far if choice < 0.8 else far, kind="stable")
-        return tasks[order]
+            tasks = self.rng.permutation(tasks)
+        else:
+            depots = state.num_tasks + np.arange(state.num_robots)
+            # distance to the nearest depot (the one that could serve it most cheaply)
+            far = self.geometry.distance(depots[None, :], tasks[:, None]).min(axis=1)
+            order = np.argsort(-far if choice < 0.8 else far, kind="stable")
+            tasks = tasks[order]
+        if self.geometry.constrained and self.geometry.num_levels > 1:
+            tasks = tasks[np.argsort(self.geometry.priority_rank[tasks], kind="stable")]
+        return tasks

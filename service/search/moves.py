@@ -14,9 +14,13 @@ where improving moves almost always are. Three families:
 ``anywhere_relocations`` adds the non-granular relocations the min-max objective needs: each
 task of the longest route into the cheapest position of every other route.
 
-Every candidate carries the exact new lengths of both routes as they will be right after
+Every candidate carries the exact new durations of both routes as they will be right after
 ``apply`` (before any intra-route clean-up, which can only shorten them), so the objective
-change is exact, not an estimate.
+change is exact, not an estimate. Travel costs are computed first (every cost in the
+direction of travel); durations add the robot's speed and the service times moved with the
+tasks (prefix sums along each route). A candidate that would break a limit or give a task to
+a robot without its skills is never generated (``_feasible``): the search only visits
+feasible plans.
 """
 
 from __future__ import annotations
@@ -80,6 +84,47 @@ def _walk(state: SearchState, nodes: np.ndarray, steps: int, forward: bool) -> n
     return nodes
 
 
+def _feasible(
+    state: SearchState,
+    candidates: Candidates,
+    travel_a: np.ndarray,
+    travel_b: np.ndarray,
+    forbidden_a: np.ndarray | None,
+    forbidden_b: np.ndarray | None,
+) -> Candidates:
+    """The candidates whose two new routes stay within their robots' limits and skills;
+    ``forbidden_x``: tasks route x would receive that its robot may not take."""
+    geometry = state.geometry
+    if not geometry.constrained or len(candidates) == 0:
+        return candidates
+    keep = geometry.fits(candidates.route_a, travel_a, candidates.new_a) & geometry.fits(
+        candidates.route_b, travel_b, candidates.new_b
+    )
+    if forbidden_a is not None:
+        keep &= forbidden_a == 0
+    if forbidden_b is not None:
+        keep &= forbidden_b == 0
+    if keep.all():
+        return candidates
+    return candidates.take(np.flatnonzero(keep))
+
+
+def _durations(state: SearchState, route, travel, service) -> np.ndarray:
+    geometry = state.geometry
+    if geometry.trivial:
+        return np.asarray(travel)
+    return np.asarray(travel * geometry.inverse_speed[route] + service)
+
+
+def _forbidden_range(state: SearchState, first, last, route) -> np.ndarray | None:
+    """Tasks ``first..last`` of one route the robot of ``route`` may not take."""
+    if not state.geometry.has_skills:
+        return None
+    cls = state.geometry.robot_class[route]
+    prefix = state.forbidden_prefix
+    return np.asarray(prefix[last, cls] - prefix[first, cls] + state.geometry.forbidden[first, cls])
+
+
 def segment_candidates(
     state: SearchState,
     first: np.ndarray,
@@ -95,18 +140,23 @@ def segment_candidates(
     before = state.predecessor[first]
     after = state.successor[last]
     inner = state.prefix[last] - state.prefix[first]
-    new_a = state.lengths[route_a] - d(before, first) - d(last, after) - inner + d(before, after)
+    travel_a = state.travel[route_a] - d(before, first) - d(last, after) - inner + d(before, after)
     follower = state.successor[anchor]
     join = np.where(
         reverse,
         d(anchor, last) + d(first, follower),
         d(anchor, first) + d(last, follower),
     )
-    new_b = state.lengths[route_b] - d(anchor, follower) + inner + join
+    travel_b = state.travel[route_b] - d(anchor, follower) + inner + join
+    moved = state.service_prefix[last] - state.service_prefix[first] + state.geometry.service[first]
+    new_a = _durations(state, route_a, travel_a, state.service_total[route_a] - moved)
+    new_b = _durations(state, route_b, travel_b, state.service_total[route_b] + moved)
     kind = np.full(len(first), SEGMENT, dtype=np.int64)
-    return Candidates(
+    candidates = Candidates(
         kind, route_a, route_b, new_a, new_b, first, last, anchor, reverse.astype(np.int64)
     )
+    forbidden_b = _forbidden_range(state, first, last, route_b)
+    return _feasible(state, candidates, travel_a, travel_b, None, forbidden_b)
 
 
 def swap_candidates(state: SearchState, x: np.ndarray, y: np.ndarray) -> Candidates:
@@ -115,10 +165,21 @@ def swap_candidates(state: SearchState, x: np.ndarray, y: np.ndarray) -> Candida
     route_a, route_b = state.route_of[x], state.route_of[y]
     px, sx = state.predecessor[x], state.successor[x]
     py, sy = state.predecessor[y], state.successor[y]
-    new_a = state.lengths[route_a] - d(px, x) - d(x, sx) + d(px, y) + d(y, sx)
-    new_b = state.lengths[route_b] - d(py, y) - d(y, sy) + d(py, x) + d(x, sy)
+    travel_a = state.travel[route_a] - d(px, x) - d(x, sx) + d(px, y) + d(y, sx)
+    travel_b = state.travel[route_b] - d(py, y) - d(y, sy) + d(py, x) + d(x, sy)
+    service = state.geometry.service
+    change = service[y] - service[x]
+    new_a = _durations(state, route_a, travel_a, state.service_total[route_a] + change)
+    new_b = _durations(state, route_b, travel_b, state.service_total[route_b] - change)
     kind = np.full(len(x), SWAP, dtype=np.int64)
-    return Candidates(kind, route_a, route_b, new_a, new_b, x, x, y, np.zeros(len(x), np.int64))
+    candidates = Candidates(
+        kind, route_a, route_b, new_a, new_b, x, x, y, np.zeros(len(x), np.int64)
+    )
+    forbidden_a = forbidden_b = None
+    if state.geometry.has_skills:
+        forbidden_a = ~state.geometry.allowed[y, route_a]
+        forbidden_b = ~state.geometry.allowed[x, route_b]
+    return _feasible(state, candidates, travel_a, travel_b, forbidden_a, forbidden_b)
 
 
 def tails_candidates(
@@ -128,7 +189,8 @@ def tails_candidates(
 
     ``reverse`` False: a' = prefix a + suffix b, b' = prefix b + suffix a.
     ``reverse`` True:  a' = prefix a + reversed prefix b, b' = reversed suffix a + suffix b.
-    Nodes may be depots (an empty prefix); the depot nodes are each route's own.
+    Nodes may be depots (an empty prefix); the depot nodes are each route's own (its start
+    when left, its end when entered).
     """
     d = state.geometry.distance
     n = state.num_tasks
@@ -141,7 +203,7 @@ def tails_candidates(
     a_suffix = next_a < n  # is the suffix of a (after cut_a) non-empty?
     b_suffix = next_b < n
     b_prefix = cut_b < n
-    # length of the path from next_x to the last task, inclusive (0 when empty)
+    # travel along the path from next_x to the last task, inclusive (0 when empty)
     inner_a = np.where(a_suffix, state.prefix[last_a] - state.prefix[next_a], 0.0)
     inner_b = np.where(b_suffix, state.prefix[last_b] - state.prefix[next_b], 0.0)
     # prefix a + suffix b, closing at depot a
@@ -157,16 +219,35 @@ def tails_candidates(
         d(cut_a, cut_b) + pre_b - state.prefix[first_b] + d(first_b, depot_a),
         d(cut_a, depot_a),
     )
-    tail_b = np.where(b_suffix, state.lengths[route_b] - state.prefix[next_b], 0.0)
+    # b' = start b -> last a .. next a (reversed) -> next b .. -> end b
+    tail_b = np.where(b_suffix, state.travel[route_b] - state.prefix[next_b], 0.0)
     crossed_b = tail_b + np.where(
-        a_suffix, d(next_b, next_a) + inner_a + d(last_a, depot_b), d(next_b, depot_b)
+        a_suffix, d(depot_b, last_a) + inner_a + d(next_a, next_b), d(depot_b, next_b)
     )
-    new_a = np.where(reverse, crossed_a, plain_a)
-    new_b = np.where(reverse, crossed_b, plain_b)
+    travel_a = np.where(reverse, crossed_a, plain_a)
+    travel_b = np.where(reverse, crossed_b, plain_b)
+    # service: s_x = up to the cut (inclusive; a depot node's prefix is 0), rest_x = after it
+    s_a = state.service_prefix[cut_a]
+    s_b = state.service_prefix[cut_b]
+    rest_a = state.service_total[route_a] - s_a
+    rest_b = state.service_total[route_b] - s_b
+    new_a = _durations(state, route_a, travel_a, s_a + np.where(reverse, s_b, rest_b))
+    new_b = _durations(state, route_b, travel_b, rest_a + np.where(reverse, rest_b, s_b))
     kind = np.full(len(cut_a), TAILS, dtype=np.int64)
-    return Candidates(
+    candidates = Candidates(
         kind, route_a, route_b, new_a, new_b, cut_a, cut_a, cut_b, reverse.astype(np.int64)
     )
+    forbidden_a = forbidden_b = None
+    if state.geometry.has_skills:
+        # a receives b's prefix (crossed) or b's suffix (plain); b receives a's suffix
+        # (a depot node's prefix counts are 0: an empty prefix gives nothing)
+        cls_a = state.geometry.robot_class[route_a]
+        cls_b = state.geometry.robot_class[route_b]
+        upto_b = state.forbidden_prefix[cut_b, cls_a]
+        after_b = state.forbidden_total[route_b, cls_a] - upto_b
+        forbidden_a = np.where(reverse, upto_b, after_b)
+        forbidden_b = state.forbidden_total[route_a, cls_b] - state.forbidden_prefix[cut_a, cls_b]
+    return _feasible(state, candidates, travel_a, travel_b, forbidden_a, forbidden_b)
 
 
 class NeighbourPairs:
@@ -214,7 +295,9 @@ def neighbourhood(
     small routes the cost is numpy's per-call overhead, not the arithmetic.
     """
     n = state.num_tasks
-    keep = (state.route_of[y] >= 0) & (state.route_of[y] != state.route_of[x])
+    # left-out tasks (route -1) are neither moved nor moved next to: ``insert_pool`` places them
+    route_x, route_y = state.route_of[x], state.route_of[y]
+    keep = (route_x >= 0) & (route_y >= 0) & (route_y != route_x)
     x, y = x[keep], y[keep]
     if len(x) == 0 and not (len(empty_routes) and len(sources)):
         return Candidates.concatenate([])
@@ -302,15 +385,18 @@ def anywhere_relocations(state: SearchState, sources: np.ndarray) -> Candidates:
     base = d(nodes, after)
     if len(sources) * len(nodes) > ANYWHERE_CELLS:  # keep memory and time bounded
         sources = sources[: max(1, ANYWHERE_CELLS // len(nodes))]
-    cost = d(sources[:, None], nodes[None, :]) + d(sources[:, None], after[None, :]) - base
+    cost = d(nodes[None, :], sources[:, None]) + d(sources[:, None], after[None, :]) - base
     source_route = state.route_of[sources]
+    allowed = state.geometry.allowed
     firsts, anchors = [], []
     for robot in range(m):
         low, high = bounds[robot], bounds[robot + 1]
         if low == high:
             continue
         best = low + np.argmin(cost[:, low:high], axis=1)
-        other = source_route != robot
+        # the cheapest position is the only one worth checking against the limits: every
+        # other adds more travel for the same service time
+        other = (source_route != robot) & allowed[sources, robot]
         firsts.append(sources[other])
         anchors.append(nodes[best[other]])
     if not firsts:

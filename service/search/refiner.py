@@ -36,7 +36,7 @@ from .local_search import LocalSearch
 from .params import SearchParams
 from .rerouting import SAFETY, Rerouter
 from .result import SearchResult, SearchStats
-from .state import SETUP_SECONDS_PER_PAIR, Geometry, SearchState
+from .state import SETUP_SECONDS_PER_PAIR, Geometry, SearchState, solution_rank
 
 
 @dataclass(frozen=True)
@@ -61,12 +61,14 @@ class LocalSearchRefiner:
     ) -> SearchResult:
         if not starts:
             raise InvalidParameterError("refine needs at least one start solution")
-        scores = [objective(s.lengths(problem)) for s in starts]
-        best_start = starts[int(np.argmin(scores))]
+        ranks = [solution_rank(problem, s, objective) for s in starts]
+        order = sorted(range(len(starts)), key=lambda k: ranks[k])
+        best_start, best_rank = starts[order[0]], ranks[order[0]]
+        start_value = best_rank[1]
         unchanged = SearchResult(
-            best_start, SearchStats(start_value=min(scores), final_value=min(scores))
+            best_start, SearchStats(start_value=start_value, final_value=start_value)
         )
-        if problem.num_tasks == 0 or problem.num_robots == 1:
+        if problem.num_tasks == 0 or (problem.num_robots == 1 and not best_rank[0]):
             return unchanged  # nothing to move between routes; starts are routed already
         nodes = problem.num_tasks + problem.num_robots
         setup = SETUP_SECONDS_PER_PAIR * nodes * nodes
@@ -75,14 +77,14 @@ class LocalSearchRefiner:
         run = _Run(
             self.params, self.tour_solver, problem, objective, deadline, seed, max_iterations
         )
-        solution = run.solve([starts[int(i)] for i in np.argsort(scores, kind="stable")])
-        value = objective(solution.lengths(problem))
+        solution = run.solve([starts[k] for k in order])
+        rank = solution_rank(problem, solution, objective)
         stats = run.stats
-        stats.start_value = min(scores)
-        if value > min(scores):  # cannot happen (the search only keeps improvements); cheap
-            stats.final_value = min(scores)
+        stats.start_value = start_value
+        if rank > best_rank:  # cannot happen (the search only keeps improvements); cheap
+            stats.final_value = start_value
             return SearchResult(best_start, stats)
-        stats.final_value = value
+        stats.final_value = rank[1]
         return SearchResult(solution, stats)
 
 
@@ -123,7 +125,7 @@ class _Run:
         plans the same way, so time kept for a route it would skip is not wasted)."""
         cap = self.options.final_share * (self.stop - self.began)
         need = 0.0
-        for robot in np.argsort(-best.lengths, kind="stable").tolist():
+        for robot in np.argsort(-best.durations, kind="stable").tolist():
             sequence = best.sequences[robot]
             if self.rerouter.known(robot, sequence):
                 continue
@@ -167,7 +169,7 @@ class _Run:
 
     def lkh_improve(self, state: SearchState, stop: float) -> SearchState:
         """Re-route the state's unseen routes with LKH (longest first); descend if shorter."""
-        robots = np.argsort(-state.lengths, kind="stable").tolist()
+        robots = np.argsort(-state.durations, kind="stable").tolist()
         robots = [r for r in robots if not self.rerouter.known(r, state.sequences[r])]
         if not robots:
             return state
@@ -220,7 +222,11 @@ class _Run:
                 if not tail:
                     reserve = self.final_reserve(best)
             temperature = options.start_temperature * (1.0 - progress) * current.value()
-            if candidate.value() < current.value() + temperature * rng.random():
+            left_out, before = candidate.left_out(), current.left_out()
+            if left_out < before or (
+                left_out == before
+                and candidate.value() < current.value() + temperature * rng.random()
+            ):
                 current = candidate
         self.stats.iterations = iteration
         return best, current

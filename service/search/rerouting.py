@@ -24,7 +24,7 @@ import numpy as np
 from ..core.errors import RoutingError
 from ..core.problem import Problem
 from ..routing.protocol import TourSolver, order_tasks
-from .state import SearchState
+from .state import SearchState, tour_groups
 from .tour import route_length
 
 #: Seconds per stop^2 before anything was measured (LKH through elkai, one core).
@@ -45,13 +45,12 @@ class Rerouter:
     def __init__(self, problem: Problem, tour_solver: TourSolver) -> None:
         self.problem = problem
         self.tour_solver = tour_solver
+        # robots with the same start and end have the same tours (speed does not matter)
+        self.depot_group = tour_groups(problem)
         if problem.costs is not None:  # locations are the matrix's own indices
             n = problem.num_tasks
-            self.depot_group = np.asarray(problem.costs.locations[n:])
             self.task_location = np.asarray(problem.costs.locations[:n])
         else:
-            _, group = np.unique(problem.depots, axis=0, return_inverse=True)
-            self.depot_group = group.reshape(-1)
             # The location of every task: coincident tasks are one stop for the tour solver.
             _, location = np.unique(problem.tasks.reshape(-1, 2), axis=0, return_inverse=True)
             self.task_location = np.asarray(location).reshape(-1)
@@ -95,7 +94,7 @@ class Rerouter:
             if cached is not None:
                 if not np.array_equal(cached, sequence):
                     depot = state.num_tasks + robot
-                    if route_length(geometry, depot, cached) < state.lengths[robot] - 1e-12:
+                    if route_length(geometry, depot, cached) < state.travel[robot] - 1e-12:
                         state.set_route(robot, cached)
                         changed.append(robot)
                 continue
@@ -126,7 +125,7 @@ class Rerouter:
             self._learn(elapsed, stops)
             candidate = sequence[np.asarray(order, dtype=np.int64)]
             depot = state.num_tasks + robot
-            better = route_length(geometry, depot, candidate) < state.lengths[robot] - 1e-12
+            better = route_length(geometry, depot, candidate) < state.travel[robot] - 1e-12
             self.cache[self.key(robot, sequence)] = candidate if better else sequence
             if better:
                 state.set_route(robot, candidate)

@@ -11,13 +11,22 @@ Nodes are numbered like the paper: tasks ``0..n-1``, then robot ``r``'s depot as
 
 A depot node's successor is the route's first task and its predecessor the last task (itself
 when the route is empty), so "insert after the depot" and "insert into an empty route" need no
-special case. ``prefix[v]`` is the path length from the depot to ``v`` along its route.
+special case. ``prefix[v]`` is the travel cost from the route's start to ``v``.
+
+A depot node stands for its robot's start when a route leaves it and for its end when a route
+enters it (``Problem.node_distances``), so every cost below is written in the direction of
+travel; an empty route costs its start -> end leg. The objective is on *durations*
+(``travel / speed + service``, equal to the travel cost for the paper's problem); travel costs
+are kept beside them for the distance limits and the tour solver. Tasks outside every route
+(``route_of == -1`` after the search) are the unassigned ones: ``key`` ranks a state by them
+first (fewer high-priority tasks left out), then by the objective.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from ..core.feasibility import within
 from ..core.objective import Objective
 from ..core.problem import Problem
 from ..core.solution import Solution
@@ -34,39 +43,86 @@ _NEIGHBOUR_CHUNK = 512
 
 
 class Geometry:
-    """Coordinates of all nodes and the travel costs between them (unrounded).
+    """Coordinates of all nodes, the travel costs between them (unrounded) and the fleet's
+    rules in the arrays the moves need.
 
     Costs are the problem's matrix when it has one (``symmetric`` False when some cost
     differs from its reverse: the moves that reverse a stretch of a route are then left
-    out, since their gains would not be exact), else Euclidean distances.
+    out, since their gains would not be exact), else Euclidean distances (depot legs to
+    another end or an open end are directional, which the moves respect: only stretches of
+    tasks are ever reversed).
     """
 
     def __init__(self, problem: Problem) -> None:
-        self.num_tasks = problem.num_tasks
-        self.num_robots = problem.num_robots
+        self.problem = problem
+        self.num_tasks = n = problem.num_tasks
+        self.num_robots = m = problem.num_robots
         points = np.concatenate([problem.tasks, problem.depots], axis=0)
         self.x = np.ascontiguousarray(points[:, 0])
         self.y = np.ascontiguousarray(points[:, 1])
         self.count = count = len(points)
         self.costs = problem.costs
+        self.free_ends = problem.free_ends
         self.symmetric = self.costs is None or self.costs.symmetric
         self.matrix: np.ndarray | None = None
         if count <= FULL_MATRIX_NODES:
             if self.costs is not None:
                 self.matrix = self.costs.node_block(np.arange(count))
+            elif self.free_ends:
+                nodes = np.arange(count)
+                self.matrix = problem.node_distances(nodes[:, None], nodes[None, :])
             else:
                 self.matrix = np.hypot(
                     self.x[:, None] - self.x[None, :], self.y[:, None] - self.y[None, :]
                 )
             self._flat = self.matrix.ravel()
+        rules = problem.constraints
+        self.trivial = rules.trivial
+        self.inverse_speed = np.asarray(rules.inverse_speed, dtype=np.float64)
+        self.service = np.concatenate([rules.service_time, np.zeros(m)])
+        self.max_distance = np.asarray(rules.max_distance)
+        self.max_duration = np.asarray(rules.max_duration)
+        self.has_limits = rules.has_limits
+        self.has_skills = rules.has_skills
+        self.allowed = np.concatenate([rules.allowed, np.ones((m, m), dtype=bool)])
+        # robots with the same skills are one class: the per-route counts of tasks a class may
+        # not take are kept per class (few), not per robot
+        classes, self.robot_class = np.unique(rules.robot_skills, axis=0, return_inverse=True)
+        self.robot_class = np.asarray(self.robot_class, dtype=np.int64).reshape(-1)
+        forbidden = np.zeros((count, len(classes)), dtype=np.int64)
+        if self.has_skills:
+            first_of = [int(np.flatnonzero(self.robot_class == c)[0]) for c in range(len(classes))]
+            forbidden[:n] = ~rules.allowed[:, first_of]
+        self.forbidden = forbidden
+        # priorities: rank 0 is the highest level present, so a lexicographic comparison of
+        # the per-rank counts of left-out tasks puts high priorities first
+        levels, rank = np.unique(-rules.priority, return_inverse=True)
+        self.priority_rank = np.asarray(rank, dtype=np.int64).reshape(-1)
+        self.num_levels = len(levels)
+        self.constrained = rules.constrained
+        # robots that are interchangeable (same start, end, speed, limits, skills), and those
+        # whose tours are interchangeable (same start and end: LKH's cache)
+        self.tour_group = tour_groups(problem)
+        signature = np.concatenate(
+            [
+                _start_signature(problem),
+                _end_signature(problem),
+                rules.speed[:, None],
+                rules.max_distance[:, None],
+                rules.max_duration[:, None],
+                self.robot_class[:, None].astype(np.float64),
+            ],
+            axis=1,
+        )
+        self.robot_group = _groups(signature)
 
     def distance(self, a: np.ndarray | int, b: np.ndarray | int) -> np.ndarray:
         """Costs from node index arrays ``a`` to ``b`` (broadcast together)."""
         if self.matrix is not None:
             # a flat ``take`` is several times faster than 2-d fancy indexing
             return np.asarray(self._flat.take(np.asarray(a) * self.count + b))
-        if self.costs is not None:  # large matrix problems: looked up by location
-            return self.costs.between(a, b)
+        if self.costs is not None or self.free_ends:  # large problems: looked up on demand
+            return self.problem.node_distances(a, b)
         return np.asarray(np.hypot(self.x[a] - self.x[b], self.y[a] - self.y[b]))
 
     def block(self, nodes: np.ndarray) -> np.ndarray:
@@ -75,8 +131,18 @@ class Geometry:
             return np.asarray(self.matrix[np.ix_(nodes, nodes)])
         if self.costs is not None:
             return self.costs.node_block(nodes)
+        if self.free_ends:
+            return self.problem.node_distances(nodes[:, None], nodes[None, :])
         x, y = self.x[nodes], self.y[nodes]
         return np.asarray(np.hypot(x[:, None] - x[None, :], y[:, None] - y[None, :]))
+
+    def fits(self, robots: np.ndarray, travel: np.ndarray, duration: np.ndarray) -> np.ndarray:
+        """Mask: routes of ``robots`` with these travel costs and durations are within limits."""
+        if not self.has_limits:
+            return np.ones(np.shape(travel), dtype=bool)
+        return within(travel, self.max_distance[robots]) & within(
+            duration, self.max_duration[robots]
+        )
 
     def task_neighbours(self, count: int) -> np.ndarray:
         """``(n, count)``: for each task, the ``count`` nearest other tasks, nearest first.
@@ -102,6 +168,33 @@ class Geometry:
         return result
 
 
+def _start_signature(problem: Problem) -> np.ndarray:
+    n = problem.num_tasks
+    if problem.costs is not None:
+        return problem.costs.locations[n:, None].astype(np.float64)
+    return np.asarray(problem.depots, dtype=np.float64)
+
+
+def _end_signature(problem: Problem) -> np.ndarray:
+    n = problem.num_tasks
+    if problem.costs is not None:
+        return problem.costs.arrivals[n:, None].astype(np.float64)
+    # an open tour ends nowhere: a value no coordinate takes
+    return np.where(problem.open_tour[:, None], np.inf, problem.ends)
+
+
+def tour_groups(problem: Problem) -> np.ndarray:
+    """Group of each robot such that robots of one group have the same tours: the same start
+    and the same end (speeds and limits do not change the best order of a task set)."""
+    return _groups(np.concatenate([_start_signature(problem), _end_signature(problem)], axis=1))
+
+
+def _groups(signature: np.ndarray) -> np.ndarray:
+    """Group index of each row (equal rows, equal group)."""
+    _, index = np.unique(signature, axis=0, return_inverse=True)
+    return np.asarray(index, dtype=np.int64).reshape(-1)
+
+
 class SearchState:
     """Routes of one solution with cached per-node values; see the module docstring."""
 
@@ -117,7 +210,15 @@ class SearchState:
         self.successor = np.arange(size, dtype=np.int64)
         self.predecessor = np.arange(size, dtype=np.int64)
         self.prefix = np.zeros(size, dtype=np.float64)
-        self.lengths = np.zeros(m, dtype=np.float64)
+        self.travel = np.zeros(m, dtype=np.float64)
+        self.durations = np.zeros(m, dtype=np.float64)
+        # service times along each route (inclusive of the node) and per route
+        self.service_prefix = np.zeros(size, dtype=np.float64)
+        self.service_total = np.zeros(m, dtype=np.float64)
+        # per route and robot class: tasks the class may not take, up to each node / in all
+        classes = geometry.forbidden.shape[1]
+        self.forbidden_prefix = np.zeros((size, classes), dtype=np.int64)
+        self.forbidden_total = np.zeros((m, classes), dtype=np.int64)
         self.sizes = np.zeros(m, dtype=np.int64)
         self.sequences: list[np.ndarray] = [np.zeros(0, dtype=np.int64)] * m
         for robot, route in enumerate(solution.routes):
@@ -134,7 +235,12 @@ class SearchState:
             "successor",
             "predecessor",
             "prefix",
-            "lengths",
+            "travel",
+            "durations",
+            "service_prefix",
+            "service_total",
+            "forbidden_prefix",
+            "forbidden_total",
             "sizes",
         ):
             setattr(twin, name, getattr(self, name).copy())
@@ -150,13 +256,18 @@ class SearchState:
         """Replace robot's route; the tasks it no longer visits must be re-homed by the caller
         (or marked unrouted with ``unroute``)."""
         sequence = np.asarray(sequence, dtype=np.int64)
+        geometry = self.geometry
         depot = self.num_tasks + robot
         self.sequences[robot] = sequence
         k = len(sequence)
         self.sizes[robot] = k
         if k == 0:
             self.successor[depot] = self.predecessor[depot] = depot
-            self.lengths[robot] = 0.0
+            # the start -> end leg (0 when they coincide or the tour is open)
+            self.travel[robot] = float(geometry.distance(depot, depot))
+            self.service_total[robot] = 0.0
+            self.forbidden_total[robot] = 0
+            self.durations[robot] = self.travel[robot] * geometry.inverse_speed[robot]
             return
         closed = np.empty(k + 2, dtype=np.int64)
         closed[0] = closed[-1] = depot
@@ -170,48 +281,76 @@ class SearchState:
         self.predecessor[sequence] = closed[:-2]
         self.successor[depot] = sequence[0]
         self.predecessor[depot] = sequence[-1]
-        self.lengths[robot] = along[-1]
+        self.travel[robot] = along[-1]
+        if geometry.trivial:
+            self.durations[robot] = along[-1]
+        else:
+            served = np.cumsum(geometry.service[sequence])
+            self.service_prefix[sequence] = served
+            self.service_total[robot] = served[-1]
+            self.durations[robot] = along[-1] * geometry.inverse_speed[robot] + served[-1]
+        if geometry.has_skills:
+            counts = np.cumsum(geometry.forbidden[sequence], axis=0)
+            self.forbidden_prefix[sequence] = counts
+            self.forbidden_total[robot] = counts[-1]
 
     def unroute(self, tasks: np.ndarray) -> None:
         self.route_of[tasks] = -1
 
+    def pool(self) -> np.ndarray:
+        """The tasks no route visits (unassigned), highest priority first."""
+        tasks = np.flatnonzero(self.route_of[: self.num_tasks] < 0)
+        if len(tasks) > 1:
+            tasks = tasks[np.argsort(self.geometry.priority_rank[tasks], kind="stable")]
+        return tasks
+
     # -- objective -------------------------------------------------------------------------
 
     def value(self) -> float:
-        return self.objective(self.lengths)
+        return self.objective(self.durations)
 
-    def key(self) -> tuple[float, tuple[float, ...]]:
-        """Lexicographic rank: the objective, then the lengths longest first (plateaus)."""
-        return self.value(), tuple(np.sort(self.lengths)[::-1].tolist())
+    def left_out(self) -> tuple[int, ...]:
+        """Unassigned tasks per priority level, highest level first (() when none is)."""
+        tasks = np.flatnonzero(self.route_of[: self.num_tasks] < 0)
+        if len(tasks) == 0:
+            return ()
+        counts = np.bincount(self.geometry.priority_rank[tasks], minlength=self.geometry.num_levels)
+        return tuple(int(c) for c in counts)
+
+    def key(self) -> tuple[tuple[int, ...], float, tuple[float, ...]]:
+        """Lexicographic rank: the tasks left out (high priorities first; none beats any),
+        the objective, then the durations longest first (plateaus)."""
+        return self.left_out(), self.value(), tuple(np.sort(self.durations)[::-1].tolist())
 
     def top_three(self) -> tuple[np.ndarray, np.ndarray]:
         """Indices and lengths of the three longest routes (padded with -1 and 0)."""
         m = self.num_robots
         count = min(3, m)
-        order = np.argsort(-self.lengths, kind="stable")[:count]
+        order = np.argsort(-self.durations, kind="stable")[:count]
         indices = np.full(3, -1, dtype=np.int64)
         values = np.zeros(3, dtype=np.float64)
         indices[:count] = order
-        values[:count] = self.lengths[order]
+        values[:count] = self.durations[order]
         return indices, values
 
     def values_after(self, route, new_length) -> np.ndarray:
-        """Objective after one route takes a new length (arrays: one entry per candidate)."""
-        lengths = self.lengths
+        """Objective after one route takes a new duration (arrays: one entry per candidate)."""
+        lengths = self.durations
         w = self.objective.makespan_weight
         total = lengths.sum() - lengths[route] + new_length
         others = np.where(np.argmax(lengths) == route, _second(lengths), lengths.max())
         return w * np.maximum(others, new_length) + (1.0 - w) * total / self.num_robots
 
     def pair_values(self, route_a, route_b, new_a, new_b) -> np.ndarray:
-        """Objective after routes ``route_a`` and ``route_b`` (distinct) take lengths ``new_a``
+        """Objective after routes ``route_a`` and ``route_b`` (distinct) take durations ``new_a``
         and ``new_b``; every argument may be an array (one entry per candidate move)."""
         indices, values = self.top_three()
         first_ok = (indices[0] != route_a) & (indices[0] != route_b)
         second_ok = (indices[1] != route_a) & (indices[1] != route_b)
         others = np.where(first_ok, values[0], np.where(second_ok, values[1], values[2]))
         new_max = np.maximum(np.maximum(new_a, new_b), others)
-        total = self.lengths.sum() - self.lengths[route_a] - self.lengths[route_b] + new_a + new_b
+        durations = self.durations
+        total = durations.sum() - durations[route_a] - durations[route_b] + new_a + new_b
         w = self.objective.makespan_weight
         return w * new_max + (1.0 - w) * total / self.num_robots
 
@@ -221,3 +360,21 @@ def _second(lengths: np.ndarray) -> float:
     if len(lengths) < 2:
         return 0.0
     return float(np.partition(lengths, len(lengths) - 2)[len(lengths) - 2])
+
+
+def left_out_counts(problem: Problem, tasks: np.ndarray) -> tuple[int, ...]:
+    """``tasks`` (left out) counted per priority level present, highest first; () for none
+    (the first part of ``SearchState.key``, for solutions outside a search)."""
+    if len(tasks) == 0:
+        return ()
+    levels, rank = np.unique(-problem.constraints.priority, return_inverse=True)
+    counts = np.bincount(np.asarray(rank).reshape(-1)[tasks], minlength=len(levels))
+    return tuple(int(c) for c in counts)
+
+
+def solution_rank(
+    problem: Problem, solution: Solution, objective: Objective
+) -> tuple[tuple[int, ...], float]:
+    """How good a solution is: its left-out tasks first, then the objective on durations."""
+    left_out = left_out_counts(problem, solution.unassigned(problem.num_tasks))
+    return left_out, objective(solution.durations(problem))

@@ -75,7 +75,6 @@ def improve_route(
 
 
 def route_length(geometry: Geometry, depot: int, sequence: np.ndarray) -> float:
-    if len(sequence) == 0:
-        return 0.0
-    path = np.concatenate([[depot], sequence, [depot]])
+    """Travel cost start -> ``sequence`` -> end (the start -> end leg when empty)."""
+    path = np.concatenate([[depot], np.asarray(sequence, dtype=np.int64), [depot]])
     return float(geometry.distance(path[:-1], path[1:]).sum())

@@ -38,7 +38,7 @@ def check_candidates(state, geometry, moves):
         length_b = route_length(geometry, n + route_b, seq_b)
         assert length_a == pytest.approx(moves.new_a[i], abs=1e-9)
         assert length_b == pytest.approx(moves.new_b[i], abs=1e-9)
-        lengths = state.lengths.copy()
+        lengths = state.durations.copy()
         lengths[route_a], lengths[route_b] = length_a, length_b
         predicted = state.pair_values(route_a, route_b, moves.new_a[i], moves.new_b[i])
         assert float(predicted) == pytest.approx(state.objective(lengths), abs=1e-9)
@@ -104,7 +104,7 @@ def test_single_route_change_objective_matches_recomputation():
     _, _, state = random_state(rng, "multi", n=20, m=4)
     new_lengths = rng.random(4) * 3
     for route in range(4):
-        lengths = state.lengths.copy()
+        lengths = state.durations.copy()
         lengths[route] = new_lengths[route]
         expected = state.objective(lengths)
         assert float(state.values_after(route, new_lengths[route])) == pytest.approx(expected)
@@ -126,6 +126,6 @@ def test_ruin_and_recreate_keep_every_task_exactly_once(fleet):
         state.to_solution().validate(problem)
         for robot in range(4):
             depot = problem.num_tasks + robot
-            assert state.lengths[robot] == pytest.approx(
+            assert state.durations[robot] == pytest.approx(
                 route_length(geometry, depot, state.sequences[robot])
             )

@@ -38,10 +38,10 @@ def test_reroute_shortens_scrambled_routes_and_caches_them():
     """LKH shortens each scrambled route; a second request is served from the cache."""
     problem, state = scrambled_state()
     rerouter = Rerouter(problem, LKHSolver())
-    before = state.lengths.copy()
+    before = state.durations.copy()
     changed = rerouter.reroute(state, [0, 1, 2], time.perf_counter() + 30)
     assert sorted(changed) == [0, 1, 2]
-    assert (state.lengths < before - 1e-9).all()
+    assert (state.durations < before - 1e-9).all()
     calls = rerouter.calls
     assert all(rerouter.known(r, state.sequences[r]) for r in range(3))
     assert rerouter.reroute(state, [0, 1, 2], time.perf_counter() + 30) == []

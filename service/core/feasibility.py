@@ -1,0 +1,127 @@
+"""Hard constraints of a plan, and why a task was left out.
+
+``violations`` lists what a solution breaks (a task on a robot without its skills, a route
+over its robot's distance or duration limit); every answer the service returns has none.
+``solo_feasible`` says which robot could serve each task on its own (start -> task -> end
+within its limits); ``unassigned_reasons`` turns it into the stable codes of the API:
+
+* ``no_skilled_robot``: no robot has every skill the task needs;
+* ``unreachable``: some robots have the skills, but none can serve the task alone within its
+  limits (the task is out of range whatever else happens);
+* ``capacity_exhausted``: a robot could serve it alone, but the limits leave no room once the
+  tasks that were kept (higher priorities first) are placed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import StrEnum
+
+import numpy as np
+
+from .problem import Problem
+from .solution import Solution
+
+#: Limits are checked with this relative slack: lengths summed in another order differ in the
+#: last bits, and a plan must not be refused for that.
+LIMIT_TOLERANCE = 1e-9
+
+
+class UnassignedCode(StrEnum):
+    UNREACHABLE = "unreachable"
+    NO_SKILLED_ROBOT = "no_skilled_robot"
+    CAPACITY_EXHAUSTED = "capacity_exhausted"
+
+
+@dataclass(frozen=True)
+class Unassigned:
+    task: int
+    code: UnassignedCode
+    detail: str
+
+
+def within(value: np.ndarray | float, limit: np.ndarray | float) -> np.ndarray:
+    """``value <= limit`` up to ``LIMIT_TOLERANCE`` (relative); an infinite limit always holds."""
+    return np.asarray(value <= limit * (1.0 + LIMIT_TOLERANCE) + LIMIT_TOLERANCE)
+
+
+def solo_costs(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
+    """``(travel, duration)``, each ``(n, m)``: robot ``j`` serving only task ``i``."""
+    n, m = problem.num_tasks, problem.num_robots
+    tasks = np.arange(n)[:, None]
+    depots = n + np.arange(m)[None, :]
+    travel = problem.node_distances(depots, tasks) + problem.node_distances(tasks, depots)
+    rules = problem.constraints
+    duration = travel / rules.speed[None, :] + rules.service_time[:, None]
+    return np.asarray(travel), np.asarray(duration)
+
+
+def solo_feasible(problem: Problem) -> np.ndarray:
+    """``(n, m)`` bool: robot ``j`` has task ``i``'s skills and can serve it alone in its limits."""
+    rules = problem.constraints
+    allowed = rules.allowed
+    if not rules.has_limits or problem.num_tasks == 0:
+        return allowed
+    travel, duration = solo_costs(problem)
+    fits = within(travel, rules.max_distance[None, :]) & within(
+        duration, rules.max_duration[None, :]
+    )
+    return np.asarray(allowed & fits)
+
+
+def violations(problem: Problem, solution: Solution) -> list[str]:
+    """What the solution breaks, one line per broken rule (empty: a valid plan)."""
+    rules = problem.constraints
+    found: list[str] = []
+    lengths = solution.lengths(problem)
+    durations = solution.durations(problem)
+    for robot, route in enumerate(solution.routes):
+        if rules.has_skills:
+            bad = [task for task in route if not rules.allowed[task, robot]]
+            if bad:
+                found.append(f"robot {robot} lacks skills for tasks {bad[:10]}")
+        if not within(lengths[robot], rules.max_distance[robot]):
+            found.append(
+                f"robot {robot} travels {lengths[robot]:.6g} > max_distance "
+                f"{rules.max_distance[robot]:.6g}"
+            )
+        if not within(durations[robot], rules.max_duration[robot]):
+            found.append(
+                f"robot {robot} needs {durations[robot]:.6g} > max_duration "
+                f"{rules.max_duration[robot]:.6g}"
+            )
+    return found
+
+
+def unassigned_reasons(problem: Problem, tasks: np.ndarray) -> list[Unassigned]:
+    """The code and a human-readable detail for each left-out task."""
+    tasks = np.asarray(tasks, dtype=np.int64)
+    if len(tasks) == 0:
+        return []
+    rules = problem.constraints
+    feasible = solo_feasible(problem)
+    travel, duration = solo_costs(problem) if rules.has_limits else (None, None)
+    reasons = []
+    for task in tasks.tolist():
+        skilled = np.flatnonzero(rules.allowed[task])
+        if len(skilled) == 0:
+            code, detail = UnassignedCode.NO_SKILLED_ROBOT, "no robot has every skill it needs"
+        elif not feasible[task].any():
+            assert travel is not None and duration is not None
+            best = int(skilled[np.argmin(travel[task, skilled])])
+            code = UnassignedCode.UNREACHABLE
+            detail = (
+                f"no robot can serve it alone within its limits (the closest skilled robot, "
+                f"index {best}, needs distance {travel[task, best]:.6g} and duration "
+                f"{duration[task, best]:.6g}; its limits are {rules.max_distance[best]:.6g} "
+                f"and {rules.max_duration[best]:.6g})"
+            )
+        else:
+            code = UnassignedCode.CAPACITY_EXHAUSTED
+            detail = (
+                f"{int(feasible[task].sum())} robot(s) could serve it alone, but their limits "
+                f"leave no room once the tasks kept (priority {int(rules.priority[task])} and "
+                f"higher first) are placed"
+            )
+        reasons.append(Unassigned(task, code, detail))
+    return reasons

@@ -1,0 +1,103 @@
+"""Repair: any routed allocation made feasible, and a construction that is feasible from the start.
+
+The policy and the non-learned allocators propose allocations from geometry alone: they know
+nothing of skills or limits. ``repair`` turns such a proposal into a plan that breaks no rule,
+changing as little as it can:
+
+1. every task on a robot without its skills is taken out;
+2. every route over its robot's distance or duration limit gives up tasks until it fits:
+   lowest priority first, and within a priority the task whose removal saves the most time
+   (so that as few tasks as possible leave);
+3. the tasks taken out, highest priority first, go back in at the feasible position where the
+   objective grows least (any robot); what fits nowhere is left out;
+4. the routes that changed are polished with 2-opt / or-opt (which only shortens them).
+
+``construct`` is step 3 alone from empty routes (cheapest insertion, far tasks first): the
+constraint-aware start that competes with the repaired proposals.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..core.objective import Objective
+from ..core.problem import Problem
+from ..core.solution import Solution
+from .local_search import LocalSearch
+from .state import Geometry, SearchState
+
+
+def _search(geometry: Geometry) -> LocalSearch:
+    # insertion and polishing need no neighbour lists
+    empty = np.zeros((geometry.num_tasks, 0), dtype=np.int64)
+    return LocalSearch(geometry, empty, np.random.default_rng(0))
+
+
+def repair(
+    problem: Problem,
+    solution: Solution,
+    objective: Objective,
+    geometry: Geometry | None = None,
+) -> Solution:
+    """The feasible plan closest to ``solution`` (see the module docstring)."""
+    geometry = geometry or Geometry(problem)
+    state = SearchState(geometry, objective, solution)
+    changed = np.zeros(problem.num_robots, dtype=bool)
+    if geometry.has_skills:
+        for robot in range(problem.num_robots):
+            sequence = state.sequences[robot]
+            keep = geometry.allowed[sequence, robot]
+            if not keep.all():
+                state.unroute(sequence[~keep])
+                state.set_route(robot, sequence[keep])
+                changed[robot] = True
+    if geometry.has_limits:
+        for robot in range(problem.num_robots):
+            changed[robot] |= _shed(state, robot)
+    search = _search(geometry)
+    search.insert_pool(state, changed, deadline=np.inf)
+    for robot in np.flatnonzero(changed).tolist():
+        search.polish(state, robot, state.sequences[robot], deadline=np.inf)
+    return state.to_solution()
+
+
+def construct(problem: Problem, objective: Objective, geometry: Geometry | None = None) -> Solution:
+    """Cheapest insertion from empty routes, highest priority and farthest tasks first."""
+    geometry = geometry or Geometry(problem)
+    empty = Solution(tuple(() for _ in range(problem.num_robots)))
+    state = SearchState(geometry, objective, empty)
+    n, m = problem.num_tasks, problem.num_robots
+    tasks = np.arange(n)
+    far = geometry.distance(n + np.arange(m)[None, :], tasks[:, None]).min(axis=1)
+    order = np.lexsort((-far, geometry.priority_rank))
+    search = _search(geometry)
+    for task in tasks[order].tolist():
+        search.insert_cheapest(state, task, blink=0.0)
+    for robot in range(m):
+        search.polish(state, robot, state.sequences[robot], deadline=np.inf)
+    return state.to_solution()
+
+
+def _shed(state: SearchState, robot: int) -> bool:
+    """Take tasks out of ``robot``'s route until it is within its limits; True if any left."""
+    geometry = state.geometry
+    d = geometry.distance
+    depot = state.num_tasks + robot
+    shed = False
+    while (
+        state.sizes[robot]
+        and not geometry.fits(
+            np.array([robot]), state.travel[robot : robot + 1], state.durations[robot : robot + 1]
+        )[0]
+    ):
+        sequence = state.sequences[robot]
+        before = np.concatenate([[depot], sequence[:-1]])
+        after = np.concatenate([sequence[1:], [depot]])
+        saving = d(before, sequence) + d(sequence, after) - d(before, after)
+        time_saved = saving * geometry.inverse_speed[robot] + geometry.service[sequence]
+        # lowest priority first (highest rank), then the biggest saving
+        pick = int(np.lexsort((-time_saved, -geometry.priority_rank[sequence]))[0])
+        state.unroute(sequence[pick : pick + 1])
+        state.set_route(robot, np.delete(sequence, pick))
+        shed = True
+    return shed
