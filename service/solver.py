@@ -145,9 +145,10 @@ class Solver:
         allocated = time.perf_counter()
 
         candidates = [route_assignment(problem, a, self.tour_solver) for a in proposals]
-        if problem.constraints.constrained:
+        if not problem.constraints.trivial:
             geometry = Geometry(problem)
-            candidates = [repair(problem, c, objective, geometry) for c in candidates]
+            if problem.constraints.constrained:
+                candidates = [repair(problem, c, objective, geometry) for c in candidates]
             candidates.append(construct(problem, objective, geometry))
             names.append("insertion")
         ranks = [solution_rank(problem, c, objective) for c in candidates]

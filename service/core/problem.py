@@ -113,6 +113,24 @@ class Problem:
         object.__setattr__(self, "ends", ends_array)
         object.__setattr__(self, "open_tour", open_array)
         object.__setattr__(self, "constraints", constraints)
+        if constraints.has_limits and self.free_ends:
+            self._check_legs()
+
+    def _check_legs(self) -> None:
+        """A robot whose own start -> end leg breaks its limit has no valid route at all."""
+        rules = self.constraints
+        nodes = self.num_tasks + np.arange(self.num_robots)
+        legs = self.node_distances(nodes, nodes)
+        for name, needed in (("max_distance", legs), ("max_duration", legs / rules.speed)):
+            limit = getattr(rules, name)
+            bad = needed > limit * (1.0 + 1e-9) + 1e-9
+            if bad.any():
+                j = int(np.flatnonzero(bad)[0])
+                raise InvalidProblemError(
+                    f"robot {j}'s start -> end leg alone needs {needed[j]:.6g}, more than its "
+                    f"{name} of {limit[j]:.6g}",
+                    field=f"/{name}/{j}",
+                )
 
     @property
     def num_robots(self) -> int:

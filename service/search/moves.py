@@ -296,6 +296,7 @@ def neighbourhood(
     """
     n = state.num_tasks
     # left-out tasks (route -1) are neither moved nor moved next to: ``insert_pool`` places them
+    sources = sources[state.route_of[sources] >= 0]
     route_x, route_y = state.route_of[x], state.route_of[y]
     keep = (route_x >= 0) & (route_y >= 0) & (route_y != route_x)
     x, y = x[keep], y[keep]

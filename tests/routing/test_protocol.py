@@ -97,3 +97,32 @@ def test_every_solver_satisfies_the_protocol():
     assert isinstance(LKHSolver(), TourSolver)
     assert isinstance(TwoOptSolver(), TourSolver)
     assert isinstance(IsolatedTourSolver(LKHSolver, timeout_s=1.0), TourSolver)
+
+
+def test_paths_to_another_end_or_an_open_end_are_ordered_optimally():
+    """With a charger as end or an open tour, LKH's order is the shortest path (brute force)."""
+    import itertools
+
+    rng = np.random.default_rng(4)
+    solver = LKHSolver()
+    k = 7
+    orders = np.array(list(itertools.permutations(range(k))))
+    for trial in range(4):
+        problem = Problem(
+            [[0.5, 0.5], [0.5, 0.5], [0.5, 0.5]],
+            rng.random((3 * k, 2)),
+            ends=[[0.0, 0.0], [0.5, 0.5], [1.0, 1.0]],
+            open_tour=np.array([False, False, trial % 2 == 0]),
+        )
+        solution = route_assignment(problem, np.repeat(np.arange(3), k), solver)
+        lengths = solution.lengths(problem)
+        n = problem.num_tasks
+        for robot in range(3):
+            nodes = np.concatenate([[n + robot], np.arange(robot * k, (robot + 1) * k)])
+            block = problem.node_distances(nodes[:, None], nodes[None, :])
+            paths = np.concatenate(
+                [np.zeros((len(orders), 1), int), orders + 1, np.zeros((len(orders), 1), int)],
+                axis=1,
+            )
+            best = block[paths[:, :-1], paths[:, 1:]].sum(axis=1).min()
+            assert lengths[robot] == pytest.approx(best, rel=1e-6)
