@@ -181,3 +181,35 @@ def test_heterogeneous_speeds_balance_durations_not_lengths():
     result = SOLVER.solve(problem, SolveOptions(time_limit_ms=5_000, max_iterations=50))
     assert result.lengths[1] > 1.5 * result.lengths[0]
     assert result.durations.max() < 1.1 * result.durations.min()
+
+
+def test_two_matrices_keep_the_range_on_distances_while_balancing_durations():
+    """Durations matrix for the objective, distances matrix for lengths and max_distance."""
+    from service.core import TravelCosts
+
+    rng = np.random.default_rng(9)
+    n, m = 50, 4
+    points = rng.random((n + 1, 2))
+    distances = np.hypot(*(points[:, None, :] - points[None, :, :]).transpose(2, 0, 1))
+    slowness = rng.uniform(0.5, 3.0, (n + 1, n + 1))
+    durations = distances * (slowness + slowness.T) / 2
+    locations = np.concatenate([np.arange(n), np.zeros(m, dtype=int) + n])
+    problem = Problem(
+        np.repeat(points[n:], m, axis=0),
+        points[:n],
+        TravelCosts(durations, locations),
+        constraints=Constraints(m, n, max_distance=np.full(m, 2.2)),
+        distances=TravelCosts(distances, locations),
+    )
+    for options in (SolveOptions(), SolveOptions(time_limit_ms=5_000, max_iterations=30)):
+        result = SOLVER.solve(problem, options)
+        for robot, route in enumerate(result.solution.routes):
+            path = [n, *route, n]
+            length = sum(distances[a, b] for a, b in zip(path[:-1], path[1:]))
+            time = sum(durations[a, b] for a, b in zip(path[:-1], path[1:]))
+            assert result.lengths[robot] == pytest.approx(length)
+            assert result.durations[robot] == pytest.approx(time)
+            assert length <= 2.2 * (1 + 1e-9)
+        assert not result.unassigned or all(
+            u.code is not UnassignedCode.NO_SKILLED_ROBOT for u in result.unassigned
+        )

@@ -46,14 +46,17 @@ def within(value: np.ndarray | float, limit: np.ndarray | float) -> np.ndarray:
 
 
 def solo_costs(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
-    """``(travel, duration)``, each ``(n, m)``: robot ``j`` serving only task ``i``."""
+    """``(length, duration)``, each ``(n, m)``: robot ``j`` serving only task ``i``."""
     n, m = problem.num_tasks, problem.num_robots
     tasks = np.arange(n)[:, None]
     depots = n + np.arange(m)[None, :]
     travel = problem.node_distances(depots, tasks) + problem.node_distances(tasks, depots)
+    length = travel
+    if problem.distances is not None:
+        length = problem.distances.between(depots, tasks) + problem.distances.between(tasks, depots)
     rules = problem.constraints
     duration = travel / rules.speed[None, :] + rules.service_time[:, None]
-    return np.asarray(travel), np.asarray(duration)
+    return np.asarray(length), np.asarray(duration)
 
 
 def solo_feasible(problem: Problem) -> np.ndarray:
@@ -62,8 +65,8 @@ def solo_feasible(problem: Problem) -> np.ndarray:
     allowed = rules.allowed
     if not rules.has_limits or problem.num_tasks == 0:
         return allowed
-    travel, duration = solo_costs(problem)
-    fits = within(travel, rules.max_distance[None, :]) & within(
+    length, duration = solo_costs(problem)
+    fits = within(length, rules.max_distance[None, :]) & within(
         duration, rules.max_duration[None, :]
     )
     return np.asarray(allowed & fits)

@@ -60,6 +60,11 @@ class Problem:
     when given; the coordinates are then what the policy sees (the request's own, or an
     embedding of the matrix) and never enter a length.
 
+    ``distances`` (optional, with ``costs`` only): a second matrix over the same nodes when
+    the travel costs are times (a durations matrix) and route *lengths* are measured apart:
+    then tours are ordered and durations computed on ``costs``, while lengths and
+    ``max_distance`` use ``distances``.
+
     ``constraints``: speeds, limits, service times, skills and priorities (``Constraints``;
     the defaults are the paper's problem).
     """
@@ -67,6 +72,7 @@ class Problem:
     depots: np.ndarray
     tasks: np.ndarray
     costs: TravelCosts | None
+    distances: TravelCosts | None
     ends: np.ndarray
     open_tour: np.ndarray
     constraints: Constraints
@@ -80,6 +86,7 @@ class Problem:
         ends: object = None,
         open_tour: object = None,
         constraints: Constraints | None = None,
+        distances: TravelCosts | None = None,
     ) -> None:
         depots_array = _as_points("depots", depots, allow_empty=False)
         if depots_array.shape[0] == 0:
@@ -90,6 +97,14 @@ class Problem:
         if costs is not None and len(costs.locations) != nodes:
             raise InvalidProblemError(
                 f"travel costs locate {len(costs.locations)} nodes, the problem has {nodes}"
+            )
+        if distances is not None and (
+            costs is None
+            or not np.array_equal(distances.locations, costs.locations)
+            or not np.array_equal(distances.arrivals, costs.arrivals)
+        ):
+            raise InvalidProblemError(
+                "distances need travel costs over the same node locations and arrivals"
             )
         ends_array = depots_array if ends is None else _as_points("ends", ends, allow_empty=False)
         if ends_array.shape != depots_array.shape:
@@ -110,10 +125,11 @@ class Problem:
         object.__setattr__(self, "depots", depots_array)
         object.__setattr__(self, "tasks", tasks_array)
         object.__setattr__(self, "costs", costs)
+        object.__setattr__(self, "distances", distances)
         object.__setattr__(self, "ends", ends_array)
         object.__setattr__(self, "open_tour", open_array)
         object.__setattr__(self, "constraints", constraints)
-        if constraints.has_limits and self.free_ends:
+        if constraints.has_limits and (self.free_ends or distances is not None):
             self._check_legs()
 
     def _check_legs(self) -> None:
@@ -121,7 +137,8 @@ class Problem:
         rules = self.constraints
         nodes = self.num_tasks + np.arange(self.num_robots)
         legs = self.node_distances(nodes, nodes)
-        for name, needed in (("max_distance", legs), ("max_duration", legs / rules.speed)):
+        length_legs = legs if self.distances is None else self.distances.between(nodes, nodes)
+        for name, needed in (("max_distance", length_legs), ("max_duration", legs / rules.speed)):
             limit = getattr(rules, name)
             bad = needed > limit * (1.0 + 1e-9) + 1e-9
             if bad.any():
@@ -161,6 +178,7 @@ class Problem:
             ends=self.ends,
             open_tour=self.open_tour,
             constraints=constraints,
+            distances=self.distances,
         )
 
     def transformed(
@@ -180,6 +198,7 @@ class Problem:
             return np.asarray((points @ rotation) * scale + offset)
 
         costs = self.costs.scaled(scale) if self.costs is not None else None
+        distances = self.distances.scaled(scale) if self.distances is not None else None
         return Problem(
             move(self.depots),
             move(self.tasks),
@@ -187,6 +206,7 @@ class Problem:
             ends=move(self.ends),
             open_tour=self.open_tour,
             constraints=self.constraints.scaled(scale),
+            distances=distances,
         )
 
     def node_distances(self, a: np.ndarray | int, b: np.ndarray | int) -> np.ndarray:

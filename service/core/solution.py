@@ -11,6 +11,7 @@ import numpy as np
 from .errors import InvalidSolutionError
 from .objective import Objective, makespan, mean_length
 from .problem import Problem
+from .travel import TravelCosts
 
 
 def tour_length(depot: np.ndarray, stops: np.ndarray) -> float:
@@ -75,8 +76,25 @@ class Solution:
         return np.flatnonzero(self.assignment(num_tasks) < 0)
 
     def lengths(self, problem: Problem) -> np.ndarray:
-        """Per-robot route lengths, start to end: from the travel-cost matrix when the problem
-        has one, else unrounded Euclidean."""
+        """Per-robot route lengths, start to end: from the distances matrix when the problem
+        has one, else its travel costs (a matrix, or unrounded Euclidean)."""
+        if problem.distances is not None:
+            return self._matrix_sums(problem, problem.distances)
+        return self.travel(problem)
+
+    def _matrix_sums(self, problem: Problem, costs: TravelCosts) -> np.ndarray:
+        n = problem.num_tasks
+        return np.array(
+            [
+                costs.route_length(n + robot, np.asarray(route, dtype=np.int64))
+                for robot, route in enumerate(self.routes)
+            ],
+            dtype=np.float64,
+        )
+
+    def travel(self, problem: Problem) -> np.ndarray:
+        """Per-robot travel cost start to end on the problem's travel costs (what tours are
+        ordered on; equal to ``lengths`` unless a separate distances matrix is given)."""
         if problem.free_ends and problem.costs is None:
             n = problem.num_tasks
             lengths = []
@@ -85,14 +103,7 @@ class Solution:
                 lengths.append(float(problem.node_distances(path[:-1], path[1:]).sum()))
             return np.array(lengths, dtype=np.float64)
         if problem.costs is not None:
-            n = problem.num_tasks
-            return np.array(
-                [
-                    problem.costs.route_length(n + robot, np.asarray(route, dtype=np.int64))
-                    for robot, route in enumerate(self.routes)
-                ],
-                dtype=np.float64,
-            )
+            return self._matrix_sums(problem, problem.costs)
         return np.array(
             [
                 tour_length(problem.depots[robot], problem.tasks[list(route)])
@@ -102,15 +113,15 @@ class Solution:
         )
 
     def durations(self, problem: Problem) -> np.ndarray:
-        """Per-robot route durations: length / speed + the service times of its tasks (equal
-        to the lengths when speeds are 1 and service times 0)."""
+        """Per-robot route durations: travel / speed + the service times of its tasks (equal
+        to the lengths when speeds are 1, service times 0 and there is one metric)."""
         rules = problem.constraints
         if rules.trivial:
-            return self.lengths(problem)
+            return self.travel(problem)
         service = np.array(
             [rules.service_time[list(route)].sum() for route in self.routes], dtype=np.float64
         )
-        return np.asarray(self.lengths(problem) / rules.speed + service)
+        return np.asarray(self.travel(problem) / rules.speed + service)
 
     def arrival_times(self, problem: Problem) -> list[np.ndarray]:
         """For each route, the time each task is reached (time 0: the route's start), before

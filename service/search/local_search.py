@@ -83,7 +83,8 @@ class LocalSearch:
         """Set robot's route to ``sequence`` after 2-opt / or-opt (around ``focus`` only, for
         long routes, when given)."""
         improved = improve_route(self.geometry, state.num_tasks + robot, sequence, deadline, focus)
-        state.set_route(robot, improved)
+        # with distances kept apart, a faster tour may be a longer one: keep it only if it fits
+        state.set_route(robot, improved if state.route_fits(robot, improved) else sequence)
 
     # -- descent ---------------------------------------------------------------------------
 
@@ -153,10 +154,13 @@ class LocalSearch:
         """Every position ``task`` could be inserted at: (nodes it would follow, their robots,
         the objective after each insertion; inf where a limit or a skill forbids it)."""
         geometry = self.geometry
-        d = geometry.distance
         nodes = np.flatnonzero(state.route_of >= 0)  # routed tasks and every depot
         after = state.successor[nodes]
-        added = d(nodes, task) + d(task, after) - d(nodes, after)
+
+        def added_on(d):
+            return d(nodes, task) + d(task, after) - d(nodes, after)
+
+        added = added_on(geometry.distance)
         robots = state.route_of[nodes]
         if geometry.trivial:
             new_duration = state.durations[robots] + added
@@ -168,9 +172,9 @@ class LocalSearch:
             )
         values = state.values_after(robots, new_duration)
         if geometry.constrained:
-            ok = geometry.allowed[task, robots] & geometry.fits(
-                robots, state.travel[robots] + added, new_duration
-            )
+            d, _, totals = state.length_metric()
+            lengths = totals[robots] + (added_on(d) if geometry.lengths_apart else added)
+            ok = geometry.allowed[task, robots] & geometry.fits(robots, lengths, new_duration)
             values = np.where(ok, values, np.inf)
         return nodes, robots, values
 

@@ -25,11 +25,12 @@ feasible plans.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
-from .state import SearchState
+from .state import Metric, SearchState
 
 SEGMENT, SWAP, TAILS = 0, 1, 2
 MAX_SEGMENT = 3
@@ -87,18 +88,20 @@ def _walk(state: SearchState, nodes: np.ndarray, steps: int, forward: bool) -> n
 def _feasible(
     state: SearchState,
     candidates: Candidates,
-    travel_a: np.ndarray,
-    travel_b: np.ndarray,
+    travel: Callable[[Metric], tuple[np.ndarray, np.ndarray]],
     forbidden_a: np.ndarray | None,
     forbidden_b: np.ndarray | None,
 ) -> Candidates:
     """The candidates whose two new routes stay within their robots' limits and skills;
+    ``travel(metric)``: the two new routes' costs on a metric (the route lengths the distance
+    limit applies to are on the distances metric when it is kept apart);
     ``forbidden_x``: tasks route x would receive that its robot may not take."""
     geometry = state.geometry
     if not geometry.constrained or len(candidates) == 0:
         return candidates
-    keep = geometry.fits(candidates.route_a, travel_a, candidates.new_a) & geometry.fits(
-        candidates.route_b, travel_b, candidates.new_b
+    length_a, length_b = travel(state.length_metric())
+    keep = geometry.fits(candidates.route_a, length_a, candidates.new_a) & geometry.fits(
+        candidates.route_b, length_b, candidates.new_b
     )
     if forbidden_a is not None:
         keep &= forbidden_a == 0
@@ -134,20 +137,24 @@ def segment_candidates(
 ) -> Candidates:
     """Move tasks ``first..last`` (same route, ``position[first] <= position[last]``) to just
     after ``anchor`` in another route, reversed where ``reverse``."""
-    d = state.geometry.distance
     route_a = state.route_of[first]
     route_b = state.route_of[anchor]
     before = state.predecessor[first]
     after = state.successor[last]
-    inner = state.prefix[last] - state.prefix[first]
-    travel_a = state.travel[route_a] - d(before, first) - d(last, after) - inner + d(before, after)
     follower = state.successor[anchor]
-    join = np.where(
-        reverse,
-        d(anchor, last) + d(first, follower),
-        d(anchor, first) + d(last, follower),
-    )
-    travel_b = state.travel[route_b] - d(anchor, follower) + inner + join
+
+    def travel(metric: Metric) -> tuple[np.ndarray, np.ndarray]:
+        d, prefix, totals = metric
+        inner = prefix[last] - prefix[first]
+        cost_a = totals[route_a] - d(before, first) - d(last, after) - inner + d(before, after)
+        join = np.where(
+            reverse,
+            d(anchor, last) + d(first, follower),
+            d(anchor, first) + d(last, follower),
+        )
+        return cost_a, totals[route_b] - d(anchor, follower) + inner + join
+
+    travel_a, travel_b = travel(state.travel_metric())
     moved = state.service_prefix[last] - state.service_prefix[first] + state.geometry.service[first]
     new_a = _durations(state, route_a, travel_a, state.service_total[route_a] - moved)
     new_b = _durations(state, route_b, travel_b, state.service_total[route_b] + moved)
@@ -156,17 +163,21 @@ def segment_candidates(
         kind, route_a, route_b, new_a, new_b, first, last, anchor, reverse.astype(np.int64)
     )
     forbidden_b = _forbidden_range(state, first, last, route_b)
-    return _feasible(state, candidates, travel_a, travel_b, None, forbidden_b)
+    return _feasible(state, candidates, travel, None, forbidden_b)
 
 
 def swap_candidates(state: SearchState, x: np.ndarray, y: np.ndarray) -> Candidates:
     """``x`` and ``y`` (different routes) exchange places."""
-    d = state.geometry.distance
     route_a, route_b = state.route_of[x], state.route_of[y]
     px, sx = state.predecessor[x], state.successor[x]
     py, sy = state.predecessor[y], state.successor[y]
-    travel_a = state.travel[route_a] - d(px, x) - d(x, sx) + d(px, y) + d(y, sx)
-    travel_b = state.travel[route_b] - d(py, y) - d(y, sy) + d(py, x) + d(x, sy)
+
+    def travel(metric: Metric) -> tuple[np.ndarray, np.ndarray]:
+        d, _, totals = metric
+        cost_a = totals[route_a] - d(px, x) - d(x, sx) + d(px, y) + d(y, sx)
+        return cost_a, totals[route_b] - d(py, y) - d(y, sy) + d(py, x) + d(x, sy)
+
+    travel_a, travel_b = travel(state.travel_metric())
     service = state.geometry.service
     change = service[y] - service[x]
     new_a = _durations(state, route_a, travel_a, state.service_total[route_a] + change)
@@ -179,7 +190,7 @@ def swap_candidates(state: SearchState, x: np.ndarray, y: np.ndarray) -> Candida
     if state.geometry.has_skills:
         forbidden_a = ~state.geometry.allowed[y, route_a]
         forbidden_b = ~state.geometry.allowed[x, route_b]
-    return _feasible(state, candidates, travel_a, travel_b, forbidden_a, forbidden_b)
+    return _feasible(state, candidates, travel, forbidden_a, forbidden_b)
 
 
 def tails_candidates(
@@ -192,40 +203,43 @@ def tails_candidates(
     Nodes may be depots (an empty prefix); the depot nodes are each route's own (its start
     when left, its end when entered).
     """
-    d = state.geometry.distance
     n = state.num_tasks
     route_a, route_b = state.route_of[cut_a], state.route_of[cut_b]
     depot_a, depot_b = n + route_a, n + route_b
     next_a, next_b = state.successor[cut_a], state.successor[cut_b]
     last_a, last_b = state.predecessor[depot_a], state.predecessor[depot_b]
     first_b = state.successor[depot_b]
-    pre_a, pre_b = state.prefix[cut_a], state.prefix[cut_b]  # depots have prefix 0
     a_suffix = next_a < n  # is the suffix of a (after cut_a) non-empty?
     b_suffix = next_b < n
     b_prefix = cut_b < n
-    # travel along the path from next_x to the last task, inclusive (0 when empty)
-    inner_a = np.where(a_suffix, state.prefix[last_a] - state.prefix[next_a], 0.0)
-    inner_b = np.where(b_suffix, state.prefix[last_b] - state.prefix[next_b], 0.0)
-    # prefix a + suffix b, closing at depot a
-    plain_a = pre_a + np.where(
-        b_suffix, d(cut_a, next_b) + inner_b + d(last_b, depot_a), d(cut_a, depot_a)
-    )
-    plain_b = pre_b + np.where(
-        a_suffix, d(cut_b, next_a) + inner_a + d(last_a, depot_b), d(cut_b, depot_b)
-    )
-    # prefix a + reversed prefix b (back to depot a); reversed suffix a + suffix b (depot b)
-    crossed_a = pre_a + np.where(
-        b_prefix,
-        d(cut_a, cut_b) + pre_b - state.prefix[first_b] + d(first_b, depot_a),
-        d(cut_a, depot_a),
-    )
-    # b' = start b -> last a .. next a (reversed) -> next b .. -> end b
-    tail_b = np.where(b_suffix, state.travel[route_b] - state.prefix[next_b], 0.0)
-    crossed_b = tail_b + np.where(
-        a_suffix, d(depot_b, last_a) + inner_a + d(next_a, next_b), d(depot_b, next_b)
-    )
-    travel_a = np.where(reverse, crossed_a, plain_a)
-    travel_b = np.where(reverse, crossed_b, plain_b)
+
+    def travel(metric: Metric) -> tuple[np.ndarray, np.ndarray]:
+        d, prefix, totals = metric
+        pre_a, pre_b = prefix[cut_a], prefix[cut_b]  # depots have prefix 0
+        # travel along the path from next_x to the last task, inclusive (0 when empty)
+        inner_a = np.where(a_suffix, prefix[last_a] - prefix[next_a], 0.0)
+        inner_b = np.where(b_suffix, prefix[last_b] - prefix[next_b], 0.0)
+        # prefix a + suffix b, closing at depot a
+        plain_a = pre_a + np.where(
+            b_suffix, d(cut_a, next_b) + inner_b + d(last_b, depot_a), d(cut_a, depot_a)
+        )
+        plain_b = pre_b + np.where(
+            a_suffix, d(cut_b, next_a) + inner_a + d(last_a, depot_b), d(cut_b, depot_b)
+        )
+        # prefix a + reversed prefix b (back to depot a); reversed suffix a + suffix b (depot b)
+        crossed_a = pre_a + np.where(
+            b_prefix,
+            d(cut_a, cut_b) + pre_b - prefix[first_b] + d(first_b, depot_a),
+            d(cut_a, depot_a),
+        )
+        # b' = start b -> last a .. next a (reversed) -> next b .. -> end b
+        tail_b = np.where(b_suffix, totals[route_b] - prefix[next_b], 0.0)
+        crossed_b = tail_b + np.where(
+            a_suffix, d(depot_b, last_a) + inner_a + d(next_a, next_b), d(depot_b, next_b)
+        )
+        return np.where(reverse, crossed_a, plain_a), np.where(reverse, crossed_b, plain_b)
+
+    travel_a, travel_b = travel(state.travel_metric())
     # service: s_x = up to the cut (inclusive; a depot node's prefix is 0), rest_x = after it
     s_a = state.service_prefix[cut_a]
     s_b = state.service_prefix[cut_b]
@@ -247,7 +261,7 @@ def tails_candidates(
         after_b = state.forbidden_total[route_b, cls_a] - upto_b
         forbidden_a = np.where(reverse, upto_b, after_b)
         forbidden_b = state.forbidden_total[route_a, cls_b] - state.forbidden_prefix[cut_a, cls_b]
-    return _feasible(state, candidates, travel_a, travel_b, forbidden_a, forbidden_b)
+    return _feasible(state, candidates, travel, forbidden_a, forbidden_b)
 
 
 class NeighbourPairs:

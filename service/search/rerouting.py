@@ -94,7 +94,8 @@ class Rerouter:
             if cached is not None:
                 if not np.array_equal(cached, sequence):
                     depot = state.num_tasks + robot
-                    if route_length(geometry, depot, cached) < state.travel[robot] - 1e-12:
+                    shorter = route_length(geometry, depot, cached) < state.travel[robot] - 1e-12
+                    if shorter and state.route_fits(robot, cached):
                         state.set_route(robot, cached)
                         changed.append(robot)
                 continue
@@ -126,6 +127,7 @@ class Rerouter:
             candidate = sequence[np.asarray(order, dtype=np.int64)]
             depot = state.num_tasks + robot
             better = route_length(geometry, depot, candidate) < state.travel[robot] - 1e-12
+            better = better and state.route_fits(robot, candidate)
             self.cache[self.key(robot, sequence)] = candidate if better else sequence
             if better:
                 state.set_route(robot, candidate)

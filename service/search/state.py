@@ -24,6 +24,8 @@ first (fewer high-priority tasks left out), then by the objective.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from ..core.feasibility import within
@@ -40,6 +42,10 @@ FULL_MATRIX_NODES = 1500
 SETUP_SECONDS_PER_PAIR = 4e-8
 # Nodes per chunk when neighbour lists are built without a full matrix.
 _NEIGHBOUR_CHUNK = 512
+
+#: A cost metric as the moves use it: (node-to-node cost, per-node prefix along its route,
+#: per-route total).
+Metric = tuple[Callable[..., np.ndarray], np.ndarray, np.ndarray]
 
 
 class Geometry:
@@ -64,6 +70,18 @@ class Geometry:
         self.costs = problem.costs
         self.free_ends = problem.free_ends
         self.symmetric = self.costs is None or self.costs.symmetric
+        # a distances matrix apart from the travel times matters only for a distance limit
+        rules = problem.constraints
+        self.distances = problem.distances
+        self.lengths_apart = self.distances is not None and bool(
+            np.isfinite(rules.max_distance).any()
+        )
+        self.length_matrix: np.ndarray | None = None
+        if self.lengths_apart:
+            assert self.distances is not None
+            self.symmetric = self.symmetric and self.distances.symmetric
+            if count <= FULL_MATRIX_NODES:
+                self.length_matrix = self.distances.node_block(np.arange(count))
         self.matrix: np.ndarray | None = None
         if count <= FULL_MATRIX_NODES:
             if self.costs is not None:
@@ -76,7 +94,6 @@ class Geometry:
                     self.x[:, None] - self.x[None, :], self.y[:, None] - self.y[None, :]
                 )
             self._flat = self.matrix.ravel()
-        rules = problem.constraints
         self.trivial = rules.trivial
         self.inverse_speed = np.asarray(rules.inverse_speed, dtype=np.float64)
         self.service = np.concatenate([rules.service_time, np.zeros(m)])
@@ -125,6 +142,13 @@ class Geometry:
             return self.problem.node_distances(a, b)
         return np.asarray(np.hypot(self.x[a] - self.x[b], self.y[a] - self.y[b]))
 
+    def length(self, a: np.ndarray | int, b: np.ndarray | int) -> np.ndarray:
+        """Route-length costs from ``a`` to ``b`` on the distances matrix kept apart."""
+        if self.length_matrix is not None:
+            return np.asarray(self.length_matrix.ravel().take(np.asarray(a) * self.count + b))
+        assert self.distances is not None
+        return self.distances.between(a, b)
+
     def block(self, nodes: np.ndarray) -> np.ndarray:
         """The ``len(nodes) x len(nodes)`` cost matrix among ``nodes`` (row = from)."""
         if self.matrix is not None:
@@ -136,11 +160,11 @@ class Geometry:
         x, y = self.x[nodes], self.y[nodes]
         return np.asarray(np.hypot(x[:, None] - x[None, :], y[:, None] - y[None, :]))
 
-    def fits(self, robots: np.ndarray, travel: np.ndarray, duration: np.ndarray) -> np.ndarray:
-        """Mask: routes of ``robots`` with these travel costs and durations are within limits."""
+    def fits(self, robots: np.ndarray, length: np.ndarray, duration: np.ndarray) -> np.ndarray:
+        """Mask: routes of ``robots`` with these lengths and durations are within limits."""
         if not self.has_limits:
-            return np.ones(np.shape(travel), dtype=bool)
-        return within(travel, self.max_distance[robots]) & within(
+            return np.ones(np.shape(length), dtype=bool)
+        return within(length, self.max_distance[robots]) & within(
             duration, self.max_duration[robots]
         )
 
@@ -219,6 +243,9 @@ class SearchState:
         classes = geometry.forbidden.shape[1]
         self.forbidden_prefix = np.zeros((size, classes), dtype=np.int64)
         self.forbidden_total = np.zeros((m, classes), dtype=np.int64)
+        # route lengths on the distances matrix, when kept apart from the travel times
+        self.length_prefix = np.zeros(size if geometry.lengths_apart else 0, dtype=np.float64)
+        self.length_total = np.zeros(m if geometry.lengths_apart else 0, dtype=np.float64)
         self.sizes = np.zeros(m, dtype=np.int64)
         self.sequences: list[np.ndarray] = [np.zeros(0, dtype=np.int64)] * m
         for robot, route in enumerate(solution.routes):
@@ -241,6 +268,8 @@ class SearchState:
             "service_total",
             "forbidden_prefix",
             "forbidden_total",
+            "length_prefix",
+            "length_total",
             "sizes",
         ):
             setattr(twin, name, getattr(self, name).copy())
@@ -268,6 +297,8 @@ class SearchState:
             self.service_total[robot] = 0.0
             self.forbidden_total[robot] = 0
             self.durations[robot] = self.travel[robot] * geometry.inverse_speed[robot]
+            if geometry.lengths_apart:
+                self.length_total[robot] = float(geometry.length(depot, depot))
             return
         closed = np.empty(k + 2, dtype=np.int64)
         closed[0] = closed[-1] = depot
@@ -289,6 +320,10 @@ class SearchState:
             self.service_prefix[sequence] = served
             self.service_total[robot] = served[-1]
             self.durations[robot] = along[-1] * geometry.inverse_speed[robot] + served[-1]
+        if geometry.lengths_apart:
+            along = np.cumsum(geometry.length(closed[:-1], closed[1:]))
+            self.length_prefix[sequence] = along[:-1]
+            self.length_total[robot] = along[-1]
         if geometry.has_skills:
             counts = np.cumsum(geometry.forbidden[sequence], axis=0)
             self.forbidden_prefix[sequence] = counts
@@ -296,6 +331,30 @@ class SearchState:
 
     def unroute(self, tasks: np.ndarray) -> None:
         self.route_of[tasks] = -1
+
+    def travel_metric(self) -> Metric:
+        return self.geometry.distance, self.prefix, self.travel
+
+    def length_metric(self) -> Metric:
+        """The metric the distance limit applies to (the travel costs unless kept apart)."""
+        if self.geometry.lengths_apart:
+            return self.geometry.length, self.length_prefix, self.length_total
+        return self.travel_metric()
+
+    def route_lengths(self) -> np.ndarray:
+        """Per-route lengths as the distance limit measures them."""
+        return self.length_total if self.geometry.lengths_apart else self.travel
+
+    def route_fits(self, robot: int, sequence: np.ndarray) -> bool:
+        """Would ``sequence`` (same tasks as robot's route, other order) keep its limits? Only
+        a separate distance metric can say no: a shorter tour is never a longer duration."""
+        geometry = self.geometry
+        if not (geometry.lengths_apart and geometry.has_limits):
+            return True
+        depot = self.num_tasks + robot
+        path = np.concatenate([[depot], np.asarray(sequence, dtype=np.int64), [depot]])
+        length = float(geometry.length(path[:-1], path[1:]).sum())
+        return bool(within(length, geometry.max_distance[robot]))
 
     def pool(self) -> np.ndarray:
         """The tasks no route visits (unassigned), highest priority first."""

@@ -4,7 +4,7 @@ and a feasibility filter that drops exactly the moves that break a limit or a sk
 import numpy as np
 import pytest
 
-from service.core import Objective, Problem, Solution
+from service.core import Objective, Problem, Solution, TravelCosts
 from service.core.constraints import Constraints
 from service.core.feasibility import violations
 from service.search.local_search import LocalSearch
@@ -165,3 +165,66 @@ def test_key_prefers_fewer_high_priority_tasks_left_out_over_any_objective():
     assert lows_out.key() < high_out.key()
     # the objective alone would keep the two near tasks (0.4 against 0.6)
     assert high_out.value() == pytest.approx(0.4) and lows_out.value() == pytest.approx(0.6)
+
+
+def two_metric_problem(rng, n, m):
+    """Durations on one matrix (uneven road speeds), lengths and the range on another."""
+    points = rng.random((n + m, 2))
+    distances = np.hypot(*(points[:, None, :] - points[None, :, :]).transpose(2, 0, 1))
+    slowness = rng.uniform(0.5, 2.0, (n + m, n + m))
+    durations = distances * (slowness + slowness.T) / 2  # symmetric, not proportional
+    locations = np.arange(n + m)
+    rules = Constraints(m, n, max_distance=rng.uniform(1.5, 3.0, m), speed=rng.uniform(0.5, 2, m))
+    return Problem(
+        points[n:],
+        points[:n],
+        TravelCosts(durations, locations),
+        constraints=rules,
+        distances=TravelCosts(distances, locations),
+    )
+
+
+def test_with_lengths_apart_from_times_the_filter_applies_the_range_to_lengths():
+    """Durations matrix for the objective, distances matrix for max_distance: exactly the
+    moves whose new routes keep their range (on distances) are generated."""
+    rng = np.random.default_rng(12)
+    compared = 0
+    for _ in range(6):
+        problem = two_metric_problem(rng, int(rng.integers(8, 18)), int(rng.integers(2, 4)))
+        twin = problem.with_constraints(
+            Constraints(problem.num_robots, problem.num_tasks, speed=problem.constraints.speed)
+        )
+        start = construct(problem, Objective(0.9))
+        assert violations(problem, start) == []
+        geometry, twin_geometry = Geometry(problem), Geometry(twin)
+        assert geometry.lengths_apart and not twin_geometry.lengths_apart
+        state = SearchState(geometry, Objective(0.9), start)
+        assert state.length_total == pytest.approx(start.lengths(problem))
+        twin_state = SearchState(twin_geometry, Objective(0.9), start)
+        neighbours = geometry.task_neighbours(6)
+        search = LocalSearch(geometry, neighbours, rng)
+        twin_search = LocalSearch(twin_geometry, neighbours, rng)
+        for moves, twin_moves in zip(all_moves(state, search), all_moves(twin_state, twin_search)):
+            kept = {
+                (moves.kind[i], moves.first[i], moves.last[i], moves.anchor[i], moves.flag[i])
+                for i in range(len(moves))
+            }
+            expected = set()
+            for i in range(len(twin_moves)):
+                _, _, moved = moved_solution(twin_state, twin_moves, i)
+                if not violations(problem, moved):
+                    expected.add(
+                        (
+                            twin_moves.kind[i],
+                            twin_moves.first[i],
+                            twin_moves.last[i],
+                            twin_moves.anchor[i],
+                            twin_moves.flag[i],
+                        )
+                    )
+            assert kept == expected
+            compared += len(expected)
+        # and the whole search keeps the range on lengths while it optimises durations
+        search.descend(state, None, deadline=np.inf)
+        assert violations(problem, state.to_solution()) == []
+    assert compared > 50
