@@ -148,8 +148,10 @@ class Solver:
         if not problem.constraints.trivial:
             geometry = Geometry(problem)
             if problem.constraints.constrained:
-                candidates = [repair(problem, c, objective, geometry) for c in candidates]
-            candidates.append(construct(problem, objective, geometry))
+                candidates = [
+                    repair(problem, c, objective, geometry, self.tour_solver) for c in candidates
+                ]
+            candidates.append(construct(problem, objective, geometry, self.tour_solver))
             names.append("insertion")
         ranks = [solution_rank(problem, c, objective) for c in candidates]
         order = sorted(range(len(candidates)), key=lambda k: ranks[k])

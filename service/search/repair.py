@@ -10,10 +10,11 @@ changing as little as it can:
    (so that as few tasks as possible leave);
 3. the tasks taken out, highest priority first, go back in at the feasible position where the
    objective grows least (any robot); what fits nowhere is left out;
-4. the routes that changed are polished with 2-opt / or-opt (which only shortens them).
+4. the routes that changed are polished with 2-opt / or-opt and, given a tour solver, routed
+   again with it (each new order kept only when shorter, so the plan stays feasible).
 
-``construct`` is step 3 alone from empty routes (cheapest insertion, far tasks first): the
-constraint-aware start that competes with the repaired proposals.
+``construct`` is step 3 alone from empty routes (cheapest insertion, far tasks first), then
+step 4 for every route: the constraint-aware start that competes with the repaired proposals.
 """
 
 from __future__ import annotations
@@ -23,7 +24,9 @@ import numpy as np
 from ..core.objective import Objective
 from ..core.problem import Problem
 from ..core.solution import Solution
+from ..routing.protocol import TourSolver
 from .local_search import LocalSearch
+from .rerouting import Rerouter
 from .state import Geometry, SearchState
 
 
@@ -38,6 +41,7 @@ def repair(
     solution: Solution,
     objective: Objective,
     geometry: Geometry | None = None,
+    tour_solver: TourSolver | None = None,
 ) -> Solution:
     """The feasible plan closest to ``solution`` (see the module docstring)."""
     geometry = geometry or Geometry(problem)
@@ -56,12 +60,29 @@ def repair(
             changed[robot] |= _shed(state, robot)
     search = _search(geometry)
     search.insert_pool(state, changed, deadline=np.inf)
-    for robot in np.flatnonzero(changed).tolist():
-        search.polish(state, robot, state.sequences[robot], deadline=np.inf)
+    _finish(problem, state, search, np.flatnonzero(changed).tolist(), tour_solver)
     return state.to_solution()
 
 
-def construct(problem: Problem, objective: Objective, geometry: Geometry | None = None) -> Solution:
+def _finish(
+    problem: Problem,
+    state: SearchState,
+    search: LocalSearch,
+    robots: list[int],
+    tour_solver: TourSolver | None,
+) -> None:
+    for robot in robots:
+        search.polish(state, robot, state.sequences[robot], deadline=np.inf)
+    if tour_solver is not None and robots:
+        Rerouter(problem, tour_solver).reroute(state, robots, stop=np.inf)
+
+
+def construct(
+    problem: Problem,
+    objective: Objective,
+    geometry: Geometry | None = None,
+    tour_solver: TourSolver | None = None,
+) -> Solution:
     """Cheapest insertion from empty routes, highest priority and farthest tasks first."""
     geometry = geometry or Geometry(problem)
     empty = Solution(tuple(() for _ in range(problem.num_robots)))
@@ -73,8 +94,7 @@ def construct(problem: Problem, objective: Objective, geometry: Geometry | None 
     search = _search(geometry)
     for task in tasks[order].tolist():
         search.insert_cheapest(state, task, blink=0.0)
-    for robot in range(m):
-        search.polish(state, robot, state.sequences[robot], deadline=np.inf)
+    _finish(problem, state, search, list(range(m)), tour_solver)
     return state.to_solution()
 
 
