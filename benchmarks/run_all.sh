@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The benchmark run whose tables the README quotes. Two streams run side by side (one per core,
-# every method is single-threaded), about 30 minutes on the 2-core development machine.
-#   bash benchmarks/run_all.sh            # then read benchmarks/results/*/bench.md
+# every method is single-threaded), about an hour on the 2-core development machine.
+#   bash benchmarks/run_all.sh              # then read benchmarks/results/*/bench.md
+#   bash benchmarks/run_all.sh constrained  # only the constrained sets (~30 min on one core)
 # Instance counts are below the protocol's defaults (docs/benchmarks.md) for the time-limited
 # rows (they cost 1-100 s per instance); every table states its counts, and `gnpn bench` with no
 # options runs the full protocol (several hours).
@@ -20,14 +21,34 @@ run() {
   $BENCH "$@" --out "$OUT/$name" > "$OUT/$name.log" 2>&1
 }
 
+# Real fleets' rules (speeds, service times, a range limit, open tours, chargers, skills; the
+# group `constrained`): gnPN fast path and refine (T = 1 s), the constraint-aware non-learned
+# baseline, OR-Tools with the same constraints at T and 10 T. Every answer goes through the
+# independent validator (the count that passed is in bench.md). bench.md records the command,
+# the commit and the model's sha256.
+constrained() {
+  run constrained --sets constrained \
+    --methods gnpn,gnpn-served,gnpn-served-refine,baseline,ortools,ortools-10x \
+    --instances 20 --refine-instances 10 --ortools-instances 10 --no-curve
+}
+
+if [[ "${1:-all}" == constrained ]]; then
+  constrained
+  echo "done: $OUT/constrained/bench.md"
+  exit 0
+fi
+
 stream_a() {
-  # Fast rows on every set at the protocol's default counts (200 / 50 / 20 instances).
-  run fast --methods gnpn,gnpn-best16,untrained,sweep,nearest-depot --no-curve
+  # Fast rows on every set but the constrained ones at the protocol's default counts
+  # (200 / 50 / 20 instances).
+  run fast --sets protocol,fleets,mtsplib,matrix \
+    --methods gnpn,gnpn-best16,untrained,sweep,nearest-depot --no-curve
   # Large instances with their budgets (5 s at n = 500, 10 s at n = 1000).
   run large --sets uniform-500x10,uniform-1000x10 --methods gnpn,gnpn-refine,baseline-refine,ortools \
     --instances 10 --ortools-instances 10 --no-curve
   # mTSPLib (2 s budget), every row, route drawings, and the quality-versus-time curve.
   run mtsplib --sets mtsplib --curve-instances 10
+  constrained
 }
 
 stream_b() {
@@ -59,4 +80,4 @@ wait $a
 wait $b
 mkdir -p "$OUT/hardening"
 hardening
-echo "done: $OUT/{fast,large,mtsplib,refine,matrix}/bench.md and $OUT/hardening/*.md"
+echo "done: $OUT/{fast,large,mtsplib,constrained,refine,matrix}/bench.md and $OUT/hardening/*.md"

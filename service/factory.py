@@ -37,17 +37,18 @@ def build_solver(
     tour_solver: TourSolver | None = None,
     refine: bool = True,
     params: SolveParams | None = None,
-    matrix_companion: bool = True,
+    companion: bool = True,
 ) -> Solver:
     """``params`` set the search and, when no ``tour_solver`` is given, LKH's parameters.
-    ``matrix_companion``: on travel-cost matrices the sweep / nearest-depot allocation competes
-    with a learned allocator's (see ``Solver``); a non-learned allocator needs no companion."""
+    ``companion``: where the policy was not trained (matrices, other ends, fleet rules) the
+    sweep / nearest-depot allocation competes with a learned allocator's (see ``Solver``); a
+    non-learned allocator needs no companion."""
     params = params or SolveParams()
     routing: TourSolver = tour_solver if tour_solver is not None else params.lkh
     if isinstance(allocator, str):
         allocator = build_allocator(allocator, model_path)
     refiner = build_refiner(routing, params.search) if refine else None
-    companion = None
-    if matrix_companion and not isinstance(allocator, HeuristicAllocator):
-        companion = HeuristicAllocator("baseline", ALLOCATORS["baseline"])
-    return Solver(allocator, routing, refiner, companion)
+    partner = None
+    if companion and not isinstance(allocator, HeuristicAllocator):
+        partner = HeuristicAllocator("baseline", ALLOCATORS["baseline"])
+    return Solver(allocator, routing, refiner, partner)

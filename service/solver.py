@@ -94,7 +94,7 @@ class SolveResult:
     allocator: str
     timings_ms: dict[str, float] = field(default_factory=dict)
     search_stats: SearchStats | None = None  # None on the fast path
-    #: Which allocator's proposal the answer grew from (``allocator``, the matrix companion,
+    #: Which allocator's proposal the answer grew from (``allocator``, the companion,
     #: or ``insertion``: the constraint-aware construction).
     allocated_by: str = ""
     #: travel / speed + service per route (equal to ``lengths`` for the paper's problem)
@@ -118,18 +118,25 @@ class SolveResult:
         return mean_length(self.lengths)
 
 
+def outside_training(problem: Problem) -> bool:
+    """The policy was trained on coordinates, closed tours and the paper's plain robots."""
+    return problem.costs is not None or problem.free_ends or not problem.constraints.trivial
+
+
 @dataclass
 class Solver:
-    """``matrix_companion``: on a problem with a travel-cost matrix, this (non-learned)
-    allocation is routed too and competes with the allocator's proposals. The policy reads
-    coordinates and was trained on open maps; on aisle graphs its allocations were measured
-    30-40 % longer than nearest depot's (``benchmarks/results/matrix``), and a fast path that
-    returns such a plan when a better one costs one more routing would fail its user."""
+    """``companion``: on a problem outside what the policy was trained on (a travel-cost
+    matrix, robots that end elsewhere than they start or have open tours, speeds, service
+    times, limits or skills), this (non-learned) allocation is routed too and competes with
+    the allocator's proposals. The policy reads coordinates and was trained on open maps of
+    closed tours; on aisle graphs its allocations were measured 30-40 % longer than nearest
+    depot's (``benchmarks/results/matrix``), and a fast path that returns such a plan when a
+    better one costs one more routing would fail its user."""
 
     allocator: Allocator
     tour_solver: TourSolver
     refiner: Refiner | None = None
-    matrix_companion: Allocator | None = None
+    companion: Allocator | None = None
 
     def solve(self, problem: Problem, options: SolveOptions | None = None) -> SolveResult:
         options = options or SolveOptions()
@@ -139,9 +146,9 @@ class Solver:
 
         proposals = self.allocator.propose(problem, options.samples, options.seed)
         names = [self.allocator.name] * len(proposals)
-        if problem.costs is not None and self.matrix_companion is not None:
-            proposals.append(self.matrix_companion.propose(problem, 0, options.seed)[0])
-            names.append(self.matrix_companion.name)
+        if self.companion is not None and outside_training(problem):
+            proposals.append(self.companion.propose(problem, 0, options.seed)[0])
+            names.append(self.companion.name)
         allocated = time.perf_counter()
 
         candidates = [route_assignment(problem, a, self.tour_solver) for a in proposals]

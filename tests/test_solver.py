@@ -16,7 +16,7 @@ OBJECTIVE = Objective()
 def test_matrix_fast_path_is_never_worse_than_the_baseline_or_the_policy():
     """With a matrix the answer is the better of the policy's and the baseline's routed
     allocation, and ``allocated_by`` names the one it came from."""
-    served, alone = build_solver("gnpn"), build_solver("gnpn", matrix_companion=False)
+    served, alone = build_solver("gnpn"), build_solver("gnpn", companion=False)
     winners = set()
     for i in range(6):
         layout = WarehouseLayout(one_way_share=0.5 if i % 2 else 0.0)
@@ -33,8 +33,32 @@ def test_matrix_fast_path_is_never_worse_than_the_baseline_or_the_policy():
 
 
 def test_coordinate_problems_route_only_the_allocators_proposals():
-    """Without a matrix the companion is not consulted: the served answer is the policy's."""
-    served, alone = build_solver("gnpn"), build_solver("gnpn", matrix_companion=False)
+    """On the paper's problem the companion is not consulted: the served answer is the policy's."""
+    served, alone = build_solver("gnpn"), build_solver("gnpn", companion=False)
     problem = random_problem(np.random.default_rng(3), 80, 6, "multi")
     a, b = served.solve(problem, SolveOptions()), alone.solve(problem, SolveOptions())
     assert a.allocated_by == "gnpn" and a.solution == b.solution
+
+
+def test_fleets_outside_the_policys_training_also_route_the_companion():
+    """Open tours, chargers as ends or fleet rules: the sweep competes; the plain problem: not."""
+    from service.core import Problem
+    from service.core.constraints import Constraints
+    from service.solver import outside_training
+
+    served, alone = build_solver("gnpn"), build_solver("gnpn", companion=False)
+    rng = np.random.default_rng(8)
+    depots, tasks = np.repeat(rng.random((1, 2)), 8, axis=0), rng.random((150, 2))
+    plain = Problem(depots, tasks)
+    variants = [
+        Problem(depots, tasks, open_tour=np.ones(8, dtype=bool)),
+        Problem(depots, tasks, ends=rng.random((8, 2))),
+        Problem(depots, tasks, constraints=Constraints(8, 150, service_time=np.full(150, 0.01))),
+    ]
+    assert not outside_training(plain)
+    for problem in variants:
+        assert outside_training(problem)
+        a, b = served.solve(problem, SolveOptions()), alone.solve(problem, SolveOptions())
+        assert a.objective <= b.objective + 1e-12
+        baseline = route_assignment(problem, default_allocation(problem), LKHSolver())
+        assert a.objective <= OBJECTIVE(baseline.durations(problem)) + 1e-9

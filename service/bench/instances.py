@@ -1,6 +1,7 @@
 """The benchmark's instance sets: the paper's protocol (section 5.2), fleet and layout variants,
-the mTSPLib maps of Figure 7, and instances given as travel-cost matrices (warehouses,
-Euclidean matrices; ``matrix_sets``).
+the mTSPLib maps of Figure 7, instances given as travel-cost matrices (warehouses,
+Euclidean matrices; ``matrix_sets``) and instances with real fleets' constraints (speeds,
+service times, a range limit, open tours, chargers, skills; ``constrained_sets``).
 
 Seeds are fixed here and printed with every report, so anyone can regenerate the exact
 instances; training must draw from other seeds (it never sees these sets). A set's seed encodes
@@ -13,6 +14,13 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from ..core import Fleet, Problem, TaskLayout, instance_set, load_mtsplib, mtsplib_best_known
+from .constrained_sets import (
+    CONSTRAINED_KINDS,
+    CONSTRAINED_SIZES,
+    KIND_WORDS,
+    ConstrainedInstance,
+    constrained_instances,
+)
 
 if TYPE_CHECKING:
     from ..core.warehouse import WarehouseMap
@@ -26,6 +34,13 @@ _FAMILY_SEEDS = {
     # 45: the HTTP driver's requests (service/bench/http_driver.py)
     ("docks", "warehouse"): 46,
     ("docks", "warehouse-oneway"): 47,
+    # the constrained sets (service/bench/constrained_sets.py)
+    ("single", "speeds"): 48,
+    ("single", "service"): 49,
+    ("single", "range"): 50,
+    ("single", "open"): 51,
+    ("single", "start-end"): 52,
+    ("single", "skills"): 53,
 }
 
 #: The matrix sets: warehouses (46 two-way, 47 with one-way aisles) and the Euclidean matrices
@@ -85,7 +100,7 @@ class BenchSet:
     """One column of the report: a named, reproducible list of problems."""
 
     name: str
-    group: str  # "protocol", "fleets", "mtsplib" or "matrix": which table the set appears in
+    group: str  # "protocol", "fleets", "mtsplib", "matrix" or "constrained": its table
     num_tasks: int
     num_robots: int
     fleet: str
@@ -100,6 +115,8 @@ class BenchSet:
             return [load_mtsplib(self.name.removeprefix("mtsplib-"), self.num_robots)]
         if self.seed is None:
             raise ValueError(f"random set {self.name} has no seed")
+        if self.group == "constrained":
+            return [instance.problem for instance in self.constrained()]
         if self.layout in ("warehouse", "warehouse-oneway"):
             return [problem for problem, _ in self.warehouses()]
         if self.layout == "euclid-matrix":
@@ -119,7 +136,20 @@ class BenchSet:
         one_way = self.layout == "warehouse-oneway"
         return warehouse_instances(self.num_tasks, self.num_robots, self.count, self.seed, one_way)
 
+    def constrained(self) -> list[ConstrainedInstance]:
+        """A constrained set's instances with their reference plans (``range``)."""
+        if self.seed is None or self.group != "constrained":
+            raise ValueError(f"{self.name} is not a constrained set")
+        return constrained_instances(
+            self.layout, self.num_tasks, self.num_robots, self.count, self.seed
+        )
+
     def describe(self) -> str:
+        if self.group == "constrained":
+            return (
+                f"{self.name}: n={self.num_tasks}, m={self.num_robots}, single depot, uniform "
+                f"tasks, {KIND_WORDS[self.layout]}, {self.count} instances, seed {self.seed}"
+            )
         if self.group == "matrix":
             words = _MATRIX_WORDS[self.layout].format(n=self.num_tasks, m=self.num_robots)
             return (
@@ -186,6 +216,23 @@ def matrix_set(num_tasks: int, num_robots: int, layout: str, count: int | None =
     )
 
 
+def constrained_set(
+    num_tasks: int, num_robots: int, kind: str, count: int | None = None
+) -> BenchSet:
+    """A set of the constrained group (``constrained_sets.CONSTRAINED_KINDS``)."""
+    return BenchSet(
+        name=f"{kind}-{num_tasks}x{num_robots}",
+        group="constrained",
+        num_tasks=num_tasks,
+        num_robots=num_robots,
+        fleet="single",
+        layout=kind,
+        count=default_count(num_tasks) if count is None else count,
+        seed=_FAMILY_SEEDS[("single", kind)] * 1_000_000 + num_tasks * 100 + num_robots,
+        time_limit_ms=default_time_limit_ms(num_tasks),
+    )
+
+
 def mtsplib_set(name: str, num_robots: int = 5) -> BenchSet:
     problem = load_mtsplib(name, num_robots)
     known = mtsplib_best_known().get(name, {})
@@ -215,11 +262,14 @@ def catalogue() -> dict[str, BenchSet]:
     for layout in ("warehouse", "warehouse-oneway"):
         sets += [matrix_set(n, m, layout) for n, m in MATRIX_SIZES]
     sets += [matrix_set(n, m, "euclid-matrix") for n, m in EUCLID_MATRIX_SIZES]
+    sets += [
+        constrained_set(n, m, kind) for kind in CONSTRAINED_KINDS for n, m in CONSTRAINED_SIZES
+    ]
     return {s.name: s for s in sets}
 
 
 #: ``--sets`` accepts these group names as well as set names.
-GROUPS = ("protocol", "fleets", "mtsplib", "matrix")
+GROUPS = ("protocol", "fleets", "mtsplib", "matrix", "constrained")
 
 
 def select_sets(spec: str | None, count: int | None = None) -> list[BenchSet]:

@@ -18,7 +18,11 @@ A method key names an allocator and what is done after it, e.g.::
                       the embedding costs against the true coordinates on the same instances
 
 On a problem with a travel-cost matrix every row scores, searches and routes on the matrix;
-OR-Tools gets the matrix too.
+OR-Tools gets the matrix too. On a problem with a real fleet's rules (the constrained sets:
+speeds, service times, limits, open tours, other ends, skills) every row solves with those
+rules: the allocator rows through the same ``Solver`` (with limits or skills each proposal is
+repaired and an insertion construction competes, so ``baseline`` is a constraint-aware
+non-learned row), OR-Tools with the same constraints in its model.
 
 Methods that need the trained checkpoint or the search package are skipped, with the reason,
 when those are not there, so the benchmark also runs on a bare checkout.
@@ -85,7 +89,7 @@ class MethodSpec:
     fixed_ms: int | None = None  # a fixed time limit; None: the set's budget (times factor)
     factor: int = 1
     mds: bool = False  # solve the matrix-only version of the problem (MDS coordinates)
-    served: bool = False  # as the service solves it: on matrices, with the baseline companion
+    served: bool = False  # as the service solves it: off the policy's training, with the companion
 
     @property
     def needs_model(self) -> bool:
@@ -115,7 +119,10 @@ class MethodSpec:
         if self.mds:
             text += ", matrix only (MDS coordinates)"
         if self.served:
-            text += " as served (better of it and sweep / nearest depot on matrices)"
+            text += (
+                " as served (better of it and sweep / nearest depot on matrices, other ends and"
+                " fleet rules)"
+            )
         if self.samples:
             text += f", best of greedy + {self.samples} samples"
         if self.refine:
@@ -167,6 +174,10 @@ class Run:
     seconds: float
     timings_ms: dict[str, float] = field(default_factory=dict)
     reported_max_length: float | None = None  # what the method itself claims, cross-checked
+    #: per route, what the method claims (checked by the independent validator)
+    reported_lengths: tuple[float, ...] | None = None
+    reported_durations: tuple[float, ...] | None = None
+    reported_arrival_times: tuple[tuple[float, ...], ...] | None = None
 
 
 class Method:
@@ -215,7 +226,17 @@ class Method:
         result = self.solver.solve(problem, options)
         seconds = time.perf_counter() - start
         timings.update(result.timings_ms)
-        return Run(result.solution, seconds, timings, result.makespan)
+        return Run(
+            result.solution,
+            seconds,
+            timings,
+            result.makespan,
+            reported_lengths=tuple(float(x) for x in result.lengths),
+            reported_durations=tuple(float(x) for x in result.durations),
+            reported_arrival_times=tuple(
+                tuple(float(t) for t in times) for times in result.arrival_times
+            ),
+        )
 
     def warm_up(self, problem: Problem) -> None:
         """One untimed fast-path solve, so one-off costs (lazy init, caches) stay out of timings."""
@@ -322,6 +343,6 @@ def build_methods(
             skipped.append((spec.key, str(exc.args[0]) if exc.args else "model unavailable"))
             continue
         # A row measures its allocator alone unless it is the "-served" pipeline.
-        solver = build_solver(allocator, refine=spec.refine, matrix_companion=spec.served)
+        solver = build_solver(allocator, refine=spec.refine, companion=spec.served)
         methods.append(Method(spec, solver, context.refine_instances if spec.refine else None))
     return methods, skipped

@@ -13,6 +13,28 @@ The model follows the usual min-max recipe for OR-Tools' routing solver:
   penalises the longest route (the min-max objective) on top of the sum of arc costs;
 * first solution by PATH_CHEAPEST_ARC, then guided local search until the time limit.
 
+A problem with a real fleet's rules (speeds, service times, limits, skills, other ends, open
+tours; anything but the paper's problem) gets the same constraints in OR-Tools
+(``_solve_constrained``):
+
+* nodes are the tasks ``0..n-1``, one start node per robot (``n + j``) and one end node per
+  robot (``n + m + j``): the manager's starts and ends lists. Into an end node a route pays
+  the leg to that robot's end (its depot, its charger, or 0 for an open tour, whose end node
+  is reachable at cost 0 from everything); the costs come from ``Problem.node_distances``,
+  so a travel-cost matrix works the same way;
+* a per-vehicle transit matrix of *time*, ``distance / speed + service time at the from
+  node``, is each vehicle's arc cost and feeds a "time" dimension whose per-vehicle capacity
+  is ``max_duration`` (a bound no route reaches when there is none) and which carries the
+  global span cost: the min-max objective on durations, as the service's;
+* with distance limits, a "distance" dimension with per-vehicle capacity ``max_distance``;
+* skills: each task's vehicle variable is restricted to the robots with its skills (and -1,
+  left out), none at all for a task nobody can serve;
+* with limits or skills, every task is a disjunction with a large penalty (times 1 +
+  priority), so OR-Tools may leave tasks out when the rules force it, lower priorities first.
+
+The limits are kept exactly despite the integer scaling: in the dimensions each arc is rounded
+up and each capacity down, so an integer-feasible route is feasible in real numbers.
+
 OR-Tools routes its own tours (no LKH afterwards): the row measures OR-Tools as a whole.
 """
 
@@ -59,11 +81,13 @@ def _integer_distances(problem: Problem) -> np.ndarray:
 
 def solve_ortools(problem: Problem, time_limit_ms: int) -> ORToolsOutcome:
     """The best min-max solution OR-Tools finds within ``time_limit_ms`` (model building included
-    in ``seconds``)."""
+    in ``seconds``); with a real fleet's rules, the constrained model (module docstring)."""
     start = time.perf_counter()
     n, m = problem.num_tasks, problem.num_robots
     if n == 0:
         return ORToolsOutcome(Solution(tuple(() for _ in range(m))), time.perf_counter() - start)
+    if not problem.constraints.trivial or problem.free_ends:
+        return _solve_constrained(problem, time_limit_ms, start)
     distances = _integer_distances(problem)
     depot_nodes = [n + j for j in range(m)]
     manager = pywrapcp.RoutingIndexManager(n + m, m, depot_nodes, depot_nodes)
@@ -75,6 +99,18 @@ def solve_ortools(problem: Problem, time_limit_ms: int) -> ORToolsOutcome:
     routing.AddDimension(transit, 0, capacity, True, "distance")
     routing.GetDimensionOrDie("distance").SetGlobalSpanCostCoefficient(GLOBAL_SPAN_COST_COEFFICIENT)
 
+    return _search(manager, routing, n, m, time_limit_ms, start)
+
+
+def _search(
+    manager: pywrapcp.RoutingIndexManager,
+    routing: pywrapcp.RoutingModel,
+    n: int,
+    m: int,
+    time_limit_ms: int,
+    start: float,
+) -> ORToolsOutcome:
+    """Guided local search from PATH_CHEAPEST_ARC until the time limit; the routes' tasks."""
     parameters = pywrapcp.DefaultRoutingSearchParameters()
     parameters.first_solution_strategy = routing_enums_pb2.FirstSolutionStrategy.PATH_CHEAPEST_ARC
     parameters.local_search_metaheuristic = (
@@ -98,3 +134,89 @@ def solve_ortools(problem: Problem, time_limit_ms: int) -> ORToolsOutcome:
             index = assignment.Value(routing.NextVar(index))
         routes.append(stops)
     return ORToolsOutcome(Solution.from_lists(routes), time.perf_counter() - start)
+
+
+def _constrained_costs(problem: Problem) -> tuple[np.ndarray, float]:
+    """Real arc costs between the constrained model's nodes (tasks, starts, ends) and the
+    integer scale: rows are left nodes (tasks, starts), columns entered ones (tasks, ends);
+    the other entries are arcs no route takes (0)."""
+    n, m = problem.num_tasks, problem.num_robots
+    left = np.arange(n + m)  # node n + j as the robot's start
+    entered = np.arange(n + m)  # node n + j as the robot's end (0 into an open end)
+    block = problem.node_distances(left[:, None], entered[None, :])
+    costs = np.zeros((n + 2 * m, n + 2 * m))
+    costs[: n + m, :n] = block[:, :n]
+    costs[: n + m, n + m :] = block[:, n:]
+    if problem.costs is not None:
+        extent = float(costs.max()) or 1.0
+    else:
+        points = np.concatenate([problem.tasks, problem.depots, problem.ends])
+        extent = float((points.max(axis=0) - points.min(axis=0)).max()) or 1.0
+    return costs, INTEGER_EXTENT / extent
+
+
+def _rounded_up(values: np.ndarray) -> np.ndarray:
+    return np.asarray(np.ceil(values), dtype=np.int64)
+
+
+def _capacity(limit: float, scale: float, bound: int) -> int:
+    """A limit in integer units, rounded down; ``bound`` (unreachable) when there is none."""
+    if not np.isfinite(limit):
+        return bound
+    return int(min(bound, np.floor(limit * scale)))
+
+
+def _solve_constrained(problem: Problem, time_limit_ms: int, start: float) -> ORToolsOutcome:
+    n, m = problem.num_tasks, problem.num_robots
+    rules = problem.constraints
+    costs, scale = _constrained_costs(problem)
+    service = np.zeros(n + 2 * m)
+    service[:n] = rules.service_time
+    starts = [n + j for j in range(m)]
+    ends = [n + m + j for j in range(m)]
+    manager = pywrapcp.RoutingIndexManager(n + 2 * m, m, starts, ends)
+    routing = pywrapcp.RoutingModel(manager)
+
+    # time of an arc for vehicle j: travel / speed + service at the from node
+    times = [_rounded_up((costs / rules.speed[j] + service[:, None]) * scale) for j in range(m)]
+    time_transits = [routing.RegisterTransitMatrix(t.tolist()) for t in times]
+    for vehicle, transit in enumerate(time_transits):
+        routing.SetArcCostEvaluatorOfVehicle(transit, vehicle)
+    longest = max(int(t.max()) for t in times) or 1
+    bound = longest * (n + 2)  # no route of n tasks needs more
+    routing.AddDimensionWithVehicleTransitAndCapacity(
+        time_transits,
+        0,
+        [_capacity(limit, scale, bound) for limit in rules.max_duration],
+        True,
+        "time",
+    )
+    routing.GetDimensionOrDie("time").SetGlobalSpanCostCoefficient(GLOBAL_SPAN_COST_COEFFICIENT)
+    if np.isfinite(rules.max_distance).any():
+        distances = _rounded_up(costs * scale)
+        transit = routing.RegisterTransitMatrix(distances.tolist())
+        reach = int(distances.max() or 1) * (n + 2)
+        routing.AddDimensionWithVehicleCapacity(
+            transit,
+            0,
+            [_capacity(limit, scale, reach) for limit in rules.max_distance],
+            True,
+            "distance",
+        )
+
+    if rules.has_skills:
+        # The vehicle a task may ride with, -1 meaning "left out" (a disjunction below). This
+        # is what SetAllowedVehiclesForIndex does, whose Python binding takes no list here.
+        allowed = rules.allowed
+        for task in range(n):
+            vehicles = [int(v) for v in np.flatnonzero(allowed[task])]
+            if len(vehicles) < m:
+                routing.VehicleVar(manager.NodeToIndex(task)).SetValues([-1, *vehicles])
+    if rules.constrained:
+        # Serving a task costs at most two arcs of arc cost and of span: leaving one out must
+        # always cost more, and more for a higher priority.
+        penalty = 4 * (GLOBAL_SPAN_COST_COEFFICIENT + 1) * longest
+        for task in range(n):
+            weight = penalty * (1 + int(rules.priority[task]))
+            routing.AddDisjunction([manager.NodeToIndex(task)], weight)
+    return _search(manager, routing, n, m, time_limit_ms, start)

@@ -7,6 +7,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
+from .constrained_sets import FEASIBLE_PLAN
 from .instances import BenchSet
 from .methods import Method, format_limit
 from .published import APPROACHES, SOURCE, published_for
@@ -20,6 +21,8 @@ _GROUP_TITLES = {
     "mtsplib": "mTSPLib maps (m = 5), against the best known max tour length",
     "matrix": "Travel-cost matrices: warehouses (shortest paths along the aisles; one-way "
     "aisles make them asymmetric) and uniform instances given only as a Euclidean matrix",
+    "constrained": "Real fleets: speeds, service times, a range limit, open tours, chargers as "
+    "route ends, skills (uniform tasks, single depot)",
 }
 
 #: The comparisons the matrix sets are run for: (what, row A, layout prefix of A's sets or None
@@ -98,6 +101,11 @@ def _subset_mark(cell: CellSummary, bench_set: BenchSet) -> str:
     return " †" if bench_set.group != "mtsplib" and cell.attempted < bench_set.count else ""
 
 
+def _failed_mark(cell: CellSummary) -> str:
+    """The flag of a cell with answers the independent validator refused."""
+    return f" · **✗ {cell.failed}/{cell.checked} failed validation**" if cell.failed else ""
+
+
 def _cell_text(cell: CellSummary) -> str:
     if cell.solved == 0:
         return f"no solution in time (0/{cell.attempted})"
@@ -106,7 +114,20 @@ def _cell_text(cell: CellSummary) -> str:
     )
     if cell.solved < cell.attempted:
         text += f" ({cell.solved}/{cell.attempted} solved)"
-    return text
+    return text + _failed_mark(cell)
+
+
+def _constrained_cell_text(cell: CellSummary) -> str:
+    """Mean makespan (durations) · gap · unassigned tasks · mean time, and any failure."""
+    if cell.solved == 0:
+        return f"no solution in time (0/{cell.attempted})"
+    text = (
+        f"{_length(cell.mean_makespan)} · {_gap(cell.gap)} · {cell.unassigned} unassigned · "
+        f"{format_seconds(cell.mean_seconds)}"
+    )
+    if cell.solved < cell.attempted:
+        text += f" ({cell.solved}/{cell.attempted} solved)"
+    return text + _failed_mark(cell)
 
 
 def headline_table(
@@ -120,28 +141,42 @@ def headline_table(
     if not chosen:
         return []
     lines = [f"## {_GROUP_TITLES[group]}", ""]
-    lines.append(
-        "Each cell: mean max tour length · gap to the best answer any row found on the "
-        "same instances · mean time per instance."
-    )
+    if group == "constrained":
+        lines.append(
+            "Each cell: mean makespan (the longest route duration: travel / speed + service "
+            "times) · gap to the best answer any row found on the same instances · tasks left "
+            "unassigned, summed over the instances · mean time per instance."
+        )
+    else:
+        lines.append(
+            "Each cell: mean max tour length · gap to the best answer any row found on the "
+            "same instances · mean time per instance."
+        )
     lines.append("")
-    header = ["method"] + [s.name.removeprefix("mtsplib-") for s in chosen]
-    lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     subset_rows = False
-    for method in methods:
-        row = [method.label()]
-        for s in chosen:
-            cell = cells.get((s.name, method.key))
-            if cell is None:
-                row.append("")
-                continue
-            mark = _subset_mark(cell, s)
-            subset_rows |= bool(mark)
-            text = _cell_text(cell)
-            if s.group == "mtsplib" and cell.gap_best_known is not None:
-                text += f" · {_gap(cell.gap_best_known)} vs best known"
-            row.append(text + mark)
-        lines.append("| " + " | ".join(row) + " |")
+    for title, block in _size_blocks(group, chosen):
+        if title:
+            lines += [f"**{title}**", ""]
+        header = ["method"] + [s.name.removeprefix("mtsplib-") for s in block]
+        lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+        for method in methods:
+            row = [method.label()]
+            for s in block:
+                cell = cells.get((s.name, method.key))
+                if cell is None:
+                    row.append("")
+                    continue
+                mark = _subset_mark(cell, s)
+                subset_rows |= bool(mark)
+                text = (
+                    _constrained_cell_text(cell) if s.group == "constrained" else _cell_text(cell)
+                )
+                if s.group == "mtsplib" and cell.gap_best_known is not None:
+                    text += f" · {_gap(cell.gap_best_known)} vs best known"
+                row.append(text + mark)
+            lines.append("| " + " | ".join(row) + " |")
+        if title:
+            lines.append("")
     if group == "mtsplib":
         lines.append("| best known | " + " | ".join(_length(s.best_known) for s in chosen) + " |")
     if group == "protocol":
@@ -153,9 +188,21 @@ def headline_table(
                     + " | ".join(f"{v[0]:.3f} · {v[1]:g} s" if v else "—" for v in values)
                     + " |"
                 )
-    lines.append("")
+    if lines[-1]:
+        lines.append("")
     lines += _footnotes(group, chosen, subset_rows)
     return lines
+
+
+def _size_blocks(group: str, chosen: list[BenchSet]) -> list[tuple[str | None, list[BenchSet]]]:
+    """The constrained group gets one table per size (columns: the kinds); others one table."""
+    if group != "constrained":
+        return [(None, chosen)]
+    sizes = dict.fromkeys((s.num_tasks, s.num_robots) for s in chosen)
+    return [
+        (f"n = {n}, m = {m}", [s for s in chosen if (s.num_tasks, s.num_robots) == (n, m)])
+        for n, m in sizes
+    ]
 
 
 def _footnotes(group: str, chosen: list[BenchSet], subset_rows: bool) -> list[str]:
@@ -175,6 +222,16 @@ def _footnotes(group: str, chosen: list[BenchSet], subset_rows: bool) -> list[st
         )
     if group == "protocol":
         notes.append(f"Published rows: {SOURCE}; they are references, not part of the gaps.")
+    if group == "constrained":
+        notes.append(
+            "Every row solves with the set's rules: the allocator rows through the service's "
+            "Solver (with limits or skills each proposal is repaired and an insertion "
+            "construction competes; sweep / nearest depot is thus a constraint-aware "
+            "non-learned row), OR-Tools with the same speeds, service times, limits, ends and "
+            "skills in its model. Gaps compare the answers that serve every task and pass the "
+            "validator; an answer that leaves tasks out is in the mean makespan but not in "
+            "the gap."
+        )
     if group == "matrix":
         notes.append(
             "Every length is the matrix's (tours, the search's gains, LKH's tours and "
@@ -196,15 +253,19 @@ def detail_table(
         else {}
     )
     lines = [f"### {bench_set.describe()}", ""]
+    constrained = bench_set.group == "constrained"
     header = [
         "method",
         "instances",
-        "mean max tour",
+        "mean makespan" if constrained else "mean max tour",
         "mean total length",
         "mean time",
         "gap to best",
         "p99 (wall − limit)",
     ]
+    if constrained:
+        header += ["unassigned (answers with any)", "mean max length"]
+    header.append("validator")
     if bench_set.best_known:
         header.append("gap to best known")
     if published:
@@ -223,12 +284,18 @@ def detail_table(
         row = [
             cell.label + _subset_mark(cell, bench_set),
             instances,
-            _length(cell.mean_max_length),
+            _length(cell.mean_makespan if constrained else cell.mean_max_length),
             _length(cell.mean_total_length),
             format_seconds(cell.mean_seconds),
             _gap(cell.gap),
             "—" if cell.p99_overrun_ms is None else f"{cell.p99_overrun_ms:+.0f} ms",
         ]
+        if constrained:
+            row += [f"{cell.unassigned} ({cell.incomplete})", _length(cell.mean_max_length)]
+        row.append(
+            f"{cell.checked - cell.failed}/{cell.checked} passed"
+            + (" **✗**" if cell.failed else "")
+        )
         if bench_set.best_known:
             row.append(_gap(cell.gap_best_known))
         if published:
@@ -303,6 +370,74 @@ def curve_table(curve: dict[str, Any]) -> list[str]:
         lines.append("")
         lines += [f"- `{key}` not on the curve: {reason}" for key, reason in curve["skipped"]]
     return lines + [""]
+
+
+def unassigned_table(
+    sets: list[BenchSet], methods: list[Method], cells: dict[tuple[str, str], CellSummary]
+) -> list[str]:
+    """Tasks left out per row on the sets where a plan serving every task is known to exist
+    (target 0)."""
+    chosen = [s for s in sets if s.group == "constrained" and s.layout in FEASIBLE_PLAN]
+    if not chosen:
+        return []
+    lines = [
+        "## Unassigned tasks where a feasible plan is known (target 0)",
+        "",
+        "Each cell: tasks left unassigned, summed over the answers · answers that left any "
+        "out / answers. Every one of these sets has a plan that serves every task within its "
+        "rules: "
+        + "; ".join(
+            f"{kind}: {FEASIBLE_PLAN[kind]}" for kind in dict.fromkeys(s.layout for s in chosen)
+        )
+        + ".",
+        "",
+    ]
+    for title, block in _size_blocks("constrained", chosen):
+        lines += [f"**{title}**", ""]
+        header = ["method"] + [s.name for s in block]
+        lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+        for method in methods:
+            row = [method.label()]
+            for s in block:
+                cell = cells.get((s.name, method.key))
+                if cell is None or cell.solved == 0:
+                    row.append("" if cell is None else "no solution")
+                    continue
+                verdict = "met" if cell.unassigned == 0 else "**missed**"
+                row.append(f"{cell.unassigned} · {cell.incomplete}/{cell.solved} · {verdict}")
+            lines.append("| " + " | ".join(row) + " |")
+        lines.append("")
+    return lines
+
+
+def validation_summary(cells: list[CellSummary]) -> dict[str, Any]:
+    """How many answers the independent validator checked and passed, and which cells failed."""
+    checked = sum(c.checked for c in cells)
+    failed = sum(c.failed for c in cells)
+    return {
+        "checked": checked,
+        "passed": checked - failed,
+        "failed_cells": [
+            {"set": c.set, "method": c.method, "failed": c.failed, "checked": c.checked}
+            for c in cells
+            if c.failed
+        ],
+    }
+
+
+def _validation_text(cells: list[CellSummary]) -> str:
+    summary = validation_summary(cells)
+    text = (
+        f"Independent validation (`service/bench/validator.py`: lengths, durations and arrival "
+        f"times recomputed in plain Python from the raw data, limits, skills, each task at most "
+        f"once, the methods' claimed numbers): **{summary['passed']} of {summary['checked']} "
+        f"answers passed**"
+    )
+    if summary["failed_cells"]:
+        text += "; failures (flagged ✗ in the tables) in " + ", ".join(
+            f"{c['method']} on {c['set']} ({c['failed']})" for c in summary["failed_cells"]
+        )
+    return text + "."
 
 
 def _matrix_partner(bench_set: BenchSet, layout: str | None, sets: list[BenchSet]) -> str | None:
@@ -429,15 +564,19 @@ def markdown_report(
         f"OR-Tools {versions.get('ortools')}, commit {(machine['git_commit'] or 'unknown')[:12]}"
         f"{' (uncommitted changes)' if machine.get('git_dirty') else ''}, "
         f"model sha256 {model_sha256(model_path) or 'unknown'}.",
-        "Every solution was validated (each task exactly once, closed tours from each robot's "
-        "own depot) and its lengths recomputed before scoring. Times are wall-clock per instance, "
+        "Every solution was validated (each task exactly once, at most once where limits or "
+        "skills may force tasks out; every route from its robot's start to its end) and its "
+        "lengths recomputed before scoring. Times are wall-clock per instance, "
         "one instance at a time, after one untimed warm-up solve per method and set.",
+        "",
+        _validation_text(cells),
         "",
     ]
     if skipped:
         lines += ["Skipped methods:", ""] + [f"- `{k}`: {why}" for k, why in skipped] + [""]
-    for group in ("protocol", "fleets", "mtsplib", "matrix"):
+    for group in ("protocol", "fleets", "mtsplib", "matrix", "constrained"):
         lines += headline_table(group, sets, methods, by_key)
+    lines += unassigned_table(sets, methods, by_key)
     lines += matrix_comparison_table(comparisons or [])
     lines += curve_table(curve or {})
     lines += stage_table([s for s in sets if s.group != "mtsplib"], methods, by_key)
@@ -475,6 +614,7 @@ def json_report(
         "instances": [asdict(r) for r in records],
         "curve": curve,
         "matrix_comparisons": comparisons or [],
+        "validation": validation_summary(cells),
         "published": {
             "source": SOURCE,
             "values": [

@@ -5,6 +5,14 @@ Scoring never trusts a method's own numbers: every solution is validated against
 recomputed from the coordinates, or from the travel-cost matrix when the problem has one. An
 invalid solution, or a method whose reported makespan disagrees with the recomputed one, stops
 the run with ``BenchmarkFailure``.
+
+Every answer of every row also goes through the independent validator (``validator.check``:
+lengths, durations and arrival times recomputed in plain Python from the raw data, limits,
+skills, each task at most once, the method's claimed numbers), and the scored makespan is
+checked against its recomputation. What it finds is recorded with the answer
+(``InstanceRecord.violations``) and flagged in the report. On the constrained sets an answer
+may leave tasks out where the rules allow it (limits or skills: counted as ``unassigned``),
+and an answer that breaks a rule is flagged rather than stopping the run.
 """
 
 from __future__ import annotations
@@ -14,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..core import InvalidSolutionError, Objective, Problem
+from . import validator
 from .instances import BenchSet
 from .methods import Method, Run
 from .progress import progress_bar
@@ -41,7 +50,14 @@ class InstanceRecord:
     objective: float | None = None
     lengths: list[float] | None = None
     timings_ms: dict[str, float] = field(default_factory=dict)
-    routes: list[list[int]] | None = None  # kept for mTSPLib and the matrix sets
+    routes: list[list[int]] | None = None  # kept for mTSPLib, the matrix and constrained sets
+    #: the longest route duration (travel / speed + service; the max length on the paper's
+    #: problem), what the gaps are computed on
+    makespan: float | None = None
+    durations: list[float] | None = None
+    unassigned: int | None = None  # tasks no route serves
+    #: what the independent validator found (empty: passed); None: no answer to check
+    violations: list[str] | None = None
 
 
 @dataclass
@@ -61,6 +77,11 @@ class CellSummary:
     gap_best_known: float | None = None  # mTSPLib only
     median_stage_ms: dict[str, float] = field(default_factory=dict)
     p99_overrun_ms: float | None = None  # time-limited methods: p99 of (wall - limit)
+    mean_makespan: float | None = None  # mean longest route duration
+    unassigned: int = 0  # tasks left out, summed over the answers
+    incomplete: int = 0  # answers that leave some task out
+    checked: int = 0  # answers the independent validator checked
+    failed: int = 0  # ... of which it found a broken rule
 
 
 def score(
@@ -84,23 +105,46 @@ def score(
     if run.solution is None:
         return record
     where = f"{method.key} on {bench_set.name} instance {index}"
-    try:
-        run.solution.validate(problem)
-    except InvalidSolutionError as exc:
-        raise BenchmarkFailure(f"invalid solution from {where}: {exc}") from exc
+    constrained_set = bench_set.group == "constrained"
+    verdict = validator.check(
+        problem,
+        run.solution,
+        lengths=run.reported_lengths,
+        durations=run.reported_durations,
+        arrival_times=run.reported_arrival_times,
+    )
+    record.violations = list(verdict.violations)
+    if verdict.measured is None:  # malformed routes: nothing to measure
+        if not constrained_set:
+            raise BenchmarkFailure(f"invalid solution from {where}: {verdict.violations[0]}")
+        return record
+    if not constrained_set:
+        try:
+            run.solution.validate(problem, allow_unassigned=problem.constraints.constrained)
+        except InvalidSolutionError as exc:
+            raise BenchmarkFailure(f"invalid solution from {where}: {exc}") from exc
     lengths = run.solution.lengths(problem)
+    durations = run.solution.durations(problem)
     max_length = float(lengths.max()) if len(lengths) else 0.0
+    makespan = float(durations.max()) if len(durations) else 0.0
     reported = run.reported_max_length
-    if reported is not None and abs(reported - max_length) > _REPORT_TOLERANCE * max(
-        1.0, max_length
-    ):
-        raise BenchmarkFailure(
-            f"{where} reports makespan {reported} but its routes measure {max_length}"
+    if reported is not None and abs(reported - makespan) > _REPORT_TOLERANCE * max(1.0, makespan):
+        message = f"{where} reports makespan {reported} but its routes measure {makespan}"
+        if not constrained_set:
+            raise BenchmarkFailure(message)
+        record.violations.append(message)
+    independent = verdict.measured.makespan
+    if abs(independent - makespan) > validator.TOLERANCE * max(1.0, makespan):
+        record.violations.append(
+            f"scored makespan {makespan} differs from its independent recomputation {independent}"
         )
     record.max_length = max_length
+    record.makespan = makespan
     record.total_length = float(lengths.sum())
-    record.objective = float(Objective()(lengths))  # eq. 10 at the service's default weight
+    record.objective = float(Objective()(durations))  # eq. 10 at the service's default weight
     record.lengths = [float(x) for x in lengths]
+    record.durations = [float(x) for x in durations]
+    record.unassigned = len(verdict.measured.unassigned)
     if keep_routes:
         record.routes = [list(route) for route in run.solution.routes]
     return record
@@ -116,8 +160,8 @@ def run_benchmark(
         for bench_set in sets:
             problems = bench_set.problems()
             # Routes are kept where they are drawn (mTSPLib, warehouses) and on every matrix
-            # set, so its lengths can be recomputed from the JSON alone.
-            keep_routes = bench_set.group in ("mtsplib", "matrix")
+            # and constrained set, so its answers can be checked again from the JSON alone.
+            keep_routes = bench_set.group in ("mtsplib", "matrix", "constrained")
             for method in methods:
                 bar.set_description(f"{bench_set.name} {method.key}")
                 count = min(method.instances(bench_set), len(problems))
@@ -132,15 +176,25 @@ def run_benchmark(
     return records
 
 
+def _complete(record: InstanceRecord) -> bool:
+    """A scored answer that serves every task and breaks no rule: what gaps compare."""
+    return record.makespan is not None and not record.unassigned and not record.violations
+
+
 def summarize(
     sets: list[BenchSet], methods: list[Method], records: list[InstanceRecord]
 ) -> list[CellSummary]:
-    """One cell per (set, method) with the gap to the best answer found on each instance."""
+    """One cell per (set, method) with the gap to the best answer found on each instance.
+
+    Gaps are on the makespan (the longest route duration: the max tour length on the paper's
+    problem) of the answers that serve every task and pass the validator, against the best
+    such answer any row found on the same instance."""
     best: dict[tuple[str, int], float] = {}
     for r in records:
-        if r.solved and r.max_length is not None:
+        if r.solved and _complete(r):
+            assert r.makespan is not None
             key = (r.set, r.instance)
-            best[key] = min(best.get(key, np.inf), r.max_length)
+            best[key] = min(best.get(key, np.inf), r.makespan)
     cells = []
     for bench_set in sets:
         for method in methods:
@@ -149,16 +203,20 @@ def summarize(
                 continue
             solved = [r for r in rows if r.solved and r.max_length is not None]
             mean_max = float(np.mean([r.max_length for r in solved])) if solved else None
+            makespans = [r.makespan for r in solved if r.makespan is not None]
+            complete = [r for r in solved if _complete(r)]
             gap = None
-            if mean_max is not None:
-                reference = float(np.mean([best[(r.set, r.instance)] for r in solved]))
-                gap = mean_max / reference - 1.0 if reference > 0 else 0.0
+            if complete:
+                mean_complete = float(np.mean([r.makespan for r in complete]))
+                reference = float(np.mean([best[(r.set, r.instance)] for r in complete]))
+                gap = mean_complete / reference - 1.0 if reference > 0 else 0.0
             limit = method.time_limit_ms(bench_set)
             stages = {}
             for stage in ("inference_ms", "routing_ms", "search_ms", "total_ms"):
                 values = [r.timings_ms[stage] for r in rows if stage in r.timings_ms]
                 if values:
                     stages[stage] = float(np.median(values))
+            checked = [r for r in rows if r.violations is not None]
             cells.append(
                 CellSummary(
                     set=bench_set.name,
@@ -184,6 +242,11 @@ def summarize(
                         if limit > 0
                         else None
                     ),
+                    mean_makespan=float(np.mean(makespans)) if makespans else None,
+                    unassigned=sum(r.unassigned or 0 for r in solved),
+                    incomplete=sum(1 for r in solved if r.unassigned),
+                    checked=len(checked),
+                    failed=sum(1 for r in checked if r.violations),
                 )
             )
     return cells

@@ -107,7 +107,7 @@ def test_policy_on_the_mds_embedding_allocates_like_on_the_coordinates():
     from service.factory import build_solver
     from service.solver import SolveOptions
 
-    solver = build_solver("gnpn", matrix_companion=False)
+    solver = build_solver("gnpn", companion=False)
     rng = np.random.default_rng(21)
     for _ in range(3):
         points = rng.random((61, 2))

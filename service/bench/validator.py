@@ -1,0 +1,248 @@
+"""An independent check of a plan: every number recomputed from the raw problem data.
+
+The benchmark scores with the core's ``Solution.lengths`` / ``durations``; this module does
+not trust them. From the coordinates (or the travel-cost matrix, indexed directly) it walks
+every route in plain Python, start -> tasks -> end (no return leg for an open tour), and
+recomputes its length, its duration (length / speed + the service times of its tasks) and
+the time each task is reached. It then checks the rules: each task visited at most once
+(exactly once where the problem has no limit and no skill), the robot's skills, the distance
+and duration limits (relative tolerance ``TOLERANCE``), and, when the method claimed them,
+its lengths, durations and arrival times. Nothing here calls ``Solution.lengths`` /
+``durations`` / ``arrival_times`` or ``service.core.feasibility``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..core import Problem, Solution
+
+#: Relative tolerance of every comparison: limits, and claimed against recomputed values.
+TOLERANCE = 1e-9
+
+
+@dataclass(frozen=True)
+class Measured:
+    """What the routes measure, recomputed: per robot its length, duration and the time each
+    of its tasks is reached (time 0: the route's start, before the task's own service)."""
+
+    lengths: tuple[float, ...]
+    durations: tuple[float, ...]
+    arrivals: tuple[tuple[float, ...], ...]
+    unassigned: tuple[int, ...]
+
+    @property
+    def makespan(self) -> float:
+        return max(self.durations, default=0.0)
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """``violations``: one line per broken rule (empty: the plan passes); ``measured``: None
+    when the routes are malformed (wrong number of routes, unknown task indices)."""
+
+    violations: tuple[str, ...]
+    measured: Measured | None
+
+    @property
+    def passed(self) -> bool:
+        return not self.violations
+
+
+def _close(claimed: float, actual: float) -> bool:
+    return abs(float(claimed) - actual) <= TOLERANCE * max(1.0, abs(actual))
+
+
+def _within(value: float, limit: float) -> bool:
+    return math.isinf(limit) or value <= limit * (1.0 + TOLERANCE)
+
+
+class _Legs:
+    """Travel cost of one leg, from the problem's raw data: Euclidean between coordinates
+    (start = the depot, end = ``ends``, nothing into an open tour's end) or the matrix entry
+    between the nodes' locations (``arrivals`` for where a route ends; -1: nowhere)."""
+
+    def __init__(self, problem: Problem) -> None:
+        self.n = problem.num_tasks
+        self.costs = problem.costs
+        if self.costs is not None:
+            self.matrix = self.costs.matrix
+            self.leave = [int(v) for v in self.costs.locations]
+            self.enter = [int(v) for v in self.costs.arrivals]
+        else:
+            self.tasks = [(float(x), float(y)) for x, y in problem.tasks]
+            self.starts = [(float(x), float(y)) for x, y in problem.depots]
+            self.ends = [(float(x), float(y)) for x, y in problem.ends]
+            self.open = [bool(v) for v in problem.open_tour]
+
+    def route(self, robot: int, route: Sequence[int]) -> list[float]:
+        """The legs start -> route[0] -> ... -> route[-1] -> end (one leg for no task)."""
+        if self.costs is not None:
+            nodes = [self.n + robot, *route]
+            legs = [float(self.matrix[self.leave[a], self.enter[b]]) for a, b in zip(nodes, route)]
+            entered = self.enter[self.n + robot]
+            last = self.leave[nodes[-1]]
+            legs.append(0.0 if entered < 0 else float(self.matrix[last, entered]))
+            return legs
+        points = [self.starts[robot], *(self.tasks[t] for t in route)]
+        legs = [math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in zip(points, points[1:])]
+        if self.open[robot]:
+            legs.append(0.0)
+        else:
+            end = self.ends[robot]
+            legs.append(math.hypot(end[0] - points[-1][0], end[1] - points[-1][1]))
+        return legs
+
+
+def measure(problem: Problem, solution: Solution) -> Measured:
+    """Lengths, durations, arrival times and unassigned tasks of well-formed routes."""
+    rules = problem.constraints
+    speed = [float(v) for v in rules.speed]
+    service = [float(v) for v in rules.service_time]
+    legs_of = _Legs(problem)
+    lengths: list[float] = []
+    durations: list[float] = []
+    arrivals: list[tuple[float, ...]] = []
+    served: set[int] = set()
+    for robot, stops in enumerate(solution.routes):
+        route = [int(t) for t in stops]
+        served.update(route)
+        legs = legs_of.route(robot, route)
+        clock, reached = 0.0, []
+        for leg, task in zip(legs, route):
+            clock += leg / speed[robot]
+            reached.append(clock)
+            clock += service[task]
+        length = math.fsum(legs)
+        lengths.append(length)
+        durations.append(length / speed[robot] + math.fsum(service[t] for t in route))
+        arrivals.append(tuple(reached))
+    unassigned = tuple(t for t in range(problem.num_tasks) if t not in served)
+    return Measured(tuple(lengths), tuple(durations), tuple(arrivals), unassigned)
+
+
+def _must_serve_all(problem: Problem) -> bool:
+    """No limit and no skill: every plan can serve every task, so every answer must."""
+    rules = problem.constraints
+    limits = np.isfinite(rules.max_distance).any() or np.isfinite(rules.max_duration).any()
+    return not (limits or rules.task_skills.any())
+
+
+def _structure(problem: Problem, solution: Solution, require_all: bool) -> tuple[list[str], bool]:
+    """(violations, well-formed): the route count, task indices and how often each is visited."""
+    n, m = problem.num_tasks, problem.num_robots
+    if len(solution.routes) != m:
+        return [f"{len(solution.routes)} routes for {m} robots"], False
+    found: list[str] = []
+    visits: dict[int, list[int]] = {}
+    well_formed = True
+    for robot, route in enumerate(solution.routes):
+        for task in route:
+            if not (isinstance(task, (int, np.integer)) and 0 <= int(task) < n):
+                found.append(f"robot {robot} visits unknown task {task!r}")
+                well_formed = False
+                continue
+            visits.setdefault(int(task), []).append(robot)
+    for task, robots in sorted(visits.items()):
+        if len(robots) > 1:
+            found.append(f"task {task} is visited {len(robots)} times (robots {robots})")
+    if require_all:
+        missing = [t for t in range(n) if t not in visits]
+        if missing:
+            found.append(f"{len(missing)} tasks are not visited: {missing[:10]}")
+    return found, well_formed
+
+
+def check(
+    problem: Problem,
+    solution: Solution,
+    *,
+    lengths: Sequence[float] | None = None,
+    durations: Sequence[float] | None = None,
+    arrival_times: Sequence[Sequence[float]] | None = None,
+    require_all: bool | None = None,
+) -> Verdict:
+    """Every rule ``solution`` breaks on ``problem``, from recomputed numbers.
+
+    ``lengths``, ``durations``, ``arrival_times``: what the method claimed (checked when
+    given). ``require_all``: every task must be visited (default: when the problem has no
+    limit and no skill, where nothing can force a task out).
+    """
+    must_serve = _must_serve_all(problem) if require_all is None else require_all
+    found, well_formed = _structure(problem, solution, must_serve)
+    if not well_formed:
+        return Verdict(tuple(found), None)
+    measured = measure(problem, solution)
+    rules = problem.constraints
+    robot_skills = rules.robot_skills.tolist()
+    task_skills = rules.task_skills.tolist()
+    for robot, route in enumerate(solution.routes):
+        lacking = [
+            int(task)
+            for task in route
+            if any(need and not have for need, have in zip(task_skills[task], robot_skills[robot]))
+        ]
+        if lacking:
+            found.append(f"robot {robot} lacks skills for tasks {lacking[:10]}")
+        limit = float(rules.max_distance[robot])
+        if not _within(measured.lengths[robot], limit):
+            found.append(
+                f"robot {robot} travels {measured.lengths[robot]:.9g} > max_distance {limit:.9g}"
+            )
+        limit = float(rules.max_duration[robot])
+        if not _within(measured.durations[robot], limit):
+            found.append(
+                f"robot {robot} needs {measured.durations[robot]:.9g} > max_duration {limit:.9g}"
+            )
+    found += _claims(measured, lengths, durations, arrival_times)
+    return Verdict(tuple(found), measured)
+
+
+def _claims(
+    measured: Measured,
+    lengths: Sequence[float] | None,
+    durations: Sequence[float] | None,
+    arrival_times: Sequence[Sequence[float]] | None,
+) -> list[str]:
+    found = []
+    for name, claimed, actual in (
+        ("length", lengths, measured.lengths),
+        ("duration", durations, measured.durations),
+    ):
+        if claimed is None:
+            continue
+        if len(claimed) != len(actual):
+            found.append(f"{len(claimed)} claimed {name}s for {len(actual)} routes")
+            continue
+        for robot, (c, a) in enumerate(zip(claimed, actual)):
+            if not _close(c, a):
+                found.append(f"robot {robot}: claimed {name} {float(c):.9g}, recomputed {a:.9g}")
+    if arrival_times is not None:
+        if len(arrival_times) != len(measured.arrivals):
+            found.append(
+                f"arrival times for {len(arrival_times)} routes, {len(measured.arrivals)} routes"
+            )
+            return found
+        for robot, (claimed_times, actual_times) in enumerate(
+            zip(arrival_times, measured.arrivals)
+        ):
+            if len(claimed_times) != len(actual_times):
+                found.append(
+                    f"robot {robot}: {len(claimed_times)} arrival times for "
+                    f"{len(actual_times)} tasks"
+                )
+                continue
+            wrong = [
+                k for k, (c, a) in enumerate(zip(claimed_times, actual_times)) if not _close(c, a)
+            ]
+            if wrong:
+                k = wrong[0]
+                found.append(
+                    f"robot {robot}: claimed arrival {float(claimed_times[k]):.9g} at stop {k}, "
+                    f"recomputed {actual_times[k]:.9g} ({len(wrong)} stops wrong)"
+                )
+    return found
