@@ -144,31 +144,70 @@ def read_request(args: argparse.Namespace):
     return request, source
 
 
-def format_tours(request, result, allocator_name: str) -> str:
-    """Human-readable: one line per robot (its task ids in visiting order), then the summary."""
+def _route_ends(robot) -> tuple[str, str | None]:
+    """How a robot's route begins and ends in the text output: at its ``depot``, its own
+    ``start`` or ``end``, or (``None``) at its last task for an open tour."""
+    starts_elsewhere = (robot.start is not None and robot.start != robot.depot) or (
+        robot.start_index is not None and robot.start_index != robot.depot_index
+    )
+    start = "start" if starts_elsewhere else "depot"
+    if robot.open_tour:
+        return start, None
+    if (robot.end is not None and robot.end != robot.depot) or (
+        robot.end_index is not None and robot.end_index != robot.depot_index
+    ):
+        return start, "end"
+    has_depot = robot.depot is not None or robot.depot_index is not None
+    return start, "depot" if has_depot else "start"
+
+
+def format_tours(request, response, timings: dict, allocator_name: str) -> str:
+    """Human-readable: one line per robot (its length, duration and task ids in visiting
+    order), the tasks left out with their reasons, then the summary."""
     id_width = max((len(robot.id) for robot in request.robots), default=0)
-    task_ids = [task.id for task in request.tasks]
     lines = [
         f"{len(request.robots)} robots, {len(request.tasks)} tasks, allocator {allocator_name}"
     ]
-    for index, robot in enumerate(request.robots):
-        route = [task_ids[t] for t in result.solution.routes[index]]
-        stops = " -> ".join(["depot", *route, "depot"]) if route else "(idle)"
+    for robot, route in zip(request.robots, response.routes):
+        start, end = _route_ends(robot)
+        stops = [start, *route.task_ids, *([end] if end else [])]
+        path = " -> ".join(stops) + ("" if end else " (open tour)") if route.task_ids else "(idle)"
         lines.append(
-            f"  {robot.id:<{id_width}}  length {result.lengths[index]:12.4f}  "
-            f"{len(route):4d} tasks  {stops}"
+            f"  {robot.id:<{id_width}}  length {route.length:12.4f}  duration "
+            f"{route.duration:12.4f}  {len(route.task_ids):4d} tasks  {path}"
         )
-    times = result.timings_ms
+    if response.unassigned:
+        lines.append(f"unassigned: {len(response.unassigned)} tasks")
+        lines += _unassigned_lines([entry.model_dump() for entry in response.unassigned])
+    summary = response.summary
     lines.append(
-        f"makespan {result.makespan:.4f}  total {result.total_length:.4f}  "
-        f"mean {result.mean_length:.4f}  objective {result.objective:.4f}"
+        f"makespan {summary.makespan:.4f}  total {summary.total_length:.4f}  "
+        f"mean {summary.mean_length:.4f}  total duration {summary.total_duration:.4f}  "
+        f"objective {summary.objective:.4f}"
     )
     lines.append(
-        f"computing times: allocation {times['inference_ms']:.1f} ms, routing "
-        f"{times['routing_ms']:.1f} ms, search {times['search_ms']:.1f} ms, total "
-        f"{times['total_ms']:.1f} ms"
+        f"computing times: allocation {timings['inference_ms']:.1f} ms, routing "
+        f"{timings['routing_ms']:.1f} ms, search {timings['search_ms']:.1f} ms, total "
+        f"{timings['total_ms']:.1f} ms"
     )
     return "\n".join(lines)
+
+
+def _unassigned_lines(entries: list[dict]) -> list[str]:
+    """One line per left-out task: ``  <task id>  <code>  <detail>``."""
+    width = max((len(entry["task_id"]) for entry in entries), default=0)
+    return [f"  {e['task_id']:<{width}}  {e['code']}  {e['detail']}" for e in entries]
+
+
+def _has_coordinates(request) -> bool:
+    """Every point the picture needs is in the request (a matrix-only request has none)."""
+    robots_placed = all(
+        (robot.depot is not None or robot.start is not None)
+        and (robot.start is not None or robot.start_index in (None, robot.depot_index))
+        and (robot.end is not None or robot.end_index in (None, robot.depot_index))
+        for robot in request.robots
+    )
+    return robots_placed and all(task.location is not None for task in request.tasks)
 
 
 def _matplotlib_missing() -> bool:
@@ -179,11 +218,21 @@ def _matplotlib_missing() -> bool:
     return False
 
 
+def _plot_points(robot) -> tuple[list[float], list[float] | None]:
+    """Where a robot's route starts and ends on the map (end ``None``: an open tour, which
+    ends at its last task)."""
+    start = robot.start if robot.start is not None else robot.depot
+    if robot.open_tour:
+        return start, None
+    return start, robot.end if robot.end is not None else (robot.depot or start)
+
+
 def plot_routes(path: Path, request, result, allocator_name: str) -> Path:
-    """The route viewer's picture, offline: depots (squares), robot starts and ends when the
-    request has them, tasks, each route in its colour with arrows for the direction of travel,
-    the longest route highlighted, the makespan in the title. matplotlib is imported only here
-    (Agg backend: files, never a display)."""
+    """The route viewer's picture, offline: depots (squares: a robot starting and ending at one
+    point), starts (circles) and ends (diamonds) where a robot ends elsewhere than it starts,
+    tasks (left-out ones as crosses), each route in its colour with arrows for the direction of
+    travel, the longest route (by duration) highlighted, the makespan in the title. matplotlib
+    is imported only here (Agg backend: files, never a display)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -193,8 +242,8 @@ def plot_routes(path: Path, request, result, allocator_name: str) -> Path:
 
     tasks = np.array([task.location for task in request.tasks], dtype=float).reshape(-1, 2)
     robots = request.robots
-    lengths = [float(length) for length in result.lengths]
-    longest = int(np.argmax(lengths)) if lengths else -1
+    durations = [float(duration) for duration in result.durations]
+    longest = int(np.argmax(durations)) if durations else -1
     palette = plt.get_cmap("tab10")
 
     def colour(j: int):
@@ -204,18 +253,19 @@ def plot_routes(path: Path, request, result, allocator_name: str) -> Path:
 
     line = float(np.clip(40 / np.sqrt(len(tasks) + 1), 0.5, 1.6))
     figure, axis = plt.subplots(figsize=(9.0, 8.0))
-    everything = [tasks, np.array([robot.depot for robot in robots], dtype=float)]
+    everything = [tasks]
     arrows: list[tuple[np.ndarray, np.ndarray, tuple]] = []
-    starts, ends = [], []
+    depots, starts, ends = [], [], []
     for j in [k for k in range(len(robots)) if k != longest] + [longest] * (longest >= 0):
-        robot = robots[j]
-        start = getattr(robot, "start", None) or robot.depot  # future fields, drawn when given
-        end = getattr(robot, "end", None) or robot.depot
-        if getattr(robot, "start", None):
+        start, end = _plot_points(robots[j])
+        if end == start:
+            depots.append(start)
+        else:
             starts.append(start)
-        if getattr(robot, "end", None):
-            ends.append(end)
-        tour = np.vstack([start, tasks[list(result.solution.routes[j])], end]).astype(float)
+            if end is not None:
+                ends.append(end)
+        stops = [start, *tasks[list(result.solution.routes[j])], *([end] if end else [])]
+        tour = np.array(stops, dtype=float).reshape(-1, 2)
         everything.append(tour)
         is_longest = j == longest
         if is_longest and len(tour) > 2:
@@ -271,31 +321,39 @@ def plot_routes(path: Path, request, result, allocator_name: str) -> Path:
             headaxislength=4.5,
             zorder=4,
         )
+    left_out = np.zeros(len(tasks), dtype=bool)
+    left_out[[entry.task for entry in result.unassigned]] = True
     if len(tasks):
         axis.scatter(
-            tasks[:, 0],
-            tasks[:, 1],
+            tasks[~left_out, 0],
+            tasks[~left_out, 1],
             s=float(np.clip(900 / (len(tasks) + 1), 3, 22)),
             color="#1e293b",
             edgecolors="white",
             linewidths=0.4,
             zorder=5,
         )
-    depots = np.unique(np.array([robot.depot for robot in robots], dtype=float), axis=0)
-    axis.scatter(
-        depots[:, 0],
-        depots[:, 1],
-        marker="s",
-        s=60,
-        color="#111827",
-        edgecolors="white",
-        linewidths=1.0,
-        zorder=6,
-    )
-    handles = [
-        Line2D([], [], marker="o", linestyle="", color="#1e293b", label="task"),
-        Line2D([], [], marker="s", linestyle="", color="#111827", label="depot"),
-    ]
+    handles = [Line2D([], [], marker="o", linestyle="", color="#1e293b", label="task")]
+    if left_out.any():
+        axis.scatter(
+            tasks[left_out, 0], tasks[left_out, 1], marker="x", s=40, color="#b91c1c", zorder=5
+        )
+        handles.append(
+            Line2D([], [], marker="x", linestyle="", color="#b91c1c", label="unassigned task")
+        )
+    if depots:
+        xy = np.unique(np.array(depots, dtype=float), axis=0)
+        axis.scatter(
+            xy[:, 0],
+            xy[:, 1],
+            marker="s",
+            s=60,
+            color="#111827",
+            edgecolors="white",
+            linewidths=1.0,
+            zorder=6,
+        )
+        handles.append(Line2D([], [], marker="s", linestyle="", color="#111827", label="depot"))
     for marks, marker, tint, label in (
         (starts, "o", "#059669", "start"),
         (ends, "D", "#dc2626", "end"),
@@ -339,9 +397,9 @@ def plot_routes(path: Path, request, result, allocator_name: str) -> Path:
 
 def run(args: argparse.Namespace) -> int:
     from .api.errors import ApiError
-    from .api.mapping import to_problem, to_response, to_solve_options
+    from .api.mapping import to_problem, to_response, to_solve_options, unassigned_tasks
     from .api.schemas import ModelInfo
-    from .core.errors import GnpnError
+    from .core.errors import GnpnError, InfeasibleError
     from .factory import build_solver
     from .solve_params import SolveParams
 
@@ -352,6 +410,14 @@ def run(args: argparse.Namespace) -> int:
     if args.plot is not None and _matplotlib_missing():
         print(
             "gnpn solve: --plot needs matplotlib: pip install -e '.[dev]' (or the bench extra)",
+            file=sys.stderr,
+        )
+        return EXIT_INVALID_INPUT
+    if args.plot is not None and not _has_coordinates(request):
+        print(
+            "gnpn solve: --plot needs coordinates: every robot's depot or start (and its start "
+            "and end where start_index or end_index place them elsewhere) and every task's "
+            "location",
             file=sys.stderr,
         )
         return EXIT_INVALID_INPUT
@@ -367,6 +433,15 @@ def run(args: argparse.Namespace) -> int:
         params = SolveParams.from_toml(args.params) if args.params else SolveParams()
         solver = build_solver(args.allocator, args.model, refine=time_limit_ms > 0, params=params)
         result = solver.solve(problem, options)
+    except InfeasibleError as exc:
+        entries = unassigned_tasks(request, exc.unassigned)
+        print(
+            f"gnpn solve: infeasible: {len(entries)} of {problem.num_tasks} tasks cannot be "
+            "served and options.allow_unassigned is false:",
+            file=sys.stderr,
+        )
+        print("\n".join(_unassigned_lines(entries)), file=sys.stderr)
+        return EXIT_INVALID_INPUT
     except GnpnError as exc:
         print(f"gnpn solve: {exc.code}: {exc}", file=sys.stderr)
         return EXIT_INVALID_INPUT if isinstance(exc, ValueError) else EXIT_SOLVE_FAILED
@@ -377,11 +452,11 @@ def run(args: argparse.Namespace) -> int:
         version=str(getattr(allocator, "version", __version__)),
         sha256=str(getattr(allocator, "sha256", "")),
     )
+    response = to_response(request, result, model, queue_ms=0.0)
     if args.json:
-        response = to_response(request, result, model, queue_ms=0.0)
         print(json.dumps(response.model_dump(mode="json"), indent=2))
     else:
-        print(format_tours(request, result, allocator.name))
+        print(format_tours(request, response, result.timings_ms, allocator.name))
     if args.plot is not None:
         plot_routes(args.plot, request, result, str(allocator.name))
         print(f"routes drawn to {args.plot}", file=sys.stderr)

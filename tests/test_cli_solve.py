@@ -11,6 +11,7 @@ import pytest
 
 from service.cli import main
 from service.core import mtsplib_best_known
+from tests.api.helpers import assert_valid_fleet_answer
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = sorted((ROOT / "examples").glob("*.json"))
@@ -22,7 +23,11 @@ def _solve_json(capsys, *argv):
 
 
 def _check_response(request, response):
-    """Every robot has a route in request order, every task is visited once, lengths add up."""
+    """Every robot has a route in request order, every task is visited once, lengths add up
+    (a request with real-fleet fields: checked against the request by the API tests' checker)."""
+    assert_valid_fleet_answer(request, response)
+    if any(key in r for r in request["robots"] for key in ("end", "start", "speed", "skills")):
+        return [route["length"] for route in response["routes"]]
     robots = {robot["id"]: robot["depot"] for robot in request["robots"]}
     locations = {task["id"]: task["location"] for task in request["tasks"]}
     assert [route["robot_id"] for route in response["routes"]] == list(robots)
@@ -54,13 +59,15 @@ def _check_response(request, response):
 
 
 def test_bundled_examples_exist():
-    """A single-depot, a multi-depot, a mixed-fleet and a one-way warehouse (matrix) example,
-    each of 12-30 tasks."""
+    """A single-depot, a multi-depot, a mixed-fleet, a one-way warehouse (matrix) and a real
+    warehouse fleet (chargers, speeds, service times, skills, limits) example, each of 12-30
+    tasks."""
     names = [path.name for path in EXAMPLES]
     assert names == [
         "mixed_fleet.json",
         "multi_depot.json",
         "single_depot.json",
+        "warehouse_fleet.json",
         "warehouse_one_way.json",
     ]
     for path in EXAMPLES:
@@ -72,6 +79,11 @@ def test_bundled_examples_exist():
             assert len(depots) == 1
         elif kind in ("multi_depot", "warehouse_one_way"):
             assert len(depots) == len(request["robots"])
+        elif kind == "warehouse_fleet":
+            assert {tuple(r["end"]) for r in request["robots"] if "end" in r} == {(0, 50), (80, 50)}
+            assert len({r["speed"] for r in request["robots"]}) == 4
+            assert any(r.get("open_tour") for r in request["robots"])
+            assert any("start" in r for r in request["robots"])
         else:
             assert 1 < len(depots) < len(request["robots"])
 
@@ -97,6 +109,50 @@ def test_text_output_lists_each_robots_tour(capsys, path):
     for task in request["tasks"]:
         assert out.count(f" {task['id']} ") == 1
     assert "makespan " in out
+
+
+def test_warehouse_fleet_text_lists_unassigned_tasks_and_durations(capsys):
+    """The fleet example in text: each route's length and duration from its start (or depot)
+    to its charger (or last task for the open tour), then the unassigned tasks with their
+    codes, then the makespan of the durations."""
+    assert (
+        main(["solve", str(ROOT / "examples" / "warehouse_fleet.json"), "--allocator", "sweep"])
+        == 0
+    )
+    out = capsys.readouterr().out
+    lines = out.splitlines()
+    tugger = next(line for line in lines if line.startswith("  tugger"))
+    assert tugger.startswith("  tugger      length") and " duration " in tugger
+    assert tugger.split("  ")[-1].startswith("depot -> ") and tugger.endswith(" (open tour)")
+    picker = next(line for line in lines if line.startswith("  picker-2"))
+    assert "start -> " in picker and picker.endswith("-> end")
+    assert "unassigned: 3 tasks" in out
+    codes = {
+        line.split()[0]: line.split()[1]
+        for line in lines[lines.index("unassigned: 3 tasks") + 1 :][:3]
+    }
+    assert codes == {
+        "pallet-2": "capacity_exhausted",
+        "hazmat-drum": "no_skilled_robot",
+        "yard-trailer": "unreachable",
+    }
+    durations = [
+        float(line.split(" duration ")[1].split()[0]) for line in lines if " tasks  " in line
+    ]
+    assert float(out.split("makespan ")[1].split()[0]) == pytest.approx(max(durations), abs=1e-4)
+
+
+def test_allow_unassigned_false_exits_2_listing_each_task(monkeypatch, capsys):
+    """options.allow_unassigned false and a task that cannot be served: exit 2 (invalid input),
+    each left-out task with its code on stderr, nothing on stdout."""
+    body = json.loads((ROOT / "examples" / "warehouse_fleet.json").read_text())
+    body["options"]["allow_unassigned"] = False
+    assert _solve_stdin(monkeypatch, json.dumps(body)) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert "infeasible: 3 of 24 tasks cannot be served" in captured.err
+    for task_id, code in (("hazmat-drum", "no_skilled_robot"), ("yard-trailer", "unreachable")):
+        assert any(line.split()[:2] == [task_id, code] for line in captured.err.splitlines())
 
 
 def test_mtsplib_eil51_with_five_robots(capsys):
@@ -213,6 +269,29 @@ def test_plot_draws_the_routes_to_a_png(tmp_path, capsys):
     width, height = int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
     assert width >= 800 and height >= 700
     assert len(data) > 40_000
+
+
+def test_plot_draws_a_fleet_with_starts_ends_and_left_out_tasks(tmp_path, capsys):
+    """--plot on the fleet example: a PNG picture (starts, chargers, an open tour, crosses for
+    the unassigned tasks); a matrix-only request is refused before solving (exit 2)."""
+    out = tmp_path / "fleet.png"
+    example = ROOT / "examples" / "warehouse_fleet.json"
+    assert main(["solve", str(example), "--allocator", "sweep", "--plot", str(out)]) == 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 40_000
+    capsys.readouterr()
+    matrix_only = tmp_path / "matrix.json"
+    matrix_only.write_text(
+        json.dumps(
+            {
+                "robots": [{"id": "r", "depot_index": 0}],
+                "tasks": [{"id": "t", "location_index": 1}],
+                "matrices": {"distances": [[0, 1], [1, 0]]},
+            }
+        )
+    )
+    refused = tmp_path / "refused.png"
+    assert main(["solve", str(matrix_only), "--allocator", "sweep", "--plot", str(refused)]) == 2
+    assert "--plot needs coordinates" in capsys.readouterr().err and not refused.exists()
 
 
 def test_plot_without_matplotlib_says_what_to_install(tmp_path, capsys, monkeypatch):

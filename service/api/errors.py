@@ -23,6 +23,7 @@ from starlette.responses import Response
 
 from ..core.errors import (
     GnpnError,
+    InfeasibleError,
     InvalidParameterError,
     InvalidProblemError,
     InvalidSolutionError,
@@ -42,6 +43,7 @@ logger = logging.getLogger("gnpn.api")
 _STATUS_OF_CORE_ERROR: tuple[tuple[type[GnpnError], int], ...] = (
     (InvalidProblemError, 422),
     (InvalidParameterError, 422),
+    (InfeasibleError, 422),
     (ModelError, 503),
     (RoutingError, 500),
     (InvalidSolutionError, 500),
@@ -69,6 +71,7 @@ class ApiError(Exception):
         errors_truncated: int | None = None,
         limit: int | None = None,
         headers: dict[str, str] | None = None,
+        unassigned: Sequence[dict[str, str]] | None = None,
     ) -> None:
         super().__init__(detail)
         self.status = status
@@ -78,6 +81,7 @@ class ApiError(Exception):
         self.errors_truncated = errors_truncated
         self.limit = limit
         self.headers = headers or {}
+        self.unassigned = list(unassigned) if unassigned is not None else None
 
 
 def field_error(pointer: str, detail: str, code: str) -> dict[str, str]:
@@ -99,6 +103,30 @@ def invalid_input(errors: Sequence[dict[str, str]], total: int | None = None) ->
         f"{where}: {first['detail']}{more}",
         errors=listed,
         errors_truncated=total - len(listed) if total > len(listed) else None,
+    )
+
+
+#: An infeasible answer's detail names at most this many tasks (``unassigned`` lists them all).
+_NAMED_INFEASIBLE_TASKS = 5
+
+
+def infeasible(num_tasks: int, unassigned: Sequence[dict[str, str]]) -> ApiError:
+    """422 ``infeasible``: ``options.allow_unassigned`` is false and these tasks (``task_id``,
+    ``code``, ``detail`` each) cannot be served."""
+    named = ", ".join(
+        f"{entry['task_id']} ({entry['code']})" for entry in unassigned[:_NAMED_INFEASIBLE_TASKS]
+    )
+    more = (
+        f" and {len(unassigned) - _NAMED_INFEASIBLE_TASKS} more"
+        if len(unassigned) > _NAMED_INFEASIBLE_TASKS
+        else ""
+    )
+    return ApiError(
+        422,
+        InfeasibleError.code,
+        f"{len(unassigned)} of {num_tasks} tasks cannot be served and options.allow_unassigned "
+        f"is false: {named}{more}; `unassigned` gives each one's reason",
+        unassigned=unassigned,
     )
 
 
@@ -149,6 +177,7 @@ def problem_response(
     errors_truncated: int | None = None,
     limit: int | None = None,
     headers: dict[str, str] | None = None,
+    unassigned: Sequence[dict[str, str]] | None = None,
 ) -> Response:
     body: dict[str, Any] = {
         "type": "about:blank",
@@ -165,6 +194,8 @@ def problem_response(
         body["errors_truncated"] = errors_truncated
     if limit is not None:
         body["limit"] = limit
+    if unassigned is not None:
+        body["unassigned"] = list(unassigned)
     # ensure_ascii: a detail can quote client text; escaped, it is always valid UTF-8.
     content = json.dumps(body, ensure_ascii=True, allow_nan=False).encode()
     return Response(content, status_code=status, headers=headers, media_type=PROBLEM_MEDIA_TYPE)
@@ -192,6 +223,7 @@ def _respond(request: Request, error: ApiError) -> Response:
         errors_truncated=error.errors_truncated,
         limit=error.limit,
         headers=error.headers,
+        unassigned=error.unassigned,
     )
 
 

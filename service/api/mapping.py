@@ -4,16 +4,18 @@ solving."""
 
 from __future__ import annotations
 
+import json
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from ..core.constraints import Constraints
 from ..core.errors import InvalidProblemError
+from ..core.feasibility import Unassigned, within
 from ..core.problem import Problem
-from ..core.solution import Solution
-from ..core.travel import TravelCosts
 from ..solver import SolveOptions, SolveResult
 from .errors import ApiError, field_error, invalid_input
 from .matrices import (
@@ -25,12 +27,14 @@ from .matrices import (
 from .schemas import (
     ABSOLUTE_MAX_SAMPLES,
     ABSOLUTE_MAX_TIME_LIMIT_MS,
+    MAX_DISTINCT_TASK_SKILLS,
     AllocateRequest,
     AllocateResponse,
     ComputingTimes,
     ModelInfo,
     Route,
     Summary,
+    UnassignedTask,
 )
 
 
@@ -122,15 +126,168 @@ def _duplicates(kind: str, ids: list[str]) -> list[dict[str, str]]:
 
 
 # The core names its fields after its own arrays; the request names them per item.
-_CORE_FIELD = re.compile(r"^/(depots|tasks)/(\d+)$")
+_CORE_FIELD = re.compile(r"^/(\w+)/(\d+)$")
+_ITEM_FIELD = {
+    "depots": ("robots", "start"),
+    "ends": ("robots", "end"),
+    "speed": ("robots", "speed"),
+    "max_distance": ("robots", "max_distance"),
+    "max_duration": ("robots", "max_duration"),
+    "tasks": ("tasks", "location"),
+    "service_time": ("tasks", "service_time"),
+    "priority": ("tasks", "priority"),
+}
 
 
-def _request_pointer(core_field: str) -> str:
+def _request_pointer(core_field: str, request: AllocateRequest | None = None) -> str:
     match = _CORE_FIELD.match(core_field)
-    if match is None:
-        return {"/depots": "/robots", "/tasks": "/tasks"}.get(core_field, core_field)
-    kind, index = match.groups()
-    return f"/robots/{index}/depot" if kind == "depots" else f"/tasks/{index}/location"
+    if match is None or match.group(1) not in _ITEM_FIELD:
+        return {"/depots": "/robots", "/tasks": "/tasks", "/ends": "/robots"}.get(
+            core_field, core_field
+        )
+    name, index = match.groups()
+    kind, field = _ITEM_FIELD[name]
+    if name == "depots" and (request is None or request.robots[int(index)].start is None):
+        field = "depot"  # the robot starts at its depot
+    return f"/{kind}/{index}/{field}"
+
+
+def check_fleet_fields(request: AllocateRequest) -> list[dict[str, str]]:
+    """Rules between fields: an open tour has no end, a distance limit needs distances (not a
+    durations matrix alone), and the tasks name a bounded number of skills."""
+    errors = []
+    matrices = request.matrices
+    for index, robot in enumerate(request.robots):
+        pointer = f"/robots/{index}"
+        if robot.open_tour:
+            for field in ("end", "end_index"):
+                if getattr(robot, field) is not None:
+                    errors.append(
+                        field_error(
+                            f"{pointer}/{field}",
+                            "an open tour ends at its last task: give either open_tour true "
+                            f"or {field}, not both",
+                            "end_with_open_tour",
+                        )
+                    )
+        if (
+            robot.max_distance is not None
+            and matrices is not None
+            and matrices.durations is not None
+            and matrices.distances is None
+        ):
+            errors.append(
+                field_error(
+                    f"{pointer}/max_distance",
+                    "with only a durations matrix there is no distance to limit: give the "
+                    "limit as max_duration, or send the distances matrix too",
+                    "no_distance_metric",
+                )
+            )
+    seen: set[str] = set()
+    for index, task in enumerate(request.tasks):
+        for position, skill in enumerate(task.skills):
+            if skill in seen:
+                continue
+            if len(seen) == MAX_DISTINCT_TASK_SKILLS:
+                errors.append(
+                    field_error(
+                        f"/tasks/{index}/skills/{position}",
+                        f"the tasks name more than {MAX_DISTINCT_TASK_SKILLS} different skills",
+                        "too_many_skills",
+                    )
+                )
+                return errors
+            seen.add(skill)
+    return errors
+
+
+def to_constraints(request: AllocateRequest) -> Constraints | None:
+    """Speeds, limits, service times, skills and priorities (None: every value at its default,
+    the paper's problem). Skills become bool columns over the skill names the tasks need (a
+    robot's other skills cannot matter)."""
+    robots, tasks = request.robots, request.tasks
+    m, n = len(robots), len(tasks)
+    vocabulary: dict[str, int] = {}
+    for task in tasks:
+        for skill in task.skills:
+            vocabulary.setdefault(skill, len(vocabulary))
+    plain_robots = all(
+        r.speed == 1.0 and r.max_distance is None and r.max_duration is None for r in robots
+    )
+    plain_tasks = all(t.service_time == 0.0 and t.priority == 0 for t in tasks)
+    if not vocabulary and plain_robots and plain_tasks:
+        return None
+    task_skills = np.zeros((n, len(vocabulary)), dtype=bool)
+    for i, task in enumerate(tasks):
+        task_skills[i, [vocabulary[skill] for skill in task.skills]] = True
+    robot_skills = np.zeros((m, len(vocabulary)), dtype=bool)
+    for j, robot in enumerate(robots):
+        robot_skills[j, [vocabulary[s] for s in robot.skills if s in vocabulary]] = True
+    unlimited = float("inf")
+    return Constraints(
+        m,
+        n,
+        speed=[robot.speed for robot in robots],
+        max_distance=[unlimited if r.max_distance is None else r.max_distance for r in robots],
+        max_duration=[unlimited if r.max_duration is None else r.max_duration for r in robots],
+        robot_skills=robot_skills,
+        service_time=[task.service_time for task in tasks],
+        task_skills=task_skills,
+        priority=np.array([task.priority for task in tasks], dtype=np.int64),
+    )
+
+
+def _point_problem(request: AllocateRequest) -> Problem:
+    """A problem on coordinates: each robot starts at ``start`` (default: its depot) and ends at
+    ``end`` (default: its depot, else its start), or at its last task for an open tour."""
+    robots = request.robots
+    starts = [robot.start if robot.start is not None else robot.depot for robot in robots]
+    ends = [
+        robot.end if robot.end is not None else robot.depot if robot.depot is not None else start
+        for robot, start in zip(robots, starts)
+    ]
+    open_tour = np.array([robot.open_tour for robot in robots], dtype=bool)
+    free = open_tour.any() or ends != starts
+    return Problem(
+        starts,
+        [task.location for task in request.tasks],
+        ends=ends if free else None,
+        open_tour=open_tour if free else None,
+    )
+
+
+def check_start_end_legs(problem: Problem, rules: Constraints) -> list[dict[str, str]]:
+    """A robot whose own start -> end leg breaks its limit could not even go to its end."""
+    if not rules.has_limits:
+        return []
+    n = problem.num_tasks
+    robots = np.arange(problem.num_robots)
+    legs = np.asarray(problem.node_distances(n + robots, n + robots), dtype=np.float64)
+    lengths = legs
+    if problem.distances is not None:
+        lengths = np.asarray(problem.distances.between(n + robots, n + robots), dtype=np.float64)
+    errors = []
+    for field, needed, limits, what in (
+        ("max_distance", lengths, rules.max_distance, "travels"),
+        ("max_duration", legs / rules.speed, rules.max_duration, "needs"),
+    ):
+        for j in np.flatnonzero(~within(needed, limits)).tolist():
+            errors.append(
+                field_error(
+                    f"/robots/{j}/{field}",
+                    f"the robot {what} {needed[j]:.6g} from its start to its end alone, above "
+                    f"its {field} {limits[j]:.6g}: raise the limit, or move its start or end",
+                    "below_start_end_leg",
+                )
+            )
+    errors.sort(key=lambda error: _robot_order(error["pointer"]))
+    return errors
+
+
+def _robot_order(pointer: str) -> tuple[int, str]:
+    _, _, index, field = pointer.split("/")
+    return int(index), field
 
 
 def to_problem(request: AllocateRequest) -> Problem:
@@ -138,24 +295,32 @@ def to_problem(request: AllocateRequest) -> Problem:
     errors += _duplicates("tasks", [t.id for t in request.tasks])
     if request.matrices is None:
         errors += check_no_indices(request)
+    errors += check_fleet_fields(request)
     if errors:
         raise invalid_input(errors)
+    try:
+        constraints = to_constraints(request)
+        # The geometry first: the limits are checked against each robot's own start -> end
+        # leg (every offending robot reported) before the core gets them.
+        if request.matrices is not None:
+            parsed = validate_matrix_request(request)
+            problem = to_matrix_problem(request, parsed)
+        else:
+            problem = _point_problem(request)
+        if constraints is not None:
+            legs = check_start_end_legs(problem, constraints)
+            if legs:
+                raise invalid_input(legs)
+            problem = problem.with_constraints(constraints)
+    except InvalidProblemError as exc:
+        # The schema already holds these rules; this is the core's own check agreeing.
+        pointer = _request_pointer(exc.field, request)
+        raise invalid_input([field_error(pointer, str(exc), exc.code)]) from exc
     if request.matrices is not None:
-        parsed = validate_matrix_request(request)
-        problem = to_matrix_problem(request, parsed)
-        if parsed.distances is not None and parsed.durations is not None:
-            request._report_distances = parsed.distances  # lengths, while durations optimise
         # The arrays now hold the matrices: drop the request's lists of Python floats (about
         # four times the array's memory) instead of keeping them alive for the whole solve.
         request.matrices.distances = request.matrices.durations = None
-        return problem
-    try:
-        return Problem(
-            [robot.depot for robot in request.robots], [task.location for task in request.tasks]
-        )
-    except InvalidProblemError as exc:
-        # The schema already holds these rules; this is the core's own check agreeing.
-        raise invalid_input([field_error(_request_pointer(exc.field), str(exc), exc.code)]) from exc
+    return problem
 
 
 def to_solve_options(request: AllocateRequest, time_limit_ms: int) -> SolveOptions:
@@ -166,29 +331,61 @@ def to_solve_options(request: AllocateRequest, time_limit_ms: int) -> SolveOptio
         makespan_weight=request.objective.makespan_weight,
         samples=options.samples,
         max_iterations=options.max_iterations,
+        allow_unassigned=options.allow_unassigned,
     )
+
+
+# The core's reasons name robots by index; the API by id.
+_ROBOT_INDEX = re.compile(r"\bindex (\d+)\b")
+
+
+def unassigned_tasks(
+    request: AllocateRequest, unassigned: Sequence[object]
+) -> list[dict[str, str]]:
+    """``task_id``, ``code`` and ``detail`` of each left-out task (``core.feasibility.Unassigned``
+    entries, in task order)."""
+    robot_ids = [robot.id for robot in request.robots]
+
+    def robot_named(match: re.Match[str]) -> str:
+        index = int(match.group(1))
+        return json.dumps(robot_ids[index]) if index < len(robot_ids) else match.group(0)
+
+    entries = []
+    for entry in unassigned:
+        assert isinstance(entry, Unassigned)
+        entries.append(
+            {
+                "task_id": request.tasks[entry.task].id,
+                "code": str(entry.code),
+                "detail": _ROBOT_INDEX.sub(robot_named, entry.detail),
+            }
+        )
+    return entries
 
 
 def to_response(
     request: AllocateRequest, result: SolveResult, model: ModelInfo, queue_ms: float
 ) -> AllocateResponse:
     task_ids = [task.id for task in request.tasks]
-    durations = result.lengths  # the objective's metric: durations when the request has them
-    lengths = durations
-    if request._report_distances is not None:
-        lengths = distance_lengths(result.solution, request._report_distances, request)
+    lengths = result.lengths  # on distances when given (also beside durations)
+    durations = result.durations
     routes = [
         Route(
             robot_id=robot.id,
             task_ids=[task_ids[t] for t in result.solution.routes[index]],
             length=float(lengths[index]),
             duration=float(durations[index]),
+            arrival_times=[float(t) for t in result.arrival_times[index]],
         )
         for index, robot in enumerate(request.robots)
     ]
     timings = result.timings_ms
     return AllocateResponse(
         routes=routes,
+        unassigned=[
+            UnassignedTask.model_validate(entry)
+            for entry in unassigned_tasks(request, result.unassigned)
+        ],
         summary=Summary(
             makespan=result.makespan,
             total_length=float(lengths.sum()),
@@ -204,21 +401,4 @@ def to_response(
             total_ms=timings.get("total_ms", 0.0),
             queue_ms=queue_ms,
         ),
-    )
-
-
-def distance_lengths(
-    solution: Solution, distances: np.ndarray, request: AllocateRequest
-) -> np.ndarray:
-    """Route lengths on the distances matrix of a request whose objective ran on durations."""
-    locations = [task.location_index for task in request.tasks] + [
-        robot.depot_index for robot in request.robots
-    ]
-    costs = TravelCosts(distances, np.array(locations, dtype=np.int64))
-    n = len(request.tasks)
-    return np.array(
-        [
-            costs.route_length(n + j, np.asarray(route, dtype=np.int64))
-            for j, route in enumerate(solution.routes)
-        ]
     )

@@ -1,13 +1,19 @@
 """Requests with travel-cost matrices: validation with pointers, the core problem, lengths.
 
-A matrix request is all-or-nothing: with ``matrices`` every robot gives ``depot_index`` and
-every task ``location_index`` (coordinates optional, used by the policy when all are given);
-without it, no entity may carry an index. Entries are checked in numpy (finite,
+A matrix request is all-or-nothing: with ``matrices`` every robot gives ``depot_index`` (or
+``start_index``) and every task ``location_index`` (coordinates optional, used by the policy
+when all are given); without it, no entity may carry an index. A robot starts at
+``start_index`` (default ``depot_index``) and ends at ``end_index`` (default ``depot_index``,
+else ``start_index``); an open tour ends at its last task, entered at cost 0
+(``TravelCosts.arrivals`` of -1). A ``start`` or ``end`` coordinate needs its index: the
+matrix, not the coordinate, says where the robot drives. Entries are checked in numpy (finite,
 non-negative, square, both matrices the same size), so millions of them cost milliseconds
 and a bad one is reported with its exact pointer.
 
 The objective runs on ``durations`` when given (the makespan is a time), else on
-``distances``; route lengths are reported from ``distances`` when given.
+``distances``; route lengths and ``max_distance`` are on ``distances`` when given (with both,
+as the problem's second metric, ``Problem.distances``). A durations matrix's entries are times
+at speed 1: a robot's ``speed`` divides them like distances.
 """
 
 from __future__ import annotations
@@ -20,7 +26,7 @@ from ..core.embedding import classical_mds
 from ..core.problem import Problem
 from ..core.travel import MAX_COST, TravelCosts
 from .errors import ApiError, field_error, invalid_input
-from .schemas import AllocateRequest, Matrices
+from .schemas import AllocateRequest, Matrices, Robot
 
 #: Invalid entries listed at most per matrix (the 422 body stays small).
 _MAX_ENTRY_ERRORS = 20
@@ -34,7 +40,23 @@ class MatrixRequest:
     distances: np.ndarray | None
     durations: np.ndarray | None
     task_locations: np.ndarray
-    depot_locations: np.ndarray
+    start_locations: np.ndarray  # where each robot starts
+    end_locations: np.ndarray  # where each robot ends; -1 for an open tour
+
+    @property
+    def locations(self) -> np.ndarray:
+        """``TravelCosts.locations``: tasks, then each robot's start."""
+        return np.concatenate([self.task_locations, self.start_locations])
+
+    @property
+    def arrivals(self) -> np.ndarray | None:
+        """``TravelCosts.arrivals``: None when every robot ends where it starts."""
+        if np.array_equal(self.end_locations, self.start_locations):
+            return None
+        return np.concatenate([self.task_locations, self.end_locations])
+
+    def travel_costs(self, matrix: np.ndarray) -> TravelCosts:
+        return TravelCosts(matrix, self.locations, self.arrivals)
 
 
 def check_location_limit(matrices: Matrices, max_locations: int) -> None:
@@ -109,29 +131,57 @@ def validate_matrix_request(request: AllocateRequest) -> MatrixRequest:
             )
         )
     size = sizes[0]
-    depots = [robot.depot_index for robot in request.robots]
-    locations = [task.location_index for task in request.tasks]
-    for kind, field, values in (
-        ("robots", "depot_index", depots),
-        ("tasks", "location_index", locations),
-    ):
-        for index, value in enumerate(values):
-            if value is None:
+
+    def check_range(pointer: str, value: int | None) -> None:
+        if value is not None and size and value >= size:
+            errors.append(
+                field_error(
+                    pointer,
+                    f"location {value} is outside the matrices (0..{size - 1})",
+                    "out_of_range",
+                )
+            )
+
+    starts: list[int] = []
+    ends: list[int] = []
+    for index, robot in enumerate(request.robots):
+        pointer = f"/robots/{index}"
+        if robot.depot_index is None and robot.start_index is None:
+            errors.append(
+                field_error(
+                    f"{pointer}/depot_index",
+                    "with matrices every robot needs depot_index (or start_index)",
+                    "missing",
+                )
+            )
+        for field in ("depot_index", "start_index", "end_index"):
+            check_range(f"{pointer}/{field}", getattr(robot, field))
+        for point, index_field in (("start", "start_index"), ("end", "end_index")):
+            if getattr(robot, point) is not None and getattr(robot, index_field) is None:
                 errors.append(
                     field_error(
-                        f"/{kind}/{index}/{field}",
-                        f"with matrices every {kind[:-1]} needs {field}",
+                        f"{pointer}/{index_field}",
+                        f"with matrices the robot's {point} is a row of them: give "
+                        f"{index_field} ({point} only places it for the policy)",
                         "missing",
                     )
                 )
-            elif size and value >= size:
-                errors.append(
-                    field_error(
-                        f"/{kind}/{index}/{field}",
-                        f"location {value} is outside the matrices (0..{size - 1})",
-                        "out_of_range",
-                    )
+        start = robot.start_index if robot.start_index is not None else robot.depot_index
+        start = -1 if start is None else start  # reported above
+        end = robot.end_index if robot.end_index is not None else robot.depot_index
+        starts.append(start)
+        ends.append(-1 if robot.open_tour else start if end is None else end)
+    locations = [task.location_index for task in request.tasks]
+    for index, value in enumerate(locations):
+        if value is None:
+            errors.append(
+                field_error(
+                    f"/tasks/{index}/location_index",
+                    "with matrices every task needs location_index",
+                    "missing",
                 )
+            )
+        check_range(f"/tasks/{index}/location_index", value)
     if errors:
         raise invalid_input(errors)
     costs = durations if durations is not None else distances
@@ -141,40 +191,70 @@ def validate_matrix_request(request: AllocateRequest) -> MatrixRequest:
         distances=distances,
         durations=durations,
         task_locations=np.array(locations, dtype=np.int64),
-        depot_locations=np.array(depots, dtype=np.int64),
+        start_locations=np.array(starts, dtype=np.int64),
+        end_locations=np.array(ends, dtype=np.int64),
     )
 
 
 def check_no_indices(request: AllocateRequest) -> list[dict[str, str]]:
-    """Without matrices an index means nothing, and a coordinate is required."""
+    """Without matrices an index means nothing, and a coordinate is required (a robot's depot or
+    its start)."""
     errors = []
-    for kind, point, index_field, items in (
-        ("robots", "depot", "depot_index", request.robots),
-        ("tasks", "location", "location_index", request.tasks),
+    for kind, index_fields, items in (
+        ("robots", ("depot_index", "start_index", "end_index"), request.robots),
+        ("tasks", ("location_index",), request.tasks),
     ):
         for index, item in enumerate(items):
-            if getattr(item, index_field) is not None:
-                errors.append(
-                    field_error(
-                        f"/{kind}/{index}/{index_field}",
-                        f"{index_field} needs matrices in the request",
-                        "index_without_matrices",
+            for index_field in index_fields:
+                if getattr(item, index_field) is not None:
+                    errors.append(
+                        field_error(
+                            f"/{kind}/{index}/{index_field}",
+                            f"{index_field} needs matrices in the request",
+                            "index_without_matrices",
+                        )
                     )
-                )
-            if getattr(item, point) is None:
-                errors.append(field_error(f"/{kind}/{index}/{point}", "Field required", "missing"))
+    for index, robot in enumerate(request.robots):
+        if robot.depot is None and robot.start is None:
+            errors.append(
+                field_error(f"/robots/{index}/depot", "Field required (depot or start)", "missing")
+            )
+    for index, task in enumerate(request.tasks):
+        if task.location is None:
+            errors.append(field_error(f"/tasks/{index}/location", "Field required", "missing"))
     return errors
 
 
 def to_matrix_problem(request: AllocateRequest, parsed: MatrixRequest) -> Problem:
     """The core problem: the objective's matrix, and coordinates for the policy (the request's
-    own when every robot and task has them, else an MDS embedding of the matrix)."""
-    costs = TravelCosts(
-        parsed.costs, np.concatenate([parsed.task_locations, parsed.depot_locations])
-    )
-    depots = [robot.depot for robot in request.robots]
+    own when every robot's start and every task has them, else an MDS embedding of the
+    matrix). Each robot's end is in the costs (``arrivals``): ``Problem.ends`` is not used
+    with a matrix and keeps its default."""
+    costs = parsed.travel_costs(parsed.costs)
+    # With both matrices the objective runs on durations; lengths and max_distance on this.
+    distances = None
+    if parsed.distances is not None and parsed.durations is not None:
+        distances = parsed.travel_costs(parsed.distances)
+    open_tour = np.array([robot.open_tour for robot in request.robots], dtype=bool)
+    starts = [_policy_start(robot) for robot in request.robots]
     tasks = [task.location for task in request.tasks]
-    if all(p is not None for p in depots) and all(p is not None for p in tasks):
-        return Problem(depots, tasks, costs)
+    if all(p is not None for p in starts) and all(p is not None for p in tasks):
+        return Problem(starts, tasks, costs, open_tour=open_tour, distances=distances)
     embedded = classical_mds(parsed.distances if parsed.distances is not None else parsed.costs)
-    return Problem(embedded[parsed.depot_locations], embedded[parsed.task_locations], costs)
+    return Problem(
+        embedded[parsed.start_locations],
+        embedded[parsed.task_locations],
+        costs,
+        open_tour=open_tour,
+        distances=distances,
+    )
+
+
+def _policy_start(robot: Robot) -> list[float] | None:
+    """The robot's start as a coordinate, when the request gives it: ``start``, or ``depot``
+    where the robot starts at its depot."""
+    if robot.start is not None:
+        return robot.start
+    if robot.start_index is None or robot.start_index == robot.depot_index:
+        return robot.depot
+    return None

@@ -9,11 +9,13 @@ import anyio.to_thread
 from fastapi import APIRouter, Body, Depends, Request
 from fastapi.responses import PlainTextResponse, Response
 
-from .errors import ApiError
-from .mapping import check_limits, to_problem
+from ..core.errors import InfeasibleError
+from .errors import ApiError, infeasible
+from .mapping import check_limits, to_problem, unassigned_tasks
 from .request_body import read_allocate_request
 from .schemas import (
     EXAMPLE_REQUEST,
+    FLEET_EXAMPLE_REQUEST,
     AllocateRequest,
     AllocateResponse,
     Health,
@@ -35,7 +37,9 @@ _STATUS_MEANING = {
     415: "The body is not declared as application/json (code unsupported_media_type).",
     422: (
         "Invalid input (code invalid_input): `errors` lists each offending field as a JSON "
-        "pointer, e.g. /tasks/3/location; an option above the server's cap names the cap."
+        "pointer, e.g. /tasks/3/location; an option above the server's cap names the cap. "
+        "Or, with options.allow_unassigned false, some task cannot be served (code "
+        "infeasible): `unassigned` lists each such task with its reason."
     ),
     500: (
         "The solver failed on this request (code routing_failed when the native TSP solver "
@@ -65,7 +69,11 @@ _ALLOCATE_EXAMPLES = {
     "two robots, one depot": {
         "summary": "the contract's example",
         "value": EXAMPLE_REQUEST,
-    }
+    },
+    "a real fleet": {
+        "summary": "start, charger as end, open tour, speed, range, service times, skills",
+        "value": FLEET_EXAMPLE_REQUEST,
+    },
 }
 
 
@@ -87,8 +95,11 @@ _ALLOCATE_OPERATION: dict[str, Any] = {
 async def allocate_contract(
     body: Annotated[AllocateRequest, Body(openapi_examples=_ALLOCATE_EXAMPLES)],
 ) -> Response:
-    """Every robot gets a route (in request order) that starts and ends at its depot and visits
-    its `task_ids` in order; every task is in exactly one route."""
+    """Every robot gets a route (in request order) that runs from its start through its
+    `task_ids` in order to its end (start and end: its depot unless the robot gives `start`,
+    `end` or `open_tour`). Every task is in at most one route: a task that no robot can serve
+    within its skills and limits is listed in `unassigned` with its reason (a 422 `infeasible`
+    instead when `options.allow_unassigned` is false)."""
     raise NotImplementedError("spec only; the served route is allocate")
 
 
@@ -108,7 +119,10 @@ async def allocate(request: Request, solve_service: SolveServiceDependency) -> R
     state = request.state
     state.num_tasks, state.num_robots = problem.num_tasks, problem.num_robots
     state.time_limit_ms = body.options.time_limit_ms
-    outcome = await solve_service.solve(problem, body)
+    try:
+        outcome = await solve_service.solve(problem, body)
+    except InfeasibleError as exc:
+        raise infeasible(problem.num_tasks, unassigned_tasks(body, exc.unassigned)) from exc
     state.timings_ms = {k: round(v, 3) for k, v in outcome.timings_ms.items()}
     # Serialized on the worker thread already: returned as is, not validated a second time.
     return Response(outcome.body, media_type="application/json")

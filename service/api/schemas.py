@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, StringConstraints
+from pydantic import BaseModel, ConfigDict, Field, StringConstraints
 
 from ..core.objective import DEFAULT_MAKESPAN_WEIGHT
 from ..core.problem import MAX_ABS_COORDINATE
@@ -22,6 +22,18 @@ MAX_SEED = 2**32 - 1
 MAX_ID_LENGTH = 256
 #: No deployment serves matrices over more locations (the served cap is a setting).
 ABSOLUTE_MAX_LOCATIONS = 20_000
+#: Skills: names of 1..64 characters, at most 64 per robot or task, and at most
+#: ``MAX_DISTINCT_TASK_SKILLS`` different names among the tasks of one request.
+MAX_SKILL_LENGTH = 64
+MAX_SKILLS_PER_ITEM = 64
+MAX_DISTINCT_TASK_SKILLS = 256
+#: Speeds outside this range mean nothing in any unit system, and far outside it the
+#: durations (travel / speed) would overflow.
+MIN_SPEED = 1e-9
+MAX_SPEED = 1e9
+#: Service times are summed along a route: bounded like a travel cost.
+MAX_SERVICE_TIME = 1e15
+MAX_PRIORITY = 100
 
 
 # pydantic rejects lone surrogates ("\ud800" escapes) itself, so every id can be echoed as UTF-8.
@@ -40,6 +52,9 @@ class _Request(BaseModel):
 
 
 LocationIndex = Annotated[int, Field(ge=0, le=ABSOLUTE_MAX_LOCATIONS - 1)]
+Skill = Annotated[str, StringConstraints(min_length=1, max_length=MAX_SKILL_LENGTH)]
+#: A limit of a route: finite and > 0 (absent: no limit).
+Limit = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
 #: A travel cost: finite and non-negative (checked in numpy, with the offending entry's pointer,
 #: so that millions of entries validate in milliseconds).
 Cost = Annotated[float, Field(json_schema_extra={"minimum": 0})]
@@ -50,12 +65,73 @@ class Robot(_Request):
     depot: Point | None = Field(
         default=None,
         description=(
-            "where the robot starts and ends its tour; required unless the request has "
-            "matrices (then optional: it places the location for the policy)"
+            "the robot's home: where it starts and ends unless start, end or open_tour say "
+            "otherwise. Required unless start is given or the request has matrices (then "
+            "optional: it places the location for the policy)"
         ),
     )
     depot_index: LocationIndex | None = Field(
-        default=None, description="with matrices: the depot's row/column in them (required there)"
+        default=None,
+        description=(
+            "with matrices: the depot's row/column in them (required there unless start_index "
+            "is given)"
+        ),
+    )
+    start: Point | None = Field(
+        default=None,
+        description=(
+            "where the robot starts (default: depot), e.g. where it is now; when both are given "
+            "the robot starts here, the policy sees this point, and the route still ends at "
+            "the depot unless end or open_tour is given"
+        ),
+    )
+    start_index: LocationIndex | None = Field(
+        default=None,
+        description="with matrices: the start's row/column in them (default: depot_index)",
+    )
+    end: Point | None = Field(
+        default=None,
+        description=(
+            "where the route must end (default: depot, else start), e.g. a charger; not "
+            "together with open_tour"
+        ),
+    )
+    end_index: LocationIndex | None = Field(
+        default=None,
+        description=(
+            "with matrices: the end's row/column in them (default: depot_index, else "
+            "start_index); not together with open_tour"
+        ),
+    )
+    open_tour: bool = Field(
+        default=False,
+        description="the route ends at its last task: no way back is driven or counted",
+    )
+    speed: float = Field(
+        default=1.0,
+        ge=MIN_SPEED,
+        le=MAX_SPEED,
+        allow_inf_nan=False,
+        description=(
+            "distance units per time unit (> 0): every travel cost is divided by it, also a "
+            "durations matrix's entries (times at speed 1)"
+        ),
+    )
+    max_distance: Limit | None = Field(
+        default=None,
+        description=(
+            "the route's length, start to end, may not exceed it (range of a battery); with "
+            "matrices it is on distances, so not with a durations matrix alone"
+        ),
+    )
+    max_duration: Limit | None = Field(
+        default=None,
+        description="the route's duration (travel / speed + service times) may not exceed it",
+    )
+    skills: list[Skill] = Field(
+        default=[],
+        max_length=MAX_SKILLS_PER_ITEM,
+        description="what the robot can do; it only gets tasks whose skills it all has",
     )
 
 
@@ -67,6 +143,27 @@ class Task(_Request):
     location_index: LocationIndex | None = Field(
         default=None, description="with matrices: the task's row/column in them (required there)"
     )
+    service_time: float = Field(
+        default=0.0,
+        ge=0.0,
+        le=MAX_SERVICE_TIME,
+        allow_inf_nan=False,
+        description="time spent at the task (time units), part of the route's duration",
+    )
+    skills: list[Skill] = Field(
+        default=[],
+        max_length=MAX_SKILLS_PER_ITEM,
+        description=(
+            "the robot serving it must have all of them (at most "
+            f"{MAX_DISTINCT_TASK_SKILLS} different names over all tasks)"
+        ),
+    )
+    priority: int = Field(
+        default=0,
+        ge=0,
+        le=MAX_PRIORITY,
+        description="when not every task can be served, lower priorities are left out first",
+    )
 
 
 class Matrices(_Request):
@@ -74,13 +171,13 @@ class Matrices(_Request):
     e.g. one-way aisles). Square, finite, non-negative; the diagonal is taken as 0."""
 
     distances: list[list[Cost]] | None = Field(
-        default=None, description="route lengths come from this matrix"
+        default=None, description="route lengths (and max_distance) are on this matrix"
     )
     durations: list[list[Cost]] | None = Field(
         default=None,
         description=(
-            "travel times; when given, the objective (makespan) is on durations and route "
-            "durations come from it"
+            "travel times at speed 1; when given, the objective (makespan) is on durations and "
+            "route durations come from it (divided by each robot's speed)"
         ),
     )
 
@@ -121,6 +218,13 @@ class AllocateOptions(_Request):
             "load, as long as the iterations end within the time limit"
         ),
     )
+    allow_unassigned: bool = Field(
+        True,
+        description=(
+            "true: tasks no robot can serve within its limits and skills are listed in the "
+            "response's unassigned; false: such a request is a 422 with code infeasible"
+        ),
+    )
 
 
 #: The contract's example request (also the spec's example body).
@@ -136,6 +240,30 @@ EXAMPLE_REQUEST: dict[str, Any] = {
 }
 
 
+#: A real fleet in the spec: a start apart from the depot, a charger as end, an open tour, speeds,
+#: a range, service times, skills and a priority.
+FLEET_EXAMPLE_REQUEST: dict[str, Any] = {
+    "robots": [
+        {
+            "id": "picker",
+            "depot": [0.0, 0.0],
+            "start": [4.0, 2.0],
+            "end": [0.0, 10.0],
+            "speed": 1.2,
+            "max_distance": 40.0,
+            "skills": ["pick"],
+        },
+        {"id": "tugger", "depot": [10.0, 0.0], "open_tour": True, "skills": ["pick", "tow"]},
+    ],
+    "tasks": [
+        {"id": "shelf-3", "location": [3.0, 7.0], "service_time": 20.0, "skills": ["pick"]},
+        {"id": "cart-1", "location": [9.0, 6.0], "service_time": 5.0, "skills": ["tow"]},
+        {"id": "shelf-9", "location": [6.0, 4.0], "priority": 10},
+    ],
+    "options": {"time_limit_ms": 0, "allow_unassigned": True},
+}
+
+
 class AllocateRequest(_Request):
     model_config = ConfigDict(
         strict=True, extra="forbid", json_schema_extra={"examples": [EXAMPLE_REQUEST]}
@@ -147,14 +275,11 @@ class AllocateRequest(_Request):
     tasks: list[Task] = Field(description="the tasks to allocate; may be empty")
     objective: ObjectiveSpec = Field(default_factory=lambda: ObjectiveSpec.model_validate({}))
     options: AllocateOptions = Field(default_factory=lambda: AllocateOptions.model_validate({}))
-    #: Set by ``mapping.to_problem`` on a request with both matrices: the distances array, for
-    #: the lengths reported while the objective runs on durations.
-    _report_distances: Any = PrivateAttr(default=None)
     matrices: Matrices | None = Field(
         default=None,
         description=(
-            "travel costs that are not straight lines; robots then give depot_index and tasks "
-            "location_index (coordinates become optional)"
+            "travel costs that are not straight lines; robots then give depot_index (or "
+            "start_index) and tasks location_index (coordinates become optional)"
         ),
     )
 
@@ -162,33 +287,55 @@ class AllocateRequest(_Request):
 class Route(BaseModel):
     robot_id: str
     task_ids: list[str] = Field(
-        description="visited in this order, starting and ending at the robot's depot"
+        description=(
+            "visited in this order, from the robot's start to its end (both its depot unless "
+            "the request gives start, end or open_tour)"
+        )
     )
     length: float = Field(
         description=(
-            "closed tour length, in the request's unit (from the distances matrix when given, "
-            "else the durations matrix)"
+            "travel from the start through the tasks to the end (no way back for an open "
+            "tour), in the request's unit (from the distances matrix when given, else the "
+            "durations matrix)"
         )
     )
     duration: float = Field(
         description=(
-            "travel time of the tour: from the durations matrix when given, else equal to "
-            "length (speed 1)"
+            "travel / speed + the tasks' service times (travel from the durations matrix when "
+            "given); equal to length with speed 1 and no service time"
+        )
+    )
+    arrival_times: list[float] = Field(
+        description=(
+            "one per entry of task_ids: when the robot reaches the task (0: the route's start), "
+            "before the task's own service time"
         )
     )
 
 
+class UnassignedTask(BaseModel):
+    task_id: str
+    code: Literal["unreachable", "no_skilled_robot", "capacity_exhausted"] = Field(
+        description=(
+            "no_skilled_robot: no robot has all of its skills; unreachable: no skilled robot "
+            "can serve it alone within its limits; capacity_exhausted: one could, but the "
+            "limits leave no room once the tasks kept (higher priorities first) are placed"
+        )
+    )
+    detail: str
+
+
 class Summary(BaseModel):
     makespan: float = Field(
-        description="the longest route: its duration (equal to its length without durations)"
+        description="the longest route duration (equal to its length with speed 1, no service)"
     )
     total_length: float
     mean_length: float = Field(description="total_length / number of robots")
     total_duration: float = Field(description="sum of the routes' durations")
     objective: float = Field(
         description=(
-            "makespan_weight * makespan + (1 - w) * mean route duration (= mean_length without "
-            "durations)"
+            "makespan_weight * makespan + (1 - w) * mean route duration (= mean_length with "
+            "speed 1, no service time and no durations matrix)"
         )
     )
 
@@ -216,20 +363,28 @@ class AllocateResponse(BaseModel):
             "examples": [
                 {
                     "routes": [
-                        {"robot_id": "r1", "task_ids": ["t1"], "length": 0.894, "duration": 0.894},
+                        {
+                            "robot_id": "r1",
+                            "task_ids": ["t1", "t2"],
+                            "length": 1.848,
+                            "duration": 1.848,
+                            "arrival_times": [0.566, 1.488],
+                        },
                         {
                             "robot_id": "r2",
-                            "task_ids": ["t2", "t3"],
-                            "length": 1.335,
-                            "duration": 1.335,
+                            "task_ids": ["t3"],
+                            "length": 1.0,
+                            "duration": 1.0,
+                            "arrival_times": [0.5],
                         },
                     ],
+                    "unassigned": [],
                     "summary": {
-                        "makespan": 1.335,
-                        "total_length": 2.229,
-                        "mean_length": 1.115,
-                        "total_duration": 2.229,
-                        "objective": 1.313,
+                        "makespan": 1.848,
+                        "total_length": 2.848,
+                        "mean_length": 1.424,
+                        "total_duration": 2.848,
+                        "objective": 1.806,
                     },
                     "model": {"name": "gnpn", "version": "1", "sha256": "5f1c..."},
                     "computing_times": {
@@ -245,6 +400,11 @@ class AllocateResponse(BaseModel):
     )
 
     routes: list[Route] = Field(description="one per robot, in request order")
+    unassigned: list[UnassignedTask] = Field(
+        description=(
+            "the tasks no route serves, each with its reason (empty when every task is served)"
+        )
+    )
     summary: Summary
     model: ModelInfo
     computing_times: ComputingTimes
@@ -274,6 +434,13 @@ class ProblemDetails(BaseModel):
         None, ge=1, description="for invalid input: how many more errors were not listed"
     )
     limit: int | None = Field(None, description="for a limit that was exceeded: its value")
+    unassigned: list[UnassignedTask] | None = Field(
+        None,
+        description=(
+            "for code infeasible (options.allow_unassigned false): every task that could not "
+            "be served, with its reason"
+        ),
+    )
 
 
 class Health(BaseModel):

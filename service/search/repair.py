@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..core.feasibility import within
 from ..core.objective import Objective
 from ..core.problem import Problem
 from ..core.solution import Solution
@@ -64,6 +65,10 @@ def repair(
     return state.to_solution()
 
 
+#: Rounds of "insert the left-out tasks, shorten the changed tours" at most.
+FILL_ROUNDS = 4
+
+
 def _finish(
     problem: Problem,
     state: SearchState,
@@ -71,10 +76,20 @@ def _finish(
     robots: list[int],
     tour_solver: TourSolver | None,
 ) -> None:
-    for robot in robots:
-        search.polish(state, robot, state.sequences[robot], deadline=np.inf)
-    if tour_solver is not None and robots:
-        Rerouter(problem, tour_solver).reroute(state, robots, stop=np.inf)
+    """Polish and re-route the changed tours; the room that frees may take left-out tasks, so
+    insert again while any goes in (then polish those routes in turn)."""
+    rerouter = Rerouter(problem, tour_solver) if tour_solver is not None else None
+    for _ in range(FILL_ROUNDS):
+        for robot in robots:
+            search.polish(state, robot, state.sequences[robot], deadline=np.inf)
+        if rerouter is not None and robots:
+            rerouter.reroute(state, robots, stop=np.inf)
+        if len(state.pool()) == 0:
+            return
+        grown = np.zeros(problem.num_robots, dtype=bool)
+        if not search.insert_pool(state, grown, deadline=np.inf):
+            return
+        robots = np.flatnonzero(grown).tolist()
 
 
 def construct(
@@ -101,22 +116,25 @@ def construct(
 def _shed(state: SearchState, robot: int) -> bool:
     """Take tasks out of ``robot``'s route until it is within its limits; True if any left."""
     geometry = state.geometry
-    d = geometry.distance
     depot = state.num_tasks + robot
+    one = np.array([robot])
     shed = False
     while (
         state.sizes[robot]
-        and not geometry.fits(
-            np.array([robot]), state.travel[robot : robot + 1], state.durations[robot : robot + 1]
-        )[0]
+        and not geometry.fits(one, state.route_lengths()[one], state.durations[one])[0]
     ):
         sequence = state.sequences[robot]
         before = np.concatenate([[depot], sequence[:-1]])
         after = np.concatenate([sequence[1:], [depot]])
+        # the saving on the limit that is broken: length (its own metric when the distances
+        # are kept apart from the travel times), else duration
+        too_long = not within(state.route_lengths()[robot], geometry.max_distance[robot])
+        d = state.length_metric()[0] if too_long else geometry.distance
         saving = d(before, sequence) + d(sequence, after) - d(before, after)
-        time_saved = saving * geometry.inverse_speed[robot] + geometry.service[sequence]
+        if not too_long:
+            saving = saving * geometry.inverse_speed[robot] + geometry.service[sequence]
         # lowest priority first (highest rank), then the biggest saving
-        pick = int(np.lexsort((-time_saved, -geometry.priority_rank[sequence]))[0])
+        pick = int(np.lexsort((-saving, -geometry.priority_rank[sequence]))[0])
         state.unroute(sequence[pick : pick + 1])
         state.set_route(robot, np.delete(sequence, pick))
         shed = True

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import os
 import signal
 import socket
@@ -176,3 +177,145 @@ def heuristic_loader(before_propose=None, tour_solver=None, refine=True):
         return build_solver(model, tour_solver=tour_solver, refine=refine)
 
     return load
+
+
+# -- real fleets: an independent check of an answer, recomputed from the request ------------
+
+#: Limits hold up to this relative slack (sums in another order differ in the last bits).
+LIMIT_SLACK = 1e-9
+
+
+def _fits(value: float, limit: float | None) -> bool:
+    return limit is None or value <= limit * (1 + LIMIT_SLACK) + LIMIT_SLACK
+
+
+@dataclass
+class _Fleet:
+    """The request's geometry, read without the service's code: where each robot starts and
+    ends (``None``: an open tour), where each task is, and the two metrics (the travel that
+    durations divide by speed, and the length that max_distance limits: they differ only with
+    both matrices)."""
+
+    request: dict
+
+    def __post_init__(self) -> None:
+        matrices = self.request.get("matrices")
+        self.matrices = matrices
+        if matrices is None:
+            self.travel_matrix = self.length_matrix = None
+        else:
+            self.travel_matrix = matrices.get("durations") or matrices.get("distances")
+            self.length_matrix = matrices.get("distances") or matrices.get("durations")
+
+    def start(self, robot: dict):
+        if self.matrices is None:
+            return robot.get("start", robot.get("depot"))
+        return robot["start_index"] if "start_index" in robot else robot["depot_index"]
+
+    def end(self, robot: dict):
+        if robot.get("open_tour"):
+            return None
+        if self.matrices is None:
+            return robot.get("end", robot.get("depot", self.start(robot)))
+        return robot.get("end_index", robot.get("depot_index", self.start(robot)))
+
+    def place(self, task: dict):
+        return task["location"] if self.matrices is None else task["location_index"]
+
+    def _cost(self, matrix, a, b) -> float:
+        if matrix is None:
+            return math.hypot(a[0] - b[0], a[1] - b[1])
+        return 0.0 if a == b else float(matrix[a][b])  # the diagonal is taken as 0
+
+    def path(self, robot: dict, places: list) -> list:
+        end = self.end(robot)
+        return [self.start(robot), *places, *([] if end is None else [end])]
+
+    def travel(self, path: list) -> float:
+        return sum(self._cost(self.travel_matrix, a, b) for a, b in zip(path[:-1], path[1:]))
+
+    def length(self, path: list) -> float:
+        return sum(self._cost(self.length_matrix, a, b) for a, b in zip(path[:-1], path[1:]))
+
+    def leg(self, a, b) -> float:
+        return self._cost(self.travel_matrix, a, b)
+
+    def fits(self, robot: dict, tasks: list[dict]) -> bool:
+        """Robot ``robot`` may serve ``tasks`` in this order: skills and both limits."""
+        if not all(set(t.get("skills", [])) <= set(robot.get("skills", [])) for t in tasks):
+            return False
+        path = self.path(robot, [self.place(t) for t in tasks])
+        duration = self.travel(path) / robot.get("speed", 1.0) + sum(
+            t.get("service_time", 0.0) for t in tasks
+        )
+        return _fits(self.length(path), robot.get("max_distance")) and _fits(
+            duration, robot.get("max_duration")
+        )
+
+
+def assert_valid_fleet_answer(request: dict, answer: dict, *, maximal: bool = False) -> None:
+    """An answer to a request with real-fleet fields, checked against the request alone:
+
+    * routes in request order; each task served at most once, the rest listed in unassigned;
+    * each route's length (start -> tasks -> end, no way back for an open tour), duration
+      (travel / speed + service times) and arrival times recomputed from coordinates or
+      matrices; the robot has every skill of its tasks, and the route keeps both limits;
+    * the summary follows from the routes (makespan = longest duration);
+    * every unassigned code is justified: no_skilled_robot means no robot has the skills,
+      unreachable that no skilled robot can serve the task alone, capacity_exhausted that one
+      could; with ``maximal``, a capacity_exhausted task also fits nowhere in the routes as
+      answered (no robot, no position).
+    """
+    fleet = _Fleet(request)
+    robots, tasks = request["robots"], request["tasks"]
+    by_id = {t["id"]: t for t in tasks}
+    routes = answer["routes"]
+    assert [r["robot_id"] for r in routes] == [r["id"] for r in robots]
+    served = [t for route in routes for t in route["task_ids"]]
+    left = [entry["task_id"] for entry in answer["unassigned"]]
+    assert len(served) == len(set(served)), "a task is served twice"
+    assert sorted(served + left) == sorted(by_id), "served + unassigned != the tasks"
+    assert left == [t["id"] for t in tasks if t["id"] in set(left)], "unassigned in task order"
+    close = lambda value: pytest.approx(value, rel=1e-9, abs=1e-9)  # noqa: E731
+    lengths, durations = [], []
+    for robot, route in zip(robots, routes, strict=True):
+        stops = [by_id[t] for t in route["task_ids"]]
+        path = fleet.path(robot, [fleet.place(t) for t in stops])
+        speed = robot.get("speed", 1.0)
+        travel = fleet.travel(path)
+        duration = travel / speed + sum(t.get("service_time", 0.0) for t in stops)
+        assert route["length"] == close(fleet.length(path)), route
+        assert route["duration"] == close(duration), route
+        clock, arrivals = 0.0, []
+        for k, task in enumerate(stops):
+            clock += fleet.leg(path[k], path[k + 1]) / speed
+            arrivals.append(clock)
+            clock += task.get("service_time", 0.0)
+        assert route["arrival_times"] == [close(a) for a in arrivals], route
+        assert fleet.fits(robot, stops), f"{robot['id']} breaks a rule: {route}"
+        lengths.append(route["length"])
+        durations.append(duration)
+    summary = answer["summary"]
+    weight = request.get("objective", {}).get("makespan_weight", 0.9)
+    mean = sum(durations) / len(durations)
+    assert summary["makespan"] == close(max(durations))
+    assert summary["total_length"] == close(sum(lengths))
+    assert summary["mean_length"] == close(sum(lengths) / len(lengths))
+    assert summary["total_duration"] == close(sum(durations))
+    assert summary["objective"] == close(weight * max(durations) + (1 - weight) * mean)
+    for entry in answer["unassigned"]:
+        task = by_id[entry["task_id"]]
+        skilled = [r for r in robots if set(task.get("skills", [])) <= set(r.get("skills", []))]
+        alone = [r for r in skilled if fleet.fits(r, [task])]
+        expected = "no_skilled_robot"
+        if skilled:
+            expected = "capacity_exhausted" if alone else "unreachable"
+        assert entry["code"] == expected, entry
+        assert entry["detail"]
+        if maximal and expected == "capacity_exhausted":
+            for robot, route in zip(robots, routes):
+                stops = [by_id[t] for t in route["task_ids"]]
+                for k in range(len(stops) + 1):
+                    assert not fleet.fits(robot, [*stops[:k], task, *stops[k:]]), (
+                        f"{entry['task_id']} fits into {robot['id']}'s route at {k}"
+                    )

@@ -9,7 +9,7 @@ import time
 import pytest
 
 from service.api.errors import from_core_error, json_pointer
-from service.core.errors import InvalidSolutionError, ModelError, RoutingError
+from service.core.errors import InfeasibleError, InvalidSolutionError, ModelError, RoutingError
 
 from .helpers import TestClient, allocate_body, assert_problem, assert_valid_answer
 
@@ -286,6 +286,8 @@ def test_core_errors_map_to_stable_statuses():
     assert (model.status, model.code) == (503, "model_unavailable")
     solution = from_core_error(InvalidSolutionError("task 3 visited twice"))
     assert (solution.status, solution.code) == (500, "invalid_solution")
+    infeasible = from_core_error(InfeasibleError("2 of 5 tasks cannot be served", ()))
+    assert (infeasible.status, infeasible.code) == (422, "infeasible")
 
 
 def test_json_pointer_escapes_per_rfc_6901():

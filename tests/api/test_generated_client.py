@@ -129,3 +129,55 @@ def test_a_matrix_request_through_the_generated_client(generated, server):
         expected = sum(distances[a][b] for a, b in zip(path[:-1], path[1:]))
         assert route.length == expected
         assert route.duration == expected
+
+
+def test_a_fleet_request_through_the_generated_client(generated, server):
+    """A constrained request built with the generated models (start, charger end, open tour,
+    speed, range, service times, skills, priority): the typed answer carries durations,
+    arrival times and the unassigned tasks with their codes; with allow_unassigned false the
+    same request is the typed 422 infeasible."""
+    allocate = importlib.import_module(f"{PACKAGE}.api.allocation.allocate")
+    models = importlib.import_module(f"{PACKAGE}.models")
+    client = generated.Client(base_url=server.url, raise_on_unexpected_status=True)
+
+    def request(allow_unassigned: bool):
+        return models.AllocateRequest(
+            robots=[
+                models.Robot(
+                    id="picker",
+                    start=[0.0, 0.0],
+                    end=[10.0, 0.0],
+                    speed=2.0,
+                    max_distance=14.5,
+                    skills=["pick"],
+                ),
+                models.Robot(id="tugger", depot=[0.0, 0.0], open_tour=True, skills=["tow"]),
+            ],
+            tasks=[
+                models.Task(id="shelf", location=[5.0, 1.0], service_time=3.0, skills=["pick"]),
+                models.Task(id="cart", location=[0.0, 4.0], skills=["tow"], priority=5),
+                models.Task(id="far", location=[5.0, 30.0], skills=["pick"]),
+                models.Task(id="drum", location=[1.0, 1.0], skills=["hazmat"]),
+            ],
+            options=models.AllocateOptions(allow_unassigned=allow_unassigned),
+        )
+
+    response = allocate.sync_detailed(client=client, body=request(True))
+    assert response.status_code == 200, response.content
+    answer = response.parsed
+    picker, tugger = answer.routes
+    assert (picker.task_ids, tugger.task_ids) == (["shelf"], ["cart"])
+    leg = (5.0**2 + 1.0) ** 0.5
+    assert picker.length == pytest.approx(2 * leg)
+    assert picker.duration == pytest.approx(2 * leg / 2.0 + 3.0)
+    assert picker.arrival_times == pytest.approx([leg / 2.0])
+    assert tugger.length == pytest.approx(4.0) and tugger.arrival_times == pytest.approx([4.0])
+    assert [(u.task_id, str(u.code.value)) for u in answer.unassigned] == [
+        ("far", "unreachable"),
+        ("drum", "no_skilled_robot"),
+    ]
+    refused = allocate.sync_detailed(client=client, body=request(False))
+    assert refused.status_code == 422
+    problem = refused.parsed
+    assert isinstance(problem, models.ProblemDetails) and problem.code == "infeasible"
+    assert [u.task_id for u in problem.unassigned] == ["far", "drum"]

@@ -92,10 +92,19 @@ def test_contract_field_names_are_in_the_spec(spec):
     props = {name: set(schema.get("properties", {})) for name, schema in schemas.items()}
     assert {"robots", "tasks", "objective", "options"} <= props["AllocateRequest"]
     assert {"id", "depot"} <= props["Robot"] and {"id", "location"} <= props["Task"]
-    assert {"time_limit_ms", "seed"} <= props["AllocateOptions"]
+    assert {"start", "end", "open_tour", "speed", "max_distance", "max_duration", "skills"} <= (
+        props["Robot"]
+    )
+    assert {"start_index", "end_index"} <= props["Robot"]
+    assert {"service_time", "skills", "priority"} <= props["Task"]
+    assert {"time_limit_ms", "seed", "allow_unassigned"} <= props["AllocateOptions"]
     assert props["ObjectiveSpec"] == {"makespan_weight"}
-    assert {"routes", "summary", "model", "computing_times"} <= props["AllocateResponse"]
-    assert {"robot_id", "task_ids", "length"} <= props["Route"]
+    assert {"routes", "unassigned", "summary", "model", "computing_times"} <= (
+        props["AllocateResponse"]
+    )
+    assert {"robot_id", "task_ids", "length", "duration", "arrival_times"} <= props["Route"]
+    assert props["UnassignedTask"] == {"task_id", "code", "detail"}
+    assert "unassigned" in props["ProblemDetails"]
     assert {"makespan", "total_length", "mean_length", "objective"} <= props["Summary"]
     assert {"name", "version", "sha256"} <= props["ModelInfo"]
     assert {"inference_ms", "routing_ms", "search_ms", "total_ms"} <= props["ComputingTimes"]
@@ -114,3 +123,26 @@ def test_allocate_has_an_example_and_bearer_auth(spec):
     assert spec["paths"]["/models"]["get"]["security"] == [{"HTTPBearer": []}, {}]
     assert "security" not in spec["paths"]["/healthz"]["get"]
     assert spec["components"]["securitySchemes"]["HTTPBearer"]["scheme"] == "bearer"
+
+
+def test_fleet_fields_state_their_bounds_and_defaults(spec):
+    """The new fields' ranges and defaults are in the spec, so a generated client knows them:
+    speed in [1e-9, 1e9] (default 1), limits > 0, service_time >= 0, priority 0..100, skill
+    names of 1..64 characters, at most 64 per item; every unassigned code is enumerated."""
+    schemas = spec["components"]["schemas"]
+    robot, task = schemas["Robot"]["properties"], schemas["Task"]["properties"]
+    assert (robot["speed"]["minimum"], robot["speed"]["maximum"], robot["speed"]["default"]) == (
+        1e-9,
+        1e9,
+        1.0,
+    )
+    assert robot["max_distance"]["anyOf"][0]["exclusiveMinimum"] == 0.0
+    assert robot["open_tour"]["default"] is False
+    assert (task["service_time"]["minimum"], task["service_time"]["default"]) == (0.0, 0.0)
+    assert (task["priority"]["minimum"], task["priority"]["maximum"]) == (0, 100)
+    assert task["skills"]["maxItems"] == 64
+    assert task["skills"]["items"] == {"type": "string", "minLength": 1, "maxLength": 64}
+    codes = schemas["UnassignedTask"]["properties"]["code"]["enum"]
+    assert sorted(codes) == ["capacity_exhausted", "no_skilled_robot", "unreachable"]
+    assert set(schemas["AllocateResponse"]["required"]) >= {"routes", "unassigned", "summary"}
+    assert set(schemas["Route"]["required"]) >= {"duration", "arrival_times"}

@@ -21,7 +21,11 @@ def test_allocate_answers_the_contract_example(client, model_card):
     assert response.status_code == 200
     assert response.headers["content-type"] == "application/json"
     answer = response.json()
-    assert set(answer) == {"routes", "summary", "model", "computing_times"}
+    assert set(answer) == {"routes", "unassigned", "summary", "model", "computing_times"}
+    assert answer["unassigned"] == []
+    assert {"robot_id", "task_ids", "length", "duration", "arrival_times"} == set(
+        answer["routes"][0]
+    )
     assert set(answer["summary"]) == {
         "makespan",
         "total_length",

@@ -106,7 +106,13 @@ def test_examples_are_listed_and_served_as_shipped(client):
     listed = client.get("/ui/examples")
     assert listed.headers["content-type"] == "application/json"
     names = listed.json()["examples"]
-    assert names == ["mixed_fleet", "multi_depot", "single_depot", "warehouse_one_way"]
+    assert names == [
+        "mixed_fleet",
+        "multi_depot",
+        "single_depot",
+        "warehouse_fleet",
+        "warehouse_one_way",
+    ]
     for name in names:
         response = client.get(f"/ui/examples/{name}")
         assert response.status_code == 200
@@ -123,7 +129,13 @@ def test_packaged_examples_are_identical_to_the_examples_folder():
     assert (
         sorted(shipped)
         == sorted(source)
-        == ["mixed_fleet.json", "multi_depot.json", "single_depot.json", "warehouse_one_way.json"]
+        == [
+            "mixed_fleet.json",
+            "multi_depot.json",
+            "single_depot.json",
+            "warehouse_fleet.json",
+            "warehouse_one_way.json",
+        ]
     )
     for name, content in source.items():
         assert shipped[name] == content, f"service/api/ui/examples/{name} differs from examples/"
@@ -137,7 +149,7 @@ def test_package_data_ships_every_viewer_file():
     package = REPO / "service" / "api"
     files = [p.relative_to(package).as_posix() for p in UI_DIR.rglob("*") if p.is_file()]
     files = [f for f in files if "__pycache__" not in f]
-    assert len(files) == 7  # index.html, viewer.js, viewer.css, 4 examples
+    assert len(files) == 8  # index.html, viewer.js, viewer.css, 5 examples
     for name in files:
         assert any(fnmatch.fnmatch(name, pattern) for pattern in globs), name
 

@@ -161,7 +161,8 @@ def test_first_example_runs_and_matches_the_api(viewer_server, browser):
     index = [t["id"] for t in request["tasks"]].index(task_id)
     tip = _hover_task(browser, index)
     assert task_id in tip and f"robot {longest} · stop 1 of" in tip
-    assert "distance along the route" in tip  # the answer has no arrival_times
+    arrival = next(r for r in answer["routes"] if r["robot_id"] == longest)["arrival_times"][0]
+    assert f"arrival time {arrival:.3f} (from the answer)" in tip  # answers carry arrival_times
 
     screenshot = (
         README_SCREENSHOT
@@ -402,3 +403,30 @@ def test_running_right_after_an_edit_keeps_the_answer(viewer_server, browser):
     robots = json.loads(text)["robots"]
     assert len(browser.find_elements(By.CSS_SELECTOR, "#drawing [data-robot-id]")) == len(robots)
     assert browser.find_element(By.ID, "makespan").text not in ("", "—")
+
+
+def test_the_warehouse_fleet_runs_with_its_open_tour_and_unassigned_tasks(viewer_server, browser):
+    """examples/warehouse_fleet.json run through the page: the unassigned table lists the three
+    left-out tasks with their codes, the longest-duration route is the one marked, and the open
+    tour's path ends at its last task (no way back drawn)."""
+    _open(browser, viewer_server.url)
+    text = (REPO / "examples" / "warehouse_fleet.json").read_text(encoding="utf-8")
+    _set_request(browser, text)
+    assert _run(browser) == "done", browser.find_element(By.ID, "error").text
+    answer = _api_answer(viewer_server.url, text)
+    unassigned = browser.find_element(By.ID, "unassigned-body").text
+    for entry in answer["unassigned"]:
+        assert entry["task_id"] in unassigned and entry["code"] in unassigned
+    longest = max(answer["routes"], key=lambda r: r["duration"])["robot_id"]
+    (marked,) = browser.find_elements(By.CSS_SELECTOR, '#drawing [data-longest="true"]')
+    assert marked.get_attribute("data-robot-id") == longest
+    tugger = next(r for r in answer["routes"] if r["robot_id"] == "tugger")
+    last = [t["id"] for t in json.loads(text)["tasks"]].index(tugger["task_ids"][-1])
+    end = browser.execute_script(
+        "var v = window.gnpnViewer.view, k = v.routes.findIndex(function (r) {"
+        "return r.robotId === 'tugger'; }); var p = v.routes[k].points;"
+        "return [p.length, p[p.length - 1], v.taskXY[arguments[0]]];",
+        last,
+    )
+    assert end[0] == len(tugger["task_ids"]) + 1  # start, then one point per task
+    assert end[1] == pytest.approx(end[2])

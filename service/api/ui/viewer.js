@@ -435,7 +435,8 @@
     answer.routes.forEach(function (route, k) {
       var robot = v.robots[robotIndex.has(route.robot_id) ? robotIndex.get(route.robot_id) : k] || {};
       var from = isPoint(robot.start) ? robot.start : robot.depot;
-      var to = isPoint(robot.end) ? robot.end : robot.depot;
+      // an open tour ends at its last task; otherwise at its end, else its depot, else its start
+      var to = robot.open_tour === true ? null : isPoint(robot.end) ? robot.end : isPoint(robot.depot) ? robot.depot : from;
       var ids = Array.isArray(route.task_ids) ? route.task_ids : [];
       var points = [];
       var cumulative = 0;
@@ -456,10 +457,13 @@
       });
       if (isPoint(to)) points.push(v.project(to));
       var length = typeof route.length === "number" ? route.length : NaN;
-      if (length > longestLength) { longestLength = length; v.longest = k; }
+      var duration = typeof route.duration === "number" ? route.duration : null;
+      // the makespan is the longest duration (the length when the answer has no durations)
+      var measure = duration === null ? length : duration;
+      if (measure > longestLength) { longestLength = measure; v.longest = k; }
       v.routes.push({
         index: k, robotId: String(route.robot_id), tasks: ids.length, length: length,
-        duration: typeof route.duration === "number" ? route.duration : null,
+        duration: duration, measure: measure,
         points: points, colour: colourOf(k, answer.routes.length),
       });
     });
@@ -793,7 +797,7 @@
       var c = typeof x === "string" ? x.localeCompare(y) : x - y;
       return (c || a.index - b.index) * sort.dir;
     });
-    var makespan = v.longest >= 0 ? v.routes[v.longest].length : 0;
+    var makespan = v.longest >= 0 ? v.routes[v.longest].measure : 0;
     var fragment = document.createDocumentFragment();
     rows.forEach(function (r) {
       var tr = el("tr");
@@ -814,7 +818,7 @@
       var barCell = el("td", "bar-col");
       var bar = el("div", "bar");
       var fill = el("span");
-      fill.style.width = (makespan > 0 ? Math.max(0, Math.min(100, 100 * r.length / makespan)) : 0).toFixed(1) + "%";
+      fill.style.width = (makespan > 0 ? Math.max(0, Math.min(100, 100 * r.measure / makespan)) : 0).toFixed(1) + "%";
       bar.appendChild(fill);
       barCell.appendChild(bar);
       tr.appendChild(barCell);
