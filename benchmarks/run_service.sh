@@ -28,6 +28,9 @@ curl -s -i -X POST "$URL/allocate" -H 'Content-Type: application/json' -H 'X-Req
 curl -s -X POST "$URL/allocate" -H 'Content-Type: application/json' \
   -d '{"robots": [{"id": "r1", "depot": [0, 0]}], "tasks": [{"id": "t1", "location": [1, NaN]}, {"id": "t1", "location": [2]}]}' \
   > "$OUT/curl-invalid.txt"
+# A real fleet: chargers as ends, an open tour, speeds, service times, skills, ranges.
+curl -s -X POST "$URL/allocate" -H 'Content-Type: application/json' \
+  --data @examples/warehouse_fleet.json > "$OUT/curl-fleet.json"
 rm -rf "$OUT/gnpn_client"
 .venv/bin/openapi-python-client generate --path openapi/openapi.json --meta none \
   --output-path "$OUT/gnpn_client" > /dev/null

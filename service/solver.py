@@ -160,7 +160,10 @@ class Solver:
                 ]
             candidates.append(construct(problem, objective, geometry, self.tour_solver))
             names.append("insertion")
-        ranks = [solution_rank(problem, c, objective) for c in candidates]
+        if problem.constraints.constrained:
+            ranks = [solution_rank(problem, c, objective) for c in candidates]
+        else:  # every task is served: the objective alone ranks (one length pass each)
+            ranks = [((), objective(c.durations(problem))) for c in candidates]
         order = sorted(range(len(candidates)), key=lambda k: ranks[k])
         best = candidates[order[0]]
         routed = time.perf_counter()
@@ -178,13 +181,16 @@ class Solver:
         broken = violations(problem, best) if problem.constraints.constrained else []
         if broken:  # a bug, never the caller's fault: the repair and the search keep rules
             raise InvalidSolutionError("; ".join(broken[:5]))
-        unassigned = tuple(unassigned_reasons(problem, best.unassigned(problem.num_tasks)))
+        unassigned: tuple[Unassigned, ...] = ()
+        if problem.constraints.constrained:
+            unassigned = tuple(unassigned_reasons(problem, best.unassigned(problem.num_tasks)))
         if unassigned and not options.allow_unassigned:
             raise InfeasibleError(
                 f"{len(unassigned)} of {problem.num_tasks} tasks cannot be served", unassigned
             )
         lengths = best.lengths(problem)
-        durations = best.durations(problem)
+        one_metric = problem.constraints.trivial and problem.distances is None
+        durations = lengths if one_metric else best.durations(problem)
         return SolveResult(
             solution=best,
             lengths=lengths,

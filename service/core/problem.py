@@ -76,6 +76,7 @@ class Problem:
     ends: np.ndarray
     open_tour: np.ndarray
     constraints: Constraints
+    _free_ends: bool
 
     def __init__(
         self,
@@ -129,6 +130,8 @@ class Problem:
         object.__setattr__(self, "ends", ends_array)
         object.__setattr__(self, "open_tour", open_array)
         object.__setattr__(self, "constraints", constraints)
+        # asked on every length and cost lookup: decided once
+        object.__setattr__(self, "_free_ends", self._ends_differ())
         if constraints.has_limits and (self.free_ends or distances is not None):
             self._check_legs()
 
@@ -166,6 +169,9 @@ class Problem:
     def free_ends(self) -> bool:
         """Some robot ends elsewhere than it starts (another end point, or an open tour): the
         costs of a depot node then depend on the direction of travel."""
+        return self._free_ends
+
+    def _ends_differ(self) -> bool:
         if self.costs is not None:
             return self.costs.free_ends
         return bool(self.open_tour.any() or not np.array_equal(self.ends, self.depots))

@@ -125,20 +125,28 @@ class Solution:
 
     def arrival_times(self, problem: Problem) -> list[np.ndarray]:
         """For each route, the time each task is reached (time 0: the route's start), before
-        its own service."""
+        its own service (one cost lookup for all routes: this runs on every answer)."""
         rules = problem.constraints
         n = problem.num_tasks
-        times = []
-        for robot, route in enumerate(self.routes):
-            if not route:
-                times.append(np.zeros(0, dtype=np.float64))
-                continue
-            tasks = np.asarray(route, dtype=np.int64)
-            path = np.concatenate([[n + robot], tasks])
-            legs = problem.node_distances(path[:-1], path[1:]) / rules.speed[robot]
-            waits = np.concatenate([[0.0], rules.service_time[tasks[:-1]]])
-            times.append(np.asarray(np.cumsum(legs + waits)))
-        return times
+        sizes = np.array([len(route) for route in self.routes], dtype=np.int64)
+        if sizes.sum() == 0:
+            return [np.zeros(0, dtype=np.float64) for _ in self.routes]
+        tasks = np.fromiter((t for route in self.routes for t in route), dtype=np.int64)
+        owner = np.repeat(np.arange(len(self.routes)), sizes)
+        first = np.concatenate([[0], np.cumsum(sizes)[:-1]])  # each route's first leg
+        previous = np.concatenate([[0], tasks[:-1]])
+        is_first = np.zeros(len(tasks), dtype=bool)
+        is_first[first[sizes > 0]] = True
+        previous = np.where(is_first, n + owner, previous)
+        legs = problem.node_distances(previous, tasks) / rules.speed[owner]
+        # the service of the task before each leg (none before a route's first task)
+        waits = np.where(is_first, 0.0, rules.service_time[previous.clip(max=max(n - 1, 0))])
+        along = np.cumsum(legs + waits)
+        at = first.clip(max=len(tasks) - 1)  # an empty route's entry is repeated 0 times
+        start = np.repeat(along[at] - (legs + waits)[at], sizes)
+        times = along - start
+        bounds = np.cumsum(sizes)[:-1]
+        return [np.asarray(part) for part in np.split(times, bounds)]
 
     def makespan(self, problem: Problem) -> float:
         """The longest route duration (the longest tour when speeds are 1, no service)."""

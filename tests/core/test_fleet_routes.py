@@ -110,3 +110,14 @@ def test_a_limit_below_the_robots_own_start_to_end_leg_is_refused():
         charger_problem(speed=[2.0, 1.0], max_duration=[1.5, 1.0])
     assert caught.value.field == "/max_duration/0"
     assert charger_problem(max_distance=[4.0, 0.1]).constraints.max_distance[0] == 4.0
+
+
+def test_arrival_times_with_empty_routes_first_and_last():
+    """Empty routes around a busy one: no arrival times for them, the busy one's are exact."""
+    problem = Problem(
+        [[0.0, 0.0]] * 3,
+        [[3.0, 0.0], [3.0, 4.0]],
+        constraints=Constraints(3, 2, speed=[1.0, 2.0, 1.0], service_time=[1.0, 0.0]),
+    )
+    times = Solution(((), (0, 1), ())).arrival_times(problem)
+    assert [t.tolist() for t in times] == [[], pytest.approx([1.5, 1.5 + 1.0 + 2.0]), []]
