@@ -28,7 +28,22 @@ curl -s -i -X POST "$URL/allocate" -H 'Content-Type: application/json' -H 'X-Req
 curl -s -X POST "$URL/allocate" -H 'Content-Type: application/json' \
   -d '{"robots": [{"id": "r1", "depot": [0, 0]}], "tasks": [{"id": "t1", "location": [1, NaN]}, {"id": "t1", "location": [2]}]}' \
   > "$OUT/curl-invalid.txt"
-# A real fleet: chargers as ends, an open tour, speeds, service times, skills, ranges.
+# Real fleets: a small request with every new field, and the warehouse example (chargers as
+# ends, an open tour, speeds, service times, skills, ranges that leave tasks out).
+cat > "$OUT/fleet-request.json" <<'JSON'
+{"robots": [{"id": "picker", "depot": [0, 0], "start": [4, 2], "end": [0, 10], "speed": 1.2,
+             "max_distance": 40, "skills": ["pick"]},
+            {"id": "tugger", "depot": [10, 0], "open_tour": true, "max_duration": 30,
+             "skills": ["pick", "tow"]}],
+ "tasks": [{"id": "shelf-3", "location": [3, 7], "service_time": 20, "skills": ["pick"]},
+           {"id": "cart-1", "location": [9, 6], "service_time": 5, "skills": ["tow"]},
+           {"id": "shelf-9", "location": [6, 4], "priority": 10},
+           {"id": "dock-far", "location": [60, 60]},
+           {"id": "weld-1", "location": [5, 5], "skills": ["weld"]}],
+ "options": {"time_limit_ms": 0}}
+JSON
+curl -s -X POST "$URL/allocate" -H 'Content-Type: application/json' \
+  --data @"$OUT/fleet-request.json" > "$OUT/curl-fleet-small.json"
 curl -s -X POST "$URL/allocate" -H 'Content-Type: application/json' \
   --data @examples/warehouse_fleet.json > "$OUT/curl-fleet.json"
 rm -rf "$OUT/gnpn_client"

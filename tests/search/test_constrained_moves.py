@@ -56,6 +56,20 @@ def moved_solution(state, moves, i):
     return route_a, route_b, Solution(tuple(routes))
 
 
+def move_key(moves, i):
+    return (moves.kind[i], moves.first[i], moves.last[i], moves.anchor[i], moves.flag[i])
+
+
+def feasible_keys(problem, state, moves):
+    """The moves of ``state`` (solved without the rules) whose result keeps ``problem``'s rules."""
+    keys = set()
+    for i in range(len(moves)):
+        _, _, moved = moved_solution(state, moves, i)
+        if not violations(problem, moved):
+            keys.add(move_key(moves, i))
+    return keys
+
+
 def all_moves(state, search):
     sources = np.flatnonzero(state.route_of[: state.num_tasks] >= 0)
     x, y = search.pairs.both(sources)
@@ -105,27 +119,10 @@ def test_the_filter_keeps_exactly_the_feasible_moves():
         search = LocalSearch(geometry, neighbours, rng)
         twin_search = LocalSearch(twin_geometry, neighbours, rng)
         for moves, twin_moves in zip(all_moves(state, search), all_moves(twin_state, twin_search)):
-            kept = set()
-            for i in range(len(moves)):
-                _, _, moved = moved_solution(state, moves, i)
-                assert violations(problem, moved) == []
-                kept.add(
-                    (moves.kind[i], moves.first[i], moves.last[i], moves.anchor[i], moves.flag[i])
-                )
+            kept = {move_key(moves, i) for i in range(len(moves))}
+            assert feasible_keys(problem, state, moves) == kept  # every candidate keeps the rules
             if len(twin_moves) and len(np.unique(geometry.robot_group)) == m:
-                expected = set()
-                for i in range(len(twin_moves)):
-                    _, _, moved = moved_solution(twin_state, twin_moves, i)
-                    if not violations(problem, moved):
-                        expected.add(
-                            (
-                                twin_moves.kind[i],
-                                twin_moves.first[i],
-                                twin_moves.last[i],
-                                twin_moves.anchor[i],
-                                twin_moves.flag[i],
-                            )
-                        )
+                expected = feasible_keys(problem, twin_state, twin_moves)
                 assert kept == expected
                 compared += len(expected)
     assert compared > 100
@@ -205,23 +202,8 @@ def test_with_lengths_apart_from_times_the_filter_applies_the_range_to_lengths()
         search = LocalSearch(geometry, neighbours, rng)
         twin_search = LocalSearch(twin_geometry, neighbours, rng)
         for moves, twin_moves in zip(all_moves(state, search), all_moves(twin_state, twin_search)):
-            kept = {
-                (moves.kind[i], moves.first[i], moves.last[i], moves.anchor[i], moves.flag[i])
-                for i in range(len(moves))
-            }
-            expected = set()
-            for i in range(len(twin_moves)):
-                _, _, moved = moved_solution(twin_state, twin_moves, i)
-                if not violations(problem, moved):
-                    expected.add(
-                        (
-                            twin_moves.kind[i],
-                            twin_moves.first[i],
-                            twin_moves.last[i],
-                            twin_moves.anchor[i],
-                            twin_moves.flag[i],
-                        )
-                    )
+            kept = {move_key(moves, i) for i in range(len(moves))}
+            expected = feasible_keys(problem, twin_state, twin_moves)
             assert kept == expected
             compared += len(expected)
         # and the whole search keeps the range on lengths while it optimises durations
