@@ -67,8 +67,46 @@ def _cross(o: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
     return float((a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]))
 
 
+#: Points at least this far (relative to the map's extent) inside the polygon of extreme
+#: points are dropped before the hull is built; nearer ones are kept, so that rounding in the
+#: test can never drop a hull vertex.
+_INTERIOR_MARGIN = 1e-9
+
+
+def _interior_of_extremes(points: np.ndarray) -> np.ndarray:
+    """Mask of the points strictly inside the polygon of the extreme points in 8 directions
+    (Akl-Toussaint): none of them can be a hull vertex, and on uniform maps they are most
+    points, which the Python loop of the monotone chain would otherwise visit one by one."""
+    x, y = points[:, 0], points[:, 1]
+    keys = (x, x + y, y, y - x, -x, -x - y, -y, x - y)  # counter-clockwise directions
+    corners = np.array([int(np.argmax(k)) for k in keys])
+    corners = corners[np.concatenate([[True], corners[1:] != corners[:-1]])]
+    if len(corners) > 1 and corners[-1] == corners[0]:
+        corners = corners[:-1]
+    if len(corners) < 3:
+        return np.zeros(len(points), dtype=bool)
+    polygon = points[corners]
+    start, end = polygon, np.roll(polygon, -1, axis=0)
+    edge = end - start
+    # cross product of each edge with (point - edge start): > 0 left of a CCW edge, inside
+    cross = edge[:, None, 0] * (y[None, :] - start[:, None, 1]) - edge[:, None, 1] * (
+        x[None, :] - start[:, None, 0]
+    )
+    extent = float(np.ptp(points, axis=0).max()) or 1.0
+    margin = _INTERIOR_MARGIN * extent * np.hypot(edge[:, 0], edge[:, 1])[:, None]
+    return np.asarray((cross > margin).all(axis=0))
+
+
 def convex_hull_indices(points: np.ndarray) -> np.ndarray:
-    """Indices of the convex hull's vertices (Andrew's monotone chain, collinear points dropped)."""
+    """Indices of the convex hull's vertices (Andrew's monotone chain, collinear points dropped;
+    points deep inside the extreme points' polygon are left out first)."""
+    candidates = np.flatnonzero(~_interior_of_extremes(points)) if len(points) > 16 else None
+    if candidates is not None:
+        return np.asarray(candidates[_monotone_chain(points[candidates])])
+    return _monotone_chain(points)
+
+
+def _monotone_chain(points: np.ndarray) -> np.ndarray:
     order = np.lexsort((points[:, 1], points[:, 0]))
     # One representative per distinct location: duplicates cannot be hull vertices twice.
     keep = np.ones(len(order), dtype=bool)

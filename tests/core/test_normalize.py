@@ -150,3 +150,27 @@ def test_diameter_pair_is_the_farthest_pair(problem):
     brute = np.hypot(*(points[:, None] - points[None]).transpose(2, 0, 1)).max()
     assert length == pytest.approx(brute, rel=1e-12)
     assert np.hypot(*(points[i] - points[j])) == pytest.approx(length, rel=1e-12)
+
+
+def test_hull_with_the_interior_filter_equals_the_plain_monotone_chain():
+    """Dropping points deep inside the extreme points' polygon changes no hull: same vertices
+    in the same order on uniform, grid (collinear, duplicate), far-off, circular and clustered
+    point sets."""
+    from service.core.normalize import _monotone_chain, convex_hull_indices
+
+    rng = np.random.default_rng(0)
+    for trial in range(500):
+        n = int(rng.integers(1, 300))
+        kind = trial % 5
+        if kind == 0:
+            points = rng.random((n, 2))
+        elif kind == 1:
+            points = np.round(rng.random((n, 2)) * 5) / 5
+        elif kind == 2:
+            points = rng.normal(size=(n, 2)) * 1e6 + 3e7
+        elif kind == 3:
+            angle = rng.random(n) * 2 * np.pi
+            points = np.stack([np.cos(angle), np.sin(angle)], axis=1)
+        else:
+            points = np.repeat(rng.random((max(1, n // 10), 2)), 10, axis=0)[:n]
+        assert np.array_equal(convex_hull_indices(points), _monotone_chain(points))
