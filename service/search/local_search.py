@@ -160,7 +160,17 @@ class LocalSearch:
         def added_on(d):
             return d(nodes, task) + d(task, after) - d(nodes, after)
 
-        added = added_on(geometry.distance)
+        # the same sum with fewer lookups (bit for bit: the edges are the ones set_route
+        # summed, and a mirrored cost is the same number), which on maps too large for a
+        # full matrix (hypot per lookup) is most of an insertion's time
+        into = geometry.distance(nodes, task)
+        if geometry.mirrored:
+            every = np.empty(len(state.route_of))
+            every[nodes] = into
+            out = every[after]  # every successor is itself a routed task or a depot
+        else:
+            out = geometry.distance(task, after)
+        added = into + out - state.edge_out[nodes]
         robots = state.route_of[nodes]
         if geometry.trivial:
             new_duration = state.durations[robots] + added

@@ -70,6 +70,8 @@ class Geometry:
         self.costs = problem.costs
         self.free_ends = problem.free_ends
         self.symmetric = self.costs is None or self.costs.symmetric
+        # d(a, b) == d(b, a) bit for bit, depot nodes included
+        self.mirrored = self.symmetric and not self.free_ends
         # a distances matrix apart from the travel times matters only for a distance limit
         rules = problem.constraints
         self.distances = problem.distances
@@ -234,6 +236,8 @@ class SearchState:
         self.successor = np.arange(size, dtype=np.int64)
         self.predecessor = np.arange(size, dtype=np.int64)
         self.prefix = np.zeros(size, dtype=np.float64)
+        # edge_out[v]: the travel cost from v to its successor (a depot: to its first task)
+        self.edge_out = np.zeros(size, dtype=np.float64)
         self.travel = np.zeros(m, dtype=np.float64)
         self.durations = np.zeros(m, dtype=np.float64)
         # service times along each route (inclusive of the node) and per route
@@ -262,6 +266,7 @@ class SearchState:
             "successor",
             "predecessor",
             "prefix",
+            "edge_out",
             "travel",
             "durations",
             "service_prefix",
@@ -294,6 +299,7 @@ class SearchState:
             self.successor[depot] = self.predecessor[depot] = depot
             # the start -> end leg (0 when they coincide or the tour is open)
             self.travel[robot] = float(geometry.distance(depot, depot))
+            self.edge_out[depot] = self.travel[robot]
             self.service_total[robot] = 0.0
             self.forbidden_total[robot] = 0
             self.durations[robot] = self.travel[robot] * geometry.inverse_speed[robot]
@@ -304,6 +310,7 @@ class SearchState:
         closed[0] = closed[-1] = depot
         closed[1:-1] = sequence
         edges = self.geometry.distance(closed[:-1], closed[1:])
+        self.edge_out[closed[:-1]] = edges
         along = np.cumsum(edges)
         self.route_of[sequence] = robot
         self.position[sequence] = np.arange(1, k + 1)
