@@ -3,6 +3,10 @@ service's own pipeline: the shipped model, LKH in an isolated worker (default se
 
     .venv/bin/python benchmarks/tools/fast_path_caps.py   # writes fast-path-caps.md
 
+The last two cases carry real-fleet rules (each robot ends at its own charger, so every tour is
+a path ordered as an asymmetric TSP; speeds, service times, skills; then a range limit that
+leaves hundreds of tasks out, which repair and construction keep trying to place).
+
 Each case is solved twice (the second time is reported; the first pays the worker's start)."""
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ from provenance import header, write
 
 from service.api.settings import ApiSettings
 from service.api.solve_service import load_default_solver
+from service.core.constraints import Constraints
 from service.core.problem import Problem
 from service.routing.coincident import distinct_stop_count
 from service.routing.lkh import COORDINATE_RANGE, LKHSolver
@@ -33,12 +38,32 @@ def case(name: str, points: int | None, robots: int, seed: int = 0) -> tuple[str
     return name, Problem(np.full((robots, 2), 0.5), tasks)
 
 
+def fleet_case(name: str, robots: int, *, limits: bool, seed: int = 0) -> tuple[str, Problem]:
+    """Real-fleet rules at the caps: chargers as ends, speeds, service times, skills and (with
+    ``limits``) a range tight enough that hundreds of tasks are left out and retried."""
+    rng = np.random.default_rng(seed)
+    rules = Constraints(
+        robots,
+        TASKS,
+        speed=rng.uniform(0.5, 2.0, robots),
+        service_time=rng.uniform(0.0, 0.01, TASKS),
+        robot_skills=rng.random((robots, 3)) < 0.5,
+        task_skills=rng.random((TASKS, 3)) < 0.2,
+        max_distance=np.full(robots, 0.3) if limits else None,
+    )
+    depots = rng.random((robots, 2))
+    chargers = depots + rng.uniform(-0.05, 0.05, (robots, 2))  # near the start: within range
+    return name, Problem(depots, rng.random((TASKS, 2)), ends=chargers, constraints=rules)
+
+
 CASES = [
     case("5000 tasks on 3 points, 1 robot", 3, 1),
     case("5000 tasks on 50 points, 5 robots", 50, 5),
     case("5000 uniform tasks, 500 robots", None, 500),
     case("5000 uniform tasks, 50 robots", None, 50),
     case("5000 uniform tasks, 1 robot", None, 1),
+    fleet_case("5000 tasks, 500 robots: chargers, speeds, service, skills", 500, limits=False),
+    fleet_case("the same with a 0.3 range (hundreds left out)", 500, limits=True),
 ]
 
 
@@ -64,7 +89,7 @@ def main() -> int:
     for name, problem in CASES:
         for _ in range(2):
             result = solver.solve(problem, SolveOptions())
-        result.solution.validate(problem)
+        result.solution.validate(problem, allow_unassigned=problem.constraints.constrained)
         t = result.timings_ms
         worst = max(worst, t["total_ms"] / 1e3)
         rows.append(

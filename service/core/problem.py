@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -221,15 +222,22 @@ class Problem:
         robot's start as ``a`` and its end as ``b`` (cost 0 into an open tour's end)."""
         if self.costs is not None:
             return self.costs.between(a, b)
+        departures, arrivals, closed = self._node_points
         if not self.free_ends:
-            points = self.points
-            delta = points[np.asarray(a)] - points[np.asarray(b)]
+            delta = departures[np.asarray(a)] - departures[np.asarray(b)]
             return np.asarray(np.hypot(delta[..., 0], delta[..., 1]))
-        arrivals = np.concatenate([self.tasks, self.ends], axis=0)
         b_index = np.asarray(b)
-        delta = self.points[np.asarray(a)] - arrivals[b_index]
-        closed = ~np.concatenate([np.zeros(self.num_tasks, dtype=bool), self.open_tour])
+        delta = departures[np.asarray(a)] - arrivals[b_index]
         return np.asarray(np.hypot(delta[..., 0], delta[..., 1]) * closed[b_index])
+
+    @cached_property
+    def _node_points(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(where each node is left, where it is entered, whether entering it costs anything):
+        built once, since the search looks costs up thousands of times on large maps."""
+        departures = self.points
+        arrivals = np.concatenate([self.tasks, self.ends], axis=0)
+        closed = ~np.concatenate([np.zeros(self.num_tasks, dtype=bool), self.open_tour])
+        return departures, arrivals, closed
 
     def __repr__(self) -> str:
         return f"Problem(num_robots={self.num_robots}, num_tasks={self.num_tasks})"

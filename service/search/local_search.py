@@ -164,10 +164,13 @@ class LocalSearch:
         # summed, and a mirrored cost is the same number), which on maps too large for a
         # full matrix (hypot per lookup) is most of an insertion's time
         into = geometry.distance(nodes, task)
-        if geometry.mirrored:
+        if geometry.symmetric:  # costs between tasks mirror
             every = np.empty(len(state.route_of))
             every[nodes] = into
             out = every[after]  # every successor is itself a routed task or a depot
+            if geometry.free_ends:  # into a depot node is into its end: looked up apart
+                ends = np.flatnonzero(after >= state.num_tasks)
+                out[ends] = geometry.distance(task, after[ends])
         else:
             out = geometry.distance(task, after)
         added = into + out - state.edge_out[nodes]

@@ -70,8 +70,6 @@ class Geometry:
         self.costs = problem.costs
         self.free_ends = problem.free_ends
         self.symmetric = self.costs is None or self.costs.symmetric
-        # d(a, b) == d(b, a) bit for bit, depot nodes included
-        self.mirrored = self.symmetric and not self.free_ends
         # a distances matrix apart from the travel times matters only for a distance limit
         rules = problem.constraints
         self.distances = problem.distances
