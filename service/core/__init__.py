@@ -3,14 +3,17 @@
 Only numpy and the standard library are imported here (a test holds this).
 """
 
+from .constraints import Constraints
 from .errors import (
     GnpnError,
+    InfeasibleError,
     InvalidParameterError,
     InvalidProblemError,
     InvalidSolutionError,
     ModelError,
     RoutingError,
 )
+from .feasibility import Unassigned, UnassignedCode
 from .generators import Fleet, TaskLayout, instance_set, random_problem
 from .normalize import NormalizedGraph, normalize
 from .objective import DEFAULT_MAKESPAN_WEIGHT, Objective, makespan, mean_length
@@ -22,8 +25,10 @@ from .tsplib import MTSPLIB_INSTANCES, load_mtsplib, mtsplib_best_known
 __all__ = [
     "DEFAULT_MAKESPAN_WEIGHT",
     "MTSPLIB_INSTANCES",
+    "Constraints",
     "Fleet",
     "GnpnError",
+    "InfeasibleError",
     "InvalidParameterError",
     "InvalidProblemError",
     "InvalidSolutionError",
@@ -35,6 +40,8 @@ __all__ = [
     "Solution",
     "TaskLayout",
     "TravelCosts",
+    "Unassigned",
+    "UnassignedCode",
     "instance_set",
     "load_mtsplib",
     "makespan",

@@ -30,6 +30,9 @@ from .local_search import LocalSearch
 from .rerouting import Rerouter
 from .state import Geometry, SearchState
 
+#: Rounds of "shorten the changed tours, insert the left-out tasks again" at most.
+FILL_ROUNDS = 4
+
 
 def _search(geometry: Geometry) -> LocalSearch:
     # insertion and polishing need no neighbour lists
@@ -63,10 +66,6 @@ def repair(
     search.insert_pool(state, changed, deadline=np.inf)
     _finish(problem, state, search, np.flatnonzero(changed).tolist(), tour_solver)
     return state.to_solution()
-
-
-#: Rounds of "insert the left-out tasks, shorten the changed tours" at most.
-FILL_ROUNDS = 4
 
 
 def _finish(
