@@ -70,6 +70,21 @@ def feasible_keys(problem, state, moves):
     return keys
 
 
+def twin_searches(problem, twin, rng):
+    """States and searches of ``problem`` and its rule-free ``twin`` from one feasible start
+    (the insertion construction), sharing neighbour lists so their candidates compare."""
+    start = construct(problem, Objective(0.9))
+    assert violations(problem, start) == []
+    geometry, twin_geometry = Geometry(problem), Geometry(twin)
+    neighbours = geometry.task_neighbours(6)
+    return (
+        SearchState(geometry, Objective(0.9), start),
+        LocalSearch(geometry, neighbours, rng),
+        SearchState(twin_geometry, Objective(0.9), start),
+        LocalSearch(twin_geometry, neighbours, rng),
+    )
+
+
 def all_moves(state, search):
     sources = np.flatnonzero(state.route_of[: state.num_tasks] >= 0)
     x, y = search.pairs.both(sources)
@@ -109,15 +124,8 @@ def test_the_filter_keeps_exactly_the_feasible_moves():
         problem = fleet_problem(rng, int(rng.integers(6, 18)), int(rng.integers(2, 5)))
         twin = unconstrained_twin(problem)
         m = problem.num_robots
-        # a feasible start: the insertion construction
-        start = construct(problem, Objective(0.9))
-        assert violations(problem, start) == []
-        geometry, twin_geometry = Geometry(problem), Geometry(twin)
-        state = SearchState(geometry, Objective(0.9), start)
-        twin_state = SearchState(twin_geometry, Objective(0.9), start)
-        neighbours = geometry.task_neighbours(6)
-        search = LocalSearch(geometry, neighbours, rng)
-        twin_search = LocalSearch(twin_geometry, neighbours, rng)
+        state, search, twin_state, twin_search = twin_searches(problem, twin, rng)
+        geometry = state.geometry
         for moves, twin_moves in zip(all_moves(state, search), all_moves(twin_state, twin_search)):
             kept = {move_key(moves, i) for i in range(len(moves))}
             assert feasible_keys(problem, state, moves) == kept  # every candidate keeps the rules
@@ -191,16 +199,9 @@ def test_with_lengths_apart_from_times_the_filter_applies_the_range_to_lengths()
         twin = problem.with_constraints(
             Constraints(problem.num_robots, problem.num_tasks, speed=problem.constraints.speed)
         )
-        start = construct(problem, Objective(0.9))
-        assert violations(problem, start) == []
-        geometry, twin_geometry = Geometry(problem), Geometry(twin)
-        assert geometry.lengths_apart and not twin_geometry.lengths_apart
-        state = SearchState(geometry, Objective(0.9), start)
-        assert state.length_total == pytest.approx(start.lengths(problem))
-        twin_state = SearchState(twin_geometry, Objective(0.9), start)
-        neighbours = geometry.task_neighbours(6)
-        search = LocalSearch(geometry, neighbours, rng)
-        twin_search = LocalSearch(twin_geometry, neighbours, rng)
+        state, search, twin_state, twin_search = twin_searches(problem, twin, rng)
+        assert state.geometry.lengths_apart and not twin_state.geometry.lengths_apart
+        assert state.length_total == pytest.approx(state.to_solution().lengths(problem))
         for moves, twin_moves in zip(all_moves(state, search), all_moves(twin_state, twin_search)):
             kept = {move_key(moves, i) for i in range(len(moves))}
             expected = feasible_keys(problem, twin_state, twin_moves)
