@@ -14,7 +14,7 @@ import numpy as np
 
 from ..core.constraints import Constraints
 from ..core.errors import InvalidProblemError
-from ..core.feasibility import Unassigned, within
+from ..core.feasibility import Unassigned
 from ..core.problem import Problem
 from ..solver import SolveOptions, SolveResult
 from .errors import ApiError, field_error, invalid_input
@@ -258,36 +258,20 @@ def _point_problem(request: AllocateRequest) -> Problem:
 
 
 def check_start_end_legs(problem: Problem, rules: Constraints) -> list[dict[str, str]]:
-    """A robot whose own start -> end leg breaks its limit could not even go to its end."""
+    """A robot whose own start -> end leg breaks its limit could not even go to its end (every
+    such robot listed, by robot)."""
     if not rules.has_limits:
         return []
-    n = problem.num_tasks
-    robots = np.arange(problem.num_robots)
-    legs = np.asarray(problem.node_distances(n + robots, n + robots), dtype=np.float64)
-    lengths = legs
-    if problem.distances is not None:
-        lengths = np.asarray(problem.distances.between(n + robots, n + robots), dtype=np.float64)
-    errors = []
-    for field, needed, limits, what in (
-        ("max_distance", lengths, rules.max_distance, "travels"),
-        ("max_duration", legs / rules.speed, rules.max_duration, "needs"),
-    ):
-        for j in np.flatnonzero(~within(needed, limits)).tolist():
-            errors.append(
-                field_error(
-                    f"/robots/{j}/{field}",
-                    f"the robot {what} {needed[j]:.6g} from its start to its end alone, above "
-                    f"its {field} {limits[j]:.6g}: raise the limit, or move its start or end",
-                    "below_start_end_leg",
-                )
-            )
-    errors.sort(key=lambda error: _robot_order(error["pointer"]))
-    return errors
-
-
-def _robot_order(pointer: str) -> tuple[int, str]:
-    _, _, index, field = pointer.split("/")
-    return int(index), field
+    return [
+        field_error(
+            f"/robots/{robot}/{name}",
+            f"the robot {'travels' if name == 'max_distance' else 'needs'} {needed:.6g} from "
+            f"its start to its end alone, above its {name} {limit:.6g}: raise the limit, or "
+            "move its start or end",
+            "below_start_end_leg",
+        )
+        for robot, name, needed, limit in problem.leg_excesses(rules)
+    ]
 
 
 def to_problem(request: AllocateRequest) -> Problem:

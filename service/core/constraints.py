@@ -26,6 +26,14 @@ import numpy as np
 from .errors import InvalidProblemError
 
 MAX_PRIORITY = 100
+#: Limits are checked with this relative slack: lengths summed in another order differ in the
+#: last bits, and a plan must not be refused for that.
+LIMIT_TOLERANCE = 1e-9
+
+
+def within(value: np.ndarray | float, limit: np.ndarray | float) -> np.ndarray:
+    """``value <= limit`` up to ``LIMIT_TOLERANCE`` (relative); an infinite limit always holds."""
+    return np.asarray(value <= limit * (1.0 + LIMIT_TOLERANCE) + LIMIT_TOLERANCE)
 
 
 def _vector(name: str, values: object, size: int, default: float) -> np.ndarray:

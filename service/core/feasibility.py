@@ -19,12 +19,9 @@ from enum import StrEnum
 
 import numpy as np
 
+from .constraints import within
 from .problem import Problem
 from .solution import Solution
-
-#: Limits are checked with this relative slack: lengths summed in another order differ in the
-#: last bits, and a plan must not be refused for that.
-LIMIT_TOLERANCE = 1e-9
 
 
 class UnassignedCode(StrEnum):
@@ -38,11 +35,6 @@ class Unassigned:
     task: int
     code: UnassignedCode
     detail: str
-
-
-def within(value: np.ndarray | float, limit: np.ndarray | float) -> np.ndarray:
-    """``value <= limit`` up to ``LIMIT_TOLERANCE`` (relative); an infinite limit always holds."""
-    return np.asarray(value <= limit * (1.0 + LIMIT_TOLERANCE) + LIMIT_TOLERANCE)
 
 
 def solo_costs(problem: Problem) -> tuple[np.ndarray, np.ndarray]:

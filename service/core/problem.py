@@ -7,7 +7,7 @@ from functools import cached_property
 
 import numpy as np
 
-from .constraints import Constraints
+from .constraints import Constraints, within
 from .errors import InvalidProblemError
 from .travel import TravelCosts
 
@@ -138,20 +138,27 @@ class Problem:
 
     def _check_legs(self) -> None:
         """A robot whose own start -> end leg breaks its limit has no valid route at all."""
-        rules = self.constraints
+        excesses = self.leg_excesses(self.constraints)
+        if excesses:
+            robot, name, needed, limit = excesses[0]
+            raise InvalidProblemError(
+                f"robot {robot}'s start -> end leg alone needs {needed:.6g}, more than its "
+                f"{name} of {limit:.6g}",
+                field=f"/{name}/{robot}",
+            )
+
+    def leg_excesses(self, rules: Constraints) -> list[tuple[int, str, float, float]]:
+        """``(robot, "max_distance" | "max_duration", needed, limit)`` for every robot whose
+        start -> end leg alone breaks that limit of ``rules``, by robot."""
         nodes = self.num_tasks + np.arange(self.num_robots)
         legs = self.node_distances(nodes, nodes)
         length_legs = legs if self.distances is None else self.distances.between(nodes, nodes)
+        found = []
         for name, needed in (("max_distance", length_legs), ("max_duration", legs / rules.speed)):
             limit = getattr(rules, name)
-            bad = needed > limit * (1.0 + 1e-9) + 1e-9
-            if bad.any():
-                j = int(np.flatnonzero(bad)[0])
-                raise InvalidProblemError(
-                    f"robot {j}'s start -> end leg alone needs {needed[j]:.6g}, more than its "
-                    f"{name} of {limit[j]:.6g}",
-                    field=f"/{name}/{j}",
-                )
+            for robot in np.flatnonzero(~within(needed, limit)).tolist():
+                found.append((robot, name, float(needed[robot]), float(limit[robot])))
+        return sorted(found)
 
     @property
     def num_robots(self) -> int:

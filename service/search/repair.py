@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..core.feasibility import within
+from ..core.constraints import within
 from ..core.objective import Objective
 from ..core.problem import Problem
 from ..core.solution import Solution

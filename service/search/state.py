@@ -28,7 +28,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..core.feasibility import within
+from ..core.constraints import within
 from ..core.objective import Objective
 from ..core.problem import Problem
 from ..core.solution import Solution
