@@ -71,6 +71,11 @@ MATRIX_COMPARISONS: tuple[tuple[str, str, str | None, str, str | None, float | N
 )
 
 
+def _table_head(header: list[str]) -> list[str]:
+    """A markdown table's header row and separator."""
+    return ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+
+
 def format_seconds(seconds: float) -> str:
     if seconds < 1.0:
         return f"{seconds * 1e3:.1f} ms"
@@ -158,7 +163,7 @@ def headline_table(
         if title:
             lines += [f"**{title}**", ""]
         header = ["method"] + [s.name.removeprefix("mtsplib-") for s in block]
-        lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+        lines += _table_head(header)
         for method in methods:
             row = [method.label()]
             for s in block:
@@ -270,7 +275,7 @@ def detail_table(
         header.append("gap to best known")
     if published:
         header.append("published max tour (time)")
-    lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += _table_head(header)
     shown: set[str] = set()
     for method in methods:
         cell = cells.get((bench_set.name, method.key))
@@ -329,7 +334,7 @@ def stage_table(
         "",
     ]
     header = ["method"] + [s.name for s in sets]
-    lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += _table_head(header)
     for method in fast:
         row = [method.label()]
         for s in sets:
@@ -352,7 +357,7 @@ def curve_table(curve: dict[str, Any]) -> list[str]:
     lines.append("")
     series = list(dict.fromkeys(p["series"] for p in curve["points"]))
     header = ["budget"] + series
-    lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += _table_head(header)
     for budget in curve["budgets_ms"]:
         row = [format_limit(budget) if budget else "0 (fast path)"]
         for name in series:
@@ -395,7 +400,7 @@ def unassigned_table(
     for title, block in _size_blocks("constrained", chosen):
         lines += [f"**{title}**", ""]
         header = ["method"] + [s.name for s in block]
-        lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+        lines += _table_head(header)
         for method in methods:
             row = [method.label()]
             for s in block:

@@ -157,12 +157,10 @@ class LocalSearch:
         nodes = np.flatnonzero(state.route_of >= 0)  # routed tasks and every depot
         after = state.successor[nodes]
 
-        def added_on(d):
-            return d(nodes, task) + d(task, after) - d(nodes, after)
-
-        # the same sum with fewer lookups (bit for bit: the edges are the ones set_route
-        # summed, and a mirrored cost is the same number), which on maps too large for a
-        # full matrix (hypot per lookup) is most of an insertion's time
+        # added travel d(v, task) + d(task, next) - d(v, next) with fewer lookups (bit for
+        # bit: the edges are the ones set_route summed, and a mirrored cost is the same
+        # number), which on maps too large for a full matrix (hypot per lookup) is most of an
+        # insertion's time
         into = geometry.distance(nodes, task)
         if geometry.symmetric:  # costs between tasks mirror
             every = np.empty(len(state.route_of))
@@ -185,8 +183,12 @@ class LocalSearch:
             )
         values = state.values_after(robots, new_duration)
         if geometry.constrained:
-            d, _, totals = state.length_metric()
-            lengths = totals[robots] + (added_on(d) if geometry.lengths_apart else added)
+            lengths = state.route_lengths()[robots] + added
+            if geometry.lengths_apart:  # the distances matrix, looked up in full
+                d = geometry.length
+                lengths = state.length_total[robots] + (
+                    d(nodes, task) + d(task, after) - d(nodes, after)
+                )
             ok = geometry.allowed[task, robots] & geometry.fits(robots, lengths, new_duration)
             values = np.where(ok, values, np.inf)
         return nodes, robots, values
