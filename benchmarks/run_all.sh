@@ -4,6 +4,7 @@
 #   bash benchmarks/run_all.sh              # then read benchmarks/results/*/bench.md
 #   bash benchmarks/run_all.sh constrained  # only the constrained sets (~30 min on one core)
 #   bash benchmarks/run_all.sh search       # the search at full counts, both cores (~70 min)
+#   bash benchmarks/run_all.sh policy       # the policy's tables: fast rows, quality vs budget (~35 min)
 # Instance counts are below the protocol's defaults (docs/benchmarks.md) for the time-limited
 # rows (they cost 1-100 s per instance); every table states its counts, and `gnpn bench` with no
 # options runs the full protocol (several hours).
@@ -59,6 +60,29 @@ search() {
     --no-curve
 }
 
+# The learned policy: the fast rows at the protocol's full counts (stream A) and, beside them, the
+# quality-versus-budget table (stream B): the policy's start against the sweep / nearest-depot
+# start, each alone (0 ms) and refined for 100 ms, 300 ms and 1 s on the same 40 instances of
+# every set of the refine table. Then the policy's stages on one core (hardening/forward-timing).
+policy() {
+  run fast --sets protocol,fleets,mtsplib,matrix \
+    --methods gnpn,gnpn-best16,untrained,sweep,nearest-depot --no-curve &
+  local a=$!
+  run budget --sets $SMALL,$FLEETS \
+    --methods gnpn,gnpn-refine100,gnpn-refine300,gnpn-refine1000,baseline,baseline-refine100,baseline-refine300,baseline-refine1000 \
+    --instances 40 --no-curve &
+  local b=$!
+  wait $a
+  wait $b
+  mkdir -p "$OUT/hardening"
+  .venv/bin/python benchmarks/tools/forward_timing.py > "$OUT/hardening/forward_timing.log" 2>&1
+}
+
+if [[ "${1:-all}" == policy ]]; then
+  policy
+  echo "done: $OUT/{fast,budget}/bench.md and $OUT/hardening/forward-timing.md"
+  exit 0
+fi
 if [[ "${1:-all}" == constrained ]]; then
   constrained
   echo "done: $OUT/constrained/bench.md"
@@ -99,7 +123,7 @@ stream_b() {
 # worker memory, and a request with a 2,000-location matrix.
 hardening() {
   local tool
-  for tool in fast_path_caps request_memory loop_latency worker_rss matrix_request; do
+  for tool in fast_path_caps request_memory loop_latency worker_rss matrix_request forward_timing; do
     .venv/bin/python "benchmarks/tools/$tool.py" > "$OUT/hardening/$tool.log" 2>&1
   done
 }

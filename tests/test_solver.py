@@ -20,7 +20,7 @@ def test_matrix_fast_path_is_never_worse_than_the_baseline_or_the_policy():
     winners = set()
     for i in range(6):
         layout = WarehouseLayout(one_way_share=0.5 if i % 2 else 0.0)
-        problem, _ = warehouse_problem(np.random.default_rng([9, i]), 60, 4, layout)
+        problem, _ = warehouse_problem(np.random.default_rng([9, i]), 60, 6, layout)
         result = served.solve(problem, SolveOptions())
         baseline = route_assignment(problem, default_allocation(problem), LKHSolver())
         policy = alone.solve(problem, SolveOptions())

@@ -2,8 +2,8 @@
 
 Each measurement is a fresh subprocess: it loads the service's pipeline (shipped model, LKH in
 an isolated worker, default settings), solves a tiny warm-up problem, reads its RSS (idle),
-solves one request at the caps and reports ``ru_maxrss`` (peak) minus the idle RSS. The
-decoder's chunking is switched off in the "unchunked" row (the memory it had before).
+solves one request at the caps and reports ``ru_maxrss`` (peak) minus the idle RSS. The decoder
+scores each instance with one (T, d) x (d, M) product, so nothing grows as tasks x robots x d.
 
     .venv/bin/python benchmarks/tools/request_memory.py   # writes request-memory.md
 """
@@ -26,7 +26,7 @@ def _rss_bytes() -> int:
         return int(handle.read().split()[1]) * resource.getpagesize()
 
 
-def measure(chunk_bytes: int | None, tasks: int, robots: int) -> dict[str, float]:
+def measure(tasks: int, robots: int) -> dict[str, float]:
     """Runs in the child: idle RSS, peak RSS and the allocation's digest."""
     from service.api.settings import ApiSettings
     from service.api.solve_service import load_default_solver
@@ -34,9 +34,6 @@ def measure(chunk_bytes: int | None, tasks: int, robots: int) -> dict[str, float
     from service.solver import SolveOptions
 
     solver = load_default_solver(ApiSettings(solve_concurrency=1))
-    network = solver.allocator.network  # type: ignore[attr-defined]
-    if chunk_bytes is not None:
-        network.decoder_chunk_bytes = chunk_bytes
     rng = np.random.default_rng(0)
     solver.solve(Problem(rng.random((3, 2)), rng.random((20, 2))), SolveOptions())
     idle = _rss_bytes()
@@ -52,11 +49,8 @@ def measure(chunk_bytes: int | None, tasks: int, robots: int) -> dict[str, float
     }
 
 
-def run_child(chunk_bytes: int | None, tasks: int = 5000, robots: int = 500) -> dict[str, float]:
-    code = (
-        "import json, request_memory as m; "
-        f"print(json.dumps(m.measure({chunk_bytes!r}, {tasks}, {robots})))"
-    )
+def run_child(tasks: int = 5000, robots: int = 500) -> dict[str, float]:
+    code = f"import json, request_memory as m; print(json.dumps(m.measure({tasks}, {robots})))"
     out = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=sys.path[0]
     )
@@ -65,27 +59,27 @@ def run_child(chunk_bytes: int | None, tasks: int = 5000, robots: int = 500) -> 
 
 def main() -> int:
     rows = [
-        "| decoder | idle RSS MiB | peak RSS MiB | peak above idle MiB | makespan | solve s |",
+        "| run | idle RSS MiB | peak RSS MiB | peak above idle MiB | makespan | solve s |",
         "|---|---:|---:|---:|---:|---:|",
     ]
-    results = {}
-    for label, chunk in (("chunked (shipped)", None), ("unchunked", 1 << 40)):
-        r = run_child(chunk)
-        results[label] = r
+    results = [run_child() for _ in range(2)]
+    for k, r in enumerate(results, start=1):
         rows.append(
-            f"| {label} | {r['idle_mib']:.0f} | {r['peak_mib']:.0f} | "
+            f"| {k} | {r['idle_mib']:.0f} | {r['peak_mib']:.0f} | "
             f"{r['above_idle_mib']:.0f} | {r['makespan']:.6f} | {r['total_s']:.2f} |"
         )
         print(rows[-1], flush=True)
-    same = results["chunked (shipped)"]["makespan"] == results["unchunked"]["makespan"]
+    same = results[0]["makespan"] == results[1]["makespan"]
     lines = header("Peak memory of one request at the caps", "benchmarks/tools/request_memory.py")
     lines += [
-        "5000 uniform tasks, 500 robots each at its own depot (uniform), fast path.",
+        "5000 uniform tasks, 500 robots each at its own depot (uniform), fast path, two fresh "
+        "processes.",
         "",
     ] + rows
-    lines += ["", f"Same answer chunked and unchunked: {same}. Target: <= 300 MiB above idle."]
+    worst = max(r["above_idle_mib"] for r in results)
+    lines += ["", f"Same answer in both runs: {same}. Target: <= 300 MiB above idle."]
     print(write("request-memory.md", lines).read_text())
-    return 0 if same and results["chunked (shipped)"]["above_idle_mib"] <= 300 else 1
+    return 0 if same and worst <= 300 else 1
 
 
 if __name__ == "__main__":

@@ -387,6 +387,63 @@ def curve_table(curve: dict[str, Any]) -> list[str]:
     return lines + [""]
 
 
+#: The starts the quality-versus-budget table compares: the learned one and the sweep /
+#: nearest-depot one it must beat, each as a fast row (budget 0) and refined at fixed budgets.
+BUDGET_STARTS = ("gnpn", "baseline")
+
+
+def _budget_cells(
+    bench_set: BenchSet, methods: list[Method], cells: dict[tuple[str, str], CellSummary]
+) -> dict[str, dict[int, CellSummary]]:
+    by_start: dict[str, dict[int, CellSummary]] = {start: {} for start in BUDGET_STARTS}
+    for method in methods:
+        spec = method.spec
+        if spec.family not in BUDGET_STARTS or spec.samples or spec.mds or spec.served:
+            continue
+        cell = cells.get((bench_set.name, method.key))
+        if cell is None or cell.mean_max_length is None:
+            continue
+        by_start[spec.family][spec.time_limit_ms(bench_set)] = cell
+    return by_start
+
+
+def budget_table(
+    sets: list[BenchSet], methods: list[Method], cells: dict[tuple[str, str], CellSummary]
+) -> list[str]:
+    """gnPN + refine against sweep / nearest depot + refine at each budget both were run at
+    (0 = the fast path), set by set: does the learned start still matter once the search runs?"""
+    per_set = {s.name: _budget_cells(s, methods, cells) for s in sets}
+    budgets = sorted(
+        {b for starts in per_set.values() for b in set(starts["gnpn"]) & set(starts["baseline"])}
+    )
+    if len(budgets) < 2:
+        return []
+    lines = [
+        "## Quality versus budget: the learned start against the sweep / nearest-depot start",
+        "",
+        "Each cell: gnPN (+ refine) · sweep / nearest depot + LKH (+ refine) · gnPN's advantage "
+        "(1 − gnPN / baseline; positive: the learned start is better), mean max tour on the "
+        "same instances, the policy's start only (no companion).",
+        "",
+    ]
+    lines += _table_head(["set"] + [format_limit(b) if b else "0 (fast path)" for b in budgets])
+    for name, starts in per_set.items():
+        row = [name]
+        for budget in budgets:
+            learned, baseline = starts["gnpn"].get(budget), starts["baseline"].get(budget)
+            if learned is None or baseline is None:
+                row.append("—")
+                continue
+            assert learned.mean_max_length is not None and baseline.mean_max_length is not None
+            advantage = 1.0 - learned.mean_max_length / baseline.mean_max_length
+            row.append(
+                f"{_length(learned.mean_max_length)} · {_length(baseline.mean_max_length)} · "
+                f"{advantage * 100:+.1f}%"
+            )
+        lines.append("| " + " | ".join(row) + " |")
+    return lines + [""]
+
+
 def unassigned_table(
     sets: list[BenchSet], methods: list[Method], cells: dict[tuple[str, str], CellSummary]
 ) -> list[str]:
@@ -594,6 +651,7 @@ def markdown_report(
     lines += unassigned_table(sets, methods, by_key)
     lines += matrix_comparison_table(comparisons or [])
     lines += curve_table(curve or {})
+    lines += budget_table(sets, methods, by_key)
     lines += stage_table([s for s in sets if s.group != "mtsplib"], methods, by_key)
     if plots:
         lines += ["## Plots", ""] + [f"![{Path(p).stem}]({Path(p).name})" for p in plots] + [""]

@@ -12,15 +12,37 @@ import numpy as np
 
 from ..core.problem import Problem
 
+#: Angles (radians) are compared on this grid, so that points a symmetric layout puts at the
+#: same angle stay tied under a shift, scale or rotation of the map (float rounding would
+#: otherwise order them differently in each copy); ties go to the lower index, as before.
+ANGLE_RESOLUTION = 1e-9
+#: A point whose charge middle falls within this (in sectors) below a boundary belongs to the
+#: next sector: float noise must not decide a cut that lies exactly on a boundary.
+CUT_TOLERANCE = 1e-6
+
+
+def angle_keys(centre: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, int]:
+    """Each point's angle around ``centre`` as an integer on the ANGLE_RESOLUTION grid in
+    [0, turn), and ``turn`` (the grid's full circle). A point on the centre has no angle (atan2
+    of float noise) and counts as angle 0."""
+    delta = points - centre
+    distance = np.hypot(delta[:, 0], delta[:, 1])
+    at_centre = distance <= ANGLE_RESOLUTION * (float(distance.max()) if len(points) else 1.0)
+    angles = np.where(at_centre, 0.0, np.mod(np.arctan2(delta[:, 1], delta[:, 0]), 2 * np.pi))
+    turn = int(round(2 * np.pi / ANGLE_RESOLUTION))
+    # folded, so that angles on either side of 0 / 2 pi meet
+    return np.mod(np.round(angles / ANGLE_RESOLUTION).astype(np.int64), turn), turn
+
 
 def angular_order(centre: np.ndarray, points: np.ndarray) -> np.ndarray:
     """Points by angle around ``centre`` (counter-clockwise), starting after the widest empty
-    angle."""
-    delta = points - centre
-    angles = np.arctan2(delta[:, 1], delta[:, 0])
-    order = np.argsort(angles, kind="stable")
-    sorted_angles = angles[order]
-    gaps = np.diff(np.concatenate([sorted_angles, sorted_angles[:1] + 2 * np.pi]))
+    angle; points at the same angle (to ANGLE_RESOLUTION) by index."""
+    if len(points) == 0:
+        return np.zeros(0, dtype=np.int64)
+    angle_key, turn = angle_keys(centre, points)
+    order = np.argsort(angle_key, kind="stable")
+    ordered = angle_key[order]
+    gaps = np.diff(np.concatenate([ordered, ordered[:1] + turn]))  # exact integers
     start = (int(np.argmax(gaps)) + 1) % len(points)  # first point after the widest gap
     return np.roll(order, -start)
 
@@ -37,6 +59,27 @@ def _sweep_groups(centre: np.ndarray, points: np.ndarray, groups: int) -> np.nda
     sectors = np.empty(count, dtype=np.int64)
     # Equal counts: sector k takes positions [k*count/groups, (k+1)*count/groups).
     sectors[order] = (np.arange(count) * groups) // count
+    return sectors
+
+
+def charged_sectors(
+    centre: np.ndarray, points: np.ndarray, groups: int, charge: np.ndarray
+) -> np.ndarray:
+    """Angular sectors of equal total ``charge`` (one positive weight per point) around
+    ``centre``, in the sweep's order: a point goes to the sector where the middle of its
+    charge falls on the cumulated charge. Equal charges give the equal-count sweep's sizes;
+    a heavy point (far out, sparse) makes its sector narrower."""
+    count = len(points)
+    if count == 0:
+        return np.zeros(0, dtype=np.int64)
+    charge = np.asarray(charge, dtype=np.float64)
+    if charge.shape != (count,) or not np.all(np.isfinite(charge)) or np.any(charge <= 0):
+        raise ValueError("charge must hold one finite positive weight per point")
+    order = angular_order(centre, points)
+    cumulated = np.cumsum(charge[order])
+    middle = (cumulated - 0.5 * charge[order]) * groups / cumulated[-1] + CUT_TOLERANCE
+    sectors = np.empty(count, dtype=np.int64)
+    sectors[order] = np.minimum(middle.astype(np.int64), groups - 1)
     return sectors
 
 

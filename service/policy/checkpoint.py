@@ -27,7 +27,11 @@ from .network import PolicyConfig, PolicyNetwork
 from .policy import GnpnPolicy
 
 CHECKPOINT_FORMAT = "gnpn-checkpoint"
-CHECKPOINT_FORMAT_VERSION = 1
+CHECKPOINT_FORMAT_VERSION = 2
+#: Versions this build reads. Version 1 predates the equity rounds: its architecture has no
+#: ``rounds``, ``start`` or ``sector_head`` field and means the paper's decoder alone.
+VERSION_1_DEFAULTS = {"rounds": 0, "start": "decoder", "sector_head": False}
+READABLE_FORMAT_VERSIONS = (1, 2)
 CARD_FILE = "card.json"
 WEIGHTS_FILE = "model.safetensors"
 
@@ -72,10 +76,10 @@ def read_card(directory: str | Path) -> dict:
         raise ModelError(f"unreadable model card {path}: {exc}") from exc
     if not isinstance(card, dict) or card.get("format") != CHECKPOINT_FORMAT:
         raise ModelError(f"{path} is not a {CHECKPOINT_FORMAT} card")
-    if card.get("format_version") != CHECKPOINT_FORMAT_VERSION:
+    if card.get("format_version") not in READABLE_FORMAT_VERSIONS:
         raise ModelError(
             f"checkpoint format_version {card.get('format_version')!r} is not supported "
-            f"(this build reads {CHECKPOINT_FORMAT_VERSION})"
+            f"(this build reads {', '.join(map(str, READABLE_FORMAT_VERSIONS))})"
         )
     for key in ("architecture", "weights_sha256", "version"):
         if key not in card:
@@ -86,7 +90,13 @@ def read_card(directory: str | Path) -> dict:
 def load_network(directory: str | Path) -> tuple[PolicyNetwork, dict]:
     directory = Path(directory)
     card = read_card(directory)
-    config = PolicyConfig.from_dict(card["architecture"])
+    architecture = card["architecture"]
+    if card["format_version"] == 1 and isinstance(architecture, dict):
+        for name in VERSION_1_DEFAULTS:
+            if name in architecture:
+                raise ModelError(f"a format_version 1 card cannot name {name!r}")
+        architecture = {**architecture, **VERSION_1_DEFAULTS}
+    config = PolicyConfig.from_dict(architecture)
     weights_path = directory / card.get("weights_file", WEIGHTS_FILE)
     if weights_path.parent != directory:
         raise ModelError("weights_file must name a file inside the checkpoint directory")

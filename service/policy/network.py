@@ -17,18 +17,40 @@ Choices, and why:
   The distance bias (beta >= 0 learned, in canonical units) is our addition: with one depot
   per robot it is a strong prior (go to a near depot); with a shared depot it is the same
   for all robots and has no effect.
+* equity rounds, beyond the paper (``rounds`` > 0): the one-shot decoder picks each task's
+  robot independently and cannot balance; robots of a shared depot are told apart only by
+  their tokens, which stops meaning anything far from the training sizes. Each round re-decodes
+  every task knowing the allocation so far: per robot its share of the tasks, its centroid,
+  spread and a closed-form tour estimate (2 x depot-to-centroid + 1.786 sigma sqrt(count), the
+  Beardwood-Halton-Hammersley constant for a disc), its load against the fleet's mean and max;
+  per task and robot the distance to that robot's centroid and whether the task is already
+  its. The robot state enters the robot's key and a per-robot bias (the load penalty), the
+  distances enter as learned-weight terms, so a round costs O(T x M) and nothing grows as
+  T x M x d. A robot's identity then comes from where its tasks are, which does not depend on
+  n. The round's weights are shared, so a model can run more rounds than it was trained with.
+* sector head, beyond the paper (``sector_head``): robots sharing a depot are best given
+  angular sectors (contiguous, no task stranded across the map), but equal-count sectors
+  (the sweep) give far sectors tours 15-20 % longer than near ones at n >= 500. The head
+  predicts each task's charge (how much of a tour it costs, relative to the instance's mean:
+  high far out and where tasks are sparse); the decoder then cuts each shared depot's tasks
+  into sectors of equal total charge (``decoding.sector_allocation``). It is trained to
+  predict the charges of the balanced sweep (``search.starts.balanced_charges``).
+* scores per instance, one matrix product each: (T_b, d) x (d, M_b); no (T, M, d) tensor.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, fields
+from typing import NamedTuple
 
 import torch
 from torch import nn
 
 from ..core.errors import ModelError
-from .features import GraphBatch
+from .features import POLAR_FEATURES, GraphBatch
+
+START_KINDS = ("decoder", "baseline")
 
 
 @dataclass(frozen=True)
@@ -38,6 +60,11 @@ class PolicyConfig:
     neighbours: int = 10
     logit_clip: float = 10.0
     input_dim: int = 3  # [token, x~, y~] (eq. 19)
+    rounds: int = 0  # equity re-decoding rounds after the first allocation (0: the paper's)
+    # Where the rounds start: "decoder", the paper's one-shot decoder; "baseline", the
+    # sweep / nearest-depot allocation of the canonical instance (the decoder is then unused).
+    start: str = "decoder"
+    sector_head: bool = False  # predict per-task charges; shared depots get charged sectors
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -54,30 +81,15 @@ class PolicyConfig:
         config = cls(**data)
         if not (1 <= config.num_layers <= 8 and 8 <= config.hidden_dim <= 1024):
             raise ModelError(f"implausible architecture {data}")
+        if not (isinstance(config.rounds, int) and 0 <= config.rounds <= 16):
+            raise ModelError(f"rounds must be an int in [0, 16], got {config.rounds!r}")
+        if config.start not in START_KINDS or (config.start == "baseline" and config.rounds < 1):
+            raise ModelError(f"start must be one of {START_KINDS} (baseline needs rounds >= 1)")
         return config
-
-
-#: Bytes of gathered decoder keys (tasks x robots x d float32) built at once.
-DECODER_CHUNK_BYTES = 32 * 1024 * 1024
-#: Fewest tasks in one decoder chunk.
-MIN_CHUNK_ROWS = 16
-
-
-def chunk_rows(num_robots: int, dim: int, budget_bytes: int) -> int:
-    """Tasks per decoder chunk so that one chunk's gathered keys fit ``budget_bytes``."""
-    return max(MIN_CHUNK_ROWS, budget_bytes // max(1, num_robots * dim * 4))
 
 
 def _mlp(inputs: int, hidden: int, outputs: int) -> nn.Sequential:
     return nn.Sequential(nn.Linear(inputs, hidden), nn.ReLU(), nn.Linear(hidden, outputs))
-
-
-def _segment_mean(values: torch.Tensor, segment: torch.Tensor, count: int) -> torch.Tensor:
-    total = torch.zeros((count, values.shape[1]), dtype=values.dtype).index_add_(0, segment, values)
-    size = torch.zeros(count, dtype=values.dtype).index_add_(
-        0, segment, torch.ones_like(segment, dtype=values.dtype)
-    )
-    return total / size.clamp(min=1.0)[:, None]
 
 
 class SageLayer(nn.Module):
@@ -89,15 +101,30 @@ class SageLayer(nn.Module):
         self.norm = nn.LayerNorm(dim)
 
     def forward(self, h: torch.Tensor, batch: GraphBatch) -> torch.Tensor:
-        neighbour_mean = (h[batch.neighbours] * batch.neighbour_weight[..., None]).sum(dim=1)
-        graphs = batch.num_graphs
-        task_context = _segment_mean(h[batch.is_task], batch.node_graph[batch.is_task], graphs)
-        robot_context = _segment_mean(h[~batch.is_task], batch.node_graph[~batch.is_task], graphs)
-        message = torch.cat(
-            [h, neighbour_mean, task_context[batch.node_graph], robot_context[batch.node_graph]],
-            dim=1,
-        )
-        return self.norm(h + self.psi(message))
+        neighbour_mean = batch.aggregation.matmul(h)
+        task_context = batch.task_average.matmul(h)
+        robot_context = batch.robot_average.matmul(h)
+        # Psi's first layer on [h; mean; ctx_T; ctx_R], split: the context half is the same for
+        # every node of an instance, so it is multiplied once per instance, not once per node.
+        first, second = self.psi[0], self.psi[2]
+        assert isinstance(first, nn.Linear) and isinstance(second, nn.Linear)
+        dim = h.shape[1]
+        local = torch.cat([h, neighbour_mean], dim=1) @ first.weight[:, : 2 * dim].T
+        context = torch.cat([task_context, robot_context], dim=1) @ first.weight[:, 2 * dim :].T
+        hidden = torch.relu(local + context[batch.node_graph] + first.bias)
+        return self.norm(h + second(hidden))
+
+
+class PolicyOutputs(NamedTuple):
+    """What one forward pass gives: every decoding step's (T, M) log-probabilities and, with
+    a sector head, each task's log-charge (T,), centred per instance."""
+
+    rounds: list[torch.Tensor]
+    log_charge: torch.Tensor | None
+
+    @property
+    def log_probs(self) -> torch.Tensor:
+        return self.rounds[-1]
 
 
 class PolicyNetwork(nn.Module):
@@ -113,49 +140,201 @@ class PolicyNetwork(nn.Module):
         self.key = nn.Linear(d, d, bias=False)  # eq. 24, W^r
         # softplus(-1) ~ 0.31: a mild pull towards near depots at initialization.
         self.distance_weight = nn.Parameter(torch.tensor(-1.0))
-        self.decoder_chunk_bytes = DECODER_CHUNK_BYTES
+        self.equity = EquityRound(d) if config.rounds > 0 else None
+        # input: the task's embedding and the coarse polar level around its depot
+        self.charge = _mlp(d + POLAR_FEATURES, d, 1) if config.sector_head else None
 
-    def compatibility(
-        self, queries: torch.Tensor, keys: torch.Tensor, task_graph: torch.Tensor
-    ) -> torch.Tensor:
-        """(T, M) q_i . k_j over the robots of each task's instance (eq. 24).
-
-        The keys gathered per task are a (T, M, d) tensor: 1.2 GiB at 5000 tasks, 500 robots
-        and d = 128. It is built ``chunk_rows(M)`` tasks at a time; each task's row is the same
-        per-task product whatever the chunk, so the result does not depend on the chunking
-        (tested bit for bit)."""
-        rows = chunk_rows(keys.shape[1], keys.shape[2], self.decoder_chunk_bytes)
-        if queries.shape[0] <= rows:
-            return torch.einsum("td,tmd->tm", queries, keys[task_graph])
-        # Near-equal chunks of at least MIN_CHUNK_ROWS tasks: a single-row product would go
-        # through a different kernel (matrix-vector) and could round differently.
-        count = -(-queries.shape[0] // rows)
-        chunks = torch.arange(queries.shape[0]).tensor_split(count)
-        # One buffer for every chunk's gathered keys: a fresh 32 MiB tensor per chunk left the
-        # allocator's heap fragmented (peak RSS 0.7-0.9 GiB above idle at the caps, varying
-        # run to run); reused, the peak stays at one chunk. Same values, same kernel.
-        buffer = torch.empty((max(len(c) for c in chunks), *keys.shape[1:]), dtype=keys.dtype)
-        parts = []
-        for index in chunks:
-            gathered = buffer[: len(index)]
-            torch.index_select(keys, 0, task_graph[index], out=gathered)
-            parts.append(torch.einsum("td,tmd->tm", queries[index], gathered))
-        return torch.cat(parts)
-
-    def forward(self, batch: GraphBatch) -> torch.Tensor:
-        """Log-probabilities (T, M) of each task going to each robot of its instance."""
+    def encode(self, batch: GraphBatch) -> torch.Tensor:
+        """Node embeddings (N, d), eq. 20-23."""
         h = self.project_norm(self.project(batch.features))
         outputs = []
         for layer in self.layers:
             h = layer(h, batch)
             outputs.append(h)
-        h = self.combine(torch.cat(outputs, dim=1))
-        queries = self.query(h[batch.task_nodes])  # (T, d)
-        keys = self.key(h)[batch.robot_nodes]  # (B, M, d)
-        compat = self.compatibility(queries, keys, batch.task_graph)
-        compat = compat / math.sqrt(self.config.hidden_dim)
-        compat = compat - nn.functional.softplus(self.distance_weight) * batch.task_robot_distance
+        return self.combine(torch.cat(outputs, dim=1))
+
+    def _finish(self, compat: torch.Tensor, batch: GraphBatch) -> torch.Tensor:
         clip = self.config.logit_clip
         logits = clip * torch.tanh(compat / clip)
         logits = logits.masked_fill(~batch.robot_mask[batch.task_graph], float("-inf"))
         return torch.log_softmax(logits, dim=1)  # eq. 25
+
+    def forward_rounds(self, batch: GraphBatch, rounds: int | None = None) -> list[torch.Tensor]:
+        """Log-probabilities (T, M) of every decoding step (see ``decode_rounds``)."""
+        return self.decode_rounds(self.encode(batch), batch, rounds)
+
+    def decode_rounds(
+        self, h: torch.Tensor, batch: GraphBatch, rounds: int | None = None
+    ) -> list[torch.Tensor]:
+        """The paper's decoder (start "decoder"), then each equity round, which starts from
+        the previous step's greedy allocation (or, first, the baseline allocation with start
+        "baseline"); no gradient flows through an allocation."""
+        distance_bias = nn.functional.softplus(self.distance_weight) * batch.task_robot_distance
+        results: list[torch.Tensor] = []
+        if self.config.start == "decoder":
+            queries = self.query(h[batch.task_nodes])  # (T, d), eq. 24
+            keys = self.key(h)[batch.robot_nodes]  # (B, M, d)
+            compat = instance_scores(queries, keys, batch) / math.sqrt(self.config.hidden_dim)
+            results.append(self._finish(compat - distance_bias, batch))
+        total = self.config.rounds if rounds is None else rounds
+        if total > 0 and self.equity is None:
+            raise ValueError("this network has no equity rounds")
+        if total > 0:
+            assert self.equity is not None
+            prepared = self.equity.prepare(h, batch)
+            for _ in range(total):
+                allocation = (
+                    results[-1].detach().argmax(dim=1) if results else batch.start_allocation()
+                )
+                state = RobotState.of(allocation, batch)
+                scores = self.equity(prepared, batch, state) - distance_bias
+                results.append(self._finish(scores, batch))
+        return results
+
+    def log_charge(self, h: torch.Tensor, batch: GraphBatch) -> torch.Tensor:
+        """(T,) predicted log-charge of every task, minus its instance's mean (only ratios of
+        charges matter to the sectors)."""
+        assert self.charge is not None
+        raw = self.charge(torch.cat([h[batch.task_nodes], batch.task_polar], dim=1)).squeeze(1)
+        graphs = batch.num_graphs
+        total = torch.zeros(graphs, dtype=raw.dtype).index_add(0, batch.task_graph, raw)
+        count = torch.tensor(batch.num_tasks, dtype=raw.dtype).clamp(min=1.0)
+        return raw - (total / count)[batch.task_graph]
+
+    def forward(self, batch: GraphBatch, rounds: int | None = None) -> PolicyOutputs:
+        """Every decoding step's log-probabilities (T, M) of each task going to each robot of
+        its instance, and the sector head's log-charges where the network has one."""
+        h = self.encode(batch)
+        steps = self.decode_rounds(h, batch, rounds)
+        return PolicyOutputs(steps, self.log_charge(h, batch) if self.charge is not None else None)
+
+
+def instance_scores(queries: torch.Tensor, keys: torch.Tensor, batch: GraphBatch) -> torch.Tensor:
+    """(T, M) q_i . k_j over the robots of each task's instance: one (T_b, d) x (d, M) product
+    per instance, so memory stays O(T x M) at the caps (5000 tasks, 500 robots)."""
+    if batch.num_graphs == 1:
+        return queries @ keys[0].T
+    parts = []
+    start = 0
+    for b, count in enumerate(batch.num_tasks):
+        parts.append(queries[start : start + count] @ keys[b].T)
+        start += count
+    return torch.cat(parts)
+
+
+#: Beardwood-Halton-Hammersley: a TSP through N uniform points of area A is ~0.7124 sqrt(N A);
+#: for a disc whose points have spread sigma (A = 2 pi sigma^2) that is ~1.786 sigma sqrt(N).
+TOUR_PER_SPREAD = 1.786
+#: Scale of the equity round's geometric weights (see EquityRound).
+GEOMETRY_GAIN = 5.0
+
+
+def _inverse_softplus(value: float) -> float:
+    return math.log(math.expm1(value))
+
+
+#: Robot state features (RobotState.features).
+STATE_FEATURES = 8
+
+
+class RobotState:
+    """What each robot holds under an allocation, in the canonical frame (all (B, M, .))."""
+
+    def __init__(
+        self, allocation: torch.Tensor, centroid: torch.Tensor, features: torch.Tensor
+    ) -> None:
+        self.allocation = allocation  # (T,)
+        self.centroid = centroid  # (B, M, 2); the depot where a robot has no task
+        self.features = features  # (B, M, STATE_FEATURES)
+
+    @classmethod
+    def of(cls, allocation: torch.Tensor, batch: GraphBatch) -> RobotState:
+        graphs, slots = batch.robot_mask.shape
+        points = batch.features[batch.task_nodes, 1:3]  # (T, 2)
+        depots = batch.features[batch.robot_nodes, 1:3]  # (B, M, 2)
+        slot = batch.task_graph * slots + allocation
+        flat = graphs * slots
+        dtype = points.dtype
+        count = torch.zeros(flat, dtype=dtype).index_add_(
+            0, slot, torch.ones_like(slot, dtype=dtype)
+        )
+        total = torch.zeros((flat, 2), dtype=dtype).index_add_(0, slot, points)
+        square = torch.zeros(flat, dtype=dtype).index_add_(0, slot, (points**2).sum(dim=1))
+        count = count.view(graphs, slots)
+        occupied = count > 0
+        safe = count.clamp(min=1.0)
+        mean = total.view(graphs, slots, 2) / safe[..., None]
+        centroid = torch.where(occupied[..., None], mean, depots)
+        variance = square.view(graphs, slots) / safe - (mean**2).sum(dim=-1)
+        spread = torch.where(occupied, variance.clamp(min=0.0).sqrt(), torch.zeros_like(count))
+        offset = centroid - depots
+        tour = 2.0 * offset.norm(dim=-1) + TOUR_PER_SPREAD * spread * count.sqrt()
+        mask = batch.robot_mask.to(dtype)
+        robots = mask.sum(dim=1, keepdim=True)
+        tasks = torch.tensor(batch.num_tasks, dtype=dtype)[:, None].clamp(min=1.0)
+        mean_tour = (tour * mask).sum(dim=1, keepdim=True) / robots
+        max_tour = (tour * mask).amax(dim=1, keepdim=True)
+        features = torch.stack(
+            [
+                count * robots / tasks,  # 1 = a fair share of the tasks
+                tour / mean_tour.clamp(min=1e-6),
+                tour / max_tour.clamp(min=1e-6),
+                tour,
+                offset[..., 0],
+                offset[..., 1],
+                spread,
+                (~occupied).to(dtype),
+            ],
+            dim=-1,
+        )
+        return cls(allocation, centroid, features * mask[..., None])
+
+
+class EquityRound(nn.Module):
+    """One re-decoding round: logit_ij = q_i . (k_j + S(state_j)) / sqrt(d) + b(state_j)
+    - w_c dist(i, centroid_j) - w_s dist^2 / (2 spread_j^2 + eps) + w_m [task i is j's]."""
+
+    def __init__(self, dim: int) -> None:
+        super().__init__()
+        self.query = nn.Linear(dim, dim, bias=False)
+        self.key = nn.Linear(dim, dim, bias=False)
+        self.state = _mlp(STATE_FEATURES, dim, dim)
+        self.bias = _mlp(STATE_FEATURES, 32, 1)
+        # The geometric weights are GEOMETRY_GAIN x softplus(p): the gain lets them grow to the
+        # tens a sharp, contiguous partition needs at the learning rate of the other weights.
+        # At initialization the round is a soft k-means step (Gaussian in the distance to each
+        # robot's centroid over its spread, a pull towards the centroid, a bonus for staying):
+        # a spatially coherent start that the learned terms bend towards balance.
+        self.centroid_weight = nn.Parameter(torch.tensor(_inverse_softplus(2.0 / GEOMETRY_GAIN)))
+        self.spread_weight = nn.Parameter(torch.tensor(_inverse_softplus(1.0 / GEOMETRY_GAIN)))
+        self.member_weight = nn.Parameter(torch.tensor(1.0 / GEOMETRY_GAIN))
+        self.scale = math.sqrt(dim)
+
+    def prepare(self, h: torch.Tensor, batch: GraphBatch) -> tuple[torch.Tensor, torch.Tensor]:
+        """The rounds' queries (T, d) and state-free keys (B, M, d): the same every round."""
+        return self.query(h[batch.task_nodes]), self.key(h)[batch.robot_nodes]
+
+    def forward(
+        self,
+        prepared: tuple[torch.Tensor, torch.Tensor],
+        batch: GraphBatch,
+        state: RobotState,
+    ) -> torch.Tensor:
+        queries, keys = prepared
+        keys = keys + self.state(state.features)
+        compat = instance_scores(queries, keys, batch) / self.scale
+        compat = compat + self.bias(state.features).squeeze(-1)[batch.task_graph]
+        points = batch.features[batch.task_nodes, 1:3]
+        to_centroid = (state.centroid[batch.task_graph] - points[:, None, :]).norm(dim=-1)
+        spread = state.features[..., 6][batch.task_graph]
+        member = nn.functional.one_hot(state.allocation, batch.robot_mask.shape[1])
+        gain = GEOMETRY_GAIN
+        return (
+            compat
+            - gain * nn.functional.softplus(self.centroid_weight) * to_centroid
+            - gain
+            * nn.functional.softplus(self.spread_weight)
+            * to_centroid**2
+            / (2 * spread**2 + 1e-3)
+            + gain * self.member_weight * member.to(compat.dtype)
+        )

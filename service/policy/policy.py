@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from ..core.normalize import normalize
+from ..core.normalize import NormalizedGraph, normalize
 from ..core.problem import Problem
-from .decoding import greedy, sample
+from .decoding import decode_greedy, noisy_log_charge, sample, sector_allocation
 from .features import build_batch
-from .network import PolicyNetwork
+from .network import PolicyNetwork, PolicyOutputs
 
 
 class GnpnPolicy:
@@ -28,17 +28,27 @@ class GnpnPolicy:
             # start one thread per core and thrash.
             torch.set_num_threads(threads)
 
-    def log_probs(self, problem: Problem) -> torch.Tensor:
-        batch = build_batch([normalize(problem)], self.network.config.neighbours)
+    def outputs(self, problem: Problem) -> tuple[NormalizedGraph, PolicyOutputs]:
+        graph = normalize(problem)
+        batch = build_batch([graph], self.network.config.neighbours)
         with torch.inference_mode():
-            return self.network(batch)[:, : problem.num_robots]
+            return graph, self.network(batch)
+
+    def log_probs(self, problem: Problem) -> torch.Tensor:
+        return self.outputs(problem)[1].log_probs[:, : problem.num_robots]
 
     def propose(self, problem: Problem, samples: int, seed: int) -> list[np.ndarray]:
-        log_probs = self.log_probs(problem)
-        proposals = [greedy(log_probs).numpy()]
+        graph, outputs = self.outputs(problem)
+        log_probs = outputs.log_probs[:, : problem.num_robots]
+        proposals = decode_greedy(log_probs, outputs.log_charge, [graph])
         if samples > 0 and problem.num_tasks > 0:
             generator = torch.Generator().manual_seed(int(seed))
             drawn = sample(log_probs, samples, generator).numpy()
+            if outputs.log_charge is not None:
+                # Sampled sectors: the sampled depots of the tasks, cut with noisy charges.
+                rng = np.random.default_rng(int(seed))
+                charges = noisy_log_charge(outputs.log_charge.numpy(), samples, rng)
+                drawn = np.stack([sector_allocation(a, c, graph) for a, c in zip(drawn, charges)])
             # Distinct allocations only: a repeated one would cost routing time for nothing.
             seen = {proposals[0].tobytes()}
             for row in drawn:  # keep the draw order (deterministic), drop repeats

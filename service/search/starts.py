@@ -18,7 +18,7 @@ import numpy as np
 
 from ..core.problem import Problem
 from ..core.solution import Solution
-from ..heuristics.allocators import angular_order
+from ..heuristics.allocators import charged_sectors
 from ..routing.protocol import TourSolver, route_assignment
 
 #: Rounds of re-cutting at most.
@@ -43,30 +43,37 @@ def balanced_sweep(
 ) -> Solution | None:
     """The balanced sweep's best round, or None where the sweep does not apply or not even one
     round fits before ``deadline`` (a ``time.perf_counter`` value)."""
+    found = balanced_charges(problem, tour_solver, deadline, rounds)
+    return None if found is None else found[0]
+
+
+def balanced_charges(
+    problem: Problem, tour_solver: TourSolver, deadline: float, rounds: int = BALANCE_ROUNDS
+) -> tuple[Solution, np.ndarray] | None:
+    """The balanced sweep's best round and the per-task charge (mean 1) that cut its sectors
+    (``charged_sectors``); None as for ``balanced_sweep``. The charges are what the policy's
+    sector head learns to predict (training.teacher)."""
     if not sweep_applies(problem):
         return None
     n, m = problem.num_tasks, problem.num_robots
-    order = angular_order(problem.depots[0], problem.tasks)
     charge = np.ones(n)
-    best: Solution | None = None
+    best: tuple[Solution, np.ndarray] | None = None
     best_makespan = np.inf
     round_seconds = 0.0
     for _ in range(rounds):
         if time.perf_counter() + 1.5 * round_seconds > deadline:
             break
         began = time.perf_counter()
-        # sector of each task: where the middle of its charge falls on the cumulated charge
-        cumulated = np.cumsum(charge[order])
-        middle = (cumulated - 0.5 * charge[order]) * m / cumulated[-1]
-        assignment = np.empty(n, dtype=np.int64)
-        assignment[order] = np.minimum(middle.astype(np.int64), m - 1)
+        assignment = charged_sectors(problem.depots[0], problem.tasks, m, charge)
         solution = route_assignment(problem, assignment, tour_solver)
         lengths = solution.lengths(problem)
         if lengths.max() < best_makespan:
-            best, best_makespan = solution, float(lengths.max())
+            best, best_makespan = (solution, charge / charge.mean()), float(lengths.max())
         counts = np.bincount(assignment, minlength=m)
         per_task = lengths / np.maximum(counts, 1)
         new_charge = per_task[assignment] / max(float(per_task.mean()), 1e-12)
+        # A task of a zero-length sector (all at the depot) keeps a small positive charge.
+        new_charge = np.maximum(new_charge, 1e-6)
         charge = (1.0 - BALANCE_STEP) * charge + BALANCE_STEP * new_charge
         round_seconds = time.perf_counter() - began
     return best

@@ -18,7 +18,7 @@ import numpy as np
 import torch
 
 from ..core.normalize import NormalizedGraph
-from ..policy.decoding import greedy
+from ..policy.decoding import decode_greedy
 from ..policy.features import GraphBatch, build_batch
 from ..policy.network import PolicyNetwork
 
@@ -38,8 +38,8 @@ def greedy_allocations(
     """Greedy allocation of every instance; pass ``batch`` when it is already built."""
     batch = batch if batch is not None else build_batch(graphs, network.config.neighbours)
     with torch.inference_mode():
-        log_probs = network(batch)
-    return [block.numpy() for block in split_by_instance(greedy(log_probs), graphs)]
+        outputs = network(batch)
+    return decode_greedy(outputs.log_probs, outputs.log_charge, graphs)
 
 
 def paired_one_sided_p(candidate: np.ndarray, baseline: np.ndarray) -> float:

@@ -21,6 +21,8 @@ from ..core.generators import instance_set
 CARD_EVALUATION_GROUPS = (
     ("single", 50, 5),
     ("single", 100, 10),
+    ("single", 500, 10),
+    ("single", 1000, 10),
     ("multi", 50, 5),
     ("mixed", 50, 5),
 )
@@ -76,8 +78,8 @@ def _add_arguments(parser: argparse.ArgumentParser) -> None:
         help="imitate search-refined allocations from this .npz",
     )
     for field in dataclasses.fields(TrainConfig):
-        if field.type in ("int", "float", "int | None") and field.name != "architecture":
-            kind = float if field.type == "float" else int
+        if field.type in ("int", "float", "int | None", "float | None"):
+            kind = float if field.type.startswith("float") else int
             flag = "--" + field.name.replace("_", "-")
             parser.add_argument(flag, dest=field.name, type=kind, default=None)
 

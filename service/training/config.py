@@ -14,6 +14,7 @@ from typing import Any
 from ..core.errors import InvalidParameterError
 from ..core.params_file import read_toml
 from ..policy.network import PolicyConfig
+from .curriculum import Curriculum
 
 
 def _is_real(value: object) -> bool:
@@ -38,6 +39,10 @@ class TrainConfig:
     imitation_steps: int = 1000
     imitation_batch_size: int = 32
     imitation_lr: float = 1e-3
+    # Cosine decay of the imitation learning rate to this value at the last imitation step
+    # (None: constant). Without it the sector head's cuts at n = 1000 swung by 10-15 % from one
+    # save to the next at 1e-3 (single-instance batches at that size).
+    imitation_lr_end: float | None = None
     rl_steps: int = 4000
     learning_rate: float = 1e-4
     grad_clip: float = 1.0
@@ -52,6 +57,15 @@ class TrainConfig:
     # Imitation teacher: "" = the sweep / nearest-depot allocator on freshly drawn instances;
     # otherwise an .npz of search-refined allocations (service.training.teacher).
     teacher_dataset: str = ""
+    # Curriculum over the teacher's instance sizes: (first_step, largest_n) stages; empty =
+    # every size from the start. With stages, a batch is filled to imitation_task_budget tasks
+    # (at most imitation_batch_size instances).
+    # Charges of the balanced sweep (service.training.teacher, kind "charges") for the sector
+    # head, weighted by charge_loss_weight against the allocation loss.
+    charge_dataset: str = ""
+    charge_loss_weight: float = 1.0
+    curriculum: tuple[tuple[int, int], ...] = ()
+    imitation_task_budget: int = 2000
     architecture: PolicyConfig = field(default_factory=PolicyConfig)
 
     def __post_init__(self) -> None:
@@ -64,6 +78,7 @@ class TrainConfig:
             "eval_every",
             "eval_instances",
             "save_every",
+            "imitation_task_budget",
         )
         for name in positive:
             _require_int(name, getattr(self, name), minimum=1)
@@ -83,7 +98,7 @@ class TrainConfig:
             raise InvalidParameterError(
                 f"fleet_weights must be 3 non-negative numbers summing to 1, got {weights!r}"
             )
-        for name in ("imitation_lr", "learning_rate", "grad_clip"):
+        for name in ("imitation_lr", "learning_rate", "grad_clip", "charge_loss_weight"):
             value = getattr(self, name)
             if not (_is_real(value) and math.isfinite(value) and value > 0):
                 raise InvalidParameterError(f"{name} must be a finite number > 0, got {value!r}")
@@ -91,10 +106,36 @@ class TrainConfig:
             raise InvalidParameterError("makespan_weight must be in [0, 1]")
         if not (_is_real(self.significance) and 0.0 < self.significance < 1.0):
             raise InvalidParameterError("significance must be in (0, 1)")
+        if self.imitation_lr_end is not None and not (
+            _is_real(self.imitation_lr_end)
+            and math.isfinite(self.imitation_lr_end)
+            and 0 < self.imitation_lr_end <= self.imitation_lr
+        ):
+            raise InvalidParameterError("imitation_lr_end must be in (0, imitation_lr]")
         if self.lkh_max_trials is not None:
             _require_int("lkh_max_trials", self.lkh_max_trials, minimum=1)
+        if self.curriculum:
+            self.make_curriculum()  # raises on malformed stages
         if not isinstance(self.architecture, PolicyConfig):
             raise InvalidParameterError("architecture must be a PolicyConfig")
+
+    def imitation_lr_at(self, step: int) -> float:
+        """The imitation learning rate of ``step`` (0-based): constant, or cosine-decayed."""
+        if self.imitation_lr_end is None or self.imitation_steps <= 1:
+            return self.imitation_lr
+        progress = min(1.0, step / (self.imitation_steps - 1))
+        span = self.imitation_lr - self.imitation_lr_end
+        return self.imitation_lr_end + 0.5 * span * (1.0 + math.cos(math.pi * progress))
+
+    def make_curriculum(self) -> Curriculum | None:
+        if not self.curriculum:
+            return None
+        for stage in self.curriculum:
+            if len(stage) != 2 or not all(isinstance(v, int) for v in stage):
+                raise InvalidParameterError(f"a curriculum stage is (step, n), got {stage!r}")
+        return Curriculum(
+            tuple(self.curriculum), self.imitation_task_budget, self.imitation_batch_size
+        )
 
     def to_dict(self) -> dict[str, Any]:
         data = asdict(self)
@@ -117,4 +158,5 @@ class TrainConfig:
         data = dict(data)
         data["architecture"] = PolicyConfig.from_dict(data["architecture"])
         data["fleet_weights"] = tuple(data["fleet_weights"])
+        data["curriculum"] = tuple(tuple(stage) for stage in data.get("curriculum", ()))
         return cls(**data)

@@ -39,7 +39,7 @@ from ..core.generators import Fleet, random_problem
 from ..core.normalize import normalize
 from ..core.objective import Objective
 from ..core.problem import Problem
-from ..policy.decoding import sample
+from ..policy.decoding import SAMPLE_CHARGE_NOISE, sample, sector_allocation, sweep_order
 from ..policy.features import build_batch
 from ..policy.network import PolicyNetwork
 from .baseline import (
@@ -49,9 +49,10 @@ from .baseline import (
     split_by_instance,
 )
 from .config import TrainConfig
+from .imitation import centred_log, charge_loss, depot_log_probs, matched_loss
 from .rewards import RewardComputer
 from .run_state import export_checkpoint, load_run_state, read_run_config, save_run_state
-from .teacher import load_refined_dataset, teacher_labels
+from .teacher import load_charge_dataset, load_refined_dataset, teacher_labels
 
 __all__ = ["Trainer", "TrainConfig", "draw_instances", "evaluation_set", "paired_one_sided_p"]
 
@@ -110,6 +111,14 @@ class Trainer:
         self.teacher_items = (
             load_refined_dataset(config.teacher_dataset) if config.teacher_dataset else None
         )
+        self.teacher_sizes = np.array([p.num_tasks for p, _ in self.teacher_items or []])
+        self.charge_items = (
+            load_charge_dataset(config.charge_dataset) if config.charge_dataset else None
+        )
+        self.charge_sizes = np.array([p.num_tasks for p, _ in self.charge_items or []])
+        if self.charge_items is not None and not config.architecture.sector_head:
+            raise ValueError("a charge dataset needs an architecture with sector_head = true")
+        self.curriculum = config.make_curriculum()
 
     # ---------------------------------------------------------------- evaluation
     def evaluate(self, network: PolicyNetwork) -> np.ndarray:
@@ -122,32 +131,94 @@ class Trainer:
         return self.baseline.maybe_replace(self.network)
 
     # ---------------------------------------------------------------- steps
+    def _draw(self, count: int, sizes: np.ndarray) -> np.ndarray:
+        if self.curriculum is not None:
+            return self.curriculum.draw(self.rng, sizes, self.step)
+        size = min(self.config.imitation_batch_size, count)
+        return self.rng.choice(count, size=size, replace=False)
+
     def imitation_step(self) -> dict:
-        size = self.config.imitation_batch_size
+        """Cross-entropy on every decoding round against teacher labels matched to that round's
+        prediction within each shared depot (training.imitation); with a charge dataset, also
+        the sector head's error on the balanced sweep's charges. One forward pass: labelled
+        instances first, then the charge instances."""
+        graphs, labels = [], np.zeros(0, dtype=np.int64)
         if self.teacher_items is not None:
-            picked = self.rng.choice(len(self.teacher_items), size=size, replace=False)
+            picked = self._draw(len(self.teacher_items), self.teacher_sizes)
             graphs = [normalize(self.teacher_items[i][0]) for i in picked]
-            labels = torch.from_numpy(np.concatenate([self.teacher_items[i][1] for i in picked]))
-        else:
-            graphs = [normalize(p) for p in draw_instances(self.rng, self.config, size)]
-            labels = torch.from_numpy(np.concatenate([teacher_labels(g) for g in graphs]))
-        log_probs = self.model(build_batch(graphs, self.network.config.neighbours))
-        loss = torch.nn.functional.nll_loss(log_probs, labels)
-        self._apply(loss)
-        accuracy = float((log_probs.argmax(1) == labels).float().mean())
-        return {"phase": "imitation", "loss": float(loss.detach()), "accuracy": accuracy}
+            labels = np.concatenate([self.teacher_items[i][1] for i in picked])
+        elif self.charge_items is None:
+            problems = draw_instances(self.rng, self.config, self.config.imitation_batch_size)
+            graphs = [normalize(p) for p in problems]
+            labels = np.concatenate([teacher_labels(g) for g in graphs])
+        charge_graphs, charge_target = [], np.zeros(0)
+        if self.charge_items is not None:
+            picked = self._draw(len(self.charge_items), self.charge_sizes)
+            charge_graphs = [normalize(self.charge_items[i][0]) for i in picked]
+            charge_target = centred_log(
+                np.concatenate([self.charge_items[i][1] for i in picked]),
+                [g.num_tasks for g in charge_graphs],
+            )
+            orders = [sweep_order(g) for g in charge_graphs]
+        batch = build_batch(graphs + charge_graphs, self.network.config.neighbours)
+        outputs = self.model(batch)
+        record: dict[str, Any] = {"phase": "imitation"}
+        terms = []
+        if len(labels):
+            loss, accuracies = matched_loss(outputs.rounds, labels, batch)
+            terms.append(loss)
+            record.update(
+                allocation_loss=float(loss.detach()),
+                accuracy=accuracies[-1],
+                accuracy_first_round=accuracies[0],
+            )
+        if len(charge_target):
+            assert outputs.log_charge is not None
+            loss, cut_error = charge_loss(
+                outputs.log_charge,
+                charge_target,
+                len(labels),
+                orders,
+                [g.num_robots for g in charge_graphs],
+            )
+            terms.append(self.config.charge_loss_weight * loss)
+            record.update(charge_loss=float(loss.detach()), cut_error_sectors=cut_error)
+        total = torch.stack(terms).sum()
+        self._apply(total)
+        record.update(
+            loss=float(total.detach()),
+            tasks=int(batch.task_nodes.shape[0]),
+            largest_n=int(max(batch.num_tasks)),
+        )
+        return record
 
     def reinforce_step(self) -> dict:
         config = self.config
         problems = draw_instances(self.rng, config, config.batch_size)
         graphs = [normalize(p) for p in problems]
         batch = build_batch(graphs, self.network.config.neighbours)
-        log_probs = self.model(batch)
+        outputs = self.model(batch)
+        log_probs = outputs.log_probs
         choices = sample(log_probs.detach(), config.samples, self.sampler)  # (K, T)
-        per_task = log_probs.gather(1, choices.T)  # (T, K)
-        sample_blocks = split_by_instance(choices, graphs)
+        sample_blocks = [b.numpy() for b in split_by_instance(choices, graphs)]
+        if outputs.log_charge is None:
+            per_task = log_probs.gather(1, choices.T)  # (T, K)
+        else:
+            # With a sector head a task's action is its depot (the sectors then pick the robot
+            # within it), and each sample cuts the sectors with noisy charges: a Gaussian
+            # policy on the log-charges, whose log-likelihood enters REINFORCE beside it.
+            per_task = depot_log_probs(log_probs, choices, batch)
+            mean = outputs.log_charge
+            noise = torch.randn((config.samples, mean.shape[0]), generator=self.sampler)
+            drawn = (mean.detach() + SAMPLE_CHARGE_NOISE * noise).T  # (T, K)
+            per_task = per_task - (drawn - mean[:, None]) ** 2 / (2 * SAMPLE_CHARGE_NOISE**2)
+            charge_blocks = split_by_instance(drawn.T, graphs)
+            sample_blocks = [
+                np.stack([sector_allocation(row, c.numpy(), g) for row, c in zip(block, cuts)])
+                for block, cuts, g in zip(sample_blocks, charge_blocks, graphs)
+            ]
         baseline_blocks = self.baseline.allocations(graphs, batch)  # same batch
-        costs = self.rewards.costs(problems, [b.numpy() for b in sample_blocks])
+        costs = self.rewards.costs(problems, sample_blocks)
         baseline_costs = self.rewards.costs(problems, baseline_blocks)
         advantages = []
         for cost, base in zip(costs, baseline_costs):
@@ -192,6 +263,8 @@ class Trainer:
                     # The imitation model is where the bootstrapped baseline starts (line 1).
                     self.baseline.reset_to(self.network)
                 if self.step < config.imitation_steps:
+                    for group in self.optimizer.param_groups:
+                        group["lr"] = config.imitation_lr_at(self.step)
                     record = self.imitation_step()
                 else:
                     record = self.reinforce_step()
@@ -199,7 +272,7 @@ class Trainer:
                 self.wall_time += time.perf_counter() - started
                 if self.step > config.imitation_steps and self.step % config.eval_every == 0:
                     record.update(self.maybe_replace_baseline())
-                elif self.step == config.imitation_steps:
+                elif self.step == config.imitation_steps or self.step % config.eval_every == 0:
                     record.update({"eval_cost": float(self.evaluate(self.network).mean())})
                 record.update({"step": self.step, "wall_time_s": round(self.wall_time, 2)})
                 if self.rank == 0:

@@ -126,3 +126,36 @@ def test_sweep_with_lkh_reference_value():
     solver = LKHSolver()
     makespans = [route_assignment(p, sweep_allocation(p), solver).makespan(p) for p in problems]
     assert np.mean(makespans) == pytest.approx(2.25, rel=0.04)
+
+
+def test_charged_sectors_split_the_charge_evenly_in_angular_order():
+    """Twelve tasks on a half circle: equal charges give 4 + 4 + 4; with the last four tasks
+    three times as heavy (total 20), each task goes where the middle of its charge falls:
+    7 light tasks, then 1 light + 2 heavy, then 2 heavy."""
+    from service.heuristics.allocators import charged_sectors
+
+    angles = np.linspace(-np.pi / 2 + 0.1, np.pi / 2 - 0.1, 12)
+    tasks = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    even = charged_sectors(np.zeros(2), tasks, 3, np.ones(12))
+    assert even.tolist() == [0] * 4 + [1] * 4 + [2] * 4
+    heavy = np.array([1.0] * 8 + [3.0] * 4)  # sectors of charge 20/3 each
+    assert charged_sectors(np.zeros(2), tasks, 3, heavy).tolist() == [0] * 7 + [1] * 3 + [2] * 2
+    with pytest.raises(ValueError, match="positive"):
+        charged_sectors(np.zeros(2), tasks, 3, np.zeros(12))
+
+
+def test_balanced_charges_are_the_cut_of_the_best_round():
+    """The balanced sweep's charges (mean 1) cut exactly its best round's sectors, and that
+    round's longest tour is at most the equal-count sweep's (its first round)."""
+    import time
+
+    from service.heuristics.allocators import charged_sectors
+    from service.search.starts import balanced_charges
+
+    problem = instance_set(200, 8, 1, seed=3)[0]
+    solution, charge = balanced_charges(problem, LKHSolver(), time.perf_counter() + 60, 8)
+    assert charge.shape == (200,) and charge.mean() == pytest.approx(1.0)
+    assignment = charged_sectors(problem.depots[0], problem.tasks, 8, charge)
+    np.testing.assert_array_equal(assignment, solution.assignment(200))
+    sweep = route_assignment(problem, sweep_allocation(problem), LKHSolver())
+    assert solution.makespan(problem) <= sweep.makespan(problem) + 1e-9

@@ -97,3 +97,25 @@ def test_untrained_like_keeps_architecture_but_not_weights(checkpoint):
     a = untrained.log_probs(problem)
     b = policy.log_probs(problem)
     assert not np.allclose(a.numpy(), b.numpy())
+
+
+def test_a_format_1_card_loads_as_the_papers_decoder_and_cannot_name_rounds(checkpoint):
+    """Version 1 predates the equity rounds: it loads with rounds = 0 (same weights), and a
+    version 1 card that names rounds is refused rather than guessed at."""
+    card = json.loads((checkpoint / "card.json").read_text())
+    assert card["format_version"] == 2 and card["architecture"]["rounds"] == 0
+    legacy = {
+        k: v for k, v in card["architecture"].items() if k not in ("rounds", "start", "sector_head")
+    }
+    (checkpoint / "card.json").write_text(
+        json.dumps({**card, "format_version": 1, "architecture": legacy})
+    )
+    policy = load_policy(checkpoint)
+    assert policy.network.config.rounds == 0 and policy.network.config.start == "decoder"
+    assert policy.network.equity is None
+    with_rounds = {**legacy, "rounds": 0}
+    (checkpoint / "card.json").write_text(
+        json.dumps({**card, "format_version": 1, "architecture": with_rounds})
+    )
+    with pytest.raises(ModelError, match="cannot name 'rounds'"):
+        load_policy(checkpoint)

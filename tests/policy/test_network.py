@@ -6,12 +6,7 @@ import torch
 
 from service.core import Problem, instance_set, normalize
 from service.policy.features import build_batch
-from service.policy.network import (
-    DECODER_CHUNK_BYTES,
-    PolicyConfig,
-    PolicyNetwork,
-    chunk_rows,
-)
+from service.policy.network import PolicyConfig, PolicyNetwork, RobotState
 from service.policy.policy import GnpnPolicy
 
 CONFIG = PolicyConfig(hidden_dim=32, num_layers=3, neighbours=5)
@@ -34,7 +29,7 @@ def test_probabilities_sum_to_one_over_each_instances_own_robots():
     problems = [instance_set(7, 3, 1, 1)[0], instance_set(12, 5, 1, 2, fleet="multi")[0]]
     batch = build_batch([normalize(p) for p in problems], CONFIG.neighbours)
     with torch.inference_mode():
-        log_probs = network(batch)
+        log_probs = network(batch).log_probs
     assert log_probs.shape == (19, 5)
     probs = log_probs.exp()
     np.testing.assert_allclose(probs.sum(1).numpy(), np.ones(19), atol=1e-5)
@@ -48,20 +43,33 @@ def test_batched_forward_equals_one_instance_at_a_time():
     problems = [instance_set(30, 4, 1, s, fleet=f)[0] for s, f in [(1, "single"), (2, "mixed")]]
     graphs = [normalize(p) for p in problems]
     with torch.inference_mode():
-        together = network(build_batch(graphs, CONFIG.neighbours))
-        alone = [network(build_batch([g], CONFIG.neighbours)) for g in graphs]
+        together = network(build_batch(graphs, CONFIG.neighbours)).log_probs
+        alone = [network(build_batch([g], CONFIG.neighbours)).log_probs for g in graphs]
     np.testing.assert_allclose(together[:30].numpy(), alone[0].numpy(), atol=1e-5)
     np.testing.assert_allclose(together[30:].numpy(), alone[1].numpy(), atol=1e-5)
 
 
+@pytest.fixture(scope="module")
+def shipped() -> GnpnPolicy:
+    from service.factory import build_allocator
+
+    allocator = build_allocator("gnpn")
+    assert isinstance(allocator, GnpnPolicy)
+    return allocator
+
+
+@pytest.mark.parametrize("kind", ["random small network", "shipped model"])
 @pytest.mark.parametrize("fleet", ["single", "multi", "mixed"])
-def test_shifted_scaled_rotated_copy_gets_the_same_allocation(policy, fleet):
-    """Graph normalization makes the allocation independent of the map's frame (paper §4.2)."""
-    for seed in range(5):
-        problem = instance_set(60, 6, 1, seed, fleet=fleet)[0]
+def test_shifted_scaled_rotated_copy_gets_the_same_allocation(policy, shipped, kind, fleet):
+    """Graph normalization makes the allocation independent of the map's frame (paper §4.2),
+    for a random network and for the shipped one (its equity rounds and sector head included),
+    at a training size and at n = 700."""
+    chosen = shipped if kind == "shipped model" else policy
+    for seed, n in ((0, 60), (1, 60), (2, 60), (3, 700)):
+        problem = instance_set(n, 6, 1, seed, fleet=fleet)[0]
         moved = problem.transformed(shift=(1234.5, -77.0), scale=350.0, angle=2.1)
-        original = policy.propose(problem, 0, 0)[0]
-        np.testing.assert_array_equal(policy.propose(moved, 0, 0)[0], original)
+        original = chosen.propose(problem, 0, 0)[0]
+        np.testing.assert_array_equal(chosen.propose(moved, 0, 0)[0], original)
 
 
 def test_sampling_is_seeded_and_greedy_comes_first(policy):
@@ -86,12 +94,14 @@ def test_sampling_is_seeded_and_greedy_comes_first(policy):
         ([[0.0, 0.0], [1.0, 0.0]], [[0.2, 0.0], [0.9, 0.0], [0.5, 0.0]]),  # collinear
     ],
 )
-def test_degenerate_problems_get_a_valid_allocation(policy, depots, tasks):
-    """Empty, tiny and coincident inputs give one robot index in range per task."""
+def test_degenerate_problems_get_a_valid_allocation(policy, shipped, depots, tasks):
+    """Empty, tiny and coincident inputs give one robot index in range per task, from a random
+    network and from the shipped one."""
     problem = Problem(depots, tasks)
-    allocation = policy.propose(problem, 3, 0)[0]
-    assert allocation.shape == (problem.num_tasks,)
-    assert ((allocation >= 0) & (allocation < problem.num_robots)).all()
+    for chosen in (policy, shipped):
+        for allocation in chosen.propose(problem, 3, 0):
+            assert allocation.shape == (problem.num_tasks,)
+            assert ((allocation >= 0) & (allocation < problem.num_robots)).all()
 
 
 def test_distance_bias_prefers_the_near_depot_when_depots_differ():
@@ -105,40 +115,108 @@ def test_distance_bias_prefers_the_near_depot_when_depots_differ():
     np.testing.assert_array_equal(allocation, [0, 1, 0])
 
 
-def _chunking_cases():
+def _mixed_batch():
     from service.core import random_problem
 
     rng = np.random.default_rng(11)
-    return [random_problem(rng, n, m, "single") for n, m in ((300, 40), (97, 5))]
+    problems = [random_problem(rng, n, m, f) for n, m, f in ((300, 40, "single"), (97, 5, "mixed"))]
+    return problems, [normalize(p) for p in problems]
 
 
 @pytest.mark.parametrize("network_kind", ["random small network", "shipped model"])
-def test_chunked_decoder_equals_unchunked_bit_for_bit(network_kind):
-    """Building the decoder's (tasks x robots x d) keys in chunks gives exactly the unchunked
-    log-probabilities and greedy allocations, for a random small network and the shipped one."""
-    from service.core.normalize import normalize
+def test_per_instance_scores_equal_the_dense_product(network_kind):
+    """The decoder's per-instance products give each task the scores a dense (T, d) x (d, M)
+    product over its own instance's robots gives, for a random network and the shipped one."""
     from service.factory import build_allocator
-    from service.policy.features import build_batch
+    from service.policy.network import instance_scores
 
     if network_kind == "shipped model":
         network = build_allocator("gnpn").network
     else:
         torch.manual_seed(0)
         network = PolicyNetwork(PolicyConfig(hidden_dim=16, num_layers=2)).eval()
-    batch = build_batch([normalize(p) for p in _chunking_cases()], network.config.neighbours)
+    _, graphs = _mixed_batch()
+    batch = build_batch(graphs, network.config.neighbours)
     with torch.inference_mode():
-        network.decoder_chunk_bytes = 1 << 40  # one chunk
-        whole = network(batch)
-        # chunks of MIN_CHUNK_ROWS (16) tasks and of ~100 tasks
-        for budget in (1, 100 * 40 * network.config.hidden_dim * 4):
-            network.decoder_chunk_bytes = budget
-            chunked = network(batch)
-            assert torch.equal(chunked, whole)
-            assert torch.equal(chunked.argmax(dim=1), whole.argmax(dim=1))
-    network.decoder_chunk_bytes = DECODER_CHUNK_BYTES
+        h = network.encode(batch)
+        queries = network.query(h[batch.task_nodes])
+        keys = network.key(h)[batch.robot_nodes]
+        scores = instance_scores(queries, keys, batch)
+    dense = torch.einsum("td,tmd->tm", queries, keys[batch.task_graph])
+    np.testing.assert_allclose(scores.numpy(), dense.numpy(), rtol=1e-4, atol=1e-3)
+    assert scores.shape == (397, 40)
 
 
-def test_decoder_chunks_bound_the_gathered_keys():
-    """At the caps (500 robots, d = 128) a chunk holds at most DECODER_CHUNK_BYTES of keys."""
-    rows = chunk_rows(500, 128, DECODER_CHUNK_BYTES)
-    assert rows * 500 * 128 * 4 <= DECODER_CHUNK_BYTES and rows >= 16
+def test_sparse_neighbour_mean_and_its_gradient_equal_the_gathered_mean():
+    """Eq. 21's mean over k nearest tasks as a sparse product: the forward value (CSR) and the
+    gradient (COO) equal gathering each node's neighbours, which pins why training uses COO."""
+    _, graphs = _mixed_batch()
+    batch = build_batch(graphs, 10)
+    torch.manual_seed(1)
+    h = torch.randn(batch.features.shape[0], 8, requires_grad=True)
+    weights = torch.randn(batch.features.shape[0], 8)
+    gathered = (h[batch.neighbours] * batch.neighbour_weight[..., None]).sum(dim=1)
+    (gathered * weights).sum().backward()
+    expected_grad = h.grad.clone()
+    h.grad = None
+    sparse = batch.aggregation.matmul(h)
+    (sparse * weights).sum().backward()
+    np.testing.assert_allclose(sparse.detach().numpy(), gathered.detach().numpy(), atol=1e-6)
+    np.testing.assert_allclose(h.grad.numpy(), expected_grad.numpy(), atol=1e-5)
+    with torch.no_grad():
+        np.testing.assert_allclose(batch.aggregation.matmul(h).numpy(), gathered.numpy(), atol=1e-6)
+
+
+def test_robot_state_counts_centroids_and_tour_estimates():
+    """The equity rounds' robot state of a hand-made allocation: share, centroid, spread,
+    closed-form tour estimate and its ratios, an empty robot at its depot."""
+    from service.core.normalize import NormalizedGraph
+
+    features = np.array(
+        [
+            [0, 0.0, 1.0],
+            [0, 0.0, 3.0],
+            [0, 4.0, 0.0],
+            [0, 4.0, 0.0],  # 4 tasks
+            [1 / 3, 0.0, 0.0],
+            [2 / 3, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+        ],  # 3 robots at (0, 0)
+        dtype=np.float32,
+    )
+    graph = NormalizedGraph(features, 4, 3, np.zeros(2), np.eye(2), (0, 1))
+    batch = build_batch([graph], 3)
+    state = RobotState.of(torch.tensor([0, 0, 1, 1]), batch)
+    f = state.features[0].numpy()
+    np.testing.assert_allclose(state.centroid[0].numpy(), [[0, 2], [4, 0], [0, 0]], atol=1e-6)
+    np.testing.assert_allclose(f[:, 0], [1.5, 1.5, 0.0])  # share: 2 of 4 tasks, 3 robots
+    np.testing.assert_allclose(f[:, 6], [1.0, 0.0, 0.0], atol=1e-6)  # spread
+    tour = np.array([2 * 2 + 1.786 * 1.0 * np.sqrt(2), 2 * 4, 0.0])
+    np.testing.assert_allclose(f[:, 3], tour, rtol=1e-5)
+    np.testing.assert_allclose(f[:, 1], tour / tour.mean(), rtol=1e-5)
+    np.testing.assert_allclose(f[:, 2], tour / tour.max(), rtol=1e-5)
+    np.testing.assert_allclose(f[:, 7], [0, 0, 1])  # the empty robot
+
+
+def test_equity_rounds_start_from_the_previous_greedy_allocation():
+    """Each round is one more (T, M) distribution; zero rounds is the paper's decoder alone,
+    and a network runs more rounds than its config names (the round's weights are shared)."""
+    torch.manual_seed(2)
+    network = PolicyNetwork(PolicyConfig(hidden_dim=16, num_layers=2, rounds=2)).eval()
+    problems, graphs = _mixed_batch()
+    batch = build_batch(graphs, 10)
+    with torch.inference_mode():
+        rounds = network.forward_rounds(batch)
+        paper = network.forward_rounds(batch, rounds=0)
+        longer = network.forward_rounds(batch, rounds=4)
+        outputs = network(batch)
+    assert len(rounds) == 3 and len(paper) == 1 and len(longer) == 5
+    assert torch.equal(paper[0], rounds[0]) and torch.equal(longer[2], rounds[2])
+    assert len(outputs.rounds) == 3 and torch.equal(outputs.log_probs, rounds[-1])
+    assert outputs.log_charge is None, "no sector head: no charges"
+    for log_probs in rounds:
+        np.testing.assert_allclose(log_probs.exp().sum(dim=1).numpy(), 1.0, atol=1e-5)
+        assert torch.all(log_probs[300:, 5:] == float("-inf")), "5-robot instance: no robot 6+"
+    assert not torch.equal(rounds[1], rounds[0])
+    with pytest.raises(ValueError, match="no equity rounds"):
+        PolicyNetwork(PolicyConfig(hidden_dim=16, num_layers=2)).forward_rounds(batch, rounds=1)

@@ -152,39 +152,65 @@ def test_two_ddp_processes_hold_identical_weights(tmp_path):
     assert _weights_digest(PolicyNetwork(PolicyConfig(16, 2, 4))) != rank0
 
 
-def test_relabelling_undoes_a_permutation_of_robots_at_a_shared_depot():
-    """Refined teacher labels: any renaming of interchangeable robots maps back to sweep order."""
-    from service.core import instance_set
-    from service.training.teacher import relabel_like_sweep
+def test_teacher_shards_round_trip_without_pickle_and_resume(tmp_path):
+    """Refined teacher data: valid problems with one robot label per task, drawn from the spec,
+    and a rerun keeps the shards on disk instead of recomputing them."""
+    from service.training.teacher import TeacherSpec, generate_teacher_shards, load_refined_dataset
 
-    problem = instance_set(40, 4, 1, 12)[0]
-    graph = normalize(problem)
-    labels = teacher_labels(graph)
-    permuted = np.array([2, 0, 3, 1])[labels]
-    np.testing.assert_array_equal(relabel_like_sweep(graph, permuted), labels)
-
-
-def test_relabelling_keeps_robots_with_their_own_depots():
-    """With one depot per robot nothing is interchangeable: the labels stay as they are."""
-    from service.core import instance_set
-    from service.training.teacher import relabel_like_sweep
-
-    problem = instance_set(30, 3, 1, 5, fleet="multi")[0]
-    labels = np.random.default_rng(0).integers(0, 3, 30)
-    np.testing.assert_array_equal(relabel_like_sweep(normalize(problem), labels), labels)
-
-
-def test_refined_dataset_round_trips_without_pickle(tmp_path):
-    """Generated teacher data load back as valid problems with one robot label per task."""
-    from service.training.teacher import generate_refined_dataset, load_refined_dataset
-
-    path = tmp_path / "teacher.npz"
-    generate_refined_dataset(path, 3, seed=4, n_range=(8, 12), m_range=(2, 3), time_limit_ms=50)
-    items = load_refined_dataset(path)
+    spec = TeacherSpec(n_min=8, n_max=14, m_max=3, min_ms=30, max_ms=30)
+    directory = tmp_path / "teacher"
+    assert generate_teacher_shards(directory, 3, seed=4, spec=spec, shard_size=2) == 3
+    assert sorted(p.name for p in directory.iterdir()) == ["shard-0000.npz", "shard-0001.npz"]
+    items = load_refined_dataset(directory)
     assert len(items) == 3
-    for problem, labels in items:
-        assert 8 <= problem.num_tasks <= 12 and labels.shape == (problem.num_tasks,)
-        assert ((labels >= 0) & (labels < problem.num_robots)).all()
+    for k, (problem, labels) in enumerate(items):
+        _, n, m, _, time_ms, _ = spec.job(4, k)
+        assert (problem.num_tasks, problem.num_robots, time_ms) == (n, m, 30)
+        assert labels.shape == (n,) and ((labels >= 0) & (labels < m)).all()
+    assert generate_teacher_shards(directory, 3, seed=4, spec=spec, shard_size=2) == 0
+
+
+def test_teacher_spec_draws_sizes_across_the_range_with_time_growing_in_n():
+    """Log-uniform n over [20, 1000], fleets within the cap, search time 4 ms per task."""
+    from service.training.teacher import TeacherSpec
+
+    spec = TeacherSpec()
+    jobs = [spec.job(1, k) for k in range(400)]
+    sizes = np.array([j[1] for j in jobs])
+    assert sizes.min() >= 20 and sizes.max() <= 1000
+    assert 0.3 < np.mean(sizes < 141) < 0.7, "half the draws below the geometric midpoint"
+    assert all(2 <= m <= min(20, max(5, n // 5)) for _, n, m, *_ in jobs)
+    assert all(t == min(4000, max(300, 4 * n)) for _, n, _, _, t, _ in jobs)
+    assert spec.job(1, 7) == jobs[7], "a job depends only on (seed, index)"
+
+
+def test_imitation_on_teacher_data_with_rounds_and_a_curriculum(tmp_path):
+    """A run with equity rounds imitates shard data through the curriculum: the log records
+    both rounds' accuracy and stays within the stage's sizes."""
+    from service.training.teacher import TeacherSpec, generate_teacher_shards
+
+    spec = TeacherSpec(n_min=8, n_max=40, m_max=3, min_ms=20, max_ms=20)
+    generate_teacher_shards(tmp_path / "teacher", 12, seed=2, spec=spec)
+    config = dataclasses.replace(
+        TINY,
+        teacher_dataset=str(tmp_path / "teacher"),
+        curriculum=((0, 20), (2, 40)),
+        imitation_task_budget=60,
+        rl_steps=0,
+        architecture=PolicyConfig(hidden_dim=16, num_layers=2, neighbours=4, rounds=2),
+    )
+    trainer = Trainer(config, tmp_path / "run", quiet=True)
+    trainer.run()
+    records = [
+        json.loads(line) for line in (tmp_path / "run" / "log.jsonl").read_text().splitlines()
+    ]
+    assert [r["step"] for r in records] == [1, 2, 3]
+    assert all(r["largest_n"] <= 20 for r in records[:2])
+    assert all(
+        0.0 <= r["accuracy"] <= 1.0 and 0.0 <= r["accuracy_first_round"] <= 1.0 for r in records
+    )
+    assert "eval_cost" in records[-1]
+    trainer.close()
 
 
 def test_a_run_can_start_from_a_served_checkpoints_weights(tmp_path):
@@ -232,3 +258,54 @@ def test_train_config_from_toml(tmp_path):
     path.write_text("n_mx = 300\n")
     with pytest.raises(InvalidParameterError, match="n_mx"):
         TrainConfig.from_toml(path)
+
+
+def test_a_sector_head_run_learns_charges_then_reinforces_depots_and_cuts(tmp_path):
+    """Charges of the balanced sweep train the sector head (its loss and cut readout are
+    logged); REINFORCE then samples depots and noisy cuts, and moves the sector head too."""
+    from service.training.teacher import TeacherSpec, generate_teacher_shards, load_charge_dataset
+
+    spec = TeacherSpec(n_min=10, n_max=30, m_max=3, fleet_weights=(1.0, 0.0, 0.0))
+    generate_teacher_shards(tmp_path / "charges", 4, seed=1, spec=spec, kind="charges")
+    items = load_charge_dataset(tmp_path / "charges")
+    assert len(items) == 4
+    assert all(np.isclose(c.mean(), 1.0) and (c > 0).all() for _, c in items)
+    config = dataclasses.replace(
+        TINY,
+        charge_dataset=str(tmp_path / "charges"),
+        imitation_steps=2,
+        rl_steps=2,
+        architecture=PolicyConfig(
+            hidden_dim=16, num_layers=2, neighbours=4, rounds=1, start="baseline", sector_head=True
+        ),
+    )
+    trainer = Trainer(config, tmp_path / "run", quiet=True)
+    before = {
+        k: v.clone() for k, v in trainer.network.state_dict().items() if k.startswith("charge")
+    }
+    trainer.run(until_step=2)
+    records = [json.loads(x) for x in (tmp_path / "run" / "log.jsonl").read_text().splitlines()]
+    assert all(r["charge_loss"] >= 0 and r["cut_error_sectors"] >= 0 for r in records)
+    after_imitation = {k: v.clone() for k, v in trainer.network.state_dict().items() if k in before}
+    assert any(not torch.equal(before[k], after_imitation[k]) for k in before)
+    trainer.run()
+    records = [json.loads(x) for x in (tmp_path / "run" / "log.jsonl").read_text().splitlines()]
+    assert [r["phase"] for r in records] == ["imitation"] * 2 + ["reinforce"] * 2
+    assert all(np.isfinite(r["loss"]) and r["cost"] > 0 for r in records[2:])
+    state = trainer.network.state_dict()
+    assert any(not torch.equal(after_imitation[k], state[k]) for k in before)
+    trainer.close()
+
+
+def test_the_imitation_learning_rate_decays_on_a_cosine_to_its_end_value():
+    """Start value at step 0, the midpoint halfway, the end value at the last imitation step;
+    constant without an end value; an end above the start is refused."""
+    config = dataclasses.replace(
+        TINY, imitation_steps=101, imitation_lr=1e-3, imitation_lr_end=1e-5
+    )
+    assert config.imitation_lr_at(0) == pytest.approx(1e-3)
+    assert config.imitation_lr_at(50) == pytest.approx((1e-3 + 1e-5) / 2)
+    assert config.imitation_lr_at(100) == pytest.approx(1e-5)
+    assert TINY.imitation_lr_at(2) == TINY.imitation_lr
+    with pytest.raises(InvalidParameterError, match="imitation_lr_end"):
+        dataclasses.replace(TINY, imitation_lr_end=1.0)

@@ -1,0 +1,87 @@
+"""Where the policy's time goes on one core: graph normalization, the k-NN graph and features,
+the network's forward pass and the decoding, per size, shipped model.
+
+    .venv/bin/python benchmarks/tools/forward_timing.py   # writes forward-timing.md
+
+Medians over seeded uniform single-depot instances (seeds disjoint from the benchmark's), one
+torch thread as the service runs it, after a warm-up. Target: forward <= 20 ms at n = 1000.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+import torch
+from provenance import header, write
+
+SIZES = ((50, 5), (100, 10), (200, 10), (500, 10), (1000, 10), (2000, 20))
+REPEATS = 25
+
+
+def _median_ms(work, repeats: int = REPEATS) -> float:
+    work()
+    times = []
+    for _ in range(repeats):
+        began = time.perf_counter()
+        work()
+        times.append(time.perf_counter() - began)
+    return float(np.median(times) * 1e3)
+
+
+def _stages(network, problem) -> dict[str, float]:
+    from service.core.normalize import normalize
+    from service.policy.decoding import decode_greedy
+    from service.policy.features import build_batch
+
+    k = network.config.neighbours
+    graph = normalize(problem)
+    batch = build_batch([graph], k)
+    with torch.inference_mode():
+        outputs = network(batch)
+        return {
+            "normalize": _median_ms(lambda: normalize(problem)),
+            "features": _median_ms(lambda: build_batch([graph], k)),
+            "forward": _median_ms(lambda: network(batch)),
+            "decode": _median_ms(
+                lambda: decode_greedy(outputs.log_probs, outputs.log_charge, [graph])
+            ),
+        }
+
+
+def main() -> int:
+    from service.core import random_problem
+    from service.factory import build_allocator
+
+    torch.set_num_threads(1)
+    network = build_allocator("gnpn").network  # type: ignore[attr-defined]
+    rows = [
+        "| n, m | normalize ms | graph + features ms | forward ms | decode ms | total ms |",
+        "|---|---:|---:|---:|---:|---:|",
+    ]
+    forward_at_1000 = None
+    for n, m in SIZES:
+        problem = random_problem(np.random.default_rng([7, n, m]), n, m)
+        stages = _stages(network, problem)
+        total = sum(stages.values())
+        if (n, m) == (1000, 10):
+            forward_at_1000 = stages["forward"]
+        rows.append(
+            f"| {n}, {m} | {stages['normalize']:.2f} | {stages['features']:.2f} | "
+            f"{stages['forward']:.2f} | {stages['decode']:.2f} | {total:.2f} |"
+        )
+        print(rows[-1], flush=True)
+    lines = header("The policy's stages on one core", "benchmarks/tools/forward_timing.py")
+    lines += [
+        f"Architecture: {network.config.to_dict()}. Medians of {REPEATS} runs, one torch thread.",
+        "",
+    ] + rows
+    met = forward_at_1000 is not None and forward_at_1000 <= 20.0
+    lines += ["", f"Forward at n = 1000, m = 10: {forward_at_1000:.2f} ms (target <= 20 ms)."]
+    print(write("forward-timing.md", lines).read_text())
+    return 0 if met else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

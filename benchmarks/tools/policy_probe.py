@@ -1,0 +1,99 @@
+"""A quick probe of a policy during development: its greedy allocation + LKH against the
+sweep / nearest depot + LKH on the first K instances of benchmark sets.
+
+    .venv/bin/python benchmarks/tools/policy_probe.py RUN_OR_CHECKPOINT SETS [K] [ROUNDS]
+
+RUN_OR_CHECKPOINT: a training run directory (its latest ``state.safetensors``) or a checkpoint
+directory (``card.json``). SETS: comma-separated `gnpn bench` set names, or ``val:NxM``
+(single depot, uniform) for seeded validation instances that no benchmark uses (seed
+VALIDATION_SEED): choosing between snapshots of a run on the benchmark's own instances would
+select on the test set. ROUNDS: comma-separated
+equity-round counts to try; a trailing ``n`` decodes without the sector head (e.g. ``2,2n``).
+Prints, per set, the baseline's mean max tour and each variant's, with the ratio and the mean
+policy time. Not a benchmark (few instances, no validation report): the tables of record come
+from `gnpn bench` (docs/benchmarks.md).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import safetensors.torch
+import torch
+
+#: Seed of the ``val:`` instances (disjoint from the benchmark's and the trainer's seeds).
+VALIDATION_SEED = 20_261_299
+
+
+def problems_of(name: str, count: int) -> list:
+    from service.bench.instances import select_sets
+    from service.core.generators import instance_set
+
+    if name.startswith("val:"):
+        n, m = (int(v) for v in name[4:].split("x"))
+        return instance_set(n, m, count, VALIDATION_SEED)
+    return select_sets(name)[0].problems()[:count]
+
+
+def load(path: Path):
+    from service.policy.checkpoint import load_network
+    from service.policy.network import PolicyConfig, PolicyNetwork
+
+    if (path / "card.json").exists():
+        return load_network(path)[0]
+    architecture = json.loads((path / "config.json").read_text())["architecture"]
+    network = PolicyNetwork(PolicyConfig.from_dict(architecture))
+    state = safetensors.torch.load_file(str(path / "state.safetensors"))
+    network.load_state_dict(
+        {k[len("model.") :]: v for k, v in state.items() if k.startswith("model.")}
+    )
+    return network.eval()
+
+
+def main() -> int:
+    from service.core.normalize import normalize
+    from service.heuristics.allocators import default_allocation
+    from service.policy.decoding import decode_greedy
+    from service.policy.features import build_batch
+    from service.routing.lkh import LKHSolver
+    from service.routing.protocol import route_assignment
+
+    torch.set_num_threads(1)
+    network = load(Path(sys.argv[1]))
+    count = int(sys.argv[3]) if len(sys.argv) > 3 else 8
+    variants = [(None, False)]
+    if len(sys.argv) > 4:
+        variants = [(int(v.rstrip("n")), v.endswith("n")) for v in sys.argv[4].split(",")]
+    solver = LKHSolver()
+    for name in sys.argv[2].split(","):
+        problems = problems_of(name, count)
+        base = np.mean(
+            [route_assignment(p, default_allocation(p), solver).makespan(p) for p in problems]
+        )
+        line = f"{name:18s} baseline {base:.3f}"
+        for rounds, no_sectors in variants:
+            lengths, seconds = [], 0.0
+            for problem in problems:
+                graph = normalize(problem)
+                began = time.perf_counter()
+                with torch.inference_mode():
+                    out = network(build_batch([graph], network.config.neighbours), rounds)
+                    charge = None if no_sectors else out.log_charge
+                    [allocation] = decode_greedy(out.log_probs, charge, [graph])
+                seconds += time.perf_counter() - began
+                lengths.append(route_assignment(problem, allocation, solver).makespan(problem))
+            label = f"rounds={rounds if rounds is not None else network.config.rounds}"
+            label += ", no sectors" if no_sectors else ""
+            mean = float(np.mean(lengths))
+            per_instance_ms = seconds / len(problems) * 1e3
+            line += f" | {label}: {mean:.3f} ({mean / base:.3f}x, {per_instance_ms:.1f} ms)"
+        print(line, flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,58 @@
+"""The quality-versus-budget table: the learned start against the baseline start, per budget."""
+
+from service.bench.instances import select_sets
+from service.bench.methods import Method, parse_method
+from service.bench.report import budget_table
+from service.bench.runner import CellSummary
+
+
+def _cell(set_name: str, key: str, length: float) -> CellSummary:
+    return CellSummary(set_name, key, key, 0, 5, 5, length, None, 0.1, 0.0)
+
+
+def test_budget_table_compares_both_starts_at_every_shared_budget():
+    """Columns are the budgets both starts ran at (0 = fast path); the advantage is
+    1 - gnPN / baseline; served, sampled and OR-Tools rows stay out of it."""
+    sets = select_sets("uniform-50x5,uniform-100x10")
+    keys = [
+        "gnpn",
+        "gnpn-refine100",
+        "gnpn-refine300",
+        "baseline",
+        "baseline-refine100",
+        "baseline-refine300",
+        "gnpn-served-refine100",
+        "gnpn-best16",
+        "ortools100",
+    ]
+    methods = [Method(parse_method(k)) for k in keys]
+    lengths = {
+        "gnpn": 2.0,
+        "gnpn-refine100": 1.9,
+        "gnpn-refine300": 1.8,
+        "baseline": 2.5,
+        "baseline-refine100": 1.9,
+        "baseline-refine300": 1.9,
+        "gnpn-served-refine100": 1.0,
+        "gnpn-best16": 1.0,
+        "ortools100": 1.0,
+    }
+    cells = {(s.name, k): _cell(s.name, k, v) for s in sets for k, v in lengths.items()}
+    del cells[("uniform-100x10", "baseline-refine300")]
+    lines = budget_table(sets, methods, cells)
+    assert lines[0].startswith("## Quality versus budget")
+    header = next(line for line in lines if line.startswith("| set"))
+    assert header == "| set | 0 (fast path) | 100 ms | 300 ms |"
+    rows = {line.split(" | ")[0][2:]: line for line in lines if line.startswith("| uniform")}
+    assert rows["uniform-50x5"] == (
+        "| uniform-50x5 | 2.000 · 2.500 · +20.0% | 1.900 · 1.900 · +0.0% | 1.800 · 1.900 · +5.3% |"
+    )
+    assert rows["uniform-100x10"].endswith("| — |"), "a budget one start lacks on this set"
+
+
+def test_no_budget_table_without_two_shared_budgets():
+    """Only fast rows (one budget): the table is left out."""
+    sets = select_sets("uniform-50x5")
+    methods = [Method(parse_method(k)) for k in ("gnpn", "baseline")]
+    cells = {(sets[0].name, k): _cell(sets[0].name, k, 2.0) for k in ("gnpn", "baseline")}
+    assert budget_table(sets, methods, cells) == []

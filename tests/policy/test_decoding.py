@@ -1,0 +1,93 @@
+"""The sector decoder: shared depots get charged angular sectors, lone depots keep theirs."""
+
+import numpy as np
+import torch
+
+from service.core import instance_set
+from service.core.normalize import normalize
+from service.heuristics.allocators import charged_sectors, sweep_allocation
+from service.policy.decoding import decode_greedy, sector_allocation, shared_depots
+from service.policy.network import PolicyConfig, PolicyNetwork
+from service.policy.policy import GnpnPolicy
+
+
+def test_equal_charges_at_a_single_depot_give_the_sweeps_sector_sizes():
+    """One shared depot, all log-charges 0: every robot gets n/m tasks in one angular run."""
+    problem = instance_set(60, 4, 1, 5)[0]
+    graph = normalize(problem)
+    allocation = sector_allocation(np.zeros(60, dtype=np.int64), np.zeros(60), graph)
+    assert sorted(np.bincount(allocation, minlength=4).tolist()) == [15, 15, 15, 15]
+    expected = charged_sectors(
+        graph.canonical_points[60], graph.canonical_points[:60], 4, np.ones(60)
+    )
+    np.testing.assert_array_equal(allocation, expected)
+    assert sorted(np.bincount(sweep_allocation(problem), minlength=4).tolist()) == [15] * 4
+
+
+def test_a_mixed_fleet_recuts_only_the_shared_depots_tasks():
+    """Tasks the allocation gives to lone-depot robots stay; the shared depot's tasks are
+    re-cut among its robots whatever robot of it they were given."""
+    problem = instance_set(50, 5, 1, 3, fleet="mixed")[0]
+    graph = normalize(problem)
+    [(_, robots)] = shared_depots(graph)
+    lone = np.setdiff1d(np.arange(5), robots)
+    rng = np.random.default_rng(0)
+    allocation = rng.integers(0, 5, 50)
+    log_charge = rng.normal(0, 0.3, 50)
+    result = sector_allocation(allocation, log_charge, graph)
+    keep = np.isin(allocation, lone)
+    np.testing.assert_array_equal(result[keep], allocation[keep])
+    assert np.isin(result[~keep], robots).all()
+    scrambled = allocation.copy()
+    scrambled[~keep] = robots[rng.integers(0, len(robots), (~keep).sum())]
+    np.testing.assert_array_equal(sector_allocation(scrambled, log_charge, graph), result)
+
+
+def test_heavier_charges_far_out_give_far_sectors_fewer_tasks():
+    """Charges growing with the distance to the depot: the robot of the farthest tasks gets
+    fewer of them than the robot of the nearest."""
+    problem = instance_set(400, 6, 1, 8)[0]
+    graph = normalize(problem)
+    points = graph.canonical_points
+    distance = np.hypot(*(points[:400] - points[400]).T)
+    allocation = sector_allocation(np.zeros(400, dtype=np.int64), 3.0 * distance, graph)
+    counts = np.bincount(allocation, minlength=6)
+    mean_distance = np.array([distance[allocation == r].mean() for r in range(6)])
+    assert counts[np.argmax(mean_distance)] < counts[np.argmin(mean_distance)]
+
+
+def test_a_sector_head_network_decodes_and_samples_distinct_cuts():
+    """With a sector head the greedy proposal is the charged-sector cut of the shared depot,
+    and samples (noisy charges) are other cuts, reproducible from the seed."""
+    torch.manual_seed(4)
+    config = PolicyConfig(hidden_dim=16, num_layers=2, rounds=1, start="baseline", sector_head=True)
+    network = PolicyNetwork(config).eval()
+    policy = GnpnPolicy(network, {"version": "t"})
+    problem = instance_set(80, 5, 1, 9)[0]
+    graph = normalize(problem)
+    from service.policy.features import build_batch
+
+    with torch.inference_mode():
+        outputs = network(build_batch([graph], config.neighbours))
+    assert outputs.log_charge is not None
+    assert abs(float(outputs.log_charge.mean())) < 1e-5, "centred per instance"
+    [greedy] = decode_greedy(outputs.log_probs, outputs.log_charge, [graph])
+    proposals = policy.propose(problem, samples=6, seed=11)
+    np.testing.assert_array_equal(proposals[0], greedy)
+    assert 5 <= len(proposals) <= 7, "most noisy cuts differ (repeats are dropped)"
+    assert len({p.tobytes() for p in proposals}) == len(proposals)
+    again = policy.propose(problem, samples=6, seed=11)
+    assert all(np.array_equal(a, b) for a, b in zip(proposals, again))
+
+
+def test_the_polar_level_describes_each_tasks_angular_bin_around_its_depot():
+    """Hand example, one depot at the origin: tasks east at radius 1 and 3, one north at
+    radius 2; each task sees its distance, its bin's share, mean and largest distance."""
+    from service.policy.features import POLAR_BINS, polar_context
+
+    tasks = np.array([[1.0, 0.0], [3.0, 0.0], [0.0, 2.0]])
+    polar = polar_context(tasks, np.zeros((2, 2)))
+    np.testing.assert_allclose(polar[:, 0], [1.0, 3.0, 2.0])
+    # east bin: 2 tasks, smoothed x 1/2; its neighbours hold none of them
+    np.testing.assert_allclose(polar[0, 1:], [0.5 * 2 * POLAR_BINS / 3, 2.0, 3.0], rtol=1e-6)
+    np.testing.assert_allclose(polar[2, 1:], [0.5 * 1 * POLAR_BINS / 3, 2.0, 2.0], rtol=1e-6)
