@@ -47,7 +47,7 @@ from .runner import BenchmarkFailure
 Size = tuple[int, int]
 
 #: (n, m) -> fast-path p50 target in ms, one request at a time, end to end (docs/benchmarks.md).
-FAST_PATH_TARGETS_MS: dict[Size, float] = {(50, 5): 10.0, (100, 10): 20.0, (1000, 10): 500.0}
+FAST_PATH_TARGETS_MS: dict[Size, float] = {(50, 5): 10.0, (100, 10): 15.0, (1000, 10): 250.0}
 
 DEFAULT_SIZES: tuple[Size, ...] = ((50, 5), (100, 10), (200, 10), (500, 10), (1000, 10))
 DEFAULT_CONCURRENCIES: tuple[int, ...] = (1, 8)
