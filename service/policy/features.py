@@ -107,6 +107,15 @@ class GraphBatch:
     _start: torch.Tensor | None = None
 
     @property
+    def one_depot_each(self) -> bool:
+        """Every instance's robots all stand at one depot (the sweep's case)."""
+        for graph in self.graphs:
+            places = np.asarray(graph.features[graph.num_tasks :, 1:])
+            if len(places) and not (places == places[0]).all():
+                return False
+        return True
+
+    @property
     def num_graphs(self) -> int:
         return len(self.num_tasks)
 

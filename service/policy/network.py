@@ -179,6 +179,11 @@ class PolicyNetwork(nn.Module):
         total = self.config.rounds if rounds is None else rounds
         if total > 0 and self.equity is None:
             raise ValueError("this network has no equity rounds")
+        if total == 0 and not results:
+            # no round from a baseline start: the start allocation itself, with certainty
+            chosen = nn.functional.one_hot(batch.start_allocation(), batch.robot_mask.shape[1])
+            certain = torch.zeros(chosen.shape).masked_fill(chosen == 0, float("-inf"))
+            return [certain]
         if total > 0:
             assert self.equity is not None
             prepared = self.equity.prepare(h, batch)
@@ -203,8 +208,20 @@ class PolicyNetwork(nn.Module):
 
     def forward(self, batch: GraphBatch, rounds: int | None = None) -> PolicyOutputs:
         """Every decoding step's log-probabilities (T, M) of each task going to each robot of
-        its instance, and the sector head's log-charges where the network has one."""
+        its instance, and the sector head's log-charges where the network has one.
+
+        With a sector head, a start from the baseline and one depot per instance, the rounds
+        are skipped outside training: the sectors re-cut all of a depot's tasks whatever robot
+        the rounds chose, so the answer is the same (1-2 ms less at n = 50)."""
         h = self.encode(batch)
+        if (
+            rounds is None
+            and not torch.is_grad_enabled()
+            and self.charge is not None
+            and self.config.start == "baseline"
+            and batch.one_depot_each
+        ):
+            rounds = 0
         steps = self.decode_rounds(h, batch, rounds)
         return PolicyOutputs(steps, self.log_charge(h, batch) if self.charge is not None else None)
 

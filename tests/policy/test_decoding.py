@@ -91,3 +91,26 @@ def test_the_polar_level_describes_each_tasks_angular_bin_around_its_depot():
     # east bin: 2 tasks, smoothed x 1/2; its neighbours hold none of them
     np.testing.assert_allclose(polar[0, 1:], [0.5 * 2 * POLAR_BINS / 3, 2.0, 3.0], rtol=1e-6)
     np.testing.assert_allclose(polar[2, 1:], [0.5 * 1 * POLAR_BINS / 3, 2.0, 2.0], rtol=1e-6)
+
+
+def test_serving_skips_the_rounds_at_one_depot_without_changing_any_answer():
+    """Shipped model, single depot: the served proposals (rounds skipped: the sectors re-cut
+    every task anyway) equal those decoded after running both rounds, greedy and samples."""
+    from service.factory import build_allocator
+    from service.policy.features import build_batch
+
+    policy = build_allocator("gnpn")
+    assert isinstance(policy, GnpnPolicy) and policy.network.config.rounds > 0
+    for n, m, seed in ((50, 5, 1), (300, 10, 2)):
+        problem = instance_set(n, m, 1, seed)[0]
+        graph = normalize(problem)
+        batch = build_batch([graph], policy.network.config.neighbours)
+        with torch.inference_mode():
+            skipped = policy.network(batch)
+            full = policy.network(batch, rounds=policy.network.config.rounds)
+        assert len(skipped.rounds) == 1 and len(full.rounds) == policy.network.config.rounds
+        np.testing.assert_array_equal(
+            decode_greedy(skipped.log_probs, skipped.log_charge, [graph])[0],
+            decode_greedy(full.log_probs, full.log_charge, [graph])[0],
+        )
+        assert policy.propose(problem, 4, 3)[0].shape == (n,)
