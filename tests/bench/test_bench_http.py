@@ -127,7 +127,7 @@ def test_http_report_states_the_targets(tmp_path, stand_in):
         api_key="not-recorded",
     )
     text = (tmp_path / "http.md").read_text()
-    assert "| 50, 5 | ≤ 10 ms |" in text and "| 1000, 10 | ≤ 500 ms | not measured |" in text
+    assert "| 50, 5 | ≤ 10 ms |" in text and "| 1000, 10 | ≤ 250 ms | not measured |" in text
     assert data["policy_forward"] == [] and "no checkpoint" in data["policy_forward_skipped"]
     recorded = json.loads((tmp_path / "http.json").read_text())
     assert recorded["load"][0]["requests"] == 4 and recorded["load"][0]["num_tasks"] == 50
