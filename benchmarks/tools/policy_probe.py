@@ -3,8 +3,9 @@ sweep / nearest depot + LKH on the first K instances of benchmark sets.
 
     .venv/bin/python benchmarks/tools/policy_probe.py RUN_OR_CHECKPOINT SETS [K] [ROUNDS]
 
-RUN_OR_CHECKPOINT: a training run directory (its latest ``state.safetensors``) or a checkpoint
-directory (``card.json``). SETS: comma-separated `gnpn bench` set names, or ``val:NxM``
+RUN_OR_CHECKPOINT: a training run directory (its latest state: ``state.json`` and
+``state.safetensors``) or a checkpoint directory (``card.json``). SETS: comma-separated
+`gnpn bench` set names, or ``val:NxM``
 (single depot, uniform) for seeded validation instances that no benchmark uses (seed
 VALIDATION_SEED): choosing between snapshots of a run on the benchmark's own instances would
 select on the test set. ROUNDS: comma-separated
@@ -16,13 +17,11 @@ from `gnpn bench` (docs/benchmarks.md).
 
 from __future__ import annotations
 
-import json
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
-import safetensors.torch
 import torch
 
 #: Seed of the ``val:`` instances (disjoint from the benchmark's and the trainer's seeds).
@@ -41,17 +40,9 @@ def problems_of(name: str, count: int) -> list:
 
 def load(path: Path):
     from service.policy.checkpoint import load_network
-    from service.policy.network import PolicyConfig, PolicyNetwork
+    from service.training.run_state import load_run_network
 
-    if (path / "card.json").exists():
-        return load_network(path)[0]
-    architecture = json.loads((path / "config.json").read_text())["architecture"]
-    network = PolicyNetwork(PolicyConfig.from_dict(architecture))
-    state = safetensors.torch.load_file(str(path / "state.safetensors"))
-    network.load_state_dict(
-        {k[len("model.") :]: v for k, v in state.items() if k.startswith("model.")}
-    )
-    return network.eval()
+    return load_network(path)[0] if (path / "card.json").exists() else load_run_network(path)
 
 
 def main() -> int:

@@ -88,9 +88,12 @@ def sweep_allocation(problem: Problem) -> np.ndarray:
     return _sweep_groups(problem.depots[0], problem.tasks, problem.num_robots)
 
 
-def _depot_groups(problem: Problem) -> tuple[np.ndarray, list[np.ndarray]]:
-    """Distinct depot locations and, for each, the robots standing there."""
-    locations, inverse = np.unique(problem.depots, axis=0, return_inverse=True)
+def depot_groups(depots: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
+    """Distinct depot locations (rows of ``depots``, one per robot) and, for each, the robots
+    standing there."""
+    if len(depots) == 0:
+        return np.zeros((0, 2)), []
+    locations, inverse = np.unique(depots, axis=0, return_inverse=True)
     inverse = inverse.reshape(-1)
     return locations, [np.flatnonzero(inverse == g) for g in range(len(locations))]
 
@@ -106,7 +109,7 @@ def nearest_depot_allocation(problem: Problem, slack: float = 1.2) -> np.ndarray
     assignment = np.zeros(n, dtype=np.int64)
     if n == 0:
         return assignment
-    locations, members = _depot_groups(problem)
+    locations, members = depot_groups(problem.depots)
     if problem.costs is not None:
         # On a cost matrix "near" is the round trip depot -> task -> depot (one-way aisles).
         depot_nodes = np.array([n + group[0] for group in members])

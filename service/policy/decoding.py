@@ -9,7 +9,7 @@ import numpy as np
 import torch
 
 from ..core.normalize import NormalizedGraph
-from ..heuristics.allocators import angular_order, charged_sectors
+from ..heuristics.allocators import angular_order, charged_sectors, depot_groups
 
 #: Log-charges are rounded to this grid before cutting, so that tasks a symmetric layout makes
 #: equivalent get equal charges although the forward pass rounds them differently (float32).
@@ -34,17 +34,8 @@ def sample(log_probs: torch.Tensor, count: int, generator: torch.Generator) -> t
 
 def shared_depots(graph: NormalizedGraph) -> list[tuple[np.ndarray, np.ndarray]]:
     """(canonical depot, robots) of every depot that two or more robots share."""
-    places = graph.canonical_points[graph.num_tasks :]
-    if len(places) == 0:
-        return []
-    locations, group = np.unique(places, axis=0, return_inverse=True)
-    group = np.asarray(group).reshape(-1)
-    found = []
-    for g, location in enumerate(locations):
-        robots = np.flatnonzero(group == g)
-        if len(robots) >= 2:
-            found.append((location, robots))
-    return found
+    locations, members = depot_groups(graph.canonical_points[graph.num_tasks :])
+    return [(place, robots) for place, robots in zip(locations, members) if len(robots) >= 2]
 
 
 def sweep_order(graph: NormalizedGraph) -> np.ndarray:
@@ -71,12 +62,6 @@ def sector_allocation(
         sectors = charged_sectors(depot, points[mine], len(robots), charge[mine])
         result[mine] = robots[sectors]
     return result
-
-
-def sector_allocations(
-    allocations: Sequence[np.ndarray], log_charge: np.ndarray, graph: NormalizedGraph
-) -> list[np.ndarray]:
-    return [sector_allocation(a, log_charge, graph) for a in allocations]
 
 
 def decode_greedy(

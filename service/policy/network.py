@@ -258,10 +258,15 @@ class RobotState:
     """What each robot holds under an allocation, in the canonical frame (all (B, M, .))."""
 
     def __init__(
-        self, allocation: torch.Tensor, centroid: torch.Tensor, features: torch.Tensor
+        self,
+        allocation: torch.Tensor,
+        centroid: torch.Tensor,
+        spread: torch.Tensor,
+        features: torch.Tensor,
     ) -> None:
         self.allocation = allocation  # (T,)
         self.centroid = centroid  # (B, M, 2); the depot where a robot has no task
+        self.spread = spread  # (B, M) RMS distance of its tasks to the centroid
         self.features = features  # (B, M, STATE_FEATURES)
 
     @classmethod
@@ -304,7 +309,7 @@ class RobotState:
             ],
             dim=-1,
         )
-        return cls(allocation, centroid, features * mask[..., None])
+        return cls(allocation, centroid, spread * mask, features * mask[..., None])
 
 
 class EquityRound(nn.Module):
@@ -343,7 +348,7 @@ class EquityRound(nn.Module):
         compat = compat + self.bias(state.features).squeeze(-1)[batch.task_graph]
         points = batch.features[batch.task_nodes, 1:3]
         to_centroid = (state.centroid[batch.task_graph] - points[:, None, :]).norm(dim=-1)
-        spread = state.features[..., 6][batch.task_graph]
+        spread = state.spread[batch.task_graph]
         member = nn.functional.one_hot(state.allocation, batch.robot_mask.shape[1])
         gain = GEOMETRY_GAIN
         return (

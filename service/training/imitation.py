@@ -15,18 +15,15 @@ import numpy as np
 import torch
 
 from ..core.assignment import linear_assignment
+from ..heuristics.allocators import depot_groups as heuristic_depot_groups
 from ..policy.features import GraphBatch
 
 
 def depot_groups(batch: GraphBatch, instance: int) -> list[np.ndarray]:
     """Robots (0-based, of ``instance``) grouped by depot; canonical coordinates of robots at
     one depot are computed identically, so equality is exact."""
-    count = batch.num_robots[instance]
-    nodes = batch.robot_nodes[instance, :count]
-    places = batch.features[nodes, 1:3].numpy()
-    _, group = np.unique(places, axis=0, return_inverse=True)
-    group = np.asarray(group).reshape(-1)
-    return [np.flatnonzero(group == g) for g in range(int(group.max()) + 1)] if count else []
+    graph = batch.graphs[instance]
+    return heuristic_depot_groups(graph.canonical_points[graph.num_tasks :])[1]
 
 
 def matched_labels(log_probs: torch.Tensor, labels: np.ndarray, batch: GraphBatch) -> np.ndarray:

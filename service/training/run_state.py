@@ -21,7 +21,7 @@ import torch
 
 from ..hardware import cpu_model
 from ..policy.checkpoint import save_checkpoint
-from ..policy.network import PolicyNetwork
+from ..policy.network import PolicyConfig, PolicyNetwork
 
 if TYPE_CHECKING:  # the trainer imports this module
     from .trainer import Trainer
@@ -65,18 +65,27 @@ def read_run_config(run_dir: str | Path) -> dict[str, Any]:
     return config
 
 
+def _prefixed(tensors: dict[str, torch.Tensor], prefix: str) -> dict[str, torch.Tensor]:
+    return {k[len(prefix) :]: v for k, v in tensors.items() if k.startswith(prefix)}
+
+
+def load_run_network(run_dir: str | Path) -> PolicyNetwork:
+    """A run's current model alone (for a look at a run in progress), in eval mode."""
+    architecture = read_run_config(run_dir)["architecture"]
+    network = PolicyNetwork(PolicyConfig.from_dict(architecture))
+    tensors = safetensors.torch.load_file(str(Path(run_dir) / STATE_TENSORS))
+    network.load_state_dict(_prefixed(tensors, "model."), strict=True)
+    return network.eval()
+
+
 def load_run_state(trainer: Trainer) -> None:
     """Restore everything ``save_run_state`` wrote into a trainer built from the same config."""
     run_dir = trainer.run_dir
     meta = json.loads((run_dir / STATE_META).read_text())
     tensors = safetensors.torch.load_file(str(run_dir / STATE_TENSORS))
-    trainer.network.load_state_dict(
-        {k[6:]: v for k, v in tensors.items() if k.startswith("model.")}, strict=True
-    )
+    trainer.network.load_state_dict(_prefixed(tensors, "model."), strict=True)
     baseline = trainer.baseline
-    baseline.network.load_state_dict(
-        {k[9:]: v for k, v in tensors.items() if k.startswith("baseline.")}, strict=True
-    )
+    baseline.network.load_state_dict(_prefixed(tensors, "baseline."), strict=True)
     slots: dict[int, dict[str, torch.Tensor]] = {}
     for key, value in tensors.items():
         if key.startswith("optimizer."):
