@@ -21,8 +21,11 @@ class SearchParams:
     max_starts: int = 4  # starts that get a descent of their own
     start_share: float = 0.25  # time share of phase 1 at most
     min_removed: int = 3  # tasks removed by one ruin: between these ...
-    max_removed: int = 30
-    removed_fraction: float = 0.2  # ... and at most this fraction of the tasks
+    # Ruins of at most 15 tasks (30 % of n below n = 50): larger ones at n >= 100 bought
+    # nothing, and the smaller cap at n ~ 50 escapes the basins where the search stalled on
+    # mTSPLib (docs/architecture.md, "Ruin size").
+    max_removed: int = 15
+    removed_fraction: float = 0.3  # ... and at most this fraction of the tasks
     max_string: int = 10  # longest string cut from one route
     blink: float = 0.01  # chance to skip an insertion position
     start_temperature: float = 0.01  # accept up to this relative worsening, cooling to 0

@@ -13,8 +13,9 @@ def test_defaults_are_the_benchmarked_ones():
         10,
         4,
         3,
-        30,
+        15,
     )
+    assert params.removed_fraction == 0.3
     assert (params.lkh_share, params.final_share, params.safety_s) == (0.35, 0.25, 0.008)
 
 
