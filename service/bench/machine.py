@@ -47,9 +47,26 @@ def finish_machine_info(machine: dict[str, Any]) -> dict[str, Any]:
     return machine
 
 
+#: Where the benchmarks write their own results and logs: a run that is writing there (the
+#: tracked log of ``benchmarks/run_all.sh``, an earlier table of the same script) has not
+#: changed what it measures, so these paths do not make the source "dirty".
+RESULTS_PATH = "benchmarks/results"
+
+
+def dirty_paths(porcelain: str) -> list[str]:
+    """The changed paths of ``git status --porcelain`` output that are not benchmark results."""
+    paths = []
+    for line in porcelain.splitlines():
+        path = line[3:].split(" -> ")[-1].strip('"')
+        if path and not (path == RESULTS_PATH or path.startswith(RESULTS_PATH + "/")):
+            paths.append(path)
+    return paths
+
+
 def machine_info() -> dict[str, Any]:
     """Hardware, load at the start, versions, date and commit of a run."""
-    status = _git("status", "--porcelain")
+    status = _git("status", "--porcelain", "--untracked-files=normal")
+    changed = dirty_paths(status) if status is not None else None
     return {
         "date_utc": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
         "cpu_model": cpu_model(),
@@ -61,5 +78,6 @@ def machine_info() -> dict[str, Any]:
         "versions": {name: _version(name) for name in _PACKAGES},
         "torch_threads": _torch_threads(),
         "git_commit": _git("rev-parse", "HEAD"),
-        "git_dirty": bool(status) if status is not None else None,
+        "git_dirty": bool(changed) if changed is not None else None,
+        "git_dirty_paths": changed[:20] if changed else [],
     }

@@ -634,7 +634,7 @@ def markdown_report(
         f"Python {machine['python']}, torch {versions.get('torch')}, "
         f"elkai {versions.get('elkai')}, "
         f"OR-Tools {versions.get('ortools')}, commit {(machine['git_commit'] or 'unknown')[:12]}"
-        f"{' (uncommitted changes)' if machine.get('git_dirty') else ''}, "
+        f"{_dirty_text(machine)}, "
         f"model sha256 {model_sha256(model_path) or 'unknown'}.",
         "Every solution was validated (each task exactly once, at most once where limits or "
         "skills may force tasks out; every route from its robot's start to its end) and its "
@@ -713,3 +713,12 @@ def write_json(path: Path, data: dict[str, Any], *, compact: bool = False) -> No
     else:
         text = json.dumps(data, indent=1, allow_nan=False)
     path.write_text(text + "\n")
+
+
+def _dirty_text(machine: dict[str, Any]) -> str:
+    """`` (uncommitted changes to a, b)`` when the measured source differed from the commit."""
+    if not machine.get("git_dirty"):
+        return ""
+    paths = machine.get("git_dirty_paths") or []
+    shown = ", ".join(f"`{p}`" for p in paths[:5]) + (", ..." if len(paths) > 5 else "")
+    return f" (uncommitted changes to {shown})" if shown else " (uncommitted changes)"

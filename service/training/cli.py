@@ -2,6 +2,7 @@
 
 gnpn train --run-dir runs/main                      # new run with the default config
 gnpn train --run-dir runs/main --resume             # continue where it stopped
+gnpn train --run-dir runs/main --resume --config rl.toml --rl-steps 500   # ... with changes
 gnpn train --run-dir runs/main --resume --export model_store/gnpn --export-only
 torchrun --nproc_per_node 2 -m service.training.cli --run-dir runs/ddp   # DDP scale-out
 """
@@ -68,7 +69,10 @@ def _add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--export-only", action="store_true", help="no training, just export")
     parser.add_argument("--quiet", action="store_true")
     parser.add_argument(
-        "--config", default=None, help="TOML file of TrainConfig fields (flags override it)"
+        "--config",
+        default=None,
+        help="TOML file of TrainConfig fields (flags override it; with --resume, the fields "
+        "to change)",
     )
     parser.add_argument("--init-from", default=None, help="start from this checkpoint's weights")
     parser.add_argument(
@@ -103,6 +107,8 @@ def _run(args: argparse.Namespace) -> int:
     }
     run_dir = Path(args.run_dir)
     if args.resume:
+        if args.config:  # a resumed run's fields changed from a file (flags still win)
+            overrides = {**_resume_overrides(args.config), **overrides}
         trainer = Trainer.resume(run_dir, quiet=args.quiet, **overrides)
     else:
         if (run_dir / "state.json").exists():
@@ -124,6 +130,23 @@ def _run(args: argparse.Namespace) -> int:
     finally:
         trainer.close()
     return 0
+
+
+def _resume_overrides(path: str) -> dict:
+    """The fields a TOML file sets for a resumed run: any but the architecture, which the
+    saved weights fix (``fleet_weights``, ``curriculum``, sizes, rates, noise, ...)."""
+    from ..core.errors import InvalidParameterError
+    from ..core.params_file import read_toml
+    from .trainer import TrainConfig
+
+    data = read_toml(path, "training config")
+    known = {f.name for f in dataclasses.fields(TrainConfig)}
+    unknown = sorted(set(data) - known)
+    if unknown:
+        raise InvalidParameterError(f"unknown training parameters {unknown}")
+    if "architecture" in data:
+        raise InvalidParameterError("a resumed run keeps its architecture (its weights fix it)")
+    return dict(data)
 
 
 def register(subparsers) -> None:

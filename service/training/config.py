@@ -13,6 +13,7 @@ from typing import Any
 
 from ..core.errors import InvalidParameterError
 from ..core.params_file import read_toml
+from ..policy.decoding import SAMPLE_CHARGE_NOISE
 from ..policy.network import PolicyConfig
 from .curriculum import Curriculum
 
@@ -54,6 +55,10 @@ class TrainConfig:
     save_every: int = 100
     reward_workers: int = 2
     lkh_max_trials: int | None = None  # None: the serving LKH settings
+    # REINFORCE's noise on the sector head's log-charges (training.exploration): its spread,
+    # and 0 for independent noise per task or K > 0 for the first K Fourier modes along the sweep
+    charge_noise: float = SAMPLE_CHARGE_NOISE
+    charge_noise_modes: int = 0
     # Imitation teacher: "" = the sweep / nearest-depot allocator on freshly drawn instances;
     # otherwise an .npz of search-refined allocations (service.training.teacher).
     teacher_dataset: str = ""
@@ -82,7 +87,14 @@ class TrainConfig:
         )
         for name in positive:
             _require_int(name, getattr(self, name), minimum=1)
-        for name in ("seed", "imitation_steps", "rl_steps", "reward_workers", "eval_seed"):
+        for name in (
+            "seed",
+            "imitation_steps",
+            "rl_steps",
+            "reward_workers",
+            "eval_seed",
+            "charge_noise_modes",
+        ):
             _require_int(name, getattr(self, name), minimum=0)
         if self.n_max < self.n_min or self.m_max < self.m_min:
             raise InvalidParameterError("n_max must be >= n_min and m_max >= m_min")
@@ -98,7 +110,13 @@ class TrainConfig:
             raise InvalidParameterError(
                 f"fleet_weights must be 3 non-negative numbers summing to 1, got {weights!r}"
             )
-        for name in ("imitation_lr", "learning_rate", "grad_clip", "charge_loss_weight"):
+        for name in (
+            "imitation_lr",
+            "learning_rate",
+            "grad_clip",
+            "charge_loss_weight",
+            "charge_noise",
+        ):
             value = getattr(self, name)
             if not (_is_real(value) and math.isfinite(value) and value > 0):
                 raise InvalidParameterError(f"{name} must be a finite number > 0, got {value!r}")

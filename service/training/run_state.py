@@ -99,8 +99,30 @@ def load_run_state(trainer: Trainer) -> None:
     trainer.step = meta["step"]
     trainer.wall_time = meta["wall_time_s"]
     baseline.replacements = meta["baseline_replacements"]
-    if meta["baseline_eval"] is not None:
+    # The cached costs are the baseline's on the evaluation set the run was saved with; a
+    # resumed run that draws another set (other sizes, fleets or seed) must evaluate it afresh,
+    # or the paired t-test would pair costs of different instances.
+    same_set = all(meta["config"].get(k) == v for k, v in evaluation_fields(trainer).items())
+    if meta["baseline_eval"] is not None and same_set:
         baseline.costs = np.array(meta["baseline_eval"])
+
+
+#: The config fields that define the trainer's evaluation set (``trainer.evaluation_set``).
+EVALUATION_FIELDS = (
+    "eval_seed",
+    "eval_instances",
+    "n_min",
+    "n_max",
+    "m_min",
+    "m_max",
+    "fleet_weights",
+)
+
+
+def evaluation_fields(trainer: Trainer) -> dict[str, Any]:
+    """The trainer's evaluation-set fields, as a saved config (JSON) stores them."""
+    stored = json.loads(json.dumps(trainer.config.to_dict()))
+    return {k: stored[k] for k in EVALUATION_FIELDS}
 
 
 def export_checkpoint(

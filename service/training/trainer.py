@@ -39,7 +39,7 @@ from ..core.generators import Fleet, random_problem
 from ..core.normalize import normalize
 from ..core.objective import Objective
 from ..core.problem import Problem
-from ..policy.decoding import SAMPLE_CHARGE_NOISE, sample, sector_allocation, sweep_order
+from ..policy.decoding import sample, sector_allocation, sweep_order
 from ..policy.features import build_batch
 from ..policy.network import PolicyNetwork
 from .baseline import (
@@ -49,6 +49,7 @@ from .baseline import (
     split_by_instance,
 )
 from .config import TrainConfig
+from .exploration import angular_noise, per_task_noise
 from .imitation import centred_log, charge_loss, depot_log_probs, matched_loss
 from .rewards import RewardComputer
 from .run_state import export_checkpoint, load_run_state, read_run_config, save_run_state
@@ -207,12 +208,22 @@ class Trainer:
             # With a sector head a task's action is its depot (the sectors then pick the robot
             # within it), and each sample cuts the sectors with noisy charges: a Gaussian
             # policy on the log-charges, whose log-likelihood enters REINFORCE beside it.
+            # The charges' noise is per task or smooth along the sweep (``exploration``).
             per_task = depot_log_probs(log_probs, choices, batch)
             mean = outputs.log_charge
-            noise = torch.randn((config.samples, mean.shape[0]), generator=self.sampler)
-            drawn = (mean.detach() + SAMPLE_CHARGE_NOISE * noise).T  # (T, K)
-            per_task = per_task - (drawn - mean[:, None]) ** 2 / (2 * SAMPLE_CHARGE_NOISE**2)
-            charge_blocks = split_by_instance(drawn.T, graphs)
+            if config.charge_noise_modes:
+                charges = angular_noise(
+                    mean,
+                    graphs,
+                    config.samples,
+                    config.charge_noise,
+                    config.charge_noise_modes,
+                    self.sampler,
+                )
+            else:
+                charges = per_task_noise(mean, config.samples, config.charge_noise, self.sampler)
+            per_task = per_task + charges.surrogate.T
+            charge_blocks = split_by_instance(charges.drawn, graphs)
             sample_blocks = [
                 np.stack([sector_allocation(row, c.numpy(), g) for row, c in zip(block, cuts)])
                 for block, cuts, g in zip(sample_blocks, charge_blocks, graphs)
@@ -270,10 +281,14 @@ class Trainer:
                     record = self.reinforce_step()
                 self.step += 1
                 self.wall_time += time.perf_counter() - started
+                # wall_time_s counts training steps only; an evaluation logs its own seconds
+                evaluated = time.perf_counter()
                 if self.step > config.imitation_steps and self.step % config.eval_every == 0:
                     record.update(self.maybe_replace_baseline())
                 elif self.step == config.imitation_steps or self.step % config.eval_every == 0:
                     record.update({"eval_cost": float(self.evaluate(self.network).mean())})
+                if "eval_cost" in record:
+                    record["eval_s"] = round(time.perf_counter() - evaluated, 2)
                 record.update({"step": self.step, "wall_time_s": round(self.wall_time, 2)})
                 if self.rank == 0:
                     log.write(json.dumps(record) + "\n")

@@ -56,3 +56,32 @@ def test_no_budget_table_without_two_shared_budgets():
     methods = [Method(parse_method(k)) for k in ("gnpn", "baseline")]
     cells = {(sets[0].name, k): _cell(sets[0].name, k, 2.0) for k in ("gnpn", "baseline")}
     assert budget_table(sets, methods, cells) == []
+
+
+def test_benchmark_results_do_not_make_the_source_dirty():
+    """Changes under benchmarks/results (a run's own log) are not source changes; others are."""
+    from service.bench.machine import dirty_paths
+
+    porcelain = (
+        " M benchmarks/results/search-small.log\n"
+        "?? benchmarks/results/search-3s/\n"
+        " M service/search/params.py\n"
+        "R  docs/old.md -> docs/new.md\n"
+        "?? benchmarks/resultsX.txt\n"
+    )
+    assert dirty_paths(porcelain) == [
+        "service/search/params.py",
+        "docs/new.md",
+        "benchmarks/resultsX.txt",
+    ]
+    assert dirty_paths(" M benchmarks/results/fast/bench.md\n") == []
+
+
+def test_the_report_names_the_uncommitted_paths():
+    """A dirty run's header names the changed paths; a clean one says nothing."""
+    from service.bench.report import _dirty_text
+
+    assert _dirty_text({"git_dirty": False}) == ""
+    assert _dirty_text({"git_dirty": True, "git_dirty_paths": ["a.py", "b.py"]}) == (
+        " (uncommitted changes to `a.py`, `b.py`)"
+    )

@@ -108,6 +108,24 @@ def test_resumed_run_equals_an_uninterrupted_run(tmp_path):
     resumed.close()
 
 
+def test_a_resume_on_another_evaluation_set_re_evaluates_the_baseline(tmp_path):
+    """The baseline's cached evaluation costs survive a plain resume; a resume that draws
+    another evaluation set (here n_max 16 -> 20) drops them, so they are recomputed on it."""
+    first = Trainer(TINY, tmp_path / "run", quiet=True)
+    first.run(until_step=5)  # the REINFORCE evaluation at step 4 caches the baseline's costs
+    first.save_state()
+    cached = first.baseline.costs.copy()
+    first.close()
+    same = Trainer.resume(tmp_path / "run", quiet=True)
+    np.testing.assert_array_equal(same.baseline.costs, cached)
+    same.close()
+    other = Trainer.resume(tmp_path / "run", quiet=True, n_max=20)
+    assert other.baseline.costs is None
+    fresh = other.baseline.evaluation_costs()
+    assert fresh.shape == cached.shape and not np.array_equal(fresh, cached)
+    other.close()
+
+
 def test_fixed_seed_reproduces_a_run(tmp_path):
     """Two runs with the same seed end with identical weights."""
     digests = []
@@ -210,6 +228,9 @@ def test_imitation_on_teacher_data_with_rounds_and_a_curriculum(tmp_path):
         0.0 <= r["accuracy"] <= 1.0 and 0.0 <= r["accuracy_first_round"] <= 1.0 for r in records
     )
     assert "eval_cost" in records[-1]
+    # an evaluation's own time is logged beside the training steps' wall time
+    assert all(("eval_s" in r) == ("eval_cost" in r) for r in records)
+    assert all(r["eval_s"] > 0 for r in records if "eval_s" in r)
     trainer.close()
 
 

@@ -1,0 +1,66 @@
+"""``gnpn train``: a resumed run takes changed fields from a TOML file, never its architecture."""
+
+import json
+
+import pytest
+
+from service.cli import main
+
+TINY_TOML = """
+n_min = 8
+n_max = 16
+m_min = 2
+m_max = 3
+imitation_steps = 1
+imitation_batch_size = 2
+rl_steps = 0
+eval_every = 50
+eval_instances = 4
+reward_workers = 0
+
+[architecture]
+hidden_dim = 8
+num_layers = 1
+neighbours = 4
+"""
+
+
+def _state_config(run_dir):
+    return json.loads((run_dir / "state.json").read_text())["config"]
+
+
+def test_a_resumed_run_takes_the_fields_of_its_config_file_and_flags_win(tmp_path):
+    """Resuming with a file that sets fleet_weights, n_max and charge_noise_modes changes them
+    (flag --n-max beats the file's); the steps go on from where the run stopped."""
+    (tmp_path / "tiny.toml").write_text(TINY_TOML)
+    run = tmp_path / "run"
+    assert (
+        main(["train", "--run-dir", str(run), "--config", str(tmp_path / "tiny.toml"), "--quiet"])
+        == 0
+    )
+    assert _state_config(run)["fleet_weights"] == [0.5, 0.25, 0.25]
+    (tmp_path / "change.toml").write_text(
+        "fleet_weights = [1.0, 0.0, 0.0]\nn_max = 30\ncharge_noise_modes = 4\nimitation_steps = 2\n"
+    )
+    args = ["train", "--run-dir", str(run), "--resume", "--quiet"]
+    assert main([*args, "--config", str(tmp_path / "change.toml"), "--n-max", "20"]) == 0
+    config = _state_config(run)
+    assert config["fleet_weights"] == [1.0, 0.0, 0.0]
+    assert (config["n_max"], config["charge_noise_modes"], config["imitation_steps"]) == (20, 4, 2)
+    assert json.loads((run / "state.json").read_text())["step"] == 2
+
+
+def test_a_resumed_run_refuses_a_new_architecture_or_unknown_fields(tmp_path):
+    """The weights fix the architecture, and a typo is not silently ignored."""
+    (tmp_path / "tiny.toml").write_text(TINY_TOML)
+    run = tmp_path / "run"
+    assert (
+        main(["train", "--run-dir", str(run), "--config", str(tmp_path / "tiny.toml"), "--quiet"])
+        == 0
+    )
+    (tmp_path / "arch.toml").write_text("[architecture]\nhidden_dim = 16\n")
+    with pytest.raises(SystemExit, match="architecture"):
+        main(["train", "--run-dir", str(run), "--resume", "--config", str(tmp_path / "arch.toml")])
+    (tmp_path / "typo.toml").write_text("n_mx = 30\n")
+    with pytest.raises(SystemExit, match="n_mx"):
+        main(["train", "--run-dir", str(run), "--resume", "--config", str(tmp_path / "typo.toml")])
