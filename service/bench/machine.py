@@ -65,7 +65,7 @@ def dirty_paths(porcelain: str) -> list[str]:
 
 def machine_info() -> dict[str, Any]:
     """Hardware, load at the start, versions, date and commit of a run."""
-    status = _git("status", "--porcelain", "--untracked-files=normal")
+    status = _git("status", "--porcelain")
     changed = dirty_paths(status) if status is not None else None
     return {
         "date_utc": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),

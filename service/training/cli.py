@@ -136,17 +136,12 @@ def _resume_overrides(path: str) -> dict:
     """The fields a TOML file sets for a resumed run: any but the architecture, which the
     saved weights fix (``fleet_weights``, ``curriculum``, sizes, rates, noise, ...)."""
     from ..core.errors import InvalidParameterError
-    from ..core.params_file import read_toml
     from .trainer import TrainConfig
 
-    data = read_toml(path, "training config")
-    known = {f.name for f in dataclasses.fields(TrainConfig)}
-    unknown = sorted(set(data) - known)
-    if unknown:
-        raise InvalidParameterError(f"unknown training parameters {unknown}")
+    data = TrainConfig.toml_fields(path)
     if "architecture" in data:
         raise InvalidParameterError("a resumed run keeps its architecture (its weights fix it)")
-    return dict(data)
+    return data
 
 
 def register(subparsers) -> None:

@@ -7,7 +7,7 @@ run and a reader of the card see exactly what was trained.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -160,14 +160,34 @@ class TrainConfig:
         data["architecture"] = self.architecture.to_dict()
         return data
 
-    @classmethod
-    def from_toml(cls, path: str | Path) -> TrainConfig:
-        """A config from a TOML file of top-level keys (``[architecture]`` as a table)."""
+    def evaluation_key(self) -> tuple[Any, ...]:
+        """What the evaluation set (``trainer.evaluation_set``) is drawn from: two configs with
+        the same key evaluate on the same instances."""
+        return (
+            self.eval_seed,
+            self.eval_instances,
+            self.n_min,
+            self.n_max,
+            self.m_min,
+            self.m_max,
+            self.fleet_weights,
+        )
+
+    @staticmethod
+    def toml_fields(path: str | Path) -> dict[str, Any]:
+        """The fields a TOML file sets (top-level keys, ``[architecture]`` as a table); unknown
+        names are refused."""
         data = read_toml(path, "training config")
-        defaults = cls().to_dict()
-        unknown = sorted(set(data) - set(defaults))
+        unknown = sorted(set(data) - {f.name for f in fields(TrainConfig)})
         if unknown:
             raise InvalidParameterError(f"unknown training parameters {unknown}")
+        return dict(data)
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> TrainConfig:
+        """A config from a TOML file: its fields over the defaults."""
+        data = cls.toml_fields(path)
+        defaults = cls().to_dict()
         architecture = {**defaults["architecture"], **data.get("architecture", {})}
         return cls.from_dict({**defaults, **data, "architecture": architecture})
 

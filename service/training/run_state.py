@@ -22,6 +22,7 @@ import torch
 from ..hardware import cpu_model
 from ..policy.checkpoint import save_checkpoint
 from ..policy.network import PolicyConfig, PolicyNetwork
+from .config import TrainConfig
 
 if TYPE_CHECKING:  # the trainer imports this module
     from .trainer import Trainer
@@ -102,27 +103,11 @@ def load_run_state(trainer: Trainer) -> None:
     # The cached costs are the baseline's on the evaluation set the run was saved with; a
     # resumed run that draws another set (other sizes, fleets or seed) must evaluate it afresh,
     # or the paired t-test would pair costs of different instances.
-    same_set = all(meta["config"].get(k) == v for k, v in evaluation_fields(trainer).items())
-    if meta["baseline_eval"] is not None and same_set:
+    saved = TrainConfig.from_dict(meta["config"])
+    if meta["baseline_eval"] is not None and (
+        saved.evaluation_key() == trainer.config.evaluation_key()
+    ):
         baseline.costs = np.array(meta["baseline_eval"])
-
-
-#: The config fields that define the trainer's evaluation set (``trainer.evaluation_set``).
-EVALUATION_FIELDS = (
-    "eval_seed",
-    "eval_instances",
-    "n_min",
-    "n_max",
-    "m_min",
-    "m_max",
-    "fleet_weights",
-)
-
-
-def evaluation_fields(trainer: Trainer) -> dict[str, Any]:
-    """The trainer's evaluation-set fields, as a saved config (JSON) stores them."""
-    stored = json.loads(json.dumps(trainer.config.to_dict()))
-    return {k: stored[k] for k in EVALUATION_FIELDS}
 
 
 def export_checkpoint(
