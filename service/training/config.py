@@ -35,6 +35,12 @@ class TrainConfig:
     m_min: int = 2
     m_max: int = 10
     fleet_weights: tuple[float, float, float] = (0.5, 0.25, 0.25)  # single, multi, mixed
+    # REINFORCE's (and the evaluation set's) sizes: empty = n ~ U[n_min, n_max] and
+    # m ~ U[m_min, m_max]; otherwise (n, m) drawn uniformly from these pairs, so that a run
+    # can weight the sizes it is judged on instead of spending most tasks at the largest n.
+    sizes: tuple[tuple[int, int], ...] = ()
+    # Share of the instances whose tasks are clustered (TaskLayout.CLUSTERED), the rest uniform.
+    clustered_fraction: float = 0.0
     batch_size: int = 16  # instances per step (per process under torchrun)
     samples: int = 8  # K sampled allocations per instance
     imitation_steps: int = 1000
@@ -134,6 +140,16 @@ class TrainConfig:
             _require_int("lkh_max_trials", self.lkh_max_trials, minimum=1)
         if self.curriculum:
             self.make_curriculum()  # raises on malformed stages
+        for pair in self.sizes:
+            if (
+                len(pair) != 2
+                or not all(isinstance(v, int) and not isinstance(v, bool) for v in pair)
+                or pair[0] < 1
+                or pair[1] < 1
+            ):
+                raise InvalidParameterError(f"a size is (n >= 1, m >= 1), got {pair!r}")
+        if not (_is_real(self.clustered_fraction) and 0.0 <= self.clustered_fraction <= 1.0):
+            raise InvalidParameterError("clustered_fraction must be in [0, 1]")
         if not isinstance(self.architecture, PolicyConfig):
             raise InvalidParameterError("architecture must be a PolicyConfig")
 
@@ -171,6 +187,8 @@ class TrainConfig:
             self.m_min,
             self.m_max,
             self.fleet_weights,
+            self.sizes,
+            self.clustered_fraction,
         )
 
     @staticmethod
@@ -197,4 +215,5 @@ class TrainConfig:
         data["architecture"] = PolicyConfig.from_dict(data["architecture"])
         data["fleet_weights"] = tuple(data["fleet_weights"])
         data["curriculum"] = tuple(tuple(stage) for stage in data.get("curriculum", ()))
+        data["sizes"] = tuple(tuple(pair) for pair in data.get("sizes", ()))
         return cls(**data)

@@ -35,7 +35,7 @@ import torch
 import torch.distributed as dist
 from torch.nn.parallel import DistributedDataParallel
 
-from ..core.generators import Fleet, random_problem
+from ..core.generators import Fleet, TaskLayout, random_problem
 from ..core.normalize import normalize
 from ..core.objective import Objective
 from ..core.problem import Problem
@@ -61,13 +61,20 @@ FLEETS = (Fleet.SINGLE, Fleet.MULTI, Fleet.MIXED)
 
 
 def draw_instances(rng: np.random.Generator, config: TrainConfig, count: int) -> list[Problem]:
-    """Algorithm 1 line 4: mixed fleets, random sizes."""
+    """Algorithm 1 line 4: mixed fleets, random sizes (or the config's ``sizes``), a
+    ``clustered_fraction`` of them clustered."""
     problems = []
     for _ in range(count):
         fleet = FLEETS[int(rng.choice(3, p=np.asarray(config.fleet_weights)))]
-        n = int(rng.integers(config.n_min, config.n_max + 1))
-        m = int(rng.integers(config.m_min, config.m_max + 1))
-        problems.append(random_problem(rng, n, m, fleet))
+        if config.sizes:
+            n, m = config.sizes[int(rng.integers(len(config.sizes)))]
+        else:
+            n = int(rng.integers(config.n_min, config.n_max + 1))
+            m = int(rng.integers(config.m_min, config.m_max + 1))
+        # No draw when the share is 0, so runs from before the field see the same instances.
+        clustered = config.clustered_fraction > 0 and rng.random() < config.clustered_fraction
+        layout = TaskLayout.CLUSTERED if clustered else TaskLayout.UNIFORM
+        problems.append(random_problem(rng, n, m, fleet, layout))
     return problems
 
 

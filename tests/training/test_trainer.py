@@ -261,6 +261,10 @@ def test_a_run_can_start_from_a_served_checkpoints_weights(tmp_path):
         ({"eval_instances": 1}, "eval_instances"),
         ({"samples": True}, "samples"),
         ({"lkh_max_trials": 0}, "lkh_max_trials"),
+        ({"sizes": ((50, 0),)}, "size"),
+        ({"sizes": ((50, 5, 1),)}, "size"),
+        ({"sizes": ((50.0, 5),)}, "size"),
+        ({"clustered_fraction": 1.5}, "clustered_fraction"),
     ],
 )
 def test_train_config_refuses_bad_values(change, match):
@@ -269,12 +273,49 @@ def test_train_config_refuses_bad_values(change, match):
         dataclasses.replace(TINY, **change)
 
 
+def test_sizes_draw_only_the_listed_pairs_and_clustered_fraction_sets_the_layout():
+    """With ``sizes`` every drawn instance has one of the listed (n, m), each of them drawn;
+    with clustered_fraction 1 the tasks are the clustered generator's, at 0 the uniform one's."""
+    from service.core.generators import Fleet, TaskLayout, random_problem
+    from service.training.trainer import draw_instances
+
+    config = dataclasses.replace(TINY, sizes=((50, 5), (200, 10)), fleet_weights=(1.0, 0, 0))
+    drawn = draw_instances(np.random.default_rng(3), config, 40)
+    pairs = [(p.num_tasks, p.num_robots) for p in drawn]
+    assert set(pairs) == {(50, 5), (200, 10)}
+    assert 10 <= pairs.count((50, 5)) <= 30
+    for fraction, layout in ((1.0, TaskLayout.CLUSTERED), (0.0, TaskLayout.UNIFORM)):
+        config = dataclasses.replace(TINY, sizes=((30, 3),), clustered_fraction=fraction)
+        config = dataclasses.replace(config, fleet_weights=(1.0, 0, 0))
+        rng = np.random.default_rng(5)
+        (problem,) = draw_instances(rng, config, 1)
+        replay = np.random.default_rng(5)
+        replay.choice(3, p=np.asarray(config.fleet_weights))
+        replay.integers(1)
+        if fraction > 0:
+            replay.random()
+        expected = random_problem(replay, 30, 3, Fleet.SINGLE, layout)
+        np.testing.assert_array_equal(problem.tasks, expected.tasks)
+
+
+def test_sizes_change_the_evaluation_key():
+    """A run whose sizes or clustered share change evaluates on another set (the resume then
+    re-evaluates its baseline)."""
+    assert dataclasses.replace(TINY, sizes=((50, 5),)).evaluation_key() != TINY.evaluation_key()
+    changed = dataclasses.replace(TINY, clustered_fraction=0.2)
+    assert changed.evaluation_key() != TINY.evaluation_key()
+
+
 def test_train_config_from_toml(tmp_path):
     """A TOML file sets fields (architecture as a table); unknown keys are refused."""
     path = tmp_path / "train.toml"
-    path.write_text("n_max = 300\nrl_steps = 10\n[architecture]\nhidden_dim = 32\n")
+    path.write_text(
+        "n_max = 300\nrl_steps = 10\nsizes = [[50, 5], [1000, 10]]\n"
+        "[architecture]\nhidden_dim = 32\n"
+    )
     config = TrainConfig.from_toml(path)
     assert (config.n_max, config.rl_steps, config.architecture.hidden_dim) == (300, 10, 32)
+    assert config.sizes == ((50, 5), (1000, 10))
     assert config.n_min == TrainConfig().n_min
     path.write_text("n_mx = 300\n")
     with pytest.raises(InvalidParameterError, match="n_mx"):
