@@ -5,10 +5,10 @@ sweep / nearest depot + LKH on the first K instances of benchmark sets.
 
 RUN_OR_CHECKPOINT: a training run directory (its latest state: ``state.json`` and
 ``state.safetensors``) or a checkpoint directory (``card.json``). SETS: comma-separated
-`gnpn bench` set names, or ``val:NxM``
-(single depot, uniform) for seeded validation instances that no benchmark uses (seed
-VALIDATION_SEED): choosing between snapshots of a run on the benchmark's own instances would
-select on the test set. ROUNDS: comma-separated
+`gnpn bench` set names, or ``val:NxM`` (single depot, uniform), ``val:NxM:multi``,
+``val:NxM:mixed`` or ``val:NxM:clustered`` for seeded validation instances that no benchmark
+uses (seed VALIDATION_SEED): choosing between snapshots of a run on the benchmark's own
+instances would select on the test set. ROUNDS: comma-separated
 equity-round counts to try; a trailing ``n`` decodes without the sector head (e.g. ``2,2n``).
 Prints, per set, the baseline's mean max tour and each variant's, with the ratio and the mean
 policy time. Not a benchmark (few instances, no validation report): the tables of record come
@@ -30,11 +30,14 @@ VALIDATION_SEED = 20_261_299
 
 def problems_of(name: str, count: int) -> list:
     from service.bench.instances import select_sets
-    from service.core.generators import instance_set
+    from service.core.generators import Fleet, TaskLayout, instance_set
 
     if name.startswith("val:"):
-        n, m = (int(v) for v in name[4:].split("x"))
-        return instance_set(n, m, count, VALIDATION_SEED)
+        size, _, kind = name[4:].partition(":")
+        n, m = (int(v) for v in size.split("x"))
+        if kind == "clustered":
+            return instance_set(n, m, count, VALIDATION_SEED, layout=TaskLayout.CLUSTERED)
+        return instance_set(n, m, count, VALIDATION_SEED, fleet=Fleet(kind or "single"))
     return select_sets(name)[0].problems()[:count]
 
 
