@@ -9,11 +9,33 @@ import numpy as np
 import torch
 
 from ..core.normalize import NormalizedGraph
+from ..core.objective import Objective
 from ..heuristics.allocators import angular_order, charged_sectors, depot_groups
+from ..routing.batched_two_opt import two_opt_lengths
 
 #: Log-charges are rounded to this grid before cutting, so that tasks a symmetric layout makes
 #: equivalent get equal charges although the forward pass rounds them differently (float32).
 LOG_CHARGE_RESOLUTION = 1e-3
+
+#: Up to this many tasks, the served greedy decoder of a network with a sector head has two
+#: candidates, the sectors and the equity rounds' own allocation, and keeps the one whose
+#: 2-opt tours score better (``arbitrated_allocation``). Above it the sectors won on 83 % or
+#: more of the validation instances for a mean gain of 0.2 % at most, while the judge's
+#: O(K^3) 2-opt would cost a third or more of the fast path (docs/training-notes.md).
+ARBITER_MAX_TASKS = 300
+
+#: Equity rounds behind the arbiter's second candidate at a single depot (fleets with several
+#: depots keep the network's own count, which also decides their lone depots' tasks). On the
+#: validation instances one round's allocation served the arbiter as well as two.
+ARBITER_ROUNDS = 1
+
+#: Canonical coordinates are rounded to this grid before the judge's 2-opt, so that layouts
+#: which the frame makes equal up to float rounding get the same tours and the same choice.
+ARBITER_GRID = 1e-9
+
+#: The rounds' allocation must score better than the sectors' by this relative margin to be
+#: chosen: a tie (up to rounding) keeps the sectors.
+ARBITER_MARGIN = 1e-9
 
 #: Spread (standard deviation of the log) of the noise a sample puts on the charges, so that
 #: sampled allocations of a shared depot differ in where their sectors are cut.
@@ -65,10 +87,16 @@ def sector_allocation(
 
 
 def decode_greedy(
-    log_probs: torch.Tensor, log_charge: torch.Tensor | None, graphs: Sequence[NormalizedGraph]
+    log_probs: torch.Tensor,
+    log_charge: torch.Tensor | None,
+    graphs: Sequence[NormalizedGraph],
+    arbiter: Objective | None = None,
 ) -> list[np.ndarray]:
     """The deterministic allocation of every instance of a batch: argmax, then (with a sector
-    head) charged sectors at each shared depot."""
+    head) charged sectors at each shared depot. With an ``arbiter`` objective (serving), an
+    instance of at most ARBITER_MAX_TASKS tasks keeps whichever of the sectors and the plain
+    argmax scores better on that objective (``arbitrated_allocation``); ``log_probs`` must then
+    be the equity rounds' (the network's ``forward`` with explicit ``rounds``)."""
     choice = greedy(log_probs).numpy()
     charges = None if log_charge is None else log_charge.detach().numpy()
     result, start = [], 0
@@ -77,9 +105,57 @@ def decode_greedy(
         start += graph.num_tasks
         allocation = choice[block]
         if charges is not None:
-            allocation = sector_allocation(allocation, charges[block], graph)
+            sectors = sector_allocation(allocation, charges[block], graph)
+            if arbiter is not None and graph.num_tasks <= ARBITER_MAX_TASKS:
+                sectors = arbitrated_allocation([sectors, allocation], graph, arbiter)
+            allocation = sectors
         result.append(allocation)
     return result
+
+
+def judged_objectives(
+    candidates: Sequence[np.ndarray], graph: NormalizedGraph, objective: Objective
+) -> np.ndarray:
+    """(C,) each candidate allocation's objective over tours that nearest neighbour + 2-opt
+    builds in the canonical frame (``routing.batched_two_opt``): a routing-free estimate of
+    what LKH will make of it. A robot whose task set two candidates share is toured once."""
+    points = np.round(graph.canonical_points / ARBITER_GRID) * ARBITER_GRID
+    tasks, depots = points[: graph.num_tasks], points[graph.num_tasks :]
+    robots = graph.num_robots
+    keys: dict[bytes, int] = {}
+    slots = np.empty((len(candidates), robots), dtype=np.int64)
+    tour_depots: list[np.ndarray] = []
+    tour_stops: list[np.ndarray] = []
+    for c, allocation in enumerate(candidates):
+        for robot in range(robots):
+            mine = np.flatnonzero(allocation == robot)
+            key = np.int64(robot).tobytes() + mine.tobytes()
+            if key not in keys:
+                keys[key] = len(tour_stops)
+                tour_depots.append(depots[robot])
+                tour_stops.append(tasks[mine])
+            slots[c, robot] = keys[key]
+    lengths = two_opt_lengths(np.asarray(tour_depots), tour_stops)
+    return objective.batch(lengths[slots])
+
+
+def arbitrated_allocation(
+    candidates: Sequence[np.ndarray], graph: NormalizedGraph, objective: Objective
+) -> np.ndarray:
+    """The first candidate, unless a later one's judged objective (``judged_objectives``) is
+    lower by more than ARBITER_MARGIN: the decoder's deterministic choice among its own
+    allocations. LKH still routes the chosen one; the judge only ranks."""
+    distinct = [candidates[0]]
+    for candidate in candidates[1:]:
+        if not any(np.array_equal(candidate, seen) for seen in distinct):
+            distinct.append(candidate)
+    if len(distinct) == 1:
+        return np.asarray(candidates[0])
+    scores = judged_objectives(distinct, graph, objective)
+    best = int(np.argmin(scores))
+    if scores[best] < scores[0] * (1.0 - ARBITER_MARGIN):
+        return np.asarray(distinct[best])
+    return np.asarray(candidates[0])
 
 
 def noisy_log_charge(

@@ -211,8 +211,10 @@ class PolicyNetwork(nn.Module):
         its instance, and the sector head's log-charges where the network has one.
 
         With a sector head, a start from the baseline and one depot per instance, the rounds
-        are skipped outside training: the sectors re-cut all of a depot's tasks whatever robot
-        the rounds chose, so the answer is the same (1-2 ms less at n = 50)."""
+        are skipped when ``rounds`` is not given outside training: the sectors re-cut all of a
+        depot's tasks whatever robot the rounds chose, so the sector cut is the same (1-2 ms
+        less at n = 50). Serving passes ``rounds`` where its arbiter compares the sectors with
+        the rounds' own allocation (``policy.GnpnPolicy.arbitrates``)."""
         h = self.encode(batch)
         if (
             rounds is None

@@ -6,8 +6,16 @@ import numpy as np
 import torch
 
 from ..core.normalize import NormalizedGraph, normalize
+from ..core.objective import Objective
 from ..core.problem import Problem
-from .decoding import decode_greedy, noisy_log_charge, sample, sector_allocation
+from .decoding import (
+    ARBITER_MAX_TASKS,
+    ARBITER_ROUNDS,
+    decode_greedy,
+    noisy_log_charge,
+    sample,
+    sector_allocation,
+)
 from .features import build_batch
 from .network import PolicyNetwork, PolicyOutputs
 
@@ -23,16 +31,30 @@ class GnpnPolicy:
         self.name = name
         self.version = str(card.get("version", "unknown"))
         self.sha256 = str(card.get("weights_sha256", ""))
+        # What the greedy decoder's arbiter ranks its candidates by: eq. 10 with the paper's
+        # weight, the objective the trainer rewards.
+        self.objective = Objective()
         if threads is not None:
             # Process-wide in torch; set explicitly so that a server's workers do not each
             # start one thread per core and thrash.
             torch.set_num_threads(threads)
 
+    def arbitrates(self, problem: Problem) -> bool:
+        """Whether the greedy decoder chooses between the sectors and the rounds' allocation
+        (``decoding.arbitrated_allocation``): a sector head, equity rounds, a small instance."""
+        config = self.network.config
+        return config.sector_head and config.rounds > 0 and problem.num_tasks <= ARBITER_MAX_TASKS
+
     def outputs(self, problem: Problem) -> tuple[NormalizedGraph, PolicyOutputs]:
         graph = normalize(problem)
         batch = build_batch([graph], self.network.config.neighbours)
+        # The arbiter needs the rounds' own allocation, which the network otherwise skips at
+        # a single depot (the sectors re-cut it whatever it is); one round is enough there.
+        rounds = None
+        if self.arbitrates(problem) and batch.one_depot_each:
+            rounds = ARBITER_ROUNDS
         with torch.inference_mode():
-            return graph, self.network(batch)
+            return graph, self.network(batch, rounds)
 
     def log_probs(self, problem: Problem) -> torch.Tensor:
         return self.outputs(problem)[1].log_probs[:, : problem.num_robots]
@@ -40,7 +62,8 @@ class GnpnPolicy:
     def propose(self, problem: Problem, samples: int, seed: int) -> list[np.ndarray]:
         graph, outputs = self.outputs(problem)
         log_probs = outputs.log_probs[:, : problem.num_robots]
-        proposals = decode_greedy(log_probs, outputs.log_charge, [graph])
+        arbiter = self.objective if self.arbitrates(problem) else None
+        proposals = decode_greedy(log_probs, outputs.log_charge, [graph], arbiter)
         if samples > 0 and problem.num_tasks > 0:
             generator = torch.Generator().manual_seed(int(seed))
             drawn = sample(log_probs, samples, generator).numpy()

@@ -93,9 +93,10 @@ def test_the_polar_level_describes_each_tasks_angular_bin_around_its_depot():
     np.testing.assert_allclose(polar[2, 1:], [0.5 * 1 * POLAR_BINS / 3, 2.0, 2.0], rtol=1e-6)
 
 
-def test_serving_skips_the_rounds_at_one_depot_without_changing_any_answer():
-    """Shipped model, single depot: the served proposals (rounds skipped: the sectors re-cut
-    every task anyway) equal those decoded after running both rounds, greedy and samples."""
+def test_the_forward_skips_the_rounds_at_one_depot_without_changing_the_sector_cut():
+    """Shipped model, single depot: the network's default forward (rounds skipped: the sectors
+    re-cut every task anyway; serving does so above ARBITER_MAX_TASKS, where no arbiter needs
+    the rounds' allocation) gives the sector cut decoded after running both rounds."""
     from service.factory import build_allocator
     from service.policy.features import build_batch
 
@@ -114,3 +115,69 @@ def test_serving_skips_the_rounds_at_one_depot_without_changing_any_answer():
             decode_greedy(full.log_probs, full.log_charge, [graph])[0],
         )
         assert policy.propose(problem, 4, 3)[0].shape == (n,)
+
+
+def test_the_arbiter_keeps_the_candidate_with_shorter_judged_tours_and_ties_keep_the_first():
+    """Two robots at one depot, tasks in two far clusters: splitting by cluster beats mixing
+    them, in either order of the candidates; equal candidates keep the first."""
+    from service.core import Problem
+    from service.core.objective import Objective
+    from service.policy.decoding import arbitrated_allocation, judged_objectives
+
+    tasks = [[5.0, 0.0], [5.0, 1.0], [-5.0, 0.0], [-5.0, 1.0]]
+    graph = normalize(Problem([[0.0, 0.0], [0.0, 0.0]], tasks))
+    split, mixed = np.array([0, 0, 1, 1]), np.array([0, 1, 0, 1])
+    scores = judged_objectives([split, mixed], graph, Objective())
+    assert scores[0] < scores[1]
+    np.testing.assert_array_equal(arbitrated_allocation([mixed, split], graph, Objective()), split)
+    np.testing.assert_array_equal(arbitrated_allocation([split, mixed], graph, Objective()), split)
+    np.testing.assert_array_equal(arbitrated_allocation([mixed, mixed], graph, Objective()), mixed)
+    swapped = np.array([1, 1, 0, 0])  # the same tours under other robot names: a tie
+    np.testing.assert_array_equal(
+        arbitrated_allocation([split, swapped], graph, Objective()), split
+    )
+
+
+def test_judged_objectives_rank_like_lkh_on_the_shipped_model():
+    """Shipped model, 12 instances (50, 5): the served greedy is the arbiter's choice between
+    the sectors and one round's allocation; after LKH it is never worse than the sectors alone
+    by more than 2 %, and better on the mean."""
+    from service.core.objective import Objective
+    from service.factory import build_allocator
+    from service.policy.decoding import ARBITER_ROUNDS
+    from service.policy.features import build_batch
+    from service.routing.lkh import LKHSolver
+    from service.routing.protocol import route_assignment
+
+    policy = build_allocator("gnpn")
+    assert isinstance(policy, GnpnPolicy)
+    solver, served, sectors_only = LKHSolver(), [], []
+    for problem in instance_set(50, 5, 12, 61):
+        graph = normalize(problem)
+        with torch.inference_mode():
+            out = policy.network(build_batch([graph], 10), ARBITER_ROUNDS)
+        [sectors] = decode_greedy(out.log_probs, out.log_charge, [graph])
+        [chosen] = policy.propose(problem, 0, 0)
+        [again] = decode_greedy(out.log_probs, out.log_charge, [graph], Objective())
+        np.testing.assert_array_equal(chosen, again)
+        served.append(route_assignment(problem, chosen, solver).makespan(problem))
+        sectors_only.append(route_assignment(problem, sectors, solver).makespan(problem))
+    served_, sectors_ = np.array(served), np.array(sectors_only)
+    assert (served_ <= sectors_ * 1.02).all()
+    assert served_.mean() < sectors_.mean()
+
+
+def test_above_the_cap_the_served_decoder_keeps_the_sectors(monkeypatch):
+    """An instance with more tasks than ARBITER_MAX_TASKS gets the plain sector cut."""
+    import service.policy.decoding as decoding
+    from service.core.objective import Objective
+
+    monkeypatch.setattr(decoding, "ARBITER_MAX_TASKS", 10)
+    problem = instance_set(40, 4, 1, 2)[0]
+    graph = normalize(problem)
+    rng = np.random.default_rng(1)
+    log_probs = torch.log_softmax(torch.from_numpy(rng.normal(size=(40, 4))).float(), dim=1)
+    log_charge = torch.from_numpy(rng.normal(0, 0.3, 40)).float()
+    plain = decode_greedy(log_probs, log_charge, [graph])[0]
+    judged = decode_greedy(log_probs, log_charge, [graph], Objective())[0]
+    np.testing.assert_array_equal(judged, plain)

@@ -1,0 +1,93 @@
+"""Lengths of many small closed tours at once: nearest neighbour, then best-improvement 2-opt,
+vectorized over the tours (numpy).
+
+A cheap judge of allocations, not a router: the policy's decoder uses it to choose between
+its candidate allocations (``policy.decoding.arbitrated_allocation``) within the fast path's
+budget, and LKH then routes the chosen one. One round scores every 2-opt move of every tour
+at once (an ``(R, K, K)`` array for R tours of at most K nodes) and applies each tour's best
+move, so a batch of tours costs about as many rounds as its longest tour needs. Or-opt is left
+out: on the policy's validation instances the 2-opt lengths already picked the candidate that
+LKH routes shorter as often as LKH itself (docs/training-notes.md).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+#: A safety bound on the rounds, per node of the longest tour (local optima come long before).
+MAX_ROUNDS_PER_NODE = 20
+
+
+def two_opt_lengths(depots: np.ndarray, stops: Sequence[np.ndarray]) -> np.ndarray:
+    """(R,) the length of a 2-opt local optimum of the closed tour from ``depots[r]`` through
+    the points ``stops[r]`` ((k_r, 2) each; an empty tour has length 0). Deterministic: moves
+    are taken best first, ties to the lowest (i, j)."""
+    depots = np.asarray(depots, dtype=np.float64).reshape(-1, 2)
+    count = len(stops)
+    if count != len(depots):
+        raise ValueError("one depot per tour")
+    if count == 0:
+        return np.zeros(0)
+    sizes = np.array([len(s) for s in stops], dtype=np.int64)
+    width = int(sizes.max()) + 1  # node 0 is the depot, nodes 1..k_r the stops
+    coords = np.zeros((count, width, 2))
+    coords[:, :] = depots[:, None, :]  # padding sits on the depot: its edges have length 0
+    for r, points in enumerate(stops):
+        coords[r, 1 : len(points) + 1] = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    delta = coords[:, :, None, :] - coords[:, None, :, :]
+    dist = np.hypot(delta[..., 0], delta[..., 1])  # (R, K, K)
+    node = np.arange(width)
+    # One more position holding the depot closes every tour, so that the edge leaving
+    # position p and the nodes one position on are views of one gathered block.
+    order = np.concatenate(
+        [_nearest_neighbour(dist, sizes), np.zeros((count, 1), dtype=np.int64)], axis=1
+    )
+    # Move (i, j) reverses positions i+1..j: valid for i + 2 <= j <= k_r (position k_r + 1
+    # is the depot again).
+    triangle = node[None, :] >= node[:, None] + 2
+    invalid = ~(triangle[None] & (node[None, None, :] <= sizes[:, None, None]))
+    tolerance = 1e-12 * (1.0 + float(dist.max()))
+    live = np.arange(count)  # tours still improving: a tour without a move is done for good
+    for _ in range(MAX_ROUNDS_PER_NODE * width):
+        tours = order[live]
+        block = dist[live[:, None, None], tours[:, :, None], tours[:, None, :]]  # (L, K+1, K+1)
+        edge = np.diagonal(block, offset=1, axis1=1, axis2=2)  # (L, K): position p to p + 1
+        gain = edge[:, :, None] + edge[:, None, :]
+        gain -= block[:, :-1, :-1]  # D[o_i, o_j]
+        gain -= block[:, 1:, 1:]  # D[o_i+1, o_j+1]
+        gain[invalid[live]] = -np.inf
+        flat = gain.reshape(len(live), -1)
+        best = flat.argmax(axis=1)
+        improving = flat[np.arange(len(live)), best] > tolerance
+        live, best, tours = live[improving], best[improving], tours[improving]
+        if len(live) == 0:
+            break
+        first, last = np.divmod(best, width)
+        inside = (node[None, :] > first[:, None]) & (node[None, :] <= last[:, None])
+        source = np.where(inside, first[:, None] + 1 + last[:, None] - node[None, :], node)
+        order[live, :width] = np.take_along_axis(tours[:, :width], source, axis=1)
+    rows = np.arange(count)
+    return np.asarray(dist[rows[:, None], order[:, :-1], order[:, 1:]].sum(axis=1))
+
+
+def _nearest_neighbour(dist: np.ndarray, sizes: np.ndarray) -> np.ndarray:
+    """(R, K) each tour's nodes in nearest-neighbour order from the depot (lowest index on
+    ties); positions after a tour's last stop hold the depot (0)."""
+    count, width, _ = dist.shape
+    rows = np.arange(count)
+    order = np.zeros((count, width), dtype=np.int64)
+    visited = np.arange(width)[None, :] > sizes[:, None]  # padding counts as visited
+    visited[:, 0] = True
+    current = np.zeros(count, dtype=np.int64)
+    for position in range(1, width):
+        active = position <= sizes
+        if not active.any():
+            break
+        step = np.where(visited, np.inf, dist[rows, current]).argmin(axis=1)
+        step = np.where(active, step, 0)
+        order[:, position] = step
+        visited[rows[active], step[active]] = True
+        current = np.where(active, step, current)
+    return order
