@@ -22,6 +22,7 @@ from ..core.generators import instance_set
 CARD_EVALUATION_GROUPS = (
     ("single", 50, 5),
     ("single", 100, 10),
+    ("single", 200, 10),
     ("single", 500, 10),
     ("single", 1000, 10),
     ("multi", 50, 5),
@@ -32,18 +33,19 @@ CARD_EVALUATION_COUNT = 32
 
 
 def evaluation_table(network) -> dict:
-    """Greedy gnPN vs the non-learned baseline allocator, mean max tour, same LKH routing."""
-    from ..core.normalize import normalize
+    """The served greedy gnPN (``GnpnPolicy.propose``, the decoder's arbiter included) vs the
+    non-learned baseline allocator, mean max tour, same LKH routing."""
     from ..heuristics.allocators import default_allocation
+    from ..policy.policy import GnpnPolicy
     from ..routing.lkh import LKHSolver
     from ..routing.protocol import route_assignment
-    from .baseline import greedy_allocations
 
     solver = LKHSolver()
+    served = GnpnPolicy(network, {"version": "evaluation"})
     table = {}
     for fleet, n, m in CARD_EVALUATION_GROUPS:
         problems = instance_set(n, m, CARD_EVALUATION_COUNT, CARD_EVALUATION_SEED, fleet)
-        allocations = greedy_allocations(network, [normalize(p) for p in problems])
+        allocations = [served.propose(p, 0, 0)[0] for p in problems]
         learned = [
             route_assignment(p, a, solver).makespan(p) for p, a in zip(problems, allocations)
         ]

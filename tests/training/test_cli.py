@@ -64,3 +64,34 @@ def test_a_resumed_run_refuses_a_new_architecture_or_unknown_fields(tmp_path):
     (tmp_path / "typo.toml").write_text("n_mx = 30\n")
     with pytest.raises(SystemExit, match="n_mx"):
         main(["train", "--run-dir", str(run), "--resume", "--config", str(tmp_path / "typo.toml")])
+
+
+def test_the_cards_evaluation_scores_the_served_decoder(monkeypatch):
+    """The card's evaluation table routes what ``GnpnPolicy.propose`` serves (the arbiter
+    included) and the baseline allocator, on the listed groups: the shipped model's numbers
+    recomputed by hand."""
+    import numpy as np
+
+    import service.training.cli as cli
+    from service.core.generators import instance_set
+    from service.factory import build_allocator
+    from service.heuristics.allocators import default_allocation
+    from service.routing.lkh import LKHSolver
+    from service.routing.protocol import route_assignment
+
+    monkeypatch.setattr(cli, "CARD_EVALUATION_GROUPS", (("single", 30, 3),))
+    monkeypatch.setattr(cli, "CARD_EVALUATION_COUNT", 3)
+    policy = build_allocator("gnpn")
+    table = cli.evaluation_table(policy.network)
+    problems = instance_set(30, 3, 3, cli.CARD_EVALUATION_SEED, "single")
+    solver = LKHSolver()
+    served = np.mean(
+        [route_assignment(p, policy.propose(p, 0, 0)[0], solver).makespan(p) for p in problems]
+    )
+    baseline = np.mean(
+        [route_assignment(p, default_allocation(p), solver).makespan(p) for p in problems]
+    )
+    row = table["single n=30 m=3"]
+    assert row["instances"] == 3 and row["seed"] == cli.CARD_EVALUATION_SEED
+    assert row["gnpn_greedy_max_tour"] == pytest.approx(served, abs=1e-4)
+    assert row["baseline_allocator_max_tour"] == pytest.approx(baseline, abs=1e-4)
