@@ -65,6 +65,10 @@ class TrainConfig:
     # and 0 for independent noise per task or K > 0 for the first K Fourier modes along the sweep
     charge_noise: float = SAMPLE_CHARGE_NOISE
     charge_noise_modes: int = 0
+    # Subtract each instance's mean advantage over its K samples from eq. 28's (POMO's shared
+    # baseline on top of the greedy one): what is left is which samples beat their siblings,
+    # not whether sampling beats greedy decoding, which the noise decides more than the policy.
+    centre_advantages: bool = False
     # Imitation teacher: "" = the sweep / nearest-depot allocator on freshly drawn instances;
     # otherwise an .npz of search-refined allocations (service.training.teacher).
     teacher_dataset: str = ""
@@ -148,6 +152,8 @@ class TrainConfig:
                 or pair[1] < 1
             ):
                 raise InvalidParameterError(f"a size is (n >= 1, m >= 1), got {pair!r}")
+        if not isinstance(self.centre_advantages, bool):
+            raise InvalidParameterError("centre_advantages must be true or false")
         if not (_is_real(self.clustered_fraction) and 0.0 <= self.clustered_fraction <= 1.0):
             raise InvalidParameterError("clustered_fraction must be in [0, 1]")
         if not isinstance(self.architecture, PolicyConfig):

@@ -243,6 +243,8 @@ class Trainer:
             b = max(float(base[0]), 1e-9)
             advantages.append((b - cost) / b)  # eq. 28: relative advantage, positive = better
         advantage = torch.from_numpy(np.stack(advantages)).float()  # (B, K)
+        if config.centre_advantages:
+            advantage = advantage - advantage.mean(dim=1, keepdim=True)
         log_likelihood = torch.stack(
             [block.sum(dim=-1) for block in split_by_instance(per_task.T, graphs)]
         )  # (B, K): sum over the instance's tasks of log p(a_t)
@@ -253,7 +255,7 @@ class Trainer:
             "loss": float(loss.detach()),
             "cost": float(np.mean([c.mean() for c in costs])),
             "baseline_cost": float(np.mean([b[0] for b in baseline_costs])),
-            "advantage": float(advantage.mean()),
+            "advantage": float(np.mean(advantages)),
         }
 
     def _apply(self, loss: torch.Tensor) -> None:

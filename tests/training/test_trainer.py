@@ -265,6 +265,7 @@ def test_a_run_can_start_from_a_served_checkpoints_weights(tmp_path):
         ({"sizes": ((50, 5, 1),)}, "size"),
         ({"sizes": ((50.0, 5),)}, "size"),
         ({"clustered_fraction": 1.5}, "clustered_fraction"),
+        ({"centre_advantages": 1}, "centre_advantages"),
     ],
 )
 def test_train_config_refuses_bad_values(change, match):
@@ -371,3 +372,28 @@ def test_the_imitation_learning_rate_decays_on_a_cosine_to_its_end_value():
     assert TINY.imitation_lr_at(2) == TINY.imitation_lr
     with pytest.raises(InvalidParameterError, match="imitation_lr_end"):
         dataclasses.replace(TINY, imitation_lr_end=1.0)
+
+
+@pytest.mark.parametrize("centred", [True, False])
+def test_centred_advantages_ignore_what_all_samples_of_an_instance_share(tmp_path, centred):
+    """Every sample of an instance costs the same (twice the greedy baseline): with centred
+    advantages nothing is left to learn (loss 0, weights unchanged); with eq. 28's alone the
+    common advantage of -1 still moves the weights."""
+    config = dataclasses.replace(TINY, centre_advantages=centred, imitation_steps=0)
+    trainer = Trainer(config, tmp_path / "run", quiet=True)
+    before = _weights_digest(trainer.network)
+
+    def costs(problems, blocks):
+        sampled = len(blocks[0]) == config.samples
+        return [np.full(len(b), 2.0 if sampled else 1.0) for b in blocks]
+
+    trainer.rewards.costs = costs
+    record = trainer.reinforce_step()
+    assert record["advantage"] == pytest.approx(-1.0)
+    if centred:
+        assert record["loss"] == 0.0
+        assert _weights_digest(trainer.network) == before
+    else:
+        assert record["loss"] != 0.0
+        assert _weights_digest(trainer.network) != before
+    trainer.close()
