@@ -66,7 +66,7 @@ search() {
 # every set of the refine table. Then the policy's stages on one core (hardening/forward-timing).
 policy() {
   run fast --sets protocol,fleets,mtsplib,matrix \
-    --methods gnpn,gnpn-best16,untrained,sweep,nearest-depot --no-curve &
+    --methods gnpn,gnpn-plain,gnpn-best16,untrained,sweep,nearest-depot --no-curve &
   local a=$!
   run budget --sets $SMALL,$FLEETS \
     --methods gnpn,gnpn-refine100,gnpn-refine300,gnpn-refine1000,baseline,baseline-refine100,baseline-refine300,baseline-refine1000 \
@@ -98,7 +98,7 @@ stream_a() {
   # Fast rows on every set but the constrained ones at the protocol's default counts
   # (200 / 50 / 20 instances).
   run fast --sets protocol,fleets,mtsplib,matrix \
-    --methods gnpn,gnpn-best16,untrained,sweep,nearest-depot --no-curve
+    --methods gnpn,gnpn-plain,gnpn-best16,untrained,sweep,nearest-depot --no-curve
   # Large instances with their budgets (5 s at n = 500, 10 s at n = 1000).
   run large --sets uniform-500x10,uniform-1000x10 --methods gnpn,gnpn-refine,baseline-refine,ortools \
     --instances 10 --ortools-instances 10 --no-curve

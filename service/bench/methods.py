@@ -4,6 +4,8 @@ A method key names an allocator and what is done after it, e.g.::
 
     gnpn              gnPN greedy, LKH routing (the fast path)
     gnpn-best16       best of the greedy and 16 sampled allocations
+    gnpn-plain        gnPN greedy without the decoder's arbiter: the sector cut alone (what
+                      the arbiter adds)
     gnpn-refine       fast path + search within the set's budget (1 s / 5 s / 10 s, 2 s mTSPLib)
     gnpn-refine300    ... within 300 ms
     untrained         the same network with fresh random weights (what training bought)
@@ -43,15 +45,16 @@ from .instances import BenchSet
 if TYPE_CHECKING:
     from ..solver import Allocator, Solver
 
-ALLOCATOR_FAMILIES = ("gnpn", "untrained", "sweep", "nearest-depot", "baseline")
+ALLOCATOR_FAMILIES = ("gnpn", "gnpn-plain", "untrained", "sweep", "nearest-depot", "baseline")
 _ALLOCATOR_KEY = re.compile(
-    r"^(?P<family>gnpn|untrained|sweep|nearest-depot|baseline)(?P<mds>-mds)?(?P<served>-served)?"
+    r"^(?P<family>gnpn-plain|gnpn|untrained|sweep|nearest-depot|baseline)(?P<mds>-mds)?(?P<served>-served)?"
     r"(?:-best(?P<samples>\d+))?(?:-refine(?P<refine_ms>\d+)?(?P<refine>))?$"
 )
 _ORTOOLS_KEY = re.compile(r"^ortools(?:-(?P<factor>\d+)x|(?P<ms>\d+))?$")
 
 _ALLOCATOR_LABELS = {
     "gnpn": "gnPN",
+    "gnpn-plain": "gnPN",
     "untrained": "untrained gnPN (random weights)",
     "sweep": "sweep + LKH",
     "nearest-depot": "nearest depot + LKH",
@@ -93,7 +96,7 @@ class MethodSpec:
 
     @property
     def needs_model(self) -> bool:
-        return self.family in ("gnpn", "untrained")
+        return self.family in ("gnpn", "gnpn-plain", "untrained")
 
     def time_limit_ms(self, bench_set: BenchSet) -> int:
         if self.family != "ortools" and not self.refine:
@@ -114,8 +117,10 @@ class MethodSpec:
         if self.family == "ortools":
             return f"OR-Tools ({limit})"
         text = _ALLOCATOR_LABELS[self.family]
-        if self.family in ("gnpn", "untrained") and not self.samples and not self.refine:
+        if self.needs_model and not self.samples and not self.refine:
             text += " greedy"
+        if self.family == "gnpn-plain":
+            text += ", sector cut alone (no arbiter)"
         if self.mds:
             text += ", matrix only (MDS coordinates)"
         if self.served:
@@ -145,8 +150,9 @@ def parse_method(key: str) -> MethodSpec:
     match = _ALLOCATOR_KEY.match(key)
     if not match:
         raise ValueError(
-            f"unknown method {key!r}: use gnpn|untrained|sweep|nearest-depot|baseline with "
-            "optional -mds, -served, -bestK and -refine[MS], or ortools, ortools-10x, ortoolsMS"
+            f"unknown method {key!r}: use gnpn|gnpn-plain|untrained|sweep|nearest-depot|baseline"
+            " with optional -mds, -served, -bestK and -refine[MS], or ortools, ortools-10x,"
+            " ortoolsMS"
         )
     refine = match["refine"] is not None
     return MethodSpec(
@@ -302,6 +308,13 @@ def _untrained(policy: Allocator) -> Allocator:
     return untrained
 
 
+def _without_arbiter(policy: Allocator) -> Allocator:
+    if not hasattr(policy, "without_arbiter"):
+        raise LookupError("the served allocator has no arbiter to switch off")
+    plain: Allocator = policy.without_arbiter()
+    return plain
+
+
 def _search_available() -> str | None:
     try:
         search = importlib.import_module("service.search")
@@ -336,6 +349,8 @@ def build_methods(
         try:
             if spec.family == "gnpn":
                 allocator = context.policy()
+            elif spec.family == "gnpn-plain":
+                allocator = _without_arbiter(context.policy())
             elif spec.family == "untrained":
                 allocator = _untrained(context.policy())
             else:

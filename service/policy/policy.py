@@ -24,9 +24,15 @@ class GnpnPolicy:
     """Greedy allocation first, then up to ``samples`` distinct sampled allocations."""
 
     def __init__(
-        self, network: PolicyNetwork, card: dict, threads: int | None = None, name: str = "gnpn"
+        self,
+        network: PolicyNetwork,
+        card: dict,
+        threads: int | None = None,
+        name: str = "gnpn",
+        arbiter: bool = True,
     ) -> None:
         self.network = network.eval()
+        self.arbiter = arbiter
         self.card = card
         self.name = name
         self.version = str(card.get("version", "unknown"))
@@ -43,7 +49,16 @@ class GnpnPolicy:
         """Whether the greedy decoder chooses between the sectors and the rounds' allocation
         (``decoding.arbitrated_allocation``): a sector head, equity rounds, a small instance."""
         config = self.network.config
-        return config.sector_head and config.rounds > 0 and problem.num_tasks <= ARBITER_MAX_TASKS
+        return (
+            self.arbiter
+            and config.sector_head
+            and config.rounds > 0
+            and problem.num_tasks <= ARBITER_MAX_TASKS
+        )
+
+    def without_arbiter(self) -> GnpnPolicy:
+        """The same network decoding the sector cut alone (the benchmark's ``gnpn-plain``)."""
+        return GnpnPolicy(self.network, self.card, name=f"{self.name}-plain", arbiter=False)
 
     def outputs(self, problem: Problem) -> tuple[NormalizedGraph, PolicyOutputs]:
         graph = normalize(problem)

@@ -39,6 +39,33 @@ def test_labels_name_what_the_row_did():
     assert parse_method("gnpn-refine").label(1000) == "gnPN + refine (1 s)"
     assert parse_method("ortools-10x").label() == "OR-Tools (10×T)"
     assert parse_method("untrained").label().startswith("untrained gnPN (random weights)")
+    assert parse_method("gnpn-plain").label() == "gnPN greedy, sector cut alone (no arbiter)"
+
+
+def test_the_plain_row_serves_the_shipped_network_without_its_arbiter():
+    """``gnpn-plain`` runs the shipped network with the arbiter off: on a (50, 5) instance
+    where the arbiter picks the rounds' allocation, its answer is the plain sector cut."""
+    import numpy as np
+    import torch
+
+    from service.core import instance_set
+    from service.core.normalize import normalize
+    from service.policy.decoding import decode_greedy
+    from service.policy.features import build_batch
+
+    [plain_method] = build_methods(parse_methods("gnpn-plain"), MethodContext(None))[0]
+    plain = plain_method.solver.allocator
+    served = build_methods(parse_methods("gnpn"), MethodContext(None))[0][0].solver.allocator
+    assert not plain.arbitrates(instance_set(50, 5, 1, 0)[0])
+    differs = 0
+    for problem in instance_set(50, 5, 8, 61):
+        graph = normalize(problem)
+        with torch.inference_mode():
+            out = plain.network(build_batch([graph], plain.network.config.neighbours))
+        [cut] = decode_greedy(out.log_probs, out.log_charge, [graph])
+        np.testing.assert_array_equal(plain.propose(problem, 0, 0)[0], cut)
+        differs += not np.array_equal(served.propose(problem, 0, 0)[0], cut)
+    assert differs >= 1
 
 
 @pytest.mark.parametrize("key", ["gnpn-fast", "ortools-x", "lkh", "sweep-refine-best2"])
