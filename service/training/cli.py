@@ -69,6 +69,12 @@ def _add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--until-step", type=int, default=None, help="stop after this step")
     parser.add_argument("--export", default=None, help="write the served checkpoint here")
     parser.add_argument("--export-only", action="store_true", help="no training, just export")
+    parser.add_argument(
+        "--export-current",
+        action="store_true",
+        help="export the run's current model, not the better of it and the REINFORCE baseline "
+        "on the evaluation set (for a model chosen on other instances, e.g. validation probes)",
+    )
     parser.add_argument("--quiet", action="store_true")
     parser.add_argument(
         "--config",
@@ -126,7 +132,7 @@ def _run(args: argparse.Namespace) -> int:
         if not args.export_only:
             trainer.run(until_step=args.until_step)
         if args.export and trainer.rank == 0:
-            network = trainer.best_network()
+            network = trainer.network if args.export_current else trainer.best_network()
             card = trainer.export(args.export, evaluation_table(network), network=network)
             print(json.dumps(card["evaluation"], indent=2))
     finally:

@@ -95,3 +95,32 @@ def test_the_cards_evaluation_scores_the_served_decoder(monkeypatch):
     assert row["instances"] == 3 and row["seed"] == cli.CARD_EVALUATION_SEED
     assert row["gnpn_greedy_max_tour"] == pytest.approx(served, abs=1e-4)
     assert row["baseline_allocator_max_tour"] == pytest.approx(baseline, abs=1e-4)
+
+
+def test_export_current_writes_the_runs_current_model(tmp_path, monkeypatch):
+    """``--export-current`` exports the run's latest weights (those of its state), whatever
+    the REINFORCE baseline scores on the evaluation set."""
+    import hashlib
+
+    import service.training.cli as cli
+    from service.policy.checkpoint import load_policy
+    from service.training.run_state import load_run_network
+
+    monkeypatch.setattr(cli, "CARD_EVALUATION_GROUPS", (("single", 12, 2),))
+    monkeypatch.setattr(cli, "CARD_EVALUATION_COUNT", 2)
+    (tmp_path / "tiny.toml").write_text(TINY_TOML.replace("rl_steps = 0", "rl_steps = 3"))
+    run = tmp_path / "run"
+    args = ["train", "--run-dir", str(run), "--config", str(tmp_path / "tiny.toml"), "--quiet"]
+    assert main(args) == 0
+    out = tmp_path / "exported"
+    flags = ["--resume", "--export", str(out), "--export-only", "--export-current"]
+    assert main(["train", "--run-dir", str(run), "--quiet", *flags]) == 0
+
+    def digest(network):
+        state = network.state_dict()
+        return hashlib.sha256(b"".join(state[k].numpy().tobytes() for k in sorted(state)))
+
+    exported = load_policy(out).network
+    assert digest(exported).hexdigest() == digest(load_run_network(run)).hexdigest()
+    card = json.loads((out / "card.json").read_text())
+    assert card["training"]["steps"] == 4 and "single n=12 m=2" in card["evaluation"]
