@@ -24,7 +24,9 @@ def _git(*args: str) -> str | None:
         )
     except (OSError, subprocess.SubprocessError):
         return None
-    return result.stdout.strip()
+    # Only the trailing newline goes: porcelain lines start with their status column, which a
+    # leading space is part of (" M path").
+    return result.stdout.rstrip("\n")
 
 
 def _version(package: str) -> str | None:

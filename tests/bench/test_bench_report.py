@@ -77,6 +77,23 @@ def test_benchmark_results_do_not_make_the_source_dirty():
     assert dirty_paths(" M benchmarks/results/fast/bench.md\n") == []
 
 
+def test_the_first_status_line_keeps_its_leading_space(monkeypatch):
+    """git's porcelain output reaches ``dirty_paths`` unstripped: a run whose only change is
+    its own log (first line " M benchmarks/...") is clean, and a changed source file is named
+    whole (the stripped line once lost its first letter)."""
+    import subprocess
+
+    from service.bench import machine
+
+    def fake_run(args, **kwargs):
+        out = " M benchmarks/results/budget.log\n M service/a.py\n" if "status" in args else "x\n"
+        return subprocess.CompletedProcess(args, 0, stdout=out, stderr="")
+
+    monkeypatch.setattr(machine.subprocess, "run", fake_run)
+    info = machine.machine_info()
+    assert info["git_dirty_paths"] == ["service/a.py"] and info["git_commit"] == "x"
+
+
 def test_the_report_names_the_uncommitted_paths():
     """A dirty run's header names the changed paths; a clean one says nothing."""
     from service.bench.report import _dirty_text
