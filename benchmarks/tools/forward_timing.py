@@ -1,5 +1,7 @@
 """Where the policy's time goes on one core: graph normalization, the k-NN graph and features,
-the network's forward pass and the decoding, per size, shipped model.
+the network's forward pass and the decoding, per size, shipped model, as served: the forward
+with the rounds the service runs (one at a single depot where the arbiter runs, none above)
+and the greedy decoding with the arbiter where it runs (n <= 300).
 
     .venv/bin/python benchmarks/tools/forward_timing.py   # writes forward-timing.md
 
@@ -30,22 +32,25 @@ def _median_ms(work, repeats: int = REPEATS) -> float:
     return float(np.median(times) * 1e3)
 
 
-def _stages(network, problem) -> dict[str, float]:
+def _stages(policy, problem) -> dict[str, float]:
     from service.core.normalize import normalize
     from service.policy.decoding import decode_greedy
     from service.policy.features import build_batch
 
+    network = policy.network
     k = network.config.neighbours
     graph = normalize(problem)
     batch = build_batch([graph], k)
+    rounds = policy.served_rounds(problem, batch)
+    arbiter = policy.objective if policy.arbitrates(problem) else None
     with torch.inference_mode():
-        outputs = network(batch)
+        outputs = network(batch, rounds)
         return {
             "normalize": _median_ms(lambda: normalize(problem)),
             "features": _median_ms(lambda: build_batch([graph], k)),
-            "forward": _median_ms(lambda: network(batch)),
+            "forward": _median_ms(lambda: network(batch, rounds)),
             "decode": _median_ms(
-                lambda: decode_greedy(outputs.log_probs, outputs.log_charge, [graph])
+                lambda: decode_greedy(outputs.log_probs, outputs.log_charge, [graph], arbiter)
             ),
         }
 
@@ -55,15 +60,17 @@ def main() -> int:
     from service.factory import build_allocator
 
     torch.set_num_threads(1)
-    network = build_allocator("gnpn").network  # type: ignore[attr-defined]
+    policy = build_allocator("gnpn")
+    network = policy.network  # type: ignore[attr-defined]
     rows = [
-        "| n, m | normalize ms | graph + features ms | forward ms | decode ms | total ms |",
+        "| n, m | normalize ms | graph + features ms | forward ms | decode ms (arbiter) "
+        "| total ms |",
         "|---|---:|---:|---:|---:|---:|",
     ]
     forward_at_1000 = None
     for n, m in SIZES:
         problem = random_problem(np.random.default_rng([7, n, m]), n, m)
-        stages = _stages(network, problem)
+        stages = _stages(policy, problem)
         total = sum(stages.values())
         if (n, m) == (1000, 10):
             forward_at_1000 = stages["forward"]

@@ -16,7 +16,7 @@ from .decoding import (
     sample,
     sector_allocation,
 )
-from .features import build_batch
+from .features import GraphBatch, build_batch
 from .network import PolicyNetwork, PolicyOutputs
 
 
@@ -60,16 +60,19 @@ class GnpnPolicy:
         """The same network decoding the sector cut alone (the benchmark's ``gnpn-plain``)."""
         return GnpnPolicy(self.network, self.card, name=f"{self.name}-plain", arbiter=False)
 
+    def served_rounds(self, problem: Problem, batch: GraphBatch) -> int | None:
+        """The equity rounds the served forward runs (None: the network's default). The
+        arbiter needs the rounds' own allocation, which the network otherwise skips at a single
+        depot (the sectors re-cut it whatever it is); one round is enough there."""
+        if self.arbitrates(problem) and batch.one_depot_each:
+            return ARBITER_ROUNDS
+        return None
+
     def outputs(self, problem: Problem) -> tuple[NormalizedGraph, PolicyOutputs]:
         graph = normalize(problem)
         batch = build_batch([graph], self.network.config.neighbours)
-        # The arbiter needs the rounds' own allocation, which the network otherwise skips at
-        # a single depot (the sectors re-cut it whatever it is); one round is enough there.
-        rounds = None
-        if self.arbitrates(problem) and batch.one_depot_each:
-            rounds = ARBITER_ROUNDS
         with torch.inference_mode():
-            return graph, self.network(batch, rounds)
+            return graph, self.network(batch, self.served_rounds(problem, batch))
 
     def log_probs(self, problem: Problem) -> torch.Tensor:
         return self.outputs(problem)[1].log_probs[:, : problem.num_robots]
