@@ -59,6 +59,14 @@ class ApiSettings(BaseSettings):
         None, description="when set, /allocate and /models need 'Authorization: Bearer <key>'"
     )
     torch_threads: int = Field(1, ge=1, le=256, description="intra-op threads of the policy")
+    policy_arbiter: bool = Field(
+        True,
+        description=(
+            "the greedy decoder chooses between the sector cut and one equity round's allocation"
+            " by a 2-opt judge (up to 300 tasks): 0.4-3 % shorter plans for 1.5-3 ms more of the"
+            " fast path; false serves the sector cut alone"
+        ),
+    )
     solve_concurrency: int = Field(
         default_factory=_default_solve_concurrency,
         ge=1,

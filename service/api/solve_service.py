@@ -259,7 +259,9 @@ def load_default_solver(settings: ApiSettings) -> Solver:
     from ..policy.checkpoint import load_policy  # torch is imported here, in the loader thread
 
     params = load_solve_params(settings)
-    policy = load_policy(settings.model_path, threads=settings.torch_threads)
+    policy = load_policy(
+        settings.model_path, threads=settings.torch_threads, arbiter=settings.policy_arbiter
+    )
     tour_solver = build_tour_solver(settings, params.lkh)
     solver = build_solver(
         policy,

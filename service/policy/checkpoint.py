@@ -123,9 +123,11 @@ def load_network(directory: str | Path) -> tuple[PolicyNetwork, dict]:
     return network, {**card, "weights_sha256": digest}
 
 
-def load_policy(directory: str | Path, threads: int | None = None) -> GnpnPolicy:
+def load_policy(
+    directory: str | Path, threads: int | None = None, arbiter: bool = True
+) -> GnpnPolicy:
     network, card = load_network(directory)
-    return GnpnPolicy(network, card, threads=threads)
+    return GnpnPolicy(network, card, threads=threads, arbiter=arbiter)
 
 
 def untrained_like(policy: GnpnPolicy, seed: int = 0) -> GnpnPolicy:
