@@ -9,7 +9,7 @@ import os
 import platform
 from pathlib import Path
 
-from service.bench.machine import _git, cpu_model
+from service.bench.machine import _git, cpu_model, dirty_paths
 from service.factory import DEFAULT_MODEL_PATH
 
 REPO = Path(__file__).resolve().parents[2]
@@ -28,7 +28,9 @@ def model_sha256(model_dir: Path = DEFAULT_MODEL_PATH) -> str:
 def header(title: str, command: str) -> list[str]:
     status = _git("status", "--porcelain")
     commit = _git("rev-parse", "HEAD") or "unknown"
-    state = "dirty: uncommitted changes" if status else "clean"
+    # Results and logs being written (this tool's own, or another run's) do not count.
+    changed = dirty_paths(status or "")
+    state = f"dirty: uncommitted changes to {', '.join(changed[:5])}" if changed else "clean"
     return [
         f"# {title}",
         "",
