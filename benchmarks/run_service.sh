@@ -6,7 +6,7 @@
 # with SIGTERM. Everything stays on 127.0.0.1.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-OUT=benchmarks/results/service
+OUT=${OUT:-benchmarks/results/service}  # another folder for a variant, e.g. GNPN_POLICY_ARBITER=false
 mkdir -p "$OUT"
 PORT=${PORT:-8765}
 URL="http://127.0.0.1:$PORT"
