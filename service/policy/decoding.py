@@ -19,9 +19,9 @@ LOG_CHARGE_RESOLUTION = 1e-3
 
 #: Up to this many tasks, the served greedy decoder of a network with a sector head has two
 #: candidates, the sectors and the equity rounds' own allocation, and keeps the one whose
-#: 2-opt tours score better (``arbitrated_allocation``). Above it the sectors won on 83 % or
-#: more of the validation instances for a mean gain of 0.2 % at most, while the judge's
-#: O(K^3) 2-opt would cost a third or more of the fast path (docs/training-notes.md).
+#: 2-opt tours score better (``arbitrated_allocation``). Above it the judge's O(K^3) 2-opt
+#: costs too much of the fast path (at (1000, 10) about 40 % of the time LKH takes to route
+#: the answer), although the choice would still pay there (docs/training-notes.md).
 ARBITER_MAX_TASKS = 300
 
 #: Equity rounds behind the arbiter's second candidate at a single depot (fleets with several
