@@ -7,6 +7,7 @@ LKH routing as gnPN, so the comparison isolates the allocation.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -63,23 +64,51 @@ def _sweep_groups(centre: np.ndarray, points: np.ndarray, groups: int) -> np.nda
 
 
 def charged_sectors(
-    centre: np.ndarray, points: np.ndarray, groups: int, charge: np.ndarray
+    centre: np.ndarray,
+    points: np.ndarray,
+    groups: int,
+    charge: np.ndarray,
+    phase: float = 0.0,
 ) -> np.ndarray:
     """Angular sectors of equal total ``charge`` (one positive weight per point) around
     ``centre``, in the sweep's order: a point goes to the sector where the middle of its
     charge falls on the cumulated charge. Equal charges give the equal-count sweep's sizes;
-    a heavy point (far out, sparse) makes its sector narrower."""
+    a heavy point (far out, sparse) makes its sector narrower.
+
+    ``phase`` (in sectors, 0 <= phase < 1) moves every cut that far back along the cumulated
+    charge: the sectors keep their charges, but the first one straddles the sweep's start
+    angle (its points at both ends of the order), which decides which neighbours share a robot.
+    """
+    return phased_charged_sectors(centre, points, groups, charge, [phase])[0]
+
+
+def phased_charged_sectors(
+    centre: np.ndarray,
+    points: np.ndarray,
+    groups: int,
+    charge: np.ndarray,
+    phases: Sequence[float],
+) -> np.ndarray:
+    """(P, count) ``charged_sectors`` at each of the P ``phases``, sorting the points once."""
     count = len(points)
     if count == 0:
-        return np.zeros(0, dtype=np.int64)
+        return np.zeros((len(phases), 0), dtype=np.int64)
     charge = np.asarray(charge, dtype=np.float64)
     if charge.shape != (count,) or not np.all(np.isfinite(charge)) or np.any(charge <= 0):
         raise ValueError("charge must hold one finite positive weight per point")
+    shifts = np.asarray(phases, dtype=np.float64).reshape(-1, 1)
+    if not np.all((shifts >= 0.0) & (shifts < 1.0)):
+        raise ValueError("every phase must lie in [0, 1)")
     order = angular_order(centre, points)
     cumulated = np.cumsum(charge[order])
     middle = (cumulated - 0.5 * charge[order]) * groups / cumulated[-1] + CUT_TOLERANCE
-    sectors = np.empty(count, dtype=np.int64)
-    sectors[order] = np.minimum(middle.astype(np.int64), groups - 1)
+    cut = np.floor(middle[None, :] + shifts).astype(np.int64)
+    # Without a phase the tolerance may push the last middle onto ``groups``: it stays in the
+    # last sector. With one, the points past the last cut wrap into the first sector.
+    wrapped = np.where(shifts > 0, cut - groups, groups - 1)
+    cut = np.where(cut >= groups, wrapped, cut)
+    sectors = np.empty_like(cut)
+    sectors[:, order] = cut
     return sectors
 
 

@@ -10,7 +10,7 @@ import torch
 
 from ..core.normalize import NormalizedGraph
 from ..core.objective import Objective
-from ..heuristics.allocators import angular_order, charged_sectors, depot_groups
+from ..heuristics.allocators import angular_order, depot_groups, phased_charged_sectors
 from ..routing.batched_two_opt import two_opt_lengths
 
 #: Log-charges are rounded to this grid before cutting, so that tasks a symmetric layout makes
@@ -29,6 +29,19 @@ ARBITER_MAX_TASKS = 300
 #: validation instances one round's allocation served the arbiter as well as two.
 ARBITER_ROUNDS = 1
 
+#: Phases of the sector cut among the arbiter's candidates (``charged_sectors``): the cut at
+#: phase 0 and at k / P of a sector for k = 1 .. P - 1. The network's charges fix how much each
+#: sector holds, not where along the sweep the first cut falls (the canonical frame's angle 0
+#: is arbitrary). On the validation instances 8 phases beat the one cut by 1.2-1.5 % with 10
+#: robots at n <= 200, and the same 8 phases of the equal-count sweep by 1.2-2.1 %
+#: (docs/training-notes.md).
+ARBITER_PHASES = 8
+
+#: Above this many tasks the arbiter tries ARBITER_FEW_PHASES phases: the judge's work grows
+#: with the square of the tour sizes (8 phases at (300, 10) cost about 30 ms of 2-opt).
+ARBITER_MANY_PHASES_MAX_TASKS = 200
+ARBITER_FEW_PHASES = 4
+
 #: Canonical coordinates are rounded to this grid before the judge's 2-opt, so that layouts
 #: which the frame makes equal up to float rounding get the same tours and the same choice.
 ARBITER_GRID = 1e-9
@@ -40,6 +53,13 @@ ARBITER_MARGIN = 1e-9
 #: Spread (standard deviation of the log) of the noise a sample puts on the charges, so that
 #: sampled allocations of a shared depot differ in where their sectors are cut.
 SAMPLE_CHARGE_NOISE = 0.25
+
+
+def arbiter_phases(num_tasks: int) -> int:
+    """How many phases of the sector cut the arbiter judges for an instance of this size."""
+    if num_tasks <= ARBITER_MANY_PHASES_MAX_TASKS:
+        return ARBITER_PHASES
+    return ARBITER_FEW_PHASES
 
 
 def greedy(log_probs: torch.Tensor) -> torch.Tensor:
@@ -68,21 +88,33 @@ def sweep_order(graph: NormalizedGraph) -> np.ndarray:
 
 
 def sector_allocation(
-    allocation: np.ndarray, log_charge: np.ndarray, graph: NormalizedGraph
+    allocation: np.ndarray, log_charge: np.ndarray, graph: NormalizedGraph, phase: float = 0.0
 ) -> np.ndarray:
     """``allocation`` with each shared depot's tasks (those it gives to that depot's robots)
     re-cut into angular sectors of equal total charge, one per robot, in the canonical frame
-    (so the result keeps the frame's invariance)."""
-    result = np.asarray(allocation, dtype=np.int64).copy()
+    (so the result keeps the frame's invariance); ``phase`` as in ``charged_sectors``."""
+    return phased_sector_allocations(allocation, log_charge, graph, [phase])[0]
+
+
+def phased_sector_allocations(
+    allocation: np.ndarray,
+    log_charge: np.ndarray,
+    graph: NormalizedGraph,
+    phases: Sequence[float],
+) -> np.ndarray:
+    """(P, T) ``sector_allocation`` at each of the P ``phases`` (every shared depot's cut
+    moved by the same phase), sorting each depot's tasks once."""
+    base = np.asarray(allocation, dtype=np.int64)
+    result = np.tile(base, (len(phases), 1))
     points = graph.canonical_points[: graph.num_tasks]
     grid = LOG_CHARGE_RESOLUTION
     charge = np.exp(np.round(np.asarray(log_charge, dtype=np.float64) / grid) * grid)
     for depot, robots in shared_depots(graph):
-        mine = np.flatnonzero(np.isin(result, robots))
+        mine = np.flatnonzero(np.isin(base, robots))
         if len(mine) == 0:
             continue
-        sectors = charged_sectors(depot, points[mine], len(robots), charge[mine])
-        result[mine] = robots[sectors]
+        sectors = phased_charged_sectors(depot, points[mine], len(robots), charge[mine], phases)
+        result[:, mine] = robots[sectors]
     return result
 
 
@@ -94,9 +126,10 @@ def decode_greedy(
 ) -> list[np.ndarray]:
     """The deterministic allocation of every instance of a batch: argmax, then (with a sector
     head) charged sectors at each shared depot. With an ``arbiter`` objective (serving), an
-    instance of at most ARBITER_MAX_TASKS tasks keeps whichever of the sectors and the plain
-    argmax scores better on that objective (``arbitrated_allocation``); ``log_probs`` must then
-    be the equity rounds' (the network's ``forward`` with explicit ``rounds``)."""
+    instance of at most ARBITER_MAX_TASKS tasks keeps whichever scores best on that objective
+    (``arbitrated_allocation``) of the sector cut at its ``arbiter_phases`` phases and the plain
+    argmax, the phase-0 cut first; ``log_probs`` must then be the equity rounds' (the network's
+    ``forward`` with explicit ``rounds``)."""
     choice = greedy(log_probs).numpy()
     charges = None if log_charge is None else log_charge.detach().numpy()
     result, start = [], 0
@@ -105,10 +138,13 @@ def decode_greedy(
         start += graph.num_tasks
         allocation = choice[block]
         if charges is not None:
-            sectors = sector_allocation(allocation, charges[block], graph)
             if arbiter is not None and graph.num_tasks <= ARBITER_MAX_TASKS:
-                sectors = arbitrated_allocation([sectors, allocation], graph, arbiter)
-            allocation = sectors
+                count = arbiter_phases(graph.num_tasks)
+                phases = [k / count for k in range(count)]
+                phased = phased_sector_allocations(allocation, charges[block], graph, phases)
+                allocation = arbitrated_allocation([*phased, allocation], graph, arbiter)
+            else:
+                allocation = sector_allocation(allocation, charges[block], graph)
         result.append(allocation)
     return result
 
@@ -118,7 +154,8 @@ def judged_objectives(
 ) -> np.ndarray:
     """(C,) each candidate allocation's objective over tours that nearest neighbour + 2-opt
     builds in the canonical frame (``routing.batched_two_opt``): a routing-free estimate of
-    what LKH will make of it. A robot whose task set two candidates share is toured once."""
+    what LKH will make of it. A task set that two robots at one place, or two candidates, share
+    is toured once."""
     points = np.round(graph.canonical_points / ARBITER_GRID) * ARBITER_GRID
     tasks, depots = points[: graph.num_tasks], points[graph.num_tasks :]
     robots = graph.num_robots
@@ -127,9 +164,14 @@ def judged_objectives(
     tour_depots: list[np.ndarray] = []
     tour_stops: list[np.ndarray] = []
     for c, allocation in enumerate(candidates):
-        for robot in range(robots):
-            mine = np.flatnonzero(allocation == robot)
-            key = np.int64(robot).tobytes() + mine.tobytes()
+        # Each robot's tasks in index order, from one stable sort of the candidate.
+        order = np.argsort(allocation, kind="stable")
+        ends = np.cumsum(np.bincount(allocation, minlength=robots))
+        for robot, mine in enumerate(np.split(order, ends[:-1])):
+            # Keyed by the depot's place, not the robot: robots sharing a depot are
+            # interchangeable here, so a sector that another phase gives another robot is
+            # toured once.
+            key = depots[robot].tobytes() + mine.tobytes()
             if key not in keys:
                 keys[key] = len(tour_stops)
                 tour_depots.append(depots[robot])
@@ -145,9 +187,11 @@ def arbitrated_allocation(
     """The first candidate, unless a later one's judged objective (``judged_objectives``) is
     lower by more than ARBITER_MARGIN: the decoder's deterministic choice among its own
     allocations. LKH still routes the chosen one; the judge only ranks."""
-    distinct = [candidates[0]]
-    for candidate in candidates[1:]:
-        if not any(np.array_equal(candidate, seen) for seen in distinct):
+    distinct, seen = [], set()
+    for candidate in candidates:
+        key = np.asarray(candidate, dtype=np.int64).tobytes()
+        if key not in seen:
+            seen.add(key)
             distinct.append(candidate)
     if len(distinct) == 1:
         return np.asarray(candidates[0])

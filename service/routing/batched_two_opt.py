@@ -47,20 +47,26 @@ def two_opt_lengths(depots: np.ndarray, stops: Sequence[np.ndarray]) -> np.ndarr
     # Move (i, j) reverses positions i+1..j: valid for i + 2 <= j <= k_r (position k_r + 1
     # is the depot again).
     triangle = node[None, :] >= node[:, None] + 2
-    invalid = ~(triangle[None] & (node[None, None, :] <= sizes[:, None, None]))
+    valid = triangle[None] & (node[None, None, :] <= sizes[:, None, None])
+    # Added to the gains: -inf where a move is not valid (a mask add is cheaper than a
+    # boolean assignment).
+    barrier = np.where(valid, 0.0, -np.inf)
     tolerance = 1e-12 * (1.0 + float(dist.max()))
+    flat = dist.reshape(-1)
     live = np.arange(count)  # tours still improving: a tour without a move is done for good
     for _ in range(MAX_ROUNDS_PER_NODE * width):
         tours = order[live]
-        block = dist[live[:, None, None], tours[:, :, None], tours[:, None, :]]  # (L, K+1, K+1)
+        # One flat gather of every live tour's distance block in tour order (L, K+1, K+1).
+        rows = (live * (width * width))[:, None] + tours * width
+        block = flat[rows[:, :, None] + tours[:, None, :]]
         edge = np.diagonal(block, offset=1, axis1=1, axis2=2)  # (L, K): position p to p + 1
         gain = edge[:, :, None] + edge[:, None, :]
         gain -= block[:, :-1, :-1]  # D[o_i, o_j]
         gain -= block[:, 1:, 1:]  # D[o_i+1, o_j+1]
-        gain[invalid[live]] = -np.inf
-        flat = gain.reshape(len(live), -1)
-        best = flat.argmax(axis=1)
-        improving = flat[np.arange(len(live)), best] > tolerance
+        gain += barrier[live]
+        gains = gain.reshape(len(live), -1)
+        best = gains.argmax(axis=1)
+        improving = gains[np.arange(len(live)), best] > tolerance
         live, best, tours = live[improving], best[improving], tours[improving]
         if len(live) == 0:
             break

@@ -144,6 +144,27 @@ def test_charged_sectors_split_the_charge_evenly_in_angular_order():
         charged_sectors(np.zeros(2), tasks, 3, np.zeros(12))
 
 
+def test_a_phase_moves_every_cut_back_and_wraps_the_last_tasks_into_the_first_sector():
+    """Twelve tasks in angular order, three equal-charge sectors: phase 0.5 moves each cut two
+    tasks back, so sector 0 holds the first two and the last two tasks; the sizes stay 4; the
+    batched phases give the single cuts, phase 0 the plain cut; a phase outside [0, 1) fails."""
+    from service.heuristics.allocators import charged_sectors, phased_charged_sectors
+
+    angles = np.linspace(-np.pi / 2 + 0.1, np.pi / 2 - 0.1, 12)
+    tasks = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    half = charged_sectors(np.zeros(2), tasks, 3, np.ones(12), phase=0.5)
+    assert half.tolist() == [0, 0, 1, 1, 1, 1, 2, 2, 2, 2, 0, 0]
+    quarter = charged_sectors(np.zeros(2), tasks, 3, np.ones(12), phase=0.25)
+    assert quarter.tolist() == [0, 0, 0, 1, 1, 1, 1, 2, 2, 2, 2, 0]
+    heavy = np.array([1.0] * 8 + [3.0] * 4)
+    batched = phased_charged_sectors(np.zeros(2), tasks, 3, heavy, [0.0, 0.5, 0.75])
+    for row, phase in zip(batched, (0.0, 0.5, 0.75)):
+        np.testing.assert_array_equal(row, charged_sectors(np.zeros(2), tasks, 3, heavy, phase))
+    assert batched[0].tolist() == [0] * 7 + [1] * 3 + [2] * 2
+    with pytest.raises(ValueError, match="phase"):
+        charged_sectors(np.zeros(2), tasks, 3, np.ones(12), phase=1.0)
+
+
 def test_balanced_charges_are_the_cut_of_the_best_round():
     """The balanced sweep's charges (mean 1) cut exactly its best round's sectors, and that
     round's longest tour is at most the equal-count sweep's (its first round)."""

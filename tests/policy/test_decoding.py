@@ -57,12 +57,12 @@ def test_heavier_charges_far_out_give_far_sectors_fewer_tasks():
 
 
 def test_a_sector_head_network_decodes_and_samples_distinct_cuts():
-    """With a sector head the greedy proposal is the charged-sector cut of the shared depot,
-    and samples (noisy charges) are other cuts, reproducible from the seed."""
+    """With a sector head (and no arbiter) the greedy proposal is the charged-sector cut of the
+    shared depot, and samples (noisy charges) are other cuts, reproducible from the seed."""
     torch.manual_seed(4)
     config = PolicyConfig(hidden_dim=16, num_layers=2, rounds=1, start="baseline", sector_head=True)
     network = PolicyNetwork(config).eval()
-    policy = GnpnPolicy(network, {"version": "t"})
+    policy = GnpnPolicy(network, {"version": "t"}, arbiter=False)
     problem = instance_set(80, 5, 1, 9)[0]
     graph = normalize(problem)
     from service.policy.features import build_batch
@@ -165,6 +165,45 @@ def test_judged_objectives_rank_like_lkh_on_the_shipped_model():
     served_, sectors_ = np.array(served), np.array(sectors_only)
     assert (served_ <= sectors_ * 1.02).all()
     assert served_.mean() < sectors_.mean()
+
+
+def test_the_served_decoder_keeps_the_best_judged_of_the_phased_cuts_and_the_rounds():
+    """Shipped model, 12 instances of (50, 10) and (250, 10): the served greedy is the
+    candidate with the lowest judged objective among the sector cut at ``arbiter_phases``
+    phases (8, then 4 above 200 tasks) and the rounds' argmax, the first on ties; some of the
+    chosen cuts are at a phase other than 0."""
+    from service.core.objective import Objective
+    from service.factory import build_allocator
+    from service.policy.decoding import (
+        ARBITER_ROUNDS,
+        arbiter_phases,
+        judged_objectives,
+        phased_sector_allocations,
+    )
+    from service.policy.features import build_batch
+
+    assert (arbiter_phases(200), arbiter_phases(201)) == (8, 4)
+    policy = build_allocator("gnpn")
+    assert isinstance(policy, GnpnPolicy)
+    other_phase = 0
+    for n in (50, 250):
+        for problem in instance_set(n, 10, 6, 83):
+            graph = normalize(problem)
+            with torch.inference_mode():
+                out = policy.network(build_batch([graph], 10), ARBITER_ROUNDS)
+            assert out.log_charge is not None
+            count = arbiter_phases(n)
+            argmax = out.log_probs.argmax(dim=1).numpy()
+            cuts = phased_sector_allocations(
+                argmax, out.log_charge.numpy(), graph, [k / count for k in range(count)]
+            )
+            candidates = [*cuts, argmax]
+            scores = judged_objectives(candidates, graph, Objective())
+            [chosen] = policy.propose(problem, 0, 0)
+            best = int(np.argmin(scores))
+            np.testing.assert_array_equal(chosen, candidates[best])
+            other_phase += int(0 < best < count)
+    assert other_phase >= 3
 
 
 def test_above_the_cap_the_served_decoder_keeps_the_sectors(monkeypatch):
