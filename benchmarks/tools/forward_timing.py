@@ -7,6 +7,10 @@ and the greedy decoding with the arbiter where it runs (n <= 300).
 
 Medians over seeded uniform single-depot instances (seeds disjoint from the benchmark's), one
 torch thread as the service runs it, after a warm-up. Target: forward <= 20 ms at n = 1000.
+
+A second table prices the arbiter paired: ``GnpnPolicy.propose`` (normalization to allocation)
+with the arbiter and without it (the sector cut alone, the benchmark's ``gnpn-plain``), called
+alternately on the same instances, so that the machine's drift falls on both alike.
 """
 
 from __future__ import annotations
@@ -20,6 +24,10 @@ from provenance import header, write
 
 SIZES = ((50, 5), (100, 10), (200, 10), (500, 10), (1000, 10), (2000, 20))
 REPEATS = 25
+#: Sizes, instances and rounds of the paired arbiter table (the arbiter runs up to 300 tasks).
+PAIRED_SIZES = ((50, 5), (50, 10), (100, 5), (100, 10), (200, 10), (300, 10))
+PAIRED_INSTANCES = 10
+PAIRED_ROUNDS = 10
 
 
 def _median_ms(work, repeats: int = REPEATS) -> float:
@@ -55,6 +63,37 @@ def _stages(policy, problem) -> dict[str, float]:
         }
 
 
+def _paired_rows(policy) -> list[str]:
+    """The served ``propose`` against the sector cut alone, alternating call by call."""
+    from service.core import random_problem
+
+    plain = policy.without_arbiter()
+    rows = [
+        "| n, m | propose, arbiter ms | propose, sector cut alone ms | the arbiter's cost ms |",
+        "|---|---:|---:|---:|",
+    ]
+    for n, m in PAIRED_SIZES:
+        problems = [
+            random_problem(np.random.default_rng([11, n, m, i]), n, m)
+            for i in range(PAIRED_INSTANCES)
+        ]
+        served_times: list[float] = []
+        plain_times: list[float] = []
+        for problem in problems:  # warm-up
+            policy.propose(problem, 0, 0)
+            plain.propose(problem, 0, 0)
+        for _ in range(PAIRED_ROUNDS):
+            for problem in problems:
+                for allocator, times in ((policy, served_times), (plain, plain_times)):
+                    began = time.perf_counter()
+                    allocator.propose(problem, 0, 0)
+                    times.append(time.perf_counter() - began)
+        served, alone = np.median(served_times) * 1e3, np.median(plain_times) * 1e3
+        rows.append(f"| {n}, {m} | {served:.2f} | {alone:.2f} | {served - alone:+.2f} |")
+        print(rows[-1], flush=True)
+    return rows
+
+
 def main() -> int:
     from service.core import random_problem
     from service.factory import build_allocator
@@ -86,6 +125,15 @@ def main() -> int:
     ] + rows
     met = forward_at_1000 is not None and forward_at_1000 <= 20.0
     lines += ["", f"Forward at n = 1000, m = 10: {forward_at_1000:.2f} ms (target <= 20 ms)."]
+    lines += [
+        "",
+        "## The arbiter's cost, paired",
+        "",
+        f"Medians of {PAIRED_ROUNDS} rounds over {PAIRED_INSTANCES} seeded instances per size, the "
+        "served decoder and the sector cut alone called alternately.",
+        "",
+        *_paired_rows(policy),
+    ]
     print(write("forward-timing.md", lines).read_text())
     return 0 if met else 1
 

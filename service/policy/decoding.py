@@ -11,7 +11,7 @@ import torch
 from ..core.normalize import NormalizedGraph
 from ..core.objective import Objective
 from ..heuristics.allocators import angular_order, depot_groups, phased_charged_sectors
-from ..routing.batched_two_opt import two_opt_lengths
+from ..routing.batched_two_opt import indexed_two_opt_lengths
 
 #: Log-charges are rounded to this grid before cutting, so that tasks a symmetric layout makes
 #: equivalent get equal charges although the forward pass rounds them differently (float32).
@@ -157,27 +157,23 @@ def judged_objectives(
     what LKH will make of it. A task set that two robots at one place, or two candidates, share
     is toured once."""
     points = np.round(graph.canonical_points / ARBITER_GRID) * ARBITER_GRID
-    tasks, depots = points[: graph.num_tasks], points[graph.num_tasks :]
-    robots = graph.num_robots
-    keys: dict[bytes, int] = {}
-    slots = np.empty((len(candidates), robots), dtype=np.int64)
-    tour_depots: list[np.ndarray] = []
-    tour_stops: list[np.ndarray] = []
-    for c, allocation in enumerate(candidates):
-        # Each robot's tasks in index order, from one stable sort of the candidate.
-        order = np.argsort(allocation, kind="stable")
-        ends = np.cumsum(np.bincount(allocation, minlength=robots))
-        for robot, mine in enumerate(np.split(order, ends[:-1])):
-            # Keyed by the depot's place, not the robot: robots sharing a depot are
-            # interchangeable here, so a sector that another phase gives another robot is
-            # toured once.
-            key = depots[robot].tobytes() + mine.tobytes()
-            if key not in keys:
-                keys[key] = len(tour_stops)
-                tour_depots.append(depots[robot])
-                tour_stops.append(tasks[mine])
-            slots[c, robot] = keys[key]
-    lengths = two_opt_lengths(np.asarray(tour_depots), tour_stops)
+    tasks, robots = graph.num_tasks, graph.num_robots
+    allocations = np.asarray(candidates, dtype=np.int64).reshape(len(candidates), tasks)
+    # Robots at one place share one depot node, the first robot standing there: they are
+    # interchangeable here, so a sector that two phases give to two of them is one tour.
+    _, first, place = np.unique(points[tasks:], axis=0, return_index=True, return_inverse=True)
+    depot_node = tasks + first[place.reshape(-1)]
+    # Tour (c, r) holds candidate c's tasks for robot r, in index order: one stable sort.
+    tour = (np.arange(len(allocations))[:, None] * robots + allocations).reshape(-1)
+    order = np.argsort(tour, kind="stable")
+    sizes = np.bincount(tour, minlength=len(allocations) * robots)
+    starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    nodes = np.repeat(np.tile(depot_node, len(allocations))[:, None], sizes.max() + 1, axis=1)
+    sorted_tour = tour[order]
+    nodes[sorted_tour, np.arange(len(order)) - starts[sorted_tour] + 1] = order % tasks
+    distinct, first_row, slot = np.unique(nodes, axis=0, return_index=True, return_inverse=True)
+    lengths = indexed_two_opt_lengths(points, distinct, sizes[first_row])
+    slots = slot.reshape(len(allocations), robots)
     return objective.batch(lengths[slots])
 
 

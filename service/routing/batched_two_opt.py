@@ -23,7 +23,8 @@ MAX_ROUNDS_PER_NODE = 20
 def two_opt_lengths(depots: np.ndarray, stops: Sequence[np.ndarray]) -> np.ndarray:
     """(R,) the length of a 2-opt local optimum of the closed tour from ``depots[r]`` through
     the points ``stops[r]`` ((k_r, 2) each; an empty tour has length 0). Deterministic: moves
-    are taken best first, ties to the lowest (i, j)."""
+    are taken best first, ties to the lowest (i, j). All the tours' points go into one
+    distance matrix: for tours that share their points, ``indexed_two_opt_lengths``."""
     depots = np.asarray(depots, dtype=np.float64).reshape(-1, 2)
     count = len(stops)
     if count != len(depots):
@@ -31,13 +32,33 @@ def two_opt_lengths(depots: np.ndarray, stops: Sequence[np.ndarray]) -> np.ndarr
     if count == 0:
         return np.zeros(0)
     sizes = np.array([len(s) for s in stops], dtype=np.int64)
-    width = int(sizes.max()) + 1  # node 0 is the depot, nodes 1..k_r the stops
-    coords = np.zeros((count, width, 2))
-    coords[:, :] = depots[:, None, :]  # padding sits on the depot: its edges have length 0
-    for r, points in enumerate(stops):
-        coords[r, 1 : len(points) + 1] = np.asarray(points, dtype=np.float64).reshape(-1, 2)
-    delta = coords[:, :, None, :] - coords[:, None, :, :]
-    dist = np.hypot(delta[..., 0], delta[..., 1])  # (R, K, K)
+    points = np.concatenate(
+        [depots, *(np.asarray(s, dtype=np.float64).reshape(-1, 2) for s in stops)]
+    )
+    nodes = np.repeat(np.arange(count)[:, None], int(sizes.max()) + 1, axis=1)
+    first = count + np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    for r in range(count):
+        nodes[r, 1 : sizes[r] + 1] = first[r] + np.arange(sizes[r])
+    return indexed_two_opt_lengths(points, nodes, sizes)
+
+
+def indexed_two_opt_lengths(points: np.ndarray, nodes: np.ndarray, sizes: np.ndarray) -> np.ndarray:
+    """``two_opt_lengths`` of tours given as rows of indices into ``points`` ((N, 2)):
+    ``nodes[r, 0]`` is tour r's depot, ``nodes[r, 1 : sizes[r] + 1]`` its stops, and the
+    padding after them must be the depot again (its edges have length 0)."""
+    points = np.asarray(points, dtype=np.float64)
+    nodes = np.asarray(nodes, dtype=np.int64)
+    sizes = np.asarray(sizes, dtype=np.int64)
+    count, width = nodes.shape
+    if count == 0:
+        return np.zeros(0)
+    if width < int(sizes.max()) + 1:
+        raise ValueError("every tour needs its depot and its stops in its row")
+    # Every distance the tours need, from one matrix over the points, then one gather into
+    # each tour's (K, K) block: no per-tour work in Python.
+    delta = points[:, None, :] - points[None, :, :]
+    between = np.hypot(delta[..., 0], delta[..., 1])
+    dist = between[nodes[:, :, None], nodes[:, None, :]]  # (R, K, K)
     node = np.arange(width)
     # One more position holding the depot closes every tour, so that the edge leaving
     # position p and the nodes one position on are views of one gathered block.
