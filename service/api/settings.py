@@ -62,9 +62,18 @@ class ApiSettings(BaseSettings):
     policy_arbiter: bool = Field(
         True,
         description=(
-            "the greedy decoder chooses between the sector cut and one equity round's allocation"
-            " by a 2-opt judge (up to 300 tasks): 0.4-3 % shorter plans for 1.5-3 ms more of the"
-            " fast path; false serves the sector cut alone"
+            "the greedy decoder chooses among the sector cut at several phases and one equity"
+            " round's allocation by a 2-opt judge (up to 300 tasks): 1-5 % shorter plans for"
+            " 3-20 ms more of the fast path; false serves the sector cut alone"
+        ),
+    )
+    policy_arbiter_phases: int = Field(
+        8,
+        ge=1,
+        le=32,
+        description=(
+            "phases of the sector cut the arbiter judges up to 200 tasks (at most 4 above):"
+            " 1 judges the cut and the rounds' allocation only, the cheapest arbiter"
         ),
     )
     solve_concurrency: int = Field(

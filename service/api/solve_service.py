@@ -260,7 +260,10 @@ def load_default_solver(settings: ApiSettings) -> Solver:
 
     params = load_solve_params(settings)
     policy = load_policy(
-        settings.model_path, threads=settings.torch_threads, arbiter=settings.policy_arbiter
+        settings.model_path,
+        threads=settings.torch_threads,
+        arbiter=settings.policy_arbiter,
+        arbiter_phases=settings.policy_arbiter_phases,
     )
     tour_solver = build_tour_solver(settings, params.lkh)
     solver = build_solver(

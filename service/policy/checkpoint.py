@@ -23,6 +23,7 @@ import torch
 from safetensors.torch import load as load_safetensors_bytes  # no pickle: raw tensors
 
 from ..core.errors import ModelError
+from .decoding import ARBITER_PHASES
 from .network import PolicyConfig, PolicyNetwork
 from .policy import GnpnPolicy
 
@@ -124,10 +125,15 @@ def load_network(directory: str | Path) -> tuple[PolicyNetwork, dict]:
 
 
 def load_policy(
-    directory: str | Path, threads: int | None = None, arbiter: bool = True
+    directory: str | Path,
+    threads: int | None = None,
+    arbiter: bool = True,
+    arbiter_phases: int = ARBITER_PHASES,
 ) -> GnpnPolicy:
     network, card = load_network(directory)
-    return GnpnPolicy(network, card, threads=threads, arbiter=arbiter)
+    return GnpnPolicy(
+        network, card, threads=threads, arbiter=arbiter, arbiter_phases=arbiter_phases
+    )
 
 
 def untrained_like(policy: GnpnPolicy, seed: int = 0) -> GnpnPolicy:

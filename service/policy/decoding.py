@@ -55,11 +55,14 @@ ARBITER_MARGIN = 1e-9
 SAMPLE_CHARGE_NOISE = 0.25
 
 
-def arbiter_phases(num_tasks: int) -> int:
-    """How many phases of the sector cut the arbiter judges for an instance of this size."""
+def arbiter_phases(num_tasks: int, most: int = ARBITER_PHASES) -> int:
+    """How many phases of the sector cut the arbiter judges for an instance of this size:
+    ``most`` up to ARBITER_MANY_PHASES_MAX_TASKS tasks, at most ARBITER_FEW_PHASES above."""
+    if most < 1:
+        raise ValueError("the arbiter judges at least one phase")
     if num_tasks <= ARBITER_MANY_PHASES_MAX_TASKS:
-        return ARBITER_PHASES
-    return ARBITER_FEW_PHASES
+        return most
+    return min(most, ARBITER_FEW_PHASES)
 
 
 def greedy(log_probs: torch.Tensor) -> torch.Tensor:
@@ -123,13 +126,15 @@ def decode_greedy(
     log_charge: torch.Tensor | None,
     graphs: Sequence[NormalizedGraph],
     arbiter: Objective | None = None,
+    phases: int = ARBITER_PHASES,
 ) -> list[np.ndarray]:
     """The deterministic allocation of every instance of a batch: argmax, then (with a sector
     head) charged sectors at each shared depot. With an ``arbiter`` objective (serving), an
     instance of at most ARBITER_MAX_TASKS tasks keeps whichever scores best on that objective
-    (``arbitrated_allocation``) of the sector cut at its ``arbiter_phases`` phases and the plain
-    argmax, the phase-0 cut first; ``log_probs`` must then be the equity rounds' (the network's
-    ``forward`` with explicit ``rounds``)."""
+    (``arbitrated_allocation``) of the sector cut at ``arbiter_phases(n, phases)`` phases and
+    the plain argmax, the phase-0 cut first (``phases = 1``: the cut and the argmax);
+    ``log_probs`` must then be the equity rounds' (the network's ``forward`` with explicit
+    ``rounds``)."""
     choice = greedy(log_probs).numpy()
     charges = None if log_charge is None else log_charge.detach().numpy()
     result, start = [], 0
@@ -139,9 +144,9 @@ def decode_greedy(
         allocation = choice[block]
         if charges is not None:
             if arbiter is not None and graph.num_tasks <= ARBITER_MAX_TASKS:
-                count = arbiter_phases(graph.num_tasks)
-                phases = [k / count for k in range(count)]
-                phased = phased_sector_allocations(allocation, charges[block], graph, phases)
+                count = arbiter_phases(graph.num_tasks, phases)
+                shifts = [k / count for k in range(count)]
+                phased = phased_sector_allocations(allocation, charges[block], graph, shifts)
                 allocation = arbitrated_allocation([*phased, allocation], graph, arbiter)
             else:
                 allocation = sector_allocation(allocation, charges[block], graph)

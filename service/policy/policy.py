@@ -10,6 +10,7 @@ from ..core.objective import Objective
 from ..core.problem import Problem
 from .decoding import (
     ARBITER_MAX_TASKS,
+    ARBITER_PHASES,
     ARBITER_ROUNDS,
     decode_greedy,
     noisy_log_charge,
@@ -30,9 +31,15 @@ class GnpnPolicy:
         threads: int | None = None,
         name: str = "gnpn",
         arbiter: bool = True,
+        arbiter_phases: int = ARBITER_PHASES,
     ) -> None:
+        if arbiter_phases < 1:
+            raise ValueError("arbiter_phases must be at least 1")
         self.network = network.eval()
         self.arbiter = arbiter
+        # Phases of the sector cut the arbiter judges (``decoding.arbiter_phases``): fewer
+        # cost less of the fast path and choose among fewer cuts.
+        self.arbiter_phases = arbiter_phases
         self.card = card
         self.name = name
         self.version = str(card.get("version", "unknown"))
@@ -81,7 +88,9 @@ class GnpnPolicy:
         graph, outputs = self.outputs(problem)
         log_probs = outputs.log_probs[:, : problem.num_robots]
         arbiter = self.objective if self.arbitrates(problem) else None
-        proposals = decode_greedy(log_probs, outputs.log_charge, [graph], arbiter)
+        proposals = decode_greedy(
+            log_probs, outputs.log_charge, [graph], arbiter, self.arbiter_phases
+        )
         if samples > 0 and problem.num_tasks > 0:
             generator = torch.Generator().manual_seed(int(seed))
             drawn = sample(log_probs, samples, generator).numpy()

@@ -1,6 +1,7 @@
 """The sector decoder: shared depots get charged angular sectors, lone depots keep theirs."""
 
 import numpy as np
+import pytest
 import torch
 
 from service.core import instance_set
@@ -183,6 +184,9 @@ def test_the_served_decoder_keeps_the_best_judged_of_the_phased_cuts_and_the_rou
     from service.policy.features import build_batch
 
     assert (arbiter_phases(200), arbiter_phases(201)) == (8, 4)
+    assert (arbiter_phases(250, 2), arbiter_phases(100, 1), arbiter_phases(100, 16)) == (2, 1, 16)
+    with pytest.raises(ValueError, match="at least one"):
+        arbiter_phases(100, 0)
     policy = build_allocator("gnpn")
     assert isinstance(policy, GnpnPolicy)
     other_phase = 0
