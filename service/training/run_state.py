@@ -31,6 +31,17 @@ STATE_TENSORS = "state.safetensors"
 STATE_META = "state.json"
 
 
+def current_hardware() -> dict[str, Any]:
+    """This machine, as a card or a run state records it."""
+    return {
+        "machine": platform.machine(),
+        "processor": cpu_model(),
+        "cpu_count": os.cpu_count(),
+        "torch": torch.__version__,
+        "torch_threads": torch.get_num_threads(),
+    }
+
+
 def save_run_state(trainer: Trainer) -> None:
     """Resumable state: weights, baseline, optimizer and RNGs (safetensors + JSON)."""
     baseline = trainer.baseline
@@ -50,6 +61,8 @@ def save_run_state(trainer: Trainer) -> None:
         "optimizer_param_groups": optimizer_state["param_groups"],
         "numpy_rng": trainer.rng.bit_generator.state,
         "baseline_eval": None if baseline.costs is None else baseline.costs.tolist(),
+        # The machine the steps up to this save ran on (a save follows steps of this process).
+        "hardware": trainer.training_hardware or current_hardware(),
     }
     run_dir = trainer.run_dir
     state_path = run_dir / STATE_TENSORS
@@ -99,6 +112,8 @@ def load_run_state(trainer: Trainer) -> None:
     trainer.rng.bit_generator.state = meta["numpy_rng"]
     trainer.step = meta["step"]
     trainer.wall_time = meta["wall_time_s"]
+    # States saved before the field existed do not say where they trained.
+    trainer.training_hardware = meta.get("hardware")
     baseline.replacements = meta["baseline_replacements"]
     # The cached costs are the baseline's on the evaluation set the run was saved with; a
     # resumed run that draws another set (other sizes, fleets or seed) must evaluate it afresh,
@@ -129,13 +144,8 @@ def export_checkpoint(
             "baseline_replacements": trainer.baseline.replacements,
             "wall_time_s": round(trainer.wall_time, 1),
             "processes": trainer.world,
-            "hardware": {
-                "machine": platform.machine(),
-                "processor": cpu_model(),
-                "cpu_count": os.cpu_count(),
-                "torch": torch.__version__,
-                "torch_threads": torch.get_num_threads(),
-            },
+            # Where the steps ran, not where the export runs (a run resumed to export only).
+            "hardware": trainer.training_hardware or current_hardware(),
         },
         "evaluation": evaluation or {},
     }

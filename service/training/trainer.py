@@ -27,6 +27,7 @@ from __future__ import annotations
 import json
 import os
 import time
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -111,24 +112,42 @@ class Trainer:
         self.rewards = RewardComputer(self.objective, workers, config.lkh_max_trials)
         self.step = 0
         self.wall_time = 0.0
+        # The machine the loaded state's steps ran on (``run_state``); None for a new run or
+        # an old state, and reset once this process trains (its steps run here).
+        self.training_hardware: dict[str, Any] | None = None
         self.eval_problems = evaluation_set(config)
         self.eval_graphs = [normalize(p) for p in self.eval_problems]
         # The evaluation set is fixed, so its graph batch is built once for every evaluation.
         self.eval_batch = build_batch(self.eval_graphs, config.architecture.neighbours)
         self.baseline = BootstrappedBaseline(self.network, self.evaluate, config.significance)
-        self.teacher_items = (
-            load_refined_dataset(config.teacher_dataset) if config.teacher_dataset else None
-        )
-        self.teacher_sizes = np.array([p.num_tasks for p, _ in self.teacher_items or []])
-        self.charge_items = (
-            load_charge_dataset(config.charge_dataset) if config.charge_dataset else None
-        )
-        self.charge_sizes = np.array([p.num_tasks for p, _ in self.charge_items or []])
-        if self.charge_items is not None and not config.architecture.sector_head:
+        if config.charge_dataset and not config.architecture.sector_head:
             raise ValueError("a charge dataset needs an architecture with sector_head = true")
         self.curriculum = config.make_curriculum()
 
     # ---------------------------------------------------------------- evaluation
+
+    # The datasets load at the first imitation step that needs them: a run resumed only to
+    # export or evaluate its model needs neither (nor the disk they live on).
+    @cached_property
+    def teacher_items(self) -> list[tuple[Problem, np.ndarray]] | None:
+        """The teacher's (problem, search-refined allocation) pairs, or None without one."""
+        path = self.config.teacher_dataset
+        return load_refined_dataset(path) if path else None
+
+    @cached_property
+    def teacher_sizes(self) -> np.ndarray:
+        return np.array([p.num_tasks for p, _ in self.teacher_items or []])
+
+    @cached_property
+    def charge_items(self) -> list[tuple[Problem, np.ndarray]] | None:
+        """The (problem, balanced-sweep charges) pairs, or None without a charge dataset."""
+        path = self.config.charge_dataset
+        return load_charge_dataset(path) if path else None
+
+    @cached_property
+    def charge_sizes(self) -> np.ndarray:
+        return np.array([p.num_tasks for p, _ in self.charge_items or []])
+
     def evaluate(self, network: PolicyNetwork) -> np.ndarray:
         allocations = greedy_allocations(network, self.eval_graphs, self.eval_batch)
         costs = self.rewards.costs(self.eval_problems, allocations)
@@ -274,6 +293,8 @@ class Trainer:
         log_path = self.run_dir / "log.jsonl"
         self.run_dir.mkdir(parents=True, exist_ok=True)
         bar = tqdm(total=end, initial=self.step, disable=self.quiet, desc="train", unit="step")
+        if self.step < end:
+            self.training_hardware = None  # the steps from here on run on this machine
         with open(log_path, "a") as log:
             while self.step < end:
                 started = time.perf_counter()
