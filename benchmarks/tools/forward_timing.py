@@ -9,8 +9,9 @@ Medians over seeded uniform single-depot instances (seeds disjoint from the benc
 torch thread as the service runs it, after a warm-up. Target: forward <= 20 ms at n = 1000.
 
 A second table prices the arbiter paired: ``GnpnPolicy.propose`` (normalization to allocation)
-with the arbiter and without it (the sector cut alone, the benchmark's ``gnpn-plain``), called
-alternately on the same instances, so that the machine's drift falls on both alike.
+as served, with the arbiter judging one phase only (``GNPN_POLICY_ARBITER_PHASES=1``) and
+without it (the sector cut alone, the benchmark's ``gnpn-plain``), called in turn on the same
+instances, so that the machine's drift falls on all three alike.
 """
 
 from __future__ import annotations
@@ -64,32 +65,42 @@ def _stages(policy, problem) -> dict[str, float]:
 
 
 def _paired_rows(policy) -> list[str]:
-    """The served ``propose`` against the sector cut alone, alternating call by call."""
+    """The served ``propose``, the two-candidate arbiter (one phase) and the sector cut alone,
+    called in turn on each instance."""
     from service.core import random_problem
+    from service.policy.policy import GnpnPolicy
 
-    plain = policy.without_arbiter()
+    variants = (
+        policy,
+        GnpnPolicy(policy.network, policy.card, name="one-phase", arbiter_phases=1),
+        policy.without_arbiter(),
+    )
     rows = [
-        "| n, m | propose, arbiter ms | propose, sector cut alone ms | the arbiter's cost ms |",
-        "|---|---:|---:|---:|",
+        f"| n, m | propose, arbiter ({policy.arbiter_phases} phases) ms | propose, arbiter "
+        "(1 phase) ms | propose, sector cut alone ms | cost of the arbiter ms | cost of one "
+        "phase ms |",
+        "|---|---:|---:|---:|---:|---:|",
     ]
     for n, m in PAIRED_SIZES:
         problems = [
             random_problem(np.random.default_rng([11, n, m, i]), n, m)
             for i in range(PAIRED_INSTANCES)
         ]
-        served_times: list[float] = []
-        plain_times: list[float] = []
+        times: list[list[float]] = [[] for _ in variants]
         for problem in problems:  # warm-up
-            policy.propose(problem, 0, 0)
-            plain.propose(problem, 0, 0)
+            for allocator in variants:
+                allocator.propose(problem, 0, 0)
         for _ in range(PAIRED_ROUNDS):
             for problem in problems:
-                for allocator, times in ((policy, served_times), (plain, plain_times)):
+                for allocator, spent in zip(variants, times):
                     began = time.perf_counter()
                     allocator.propose(problem, 0, 0)
-                    times.append(time.perf_counter() - began)
-        served, alone = np.median(served_times) * 1e3, np.median(plain_times) * 1e3
-        rows.append(f"| {n}, {m} | {served:.2f} | {alone:.2f} | {served - alone:+.2f} |")
+                    spent.append(time.perf_counter() - began)
+        served, one, alone = (float(np.median(t)) * 1e3 for t in times)
+        rows.append(
+            f"| {n}, {m} | {served:.2f} | {one:.2f} | {alone:.2f} | {served - alone:+.2f} | "
+            f"{one - alone:+.2f} |"
+        )
         print(rows[-1], flush=True)
     return rows
 
@@ -130,7 +141,7 @@ def main() -> int:
         "## The arbiter's cost, paired",
         "",
         f"Medians of {PAIRED_ROUNDS} rounds over {PAIRED_INSTANCES} seeded instances per size, the "
-        "served decoder and the sector cut alone called alternately.",
+        "three decoders called in turn.",
         "",
         *_paired_rows(policy),
     ]
