@@ -33,7 +33,7 @@ ARBITER_ROUNDS = 1
 #: phase 0 and at k / P of a sector for k = 1 .. P - 1. The network's charges fix how much each
 #: sector holds, not where along the sweep the first cut falls (the canonical frame's angle 0
 #: is arbitrary). On the validation instances 8 phases beat the one cut by 1.2-1.5 % with 10
-#: robots at n <= 200, and the same 8 phases of the equal-count sweep by 1.2-2.1 %
+#: robots at n <= 200, and the same 8 phases of the equal-count sweep by 1.2-2.2 %
 #: (docs/training-notes.md).
 ARBITER_PHASES = 8
 

@@ -126,9 +126,8 @@ def test_export_current_writes_the_runs_current_model(tmp_path, monkeypatch):
     assert card["training"]["steps"] == 4 and "single n=12 m=2" in card["evaluation"]
 
 
-def test_an_export_only_resume_reads_no_dataset(tmp_path, monkeypatch):
-    """A run resumed only to export its model does not open its teacher dataset: a path that
-    does not exist on this machine (the data stayed where the run trained) still exports."""
+def _tiny_run(tmp_path, monkeypatch):
+    """A finished tiny run in ``tmp_path / "run"``, with a two-instance card evaluation."""
     import service.training.cli as cli
 
     monkeypatch.setattr(cli, "CARD_EVALUATION_GROUPS", (("single", 12, 2),))
@@ -137,6 +136,13 @@ def test_an_export_only_resume_reads_no_dataset(tmp_path, monkeypatch):
     run = tmp_path / "run"
     args = ["train", "--run-dir", str(run), "--config", str(tmp_path / "tiny.toml"), "--quiet"]
     assert main(args) == 0
+    return run
+
+
+def test_an_export_only_resume_reads_no_dataset(tmp_path, monkeypatch):
+    """A run resumed only to export its model does not open its teacher dataset: a path that
+    does not exist on this machine (the data stayed where the run trained) still exports."""
+    run = _tiny_run(tmp_path, monkeypatch)
     missing = tmp_path / "not-here"
     out = tmp_path / "exported"
     flags = ["--resume", "--teacher-dataset", str(missing), "--export", str(out), "--export-only"]
@@ -148,16 +154,10 @@ def test_an_export_only_resume_reads_no_dataset(tmp_path, monkeypatch):
 
 def test_the_card_names_the_machine_the_run_trained_on_not_the_exporting_one(tmp_path, monkeypatch):
     """The run state records where its steps ran; an export-only resume on another machine
-    writes that machine into the card, not its own."""
-    import service.training.cli as cli
+    writes the training machine into the card, not the exporting one."""
     import service.training.run_state as run_state
 
-    monkeypatch.setattr(cli, "CARD_EVALUATION_GROUPS", (("single", 12, 2),))
-    monkeypatch.setattr(cli, "CARD_EVALUATION_COUNT", 2)
-    (tmp_path / "tiny.toml").write_text(TINY_TOML)
-    run = tmp_path / "run"
-    args = ["train", "--run-dir", str(run), "--config", str(tmp_path / "tiny.toml"), "--quiet"]
-    assert main(args) == 0
+    run = _tiny_run(tmp_path, monkeypatch)
     trained_on = json.loads((run / "state.json").read_text())["hardware"]
     assert trained_on["processor"] == run_state.cpu_model()
     monkeypatch.setattr(run_state, "cpu_model", lambda: "Exporting Machine 9000")
