@@ -23,8 +23,8 @@ MAX_ROUNDS_PER_NODE = 20
 def two_opt_lengths(depots: np.ndarray, stops: Sequence[np.ndarray]) -> np.ndarray:
     """(R,) the length of a 2-opt local optimum of the closed tour from ``depots[r]`` through
     the points ``stops[r]`` ((k_r, 2) each; an empty tour has length 0). Deterministic: moves
-    are taken best first, ties to the lowest (i, j). All the tours' points go into one
-    distance matrix: for tours that share their points, ``indexed_two_opt_lengths``."""
+    are taken best first, ties to the lowest (i, j). For tours drawn from one set of points
+    (the candidates of one instance), ``indexed_two_opt_lengths``."""
     depots = np.asarray(depots, dtype=np.float64).reshape(-1, 2)
     count = len(stops)
     if count != len(depots):
@@ -35,10 +35,12 @@ def two_opt_lengths(depots: np.ndarray, stops: Sequence[np.ndarray]) -> np.ndarr
     points = np.concatenate(
         [depots, *(np.asarray(s, dtype=np.float64).reshape(-1, 2) for s in stops)]
     )
+    # Row r: its depot (point r), then its stops (points after the depots, in order).
     nodes = np.repeat(np.arange(count)[:, None], int(sizes.max()) + 1, axis=1)
-    first = count + np.concatenate([[0], np.cumsum(sizes)[:-1]])
-    for r in range(count):
-        nodes[r, 1 : sizes[r] + 1] = first[r] + np.arange(sizes[r])
+    tour = np.repeat(np.arange(count), sizes)
+    starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    stop = np.arange(len(tour))
+    nodes[tour, stop - starts[tour] + 1] = count + stop
     return indexed_two_opt_lengths(points, nodes, sizes)
 
 
@@ -54,11 +56,11 @@ def indexed_two_opt_lengths(points: np.ndarray, nodes: np.ndarray, sizes: np.nda
         return np.zeros(0)
     if width < int(sizes.max()) + 1:
         raise ValueError("every tour needs its depot and its stops in its row")
-    # Every distance the tours need, from one matrix over the points, then one gather into
-    # each tour's (K, K) block: no per-tour work in Python.
-    delta = points[:, None, :] - points[None, :, :]
-    between = np.hypot(delta[..., 0], delta[..., 1])
-    dist = between[nodes[:, :, None], nodes[:, None, :]]  # (R, K, K)
+    # Each tour's (K, K) block from its own points, gathered at once: O(R K^2), whatever the
+    # number of points, and no per-tour work in Python.
+    coords = points[nodes]  # (R, K, 2); padding sits on the depot
+    delta = coords[:, :, None, :] - coords[:, None, :, :]
+    dist = np.hypot(delta[..., 0], delta[..., 1])  # (R, K, K)
     node = np.arange(width)
     # One more position holding the depot closes every tour, so that the edge leaving
     # position p and the nodes one position on are views of one gathered block.
