@@ -49,7 +49,7 @@ ENV PATH=/opt/venv/bin:$PATH \
     PYTHONUNBUFFERED=1 \
     # The shipped checkpoint, independent of where the package is installed.
     GNPN_MODEL_PATH=/app/model_store/gnpn \
-    # One intra-op thread per process; scale with replicas or --workers (README, "Scaling out").
+    # One intra-op thread per process; scale with replicas or --workers (docs/deploy.md, "Scaling out").
     GNPN_TORCH_THREADS=1
 
 RUN groupadd --gid 10001 gnpn \

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The benchmark run whose tables the README quotes. Two streams run side by side (one per core,
+# The benchmark run whose tables docs/benchmarks.md quotes. Two streams run side by side (one per core,
 # every method is single-threaded), about an hour on the 2-core development machine.
 #   bash benchmarks/run_all.sh              # then read benchmarks/results/*/bench.md
 #   bash benchmarks/run_all.sh constrained  # only the constrained sets (~30 min on one core)

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Service-level measurements quoted in the README: starts `gnpn serve` on loopback, calls it
+# Service-level measurements quoted in docs/benchmarks.md and docs/api.md: starts `gnpn serve` on loopback, calls it
 # with curl and with a client generated from openapi/openapi.json, drives it with the HTTP
 # driver twice (`gnpn bench --http`: the latency table, p50/p99 at concurrency 1 and 8; then
 # `--load`: the 2-minute load test at concurrency 8, with the server's memory), then stops it

@@ -78,7 +78,7 @@ spec:
               value: "1"
             - name: GNPN_MAX_TIME_LIMIT_MS
               value: "30000"
-            # With an API key (create the Secret first, README "Kubernetes"):
+            # With an API key (create the Secret first, docs/deploy.md "Kubernetes"):
             # - name: GNPN_API_KEY
             #   valueFrom:
             #     secretKeyRef: {name: gnpn-api-key, key: api-key}

@@ -13,7 +13,7 @@ from service.factory import DEFAULT_MODEL_PATH
 
 
 def test_defaults_match_the_documented_settings(monkeypatch):
-    """Shipped model, 5000 tasks, 500 robots, no API key unless configured (README, Settings)."""
+    """Shipped model, 5000 tasks, 500 robots, no API key unless configured (docs/api.md)."""
     for name in ApiSettings.model_fields:
         monkeypatch.delenv(f"GNPN_{name.upper()}", raising=False)
     settings = ApiSettings()

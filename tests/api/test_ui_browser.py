@@ -21,7 +21,8 @@ from .helpers import REPO, running_server
 
 CHROMIUM = Path("/usr/bin/chromium")
 CHROMEDRIVER = Path("/usr/bin/chromedriver")
-#: The README's screenshot; a test run refreshes it only when asked (GNPN_UPDATE_SCREENSHOT=1),
+#: The docs' screenshots (this one in docs/api.md; quickstart.png beside it, the README's); a
+#: test run refreshes them only when asked (GNPN_UPDATE_SCREENSHOT=1),
 #: so running the suite never changes a committed file.
 README_SCREENSHOT = REPO / "docs" / "images" / "viewer.png"
 SHIPPED_MODEL = REPO / "model_store" / "gnpn"
@@ -430,3 +431,35 @@ def test_the_warehouse_fleet_runs_with_its_open_tour_and_unassigned_tasks(viewer
     )
     assert end[0] == len(tugger["task_ids"]) + 1  # start, then one point per task
     assert end[1] == pytest.approx(end[2])
+
+
+def test_the_readme_example_is_the_plan_of_the_readme_picture(viewer_server, browser):
+    """Choosing the bundled single-depot example (the README's curl body) and running it draws
+    one route per robot, the API's makespan for that body; writes docs/images/quickstart.png,
+    the README's picture of that plan, with GNPN_UPDATE_SCREENSHOT=1."""
+    from selenium.webdriver.support.ui import Select
+
+    _open(browser, viewer_server.url)
+    Select(browser.find_element(By.ID, "example")).select_by_value("single_depot")
+    text = (REPO / "examples" / "single_depot.json").read_text(encoding="utf-8")
+    WebDriverWait(browser, 30).until(
+        lambda d: d.find_element(By.ID, "request").get_attribute("value") == text
+    )
+    assert _wait_state(browser, "ready") == "ready"
+    assert _run(browser) == "done", browser.find_element(By.ID, "error").text
+    answer = _api_answer(viewer_server.url, text)
+    routes = browser.find_elements(By.CSS_SELECTOR, "#drawing [data-robot-id]")
+    assert sorted(r.get_attribute("data-robot-id") for r in routes) == sorted(
+        route["robot_id"] for route in answer["routes"]
+    )
+    makespan = float(browser.find_element(By.ID, "makespan").text)
+    assert makespan == pytest.approx(answer["summary"]["makespan"], rel=1e-3)
+
+    screenshot = (
+        README_SCREENSHOT.with_name("quickstart.png")
+        if os.environ.get("GNPN_UPDATE_SCREENSHOT") == "1"
+        else Path(tempfile.mkdtemp()) / "quickstart.png"
+    )
+    browser.execute_script("window.scrollTo(0, 0)")
+    browser.save_screenshot(str(screenshot))
+    assert screenshot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
