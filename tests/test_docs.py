@@ -152,6 +152,11 @@ def test_no_reference_outside_the_repository_or_to_issue_numbers(path: Path):
     assert not re.search(r"(?<![\w&/])#\d+\b", text)
 
 
+def test_the_readme_stays_a_five_minute_read():
+    """README.md holds at most 250 lines; the details live in docs/."""
+    assert len(README.read_text(encoding="utf-8").splitlines()) <= 250
+
+
 # ---------------------------------------------------------------- the README's curl example
 
 
