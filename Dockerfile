@@ -6,7 +6,7 @@
 #   --build-arg WHEELHOUSE=deploy/docker/wheelhouse   wheels in the build context; no index used
 ARG BASE_IMAGE=python:3.11-slim
 
-# ---- build stage: a virtual environment with CPU torch and the project (not editable) -------
+# ---- build stage: a virtual environment with the locked packages and the project -----------
 FROM ${BASE_IMAGE} AS build
 ARG WHEELHOUSE=
 ENV PIP_NO_CACHE_DIR=1 \
@@ -18,27 +18,37 @@ ENV PATH=/opt/venv/bin:$PATH
 # Offline: the wheelhouse's wheels go to /wheels. Online there is none (.dockerignore keeps it
 # out) and COPY, which needs a source, puts only pyproject.toml there, which pip ignores.
 COPY ${WHEELHOUSE:-pyproject.toml} /wheels/
-# torch first, from the CPU index: the pin in pyproject.toml (torch==2.13.0) is then already
-# satisfied by 2.13.0+cpu, and pip does not pull the much larger CUDA build from PyPI.
+# The lock (requirements/, written by `make lock`): the exact versions CI tests with. pip itself
+# first, at its locked version (older ones lack --build-constraint), then every runtime package.
+COPY requirements/runtime.txt requirements/build.txt /src/requirements/
+# Online, torch comes alone (--no-deps: its dependencies come from the lock) from PyTorch's CPU
+# index: the lock's torch==2.13.0 is then already satisfied by 2.13.0+cpu, and pip does not pull
+# the much larger CUDA build from PyPI. Offline, the wheelhouse holds exactly the locked wheels.
 RUN if [ -n "$WHEELHOUSE" ]; then \
-        pip install --no-index --find-links /wheels torch==2.13.0; \
+        pip install --no-index --find-links /wheels -r /src/requirements/build.txt \
+        && pip install --no-index --find-links /wheels -r /src/requirements/runtime.txt; \
     else \
-        pip install --index-url https://download.pytorch.org/whl/cpu torch==2.13.0; \
+        pip install -r /src/requirements/build.txt \
+        && pip install --no-deps --index-url https://download.pytorch.org/whl/cpu torch==2.13.0 \
+        && pip install -r /src/requirements/runtime.txt; \
     fi \
     # What serving never uses (about 200 MB): torch's C++ test binaries and the headers and
     # tools for building C++ extensions.
     && torch=$(python -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')/torch \
     && rm -rf "$torch/test" "$torch/include" "$torch"/bin/*Test "$torch"/bin/test_* \
         "$torch"/bin/protoc*
-# The project itself, not editable (the Makefile's dev install is `pip install -e '.[dev]'`),
-# without the dev extras; then pip and setuptools go: the runtime image installs nothing.
+# The project itself, not editable (the Makefile's dev install is editable), with --no-deps:
+# nothing beyond the lock, whose consistency `pip check` proves; its build backend is the locked
+# one (--build-constraint). Then pip and setuptools go: the runtime image installs nothing.
 COPY pyproject.toml README.md /src/
 COPY service/ /src/service/
 RUN if [ -n "$WHEELHOUSE" ]; then \
-        pip install --no-index --find-links /wheels /src; \
+        pip install --no-deps --no-index --find-links /wheels \
+            --build-constraint /src/requirements/build.txt /src; \
     else \
-        pip install /src; \
+        pip install --no-deps --build-constraint /src/requirements/build.txt /src; \
     fi \
+    && pip check \
     && pip uninstall --yes pip setuptools wheel
 
 # ---- runtime stage: the base, the venv, the checkpoint; no wheels, caches or build tools ----

@@ -6,13 +6,31 @@ STAMP := $(VENV)/.installed
 HOST ?= 127.0.0.1
 PORT ?= 8000
 
-.PHONY: run test lint bench bench-quick openapi train clean browser docker-image docker-test
+.PHONY: run test lint lock bench bench-quick openapi train clean browser docker-image docker-test
 
-$(STAMP): pyproject.toml
+# Every package at the version of the lock (requirements/, written by `make lock`), then the
+# project itself, editable, with --no-deps: nothing is resolved afresh, so this venv holds
+# exactly what CI tests with and `pip check` proves the lock consistent. The build backend of
+# the editable install is pinned too (--build-constraint). --no-compile: bytecode is written on
+# first import instead; compiling every file of torch & co. up front costs a minute or more.
+LOCK := requirements/build.txt requirements/runtime.txt requirements/dev.txt
+PIP_INSTALL := $(BIN)/pip install --quiet --no-compile
+
+$(STAMP): pyproject.toml $(LOCK)
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[dev]'
+	$(PIP_INSTALL) -r requirements/build.txt
+	$(PIP_INSTALL) -r requirements/dev.txt
+	$(PIP_INSTALL) --no-deps --build-constraint requirements/build.txt -e .
+	$(BIN)/pip check
 	touch $(STAMP)
+
+# Refresh the lock from pyproject.toml in a throwaway venv with the newest pip: pip's own
+# resolution with this machine's pip configuration (requirements/lock.py). Review the diff.
+lock:
+	@tmp=$$(mktemp -d) && trap 'rm -rf "$$tmp"' EXIT && \
+	$(PYTHON) -m venv "$$tmp/venv" && \
+	"$$tmp/venv/bin/pip" install --quiet --upgrade pip && \
+	"$$tmp/venv/bin/python" requirements/lock.py
 
 run: $(STAMP)
 	$(BIN)/gnpn serve --host $(HOST) --port $(PORT)

@@ -5,8 +5,9 @@
 # CPU index, PyPI) when the base image can be pulled, else the offline build:
 #   1. base image gnpn-base:bookworm, made once with debootstrap from the Debian mirror that
 #      apt is configured with (skipped when the image exists);
-#   2. a wheelhouse of every runtime dependency, `pip download`ed on this host with its pip
-#      configuration (skipped when it is complete for the current pyproject.toml);
+#   2. a wheelhouse of exactly the locked runtime and build sets (requirements/runtime.txt and
+#      build.txt), `pip download`ed on this host with its pip configuration (skipped when it
+#      is complete for the current lock);
 #   3. docker build --build-arg BASE_IMAGE=gnpn-base:bookworm --build-arg WHEELHOUSE=...,
 #      with a build context that holds the wheelhouse (the normal context never does).
 # GNPN_DOCKER_BUILD=online or offline forces one path.
@@ -72,18 +73,16 @@ offline_base_image() {
     log "base image $OFFLINE_BASE made in $(($(now) - t)) s"
 }
 
-# The wheels of every runtime dependency (pyproject.toml) plus the build backend, for
-# CPython 3.11 on x86_64 glibc (both bases); complete when .complete holds the inputs' hash.
+# Exactly the wheels of the lock's runtime and build sets (requirements/runtime.txt, build.txt:
+# what CI tests with), each with --no-deps so nothing beyond the lock comes in, for CPython 3.11
+# on x86_64 glibc (both bases); complete when .complete holds the lock files' hash.
 offline_wheelhouse() {
-    local reqs key t
+    local locks key t pins wheels
     if ! "$PYTHON" -m pip --version >/dev/null 2>&1 && [ -x "$REPO/.venv/bin/python" ]; then
         PYTHON=$REPO/.venv/bin/python  # a python3 without pip: the project's virtualenv has one
     fi
-    reqs=$("$PYTHON" -c 'import sys, tomllib
-p = tomllib.load(open(sys.argv[1], "rb"))
-print("\n".join(p["project"]["dependencies"] + p["build-system"]["requires"] + ["wheel"]))' \
-        "$REPO/pyproject.toml")
-    key=$(printf '%s\n' "$reqs" | sha256sum | cut -d' ' -f1)
+    locks=("$REPO/requirements/runtime.txt" "$REPO/requirements/build.txt")
+    key=$(cat "${locks[@]}" | sha256sum | cut -d' ' -f1)
     if [ -f "$WHEELHOUSE/.complete" ] && [ "$(cat "$WHEELHOUSE/.complete")" = "$key" ]; then
         log "wheelhouse $WHEELHOUSE_REL is complete: skipped"
         return 0
@@ -91,21 +90,27 @@ print("\n".join(p["project"]["dependencies"] + p["build-system"]["requires"] + [
     t=$(now)
     rm -rf "$WHEELHOUSE"
     mkdir -p "$WHEELHOUSE"
-    log "pip download into $WHEELHOUSE_REL"
-    printf '%s\n' "$reqs" >"$WHEELHOUSE/requirements.txt"
-    "$PYTHON" -m pip download --quiet --disable-pip-version-check --dest "$WHEELHOUSE" \
+    log "pip download (the locked runtime and build sets) into $WHEELHOUSE_REL"
+    "$PYTHON" -m pip download --quiet --disable-pip-version-check --dest "$WHEELHOUSE" --no-deps \
         --only-binary=:all: --python-version 3.11 --implementation cp --abi cp311 \
         --platform manylinux_2_28_x86_64 --platform manylinux_2_17_x86_64 \
         --platform manylinux2014_x86_64 --platform manylinux1_x86_64 --platform linux_x86_64 \
-        -r "$WHEELHOUSE/requirements.txt" \
+        -r "${locks[0]}" -r "${locks[1]}" \
         2> >(grep -v 'is ignored: it is neither a file nor a directory' >&2)
-    # PyPI's torch is the CUDA build (gigabytes of nvidia-* wheels): only the CPU one will do.
-    if ! compgen -G "$WHEELHOUSE/torch-*+cpu-*.whl" >/dev/null || compgen -G "$WHEELHOUSE/nvidia_*" >/dev/null; then
+    # One wheel per pin and nothing else: the image gets the lock, no more, no less.
+    pins=$(cat "${locks[@]}" | grep -c '^[^#].*==')
+    wheels=$(find "$WHEELHOUSE" -name '*.whl' | wc -l)
+    if [ "$wheels" -ne "$pins" ]; then
+        log "the wheelhouse has $wheels wheels for the lock's $pins pins"
+        return 1
+    fi
+    # PyPI's torch is the CUDA build: only the CPU one will do (pip's configuration must offer it).
+    if ! compgen -G "$WHEELHOUSE/torch-*+cpu-*.whl" >/dev/null; then
         log "the wheelhouse has no CPU-only torch (pip's configuration offers no +cpu wheel)"
         return 1
     fi
     echo "$key" >"$WHEELHOUSE/.complete"
-    log "wheelhouse: $(find "$WHEELHOUSE" -name '*.whl' | wc -l) wheels, $(du -sh "$WHEELHOUSE" | cut -f1), in $(($(now) - t)) s"
+    log "wheelhouse: $wheels wheels, $(du -sh "$WHEELHOUSE" | cut -f1), in $(($(now) - t)) s"
 }
 
 online_build() {
@@ -119,7 +124,8 @@ offline_build() {
     log "offline build: base $OFFLINE_BASE, wheelhouse $WHEELHOUSE_REL"
     # The context: what .dockerignore lets in for a normal build, plus the wheelhouse.
     tar -C "$REPO" -c --exclude=__pycache__ --exclude='*.pyc' \
-        Dockerfile pyproject.toml README.md service model_store "$WHEELHOUSE_REL" |
+        Dockerfile pyproject.toml requirements/runtime.txt requirements/build.txt README.md \
+        service model_store "$WHEELHOUSE_REL" |
         docker build -f Dockerfile -t "$IMAGE" \
             --build-arg BASE_IMAGE="$OFFLINE_BASE" --build-arg WHEELHOUSE="$WHEELHOUSE_REL" -
 }

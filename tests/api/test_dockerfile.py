@@ -42,26 +42,44 @@ def test_slim_base_by_default_and_a_local_base_by_build_arg():
 
 
 def test_cpu_torch_at_the_projects_pin_online_and_from_the_wheelhouse():
-    """torch==pyproject's pin: from PyTorch's CPU index, or with WHEELHOUSE set, only from it."""
+    """torch==pyproject's pin: alone from PyTorch's CPU index, or with WHEELHOUSE set, only from
+    the wheelhouse, with the rest of the locked runtime set (requirements/runtime.txt)."""
     pins = [
         d
         for d in tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["dependencies"]
         if d.startswith("torch")
     ]
     assert pins == ["torch==2.13.0"]
+    assert pins[0] in (REPO / "requirements" / "runtime.txt").read_text().splitlines()
     (torch_step,) = [r for r in _instructions("RUN") if "torch==" in r]
-    assert f"--index-url https://download.pytorch.org/whl/cpu {pins[0]}" in torch_step
-    assert f"--no-index --find-links /wheels {pins[0]}" in torch_step
+    assert f"--no-deps --index-url https://download.pytorch.org/whl/cpu {pins[0]}" in torch_step
+    assert "--no-index --find-links /wheels -r /src/requirements/runtime.txt" in torch_step
     assert 'if [ -n "$WHEELHOUSE" ]' in torch_step
     assert "WHEELHOUSE=" in _instructions("ARG")
     assert "${WHEELHOUSE:-pyproject.toml} /wheels/" in _instructions("COPY")
 
 
+def test_the_image_installs_the_lock_and_the_project_without_deps():
+    """The build stage installs the locked pip and runtime set from requirements/, then the
+    project (not editable, no extras) with --no-deps and the locked build backend; `pip check`
+    passes before pip goes."""
+    assert "requirements/runtime.txt requirements/build.txt /src/requirements/" in (
+        _instructions("COPY")
+    )
+    (lock_step,) = [r for r in _instructions("RUN") if "requirements/runtime.txt" in r]
+    assert lock_step.count("-r /src/requirements/build.txt") == 2  # online and offline
+    assert lock_step.count("-r /src/requirements/runtime.txt") == 2
+    (install,) = [r for r in _instructions("RUN") if "/src;" in r and "pip install" in r]
+    assert install.count("--no-deps") == 2
+    assert install.count("--build-constraint /src/requirements/build.txt") == 2
+    assert "pip check" in install
+
+
 def test_the_project_is_installed_without_dev_extras_and_no_installer_is_left():
     """`pip install /src` (not editable, no extras) in the build stage, then pip goes."""
-    (install,) = [r for r in _instructions("RUN") if "/src" in r and "pip install" in r]
-    assert "pip install --no-index --find-links /wheels /src;" in install
-    assert "pip install /src;" in install and "-e " not in install and "[dev]" not in install
+    (install,) = [r for r in _instructions("RUN") if "/src;" in r and "pip install" in r]
+    assert "--no-index --find-links /wheels" in install and "/src;" in install
+    assert "-e " not in install and "[dev]" not in install
     assert "pip uninstall --yes pip setuptools wheel" in install
     assert "PIP_NO_CACHE_DIR=1" in DOCKERFILE
 
@@ -91,7 +109,15 @@ def test_the_context_holds_the_project_and_never_the_wheelhouse():
     ]
     assert patterns[0] == "*"  # an allow-list: .git, .venv, caches, tests... all stay out
     allowed = {p[1:] for p in patterns if p.startswith("!")}
-    assert allowed == {"Dockerfile", "pyproject.toml", "README.md", "service", "model_store"}
+    assert allowed == {
+        "Dockerfile",
+        "pyproject.toml",
+        "requirements/runtime.txt",
+        "requirements/build.txt",
+        "README.md",
+        "service",
+        "model_store",
+    }
     assert {"**/wheelhouse", "**/__pycache__"} <= set(patterns)
     assert "deploy/docker/wheelhouse/" in (REPO / ".gitignore").read_text().split()
     assert (
@@ -100,6 +126,7 @@ def test_the_context_holds_the_project_and_never_the_wheelhouse():
     )
     assert '--build-arg WHEELHOUSE="$WHEELHOUSE_REL"' in BUILD_SCRIPT
     assert 'service model_store "$WHEELHOUSE_REL"' in BUILD_SCRIPT
+    assert "requirements/runtime.txt requirements/build.txt" in BUILD_SCRIPT
 
 
 def test_runs_as_the_non_root_uid_10001():
