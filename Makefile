@@ -12,7 +12,8 @@ PORT ?= 8000
 # project itself, editable, with --no-deps: nothing is resolved afresh, so this venv holds
 # exactly what CI tests with and `pip check` proves the lock consistent. The build backend of
 # the editable install is pinned too (--build-constraint). --no-compile: bytecode is written on
-# first import instead; compiling every file of torch & co. up front costs a minute or more.
+# first import instead; compiling all of torch & co. up front more than doubles the install's
+# CPU time (docs/development.md, "Dependency lock").
 LOCK := requirements/build.txt requirements/runtime.txt requirements/dev.txt
 PIP_INSTALL := $(BIN)/pip install --quiet --no-compile
 

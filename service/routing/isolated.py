@@ -28,6 +28,7 @@ from __future__ import annotations
 import multiprocessing
 import os
 import queue
+import signal
 import threading
 import time
 import weakref
@@ -133,6 +134,9 @@ def _build_inner(inner: InnerFactory) -> TourSolver:
 
 def _worker_main(connection: Connection, inner_factory: InnerFactory) -> None:
     """The child's loop: build the solver once, then answer one message per request."""
+    # Ctrl-C in a terminal signals the whole process group: the parent shuts down and closes
+    # the pipe, which ends this loop; without this each worker would print a KeyboardInterrupt.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         solver = _build_inner(inner_factory)
     except BaseException as exc:  # noqa: BLE001 - reported to the parent, which raises

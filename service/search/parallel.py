@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import logging
 import multiprocessing
+import signal
 import threading
 import time
 from collections.abc import Iterator, Sequence
@@ -107,6 +108,9 @@ _WORKER: LocalSearchRefiner | None = None
 
 def _initialise(tour_solver: TourSolver, params: SearchParams) -> None:
     global _WORKER
+    # Ctrl-C in a terminal signals the whole process group: the parent shuts the pool down;
+    # without this each worker would print a KeyboardInterrupt traceback on the way.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     _WORKER = LocalSearchRefiner(tour_solver=tour_solver, params=params)
 
 
