@@ -98,7 +98,8 @@ offline_wheelhouse() {
         -r "${locks[0]}" -r "${locks[1]}" \
         2> >(grep -v 'is ignored: it is neither a file nor a directory' >&2)
     # One wheel per pin and nothing else: the image gets the lock, no more, no less.
-    pins=$(cat "${locks[@]}" | grep -c '^[^#].*==')
+    # (setuptools is both a runtime pin, torch needs it, and the build backend: counted once.)
+    pins=$(cat "${locks[@]}" | grep '^[^#].*==' | sort -u | wc -l)
     wheels=$(find "$WHEELHOUSE" -name '*.whl' | wc -l)
     if [ "$wheels" -ne "$pins" ]; then
         log "the wheelhouse has $wheels wheels for the lock's $pins pins"

@@ -53,10 +53,15 @@ ensure_docker() {
     log "starting dockerd (log: $DOCKERD_LOG)"
     # setsid: its own session, away from make's process group and terminal signals.
     setsid dockerd --pidfile "$DOCKERD_PIDFILE" >"$DOCKERD_LOG" 2>&1 </dev/null &
-    local _
+    local started=$! _
     for _ in $(seq 1 60); do
         if docker info >/dev/null 2>&1; then
-            STARTED_DOCKERD=$(cat "$DOCKERD_PIDFILE" 2>/dev/null)
+            # Ours only if it is still running and owns the pid file: another build may have
+            # started a dockerd a moment earlier (ours then exits), and that one is not ours to
+            # stop.
+            if kill -0 "$started" 2>/dev/null && [ "$(cat "$DOCKERD_PIDFILE" 2>/dev/null)" = "$started" ]; then
+                STARTED_DOCKERD=$started
+            fi
             return 0
         fi
         sleep 1
