@@ -87,7 +87,7 @@ def readme_request(clone: Path) -> tuple[str, bytes]:
     text = (clone / "README.md").read_text(encoding="utf-8")
     for command in re.findall(r"^curl\b(?:[^\n]*\\\n)*[^\n]*", text, flags=re.M):
         words = shlex.split(command.replace("\\\n", " "))
-        if not any(w.endswith("/allocate") for w in words):
+        if not any(w.split("?")[0].endswith("/allocate") for w in words):
             continue
         for flag, value in zip(words, words[1:]):
             if flag in ("-d", "--data", "--data-binary", "--data-raw"):
