@@ -23,6 +23,7 @@ from .core.problem import Problem
 from .core.solution import Solution
 from .routing.protocol import TourSolver, route_assignment
 from .search.parallel import CoreBudget
+from .search.progress import SearchWatch
 from .search.repair import construct, repair
 from .search.result import SearchResult, SearchStats
 from .search.state import Geometry, solution_rank
@@ -69,6 +70,7 @@ class Refiner(Protocol):
         deadline: float,
         seed: int,
         max_iterations: int | None,
+        watch: SearchWatch | None = None,
     ) -> SearchResult: ...
 
 
@@ -81,6 +83,8 @@ class SolveOptions:
     max_iterations: int | None = None  # for reproducible refinement regardless of load
     #: False: a problem whose tasks cannot all be served raises ``InfeasibleError``.
     allow_unassigned: bool = True
+    #: gets the search's progress and may stop it early (long-running jobs); never compared
+    watch: SearchWatch | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         if self.time_limit_ms < 0:
@@ -211,9 +215,11 @@ class Solver:
         search_stats = None
         if options.time_limit_ms > 0 and self.refiner is not None:
             starts = [candidates[k] for k in order]
-            refined = self.refiner.refine(
-                problem, starts, objective, deadline, options.seed, options.max_iterations
-            )
+            args = (problem, starts, objective, deadline, options.seed, options.max_iterations)
+            if options.watch is None:  # a refiner that takes no watch keeps working
+                refined = self.refiner.refine(*args)
+            else:
+                refined = self.refiner.refine(*args, watch=options.watch)
             best, search_stats = refined.solution, refined.stats
         finished = time.perf_counter()
 

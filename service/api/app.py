@@ -11,6 +11,9 @@ from fastapi import FastAPI
 from fastapi.openapi.utils import get_openapi
 
 from .errors import PROBLEM_MEDIA_TYPE, install_error_handlers
+from .job_routes import contract_router as job_contract_router
+from .job_routes import router as job_router
+from .job_service import JobService
 from .mapping import spec_with_limits
 from .metrics import ApiMetrics
 from .middleware import BodySizeLimitMiddleware, RequestContextMiddleware
@@ -56,13 +59,16 @@ def create_app(
     settings = settings or load_settings()
     metrics = ApiMetrics()
     solve_service = SolveService(settings, solver_loader or load_default_solver, metrics)
+    job_service = JobService(settings, solve_service, metrics)
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         await solve_service.start()
+        await job_service.start()
         try:
             yield
         finally:
+            await job_service.stop()  # running jobs go back to the queue first
             await solve_service.stop()
             metrics.close()
 
@@ -78,7 +84,9 @@ def create_app(
     app.state.settings = settings
     app.state.metrics = metrics
     app.state.solve_service = solve_service
+    app.state.job_service = job_service
     app.include_router(router)
+    app.include_router(job_router)
     app.include_router(ui_router)  # the route viewer page at /, left out of the spec
     install_error_handlers(app)
     # Added innermost first: RequestContext wraps BodySizeLimit, so a 413 is logged and counted.
@@ -92,7 +100,7 @@ def create_app(
                     title=app.title,
                     version=app.version,
                     description=app.description,
-                    routes=[*contract_router.routes, *app.routes],
+                    routes=[*contract_router.routes, *job_contract_router.routes, *app.routes],
                 ),
             )
             # The served spec states this deployment's caps (the committed one, the defaults).

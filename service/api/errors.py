@@ -30,6 +30,7 @@ from ..core.errors import (
     ModelError,
     RoutingError,
 )
+from ..jobs.model import StoreUnavailableError
 
 PROBLEM_MEDIA_TYPE = "application/problem+json"
 
@@ -167,7 +168,7 @@ def json_pointer(parts: Iterable[str | int]) -> str:
     return "".join("/" + str(p).replace("~", "~0").replace("/", "~1") for p in parts)
 
 
-def problem_response(
+def problem_document(
     status: int,
     code: str,
     detail: str,
@@ -176,9 +177,9 @@ def problem_response(
     errors: Sequence[dict[str, str]] | None = None,
     errors_truncated: int | None = None,
     limit: int | None = None,
-    headers: dict[str, str] | None = None,
     unassigned: Sequence[dict[str, str]] | None = None,
-) -> Response:
+) -> dict[str, Any]:
+    """The problem+json body (also a failed job's ``error``)."""
     body: dict[str, Any] = {
         "type": "about:blank",
         "title": http.HTTPStatus(status).phrase,
@@ -196,6 +197,44 @@ def problem_response(
         body["limit"] = limit
     if unassigned is not None:
         body["unassigned"] = list(unassigned)
+    return body
+
+
+def error_document(error: ApiError, request_id: str | None = None) -> dict[str, Any]:
+    return problem_document(
+        error.status,
+        error.code,
+        error.detail,
+        request_id=request_id,
+        errors=error.errors,
+        errors_truncated=error.errors_truncated,
+        limit=error.limit,
+        unassigned=error.unassigned,
+    )
+
+
+def problem_response(
+    status: int,
+    code: str,
+    detail: str,
+    *,
+    request_id: str | None = None,
+    errors: Sequence[dict[str, str]] | None = None,
+    errors_truncated: int | None = None,
+    limit: int | None = None,
+    headers: dict[str, str] | None = None,
+    unassigned: Sequence[dict[str, str]] | None = None,
+) -> Response:
+    body = problem_document(
+        status,
+        code,
+        detail,
+        request_id=request_id,
+        errors=errors,
+        errors_truncated=errors_truncated,
+        limit=limit,
+        unassigned=unassigned,
+    )
     # ensure_ascii: a detail can quote client text; escaped, it is always valid UTF-8.
     content = json.dumps(body, ensure_ascii=True, allow_nan=False).encode()
     return Response(content, status_code=status, headers=headers, media_type=PROBLEM_MEDIA_TYPE)
@@ -270,6 +309,19 @@ def from_core_error(exc: GnpnError) -> ApiError:
     return ApiError(status, exc.code, str(exc))
 
 
+#: A client told the job store is unavailable tries again after this many seconds.
+STORE_RETRY_AFTER_S = 2
+
+
+def store_unavailable(exc: StoreUnavailableError) -> ApiError:
+    return ApiError(
+        503,
+        "store_unavailable",
+        "the job store cannot be reached; nothing was changed, retry later",
+        headers={"retry-after": str(STORE_RETRY_AFTER_S)},
+    )
+
+
 def install_error_handlers(app: FastAPI) -> None:
     # Starlette types every handler as taking an Exception; each is registered for one class.
     async def on_api_error(request: Request, exc: Exception) -> Response:
@@ -303,7 +355,13 @@ def install_error_handlers(app: FastAPI) -> None:
         headers = dict(exc.headers) if exc.headers else None
         return _respond(request, ApiError(exc.status_code, code, detail, headers=headers))
 
+    async def on_store_error(request: Request, exc: Exception) -> Response:
+        assert isinstance(exc, StoreUnavailableError)
+        logger.error("job store unavailable: %s", exc)
+        return _respond(request, store_unavailable(exc))
+
     app.add_exception_handler(ApiError, on_api_error)
+    app.add_exception_handler(StoreUnavailableError, on_store_error)
     app.add_exception_handler(RequestValidationError, on_validation_error)
     app.add_exception_handler(GnpnError, on_core_error)
     app.add_exception_handler(StarletteHTTPException, on_http_error)

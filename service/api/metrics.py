@@ -24,6 +24,7 @@ MULTIPROCESS_ENV = "PROMETHEUS_MULTIPROC_DIR"
 
 _LATENCY_BUCKETS = (0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1, 2.5, 5, 10, 30, 60)
 _SIZE_BUCKETS = (0, 1, 5, 10, 20, 50, 100, 200, 500, 1000, 2000, 5000, 10000)
+_JOB_BUCKETS = (0.1, 0.5, 1, 2.5, 5, 10, 30, 60, 120, 300, 600, 1200)
 STAGES = ("inference", "routing", "search", "total", "queue")
 
 
@@ -99,6 +100,27 @@ class ApiMetrics:
             "1 when the model is loaded and the readiness probe passed",
             registry=registry,
             multiprocess_mode="min",
+        )
+
+        self.jobs = Gauge(
+            "gnpn_jobs",
+            "Jobs in the store by status (refreshed every few seconds)",
+            ["status"],
+            registry=registry,
+            multiprocess_mode="max",
+        )
+        self.job_queue_length = Gauge(
+            "gnpn_job_queue_length",
+            "Jobs waiting for a runner",
+            registry=registry,
+            multiprocess_mode="max",
+        )
+        self.job_run_seconds = Histogram(
+            "gnpn_job_run_seconds",
+            "Run time of the jobs this process ran, by how they ended",
+            ["status"],
+            buckets=_JOB_BUCKETS,
+            registry=registry,
         )
 
     def observe_request(self, method: str, route: str, status: int, seconds: float) -> None:

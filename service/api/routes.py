@@ -142,15 +142,18 @@ async def healthz() -> Health:
 @router.get(
     "/readyz",
     operation_id="readiness",
-    summary="The model is loaded and a tiny real allocation works",
+    summary="The model is loaded, a tiny real allocation works and the job store answers",
     response_model=Readiness,
     responses=_problems(503),
     tags=["operations"],
 )
-async def readyz(solve_service: SolveServiceDependency) -> Readiness:
+async def readyz(request: Request, solve_service: SolveServiceDependency) -> Readiness:
     reason = await solve_service.readiness()
     if reason is not None or solve_service.model is None:
         raise ApiError(503, "not_ready", reason or "not ready")
+    store_reason = await anyio.to_thread.run_sync(request.app.state.job_service.readiness)
+    if store_reason is not None:
+        raise ApiError(503, "not_ready", store_reason)
     return Readiness(model=solve_service.model.info)
 
 

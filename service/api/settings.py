@@ -23,6 +23,12 @@ ENV_PREFIX = "GNPN_"
 logger = logging.getLogger("gnpn.api")
 
 
+def _default_data_dir() -> Path:
+    # A user-writable place (the container sets GNPN_DATA_DIR=/var/lib/gnpn, a volume).
+    base = os.environ.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
+    return Path(base) / "gnpn"
+
+
 def _default_solve_concurrency() -> int:
     # One solve per core: the policy runs with ``torch_threads`` threads and LKH is serialized,
     # so more parallel solves than cores only adds context switches.
@@ -112,6 +118,39 @@ class ApiSettings(BaseSettings):
     readiness_ttl_s: float = Field(
         10.0, ge=0, description="/readyz re-runs its tiny allocation at most this often"
     )
+
+    data_dir: Path = Field(
+        default_factory=_default_data_dir,
+        description="where the default SQLite job store keeps its file (jobs.sqlite3)",
+    )
+    job_store: str | None = Field(
+        None,
+        description=(
+            "the job store: sqlite:///<path> (one server) or postgresql://... (replicas); "
+            "unset: sqlite in data_dir"
+        ),
+    )
+    job_workers: int = Field(1, ge=0, le=64, description="jobs this process solves at once")
+    max_queued_jobs: int = Field(1000, ge=0, description="queued jobs beyond: 503 overloaded")
+    max_job_time_limit_ms: int = Field(
+        600_000, ge=0, description="cap on a job's options.time_limit_ms; above it: 422"
+    )
+    job_ttl_s: float = Field(
+        86_400.0, gt=0, description="finished jobs are kept this long, then 404 job_expired"
+    )
+    job_lease_s: float = Field(
+        15.0, gt=0, description="a replica that stops renewing a job's lease this long loses it"
+    )
+    job_heartbeat_s: float = Field(
+        0.5, gt=0, description="lease renewal, progress write and cancel check of running jobs"
+    )
+    job_poll_s: float = Field(1.0, gt=0, description="idle job workers look for jobs this often")
+
+    @property
+    def job_store_url(self) -> str:
+        if self.job_store:
+            return self.job_store
+        return f"sqlite://{(self.data_dir / 'jobs.sqlite3').resolve()}"
 
     @field_validator("api_key", mode="before")
     @classmethod

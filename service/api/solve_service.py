@@ -23,7 +23,7 @@ import logging
 import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -32,6 +32,7 @@ from ..core.errors import GnpnError
 from ..core.problem import Problem
 from ..routing.lkh import LKHSolver
 from ..routing.protocol import TourSolver
+from ..search.progress import SearchWatch
 from ..solve_params import SolveParams
 from ..solver import SolveOptions, Solver
 from .errors import ApiError
@@ -203,7 +204,11 @@ class SolveService:
     # -- solving -------------------------------------------------------------------------
 
     def _solve(
-        self, problem: Problem, request: AllocateRequest, admitted_at: float
+        self,
+        problem: Problem,
+        request: AllocateRequest,
+        admitted_at: float,
+        watch: SearchWatch | None = None,
     ) -> SolveOutcome:
         assert self._solver is not None and self.model is not None  # checked before admission
         queue_ms = (time.perf_counter() - admitted_at) * 1e3
@@ -212,7 +217,10 @@ class SolveService:
             # The budget counts from admission; at least 1 ms keeps "refine" from becoming
             # the fast path (0) for a request that waited its whole budget.
             time_limit_ms = max(1, int(time_limit_ms - queue_ms))
-        result = self._solver.solve(problem, to_solve_options(request, time_limit_ms))
+        options = to_solve_options(request, time_limit_ms)
+        if watch is not None:
+            options = replace(options, watch=watch)
+        result = self._solver.solve(problem, options)
         response = to_response(request, result, self.model.info, queue_ms)
         stats = result.search_stats
         return SolveOutcome(
@@ -249,6 +257,16 @@ class SolveService:
             kept = int(outcome.search_helper_won)
             self._metrics.search_helper_answers.labels("true").inc(kept)
             self._metrics.search_helper_answers.labels("false").inc(outcome.search_helpers - kept)
+        return outcome
+
+    def solve_job(
+        self, problem: Problem, request: AllocateRequest, watch: SearchWatch
+    ) -> SolveOutcome:
+        """A job's solve, on the calling (job runner) thread: the /allocate pipeline, its time
+        limit counted from now, ``watch`` reporting progress and stopping it early."""
+        self.require_model()
+        outcome = self._solve(problem, request, time.perf_counter(), watch)
+        self._metrics.observe_solve(outcome.timings_ms, problem.num_tasks, problem.num_robots)
         return outcome
 
 

@@ -40,6 +40,7 @@ from ..core.problem import Problem
 from ..core.solution import Solution
 from ..routing.protocol import TourSolver
 from .params import SearchParams
+from .progress import SearchWatch
 from .refiner import LocalSearchRefiner
 from .result import SearchResult
 from .starts import balanced_sweep
@@ -207,17 +208,21 @@ class ParallelRefiner:
         deadline: float,
         seed: int,
         max_iterations: int | None,
+        watch: SearchWatch | None = None,
     ) -> SearchResult:
         budget = deadline - time.perf_counter()
+        # A watched run (a long job) may be stopped at any moment: helpers could not be, and
+        # would hold their cores until the deadline, so it searches alone.
         useful = (
-            max_iterations is None
+            watch is None
+            and max_iterations is None
             and budget >= MIN_WORKER_BUDGET_S
             and problem.num_tasks > 0
             and len(starts) > 0
         )
         borrowed = self.cores.borrow(self.workers.size) if useful else 0
         futures = self._submit(problem, starts, objective, deadline, seed, borrowed)
-        own = self.inner.refine(problem, starts, objective, deadline, seed, max_iterations)
+        own = self.inner.refine(problem, starts, objective, deadline, seed, max_iterations, watch)
         if not futures:
             return own
         # the helpers stop RESULT_MARGIN_S before the deadline; wait for them until it

@@ -34,6 +34,7 @@ from ..core.solution import Solution
 from ..routing.protocol import TourSolver
 from .local_search import LocalSearch
 from .params import SearchParams
+from .progress import REPORT_INTERVAL_S, SearchProgress, SearchWatch
 from .rerouting import SAFETY, Rerouter
 from .result import SearchResult, SearchStats
 from .state import SETUP_SECONDS_PER_PAIR, Geometry, SearchState, solution_rank
@@ -58,7 +59,10 @@ class LocalSearchRefiner:
         deadline: float,
         seed: int,
         max_iterations: int | None,
+        watch: SearchWatch | None = None,
     ) -> SearchResult:
+        """``watch``: gets progress reports while the run lasts and may stop it early (the
+        best plan so far is the answer)."""
         if not starts:
             raise InvalidParameterError("refine needs at least one start solution")
         ranks = [solution_rank(problem, s, objective) for s in starts]
@@ -77,6 +81,7 @@ class LocalSearchRefiner:
         run = _Run(
             self.params, self.tour_solver, problem, objective, deadline, seed, max_iterations
         )
+        run.watch = watch
         solution = run.solve([starts[k] for k in order])
         rank = solution_rank(problem, solution, objective)
         stats = run.stats
@@ -113,6 +118,31 @@ class _Run:
         self.rerouter = Rerouter(problem, tour_solver)
         self.stats = SearchStats()
         self.local_search.lexicographic = options.lexicographic
+        self.watch: SearchWatch | None = None
+        self._reported_at = -float("inf")
+
+    def watched_stop(self, best: SearchState, improved: bool = False) -> bool:
+        """Report to the watch (on a new best, else at most every ``REPORT_INTERVAL_S``) and
+        whether it asks to stop; a stop ends every phase at once (``stop`` becomes now)."""
+        watch = self.watch
+        if watch is None:
+            return False
+        now = self.now()
+        if improved or now - self._reported_at >= REPORT_INTERVAL_S:
+            self._reported_at = now
+            watch.report(
+                SearchProgress(
+                    elapsed_s=now - self.began,
+                    best_objective=best.value(),
+                    best_makespan=float(best.durations.max(initial=0.0)),
+                    improvements=self.stats.improvements,
+                    iterations=self.stats.iterations,
+                )
+            )
+        if watch.stop_requested():
+            self.stop = min(self.stop, now)
+            return True
+        return False
 
     # -- time ------------------------------------------------------------------------------
 
@@ -155,6 +185,7 @@ class _Run:
             if self.max_iterations is None and self.now() >= phase_one_end:
                 break
         best = min(states, key=SearchState.key)
+        self.watched_stop(best, improved=True)
         best = self.lkh_improve(best, self.stop)
         current = best.copy()
         best, current = self.iterate(best, current, tail=False)
@@ -194,6 +225,9 @@ class _Run:
         span = max(self.stop - self.began, 1e-9)
         iteration = self.stats.iterations
         while True:
+            self.stats.iterations = iteration
+            if self.watched_stop(best):
+                break
             if self.max_iterations is not None:
                 if iteration >= self.max_iterations or self.now() >= self.stop:
                     break
@@ -219,6 +253,7 @@ class _Run:
                 if not tail and self.lkh_allowed():
                     best = self.lkh_improve(best, self.stop - reserve)
                     candidate = best
+                self.watched_stop(best, improved=True)
                 if not tail:
                     reserve = self.final_reserve(best)
             temperature = options.start_temperature * (1.0 - progress) * current.value()

@@ -29,10 +29,11 @@ def model_card(model_dir) -> dict:
 
 
 @pytest.fixture
-def make_settings(model_dir):
+def make_settings(model_dir, tmp_path):
     def make(**overrides) -> ApiSettings:
         values = {
             "model_path": model_dir,
+            "data_dir": tmp_path / "data",  # the job store's file: never the user's own
             "isolate_routing": False,  # in-process LKH starts faster; test_faults isolates
             "solve_concurrency": 2,
             "search_workers": 0,  # helper processes cost a start-up; test_parallel_search runs them

@@ -107,6 +107,7 @@ def running_server(model_dir: Path, log_dir: Path, **env_settings) -> Iterator[S
     Production settings (isolated routing included) except for ``env_settings``."""
     port = free_port()
     env = {k: v for k, v in os.environ.items() if not k.startswith("GNPN_")}
+    env["GNPN_DATA_DIR"] = str(log_dir / "data")  # the job store's file: never the user's own
     env.update({f"GNPN_{k.upper()}": str(v) for k, v in env_settings.items()})
     log_path = log_dir / f"server-{port}.log"
     with log_path.open("w") as log:

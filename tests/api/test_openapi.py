@@ -58,6 +58,13 @@ EXPECTED_STATUSES = {
     ("/readyz", "get"): ("readiness", {"200", "503"}),
     ("/models", "get"): ("listModels", {"200", "401", "503"}),
     ("/metrics", "get"): ("metrics", {"200"}),
+    ("/jobs", "post"): (
+        "submitJob",
+        {"200", "202", "400", "401", "409", "413", "415", "422", "503"},
+    ),
+    ("/jobs", "get"): ("listJobs", {"200", "401", "422", "503"}),
+    ("/jobs/{job_id}", "get"): ("getJob", {"200", "401", "404", "422", "503"}),
+    ("/jobs/{job_id}", "delete"): ("cancelJob", {"200", "401", "404", "422", "503"}),
 }
 
 
