@@ -16,6 +16,15 @@ from service.policy.checkpoint import random_checkpoint
 from .helpers import ServerProcess, TestClient, running_server
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _job_store_in_a_temporary_directory(tmp_path_factory) -> Iterator[None]:
+    """Apps built from default settings keep their job store in a temporary directory."""
+    patch = pytest.MonkeyPatch()
+    patch.setenv("GNPN_DATA_DIR", str(tmp_path_factory.mktemp("job-data")))
+    yield
+    patch.undo()
+
+
 @pytest.fixture(scope="session")
 def model_dir(tmp_path_factory) -> Path:
     directory = tmp_path_factory.mktemp("model")
