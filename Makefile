@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 HOST ?= 127.0.0.1
 PORT ?= 8000
 
-.PHONY: run test lint bench bench-quick openapi train clean browser docker-image docker-test
+.PHONY: run test lint bench bench-quick openapi train clean browser postgres docker-image docker-test
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -17,7 +17,7 @@ $(STAMP): pyproject.toml
 run: $(STAMP)
 	$(BIN)/gnpn serve --host $(HOST) --port $(PORT)
 
-test: $(STAMP) browser
+test: $(STAMP) browser postgres
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check service tests benchmarks deploy
 	$(BIN)/mypy
@@ -37,6 +37,20 @@ browser:
 	else \
 		echo "browser: /usr/bin/chromedriver missing and not root with apt-get:" \
 			"the browser test will skip (install chromium and chromium-driver)" >&2; \
+	fi
+
+# Debian's PostgreSQL server binaries (initdb, pg_ctl) for the job store tests, which start a
+# throwaway cluster of their own (tests/jobs/postgres.py). Installed only as root with apt-get;
+# otherwise says why not.
+postgres:
+	@if ls /usr/lib/postgresql/*/bin/initdb >/dev/null 2>&1; then :; \
+	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
+		echo "installing postgresql (apt-get)"; \
+		apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
+			postgresql >/dev/null; \
+	else \
+		echo "postgres: no PostgreSQL server binaries and not root with apt-get:" \
+			"the PostgreSQL job store tests will skip (install postgresql)" >&2; \
 	fi
 
 lint: $(STAMP)

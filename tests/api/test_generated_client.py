@@ -6,6 +6,7 @@ import importlib
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -181,3 +182,38 @@ def test_a_fleet_request_through_the_generated_client(generated, server):
     problem = refused.parsed
     assert isinstance(problem, models.ProblemDetails) and problem.code == "infeasible"
     assert [u.task_id for u in problem.unassigned] == ["far", "drum"]
+
+
+def test_submit_poll_and_cancel_a_job_through_the_generated_client(generated, server):
+    """submit_job answers 202 with the job's id; get_job shows it running with progress;
+    cancel_job stops it and the typed result is the best plan so far."""
+    submit_job = importlib.import_module(f"{PACKAGE}.api.jobs.submit_job")
+    get_job = importlib.import_module(f"{PACKAGE}.api.jobs.get_job")
+    cancel_job = importlib.import_module(f"{PACKAGE}.api.jobs.cancel_job")
+    models = importlib.import_module(f"{PACKAGE}.models")
+    client = generated.Client(base_url=server.url, raise_on_unexpected_status=True)
+    request = models.AllocateRequest(
+        robots=[models.Robot(id=f"r{j}", depot=[0.5, 0.5]) for j in range(3)],
+        tasks=[models.Task(id=f"t{i}", location=[(i * 37 % 100) / 100, i / 60]) for i in range(60)],
+        options=models.AllocateOptions(time_limit_ms=600_000, seed=0),
+    )
+    submitted = submit_job.sync_detailed(client=client, body=request)
+    assert submitted.status_code == 202
+    created = submitted.parsed
+    assert isinstance(created, models.JobCreated) and created.status == "queued"
+    assert submitted.headers["location"] == f"/jobs/{created.id}"
+    deadline = time.monotonic() + 60
+    while True:
+        job = get_job.sync(created.id, client=client)
+        assert isinstance(job, models.Job)
+        if job.status == "running" and isinstance(job.progress.best_objective, float):
+            break
+        assert time.monotonic() < deadline, f"not running: {job.status}"
+        time.sleep(0.1)
+    cancel_job.sync(created.id, client=client)
+    while (job := get_job.sync(created.id, client=client)).status != "cancelled":
+        assert time.monotonic() < deadline, f"not cancelled: {job.status}"
+        time.sleep(0.1)
+    assert isinstance(job.result, models.AllocateResponse)
+    served = sorted(t for route in job.result.routes for t in route.task_ids)
+    assert served == sorted(f"t{i}" for i in range(60))
