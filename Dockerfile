@@ -50,11 +50,17 @@ ENV PATH=/opt/venv/bin:$PATH \
     # The shipped checkpoint, independent of where the package is installed.
     GNPN_MODEL_PATH=/app/model_store/gnpn \
     # One intra-op thread per process; scale with replicas or --workers (README, "Scaling out").
-    GNPN_TORCH_THREADS=1
+    GNPN_TORCH_THREADS=1 \
+    # The job store's SQLite file (POST /jobs): a volume, writable under --read-only.
+    GNPN_DATA_DIR=/var/lib/gnpn
 
 RUN groupadd --gid 10001 gnpn \
     && useradd --uid 10001 --gid 10001 --no-create-home --home-dir /tmp \
         --shell /usr/sbin/nologin gnpn
+
+# Owned by the service user: a named volume mounted here starts with this owner.
+RUN mkdir -p /var/lib/gnpn && chown 10001:10001 /var/lib/gnpn
+VOLUME ["/var/lib/gnpn"]
 
 COPY --from=build /opt/venv /opt/venv
 COPY model_store/ /app/model_store/

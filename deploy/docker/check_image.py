@@ -363,6 +363,78 @@ def check_two_workers(image: str) -> None:
         container.remove()
 
 
+def _wait_for_job(url: str, job_id: str, wanted: set[str], timeout: float = 120) -> dict:
+    start, job = time.monotonic(), {}
+    while time.monotonic() - start < timeout:
+        status, body = http("GET", f"{url}/jobs/{job_id}")
+        job = json.loads(body) if status == 200 else {"status": f"HTTP {status}"}
+        if job.get("status") in wanted:
+            return job
+        time.sleep(0.25)
+    return job
+
+
+def check_jobs_survive_a_restart(image: str) -> None:
+    """The job store on a named volume under --read-only: a finished job and a running one
+    survive docker kill + docker start (the running one runs again), and a new container on
+    the same volume still serves the finished one."""
+    volume = f"gnpn-check-{uuid.uuid4().hex[:8]}"
+    docker("volume", "create", volume)
+    run_args = (*READ_ONLY, "-v", f"{volume}:/var/lib/gnpn", "-e", "GNPN_JOB_LEASE_S=3")
+    containers: list[Container] = []
+    try:
+        container = Container(image, *run_args)
+        containers.append(container)
+        container.wait_ready()
+        short = {**EXAMPLE, "options": {"time_limit_ms": 20000, "max_iterations": 20, "seed": 0}}
+        long = {**EXAMPLE, "options": {"time_limit_ms": 600000, "seed": 0}}
+        status, body = http("POST", container.url + "/jobs", short)
+        short_id = json.loads(body).get("id", "") if status == 202 else ""
+        done = _wait_for_job(container.url, short_id, {"succeeded", "failed"})
+        status_long, body = http("POST", container.url + "/jobs", long)
+        long_id = json.loads(body).get("id", "") if status_long == 202 else ""
+        running = _wait_for_job(container.url, long_id, {"running"})
+        report(
+            status == status_long == 202
+            and done.get("status") == "succeeded"
+            and running.get("status") == "running",
+            "POST /jobs under --read-only with the store on a volume: 202, runs, succeeds",
+            f"short job {done.get('status')}, long job {running.get('status')}",
+        )
+        docker("kill", container.name)
+        docker("start", container.name)
+        container.wait_ready()
+        again = _wait_for_job(container.url, long_id, {"running"})
+        kept = _wait_for_job(container.url, short_id, {"succeeded"})
+        http("DELETE", f"{container.url}/jobs/{long_id}")
+        cancelled = _wait_for_job(container.url, long_id, {"cancelled"})
+        ok, detail = routes_per_robot(200, json.dumps(cancelled.get("result")).encode(), EXAMPLE)
+        report(
+            again.get("attempts") == 2
+            and kept.get("result") == done.get("result")
+            and cancelled.get("status") == "cancelled"
+            and ok,
+            "jobs survive docker kill + docker start: the running one runs again, then cancels",
+            f"attempts {again.get('attempts')}, finished job kept: "
+            f"{kept.get('result') == done.get('result')}; cancelled result: {detail}",
+        )
+        container.remove()
+        replacement = Container(image, *run_args)
+        containers.append(replacement)
+        replacement.wait_ready()
+        status, body = http("GET", f"{replacement.url}/jobs/{short_id}")
+        same = status == 200 and json.loads(body).get("result") == done.get("result")
+        report(
+            same,
+            "a new container on the same volume serves the jobs of the old one",
+            f"GET /jobs/{{id}}: {status}",
+        )
+    finally:
+        for container in containers:
+            container.remove()
+        docker("volume", "rm", "-f", volume, check=False)
+
+
 def _problem(tasks: int, robots: int, seed: int) -> dict:
     import random
 
@@ -449,7 +521,11 @@ def main() -> int:
     checks = (
         [lambda: measure_memory(args.image, args.concurrency, args.cpus)]
         if args.measure_memory
-        else [lambda: check_single_worker(args.image), lambda: check_two_workers(args.image)]
+        else [
+            lambda: check_single_worker(args.image),
+            lambda: check_two_workers(args.image),
+            lambda: check_jobs_survive_a_restart(args.image),
+        ]
     )
     for run in checks:
         try:

@@ -78,6 +78,10 @@ spec:
               value: "1"
             - name: GNPN_MAX_TIME_LIMIT_MS
               value: "30000"
+            # Jobs (POST /jobs) in a per-pod SQLite file on the /tmp emptyDir: lost with the
+            # pod and not shared between replicas. deploy/kubernetes/postgres shares them.
+            - name: GNPN_DATA_DIR
+              value: /tmp/gnpn
             # With an API key (create the Secret first, README "Kubernetes"):
             # - name: GNPN_API_KEY
             #   valueFrom:
