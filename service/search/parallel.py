@@ -222,7 +222,8 @@ class ParallelRefiner:
         )
         borrowed = self.cores.borrow(self.workers.size) if useful else 0
         futures = self._submit(problem, starts, objective, deadline, seed, borrowed)
-        own = self.inner.refine(problem, starts, objective, deadline, seed, max_iterations, watch)
+        args = (problem, starts, objective, deadline, seed, max_iterations)
+        own = self.inner.refine(*args) if watch is None else self.inner.refine(*args, watch=watch)
         if not futures:
             return own
         # the helpers stop RESULT_MARGIN_S before the deadline; wait for them until it
