@@ -21,7 +21,7 @@ from ..jobs.model import IdempotencyConflictError, Job, JobStatus, QueueFullErro
 from .errors import ApiError
 from .job_schemas import Job as JobBody
 from .job_schemas import JobCreated, JobPage, JobStatusName
-from .job_service import JobService
+from .job_service import JobService, canonical_request
 from .mapping import check_limits, to_problem
 from .request_body import read_allocate_request
 from .schemas import EXAMPLE_REQUEST, AllocateRequest, ProblemDetails
@@ -153,6 +153,7 @@ async def submit_job_contract(
 async def submit_job(request: Request, jobs: JobServiceDependency) -> Response:
     body = await read_allocate_request(request)
     check_limits(body, jobs.limits)
+    canonical = canonical_request(body)  # before to_problem, which frees the matrices' lists
     if body.matrices is not None:
         await anyio.to_thread.run_sync(to_problem, body)
     else:
@@ -163,7 +164,7 @@ async def submit_job(request: Request, jobs: JobServiceDependency) -> Response:
             422, "invalid_input", f"Idempotency-Key must be 1-{MAX_IDEMPOTENCY_KEY} characters"
         )
     try:
-        job, created = await anyio.to_thread.run_sync(jobs.submit, body, key)
+        job, created = await anyio.to_thread.run_sync(jobs.submit, canonical, key)
     except QueueFullError as exc:
         raise ApiError(
             503,

@@ -97,8 +97,10 @@ class JobService:
 
     # -- operations (blocking: the routes run them on worker threads) ------------------------
 
-    def submit(self, body: AllocateRequest, idempotency_key: str | None) -> tuple[Job, bool]:
-        text, digest = canonical_request(body)
+    def submit(self, canonical: tuple[str, str], idempotency_key: str | None) -> tuple[Job, bool]:
+        """``canonical``: the request's ``canonical_request``, taken before ``to_problem``
+        (which releases a matrix request's lists)."""
+        text, digest = canonical
         job, created = self.store().submit(
             NewJob(text, digest, idempotency_key), time.time(), self.settings.max_queued_jobs
         )

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import time
 
 import pytest
@@ -203,3 +204,17 @@ def test_metrics_count_jobs_and_readyz_checks_the_store(make_client, tmp_path):
         failed = assert_problem(c.post("/jobs", json=allocate_body()), 503, "store_unavailable")
         assert "retry" in failed["detail"]
         assert c.post("/allocate", json=allocate_body()).status_code == 200
+
+
+def test_a_matrix_request_round_trips_through_the_store(jobs_client):
+    """examples/warehouse_one_way.json (one-way travel matrices) as a job: the stored form
+    re-validates to the same request, and the result is /allocate's answer."""
+    from .helpers import REPO
+
+    body = json.loads((REPO / "examples" / "warehouse_one_way.json").read_text())
+    job_id = jobs_client.post("/jobs", json=body).json()["id"]
+    job = wait_for(jobs_client, job_id, finished)
+    direct = jobs_client.post("/allocate", json=body).json()
+    assert job["status"] == "succeeded"
+    assert job["result"]["routes"] == direct["routes"]
+    assert job["result"]["summary"] == direct["summary"]
