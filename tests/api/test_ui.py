@@ -170,7 +170,15 @@ def test_the_page_is_open_when_an_api_key_guards_allocate(make_client):
 def test_viewer_routes_stay_out_of_the_openapi_spec():
     """/ and /ui/... are not API operations: the spec lists only the API's paths."""
     paths = set(create_app().openapi()["paths"])
-    assert paths == {"/allocate", "/healthz", "/readyz", "/models", "/metrics"}
+    assert paths == {
+        "/allocate",
+        "/jobs",
+        "/jobs/{job_id}",
+        "/healthz",
+        "/readyz",
+        "/models",
+        "/metrics",
+    }
 
 
 def test_the_script_never_writes_html():

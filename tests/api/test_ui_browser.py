@@ -430,3 +430,33 @@ def test_the_warehouse_fleet_runs_with_its_open_tour_and_unassigned_tasks(viewer
     )
     assert end[0] == len(tugger["task_ids"]) + 1  # start, then one point per task
     assert end[1] == pytest.approx(end[2])
+
+
+def test_a_time_limit_above_the_synchronous_cap_runs_as_a_job(viewer_server, browser):
+    """time_limit_ms above /allocate's cap: the page submits a job, shows the best makespan
+    while it runs (never rising), the Run button stops it, and the drawn answer is the job's
+    result (the best plan so far, status cancelled)."""
+    _open(browser, viewer_server.url)
+    rng = np.random.default_rng(4)
+    request = {
+        "robots": [{"id": f"r{j}", "depot": [50.0, 50.0]} for j in range(5)],
+        "tasks": [{"id": f"t{i}", "location": (rng.random(2) * 100).tolist()} for i in range(150)],
+        "options": {"time_limit_ms": 120_000, "seed": 0},
+    }
+    _set_request(browser, json.dumps(request))
+    browser.find_element(By.ID, "run").click()
+    WebDriverWait(browser, 60, poll_frequency=0.1).until(
+        lambda d: len(d.execute_script("return window.gnpnViewer.jobProgress || []")) >= 4
+    )
+    assert browser.find_element(By.ID, "run").text == "Stop job"
+    assert "best makespan" in browser.find_element(By.ID, "status").text
+    browser.find_element(By.ID, "run").click()
+    assert _wait_state(browser, "done", "error", timeout=60) == "done"
+    seen = browser.execute_script("return window.gnpnViewer.jobProgress")
+    assert seen == sorted(seen, reverse=True)
+    job_id = browser.execute_script("return window.gnpnViewer.jobId")
+    job = httpx.get(f"{viewer_server.url}/jobs/{job_id}", timeout=30).json()
+    assert job["status"] == "cancelled"
+    makespan = browser.find_element(By.ID, "makespan").text
+    assert float(makespan) == job["result"]["summary"]["makespan"]
+    assert browser.find_element(By.ID, "run").text == "Run allocation"

@@ -38,6 +38,12 @@
   var overrides = { timeLimit: false, weight: false };
   var sort = { key: "index", dir: 1 };
   var previewTimer = 0;
+  // /allocate's cap on time_limit_ms (the served spec states it); above it the page submits a
+  // job and polls it, drawing the best makespan as it falls.
+  var syncTimeLimitCap = 30000;
+  var JOB_POLL_MS = 500;
+  var job = null; // the job being followed: {id, headers, request, started, timer}
+  var jobProgress = []; // best makespans seen while it ran (for the page's tests)
 
   // ---------------------------------------------------------------- small helpers
 
@@ -286,7 +292,97 @@
 
   // ---------------------------------------------------------------- running
 
+  function requestedTimeLimit(text) {
+    var parsed = parseRequest(text);
+    var options = parsed.value && typeof parsed.value === "object" && parsed.value.options;
+    return options && typeof options.time_limit_ms === "number" ? options.time_limit_ms : 0;
+  }
+
+  function finishJob() {
+    if (job && job.timer) clearTimeout(job.timer);
+    job = null;
+    els.run.textContent = "Run allocation";
+    els.run.disabled = false;
+  }
+
+  /** A time limit above /allocate's cap: POST /jobs, then poll GET /jobs/{id}. */
+  function runJob(body, headers) {
+    setStatus("Submitting a job (time_limit_ms above the synchronous cap of " +
+      syncTimeLimitCap + " ms)…");
+    jobProgress = [];
+    window.gnpnViewer.jobProgress = jobProgress;
+    var started = performance.now();
+    fetch("jobs", { method: "POST", headers: headers, body: body.text, cache: "no-store" })
+      .then(function (response) {
+        return response.json().then(function (data) { return { response: response, data: data }; });
+      })
+      .then(function (got) {
+        if (!got.response.ok) {
+          showProblem(got.data || { title: got.response.statusText, status: got.response.status });
+          setStatus(got.response.status + " " + ((got.data && got.data.code) || ""));
+          setState("error");
+          els.run.disabled = false;
+          return;
+        }
+        job = { id: got.data.id, headers: headers, request: JSON.parse(body.text), started: started };
+        window.gnpnViewer.jobId = job.id;
+        els.run.textContent = "Stop job";
+        els.run.disabled = false;
+        pollJob();
+      })
+      .catch(function (error) {
+        showProblem({ title: "The service could not be reached", code: "network_error", detail: String(error) });
+        setState("error");
+        finishJob();
+      });
+  }
+
+  function pollJob() {
+    if (!job) return;
+    var current = job;
+    fetch("jobs/" + encodeURIComponent(current.id), { headers: current.headers, cache: "no-store" })
+      .then(function (response) { return response.json(); })
+      .then(function (data) {
+        if (job !== current) return;
+        var progress = data.progress || {};
+        if (typeof progress.best_makespan === "number") jobProgress.push(progress.best_makespan);
+        var best = typeof progress.best_makespan === "number" ? r2(progress.best_makespan) : "–";
+        var line = "Job " + data.status + " · best makespan " + best + " · " +
+          (progress.improvements || 0) + " improvements · " +
+          ((progress.elapsed_ms || 0) / 1000).toFixed(1) + " s";
+        if (data.status === "queued" || data.status === "running") {
+          setStatus(line);
+          current.timer = setTimeout(pollJob, JOB_POLL_MS);
+          return;
+        }
+        if (data.result) {
+          answerText = JSON.stringify(data.result);
+          showResult(current.request, data.result, performance.now() - current.started);
+          setStatus(line);
+          setState("done");
+        } else {
+          showProblem(data.error || { title: "The job failed", code: data.status });
+          setStatus(line);
+          setState("error");
+        }
+        finishJob();
+      })
+      .catch(function (error) {
+        showProblem({ title: "The service could not be reached", code: "network_error", detail: String(error) });
+        setState("error");
+        finishJob();
+      });
+  }
+
+  function stopJob() {
+    if (!job) return;
+    els.run.disabled = true;
+    setStatus("Stopping the job; its best plan so far becomes the answer…");
+    fetch("jobs/" + encodeURIComponent(job.id), { method: "DELETE", headers: job.headers, cache: "no-store" });
+  }
+
   function run() {
+    if (job) { stopJob(); return; }
     // A preview still pending from the last edit would draw over the answer when it fires:
     // cancel it, keeping only its line about the request.
     clearTimeout(previewTimer);
@@ -306,6 +402,7 @@
     setStatus("Solving…");
     els.run.disabled = true;
     window.gnpnViewer.lastSentBody = body.text;
+    if (requestedTimeLimit(body.text) > syncTimeLimitCap) { runJob(body, headers); return; }
     var started = performance.now();
     fetch("allocate", { method: "POST", headers: headers, body: body.text, cache: "no-store" })
       .then(function (response) {
@@ -968,6 +1065,13 @@
       },
     };
     els.run.addEventListener("click", run);
+    fetch("openapi.json", { cache: "no-store" })
+      .then(function (r) { return r.ok ? r.json() : null; })
+      .then(function (spec) {
+        var cap = spec && spec.components.schemas.AllocateOptions.properties.time_limit_ms.maximum;
+        if (typeof cap === "number") syncTimeLimitCap = cap;
+      })
+      .catch(function () { /* the default cap stands */ });
     els.request.addEventListener("input", onRequestEdited);
     els.request.addEventListener("keydown", function (event) {
       if ((event.ctrlKey || event.metaKey) && event.key === "Enter") { event.preventDefault(); run(); }
