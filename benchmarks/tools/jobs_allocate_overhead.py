@@ -2,12 +2,13 @@
 
 Two real servers (uvicorn, the shipped model, routing in-process, one solve slot) run side by
 side: one from a baseline source tree without jobs (e.g. the commit before them, unpacked with
-``git archive <commit> service | tar -x -C /tmp/gnpn-base``), one from this tree (its job
+``git archive <commit> service | tar -x -C <dir>``), one from this tree (its job
 store a SQLite file in a temporary directory, its runner idle). The same /allocate request
 (fast path) goes to both in pairs, in random order within each pair, so a load change on the
 machine hits both alike.
 
-    .venv/bin/python benchmarks/tools/jobs_allocate_overhead.py --baseline /tmp/gnpn-base
+    .venv/bin/python benchmarks/tools/jobs_allocate_overhead.py --baseline <dir> \
+        --baseline-commit <commit>
     # writes benchmarks/results/hardening/jobs-allocate-paired.md
 """
 
