@@ -13,6 +13,7 @@ from fastapi.openapi.utils import get_openapi
 from .errors import PROBLEM_MEDIA_TYPE, install_error_handlers
 from .job_routes import contract_router as job_contract_router
 from .job_routes import router as job_router
+from .job_schemas import spec_with_job_limits
 from .job_service import JobService
 from .mapping import spec_with_limits
 from .metrics import ApiMetrics
@@ -105,6 +106,7 @@ def create_app(
             )
             # The served spec states this deployment's caps (the committed one, the defaults).
             spec_with_limits(app.openapi_schema, solve_service.limits)
+            spec_with_job_limits(app.openapi_schema, job_service.limits)
         return app.openapi_schema
 
     app.openapi = openapi  # type: ignore[method-assign]

@@ -20,11 +20,11 @@ from fastapi.responses import Response
 from ..jobs.model import IdempotencyConflictError, Job, JobStatus, QueueFullError
 from .errors import ApiError
 from .job_schemas import Job as JobBody
-from .job_schemas import JobCreated, JobPage, JobStatusName
+from .job_schemas import JobCreated, JobPage, JobRequest, JobStatusName
 from .job_service import JobService, canonical_request
 from .mapping import check_limits, to_problem
 from .request_body import read_allocate_request
-from .schemas import EXAMPLE_REQUEST, AllocateRequest, ProblemDetails
+from .schemas import EXAMPLE_REQUEST, ProblemDetails
 from .security import require_api_key
 
 #: DELETE of a running job waits this long for it to stop before answering (it stops within
@@ -135,7 +135,7 @@ _SUBMIT_OPERATION: dict[str, Any] = {
 
 @contract_router.post("/jobs", **_SUBMIT_OPERATION)
 async def submit_job_contract(
-    body: Annotated[AllocateRequest, Body(openapi_examples={"a job": {"value": EXAMPLE_REQUEST}})],
+    body: Annotated[JobRequest, Body(openapi_examples={"a job": {"value": EXAMPLE_REQUEST}})],
     idempotency_key: Annotated[
         str | None,
         Header(

@@ -1,13 +1,53 @@
-"""The job endpoints' response bodies (the request body is /allocate's own)."""
+"""The job endpoints' bodies: the request (/allocate's, declared apart for its cap), answers."""
 
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Literal
+from typing import Any, Literal
 
 from pydantic import BaseModel, Field
 
-from .schemas import AllocateResponse, ProblemDetails
+from .mapping import Limits
+from .schemas import (
+    ABSOLUTE_MAX_SAMPLES,
+    ABSOLUTE_MAX_TIME_LIMIT_MS,
+    AllocateOptions,
+    AllocateRequest,
+    AllocateResponse,
+    ProblemDetails,
+)
+
+
+class JobOptions(AllocateOptions):
+    """/allocate's options; a job's ``time_limit_ms`` may go up to the job cap
+    (``GNPN_MAX_JOB_TIME_LIMIT_MS``), which the served spec states."""
+
+
+class JobRequest(AllocateRequest):
+    """The body of POST /jobs: exactly /allocate's, declared apart so that the spec states
+    the job cap on ``options.time_limit_ms`` (the served route parses it as /allocate's)."""
+
+    options: JobOptions = Field(default_factory=lambda: JobOptions.model_validate({}))
+
+
+def spec_with_job_limits(spec: dict[str, Any], limits: Limits) -> dict[str, Any]:
+    """The job caps in the spec (in place), as ``mapping.spec_with_limits`` does for
+    /allocate: sizes as /allocate's, ``time_limit_ms`` up to the job cap."""
+    schemas = spec.get("components", {}).get("schemas", {})
+    request = schemas.get("JobRequest", {}).get("properties", {})
+    if "tasks" in request:
+        request["tasks"]["maxItems"] = limits.max_tasks
+    if "robots" in request:
+        request["robots"]["maxItems"] = limits.max_robots
+    options = schemas.get("JobOptions", {}).get("properties", {})
+    if "time_limit_ms" in options:
+        options["time_limit_ms"]["maximum"] = min(
+            limits.max_time_limit_ms, ABSOLUTE_MAX_TIME_LIMIT_MS
+        )
+    if "samples" in options:
+        options["samples"]["maximum"] = min(limits.max_samples, ABSOLUTE_MAX_SAMPLES)
+    return spec
+
 
 JobStatusName = Literal["queued", "running", "succeeded", "failed", "cancelled"]
 

@@ -9,6 +9,7 @@ only in the caps (checked below), so it is fuzzed too.
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import httpx
 import pytest
@@ -23,12 +24,15 @@ from schemathesis.specs.openapi.checks import (
     status_code_conformance,
 )
 
+from service.api.job_schemas import spec_with_job_limits
 from service.api.mapping import Limits, spec_with_limits
 
 from .helpers import REPO, running_server
 
 MAX_EXAMPLES = 100
 SMALL_CAPS = {"max_time_limit_ms": 20, "max_tasks": 200, "max_robots": 50, "max_samples": 4}
+#: A job may search longer than /allocate, but not for long here.
+JOB_TIME_LIMIT_MS = 50
 
 CHECKS = [
     not_a_server_error,
@@ -47,6 +51,7 @@ def fuzz_server(model_dir, tmp_path_factory):
         model_dir,
         tmp_path_factory.mktemp("fuzz-logs"),
         max_body_bytes=256 * 1024,
+        max_job_time_limit_ms=JOB_TIME_LIMIT_MS,
         **SMALL_CAPS,
     ) as server:
         yield server
@@ -58,6 +63,7 @@ def _committed_spec_with_small_caps() -> dict:
     limits = Limits(
         caps["max_tasks"], caps["max_robots"], caps["max_time_limit_ms"], caps["max_samples"]
     )
+    spec_with_job_limits(spec, replace(limits, max_time_limit_ms=JOB_TIME_LIMIT_MS))
     return spec_with_limits(spec, limits)
 
 
