@@ -192,10 +192,10 @@ def test_submit_poll_and_cancel_a_job_through_the_generated_client(generated, se
     cancel_job = importlib.import_module(f"{PACKAGE}.api.jobs.cancel_job")
     models = importlib.import_module(f"{PACKAGE}.models")
     client = generated.Client(base_url=server.url, raise_on_unexpected_status=True)
-    request = models.AllocateRequest(
+    request = models.JobRequest(
         robots=[models.Robot(id=f"r{j}", depot=[0.5, 0.5]) for j in range(3)],
         tasks=[models.Task(id=f"t{i}", location=[(i * 37 % 100) / 100, i / 60]) for i in range(60)],
-        options=models.AllocateOptions(time_limit_ms=600_000, seed=0),
+        options=models.JobOptions(time_limit_ms=600_000, seed=0),
     )
     submitted = submit_job.sync_detailed(client=client, body=request)
     assert submitted.status_code == 202
