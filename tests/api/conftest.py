@@ -16,6 +16,15 @@ from service.policy.checkpoint import random_checkpoint
 from .helpers import ServerProcess, TestClient, running_server
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _job_store_in_a_temporary_directory(tmp_path_factory) -> Iterator[None]:
+    """Apps built from default settings keep their job store in a temporary directory."""
+    patch = pytest.MonkeyPatch()
+    patch.setenv("GNPN_DATA_DIR", str(tmp_path_factory.mktemp("job-data")))
+    yield
+    patch.undo()
+
+
 @pytest.fixture(scope="session")
 def model_dir(tmp_path_factory) -> Path:
     directory = tmp_path_factory.mktemp("model")
@@ -29,10 +38,11 @@ def model_card(model_dir) -> dict:
 
 
 @pytest.fixture
-def make_settings(model_dir):
+def make_settings(model_dir, tmp_path):
     def make(**overrides) -> ApiSettings:
         values = {
             "model_path": model_dir,
+            "data_dir": tmp_path / "data",  # the job store's file: never the user's own
             "isolate_routing": False,  # in-process LKH starts faster; test_faults isolates
             "solve_concurrency": 2,
             "search_workers": 0,  # helper processes cost a start-up; test_parallel_search runs them
