@@ -131,6 +131,18 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--no-curve", action="store_true", help="skip the quality-time curve")
     parser.add_argument("--no-plots", action="store_true", help="write no figures")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    parser.add_argument(
+        "--no-bounds",
+        action="store_true",
+        help="compute no certified lower bounds (and no gaps to them)",
+    )
+    parser.add_argument(
+        "--bounds-cache",
+        type=Path,
+        default=None,
+        help="JSON file the lower bounds are cached in between runs (default: bounds.json in "
+        "the output folder)",
+    )
     http = parser.add_argument_group("service speed (--http)")
     http.add_argument(
         "--http",
@@ -264,6 +276,8 @@ def _main_suite(args: argparse.Namespace, command: str) -> int:
     config.curve = not args.no_curve
     config.plots = not args.no_plots
     config.progress = not args.no_progress
+    config.bounds = not args.no_bounds
+    config.bounds_cache = args.bounds_cache
     config.command = command
     run_suite(config)
     return 0

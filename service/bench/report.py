@@ -113,12 +113,19 @@ def _failed_mark(cell: CellSummary) -> str:
     return f" · **✗ {cell.failed}/{cell.checked} failed validation**" if cell.failed else ""
 
 
+def _bound_gap(cell: CellSummary) -> str:
+    """The gap of the mean makespan to the mean certified lower bound."""
+    return "—" if cell.gap_bound is None else f"{cell.gap_bound * 100:.1f}%"
+
+
 def _cell_text(cell: CellSummary) -> str:
     if cell.solved == 0:
         return f"no solution in time (0/{cell.attempted})"
     text = (
         f"{_length(cell.mean_max_length)} · {_gap(cell.gap)} · {format_seconds(cell.mean_seconds)}"
     )
+    if cell.gap_bound is not None:
+        text += f" · {_bound_gap(cell)} above bound"
     if cell.solved < cell.attempted:
         text += f" ({cell.solved}/{cell.attempted} solved)"
     return text + _failed_mark(cell)
@@ -147,6 +154,7 @@ def headline_table(
     chosen = [s for s in sets if s.group == group]
     if not chosen:
         return []
+    names = {s.name for s in chosen}
     lines = [f"## {_GROUP_TITLES[group]}", ""]
     if group == "constrained":
         lines.append(
@@ -155,9 +163,16 @@ def headline_table(
             "unassigned, summed over the instances · mean time per instance."
         )
     else:
+        bounded = any(c.gap_bound is not None for (name, _), c in cells.items() if name in names)
         lines.append(
             "Each cell: mean max tour length · gap to the best answer any row found on the "
-            "same instances · mean time per instance."
+            "same instances · mean time per instance"
+            + (
+                " · gap to the certified lower bound (mean max tour / mean bound − 1 on the "
+                "same instances; service/bench/bounds.py)."
+                if bounded
+                else "."
+            )
         )
     lines.append("")
     subset_rows = False
@@ -186,6 +201,9 @@ def headline_table(
             lines.append(
                 "| best known | " + " | ".join(_length(s.best_known) for s in block) + " |"
             )
+        bound_row = _bound_row(block, methods, cells)
+        if bound_row:
+            lines.append(bound_row)
         if title:
             lines.append("")
     if group == "protocol":
@@ -201,6 +219,23 @@ def headline_table(
         lines.append("")
     lines += _footnotes(group, chosen, subset_rows)
     return lines
+
+
+def _bound_row(
+    block: list[BenchSet], methods: list[Method], cells: dict[tuple[str, str], CellSummary]
+) -> str | None:
+    """The mean certified lower bound of each set, over the instances of its widest row."""
+    values = []
+    for s in block:
+        rows = [cells.get((s.name, m.key)) for m in methods]
+        bounded = [c for c in rows if c is not None and c.mean_bound is not None]
+        widest = max(bounded, key=lambda c: c.solved, default=None)
+        values.append(
+            "—" if widest is None else f"{_length(widest.mean_bound)} ({widest.solved} inst.)"
+        )
+    if all(v == "—" for v in values):
+        return None
+    return "| certified lower bound (mean) | " + " | ".join(values) + " |"
 
 
 def _size_blocks(group: str, chosen: list[BenchSet]) -> list[tuple[str | None, list[BenchSet]]]:
@@ -281,6 +316,11 @@ def detail_table(
     if constrained:
         header += ["unassigned (answers with any)", "mean max length"]
     header.append("validator")
+    bounded = any(
+        c.gap_bound is not None for (name, _), c in cells.items() if name == bench_set.name
+    )
+    if bounded:
+        header += ["mean bound", "gap to bound"]
     if bench_set.best_known:
         header.append("gap to best known")
     if published:
@@ -311,6 +351,8 @@ def detail_table(
             f"{cell.checked - cell.failed}/{cell.checked} passed"
             + (" **✗**" if cell.failed else "")
         )
+        if bounded:
+            row += [_length(cell.mean_bound), _bound_gap(cell)]
         if bench_set.best_known:
             row.append(_gap(cell.gap_best_known))
         if published:

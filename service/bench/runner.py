@@ -23,6 +23,7 @@ import numpy as np
 
 from ..core import InvalidSolutionError, Objective, Problem
 from . import validator
+from .bounds import BoundCache
 from .instances import BenchSet
 from .methods import Method, Run
 from .progress import progress_bar
@@ -58,6 +59,8 @@ class InstanceRecord:
     unassigned: int | None = None  # tasks no route serves
     #: what the independent validator found (empty: passed); None: no answer to check
     violations: list[str] | None = None
+    #: the instance's certified lower bound on the makespan (``bounds.py``); None: none claimed
+    lower_bound: float | None = None
 
 
 @dataclass
@@ -82,6 +85,9 @@ class CellSummary:
     incomplete: int = 0  # answers that leave some task out
     checked: int = 0  # answers the independent validator checked
     failed: int = 0  # ... of which it found a broken rule
+    #: mean certified lower bound on the instances of ``gap``, and the mean makespan's gap to it
+    mean_bound: float | None = None
+    gap_bound: float | None = None
 
 
 def score(
@@ -151,14 +157,20 @@ def score(
 
 
 def run_benchmark(
-    sets: list[BenchSet], methods: list[Method], *, progress: bool = True
+    sets: list[BenchSet],
+    methods: list[Method],
+    *,
+    progress: bool = True,
+    bounds: BoundCache | None = None,
 ) -> list[InstanceRecord]:
-    """Every method on every set (OR-Tools on its first instances only), validated."""
+    """Every method on every set (OR-Tools on its first instances only), validated; with
+    ``bounds``, every record carries its instance's certified lower bound."""
     total = sum(method.instances(s) for s in sets for method in methods)
     records: list[InstanceRecord] = []
     with progress_bar(total, "solve", enabled=progress) as bar:
         for bench_set in sets:
             problems = bench_set.problems()
+            lower: dict[int, float] = {}
             # Routes are kept where they are drawn (mTSPLib, warehouses) and on every matrix
             # and constrained set, so its answers can be checked again from the JSON alone.
             keep_routes = bench_set.group in ("mtsplib", "matrix", "constrained")
@@ -169,11 +181,29 @@ def run_benchmark(
                     method.warm_up(problems[0])
                 for index in range(count):
                     run = method.run(problems[index], bench_set)
-                    records.append(
-                        score(problems[index], method, bench_set, index, keep_routes, run)
-                    )
+                    record = score(problems[index], method, bench_set, index, keep_routes, run)
+                    if bounds is not None:
+                        if index not in lower:  # once per instance, outside any timed solve
+                            bound = bounds.get(problems[index])
+                            lower[index] = np.nan if bound is None else bound.makespan
+                        value = lower[index]
+                        record.lower_bound = None if np.isnan(value) else float(value)
+                        _check_bound(record)
+                    records.append(record)
                     bar.update(1)
+    if bounds is not None:
+        bounds.save()
     return records
+
+
+def _check_bound(record: InstanceRecord) -> None:
+    """An answer shorter than its instance's certified lower bound voids the bound."""
+    bound, makespan = record.lower_bound, record.makespan
+    if bound is not None and makespan is not None and bound > makespan * (1.0 + 1e-9):
+        raise BenchmarkFailure(
+            f"{record.method} on {record.set} instance {record.instance}: makespan {makespan} "
+            f"below the certified lower bound {bound} (a bug in service/bench/bounds.py)"
+        )
 
 
 def _complete(record: InstanceRecord) -> bool:
@@ -188,7 +218,8 @@ def summarize(
 
     Gaps are on the makespan (the longest route duration: the max tour length on the paper's
     problem) of the answers that serve every task and pass the validator, against the best
-    such answer any row found on the same instance."""
+    such answer any row found on the same instance; where every such instance has a certified
+    lower bound, also the gap of their mean makespan to the mean bound."""
     best: dict[tuple[str, int], float] = {}
     for r in records:
         if r.solved and _complete(r):
@@ -205,11 +236,15 @@ def summarize(
             mean_max = float(np.mean([r.max_length for r in solved])) if solved else None
             makespans = [r.makespan for r in solved if r.makespan is not None]
             complete = [r for r in solved if _complete(r)]
-            gap = None
+            gap = mean_bound = gap_bound = None
             if complete:
                 mean_complete = float(np.mean([r.makespan for r in complete]))
                 reference = float(np.mean([best[(r.set, r.instance)] for r in complete]))
                 gap = mean_complete / reference - 1.0 if reference > 0 else 0.0
+                bounded = [r for r in complete if r.lower_bound is not None]
+                if bounded and len(bounded) == len(complete):
+                    mean_bound = float(np.mean([r.lower_bound for r in bounded]))
+                    gap_bound = mean_complete / mean_bound - 1.0 if mean_bound > 0 else None
             limit = method.time_limit_ms(bench_set)
             stages = {}
             for stage in ("inference_ms", "routing_ms", "search_ms", "total_ms"):
@@ -247,6 +282,8 @@ def summarize(
                     incomplete=sum(1 for r in solved if r.unassigned),
                     checked=len(checked),
                     failed=sum(1 for r in checked if r.violations),
+                    mean_bound=mean_bound,
+                    gap_bound=gap_bound,
                 )
             )
     return cells

@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from .bounds import BoundCache
 from .instances import BenchSet, select_sets, with_count
 from .machine import finish_machine_info, machine_info
 from .methods import (
@@ -56,6 +57,10 @@ class SuiteConfig:
     plots: bool = True
     progress: bool = True
     command: str = "gnpn bench"
+    #: certified lower bounds per instance (service/bench/bounds.py) and the gaps to them
+    bounds: bool = True
+    #: where they are cached between runs (None: ``bounds.json`` in ``out_dir``)
+    bounds_cache: Path | None = None
 
 
 def quick_config(**overrides: Any) -> SuiteConfig:
@@ -265,7 +270,10 @@ def run_suite(config: SuiteConfig) -> dict[str, Any]:
         file=sys.stderr,
     )
 
-    records = run_benchmark(sets, methods, progress=config.progress)
+    bounds = None
+    if config.bounds:
+        bounds = BoundCache(config.bounds_cache or config.out_dir / "bounds.json")
+    records = run_benchmark(sets, methods, progress=config.progress, bounds=bounds)
     cells = summarize(sets, methods, records)
     curve = run_curve(config, context)[0] if config.curve else None
     finish_machine_info(machine)

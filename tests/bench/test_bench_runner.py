@@ -91,3 +91,38 @@ def test_unsolved_instances_are_counted_not_scored():
     records = run_benchmark(sets, [FixedMethod("none", lambda p: (None, None))], progress=False)
     cell = summarize(sets, [FixedMethod("none", None)], records)[0]
     assert (cell.attempted, cell.solved, cell.mean_max_length, cell.gap) == (2, 0, None, None)
+
+
+def test_every_record_carries_its_bound_and_cells_the_gap_to_it(tmp_path):
+    """With a bound cache each answer gets its instance's bound; the cell's gap is mean
+    makespan over mean bound on the same instances, and a multi-depot set gets its own bound."""
+    from service.bench.bounds import BoundCache
+
+    sets = select_sets("uniform-50x5,multi-50x5", count=2)
+    methods = [FixedMethod("spread", round_robin)]
+    cache = BoundCache(tmp_path / "bounds.json")
+    records = run_benchmark(sets, methods, progress=False, bounds=cache)
+    assert (tmp_path / "bounds.json").exists() and cache.computed == 4
+    for r in records:
+        assert r.lower_bound is not None and 0 < r.lower_bound <= r.makespan
+    cells = {c.set: c for c in summarize(sets, methods, records)}
+    single = [r for r in records if r.set == "uniform-50x5"]
+    mean_bound = sum(r.lower_bound for r in single) / 2
+    assert cells["uniform-50x5"].mean_bound == pytest.approx(mean_bound)
+    mean_makespan = sum(r.makespan for r in single) / 2
+    assert cells["uniform-50x5"].gap_bound == pytest.approx(mean_makespan / mean_bound - 1)
+
+
+def test_an_answer_below_its_bound_fails_the_run(tmp_path):
+    """A bound above a validated answer is a bug in the bound: the run stops."""
+    from service.bench.bounds import BoundCache, InstanceBound
+
+    class Inflated(BoundCache):
+        def get(self, problem):
+            return InstanceBound(1e9, None, None, 1e9, None, None, 0, 0.0)
+
+    sets = select_sets("uniform-50x5", count=1)
+    with pytest.raises(BenchmarkFailure, match="below the certified lower bound"):
+        run_benchmark(
+            sets, [FixedMethod("spread", round_robin)], progress=False, bounds=Inflated(None)
+        )
