@@ -33,6 +33,9 @@ class SearchParams:
     final_share: float = 0.25  # time reserved at most for the final LKH pass
     lexicographic: bool = False  # descent on sorted lengths (pair max first) instead of eq. 10
     safety_s: float = 0.008  # stop this long before the deadline (scheduling jitter)
+    # one more start: the giant LKH tour's best split into the robots' tours (search.split),
+    # where the time allows it
+    split_start: bool = False
 
     def __post_init__(self) -> None:
         for name in ("neighbours", "max_starts", "min_removed", "max_removed", "max_string"):
@@ -48,8 +51,9 @@ class SearchParams:
             value = getattr(self, name)
             if not _is_real(value) or value < 0 or not math.isfinite(value):
                 raise InvalidParameterError(f"search.{name} must be a finite number >= 0")
-        if not isinstance(self.lexicographic, bool):
-            raise InvalidParameterError("search.lexicographic must be true or false")
+        for name in ("lexicographic", "split_start"):
+            if not isinstance(getattr(self, name), bool):
+                raise InvalidParameterError(f"search.{name} must be true or false")
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> SearchParams:

@@ -36,6 +36,7 @@ from .local_search import LocalSearch
 from .params import SearchParams
 from .rerouting import SAFETY, Rerouter
 from .result import SearchResult, SearchStats
+from .split import split_start, split_wanted
 from .state import SETUP_SECONDS_PER_PAIR, Geometry, SearchState, solution_rank
 
 
@@ -61,6 +62,9 @@ class LocalSearchRefiner:
     ) -> SearchResult:
         if not starts:
             raise InvalidParameterError("refine needs at least one start solution")
+        left = deadline - time.perf_counter()
+        if self.params.split_start and split_wanted(problem, left, max_iterations is not None):
+            starts = [*starts, split_start(problem, self.tour_solver)]
         ranks = [solution_rank(problem, s, objective) for s in starts]
         order = sorted(range(len(starts)), key=lambda k: ranks[k])
         best_start, best_rank = starts[order[0]], ranks[order[0]]
@@ -165,6 +169,7 @@ class _Run:
         self.stats.lkh_calls = self.rerouter.calls
         self.stats.lkh_seconds = self.rerouter.seconds
         self.stats.routing_failures = getattr(self.rerouter, "failures", 0)
+        self.stats.seconds = self.now() - self.began
         return best.to_solution()
 
     def lkh_improve(self, state: SearchState, stop: float) -> SearchState:

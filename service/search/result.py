@@ -22,6 +22,12 @@ class SearchStats:
     final_value: float = 0.0  # objective of the answer
     helpers: int = 0  # answers of helper searches on idle cores that came back in time
     helper_won: bool = False  # the answer is a helper's
+    seconds: float = 0.0  # the search's own wall time (the starts' descents included)
+
+    @property
+    def seconds_per_iteration(self) -> float | None:
+        """Mean wall time of one ruin-and-recreate iteration (None before the first)."""
+        return self.seconds / self.iterations if self.iterations else None
 
     def to_dict(self) -> dict[str, float]:
         return {k: float(v) for k, v in asdict(self).items()}
