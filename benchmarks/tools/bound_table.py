@@ -79,7 +79,7 @@ def main() -> int:
             target, verdict = None, "—"
         elif factor is None:
             target = 1.01 * bound
-            verdict = "feasible only if the optimum is within 1 % of the bound"
+            verdict = "met today" if today <= target else "open (the bound cannot tell)"
         else:
             assert isinstance(factor, float)
             target = factor * today
