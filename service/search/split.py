@@ -34,7 +34,7 @@ from .starts import sweep_applies
 #: Bisection steps on the makespan (each halves the interval; 40 reach ~1e-12 of it).
 BISECTION_STEPS = 40
 #: The giant tour skips LKH's subgradient ascent beyond this many stops (Delaunay candidates):
-#: at n = 1000 it takes a third of the time for a tour 0.2 % longer (docs/search-at-scale.md).
+#: at n = 1000 it takes about half the time for a tour 0.2 % longer (docs/search-at-scale.md).
 GIANT_TOUR_ASCENT_STOPS = 100
 #: The split start is built only where the time left is at least this many seconds per task
 #: (its giant tour and routing cost about a millisecond per task at n = 1000).

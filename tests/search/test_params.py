@@ -35,6 +35,7 @@ def test_defaults_are_the_benchmarked_ones():
         ("start_temperature", -1.0),
         ("safety_s", float("inf")),
         ("lexicographic", 1),
+        ("split_start", "yes"),
     ],
 )
 def test_out_of_range_values_are_refused(field, value):
