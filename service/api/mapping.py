@@ -33,6 +33,7 @@ from .schemas import (
     ComputingTimes,
     ModelInfo,
     Route,
+    SearchStatistics,
     Summary,
     UnassignedTask,
 )
@@ -364,6 +365,19 @@ def to_response(
         for index, robot in enumerate(request.robots)
     ]
     timings = result.timings_ms
+    stats = result.search_stats
+    search_stats = None
+    if stats is not None:
+        per_iteration = stats.seconds_per_iteration
+        search_stats = SearchStatistics(
+            iterations=stats.iterations,
+            improvements=stats.improvements,
+            search_seconds=stats.seconds,
+            ms_per_iteration=None if per_iteration is None else per_iteration * 1e3,
+            lkh_calls=stats.lkh_calls,
+            helpers=stats.helpers,
+            helper_won=stats.helper_won,
+        )
     return AllocateResponse(
         routes=routes,
         unassigned=[
@@ -385,4 +399,5 @@ def to_response(
             total_ms=timings.get("total_ms", 0.0),
             queue_ms=queue_ms,
         ),
+        search_stats=search_stats,
     )

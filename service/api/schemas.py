@@ -356,6 +356,18 @@ class ComputingTimes(BaseModel):
     queue_ms: float = Field(0.0, description="waiting for a free solver before the solve began")
 
 
+class SearchStatistics(BaseModel):
+    iterations: int = Field(description="ruin-and-recreate iterations of the request's search")
+    improvements: int = Field(description="new best answers those iterations found")
+    search_seconds: float = Field(description="the search's own wall time")
+    ms_per_iteration: float | None = Field(
+        description="search_seconds / iterations in ms (null with no iteration)"
+    )
+    lkh_calls: int = Field(description="routes re-ordered by LKH during the search")
+    helpers: int = Field(description="helper searches on idle cores that answered in time")
+    helper_won: bool = Field(description="the answer is a helper's (its statistics above)")
+
+
 class AllocateResponse(BaseModel):
     model_config = ConfigDict(
         protected_namespaces=(),
@@ -408,6 +420,9 @@ class AllocateResponse(BaseModel):
     summary: Summary
     model: ModelInfo
     computing_times: ComputingTimes
+    search_stats: SearchStatistics | None = Field(
+        None, description="what the time-limited search did (null on the fast path)"
+    )
 
 
 class FieldError(BaseModel):

@@ -21,7 +21,14 @@ def test_allocate_answers_the_contract_example(client, model_card):
     assert response.status_code == 200
     assert response.headers["content-type"] == "application/json"
     answer = response.json()
-    assert set(answer) == {"routes", "unassigned", "summary", "model", "computing_times"}
+    assert set(answer) == {
+        "routes",
+        "unassigned",
+        "summary",
+        "model",
+        "computing_times",
+        "search_stats",
+    }
     assert answer["unassigned"] == []
     assert {"robot_id", "task_ids", "length", "duration", "arrival_times"} == set(
         answer["routes"][0]
@@ -39,6 +46,18 @@ def test_allocate_answers_the_contract_example(client, model_card):
         "sha256": model_card["weights_sha256"],
     }
     assert_valid_answer(CONTRACT_EXAMPLE, answer)
+    assert answer["search_stats"] is None  # the fast path runs no search
+
+
+def test_a_refined_answer_says_what_its_search_did(client):
+    """With a time limit and max_iterations the answer reports exactly those iterations."""
+    body = {**CONTRACT_EXAMPLE, "options": {"time_limit_ms": 5000, "max_iterations": 7}}
+    answer = client.post("/allocate", json=body).json()
+    stats = answer["search_stats"]
+    assert stats["iterations"] == 7
+    assert 0 <= stats["improvements"] <= 7
+    assert stats["search_seconds"] > 0 and stats["ms_per_iteration"] > 0
+    assert stats["helper_won"] is False
 
 
 def test_allocate_defaults_objective_and_options(client):
