@@ -113,7 +113,18 @@ def main() -> int:
     commit = subprocess.run(
         ["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=False
     ).stdout.strip()
-    print(f"commit {commit[:12]}, model sha256 {model_sha256()}")
+    dirty = bool(
+        subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            check=False,
+        ).stdout.strip()
+    )
+    print(
+        f"commit {commit[:12]}{' (uncommitted changes)' if dirty else ''}, "
+        f"model sha256 {model_sha256()}"
+    )
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(
@@ -123,6 +134,7 @@ def main() -> int:
                     "time_limit_ms": limit,
                     "lever": args.lever,
                     "commit": commit,
+                    "uncommitted_changes": dirty,
                     "model_sha256": model_sha256(),
                     "rows": rows,
                     "means": means,
