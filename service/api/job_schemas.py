@@ -7,10 +7,8 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, Field
 
-from .mapping import Limits
+from .mapping import Limits, spec_with_limits
 from .schemas import (
-    ABSOLUTE_MAX_SAMPLES,
-    ABSOLUTE_MAX_TIME_LIMIT_MS,
     AllocateOptions,
     AllocateRequest,
     AllocateResponse,
@@ -31,22 +29,9 @@ class JobRequest(AllocateRequest):
 
 
 def spec_with_job_limits(spec: dict[str, Any], limits: Limits) -> dict[str, Any]:
-    """The job caps in the spec (in place), as ``mapping.spec_with_limits`` does for
-    /allocate: sizes as /allocate's, ``time_limit_ms`` up to the job cap."""
-    schemas = spec.get("components", {}).get("schemas", {})
-    request = schemas.get("JobRequest", {}).get("properties", {})
-    if "tasks" in request:
-        request["tasks"]["maxItems"] = limits.max_tasks
-    if "robots" in request:
-        request["robots"]["maxItems"] = limits.max_robots
-    options = schemas.get("JobOptions", {}).get("properties", {})
-    if "time_limit_ms" in options:
-        options["time_limit_ms"]["maximum"] = min(
-            limits.max_time_limit_ms, ABSOLUTE_MAX_TIME_LIMIT_MS
-        )
-    if "samples" in options:
-        options["samples"]["maximum"] = min(limits.max_samples, ABSOLUTE_MAX_SAMPLES)
-    return spec
+    """The job caps in the spec (in place): sizes as /allocate's, ``time_limit_ms`` up to the
+    job cap that ``limits`` carries."""
+    return spec_with_limits(spec, limits, request_schema="JobRequest", options_schema="JobOptions")
 
 
 JobStatusName = Literal["queued", "running", "succeeded", "failed", "cancelled"]

@@ -48,17 +48,24 @@ class Limits:
     max_locations: int = 2000
 
 
-def spec_with_limits(spec: dict[str, Any], limits: Limits) -> dict[str, Any]:
+def spec_with_limits(
+    spec: dict[str, Any],
+    limits: Limits,
+    *,
+    request_schema: str = "AllocateRequest",
+    options_schema: str = "AllocateOptions",
+) -> dict[str, Any]:
     """The deployment's caps in the spec (in place): ``tasks`` and ``robots`` get ``maxItems``,
     ``time_limit_ms`` and ``samples`` their ``maximum``, so a client generated from a server's
-    /openapi.json never sends what that server refuses."""
+    /openapi.json never sends what that server refuses. The schema names let the job request
+    (declared apart for its own time cap) state its caps the same way."""
     schemas = spec.get("components", {}).get("schemas", {})
-    request = schemas.get("AllocateRequest", {}).get("properties", {})
+    request = schemas.get(request_schema, {}).get("properties", {})
     if "tasks" in request:
         request["tasks"]["maxItems"] = limits.max_tasks
     if "robots" in request:
         request["robots"]["maxItems"] = limits.max_robots
-    options = schemas.get("AllocateOptions", {}).get("properties", {})
+    options = schemas.get(options_schema, {}).get("properties", {})
     if "time_limit_ms" in options:
         options["time_limit_ms"]["maximum"] = min(
             limits.max_time_limit_ms, ABSOLUTE_MAX_TIME_LIMIT_MS
