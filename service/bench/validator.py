@@ -9,6 +9,13 @@ the time each task is reached. It then checks the rules: each task visited at mo
 and duration limits (relative tolerance ``TOLERANCE``), and, when the method claimed them,
 its lengths, durations and arrival times. Nothing here calls ``Solution.lengths`` /
 ``durations`` / ``arrival_times`` or ``service.core.feasibility``.
+
+With time windows or shifts it also times every route from the raw windows, in plain
+Python and without ``service.core.segments``: the robot leaves at the route's claimed start
+time (else at the start of its shift; never before it), reaches each task, waits for the
+first window that is still open and serves it, and reaches its end; every missed window,
+every end after the shift, and every claimed service start, arrival and end that differs
+from the recomputed one is a violation.
 """
 
 from __future__ import annotations
@@ -34,10 +41,16 @@ class Measured:
     durations: tuple[float, ...]
     arrivals: tuple[tuple[float, ...], ...]
     unassigned: tuple[int, ...]
+    #: with windows or shifts: per route its start and end time and each stop's service start
+    start_times: tuple[float, ...] = ()
+    end_times: tuple[float, ...] = ()
+    service_starts: tuple[tuple[float, ...], ...] = ()
+    #: "robot r: ..." lines for missed windows and ends after the shift
+    late: tuple[str, ...] = ()
 
     @property
     def makespan(self) -> float:
-        return max(self.durations, default=0.0)
+        return max(self.end_times or self.durations, default=0.0)
 
 
 @dataclass(frozen=True)
@@ -98,8 +111,34 @@ class _Legs:
         return legs
 
 
-def measure(problem: Problem, solution: Solution) -> Measured:
-    """Lengths, durations, arrival times and unassigned tasks of well-formed routes."""
+def _timed(problem: Problem) -> bool:
+    rules = problem.constraints
+    w = rules.time_windows
+    return bool(
+        w.shape[1] > 1
+        or (w[:, 0, 0] != 0).any()
+        or np.isfinite(w[:, 0, 1]).any()
+        or (rules.shift[:, 0] != 0).any()
+        or np.isfinite(rules.shift[:, 1]).any()
+    )
+
+
+def _first_open(windows: list[tuple[float, float]], arrival: float) -> float | None:
+    """The earliest time >= arrival inside a window (None: every window has closed)."""
+    for earliest, latest in windows:
+        begin = max(arrival, earliest)
+        if begin <= latest + TOLERANCE * max(1.0, abs(latest)):
+            return begin
+    return None
+
+
+def measure(
+    problem: Problem, solution: Solution, start_times: Sequence[float] | None = None
+) -> Measured:
+    """Lengths, durations, arrival times and unassigned tasks of well-formed routes (timed
+    from ``start_times``, or the shifts' starts, when the problem has windows or shifts)."""
+    if _timed(problem):
+        return _measure_timed(problem, solution, start_times)
     rules = problem.constraints
     speed = [float(v) for v in rules.speed]
     service = [float(v) for v in rules.service_time]
@@ -125,11 +164,73 @@ def measure(problem: Problem, solution: Solution) -> Measured:
     return Measured(tuple(lengths), tuple(durations), tuple(arrivals), unassigned)
 
 
+def _measure_timed(
+    problem: Problem, solution: Solution, start_times: Sequence[float] | None
+) -> Measured:
+    rules = problem.constraints
+    speed = [float(v) for v in rules.speed]
+    service = [float(v) for v in rules.service_time]
+    shift = [(float(a), float(b)) for a, b in rules.shift]
+    windows = [
+        [(float(a), float(b)) for a, b in row if math.isfinite(a)] for row in rules.time_windows
+    ]
+    legs_of = _Legs(problem)
+    lengths, durations, arrivals, begins, starts, ends = [], [], [], [], [], []
+    found: list[str] = []
+    served: set[int] = set()
+    for robot, stops in enumerate(solution.routes):
+        route = [int(t) for t in stops]
+        served.update(route)
+        legs = legs_of.route(robot, route)
+        leave = shift[robot][0]
+        if start_times is not None:
+            if float(start_times[robot]) < leave * (1.0 - TOLERANCE) - TOLERANCE:
+                found.append(
+                    f"robot {robot}: leaves at {float(start_times[robot]):.9g}, before its "
+                    f"shift starts at {leave:.9g}"
+                )
+            leave = float(start_times[robot])
+        clock, reached, served_at = leave, [], []
+        for leg, task in zip(legs, route):
+            clock += leg / speed[robot]
+            reached.append(clock)
+            begin = _first_open(windows[task], clock)
+            if begin is None:
+                found.append(
+                    f"robot {robot}: reaches task {task} at {clock:.9g}, after its windows"
+                )
+                begin = clock
+            served_at.append(begin)
+            clock = begin + service[task]
+        clock += legs[-1] / speed[robot]
+        if not _within(clock, shift[robot][1]):
+            found.append(
+                f"robot {robot}: ends at {clock:.9g}, after its shift ends at {shift[robot][1]:.9g}"
+            )
+        lengths.append(math.fsum(legs))
+        durations.append(clock - leave)
+        arrivals.append(tuple(reached))
+        begins.append(tuple(served_at))
+        starts.append(leave)
+        ends.append(clock)
+    unassigned = tuple(t for t in range(problem.num_tasks) if t not in served)
+    return Measured(
+        tuple(lengths),
+        tuple(durations),
+        tuple(arrivals),
+        unassigned,
+        start_times=tuple(starts),
+        end_times=tuple(ends),
+        service_starts=tuple(begins),
+        late=tuple(found),
+    )
+
+
 def _must_serve_all(problem: Problem) -> bool:
     """No limit and no skill: every plan can serve every task, so every answer must."""
     rules = problem.constraints
     limits = np.isfinite(rules.max_distance).any() or np.isfinite(rules.max_duration).any()
-    return not (limits or rules.task_skills.any())
+    return not (limits or rules.task_skills.any() or _timed(problem))
 
 
 def _structure(problem: Problem, solution: Solution, require_all: bool) -> tuple[list[str], bool]:
@@ -165,18 +266,24 @@ def check(
     durations: Sequence[float] | None = None,
     arrival_times: Sequence[Sequence[float]] | None = None,
     require_all: bool | None = None,
+    start_times: Sequence[float] | None = None,
+    end_times: Sequence[float] | None = None,
+    service_starts: Sequence[Sequence[float]] | None = None,
 ) -> Verdict:
     """Every rule ``solution`` breaks on ``problem``, from recomputed numbers.
 
     ``lengths``, ``durations``, ``arrival_times``: what the method claimed (checked when
     given). ``require_all``: every task must be visited (default: when the problem has no
-    limit and no skill, where nothing can force a task out).
+    limit and no skill, where nothing can force a task out). ``start_times``, ``end_times``,
+    ``service_starts``: a timed plan's claimed schedule (the routes are timed from the
+    claimed start times; each claim is checked against the recomputed one).
     """
     must_serve = _must_serve_all(problem) if require_all is None else require_all
     found, well_formed = _structure(problem, solution, must_serve)
     if not well_formed:
         return Verdict(tuple(found), None)
-    measured = measure(problem, solution)
+    measured = measure(problem, solution, start_times)
+    found += list(measured.late)
     rules = problem.constraints
     robot_skills = rules.robot_skills.tolist()
     task_skills = rules.task_skills.tolist()
@@ -199,6 +306,15 @@ def check(
                 f"robot {robot} needs {measured.durations[robot]:.9g} > max_duration {limit:.9g}"
             )
     found += _claims(measured, lengths, durations, arrival_times)
+    if end_times is not None and measured.end_times:
+        for robot, (c, a) in enumerate(zip(end_times, measured.end_times)):
+            if not _close(c, a):
+                found.append(f"robot {robot}: claimed end {float(c):.9g}, recomputed {a:.9g}")
+    if service_starts is not None and measured.service_starts:
+        for robot, (claimed, actual) in enumerate(zip(service_starts, measured.service_starts)):
+            wrong = [k for k, (c, a) in enumerate(zip(claimed, actual)) if not _close(c, a)]
+            if len(claimed) != len(actual) or wrong:
+                found.append(f"robot {robot}: claimed service starts differ from {actual[:5]}")
     return Verdict(tuple(found), measured)
 
 

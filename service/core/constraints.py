@@ -10,7 +10,15 @@
 * ``robot_skills`` ``(m, S)`` and ``task_skills`` ``(n, S)`` (bool): a task may only go to a
   robot that has all of its skills (``allowed``);
 * ``service_time[i]`` (>= 0, time units) and ``priority[i]`` (integer 0-100): when not every
-  task can be served, lower priorities are left out first.
+  task can be served, lower priorities are left out first;
+* ``time_windows`` ``(n, K, 2)``: task ``i``'s service must start inside one of its windows
+  (sorted, disjoint, ``0 <= earliest <= latest``; padded with ``[inf, inf]``; a task without
+  windows has the one window ``[0, inf]``), and ``shift`` ``(m, 2)``: robot ``j`` leaves its
+  start not before ``shift[j, 0]`` and reaches its end by ``shift[j, 1]`` (``[0, inf]``).
+  Times count from the plan's time 0 ("now"); a robot that arrives early waits;
+* ``previous_robot[i]`` (-1: none) and ``reassignment_cost`` (>= 0, time units): the robot
+  task ``i`` had in the plan the fleet is executing, and what the objective adds for every
+  task that ends on another robot (a re-plan should not shuffle the fleet for nothing).
 
 With every value at its default the problem is the paper's: durations equal tour lengths
 exactly (``length / 1.0 + 0.0``), so nothing changes for a request that does not use them.
@@ -26,6 +34,8 @@ import numpy as np
 from .errors import InvalidProblemError
 
 MAX_PRIORITY = 100
+#: Windows per task at most (the forward pass is O(K) per stop).
+MAX_WINDOWS = 32
 #: Limits are checked with this relative slack: lengths summed in another order differ in the
 #: last bits, and a plan must not be refused for that.
 LIMIT_TOLERANCE = 1e-9
@@ -58,6 +68,98 @@ def _first_bad(name: str, bad: np.ndarray, rule: str) -> None:
         raise InvalidProblemError(f"{name}[{index}] must be {rule}", field=f"/{name}/{index}")
 
 
+def _windows(values: object, n: int) -> np.ndarray:
+    """``(n, K, 2)`` windows from one list of ``[earliest, latest]`` pairs (or None) per task."""
+    if values is None:
+        array = np.zeros((n, 1, 2), dtype=np.float64)
+        array[:, :, 1] = np.inf
+        array.setflags(write=False)
+        return array
+    rows = list(values)  # type: ignore[call-overload]
+    if len(rows) != n:
+        raise InvalidProblemError(f"time_windows must have {n} entries", field="/time_windows")
+    width = max([1] + [len(row) for row in rows if row is not None])
+    array = np.full((n, width, 2), np.inf, dtype=np.float64)
+    for task, row in enumerate(rows):
+        if row is None or len(row) == 0:
+            array[task, 0] = (0.0, np.inf)
+            continue
+        if len(row) > MAX_WINDOWS:
+            raise InvalidProblemError(
+                f"time_windows[{task}] has {len(row)} windows, at most {MAX_WINDOWS}",
+                field=f"/time_windows/{task}",
+            )
+        try:
+            pairs = np.array(row, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise InvalidProblemError(
+                f"time_windows[{task}] must be [earliest, latest] pairs",
+                field=f"/time_windows/{task}",
+            ) from exc
+        if pairs.ndim != 2 or pairs.shape[1] != 2:
+            raise InvalidProblemError(
+                f"time_windows[{task}] must be [earliest, latest] pairs",
+                field=f"/time_windows/{task}",
+            )
+        previous_end = -np.inf
+        for k, (earliest, latest) in enumerate(pairs.tolist()):
+            pointer = f"/time_windows/{task}/{k}"
+            if not (np.isfinite(earliest) and np.isfinite(latest)):
+                raise InvalidProblemError(
+                    f"time window {k} of task {task} is not finite", field=pointer
+                )
+            if earliest < 0:
+                raise InvalidProblemError(
+                    f"time window {k} of task {task} starts before 0", field=pointer
+                )
+            if latest < earliest:
+                raise InvalidProblemError(
+                    f"time window {k} of task {task} ends ({latest:g}) before it starts "
+                    f"({earliest:g})",
+                    field=pointer,
+                )
+            if earliest <= previous_end:
+                raise InvalidProblemError(
+                    f"time window {k} of task {task} is not after window {k - 1} (windows must "
+                    "be sorted and must not overlap)",
+                    field=pointer,
+                )
+            previous_end = latest
+        array[task, : len(pairs)] = pairs
+    array.setflags(write=False)
+    return array
+
+
+def _shift(values: object, m: int) -> np.ndarray:
+    if values is None:
+        array = np.zeros((m, 2), dtype=np.float64)
+        array[:, 1] = np.inf
+    else:
+        try:
+            array = np.array(values, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise InvalidProblemError(
+                "shift must be [earliest_start, latest_end] pairs", field="/shift"
+            ) from exc
+        if array.shape != (m, 2):
+            raise InvalidProblemError(
+                f"shift must have shape ({m}, 2), got {array.shape}", field="/shift"
+            )
+        for robot, (earliest, latest) in enumerate(array.tolist()):
+            pointer = f"/shift/{robot}"
+            if not np.isfinite(earliest) or earliest < 0 or np.isnan(latest):
+                raise InvalidProblemError(
+                    f"shift[{robot}] must start at a finite time >= 0", field=pointer
+                )
+            if latest < earliest:
+                raise InvalidProblemError(
+                    f"shift[{robot}] ends ({latest:g}) before it starts ({earliest:g})",
+                    field=pointer,
+                )
+    array.setflags(write=False)
+    return array
+
+
 def _skills(name: str, values: object, rows: int, columns: int | None) -> np.ndarray:
     if values is None:
         array = np.zeros((rows, columns or 0), dtype=bool)
@@ -82,6 +184,10 @@ class Constraints:
     service_time: np.ndarray
     task_skills: np.ndarray
     priority: np.ndarray
+    time_windows: np.ndarray
+    shift: np.ndarray
+    previous_robot: np.ndarray
+    reassignment_cost: float
 
     def __init__(
         self,
@@ -95,6 +201,10 @@ class Constraints:
         service_time: object = None,
         task_skills: object = None,
         priority: object = None,
+        time_windows: object = None,
+        shift: object = None,
+        previous_robot: object = None,
+        reassignment_cost: float = 0.0,
     ) -> None:
         m, n = int(num_robots), int(num_tasks)
         speed_a = _vector("speed", speed, m, 1.0)
@@ -131,6 +241,26 @@ class Constraints:
         object.__setattr__(self, "service_time", service)
         object.__setattr__(self, "task_skills", task_s)
         object.__setattr__(self, "priority", priority_a)
+        object.__setattr__(self, "time_windows", _windows(time_windows, n))
+        object.__setattr__(self, "shift", _shift(shift, m))
+        if previous_robot is None:
+            previous = np.full(n, -1, dtype=np.int64)
+        else:
+            previous = np.array(previous_robot)
+            if previous.shape != (n,) or (n and not np.issubdtype(previous.dtype, np.integer)):
+                raise InvalidProblemError(
+                    f"previous_robot must be {n} integers", field="/previous_robot"
+                )
+            previous = previous.astype(np.int64)
+        _first_bad("previous_robot", (previous < -1) | (previous >= m), f"in -1..{m - 1}")
+        previous.setflags(write=False)
+        cost = float(reassignment_cost)
+        if not (np.isfinite(cost) and cost >= 0):
+            raise InvalidProblemError(
+                "reassignment_cost must be finite and >= 0", field="/reassignment_cost"
+            )
+        object.__setattr__(self, "previous_robot", previous)
+        object.__setattr__(self, "reassignment_cost", cost)
 
     @property
     def num_robots(self) -> int:
@@ -165,6 +295,39 @@ class Constraints:
         return bool(self.num_tasks and self.priority.min() != self.priority.max())
 
     @cached_property
+    def has_windows(self) -> bool:
+        """Some task has a window other than ``[0, inf]``."""
+        w = self.time_windows
+        return bool(w.shape[1] > 1 or (w[:, 0, 0] != 0).any() or np.isfinite(w[:, 0, 1]).any())
+
+    @cached_property
+    def has_shifts(self) -> bool:
+        """Some robot starts after 0 or must end by a finite time."""
+        return bool((self.shift[:, 0] != 0).any() or np.isfinite(self.shift[:, 1]).any())
+
+    @cached_property
+    def timed(self) -> bool:
+        """Routes are timed: windows or shifts (then a route's value is its end time)."""
+        return self.has_windows or self.has_shifts
+
+    @cached_property
+    def multi_window(self) -> bool:
+        """Some task has more than one window (exact forward evaluation, not O(1) segments)."""
+        return bool(np.isfinite(self.time_windows[:, 1:, 0]).any())
+
+    @cached_property
+    def has_reassignment(self) -> bool:
+        """Moving a task off its previous robot costs something."""
+        return bool(self.reassignment_cost > 0 and (self.previous_robot >= 0).any())
+
+    def reassigned(self, assignment: np.ndarray) -> int:
+        """Tasks with a previous robot that ``assignment`` (robot per task, -1: none) gives
+        to another robot (left-out tasks are not counted)."""
+        previous = self.previous_robot
+        moved = (previous >= 0) & (assignment >= 0) & (assignment != previous)
+        return int(moved.sum())
+
+    @cached_property
     def inverse_speed(self) -> np.ndarray:
         result = 1.0 / self.speed
         result.setflags(write=False)
@@ -178,12 +341,13 @@ class Constraints:
             and not self.service_time.any()
             and not self.has_limits
             and not self.has_skills
+            and not self.timed
         )
 
     @cached_property
     def constrained(self) -> bool:
-        """Some task may be left out: limits or skills."""
-        return self.has_limits or self.has_skills
+        """Some task may be left out: limits, skills, windows or shifts."""
+        return self.has_limits or self.has_skills or self.timed
 
     def scaled(self, factor: float) -> Constraints:
         """The same fleet on a map scaled by ``factor`` (distances scale, durations with them)."""
@@ -197,4 +361,38 @@ class Constraints:
             service_time=self.service_time * factor,
             task_skills=self.task_skills,
             priority=self.priority,
+            time_windows=self._scaled_windows(factor),
+            shift=self.shift * factor if self.has_shifts else None,
+            previous_robot=self.previous_robot,
+            reassignment_cost=self.reassignment_cost * factor,
         )
+
+    def _scaled_windows(self, factor: float) -> list[list[list[float]]] | None:
+        if not self.has_windows:
+            return None
+        rows: list[list[list[float]]] = []
+        for row in self.time_windows:
+            kept = row[np.isfinite(row[:, 0])]
+            if len(kept) == 1 and kept[0, 0] == 0 and not np.isfinite(kept[0, 1]):
+                rows.append([])  # always open
+            else:
+                rows.append((kept * factor).tolist())
+        return rows
+
+    def replaced(self, **changes: object) -> Constraints:
+        """A copy with some per-robot or per-task values replaced (same sizes)."""
+        values: dict[str, object] = {
+            "speed": self.speed,
+            "max_distance": self.max_distance,
+            "max_duration": self.max_duration,
+            "robot_skills": self.robot_skills,
+            "service_time": self.service_time,
+            "task_skills": self.task_skills,
+            "priority": self.priority,
+            "time_windows": self._scaled_windows(1.0),
+            "shift": self.shift,
+            "previous_robot": self.previous_robot,
+            "reassignment_cost": self.reassignment_cost,
+        }
+        values.update(changes)
+        return Constraints(self.num_robots, self.num_tasks, **values)

@@ -8,8 +8,13 @@ within its limits); ``unassigned_reasons`` turns it into the stable codes of the
 * ``no_skilled_robot``: no robot has every skill the task needs;
 * ``unreachable``: some robots have the skills, but none can serve the task alone within its
   limits (the task is out of range whatever else happens);
-* ``capacity_exhausted``: a robot could serve it alone, but the limits leave no room once the
-  tasks that were kept (higher priorities first) are placed.
+* ``time_window``: no skilled robot can start it inside one of its windows (it reaches the
+  task after the last window closes, even leaving at the start of its shift and going
+  straight there);
+* ``shift_ended``: a skilled robot can start it in a window, but none can then reach its end
+  before its shift ends;
+* ``capacity_exhausted``: a robot could serve it alone, but the limits (and windows and
+  shifts) leave no room once the tasks that were kept (higher priorities first) are placed.
 """
 
 from __future__ import annotations
@@ -21,6 +26,7 @@ import numpy as np
 
 from .constraints import within
 from .problem import Problem
+from .segments import earliest_service_start, late
 from .solution import Solution
 
 
@@ -28,6 +34,8 @@ class UnassignedCode(StrEnum):
     UNREACHABLE = "unreachable"
     NO_SKILLED_ROBOT = "no_skilled_robot"
     CAPACITY_EXHAUSTED = "capacity_exhausted"
+    TIME_WINDOW = "time_window"
+    SHIFT_ENDED = "shift_ended"
 
 
 @dataclass(frozen=True)
@@ -51,13 +59,34 @@ def solo_costs(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(length), np.asarray(duration)
 
 
+def solo_times(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
+    """``(service_start, end)``, each ``(n, m)``: robot ``j`` leaving at the start of its shift
+    for task ``i`` alone (inf where it arrives after the task's last window)."""
+    n, m = problem.num_tasks, problem.num_robots
+    rules = problem.constraints
+    tasks = np.arange(n)[:, None]
+    depots = n + np.arange(m)[None, :]
+    inverse = rules.inverse_speed[None, :]
+    arrival = rules.shift[None, :, 0] + problem.node_distances(depots, tasks) * inverse
+    start = earliest_service_start(rules.time_windows, np.repeat(tasks, m, axis=1), arrival)
+    end = start + rules.service_time[:, None] + problem.node_distances(tasks, depots) * inverse
+    return np.asarray(start), np.asarray(end)
+
+
 def solo_feasible(problem: Problem) -> np.ndarray:
-    """``(n, m)`` bool: robot ``j`` has task ``i``'s skills and can serve it alone in its limits."""
+    """``(n, m)`` bool: robot ``j`` has task ``i``'s skills and can serve it alone in its limits
+    (and, with windows or shifts, inside a window and its shift)."""
     rules = problem.constraints
     allowed = rules.allowed
-    if not rules.has_limits or problem.num_tasks == 0:
+    if not (rules.has_limits or rules.timed) or problem.num_tasks == 0:
         return allowed
     length, duration = solo_costs(problem)
+    if rules.timed:
+        start, end = solo_times(problem)
+        # on shift: the duration bound counts from the shift's start
+        duration = end - rules.shift[None, :, 0]
+        timely = np.isfinite(start) & ~late(end, rules.shift[None, :, 1])
+        allowed = allowed & timely
     fits = within(length, rules.max_distance[None, :]) & within(
         duration, rules.max_duration[None, :]
     )
@@ -85,6 +114,17 @@ def violations(problem: Problem, solution: Solution) -> list[str]:
                 f"robot {robot} needs {durations[robot]:.6g} > max_duration "
                 f"{rules.max_duration[robot]:.6g}"
             )
+    if rules.timed:
+        for robot, schedule in enumerate(solution.schedules(problem)):
+            route = solution.routes[robot]
+            if schedule.missed:
+                tasks = [route[k] for k in schedule.missed]
+                found.append(f"robot {robot} misses the windows of tasks {tasks[:10]}")
+            if schedule.overtime:
+                found.append(
+                    f"robot {robot} ends at {schedule.end_time:.6g}, after its shift ends at "
+                    f"{rules.shift[robot, 1]:.6g}"
+                )
     return found
 
 
@@ -96,12 +136,31 @@ def unassigned_reasons(problem: Problem, tasks: np.ndarray) -> list[Unassigned]:
     rules = problem.constraints
     feasible = solo_feasible(problem)
     travel, duration = solo_costs(problem) if rules.has_limits else (None, None)
+    starts, ends = solo_times(problem) if rules.timed else (None, None)
     reasons = []
     for task in tasks.tolist():
         skilled = np.flatnonzero(rules.allowed[task])
         if len(skilled) == 0:
             code, detail = UnassignedCode.NO_SKILLED_ROBOT, "no robot has every skill it needs"
-        elif not feasible[task].any():
+        elif starts is not None and not np.isfinite(starts[task, skilled]).any():
+            code = UnassignedCode.TIME_WINDOW
+            detail = (
+                "no skilled robot can start it inside one of its windows: each one arrives "
+                "after the last window closes, even leaving at the start of its shift"
+            )
+        elif (
+            starts is not None
+            and ends is not None
+            and late(ends[task, skilled], rules.shift[skilled, 1]).all()
+        ):
+            best = int(skilled[np.argmin(ends[task, skilled])])
+            code = UnassignedCode.SHIFT_ENDED
+            detail = (
+                f"a skilled robot can start it inside a window, but none can then reach its "
+                f"end before its shift ends (the earliest, index {best}, at "
+                f"{ends[task, best]:.6g}; its shift ends at {rules.shift[best, 1]:.6g})"
+            )
+        elif not feasible[task].any() and travel is not None:
             assert travel is not None and duration is not None
             best = int(skilled[np.argmin(travel[task, skilled])])
             code = UnassignedCode.UNREACHABLE
@@ -111,10 +170,14 @@ def unassigned_reasons(problem: Problem, tasks: np.ndarray) -> list[Unassigned]:
                 f"{duration[task, best]:.6g}; its limits are {rules.max_distance[best]:.6g} "
                 f"and {rules.max_duration[best]:.6g})"
             )
+        elif not feasible[task].any():
+            code = UnassignedCode.SHIFT_ENDED
+            detail = "no skilled robot can serve it inside a window and its shift"
         else:
             code = UnassignedCode.CAPACITY_EXHAUSTED
+            rule = "limits, windows and shifts" if rules.timed else "limits"
             detail = (
-                f"{int(feasible[task].sum())} robot(s) could serve it alone, but their limits "
+                f"{int(feasible[task].sum())} robot(s) could serve it alone, but their {rule} "
                 f"leave no room once the tasks kept (priority {int(rules.priority[task])} and "
                 f"higher first) are placed"
             )

@@ -11,6 +11,7 @@ import numpy as np
 from .errors import InvalidSolutionError
 from .objective import Objective, makespan, mean_length
 from .problem import Problem
+from .segments import Schedule, route_schedule
 from .travel import TravelCosts
 
 
@@ -114,8 +115,11 @@ class Solution:
 
     def durations(self, problem: Problem) -> np.ndarray:
         """Per-robot route durations: travel / speed + the service times of its tasks (equal
-        to the lengths when speeds are 1, service times 0 and there is one metric)."""
+        to the lengths when speeds are 1, service times 0 and there is one metric); with
+        windows or shifts, end time - start time of the schedule (waiting included)."""
         rules = problem.constraints
+        if rules.timed:
+            return np.array([s.duration for s in self.schedules(problem)], dtype=np.float64)
         if rules.trivial:
             return self.travel(problem)
         service = np.array(
@@ -148,13 +152,41 @@ class Solution:
         bounds = np.cumsum(sizes)[:-1]
         return [np.asarray(part) for part in np.split(times, bounds)]
 
+    def schedules(self, problem: Problem) -> list[Schedule]:
+        """Each route's exact schedule under the windows and shifts (``core.segments``)."""
+        rules = problem.constraints
+        n = problem.num_tasks
+        result = []
+        for robot, route in enumerate(self.routes):
+            path = np.array([n + robot, *route, n + robot], dtype=np.int64)
+            legs = problem.node_distances(path[:-1], path[1:]) * rules.inverse_speed[robot]
+            result.append(
+                route_schedule(
+                    legs,
+                    rules.service_time[list(route)],
+                    rules.time_windows,
+                    np.asarray(route, dtype=np.int64),
+                    float(rules.shift[robot, 0]),
+                    float(rules.shift[robot, 1]),
+                )
+            )
+        return result
+
+    def values(self, problem: Problem) -> np.ndarray:
+        """What the objective is on, per route: the durations, or with windows or shifts the
+        end times (the fleet is done when its last robot is; equal to the durations when
+        every robot starts at 0 and nothing waits)."""
+        if not problem.constraints.timed:
+            return self.durations(problem)
+        return np.array([s.end_time for s in self.schedules(problem)], dtype=np.float64)
+
     def makespan(self, problem: Problem) -> float:
-        """The longest route duration (the longest tour when speeds are 1, no service)."""
-        return makespan(self.durations(problem))
+        """The latest route end (the longest duration without windows or shifts)."""
+        return makespan(self.values(problem))
 
     def mean_length(self, problem: Problem) -> float:
         return mean_length(self.lengths(problem))
 
     def objective(self, problem: Problem, objective: Objective | None = None) -> float:
-        """Eq. 10 on the route durations."""
-        return (objective or Objective())(self.durations(problem))
+        """Eq. 10 on the route values (durations; end times with windows or shifts)."""
+        return (objective or Objective())(self.values(problem))

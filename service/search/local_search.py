@@ -173,7 +173,11 @@ class LocalSearch:
             out = geometry.distance(task, after)
         added = into + out - state.edge_out[nodes]
         robots = state.route_of[nodes]
-        if geometry.trivial:
+        if geometry.timed:  # the exact end time after the insertion (inf: a window broken)
+            follower = np.where(after >= state.num_tasks, -1, after)
+            middle = np.full((len(nodes), 1), task, dtype=np.int64)
+            new_duration = state.timed_ends(robots, nodes, middle, follower)
+        elif geometry.trivial:
             new_duration = state.durations[robots] + added
         else:
             new_duration = (

@@ -85,20 +85,41 @@ def _walk(state: SearchState, nodes: np.ndarray, steps: int, forward: bool) -> n
     return nodes
 
 
+#: A new route as ``SearchState.timed_ends`` reads it: (prefix node, middle rows, suffix task).
+NewRoute = tuple[np.ndarray, np.ndarray, np.ndarray]
+
+
+def _no_middle(count: int) -> np.ndarray:
+    return np.full((count, 1), -1, dtype=np.int64)
+
+
+def _tail_from(state: SearchState, node: np.ndarray) -> np.ndarray:
+    """The stretch that starts at ``node`` (-1 where it is a depot node: nothing follows)."""
+    return np.asarray(np.where(node >= state.num_tasks, -1, node))
+
+
 def _feasible(
     state: SearchState,
     candidates: Candidates,
     travel: Callable[[Metric], tuple[np.ndarray, np.ndarray]],
     forbidden_a: np.ndarray | None,
     forbidden_b: np.ndarray | None,
+    timed: Callable[[], tuple[NewRoute, NewRoute]] | None = None,
 ) -> Candidates:
     """The candidates whose two new routes stay within their robots' limits and skills;
     ``travel(metric)``: the two new routes' costs on a metric (the route lengths the distance
     limit applies to are on the distances metric when it is kept apart);
-    ``forbidden_x``: tasks route x would receive that its robot may not take."""
+    ``forbidden_x``: tasks route x would receive that its robot may not take;
+    ``timed()``: with windows or shifts, the two new routes as ``SearchState.timed_ends``
+    reads them, whose exact end times replace ``new_a`` / ``new_b`` (inf: infeasible)."""
     geometry = state.geometry
     if not geometry.constrained or len(candidates) == 0:
         return candidates
+    if geometry.timed:
+        assert timed is not None
+        (prefix_a, middle_a, suffix_a), (prefix_b, middle_b, suffix_b) = timed()
+        candidates.new_a = state.timed_ends(candidates.route_a, prefix_a, middle_a, suffix_a)
+        candidates.new_b = state.timed_ends(candidates.route_b, prefix_b, middle_b, suffix_b)
     length_a, length_b = travel(state.length_metric())
     keep = geometry.fits(candidates.route_a, length_a, candidates.new_a) & geometry.fits(
         candidates.route_b, length_b, candidates.new_b
@@ -163,7 +184,24 @@ def segment_candidates(
         kind, route_a, route_b, new_a, new_b, first, last, anchor, reverse.astype(np.int64)
     )
     forbidden_b = _forbidden_range(state, first, last, route_b)
-    return _feasible(state, candidates, travel, None, forbidden_b)
+
+    def timed() -> tuple[NewRoute, NewRoute]:
+        span = state.position[last] - state.position[first] + 1
+        forward = np.full((len(first), MAX_SEGMENT), -1, dtype=np.int64)
+        node = first
+        for step in range(MAX_SEGMENT):
+            forward[:, step] = np.where(step < span, node, -1)
+            node = state.successor[node]
+        rows = np.arange(len(first))
+        backward = np.full_like(forward, -1)
+        for step in range(MAX_SEGMENT):
+            source = np.clip(span - 1 - step, 0, MAX_SEGMENT - 1)
+            backward[:, step] = np.where(step < span, forward[rows, source], -1)
+        middle = np.where(reverse[:, None], backward, forward)
+        new_a = (before, _no_middle(len(first)), _tail_from(state, after))
+        return new_a, (anchor, middle, _tail_from(state, follower))
+
+    return _feasible(state, candidates, travel, None, forbidden_b, timed)
 
 
 def swap_candidates(state: SearchState, x: np.ndarray, y: np.ndarray) -> Candidates:
@@ -190,7 +228,12 @@ def swap_candidates(state: SearchState, x: np.ndarray, y: np.ndarray) -> Candida
     if state.geometry.has_skills:
         forbidden_a = ~state.geometry.allowed[y, route_a]
         forbidden_b = ~state.geometry.allowed[x, route_b]
-    return _feasible(state, candidates, travel, forbidden_a, forbidden_b)
+
+    def timed() -> tuple[NewRoute, NewRoute]:
+        new_a = (px, y[:, None], _tail_from(state, sx))
+        return new_a, (py, x[:, None], _tail_from(state, sy))
+
+    return _feasible(state, candidates, travel, forbidden_a, forbidden_b, timed)
 
 
 def tails_candidates(
@@ -204,6 +247,11 @@ def tails_candidates(
     when left, its end when entered).
     """
     n = state.num_tasks
+    if state.geometry.timed and reverse.any():
+        # a reversed prefix has no stored schedule: with windows only the plain join is
+        # evaluated (the reversed one is left out, as with asymmetric costs)
+        keep = np.flatnonzero(~reverse)
+        cut_a, cut_b, reverse = cut_a[keep], cut_b[keep], reverse[keep]
     route_a, route_b = state.route_of[cut_a], state.route_of[cut_b]
     depot_a, depot_b = n + route_a, n + route_b
     next_a, next_b = state.successor[cut_a], state.successor[cut_b]
@@ -261,7 +309,13 @@ def tails_candidates(
         after_b = state.forbidden_total[route_b, cls_a] - upto_b
         forbidden_a = np.where(reverse, upto_b, after_b)
         forbidden_b = state.forbidden_total[route_a, cls_b] - state.forbidden_prefix[cut_a, cls_b]
-    return _feasible(state, candidates, travel, forbidden_a, forbidden_b)
+
+    def timed() -> tuple[NewRoute, NewRoute]:
+        count = len(cut_a)
+        new_a = (cut_a, _no_middle(count), _tail_from(state, next_b))
+        return new_a, (cut_b, _no_middle(count), _tail_from(state, next_a))
+
+    return _feasible(state, candidates, travel, forbidden_a, forbidden_b, timed)
 
 
 class NeighbourPairs:

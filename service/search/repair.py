@@ -24,6 +24,7 @@ import numpy as np
 from ..core.constraints import within
 from ..core.objective import Objective
 from ..core.problem import Problem
+from ..core.segments import forward_pass
 from ..core.solution import Solution
 from ..routing.protocol import TourSolver
 from .local_search import LocalSearch
@@ -59,7 +60,7 @@ def repair(
                 state.unroute(sequence[~keep])
                 state.set_route(robot, sequence[keep])
                 changed[robot] = True
-    if geometry.has_limits:
+    if geometry.has_limits or geometry.timed:
         for robot in range(problem.num_robots):
             changed[robot] |= _shed(state, robot)
     search = _search(geometry)
@@ -112,6 +113,38 @@ def construct(
     return state.to_solution()
 
 
+def _shed_timed(
+    state: SearchState, robot: int, sequence: np.ndarray, before: np.ndarray, after: np.ndarray
+) -> None:
+    """Take one task out of a timed route that breaks a window, its shift or its duration
+    limit: the lowest priority whose removal makes the route feasible, ending earliest; when
+    no single removal does, the first task whose window is missed (else the last task)."""
+    geometry = state.geometry
+    n = state.num_tasks
+    k = len(sequence)
+    follower = np.where(after >= n, -1, after)
+    ends = state.timed_ends(
+        np.full(k, robot), before, np.full((k, 1), -1, dtype=np.int64), follower
+    )
+    fits = geometry.fits(np.full(k, robot), np.zeros(k), ends)
+    if fits.any():
+        rank = np.where(fits, geometry.priority_rank[sequence], -1)
+        pick = int(np.lexsort((np.where(fits, ends, np.inf), -rank))[0])
+    else:
+        legs = geometry.distance(before, sequence) * geometry.inverse_speed[robot]
+        legs = np.concatenate([legs, [0.0]])  # the way to the end decides no window
+        missed = forward_pass(
+            legs,
+            geometry.service[sequence],
+            geometry.windows,
+            sequence,
+            float(geometry.shift_start[robot]),
+        )[3]
+        pick = missed[0] if missed else k - 1
+    state.unroute(sequence[pick : pick + 1])
+    state.set_route(robot, np.delete(sequence, pick))
+
+
 def _shed(state: SearchState, robot: int) -> bool:
     """Take tasks out of ``robot``'s route until it is within its limits; True if any left."""
     geometry = state.geometry
@@ -125,6 +158,14 @@ def _shed(state: SearchState, robot: int) -> bool:
         sequence = state.sequences[robot]
         before = np.concatenate([[depot], sequence[:-1]])
         after = np.concatenate([sequence[1:], [depot]])
+        if geometry.timed and not within(
+            state.route_lengths()[robot], geometry.max_distance[robot]
+        ):
+            pass  # a distance limit is broken: shed for it below, as without windows
+        elif geometry.timed:
+            _shed_timed(state, robot, sequence, before, after)
+            shed = True
+            continue
         # the saving on the limit that is broken: length (its own metric when the distances
         # are kept apart from the travel times), else duration
         too_long = not within(state.route_lengths()[robot], geometry.max_distance[robot])

@@ -31,6 +31,7 @@ import numpy as np
 from ..core.constraints import within
 from ..core.objective import Objective
 from ..core.problem import Problem
+from ..core.segments import DurationSegment, earliest_service_start, forward_pass, late
 from ..core.solution import Solution
 
 # A full distance matrix up to this many nodes (8 bytes * N^2: 18 MB at 1500, built in tens of
@@ -132,6 +133,16 @@ class Geometry:
             axis=1,
         )
         self.robot_group = _groups(signature)
+        # windows and shifts: a route's value is its end time (``SearchState.durations``)
+        self.timed = rules.timed
+        self.windows = rules.time_windows
+        self.shift_start = np.asarray(rules.shift[:, 0])
+        self.shift_end = np.asarray(rules.shift[:, 1])
+        # O(1) suffix segments are exact for one window per task; a stretch timed for one
+        # robot is reused by another only when they drive at the same speed
+        self.segmented = bool(
+            self.timed and not rules.multi_window and (rules.speed == rules.speed[0]).all()
+        )
 
     def distance(self, a: np.ndarray | int, b: np.ndarray | int) -> np.ndarray:
         """Costs from node index arrays ``a`` to ``b`` (broadcast together)."""
@@ -161,7 +172,20 @@ class Geometry:
         return np.asarray(np.hypot(x[:, None] - x[None, :], y[:, None] - y[None, :]))
 
     def fits(self, robots: np.ndarray, length: np.ndarray, duration: np.ndarray) -> np.ndarray:
-        """Mask: routes of ``robots`` with these lengths and durations are within limits."""
+        """Mask: routes of ``robots`` with these lengths and durations are within limits.
+        With windows or shifts ``duration`` is the route's end time (inf: a window or the
+        shift is broken) and the duration limit counts from the start of the shift."""
+        if self.timed:
+            duration = np.asarray(duration)
+            timely = np.isfinite(duration)
+            if not self.has_limits:
+                return np.asarray(timely)
+            on_shift = duration - self.shift_start[robots]
+            return np.asarray(
+                timely
+                & within(length, self.max_distance[robots])
+                & within(np.where(timely, on_shift, 0.0), self.max_duration[robots])
+            )
         if not self.has_limits:
             return np.ones(np.shape(length), dtype=bool)
         return within(length, self.max_distance[robots]) & within(
@@ -250,6 +274,20 @@ class SearchState:
         self.length_total = np.zeros(m if geometry.lengths_apart else 0, dtype=np.float64)
         self.sizes = np.zeros(m, dtype=np.int64)
         self.sequences: list[np.ndarray] = [np.zeros(0, dtype=np.int64)] * m
+        # windows and shifts: the earliest departure from every node along its route (a
+        # depot node: its robot's shift start), each route's tasks in a padded matrix (for
+        # exact forward evaluation of the rest of a route), and with one window per task the
+        # duration segment of every stretch "this task .. the route's last task"
+        timed = geometry.timed
+        self.depart = np.zeros(size if timed else 0, dtype=np.float64)
+        if timed:
+            self.depart[n:] = geometry.shift_start
+        self.rows = np.full((m if timed else 0, 1), -1, dtype=np.int64)
+        count = size if geometry.segmented else 0
+        self.tail_duration = np.zeros(count, dtype=np.float64)
+        self.tail_warp = np.zeros(count, dtype=np.float64)
+        self.tail_earliest = np.zeros(count, dtype=np.float64)
+        self.tail_latest = np.zeros(count, dtype=np.float64)
         for robot, route in enumerate(solution.routes):
             self.set_route(robot, np.asarray(route, dtype=np.int64))
 
@@ -274,6 +312,12 @@ class SearchState:
             "length_prefix",
             "length_total",
             "sizes",
+            "depart",
+            "rows",
+            "tail_duration",
+            "tail_warp",
+            "tail_earliest",
+            "tail_latest",
         ):
             setattr(twin, name, getattr(self, name).copy())
         twin.sequences = list(self.sequences)
@@ -303,6 +347,10 @@ class SearchState:
             self.durations[robot] = self.travel[robot] * geometry.inverse_speed[robot]
             if geometry.lengths_apart:
                 self.length_total[robot] = float(geometry.length(depot, depot))
+            if geometry.timed:
+                self.rows[robot] = -1
+                end = geometry.shift_start[robot] + self.durations[robot]
+                self.durations[robot] = np.inf if late(end, geometry.shift_end[robot]) else end
             return
         closed = np.empty(k + 2, dtype=np.int64)
         closed[0] = closed[-1] = depot
@@ -333,6 +381,116 @@ class SearchState:
             counts = np.cumsum(geometry.forbidden[sequence], axis=0)
             self.forbidden_prefix[sequence] = counts
             self.forbidden_total[robot] = counts[-1]
+        if geometry.timed:
+            self._time_route(robot, sequence, edges * geometry.inverse_speed[robot])
+
+    def _time_route(self, robot: int, sequence: np.ndarray, legs: np.ndarray) -> None:
+        """Earliest departures along the route, its end time (inf: a window or the shift is
+        broken) and, with one window per task, the segments of its tails."""
+        geometry = self.geometry
+        k = len(sequence)
+        if self.rows.shape[1] < k:
+            grown = np.full((self.num_robots, max(k, 2 * self.rows.shape[1])), -1, np.int64)
+            grown[:, : self.rows.shape[1]] = self.rows
+            self.rows = grown
+        self.rows[robot] = -1
+        self.rows[robot, :k] = sequence
+        service = geometry.service[sequence]
+        start = float(geometry.shift_start[robot])
+        _, begins, leave, missed = forward_pass(legs, service, geometry.windows, sequence, start)
+        self.depart[sequence] = begins + service
+        end = leave + float(legs[-1])
+        broken = bool(missed) or bool(late(end, geometry.shift_end[robot]))
+        self.durations[robot] = np.inf if broken else end
+        if geometry.segmented:
+            windows = geometry.windows[sequence, 0]
+            tail = DurationSegment.stop(service[-1], windows[-1, 0], windows[-1, 1])
+            self._store_tail(int(sequence[-1]), tail)
+            for position in range(k - 2, -1, -1):
+                head = DurationSegment.stop(
+                    service[position], windows[position, 0], windows[position, 1]
+                )
+                tail = head.merge(float(legs[position + 1]), tail)
+                self._store_tail(int(sequence[position]), tail)
+
+    def _store_tail(self, task: int, segment: DurationSegment) -> None:
+        self.tail_duration[task] = segment.duration
+        self.tail_warp[task] = segment.time_warp
+        self.tail_earliest[task] = segment.earliest_start
+        self.tail_latest[task] = segment.latest_start
+
+    def timed_ends(
+        self, robots: np.ndarray, prefix: np.ndarray, middle: np.ndarray, suffix: np.ndarray
+    ) -> np.ndarray:
+        """End times of new routes (inf: a window or the shift broken), one per candidate:
+        robot ``robots[c]`` drives its current route up to node ``prefix[c]`` (a task of
+        its own route, or its depot: nothing before), then the tasks ``middle[c]`` (a row
+        padded with -1), then the stretch from task ``suffix[c]`` to the last task of
+        ``suffix[c]``'s route (-1: none), then to its own end.
+
+        Exact: the prefix's earliest departure is stored, the middle is timed forward, and
+        the stretch in O(1) from its duration segment (one window per task, equal speeds)
+        or else timed forward stop by stop (any number of windows)."""
+        geometry = self.geometry
+        n = self.num_tasks
+        robots = np.asarray(robots, dtype=np.int64)
+        inverse = geometry.inverse_speed[robots]
+        clock = self.depart[prefix].astype(np.float64)
+        previous = np.asarray(prefix, dtype=np.int64).copy()
+        ok = np.ones(len(robots), dtype=bool)
+        node: np.ndarray
+        for column in range(middle.shape[1]):
+            node = middle[:, column]
+            clock, previous, ok = self._visit(node, node >= 0, clock, previous, ok, inverse)
+        has = suffix >= 0
+        if has.any():
+            first = np.where(has, suffix, 0)
+            owner = self.route_of[first]
+            if geometry.segmented:
+                arrival = clock + geometry.distance(previous, first) * inverse
+                segment = DurationSegment(
+                    self.tail_duration[first],
+                    self.tail_warp[first],
+                    self.tail_earliest[first],
+                    self.tail_latest[first],
+                )
+                leave = segment.end_after(arrival)
+                ok &= ~has | np.isfinite(leave)
+                clock = np.where(has, leave, clock)
+                previous = np.where(has, self.predecessor[n + owner], previous)
+            else:
+                position = self.position[first] - 1  # 0-based column in ``rows``
+                remaining = np.where(has, self.sizes[owner] - position, 0)
+                for step in range(int(remaining.max())):
+                    active = remaining > step
+                    at = np.minimum(position + step, self.rows.shape[1] - 1)
+                    node = self.rows[owner, at]
+                    clock, previous, ok = self._visit(node, active, clock, previous, ok, inverse)
+        end = clock + geometry.distance(previous, n + robots) * inverse
+        ok &= ~late(end, geometry.shift_end[robots])
+        return np.asarray(np.where(ok, end, np.inf))
+
+    def _visit(self, node, active, clock, previous, ok, inverse):
+        """One forward step of ``timed_ends`` where ``active``: drive to ``node``, wait for
+        its window, serve it."""
+        safe = np.where(active, node, 0)
+        arrival = clock + self.geometry.distance(previous, safe) * inverse
+        begin = earliest_service_start(self.geometry.windows, safe, arrival)
+        ok = ok & (~active | np.isfinite(begin))
+        begin = np.where(np.isfinite(begin), begin, arrival)
+        clock = np.where(active, begin + self.geometry.service[safe], clock)
+        previous = np.where(active, safe, previous)
+        return clock, previous, ok
+
+    def sequence_end(self, robot: int, sequence: np.ndarray) -> float:
+        """End time of ``robot`` driving ``sequence`` (inf: a window or the shift broken)."""
+        sequence = np.asarray(sequence, dtype=np.int64)
+        if len(sequence) == 0:
+            middle = np.full((1, 1), -1, dtype=np.int64)
+        else:
+            middle = sequence[None, :]
+        depot = np.array([self.num_tasks + robot])
+        return float(self.timed_ends(np.array([robot]), depot, middle, np.array([-1]))[0])
 
     def unroute(self, tasks: np.ndarray) -> None:
         self.route_of[tasks] = -1
@@ -354,6 +512,16 @@ class SearchState:
         """Would ``sequence`` (same tasks as robot's route, other order) keep its limits? Only
         a separate distance metric can say no: a shorter tour is never a longer duration."""
         geometry = self.geometry
+        if geometry.timed:
+            # with windows a shorter tour may end later, or miss a window: keep it only if
+            # it ends no later (and within the duration limit, counted from the shift)
+            end = self.sequence_end(robot, sequence)
+            tolerance = 1e-12 * (1.0 + abs(end)) if np.isfinite(end) else 0.0
+            if not end <= self.durations[robot] + tolerance:
+                return False
+            on_shift = end - geometry.shift_start[robot]
+            if not within(on_shift, geometry.max_duration[robot]):
+                return False
         if not (geometry.lengths_apart and geometry.has_limits):
             return True
         depot = self.num_tasks + robot
@@ -441,4 +609,4 @@ def solution_rank(
 ) -> tuple[tuple[int, ...], float]:
     """How good a solution is: its left-out tasks first, then the objective on durations."""
     left_out = left_out_counts(problem, solution.unassigned(problem.num_tasks))
-    return left_out, objective(solution.durations(problem))
+    return left_out, objective(solution.values(problem))

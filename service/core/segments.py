@@ -1,0 +1,218 @@
+"""The one place that evaluates a route: distance and duration segments, and the schedule.
+
+A *segment* summarises a stretch of a route so that two stretches concatenate in O(1)
+(PyVRP's ``DistanceSegment`` / ``DurationSegment``; Vidal et al. 2013, "A hybrid genetic
+algorithm with adaptive diversity management for a large class of vehicle routing problems
+with time-windows"). A duration segment over a stretch holds:
+
+* ``duration``: the least time from the start of the first service to the end of the last
+  service, waiting included, time warp excluded;
+* ``time_warp``: how much the stretch must travel back in time to keep its windows (0: it
+  keeps them);
+* ``earliest_start`` / ``latest_start``: the service of the first stop may start in
+  ``[earliest_start, latest_start]`` and the stretch then takes ``duration`` with the least
+  time warp; starting earlier waits until ``earliest_start``.
+
+``merge`` is the concatenation of Vidal et al. (eq. 4-7), written with numpy so that it
+works on floats and on arrays (one entry per candidate move) alike.
+
+**Exactness with several windows.** The O(1) concatenation is exact for one window per stop
+(the earliest end of a stretch, as a function of when it is started, is ``max(t, E) + D`` up
+to ``L``). With several windows per stop that function has several pieces, and a single
+segment cannot hold it. We evaluate such routes *exactly by a forward pass*: a robot that
+leaves every stop as early as it can reaches every later stop as early as it can (arrival is
+non-decreasing in the departure time and waiting is allowed), so the earliest forward
+schedule decides feasibility and the earliest end exactly, whatever the number of windows.
+``earliest_service_start`` is that pass's step for one stop (vectorised over stops).
+
+**The schedule of an answer** (``route_schedule``): the robot leaves its start at the latest
+time that still gives the earliest possible end (no waiting that a later departure would
+avoid), found by a backward pass over the forward schedule; every stop's service starts at
+the earliest window time after it arrives. For a request with no windows and no shifts this
+is start 0 and no waiting, and the service layer does not even call it (the answer stays bit
+for bit as before).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: Times are compared with this relative slack (sums of travel in another order differ in the
+#: last bits; a plan must not be refused for that).
+TIME_TOLERANCE = 1e-9
+
+
+def late(value: np.ndarray | float, bound: np.ndarray | float) -> np.ndarray:
+    """``value > bound`` beyond ``TIME_TOLERANCE`` (relative); an infinite bound never is."""
+    return np.asarray(value > bound + TIME_TOLERANCE * (1.0 + np.abs(bound)))
+
+
+@dataclass(frozen=True)
+class DistanceSegment:
+    """The travel cost of a stretch (PyVRP's ``DistanceSegment``): concatenation adds the
+    edge between the two stretches."""
+
+    distance: np.ndarray | float
+
+    def merge(self, edge: np.ndarray | float, other: DistanceSegment) -> DistanceSegment:
+        return DistanceSegment(self.distance + edge + other.distance)
+
+
+@dataclass(frozen=True)
+class DurationSegment:
+    """See the module docstring; fields are floats or equally shaped arrays."""
+
+    duration: np.ndarray | float
+    time_warp: np.ndarray | float
+    earliest_start: np.ndarray | float
+    latest_start: np.ndarray | float
+
+    @staticmethod
+    def stop(
+        service: np.ndarray | float, earliest: np.ndarray | float, latest: np.ndarray | float
+    ) -> DurationSegment:
+        """One stop whose service (``service`` long) must start in ``[earliest, latest]``."""
+        zero = np.zeros_like(np.asarray(service, dtype=np.float64))
+        return DurationSegment(service, zero, earliest, latest)
+
+    def merge(self, travel: np.ndarray | float, other: DurationSegment) -> DurationSegment:
+        """This stretch, ``travel`` time units of driving, then ``other`` (Vidal et al.)."""
+        delta = self.duration - self.time_warp + travel
+        wait = np.maximum(other.earliest_start - delta - self.latest_start, 0.0)
+        warp = np.maximum(self.earliest_start + delta - other.latest_start, 0.0)
+        return DurationSegment(
+            self.duration + other.duration + travel + wait,
+            self.time_warp + other.time_warp + warp,
+            np.maximum(other.earliest_start - delta, self.earliest_start) - wait,
+            np.minimum(other.latest_start - delta, self.latest_start) + warp,
+        )
+
+    def end_after(self, arrival: np.ndarray | float) -> np.ndarray:
+        """When the stretch ends if its first stop is reached at ``arrival`` (inf when that is
+        past ``latest_start`` or the stretch breaks a window itself)."""
+        arrival = np.asarray(arrival, dtype=np.float64)
+        end = np.maximum(arrival, self.earliest_start) + self.duration
+        broken = late(arrival, self.latest_start) | (np.asarray(self.time_warp) > 0.0)
+        return np.asarray(np.where(broken, np.inf, end))
+
+
+def earliest_service_start(
+    windows: np.ndarray, tasks: np.ndarray | int, arrival: np.ndarray | float
+) -> np.ndarray:
+    """The earliest time ``>= arrival`` inside one of each task's windows (inf when it
+    arrives after the last one). ``windows`` is ``(n, K, 2)``, padded with ``[inf, inf]``
+    (always open: one window ``[0, inf]``). A start a hair past a window's end (within
+    ``TIME_TOLERANCE``) still counts as inside it."""
+    rows = windows[np.asarray(tasks)]
+    arrival = np.asarray(arrival, dtype=np.float64)[..., None]
+    start = np.maximum(arrival, rows[..., 0])
+    inside = ~late(start, rows[..., 1])
+    return np.asarray(np.where(inside, start, np.inf).min(axis=-1))
+
+
+def latest_start_within(windows: np.ndarray, task: int, bound: float) -> float:
+    """The latest time ``<= bound`` inside one of the task's windows (-inf when none is)."""
+    rows = windows[task]
+    usable = rows[:, 0] <= bound
+    if not usable.any():
+        return -np.inf
+    return float(np.minimum(rows[usable, 1], bound).max())
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """One route's times, all counted from the plan's time 0: ``start_time`` (leaving the
+    start), per stop ``arrivals`` and ``service_starts``, ``end_time`` (reaching the end, or
+    leaving the last task of an open tour), ``waiting`` (total), and the stops whose window
+    was missed (``missed``, positions) and whether the end came after the shift (``overtime``)."""
+
+    start_time: float
+    end_time: float
+    arrivals: np.ndarray
+    service_starts: np.ndarray
+    waiting: float
+    missed: tuple[int, ...]
+    overtime: bool
+
+    @property
+    def feasible(self) -> bool:
+        return not self.missed and not self.overtime
+
+    @property
+    def duration(self) -> float:
+        return self.end_time - self.start_time
+
+
+def forward_pass(
+    legs: np.ndarray,
+    service: np.ndarray,
+    windows: np.ndarray,
+    tasks: np.ndarray,
+    departure: float,
+) -> tuple[np.ndarray, np.ndarray, float, tuple[int, ...]]:
+    """``(arrivals, service_starts, leave_last, missed)`` leaving the start at ``departure``;
+    ``legs`` holds ``len(tasks) + 1`` travel times (the last one into the end). A missed window
+    is recorded and the service starts on arrival, so the rest of the route is still timed."""
+    k = len(tasks)
+    arrivals = np.zeros(k, dtype=np.float64)
+    starts = np.zeros(k, dtype=np.float64)
+    missed: list[int] = []
+    time = float(departure)
+    for position in range(k):
+        time += float(legs[position])
+        arrivals[position] = time
+        begin = float(earliest_service_start(windows, int(tasks[position]), time))
+        if not np.isfinite(begin):
+            missed.append(position)
+            begin = time
+        starts[position] = begin
+        time = begin + float(service[position])
+    return arrivals, starts, time, tuple(missed)
+
+
+def route_schedule(
+    legs: np.ndarray,
+    service: np.ndarray,
+    windows: np.ndarray,
+    tasks: np.ndarray,
+    earliest_start: float,
+    latest_end: float,
+) -> Schedule:
+    """The schedule described in the module docstring (exact for any number of windows)."""
+    tasks = np.asarray(tasks, dtype=np.int64)
+    legs = np.asarray(legs, dtype=np.float64)
+    service = np.asarray(service, dtype=np.float64)
+    arrivals, starts, leave, missed = forward_pass(legs, service, windows, tasks, earliest_start)
+    end = leave + float(legs[-1])
+    departure = float(earliest_start)
+    if not missed and len(tasks):
+        # latest service starts that keep this end: backward from the end
+        bound = end - float(legs[-1])
+        latest = np.zeros(len(tasks))
+        for position in range(len(tasks) - 1, -1, -1):
+            bound -= float(service[position])
+            latest[position] = latest_start_within(windows, int(tasks[position]), bound)
+            bound = latest[position] - float(legs[position])
+        # never earlier than the shift allows (the forward pass left then)
+        candidate = max(bound, float(earliest_start))
+        if candidate > departure:
+            later = forward_pass(legs, service, windows, tasks, candidate)
+            if not later[3]:  # (rounding could only ever make it miss by a hair)
+                arrivals, starts, leave, missed = later
+                departure = candidate
+                end = leave + float(legs[-1])
+    travel = float(legs.sum())
+    waiting = end - departure - travel - float(service.sum())
+    if waiting <= TIME_TOLERANCE * (1.0 + abs(end)):  # rounding, not waiting
+        waiting = 0.0
+    return Schedule(
+        start_time=departure,
+        end_time=end,
+        arrivals=arrivals,
+        service_starts=starts,
+        waiting=waiting,
+        missed=missed,
+        overtime=bool(late(end, latest_end)),
+    )
