@@ -99,7 +99,9 @@ def reduce(problem: Problem, chains: Sequence[Sequence[int]]) -> Reduced:
             continue
         path = np.array([n + robot, *chain], dtype=np.int64)
         legs = problem.node_distances(path[:-1], path[1:])
-        lengths = legs if problem.distances is None else problem.distances.between(path[:-1], path[1:])
+        lengths = (
+            legs if problem.distances is None else problem.distances.between(path[:-1], path[1:])
+        )
         times = np.concatenate([legs * rules.inverse_speed[robot], [0.0]])
         tasks = np.asarray(chain, dtype=np.int64)
         _, _, leave, missed = forward_pass(

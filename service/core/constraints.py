@@ -395,4 +395,4 @@ class Constraints:
             "reassignment_cost": self.reassignment_cost,
         }
         values.update(changes)
-        return Constraints(self.num_robots, self.num_tasks, **values)
+        return Constraints(self.num_robots, self.num_tasks, **values)  # type: ignore[arg-type]
