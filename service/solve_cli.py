@@ -454,7 +454,7 @@ def run(args: argparse.Namespace) -> int:
     )
     response = to_response(request, result, model, queue_ms=0.0)
     if args.json:
-        print(json.dumps(response.model_dump(mode="json"), indent=2))
+        print(json.dumps(response.model_dump(mode="json", exclude_unset=True), indent=2))
     else:
         print(format_tours(request, response, result.timings_ms, allocator.name))
     if args.plot is not None:

@@ -5,17 +5,23 @@ allocate (gnPN policy or a non-learned allocator)
   -> repair (with limits or skills: the proposal made feasible, ``search.repair``)
   -> refine (optional, time-boxed search when ``time_limit_ms > 0``)
   -> validate (every task at most once, no rule broken) and explain what was left out
+
+With committed tasks the whole pipeline runs on the problem without them
+(``core.commitments``: each robot starts after its committed chain) and the chains are put
+back in front; ``previous_routes`` (the plan being executed) is repaired into one more
+candidate of the fast path and a start of the search.
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Protocol
 
 import numpy as np
 
+from .core.commitments import Reduced, reduce
 from .core.errors import InfeasibleError, InvalidParameterError, InvalidSolutionError
 from .core.feasibility import Unassigned, unassigned_reasons, violations
 from .core.objective import DEFAULT_MAKESPAN_WEIGHT, Objective, makespan, mean_length
@@ -81,6 +87,10 @@ class SolveOptions:
     max_iterations: int | None = None  # for reproducible refinement regardless of load
     #: False: a problem whose tasks cannot all be served raises ``InfeasibleError``.
     allow_unassigned: bool = True
+    #: per robot, the task indices already given to it, in order (they stay first)
+    committed: tuple[tuple[int, ...], ...] = ()
+    #: per robot, the plan the fleet is executing (task indices in order); () for none
+    previous_routes: tuple[tuple[int, ...], ...] = ()
 
     def __post_init__(self) -> None:
         if self.time_limit_ms < 0:
@@ -109,11 +119,19 @@ class SolveResult:
     arrival_times: tuple[np.ndarray, ...] = ()
     #: the tasks no route serves, each with its reason
     unassigned: tuple[Unassigned, ...] = ()
+    #: per route: when it leaves its start and reaches its end, each task's service start
+    #: and the time it waits in all (start 0, end = duration, no wait without windows/shifts)
+    start_times: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    end_times: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    service_starts: tuple[np.ndarray, ...] = ()
+    waiting: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: tasks that end on another robot than in ``previous_routes``
+    reassigned: int = 0
 
     @property
     def makespan(self) -> float:
-        """The longest route duration."""
-        return makespan(self.durations)
+        """The latest route end (the longest duration without windows or shifts)."""
+        return makespan(self.end_times if len(self.end_times) else self.durations)
 
     @property
     def total_length(self) -> float:
@@ -166,6 +184,39 @@ class Solver:
             workers.close()
 
     def _solve(self, problem: Problem, options: SolveOptions) -> SolveResult:
+        if any(options.committed):
+            reduced = reduce(problem, options.committed)
+            previous = tuple(tuple(reduced.to_reduced(r)) for r in options.previous_routes)
+            # the inner solve reports every left-out task; the refusal names original ids
+            inner = self._solve(
+                reduced.problem,
+                replace(options, committed=(), previous_routes=previous, allow_unassigned=True),
+            )
+            return self._expanded(problem, reduced, inner, options)
+        return self._solve_plain(problem, options)
+
+    def _expanded(
+        self, problem: Problem, reduced: Reduced, inner: SolveResult, options: SolveOptions
+    ) -> SolveResult:
+        """The reduced problem's result on the original problem: chains put back in front."""
+        best = reduced.expand(inner.solution)
+        kept = reduced.kept
+        unassigned = tuple(
+            Unassigned(int(kept[u.task]), u.code, u.detail) for u in inner.unassigned
+        )
+        return self._result(
+            problem,
+            best,
+            Objective(options.makespan_weight),
+            unassigned,
+            allocator=inner.allocator,
+            allocated_by=inner.allocated_by,
+            timings_ms=dict(inner.timings_ms),
+            search_stats=inner.search_stats,
+            allow_unassigned=options.allow_unassigned,
+        )
+
+    def _solve_plain(self, problem: Problem, options: SolveOptions) -> SolveResult:
         start = time.perf_counter()
         deadline = start + options.time_limit_ms / 1000.0
         objective = Objective(options.makespan_weight)
@@ -178,6 +229,7 @@ class Solver:
         allocated = time.perf_counter()
 
         candidates = [route_assignment(problem, a, self.tour_solver) for a in proposals]
+        geometry = None
         if not problem.constraints.trivial:
             geometry = Geometry(problem)
             if problem.constraints.constrained:
@@ -187,6 +239,13 @@ class Solver:
             candidates.append(construct(problem, objective, geometry, self.tour_solver))
             names.append("insertion")
         refining = options.time_limit_ms > 0 and self.refiner is not None
+        if any(options.previous_routes):
+            # the plan being executed (tasks still in the request), repaired: new tasks in,
+            # broken windows or limits out, as one more candidate and a start of the search
+            geometry = geometry or Geometry(problem)
+            previous = Solution.from_lists(options.previous_routes)
+            candidates.append(repair(problem, previous, objective, geometry, self.tour_solver))
+            names.append("previous_routes")
         if refining and self.companion is not None and self.companion.name not in names:
             # a second start for the search, where its routing is cheap against the budget:
             # min-max search from different starts ends in different optima
@@ -197,10 +256,11 @@ class Solver:
                     problem, self.companion.propose(problem, 0, options.seed)[0], self.tour_solver
                 )
                 if problem.constraints.constrained:  # ``geometry`` was built for the repair
+                    assert geometry is not None
                     extra = repair(problem, extra, objective, geometry, self.tour_solver)
                 candidates.append(extra)
                 names.append(self.companion.name)
-        if problem.constraints.constrained:
+        if problem.constraints.constrained or problem.constraints.has_reassignment:
             ranks = [solution_rank(problem, c, objective) for c in candidates]
         else:  # every task is served: the objective alone ranks (one length pass each)
             ranks = [((), objective(c.durations(problem))) for c in candidates]
@@ -217,27 +277,14 @@ class Solver:
             best, search_stats = refined.solution, refined.stats
         finished = time.perf_counter()
 
-        best.validate(problem, allow_unassigned=problem.constraints.constrained)
-        broken = violations(problem, best) if problem.constraints.constrained else []
-        if broken:  # a bug, never the caller's fault: the repair and the search keep rules
-            raise InvalidSolutionError("; ".join(broken[:5]))
         unassigned: tuple[Unassigned, ...] = ()
         if problem.constraints.constrained:
             unassigned = tuple(unassigned_reasons(problem, best.unassigned(problem.num_tasks)))
-        if unassigned and not options.allow_unassigned:
-            raise InfeasibleError(
-                f"{len(unassigned)} of {problem.num_tasks} tasks cannot be served", unassigned
-            )
-        lengths = best.lengths(problem)
-        one_metric = problem.constraints.trivial and problem.distances is None
-        durations = lengths if one_metric else best.durations(problem)
-        return SolveResult(
-            solution=best,
-            lengths=lengths,
-            durations=durations,
-            arrival_times=tuple(best.arrival_times(problem)),
-            unassigned=unassigned,
-            objective=objective(durations),
+        return self._result(
+            problem,
+            best,
+            objective,
+            unassigned,
             allocator=self.allocator.name,
             allocated_by=names[order[0]],
             timings_ms={
@@ -247,4 +294,68 @@ class Solver:
                 "total_ms": (time.perf_counter() - start) * 1e3,
             },
             search_stats=search_stats,
+            allow_unassigned=options.allow_unassigned,
+        )
+
+    def _result(
+        self,
+        problem: Problem,
+        best: Solution,
+        objective: Objective,
+        unassigned: tuple[Unassigned, ...],
+        *,
+        allocator: str,
+        allocated_by: str,
+        timings_ms: dict[str, float],
+        search_stats: SearchStats | None,
+        allow_unassigned: bool = True,
+    ) -> SolveResult:
+        """Validate the answer, explain what was left out, and measure it."""
+        rules = problem.constraints
+        best.validate(problem, allow_unassigned=rules.constrained)
+        broken = violations(problem, best) if rules.constrained else []
+        if broken:  # a bug, never the caller's fault: the repair and the search keep rules
+            raise InvalidSolutionError("; ".join(broken[:5]))
+        if unassigned and not allow_unassigned:
+            raise InfeasibleError(
+                f"{len(unassigned)} of {problem.num_tasks} tasks cannot be served", unassigned
+            )
+        lengths = best.lengths(problem)
+        reassigned = rules.reassigned(best.assignment(problem.num_tasks))
+        if rules.timed:
+            schedules = best.schedules(problem)
+            durations = np.array([s.duration for s in schedules], dtype=np.float64)
+            end_times = np.array([s.end_time for s in schedules], dtype=np.float64)
+            start_times = np.array([s.start_time for s in schedules], dtype=np.float64)
+            arrival_times = tuple(s.arrivals for s in schedules)
+            service_starts = tuple(s.service_starts for s in schedules)
+            waiting = np.array([s.waiting for s in schedules], dtype=np.float64)
+            value = objective(end_times)
+        else:
+            one_metric = rules.trivial and problem.distances is None
+            durations = lengths if one_metric else best.durations(problem)
+            end_times = durations
+            start_times = np.zeros(problem.num_robots)
+            arrival_times = tuple(best.arrival_times(problem))
+            service_starts = arrival_times
+            waiting = np.zeros(problem.num_robots)
+            value = objective(durations)
+        if rules.has_reassignment:
+            value += rules.reassignment_cost * reassigned
+        return SolveResult(
+            solution=best,
+            lengths=lengths,
+            durations=durations,
+            arrival_times=arrival_times,
+            unassigned=unassigned,
+            objective=value,
+            allocator=allocator,
+            allocated_by=allocated_by,
+            timings_ms=timings_ms,
+            search_stats=search_stats,
+            start_times=start_times,
+            end_times=end_times,
+            service_starts=service_starts,
+            waiting=waiting,
+            reassigned=reassigned,
         )

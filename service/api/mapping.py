@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.commitments import reduce
 from ..core.constraints import Constraints
 from ..core.errors import InvalidProblemError
 from ..core.feasibility import Unassigned
@@ -32,6 +33,7 @@ from .schemas import (
     AllocateResponse,
     ComputingTimes,
     ModelInfo,
+    PlanWarning,
     Route,
     Summary,
     UnassignedTask,
@@ -139,7 +141,19 @@ _ITEM_FIELD = {
 }
 
 
+# Core fields one level deeper: (core name, request list, request field).
+_NESTED_FIELD = re.compile(r"^/(time_windows|committed)/(\d+)(/\d+)?$")
+_NESTED = {"time_windows": ("tasks", "time_windows"), "committed": ("robots", "committed")}
+
+
 def _request_pointer(core_field: str, request: AllocateRequest | None = None) -> str:
+    nested = _NESTED_FIELD.match(core_field)
+    if nested is not None:
+        kind, field = _NESTED[nested.group(1)]
+        return f"/{kind}/{nested.group(2)}/{field}{nested.group(3) or ''}"
+    shift = re.match(r"^/shift/(\d+)$", core_field)
+    if shift is not None:
+        return f"/robots/{shift.group(1)}/time_window"
     match = _CORE_FIELD.match(core_field)
     if match is None or match.group(1) not in _ITEM_FIELD:
         return {"/depots": "/robots", "/tasks": "/tasks", "/ends": "/robots"}.get(
@@ -216,7 +230,12 @@ def to_constraints(request: AllocateRequest) -> Constraints | None:
         r.speed == 1.0 and r.max_distance is None and r.max_duration is None for r in robots
     )
     plain_tasks = all(t.service_time == 0.0 and t.priority == 0 for t in tasks)
-    if not vocabulary and plain_robots and plain_tasks:
+    untimed = all(r.time_window is None for r in robots) and all(
+        t.time_windows is None for t in tasks
+    )
+    previous_robot, _ = previous_plan(request)
+    replanned = request.options.reassignment_cost > 0 and bool((previous_robot >= 0).any())
+    if not vocabulary and plain_robots and plain_tasks and untimed and not replanned:
         return None
     task_skills = np.zeros((n, len(vocabulary)), dtype=bool)
     for i, task in enumerate(tasks):
@@ -235,7 +254,95 @@ def to_constraints(request: AllocateRequest) -> Constraints | None:
         service_time=[task.service_time for task in tasks],
         task_skills=task_skills,
         priority=np.array([task.priority for task in tasks], dtype=np.int64),
+        time_windows=None if untimed else [task.time_windows for task in tasks],
+        shift=None
+        if untimed
+        else [r.time_window if r.time_window is not None else [0.0, unlimited] for r in robots],
+        previous_robot=previous_robot if replanned else None,
+        reassignment_cost=request.options.reassignment_cost if replanned else 0.0,
     )
+
+
+def committed_tasks(request: AllocateRequest) -> tuple[tuple[int, ...], ...]:
+    """Each robot's committed task indices, in order; unknown ids and a task committed twice
+    are 422s at their pointer (a robot lacking the skills is the core's check)."""
+    index = {task.id: k for k, task in enumerate(request.tasks)}
+    errors = []
+    owner: dict[str, str] = {}
+    chains: list[tuple[int, ...]] = []
+    for j, robot in enumerate(request.robots):
+        chain = []
+        for k, task_id in enumerate(robot.committed):
+            pointer = f"/robots/{j}/committed/{k}"
+            if task_id not in index:
+                errors.append(field_error(pointer, f"no task has id {task_id!r}", "unknown_task"))
+                continue
+            if task_id in owner:
+                errors.append(
+                    field_error(
+                        pointer,
+                        f"task {task_id!r} is already committed at {owner[task_id]}",
+                        "committed_twice",
+                    )
+                )
+                continue
+            owner[task_id] = pointer
+            chain.append(index[task_id])
+        chains.append(tuple(chain))
+    if errors:
+        raise invalid_input(errors)
+    return tuple(chains) if any(chains) else ()
+
+
+def previous_plan(request: AllocateRequest) -> tuple[np.ndarray, list[dict[str, str]]]:
+    """``(previous robot per task (-1: none), warnings)`` from ``previous_routes``: ids no
+    longer in the request are skipped with a warning; a task in two previous routes keeps
+    the first."""
+    tasks = {task.id: k for k, task in enumerate(request.tasks)}
+    robots = {robot.id: j for j, robot in enumerate(request.robots)}
+    previous = np.full(len(request.tasks), -1, dtype=np.int64)
+    warnings = []
+    for r, route in enumerate(request.previous_routes):
+        if route.robot_id not in robots:
+            warnings.append(
+                {
+                    "code": "unknown_robot",
+                    "pointer": f"/previous_routes/{r}/robot_id",
+                    "detail": f"no robot has id {route.robot_id!r}: its route is skipped",
+                }
+            )
+            continue
+        for k, task_id in enumerate(route.task_ids):
+            if task_id not in tasks:
+                warnings.append(
+                    {
+                        "code": "unknown_task",
+                        "pointer": f"/previous_routes/{r}/task_ids/{k}",
+                        "detail": f"no task has id {task_id!r} (finished?): skipped",
+                    }
+                )
+            elif previous[tasks[task_id]] < 0:
+                previous[tasks[task_id]] = robots[route.robot_id]
+    return previous, warnings
+
+
+def previous_routes(request: AllocateRequest) -> tuple[tuple[int, ...], ...]:
+    """Per robot, its previous route's tasks still in the request, in order (() for none)."""
+    if not request.previous_routes:
+        return ()
+    tasks = {task.id: k for k, task in enumerate(request.tasks)}
+    robots = {robot.id: j for j, robot in enumerate(request.robots)}
+    routes: list[list[int]] = [[] for _ in request.robots]
+    taken: set[int] = set()
+    for route in request.previous_routes:
+        if route.robot_id not in robots:
+            continue
+        for task_id in route.task_ids:
+            k = tasks.get(task_id)
+            if k is not None and k not in taken:
+                taken.add(k)
+                routes[robots[route.robot_id]].append(k)
+    return tuple(tuple(r) for r in routes) if taken else ()
 
 
 def _point_problem(request: AllocateRequest) -> Problem:
@@ -296,6 +403,9 @@ def to_problem(request: AllocateRequest) -> Problem:
             if legs:
                 raise invalid_input(legs)
             problem = problem.with_constraints(constraints)
+        committed = committed_tasks(request)
+        if committed:
+            reduce(problem, committed)  # a chain that cannot be driven: 422 at its pointer
     except InvalidProblemError as exc:
         # The schema already holds these rules; this is the core's own check agreeing.
         pointer = _request_pointer(exc.field, request)
@@ -316,6 +426,8 @@ def to_solve_options(request: AllocateRequest, time_limit_ms: int) -> SolveOptio
         samples=options.samples,
         max_iterations=options.max_iterations,
         allow_unassigned=options.allow_unassigned,
+        committed=committed_tasks(request),
+        previous_routes=previous_routes(request),
     )
 
 
@@ -347,24 +459,42 @@ def unassigned_tasks(
     return entries
 
 
+def _reassigned(request: AllocateRequest, result: SolveResult) -> int:
+    """Tasks the answer gives to another robot than ``previous_routes`` did."""
+    if not request.previous_routes:
+        return 0
+    previous, _ = previous_plan(request)
+    now = result.solution.assignment(len(request.tasks))
+    return int(((previous >= 0) & (now >= 0) & (now != previous)).sum())
+
+
 def to_response(
     request: AllocateRequest, result: SolveResult, model: ModelInfo, queue_ms: float
 ) -> AllocateResponse:
     task_ids = [task.id for task in request.tasks]
     lengths = result.lengths  # on distances when given (also beside durations)
     durations = result.durations
-    routes = [
-        Route(
+    live = live_fleet(request)
+    routes = []
+    for index, robot in enumerate(request.robots):
+        route = Route(
             robot_id=robot.id,
             task_ids=[task_ids[t] for t in result.solution.routes[index]],
             length=float(lengths[index]),
             duration=float(durations[index]),
             arrival_times=[float(t) for t in result.arrival_times[index]],
         )
-        for index, robot in enumerate(request.robots)
-    ]
+        if live:  # set only here: a request without the new fields gets none of them
+            route.start_time = _at(result.start_times, index, 0.0)
+            route.end_time = _at(result.end_times, index, float(durations[index]))
+            starts = result.service_starts[index] if result.service_starts else None
+            route.service_starts = (
+                list(route.arrival_times) if starts is None else [float(t) for t in starts]
+            )
+            route.waiting_time = _at(result.waiting, index, 0.0)
+        routes.append(route)
     timings = result.timings_ms
-    return AllocateResponse(
+    response = AllocateResponse(
         routes=routes,
         unassigned=[
             UnassignedTask.model_validate(entry)
@@ -386,3 +516,23 @@ def to_response(
             queue_ms=queue_ms,
         ),
     )
+    if live:
+        response.summary.reassigned = _reassigned(request, result)
+        response.warnings = [PlanWarning.model_validate(w) for w in previous_plan(request)[1]]
+    return response
+
+
+def live_fleet(request: AllocateRequest) -> bool:
+    """The request uses windows, shifts, committed tasks or previous routes: its answer has
+    the schedule fields (``start_time`` ...), ``summary.reassigned`` and ``warnings``; any
+    other request is answered exactly as before those fields existed."""
+    return bool(
+        request.previous_routes
+        or request.options.reassignment_cost > 0
+        or any(r.time_window is not None or r.committed for r in request.robots)
+        or any(t.time_windows is not None for t in request.tasks)
+    )
+
+
+def _at(values: np.ndarray, index: int, default: float) -> float:
+    return float(values[index]) if len(values) > index else default

@@ -34,6 +34,10 @@ MAX_SPEED = 1e9
 #: Service times are summed along a route: bounded like a travel cost.
 MAX_SERVICE_TIME = 1e15
 MAX_PRIORITY = 100
+#: Times (windows, shifts) count from the plan's time 0 and are bounded like a travel cost.
+MAX_TIME = 1e15
+#: Windows per task at most.
+MAX_WINDOWS = 32
 
 
 # pydantic rejects lone surrogates ("\ud800" escapes) itself, so every id can be echoed as UTF-8.
@@ -58,6 +62,12 @@ Limit = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
 #: A travel cost: finite and non-negative (checked in numpy, with the offending entry's pointer,
 #: so that millions of entries validate in milliseconds).
 Cost = Annotated[float, Field(json_schema_extra={"minimum": 0})]
+#: A time from the plan's time 0 ("now"), in the durations' time units.
+Time = Annotated[float, Field(ge=0.0, le=MAX_TIME, allow_inf_nan=False)]
+TimeWindow = Annotated[
+    list[Time],
+    Field(min_length=2, max_length=2, description="[earliest, latest], earliest <= latest"),
+]
 
 
 class Robot(_Request):
@@ -133,6 +143,21 @@ class Robot(_Request):
         max_length=MAX_SKILLS_PER_ITEM,
         description="what the robot can do; it only gets tasks whose skills it all has",
     )
+    time_window: TimeWindow | None = Field(
+        default=None,
+        description=(
+            "[earliest_start, latest_end]: the robot leaves its start not before "
+            "earliest_start (e.g. when it finishes what it is doing now) and reaches its end "
+            "(its last task for an open tour) by latest_end; absent: [0, infinity)"
+        ),
+    )
+    committed: list[ClientId] = Field(
+        default=[],
+        description=(
+            "task ids already given to this robot, in order (the one it is driving to, the "
+            "next one promised): they stay first on its route in this order"
+        ),
+    )
 
 
 class Task(_Request):
@@ -163,6 +188,15 @@ class Task(_Request):
         ge=0,
         le=MAX_PRIORITY,
         description="when not every task can be served, lower priorities are left out first",
+    )
+    time_windows: list[TimeWindow] | None = Field(
+        default=None,
+        max_length=MAX_WINDOWS,
+        description=(
+            "when service may start: sorted, non-overlapping [earliest, latest] pairs in time "
+            "units from the plan's time 0; a robot that arrives early waits; absent: always "
+            f"open (at most {MAX_WINDOWS})"
+        ),
     )
 
 
@@ -225,6 +259,22 @@ class AllocateOptions(_Request):
             "response's unassigned; false: such a request is a 422 with code infeasible"
         ),
     )
+    reassignment_cost: float = Field(
+        0.0,
+        ge=0.0,
+        le=MAX_TIME,
+        allow_inf_nan=False,
+        description=(
+            "time units added to the objective for every task that ends on another robot than "
+            "in previous_routes, so that a re-plan does not shuffle the fleet for a "
+            "negligible gain"
+        ),
+    )
+
+
+class PreviousRoute(_Request):
+    robot_id: ClientId = Field(description="a robot of the plan being executed")
+    task_ids: list[ClientId] = Field(description="its tasks, in order")
 
 
 #: The contract's example request (also the spec's example body).
@@ -282,6 +332,14 @@ class AllocateRequest(_Request):
             "start_index) and tasks location_index (coordinates become optional)"
         ),
     )
+    previous_routes: list[PreviousRoute] = Field(
+        default=[],
+        description=(
+            "the plan the fleet is executing: a start for the search and the reference of "
+            "options.reassignment_cost; ids no longer in the request (finished tasks, retired "
+            "robots) are skipped and listed in warnings"
+        ),
+    )
 
 
 class Route(BaseModel):
@@ -307,27 +365,65 @@ class Route(BaseModel):
     )
     arrival_times: list[float] = Field(
         description=(
-            "one per entry of task_ids: when the robot reaches the task (0: the route's start), "
-            "before the task's own service time"
+            "one per entry of task_ids: when the robot reaches the task, before the task's own "
+            "service time (time 0: the plan's start, which is the route's start unless the "
+            "request has windows or shifts)"
         )
+    )
+    start_time: float = Field(
+        default=0.0,
+        description=(
+            "when the robot leaves its start: the latest time that still gives the earliest "
+            "end (0 without windows and shifts)"
+        ),
+    )
+    end_time: float = Field(
+        default=0.0,
+        description="when it reaches its end (leaves its last task for an open tour)",
+    )
+    service_starts: list[float] = Field(
+        default=[],
+        description=(
+            "parallel to arrival_times: when each task's service starts (inside one of its "
+            "windows; later than the arrival when the robot waits)"
+        ),
+    )
+    waiting_time: float = Field(
+        default=0.0, description="time spent waiting for windows; duration = end_time - start_time"
     )
 
 
 class UnassignedTask(BaseModel):
     task_id: str
-    code: Literal["unreachable", "no_skilled_robot", "capacity_exhausted"] = Field(
+    code: Literal[
+        "unreachable", "no_skilled_robot", "capacity_exhausted", "time_window", "shift_ended"
+    ] = Field(
         description=(
             "no_skilled_robot: no robot has all of its skills; unreachable: no skilled robot "
-            "can serve it alone within its limits; capacity_exhausted: one could, but the "
-            "limits leave no room once the tasks kept (higher priorities first) are placed"
+            "can serve it alone within its limits; time_window: no skilled robot can start it "
+            "inside its windows, even leaving at the start of its shift; shift_ended: one "
+            "can start it, but none can then reach its end before its shift ends; "
+            "capacity_exhausted: one could serve it alone, but the limits, windows and shifts "
+            "leave no room once the tasks kept (higher priorities first) are placed"
         )
     )
     detail: str
 
 
+class PlanWarning(BaseModel):
+    code: Literal["unknown_task", "unknown_robot"] = Field(
+        description="unknown_task / unknown_robot: an id of previous_routes not in the request"
+    )
+    pointer: str = Field(description="JSON pointer (RFC 6901) into the request body")
+    detail: str
+
+
 class Summary(BaseModel):
     makespan: float = Field(
-        description="the longest route duration (equal to its length with speed 1, no service)"
+        description=(
+            "the latest route end_time (the longest route duration when every robot starts "
+            "at 0 and nothing waits; equal to its length with speed 1, no service)"
+        )
     )
     total_length: float
     mean_length: float = Field(description="total_length / number of robots")
@@ -335,8 +431,12 @@ class Summary(BaseModel):
     objective: float = Field(
         description=(
             "makespan_weight * makespan + (1 - w) * mean route duration (= mean_length with "
-            "speed 1, no service time and no durations matrix)"
+            "speed 1, no service time and no durations matrix); with windows or shifts on "
+            "end times; plus reassignment_cost * reassigned"
         )
+    )
+    reassigned: int = Field(
+        default=0, description="tasks that moved off their robot in previous_routes"
     )
 
 
@@ -408,6 +508,9 @@ class AllocateResponse(BaseModel):
     summary: Summary
     model: ModelInfo
     computing_times: ComputingTimes
+    warnings: list[PlanWarning] = Field(
+        default=[], description="what was skipped without failing the request, with pointers"
+    )
 
 
 class FieldError(BaseModel):

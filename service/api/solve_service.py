@@ -216,7 +216,7 @@ class SolveService:
         response = to_response(request, result, self.model.info, queue_ms)
         stats = result.search_stats
         return SolveOutcome(
-            body=response.model_dump_json().encode(),
+            body=response.model_dump_json(exclude_unset=True).encode(),  # see live_fleet
             timings_ms={**result.timings_ms, "queue_ms": queue_ms},
             search_routing_failures=stats.routing_failures if stats is not None else 0,
             search_helpers=stats.helpers if stats is not None else 0,

@@ -42,6 +42,7 @@ import numpy as np
 #: Times are compared with this relative slack (sums of travel in another order differ in the
 #: last bits; a plan must not be refused for that).
 TIME_TOLERANCE = 1e-9
+INFINITY = float("inf")
 
 
 def late(value: np.ndarray | float, bound: np.ndarray | float) -> np.ndarray:
@@ -154,22 +155,33 @@ def forward_pass(
 ) -> tuple[np.ndarray, np.ndarray, float, tuple[int, ...]]:
     """``(arrivals, service_starts, leave_last, missed)`` leaving the start at ``departure``;
     ``legs`` holds ``len(tasks) + 1`` travel times (the last one into the end). A missed window
-    is recorded and the service starts on arrival, so the rest of the route is still timed."""
+    is recorded and the service starts on arrival, so the rest of the route is still timed.
+    (Plain floats in one loop: this runs on every route change of the search.)"""
     k = len(tasks)
-    arrivals = np.zeros(k, dtype=np.float64)
-    starts = np.zeros(k, dtype=np.float64)
+    rows = windows[np.asarray(tasks, dtype=np.int64)].tolist()
+    leg_list = np.asarray(legs, dtype=np.float64).tolist()
+    service_list = np.asarray(service, dtype=np.float64).tolist()
+    arrivals = [0.0] * k
+    starts = [0.0] * k
     missed: list[int] = []
     time = float(departure)
     for position in range(k):
-        time += float(legs[position])
+        time += leg_list[position]
         arrivals[position] = time
-        begin = float(earliest_service_start(windows, int(tasks[position]), time))
-        if not np.isfinite(begin):
+        begin = -1.0
+        for earliest, latest in rows[position]:
+            if earliest == INFINITY:  # padding: no more windows
+                break
+            candidate = time if time > earliest else earliest
+            if candidate <= latest + TIME_TOLERANCE * (1.0 + abs(latest)):
+                begin = candidate
+                break
+        if begin < 0.0:
             missed.append(position)
             begin = time
         starts[position] = begin
-        time = begin + float(service[position])
-    return arrivals, starts, time, tuple(missed)
+        time = begin + service_list[position]
+    return np.array(arrivals), np.array(starts), time, tuple(missed)
 
 
 def route_schedule(
@@ -197,7 +209,8 @@ def route_schedule(
             bound = latest[position] - float(legs[position])
         # never earlier than the shift allows (the forward pass left then)
         candidate = max(bound, float(earliest_start))
-        if candidate > departure:
+        # a later start by a rounding error only would shift every time by noise
+        if candidate > departure + TIME_TOLERANCE * (1.0 + abs(end)):
             later = forward_pass(legs, service, windows, tasks, candidate)
             if not later[3]:  # (rounding could only ever make it miss by a hair)
                 arrivals, starts, leave, missed = later

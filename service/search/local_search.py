@@ -90,7 +90,9 @@ class LocalSearch:
 
     def improving(self, state: SearchState, moves: Candidates) -> np.ndarray:
         """Mask of the candidates that improve the state (objective, then lexicographic)."""
-        values = state.pair_values(moves.route_a, moves.route_b, moves.new_a, moves.new_b)
+        values = state.pair_values(
+            moves.route_a, moves.route_b, moves.new_a, moves.new_b, moves.moved
+        )
         current = state.value()
         tol = self._tolerance(state)
         old_pair = np.maximum(state.durations[moves.route_a], state.durations[moves.route_b])
@@ -185,7 +187,11 @@ class LocalSearch:
                 + added * geometry.inverse_speed[robots]
                 + geometry.service[task]
             )
-        values = state.values_after(robots, new_duration)
+        moved_change = None
+        if geometry.has_reassignment:
+            before = geometry.previous[task]
+            moved_change = ((before >= 0) & (robots != before)).astype(np.int64)
+        values = state.values_after(robots, new_duration, moved_change)
         if geometry.constrained:
             lengths = state.route_lengths()[robots] + added
             if geometry.lengths_apart:  # the distances matrix, looked up in full
@@ -241,7 +247,9 @@ class LocalSearch:
         good = np.flatnonzero(self.improving(state, moves)) if len(moves) else np.zeros(0, np.int64)
         if len(good):
             moves = moves.take(good)
-            values = state.pair_values(moves.route_a, moves.route_b, moves.new_a, moves.new_b)
+            values = state.pair_values(
+                moves.route_a, moves.route_b, moves.new_a, moves.new_b, moves.moved
+            )
             index = int(np.argmin(values))
             self.apply(state, moves, index, deadline)
             dirty[moves.route_a[index]] = dirty[moves.route_b[index]] = True
@@ -271,7 +279,9 @@ class LocalSearch:
             self._learn_step("dirty", len(sources), began)
             return bool(dirty.any())
         moves = moves.take(good)
-        values = state.pair_values(moves.route_a, moves.route_b, moves.new_a, moves.new_b)
+        values = state.pair_values(
+            moves.route_a, moves.route_b, moves.new_a, moves.new_b, moves.moved
+        )
         touched = np.zeros(m, dtype=bool)
         applied = 0
         for index in np.argsort(values, kind="stable").tolist():

@@ -56,6 +56,8 @@ class Candidates:
     last: np.ndarray
     anchor: np.ndarray
     flag: np.ndarray
+    #: with a reassignment cost: how many more tasks end off their previous robot
+    moved: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.kind)
@@ -69,10 +71,20 @@ class Candidates:
             return Candidates(
                 empty_i, empty_i, empty_i, empty_f, empty_f, empty_i, empty_i, empty_i, empty_i
             )
-        return Candidates(*(np.concatenate([getattr(p, name) for p in parts]) for name in _FIELDS))
+        joined = Candidates(
+            *(np.concatenate([getattr(p, name) for p in parts]) for name in _FIELDS)
+        )
+        if any(p.moved is not None for p in parts):
+            joined.moved = np.concatenate(
+                [p.moved if p.moved is not None else np.zeros(len(p), np.int64) for p in parts]
+            )
+        return joined
 
     def take(self, index) -> Candidates:
-        return Candidates(*(getattr(self, name)[index] for name in _FIELDS))
+        taken = Candidates(*(getattr(self, name)[index] for name in _FIELDS))
+        if self.moved is not None:
+            taken.moved = self.moved[index]
+        return taken
 
 
 _FIELDS = ("kind", "route_a", "route_b", "new_a", "new_b", "first", "last", "anchor", "flag")
@@ -110,16 +122,29 @@ def _feasible(
     ``travel(metric)``: the two new routes' costs on a metric (the route lengths the distance
     limit applies to are on the distances metric when it is kept apart);
     ``forbidden_x``: tasks route x would receive that its robot may not take;
-    ``timed()``: with windows or shifts, the two new routes as ``SearchState.timed_ends``
-    reads them, whose exact end times replace ``new_a`` / ``new_b`` (inf: infeasible)."""
+    ``timed()``: the two new routes as ``SearchState.timed_ends`` reads them: with windows
+    or shifts their exact end times replace ``new_a`` / ``new_b`` (inf: infeasible), and with
+    a reassignment cost they give each move's change in tasks off their previous robot."""
     geometry = state.geometry
-    if not geometry.constrained or len(candidates) == 0:
+    if len(candidates) == 0:
         return candidates
-    if geometry.timed:
+    if geometry.timed or geometry.has_reassignment:
         assert timed is not None
-        (prefix_a, middle_a, suffix_a), (prefix_b, middle_b, suffix_b) = timed()
-        candidates.new_a = state.timed_ends(candidates.route_a, prefix_a, middle_a, suffix_a)
-        candidates.new_b = state.timed_ends(candidates.route_b, prefix_b, middle_b, suffix_b)
+        routes = timed()
+        (prefix_a, middle_a, suffix_a), (prefix_b, middle_b, suffix_b) = routes
+        if geometry.timed:
+            candidates.new_a = state.timed_ends(candidates.route_a, prefix_a, middle_a, suffix_a)
+            candidates.new_b = state.timed_ends(candidates.route_b, prefix_b, middle_b, suffix_b)
+        if geometry.has_reassignment:
+            a, b = candidates.route_a, candidates.route_b
+            candidates.moved = (
+                state.moved_after(a, prefix_a, middle_a, suffix_a)
+                + state.moved_after(b, prefix_b, middle_b, suffix_b)
+                - state.moved[a]
+                - state.moved[b]
+            )
+    if not geometry.constrained:
+        return candidates
     length_a, length_b = travel(state.length_metric())
     keep = geometry.fits(candidates.route_a, length_a, candidates.new_a) & geometry.fits(
         candidates.route_b, length_b, candidates.new_b

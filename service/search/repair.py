@@ -64,9 +64,23 @@ def repair(
         for robot in range(problem.num_robots):
             changed[robot] |= _shed(state, robot)
     search = _search(geometry)
+    if not geometry.constrained:
+        # a partial plan (the previous routes without the new tasks): every task fits
+        # somewhere, at the cheapest place, highest priority and farthest first
+        for task in _insertion_order(geometry, state.pool()).tolist():
+            changed[search.insert_cheapest(state, task, blink=0.0)] = True
     search.insert_pool(state, changed, deadline=np.inf)
     _finish(problem, state, search, np.flatnonzero(changed).tolist(), tour_solver)
     return state.to_solution()
+
+
+def _insertion_order(geometry: Geometry, tasks: np.ndarray) -> np.ndarray:
+    """Highest priority first, then the farthest from every depot."""
+    if len(tasks) == 0:
+        return tasks
+    n, m = geometry.num_tasks, geometry.num_robots
+    far = geometry.distance(n + np.arange(m)[None, :], tasks[:, None]).min(axis=1)
+    return tasks[np.lexsort((-far, geometry.priority_rank[tasks]))]
 
 
 def _finish(

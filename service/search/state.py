@@ -143,6 +143,12 @@ class Geometry:
         self.segmented = bool(
             self.timed and not rules.multi_window and (rules.speed == rules.speed[0]).all()
         )
+        # re-planning: each task's previous robot (-1: none), and what moving it costs
+        self.has_reassignment = rules.has_reassignment
+        self.reassignment_cost = rules.reassignment_cost
+        self.previous = np.concatenate([rules.previous_robot, np.full(m, -1)])
+        # the padded route matrix serves timed evaluation and reassignment counts
+        self.keeps_rows = self.timed or self.has_reassignment
 
     def distance(self, a: np.ndarray | int, b: np.ndarray | int) -> np.ndarray:
         """Costs from node index arrays ``a`` to ``b`` (broadcast together)."""
@@ -282,7 +288,10 @@ class SearchState:
         self.depart = np.zeros(size if timed else 0, dtype=np.float64)
         if timed:
             self.depart[n:] = geometry.shift_start
-        self.rows = np.full((m if timed else 0, 1), -1, dtype=np.int64)
+        self.rows = np.full((m if geometry.keeps_rows else 0, 1), -1, dtype=np.int64)
+        # per route, its tasks that had another robot before; per node, those up to it
+        self.moved = np.zeros(m if geometry.has_reassignment else 0, dtype=np.int64)
+        self.moved_prefix = np.zeros(size if geometry.has_reassignment else 0, dtype=np.int64)
         count = size if geometry.segmented else 0
         self.tail_duration = np.zeros(count, dtype=np.float64)
         self.tail_warp = np.zeros(count, dtype=np.float64)
@@ -314,6 +323,8 @@ class SearchState:
             "sizes",
             "depart",
             "rows",
+            "moved",
+            "moved_prefix",
             "tail_duration",
             "tail_warp",
             "tail_earliest",
@@ -347,8 +358,11 @@ class SearchState:
             self.durations[robot] = self.travel[robot] * geometry.inverse_speed[robot]
             if geometry.lengths_apart:
                 self.length_total[robot] = float(geometry.length(depot, depot))
-            if geometry.timed:
+            if geometry.keeps_rows:
                 self.rows[robot] = -1
+            if geometry.has_reassignment:
+                self.moved[robot] = 0
+            if geometry.timed:
                 end = geometry.shift_start[robot] + self.durations[robot]
                 self.durations[robot] = np.inf if late(end, geometry.shift_end[robot]) else end
             return
@@ -381,20 +395,53 @@ class SearchState:
             counts = np.cumsum(geometry.forbidden[sequence], axis=0)
             self.forbidden_prefix[sequence] = counts
             self.forbidden_total[robot] = counts[-1]
+        if geometry.keeps_rows:
+            if self.rows.shape[1] < k:
+                grown = np.full((self.num_robots, max(k, 2 * self.rows.shape[1])), -1, np.int64)
+                grown[:, : self.rows.shape[1]] = self.rows
+                self.rows = grown
+            self.rows[robot] = -1
+            self.rows[robot, :k] = sequence
+        if geometry.has_reassignment:
+            previous = geometry.previous[sequence]
+            counts = np.cumsum((previous >= 0) & (previous != robot))
+            self.moved_prefix[sequence] = counts
+            self.moved[robot] = counts[-1]
         if geometry.timed:
             self._time_route(robot, sequence, edges * geometry.inverse_speed[robot])
+
+    def moved_after(
+        self, robots: np.ndarray, prefix: np.ndarray, middle: np.ndarray, suffix: np.ndarray
+    ) -> np.ndarray:
+        """Tasks on new routes (described as for ``timed_ends``) that had another robot in
+        the previous plan."""
+        geometry = self.geometry
+        n = self.num_tasks
+        robots = np.asarray(robots, dtype=np.int64)
+        count = np.where(prefix < n, self.moved_prefix[prefix], 0)
+        previous = geometry.previous
+        for column in range(middle.shape[1]):
+            node = middle[:, column]
+            before = previous[np.where(node >= 0, node, n)]
+            count = count + ((node >= 0) & (before >= 0) & (before != robots))
+        has = suffix >= 0
+        if has.any():
+            first = np.where(has, suffix, 0)
+            owner = self.route_of[first]
+            begin = np.where(has, self.position[first] - 1, self.rows.shape[1])
+            rows = self.rows[owner]
+            columns = np.arange(rows.shape[1])[None, :]
+            inside = (columns >= begin[:, None]) & (rows >= 0)
+            before = previous[np.where(rows >= 0, rows, n)]
+            hits = inside & (before >= 0) & (before != robots[:, None])
+            count = count + hits.sum(axis=1)
+        return np.asarray(count)
 
     def _time_route(self, robot: int, sequence: np.ndarray, legs: np.ndarray) -> None:
         """Earliest departures along the route, its end time (inf: a window or the shift is
         broken) and, with one window per task, the segments of its tails."""
         geometry = self.geometry
         k = len(sequence)
-        if self.rows.shape[1] < k:
-            grown = np.full((self.num_robots, max(k, 2 * self.rows.shape[1])), -1, np.int64)
-            grown[:, : self.rows.shape[1]] = self.rows
-            self.rows = grown
-        self.rows[robot] = -1
-        self.rows[robot, :k] = sequence
         service = geometry.service[sequence]
         start = float(geometry.shift_start[robot])
         _, begins, leave, missed = forward_pass(legs, service, geometry.windows, sequence, start)
@@ -403,21 +450,29 @@ class SearchState:
         broken = bool(missed) or bool(late(end, geometry.shift_end[robot]))
         self.durations[robot] = np.inf if broken else end
         if geometry.segmented:
-            windows = geometry.windows[sequence, 0]
-            tail = DurationSegment.stop(service[-1], windows[-1, 0], windows[-1, 1])
-            self._store_tail(int(sequence[-1]), tail)
+            # Vidal's concatenation (``DurationSegment.merge``) on plain floats, backwards
+            first = geometry.windows[sequence, 0].tolist()
+            times = service.tolist()
+            leg_list = legs.tolist()
+            duration, warp = times[-1], 0.0
+            earliest, latest = first[-1]
+            tails = [(duration, warp, earliest, latest)]
             for position in range(k - 2, -1, -1):
-                head = DurationSegment.stop(
-                    service[position], windows[position, 0], windows[position, 1]
-                )
-                tail = head.merge(float(legs[position + 1]), tail)
-                self._store_tail(int(sequence[position]), tail)
-
-    def _store_tail(self, task: int, segment: DurationSegment) -> None:
-        self.tail_duration[task] = segment.duration
-        self.tail_warp[task] = segment.time_warp
-        self.tail_earliest[task] = segment.earliest_start
-        self.tail_latest[task] = segment.latest_start
+                delta = times[position] + leg_list[position + 1]  # head: duration s, no warp
+                head_e, head_l = first[position]
+                wait = max(earliest - delta - head_l, 0.0)
+                late_by = max(head_e + delta - latest, 0.0)
+                duration = times[position] + duration + leg_list[position + 1] + wait
+                warp = warp + late_by
+                earliest = max(earliest - delta, head_e) - wait
+                latest = min(latest - delta, head_l) + late_by
+                tails.append((duration, warp, earliest, latest))
+            tails.reverse()
+            values = np.array(tails)
+            self.tail_duration[sequence] = values[:, 0]
+            self.tail_warp[sequence] = values[:, 1]
+            self.tail_earliest[sequence] = values[:, 2]
+            self.tail_latest[sequence] = values[:, 3]
 
     def timed_ends(
         self, robots: np.ndarray, prefix: np.ndarray, middle: np.ndarray, suffix: np.ndarray
@@ -539,7 +594,10 @@ class SearchState:
     # -- objective -------------------------------------------------------------------------
 
     def value(self) -> float:
-        return self.objective(self.durations)
+        value = self.objective(self.durations)
+        if self.geometry.has_reassignment:
+            value += self.geometry.reassignment_cost * float(self.moved.sum())
+        return value
 
     def left_out(self) -> tuple[int, ...]:
         """Unassigned tasks per priority level, highest level first (() when none is)."""
@@ -565,17 +623,29 @@ class SearchState:
         values[:count] = self.durations[order]
         return indices, values
 
-    def values_after(self, route, new_length) -> np.ndarray:
-        """Objective after one route takes a new duration (arrays: one entry per candidate)."""
+    def values_after(self, route, new_length, moved_change=None) -> np.ndarray:
+        """Objective after one route takes a new duration (arrays: one entry per candidate);
+        ``moved_change``: how many more tasks end off their previous robot."""
         lengths = self.durations
         w = self.objective.makespan_weight
         total = lengths.sum() - lengths[route] + new_length
         others = np.where(np.argmax(lengths) == route, _second(lengths), lengths.max())
-        return w * np.maximum(others, new_length) + (1.0 - w) * total / self.num_robots
+        value = w * np.maximum(others, new_length) + (1.0 - w) * total / self.num_robots
+        return self._with_moves(value, moved_change)
 
-    def pair_values(self, route_a, route_b, new_a, new_b) -> np.ndarray:
+    def _with_moves(self, value: np.ndarray, moved_change) -> np.ndarray:
+        geometry = self.geometry
+        if not geometry.has_reassignment:
+            return value
+        moved = float(self.moved.sum())
+        if moved_change is not None:
+            moved = moved + moved_change
+        return np.asarray(value + geometry.reassignment_cost * moved)
+
+    def pair_values(self, route_a, route_b, new_a, new_b, moved_change=None) -> np.ndarray:
         """Objective after routes ``route_a`` and ``route_b`` (distinct) take durations ``new_a``
-        and ``new_b``; every argument may be an array (one entry per candidate move)."""
+        and ``new_b``; every argument may be an array (one entry per candidate move);
+        ``moved_change``: how many more tasks end off their previous robot."""
         indices, values = self.top_three()
         first_ok = (indices[0] != route_a) & (indices[0] != route_b)
         second_ok = (indices[1] != route_a) & (indices[1] != route_b)
@@ -584,7 +654,7 @@ class SearchState:
         durations = self.durations
         total = durations.sum() - durations[route_a] - durations[route_b] + new_a + new_b
         w = self.objective.makespan_weight
-        return w * new_max + (1.0 - w) * total / self.num_robots
+        return self._with_moves(w * new_max + (1.0 - w) * total / self.num_robots, moved_change)
 
 
 def _second(lengths: np.ndarray) -> float:
@@ -609,4 +679,8 @@ def solution_rank(
 ) -> tuple[tuple[int, ...], float]:
     """How good a solution is: its left-out tasks first, then the objective on durations."""
     left_out = left_out_counts(problem, solution.unassigned(problem.num_tasks))
-    return left_out, objective(solution.values(problem))
+    value = objective(solution.values(problem))
+    rules = problem.constraints
+    if rules.has_reassignment:
+        value += rules.reassignment_cost * rules.reassigned(solution.assignment(problem.num_tasks))
+    return left_out, value

@@ -143,6 +143,12 @@ def test_fleet_fields_state_their_bounds_and_defaults(spec):
     assert task["skills"]["maxItems"] == 64
     assert task["skills"]["items"] == {"type": "string", "minLength": 1, "maxLength": 64}
     codes = schemas["UnassignedTask"]["properties"]["code"]["enum"]
-    assert sorted(codes) == ["capacity_exhausted", "no_skilled_robot", "unreachable"]
+    assert sorted(codes) == [
+        "capacity_exhausted",
+        "no_skilled_robot",
+        "shift_ended",
+        "time_window",
+        "unreachable",
+    ]
     assert set(schemas["AllocateResponse"]["required"]) >= {"routes", "unassigned", "summary"}
     assert set(schemas["Route"]["required"]) >= {"duration", "arrival_times"}
