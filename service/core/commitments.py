@@ -133,14 +133,8 @@ def reduce(problem: Problem, chains: Sequence[Sequence[int]]) -> Reduced:
         tiny = np.finfo(np.float64).tiny
         max_distance[robot] = max(max_distance[robot] - used_length, tiny)
         max_duration[robot] = max(max_duration[robot] - used_time, tiny)
-    windows = rules.replaced().time_windows  # validated copy
-    kept_list = kept.tolist()
-    window_rows: list[list[list[float]]] = []
-    for task in kept_list:
-        row = windows[task]
-        row = row[np.isfinite(row[:, 0])]
-        open_always = len(row) == 1 and row[0, 0] == 0 and not np.isfinite(row[0, 1])
-        window_rows.append([] if open_always else row.tolist())
+    every_window = rules.window_lists()
+    window_rows = [every_window[task] for task in kept.tolist()]
     reduced_rules = type(rules)(
         m,
         len(kept),

@@ -379,6 +379,11 @@ class Constraints:
                 rows.append((kept * factor).tolist())
         return rows
 
+    def window_lists(self) -> list[list[list[float]]]:
+        """Each task's windows as ``[earliest, latest]`` lists (``[]``: always open), the
+        form ``time_windows`` takes."""
+        return self._scaled_windows(1.0) or [[] for _ in range(self.num_tasks)]
+
     def replaced(self, **changes: object) -> Constraints:
         """A copy with some per-robot or per-task values replaced (same sizes)."""
         values: dict[str, object] = {

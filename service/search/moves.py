@@ -272,9 +272,10 @@ def tails_candidates(
     when left, its end when entered).
     """
     n = state.num_tasks
-    if state.geometry.timed and reverse.any():
-        # a reversed prefix has no stored schedule: with windows only the plain join is
-        # evaluated (the reversed one is left out, as with asymmetric costs)
+    if (state.geometry.timed or state.geometry.has_reassignment) and reverse.any():
+        # a reversed prefix has no stored schedule (nor stored counts of previous robots):
+        # with windows or a reassignment cost only the plain join is evaluated (the
+        # reversed one is left out, as with asymmetric costs)
         keep = np.flatnonzero(~reverse)
         cut_a, cut_b, reverse = cut_a[keep], cut_b[keep], reverse[keep]
     route_a, route_b = state.route_of[cut_a], state.route_of[cut_b]

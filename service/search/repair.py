@@ -92,7 +92,10 @@ def _finish(
 ) -> None:
     """Polish and re-route the changed tours; the room that frees may take left-out tasks, so
     insert again while any goes in (then polish those routes in turn)."""
-    rerouter = Rerouter(problem, tour_solver) if tour_solver is not None else None
+    # LKH orders a plain TSP: with windows its tour is rarely feasible and ends no earlier,
+    # so timed routes keep their order and are polished by the filtered 2-opt / or-opt only
+    timed = problem.constraints.timed
+    rerouter = Rerouter(problem, tour_solver) if tour_solver is not None and not timed else None
     for _ in range(FILL_ROUNDS):
         for robot in robots:
             search.polish(state, robot, state.sequences[robot], deadline=np.inf)

@@ -115,3 +115,43 @@ def test_insertion_claims_are_exact():
             continue
         ends = np.array([s.end_time for s in schedules])
         assert value == pytest.approx(objective(ends), rel=1e-9)
+
+
+@pytest.mark.parametrize("timed", [False, True])
+def test_claimed_objective_with_a_reassignment_cost_is_exact(timed):
+    """With previous robots and a reassignment cost, every move's claimed objective (end
+    times or durations, plus the cost of each task off its previous robot) equals the
+    objective recomputed from the applied move's routes."""
+    from service.search.state import solution_rank
+
+    base = _problem(11, True, True, False)
+    rng = np.random.default_rng(5)
+    n, m = base.num_tasks, base.num_robots
+    previous = np.where(rng.random(n) < 0.7, rng.integers(0, m, n), -1)
+    changes = {"previous_robot": previous, "reassignment_cost": 0.37}
+    if not timed:
+        changes.update(time_windows=None, shift=None)
+    rules = base.constraints.replaced(**changes)
+    problem = base.with_constraints(rules)
+    geometry = Geometry(problem)
+    assert geometry.has_reassignment and geometry.timed == timed
+    objective = Objective(0.9)
+    state = SearchState(geometry, objective, construct(problem, objective, geometry))
+    pairs = NeighbourPairs(geometry.task_neighbours(8))
+    x, y = pairs.forward(np.arange(n))
+    moves = neighbourhood(state, x, y, np.arange(n), np.flatnonzero(state.sizes == 0))
+    claimed = state.pair_values(moves.route_a, moves.route_b, moves.new_a, moves.new_b, moves.moved)
+    assert solution_rank(problem, state.to_solution(), objective)[1] == pytest.approx(state.value())
+    for k in range(len(moves)):
+        route_a, seq_a, _, route_b, seq_b, _ = apply_move(
+            state,
+            int(moves.kind[k]),
+            int(moves.first[k]),
+            int(moves.last[k]),
+            int(moves.anchor[k]),
+            int(moves.flag[k]),
+        )
+        routes = list(state.sequences)
+        routes[route_a], routes[route_b] = seq_a, seq_b
+        actual = solution_rank(problem, Solution.from_lists(routes), objective)[1]
+        assert claimed[k] == pytest.approx(actual, rel=1e-9)
