@@ -166,6 +166,43 @@ def _capacity(limit: float, scale: float, bound: int) -> int:
     return int(min(bound, np.floor(limit * scale)))
 
 
+def _time_dimension(manager, routing, problem: Problem, transits, scale: float, bound: int) -> None:
+    """Windows and shifts: a "time" dimension of absolute times (waiting allowed as slack),
+    each task's cumul (its service start) inside its windows, each start node's cumul not
+    before the shift and each end node's not after it; a duration limit bounds the span.
+
+    Integer times stay safe: arcs are rounded up and every window and shift end down (its
+    start up), so an integer-feasible schedule is feasible in real numbers."""
+    n, m = problem.num_tasks, problem.num_robots
+    rules = problem.constraints
+    finite = [v for v in rules.time_windows[..., 1].ravel().tolist() if np.isfinite(v)]
+    finite += [v for v in rules.shift[:, 1].tolist() if np.isfinite(v)]
+    horizon = int(np.ceil(max(finite + [0.0]) * scale)) + bound + 1
+    routing.AddDimensionWithVehicleTransitAndCapacity(
+        transits, horizon, [horizon] * m, False, "time"
+    )
+    dimension = routing.GetDimensionOrDie("time")
+    for task in range(n):
+        rows = rules.time_windows[task]
+        rows = rows[np.isfinite(rows[:, 0])]
+        low = [int(np.ceil(a * scale)) for a in rows[:, 0]]
+        high = [horizon if not np.isfinite(b) else int(np.floor(b * scale)) for b in rows[:, 1]]
+        variable = dimension.CumulVar(manager.NodeToIndex(task))
+        variable.SetRange(low[0], max(low[0], high[-1]))
+        for k in range(len(low) - 1):
+            if high[k] + 1 <= low[k + 1] - 1:
+                variable.RemoveInterval(high[k] + 1, low[k + 1] - 1)
+    for vehicle in range(m):
+        earliest, latest = rules.shift[vehicle]
+        dimension.CumulVar(routing.Start(vehicle)).SetMin(int(np.ceil(earliest * scale)))
+        if np.isfinite(latest):
+            dimension.CumulVar(routing.End(vehicle)).SetMax(int(np.floor(latest * scale)))
+        if np.isfinite(rules.max_duration[vehicle]):
+            dimension.SetSpanUpperBoundForVehicle(
+                int(np.floor(rules.max_duration[vehicle] * scale)), vehicle
+            )
+
+
 def _solve_constrained(problem: Problem, time_limit_ms: int, start: float) -> ORToolsOutcome:
     n, m = problem.num_tasks, problem.num_robots
     rules = problem.constraints
@@ -184,13 +221,16 @@ def _solve_constrained(problem: Problem, time_limit_ms: int, start: float) -> OR
         routing.SetArcCostEvaluatorOfVehicle(transit, vehicle)
     longest = max(int(t.max()) for t in times) or 1
     bound = longest * (n + 2)  # no route of n tasks needs more
-    routing.AddDimensionWithVehicleTransitAndCapacity(
-        time_transits,
-        0,
-        [_capacity(limit, scale, bound) for limit in rules.max_duration],
-        True,
-        "time",
-    )
+    if rules.timed:
+        _time_dimension(manager, routing, problem, time_transits, scale, bound)
+    else:
+        routing.AddDimensionWithVehicleTransitAndCapacity(
+            time_transits,
+            0,
+            [_capacity(limit, scale, bound) for limit in rules.max_duration],
+            True,
+            "time",
+        )
     routing.GetDimensionOrDie("time").SetGlobalSpanCostCoefficient(GLOBAL_SPAN_COST_COEFFICIENT)
     if np.isfinite(rules.max_distance).any():
         distances = _rounded_up(costs * scale)
