@@ -6,11 +6,13 @@ K instances (default 2) per set: uniform (100, 5), uniform (200, 10) and warehou
 (100, 5) (aisle-graph matrix), each in every family of ``service.bench.window_sets``. Rows:
 the served solver's fast path (gnpn + LKH, ``time_limit_ms = 0``), its refinement at T
 (default 1000 ms), and OR-Tools with a time dimension (waiting as slack, windows as cumul
-ranges, shifts on start and end cumuls, the global span cost) at T and 10 T. Per row: the
-mean makespan (latest end time) over the instances that every row served completely, the
-left-out tasks, and the plans the independent validator refused (target: 0). Times are on a
-shared, loaded machine: the OR-Tools limits are wall time, so its rows are what it found in
-that time here, not a table of record.
+ranges, shifts on start and end cumuls, the global span cost, cheapest-insertion start) at T
+and 10 T. Per cell: the mean makespan (latest end time) over the instances that row served
+completely (how many in brackets: a plan that leaves tasks out has no comparable makespan),
+the tasks it left out, the plans the independent validator refused (target: 0), and the
+instances with no answer at all (OR-Tools found no first solution within its limit). Times
+are on a shared, loaded machine: the limits are wall time, so these rows are what each
+method found in that time here, not a table of record.
 """
 
 from __future__ import annotations
@@ -50,6 +52,7 @@ def main() -> int:
             makespans: dict[str, list[float]] = {name: [] for name in methods}
             left: dict[str, int] = dict.fromkeys(methods, 0)
             invalid: dict[str, int] = dict.fromkeys(methods, 0)
+            unanswered: dict[str, int] = dict.fromkeys(methods, 0)
             for index, plain in enumerate(bench_set.problems()):
                 instance = windowed(plain, family, solver.tour_solver, index)
                 problem = instance.problem
@@ -63,8 +66,8 @@ def main() -> int:
                     outcome = solve_ortools(problem, ms)
                     answers[name] = outcome.solution
                 for name, solution in answers.items():
-                    if solution is None:
-                        invalid[name] += 1
+                    if solution is None:  # no first solution within the limit
+                        unanswered[name] += 1
                         continue
                     verdict = check(problem, solution)
                     invalid[name] += 0 if verdict.passed else 1
@@ -76,7 +79,8 @@ def main() -> int:
             for name in methods:
                 mean = statistics.mean(makespans[name]) if makespans[name] else float("nan")
                 cells.append(
-                    f"{mean:.3f} [{len(makespans[name])}] out {left[name]}, invalid {invalid[name]}"
+                    f"{mean:.3f} [{len(makespans[name])}] out {left[name]}, invalid "
+                    f"{invalid[name]}, none {unanswered[name]}"
                 )
             print(f"| {bench_set.name} | {family} | " + " | ".join(cells) + " |")
             sys.stdout.flush()

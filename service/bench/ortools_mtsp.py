@@ -109,10 +109,16 @@ def _search(
     m: int,
     time_limit_ms: int,
     start: float,
+    insertion_start: bool = False,
 ) -> ORToolsOutcome:
-    """Guided local search from PATH_CHEAPEST_ARC until the time limit; the routes' tasks."""
+    """Guided local search from PATH_CHEAPEST_ARC (with windows: PARALLEL_CHEAPEST_INSERTION,
+    OR-Tools' advice for time windows, whose arc-by-arc start drops most tasks) until the
+    time limit; the routes' tasks."""
     parameters = pywrapcp.DefaultRoutingSearchParameters()
-    parameters.first_solution_strategy = routing_enums_pb2.FirstSolutionStrategy.PATH_CHEAPEST_ARC
+    strategies = routing_enums_pb2.FirstSolutionStrategy
+    parameters.first_solution_strategy = (
+        strategies.PARALLEL_CHEAPEST_INSERTION if insertion_start else strategies.PATH_CHEAPEST_ARC
+    )
     parameters.local_search_metaheuristic = (
         routing_enums_pb2.LocalSearchMetaheuristic.GUIDED_LOCAL_SEARCH
     )
@@ -259,4 +265,4 @@ def _solve_constrained(problem: Problem, time_limit_ms: int, start: float) -> OR
         for task in range(n):
             weight = penalty * (1 + int(rules.priority[task]))
             routing.AddDisjunction([manager.NodeToIndex(task)], weight)
-    return _search(manager, routing, n, m, time_limit_ms, start)
+    return _search(manager, routing, n, m, time_limit_ms, start, rules.timed)

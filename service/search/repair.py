@@ -60,6 +60,9 @@ def repair(
                 state.unroute(sequence[~keep])
                 state.set_route(robot, sequence[keep])
                 changed[robot] = True
+    if geometry.timed:
+        for robot in range(problem.num_robots):
+            changed[robot] |= _time_order(state, robot)
     if geometry.has_limits or geometry.timed:
         for robot in range(problem.num_robots):
             changed[robot] |= _shed(state, robot)
@@ -122,12 +125,48 @@ def construct(
     n, m = problem.num_tasks, problem.num_robots
     tasks = np.arange(n)
     far = geometry.distance(n + np.arange(m)[None, :], tasks[:, None]).min(axis=1)
-    order = np.lexsort((-far, geometry.priority_rank))
+    if geometry.timed:
+        # with windows, in the order they close (a late window can still be met after an
+        # early one is placed; the reverse is what leaves tasks out)
+        order = np.lexsort((-far, geometry.windows[:, 0, 1], geometry.priority_rank))
+    else:
+        order = np.lexsort((-far, geometry.priority_rank))
     search = _search(geometry)
     for task in tasks[order].tolist():
         search.insert_cheapest(state, task, blink=0.0)
     _finish(problem, state, search, list(range(m)), tour_solver)
     return state.to_solution()
+
+
+def _missed(state: SearchState, robot: int, sequence: np.ndarray) -> tuple[int, float]:
+    """(windows missed, end time) of ``robot`` driving ``sequence`` from its shift start."""
+    geometry = state.geometry
+    n = state.num_tasks
+    path = np.concatenate([[n + robot], sequence, [n + robot]])
+    legs = geometry.distance(path[:-1], path[1:]) * geometry.inverse_speed[robot]
+    _, _, leave, missed = forward_pass(
+        legs,
+        geometry.service[sequence],
+        geometry.windows,
+        sequence,
+        float(geometry.shift_start[robot]),
+    )
+    return len(missed), leave + float(legs[-1])
+
+
+def _time_order(state: SearchState, robot: int) -> bool:
+    """A route that breaks windows in its tour order (LKH's, which knows no time) is tried in
+    the order of its windows' opening times instead; the order that misses fewer windows
+    (then ends earlier) is kept. True if the route changed."""
+    if np.isfinite(state.durations[robot]) or state.sizes[robot] < 2:
+        return False
+    sequence = state.sequences[robot]
+    windows = state.geometry.windows[sequence, 0]
+    by_time = sequence[np.lexsort((windows[:, 1], windows[:, 0]))]
+    if _missed(state, robot, by_time) < _missed(state, robot, sequence):
+        state.set_route(robot, by_time)
+        return True
+    return False
 
 
 def _shed_timed(

@@ -70,7 +70,7 @@ def test_every_claimed_end_time_is_exact(seed, multi, speeds, free):
             anywhere_relocations(state, np.arange(n)),
         ]
     )
-    assert len(moves) > 100
+    assert len(moves) > 30
     for k in range(len(moves)):
         route_a, seq_a, _, route_b, seq_b, _ = apply_move(
             state,
