@@ -29,6 +29,7 @@ def main() -> int:
     from service.bench.validator import check
     from service.bench.window_sets import windowed
     from service.core import Problem, random_problem
+    from service.core.constraints import Constraints
     from service.factory import build_solver
     from service.solver import SolveOptions
 
@@ -94,12 +95,13 @@ def main() -> int:
         cost = cost_share * first.makespan
         runs = []
         for reassignment_cost, use_previous in ((0.0, False), (0.0, True), (cost, True)):
-            new_rules = rules.replaced(
+            new_rules = Constraints(
+                m,
+                size,
+                speed=rules.speed,
                 time_windows=windows,
                 shift=shift,
                 service_time=service,
-                task_skills=np.zeros((size, rules.task_skills.shape[1]), dtype=bool),
-                priority=np.zeros(size, dtype=np.int64),
                 previous_robot=previous_robot,
                 reassignment_cost=reassignment_cost,
             )
