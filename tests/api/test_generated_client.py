@@ -181,3 +181,37 @@ def test_a_fleet_request_through_the_generated_client(generated, server):
     problem = refused.parsed
     assert isinstance(problem, models.ProblemDetails) and problem.code == "infeasible"
     assert [u.task_id for u in problem.unassigned] == ["far", "drum"]
+
+
+def test_a_windowed_request_through_the_generated_client(generated, server):
+    """Windows, a shift, a committed task and previous routes built with the generated models:
+    the typed answer carries start and end times, service starts, waiting and warnings. On a
+    line from 0: task a (at 1, window [5, 6]) committed, then b (at 2, windows [1, 2] or
+    [7, 9]): the robot leaves at 4.5, serves a at 5.5 and b at 7, and is home at 9.5."""
+    allocate = importlib.import_module(f"{PACKAGE}.api.allocation.allocate")
+    models = importlib.import_module(f"{PACKAGE}.models")
+    client = generated.Client(base_url=server.url, raise_on_unexpected_status=True)
+    body = models.AllocateRequest(
+        robots=[models.Robot(id="r", depot=[0.0, 0.0], time_window=[0.0, 20.0], committed=["a"])],
+        tasks=[
+            models.Task(id="a", location=[1.0, 0.0], time_windows=[[5.0, 6.0]], service_time=0.5),
+            models.Task(
+                id="b",
+                location=[2.0, 0.0],
+                time_windows=[[1.0, 2.0], [7.0, 9.0]],
+                service_time=0.5,
+            ),
+        ],
+        previous_routes=[models.PreviousRoute(robot_id="r", task_ids=["a", "b", "done"])],
+    )
+    response = allocate.sync_detailed(client=client, body=body)
+    assert response.status_code == 200, response.content
+    route = response.parsed.routes[0]
+    assert route.task_ids == ["a", "b"]
+    assert (route.start_time, route.end_time) == pytest.approx((4.5, 9.5))
+    assert route.service_starts == pytest.approx([5.5, 7.0])
+    assert route.waiting_time == pytest.approx(0.0)
+    assert response.parsed.summary.makespan == pytest.approx(9.5)
+    assert [(w.code.value, w.pointer) for w in response.parsed.warnings] == [
+        ("unknown_task", "/previous_routes/0/task_ids/2")
+    ]
