@@ -240,3 +240,26 @@ def test_a_committed_chain_that_misses_its_window_is_a_422(windows_client):
     response = windows_client.post("/allocate", json=body)
     problem = assert_problem(response, 422, "invalid_input")
     assert problem["errors"][0]["pointer"] == "/robots/0/committed/0"
+
+
+@pytest.mark.parametrize("name", ["warehouse_fleet", "warehouse_one_way"])
+def test_committed_tasks_and_windows_on_matrices(windows_client, name):
+    """The warehouse examples (travel matrices, one-way aisles) with two committed tasks,
+    a shift and two-window tasks: the chain stays first, every window is kept."""
+    import json
+
+    from .helpers import REPO
+
+    body = json.loads((REPO / "examples" / f"{name}.json").read_text())
+    chain = [body["tasks"][0]["id"], body["tasks"][3]["id"]]
+    body["robots"][0]["committed"] = chain
+    body["robots"][0]["time_window"] = [1.0, 1e6]
+    for i, task in enumerate(body["tasks"]):
+        if i % 4 == 1:
+            task["time_windows"] = [[0.0, 400.0], [600.0, 5000.0]]
+    body.setdefault("options", {}).update(time_limit_ms=3000, max_iterations=10)
+    response = windows_client.post("/allocate", json=body)
+    assert response.status_code == 200, response.text
+    answer = response.json()
+    assert answer["routes"][0]["task_ids"][:2] == chain
+    _validated(body, answer)
