@@ -538,14 +538,24 @@ class SearchState:
         return clock, previous, ok
 
     def sequence_end(self, robot: int, sequence: np.ndarray) -> float:
-        """End time of ``robot`` driving ``sequence`` (inf: a window or the shift broken)."""
+        """End time of ``robot`` driving ``sequence`` (inf: a window or the shift broken):
+        one forward pass in plain floats (one route, so no vectorising to gain)."""
+        geometry = self.geometry
         sequence = np.asarray(sequence, dtype=np.int64)
-        if len(sequence) == 0:
-            middle = np.full((1, 1), -1, dtype=np.int64)
-        else:
-            middle = sequence[None, :]
-        depot = np.array([self.num_tasks + robot])
-        return float(self.timed_ends(np.array([robot]), depot, middle, np.array([-1]))[0])
+        depot = self.num_tasks + robot
+        path = np.concatenate([[depot], sequence, [depot]])
+        legs = geometry.distance(path[:-1], path[1:]) * geometry.inverse_speed[robot]
+        _, _, leave, missed = forward_pass(
+            legs,
+            geometry.service[sequence],
+            geometry.windows,
+            sequence,
+            float(geometry.shift_start[robot]),
+        )
+        end = leave + float(legs[-1])
+        if missed or late(end, geometry.shift_end[robot]):
+            return float(np.inf)
+        return end
 
     def unroute(self, tasks: np.ndarray) -> None:
         self.route_of[tasks] = -1
