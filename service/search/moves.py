@@ -56,6 +56,8 @@ class Candidates:
     last: np.ndarray
     anchor: np.ndarray
     flag: np.ndarray
+    #: with a reassignment cost: how many more tasks end off their previous robot
+    moved: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.kind)
@@ -69,10 +71,20 @@ class Candidates:
             return Candidates(
                 empty_i, empty_i, empty_i, empty_f, empty_f, empty_i, empty_i, empty_i, empty_i
             )
-        return Candidates(*(np.concatenate([getattr(p, name) for p in parts]) for name in _FIELDS))
+        joined = Candidates(
+            *(np.concatenate([getattr(p, name) for p in parts]) for name in _FIELDS)
+        )
+        if any(p.moved is not None for p in parts):
+            joined.moved = np.concatenate(
+                [p.moved if p.moved is not None else np.zeros(len(p), np.int64) for p in parts]
+            )
+        return joined
 
     def take(self, index) -> Candidates:
-        return Candidates(*(getattr(self, name)[index] for name in _FIELDS))
+        taken = Candidates(*(getattr(self, name)[index] for name in _FIELDS))
+        if self.moved is not None:
+            taken.moved = self.moved[index]
+        return taken
 
 
 _FIELDS = ("kind", "route_a", "route_b", "new_a", "new_b", "first", "last", "anchor", "flag")
@@ -85,19 +97,53 @@ def _walk(state: SearchState, nodes: np.ndarray, steps: int, forward: bool) -> n
     return nodes
 
 
+#: A new route as ``SearchState.timed_ends`` reads it: (prefix node, middle rows, suffix task).
+NewRoute = tuple[np.ndarray, np.ndarray, np.ndarray]
+
+
+def _no_middle(count: int) -> np.ndarray:
+    return np.full((count, 1), -1, dtype=np.int64)
+
+
+def _tail_from(state: SearchState, node: np.ndarray) -> np.ndarray:
+    """The stretch that starts at ``node`` (-1 where it is a depot node: nothing follows)."""
+    return np.asarray(np.where(node >= state.num_tasks, -1, node))
+
+
 def _feasible(
     state: SearchState,
     candidates: Candidates,
     travel: Callable[[Metric], tuple[np.ndarray, np.ndarray]],
     forbidden_a: np.ndarray | None,
     forbidden_b: np.ndarray | None,
+    timed: Callable[[], tuple[NewRoute, NewRoute]] | None = None,
 ) -> Candidates:
     """The candidates whose two new routes stay within their robots' limits and skills;
     ``travel(metric)``: the two new routes' costs on a metric (the route lengths the distance
     limit applies to are on the distances metric when it is kept apart);
-    ``forbidden_x``: tasks route x would receive that its robot may not take."""
+    ``forbidden_x``: tasks route x would receive that its robot may not take;
+    ``timed()``: the two new routes as ``SearchState.timed_ends`` reads them: with windows
+    or shifts their exact end times replace ``new_a`` / ``new_b`` (inf: infeasible), and with
+    a reassignment cost they give each move's change in tasks off their previous robot."""
     geometry = state.geometry
-    if not geometry.constrained or len(candidates) == 0:
+    if len(candidates) == 0:
+        return candidates
+    if geometry.timed or geometry.has_reassignment:
+        assert timed is not None
+        routes = timed()
+        (prefix_a, middle_a, suffix_a), (prefix_b, middle_b, suffix_b) = routes
+        if geometry.timed:
+            candidates.new_a = state.timed_ends(candidates.route_a, prefix_a, middle_a, suffix_a)
+            candidates.new_b = state.timed_ends(candidates.route_b, prefix_b, middle_b, suffix_b)
+        if geometry.has_reassignment:
+            a, b = candidates.route_a, candidates.route_b
+            candidates.moved = (
+                state.moved_after(a, prefix_a, middle_a, suffix_a)
+                + state.moved_after(b, prefix_b, middle_b, suffix_b)
+                - state.moved[a]
+                - state.moved[b]
+            )
+    if not geometry.constrained:
         return candidates
     length_a, length_b = travel(state.length_metric())
     keep = geometry.fits(candidates.route_a, length_a, candidates.new_a) & geometry.fits(
@@ -163,7 +209,24 @@ def segment_candidates(
         kind, route_a, route_b, new_a, new_b, first, last, anchor, reverse.astype(np.int64)
     )
     forbidden_b = _forbidden_range(state, first, last, route_b)
-    return _feasible(state, candidates, travel, None, forbidden_b)
+
+    def timed() -> tuple[NewRoute, NewRoute]:
+        span = state.position[last] - state.position[first] + 1
+        forward = np.full((len(first), MAX_SEGMENT), -1, dtype=np.int64)
+        node = first
+        for step in range(MAX_SEGMENT):
+            forward[:, step] = np.where(step < span, node, -1)
+            node = state.successor[node]
+        rows = np.arange(len(first))
+        backward = np.full_like(forward, -1)
+        for step in range(MAX_SEGMENT):
+            source = np.clip(span - 1 - step, 0, MAX_SEGMENT - 1)
+            backward[:, step] = np.where(step < span, forward[rows, source], -1)
+        middle = np.where(reverse[:, None], backward, forward)
+        new_a = (before, _no_middle(len(first)), _tail_from(state, after))
+        return new_a, (anchor, middle, _tail_from(state, follower))
+
+    return _feasible(state, candidates, travel, None, forbidden_b, timed)
 
 
 def swap_candidates(state: SearchState, x: np.ndarray, y: np.ndarray) -> Candidates:
@@ -190,7 +253,12 @@ def swap_candidates(state: SearchState, x: np.ndarray, y: np.ndarray) -> Candida
     if state.geometry.has_skills:
         forbidden_a = ~state.geometry.allowed[y, route_a]
         forbidden_b = ~state.geometry.allowed[x, route_b]
-    return _feasible(state, candidates, travel, forbidden_a, forbidden_b)
+
+    def timed() -> tuple[NewRoute, NewRoute]:
+        new_a = (px, y[:, None], _tail_from(state, sx))
+        return new_a, (py, x[:, None], _tail_from(state, sy))
+
+    return _feasible(state, candidates, travel, forbidden_a, forbidden_b, timed)
 
 
 def tails_candidates(
@@ -204,6 +272,12 @@ def tails_candidates(
     when left, its end when entered).
     """
     n = state.num_tasks
+    if (state.geometry.timed or state.geometry.has_reassignment) and reverse.any():
+        # a reversed prefix has no stored schedule (nor stored counts of previous robots):
+        # with windows or a reassignment cost only the plain join is evaluated (the
+        # reversed one is left out, as with asymmetric costs)
+        keep = np.flatnonzero(~reverse)
+        cut_a, cut_b, reverse = cut_a[keep], cut_b[keep], reverse[keep]
     route_a, route_b = state.route_of[cut_a], state.route_of[cut_b]
     depot_a, depot_b = n + route_a, n + route_b
     next_a, next_b = state.successor[cut_a], state.successor[cut_b]
@@ -261,7 +335,13 @@ def tails_candidates(
         after_b = state.forbidden_total[route_b, cls_a] - upto_b
         forbidden_a = np.where(reverse, upto_b, after_b)
         forbidden_b = state.forbidden_total[route_a, cls_b] - state.forbidden_prefix[cut_a, cls_b]
-    return _feasible(state, candidates, travel, forbidden_a, forbidden_b)
+
+    def timed() -> tuple[NewRoute, NewRoute]:
+        count = len(cut_a)
+        new_a = (cut_a, _no_middle(count), _tail_from(state, next_b))
+        return new_a, (cut_b, _no_middle(count), _tail_from(state, next_a))
+
+    return _feasible(state, candidates, travel, forbidden_a, forbidden_b, timed)
 
 
 class NeighbourPairs:

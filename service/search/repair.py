@@ -24,6 +24,7 @@ import numpy as np
 from ..core.constraints import within
 from ..core.objective import Objective
 from ..core.problem import Problem
+from ..core.segments import forward_pass
 from ..core.solution import Solution
 from ..routing.protocol import TourSolver
 from .local_search import LocalSearch
@@ -59,13 +60,30 @@ def repair(
                 state.unroute(sequence[~keep])
                 state.set_route(robot, sequence[keep])
                 changed[robot] = True
-    if geometry.has_limits:
+    if geometry.timed:
+        for robot in range(problem.num_robots):
+            changed[robot] |= _time_order(state, robot)
+    if geometry.has_limits or geometry.timed:
         for robot in range(problem.num_robots):
             changed[robot] |= _shed(state, robot)
     search = _search(geometry)
+    if not geometry.constrained:
+        # a partial plan (the previous routes without the new tasks): every task fits
+        # somewhere, at the cheapest place, highest priority and farthest first
+        for task in _insertion_order(geometry, state.pool()).tolist():
+            changed[search.insert_cheapest(state, task, blink=0.0)] = True
     search.insert_pool(state, changed, deadline=np.inf)
     _finish(problem, state, search, np.flatnonzero(changed).tolist(), tour_solver)
     return state.to_solution()
+
+
+def _insertion_order(geometry: Geometry, tasks: np.ndarray) -> np.ndarray:
+    """Highest priority first, then the farthest from every depot."""
+    if len(tasks) == 0:
+        return tasks
+    n, m = geometry.num_tasks, geometry.num_robots
+    far = geometry.distance(n + np.arange(m)[None, :], tasks[:, None]).min(axis=1)
+    return tasks[np.lexsort((-far, geometry.priority_rank[tasks]))]
 
 
 def _finish(
@@ -77,7 +95,10 @@ def _finish(
 ) -> None:
     """Polish and re-route the changed tours; the room that frees may take left-out tasks, so
     insert again while any goes in (then polish those routes in turn)."""
-    rerouter = Rerouter(problem, tour_solver) if tour_solver is not None else None
+    # LKH orders a plain TSP: with windows its tour is rarely feasible and ends no earlier,
+    # so timed routes keep their order and are polished by the filtered 2-opt / or-opt only
+    timed = problem.constraints.timed
+    rerouter = Rerouter(problem, tour_solver) if tour_solver is not None and not timed else None
     for _ in range(FILL_ROUNDS):
         for robot in robots:
             search.polish(state, robot, state.sequences[robot], deadline=np.inf)
@@ -104,12 +125,80 @@ def construct(
     n, m = problem.num_tasks, problem.num_robots
     tasks = np.arange(n)
     far = geometry.distance(n + np.arange(m)[None, :], tasks[:, None]).min(axis=1)
-    order = np.lexsort((-far, geometry.priority_rank))
+    if geometry.timed:
+        # with windows, in the order they close (a late window can still be met after an
+        # early one is placed; the reverse is what leaves tasks out)
+        order = np.lexsort((-far, geometry.windows[:, 0, 1], geometry.priority_rank))
+    else:
+        order = np.lexsort((-far, geometry.priority_rank))
     search = _search(geometry)
     for task in tasks[order].tolist():
         search.insert_cheapest(state, task, blink=0.0)
     _finish(problem, state, search, list(range(m)), tour_solver)
     return state.to_solution()
+
+
+def _missed(state: SearchState, robot: int, sequence: np.ndarray) -> tuple[int, float]:
+    """(windows missed, end time) of ``robot`` driving ``sequence`` from its shift start."""
+    geometry = state.geometry
+    n = state.num_tasks
+    path = np.concatenate([[n + robot], sequence, [n + robot]])
+    legs = geometry.distance(path[:-1], path[1:]) * geometry.inverse_speed[robot]
+    _, _, leave, missed = forward_pass(
+        legs,
+        geometry.service[sequence],
+        geometry.windows,
+        sequence,
+        float(geometry.shift_start[robot]),
+    )
+    return len(missed), leave + float(legs[-1])
+
+
+def _time_order(state: SearchState, robot: int) -> bool:
+    """A route that breaks windows in its tour order (LKH's, which knows no time) is tried in
+    the order of its windows' opening times instead; the order that misses fewer windows
+    (then ends earlier) is kept. True if the route changed."""
+    if np.isfinite(state.durations[robot]) or state.sizes[robot] < 2:
+        return False
+    sequence = state.sequences[robot]
+    windows = state.geometry.windows[sequence, 0]
+    by_time = sequence[np.lexsort((windows[:, 1], windows[:, 0]))]
+    if _missed(state, robot, by_time) < _missed(state, robot, sequence):
+        state.set_route(robot, by_time)
+        return True
+    return False
+
+
+def _shed_timed(
+    state: SearchState, robot: int, sequence: np.ndarray, before: np.ndarray, after: np.ndarray
+) -> None:
+    """Take one task out of a timed route that breaks a window, its shift or its duration
+    limit: the lowest priority whose removal makes the route feasible, ending earliest; when
+    no single removal does, the first task whose window is missed (else the last task)."""
+    geometry = state.geometry
+    n = state.num_tasks
+    k = len(sequence)
+    follower = np.where(after >= n, -1, after)
+    ends = state.timed_ends(
+        np.full(k, robot), before, np.full((k, 1), -1, dtype=np.int64), follower
+    )
+    fits = geometry.fits(np.full(k, robot), np.zeros(k), ends)
+    if fits.any():
+        rank = np.where(fits, geometry.priority_rank[sequence], -1)
+        pick = int(np.lexsort((np.where(fits, ends, np.inf), -rank))[0])
+    else:
+        legs = geometry.distance(before, sequence) * geometry.inverse_speed[robot]
+        legs = np.concatenate([legs, [0.0]])  # the way to the end decides no window
+        missed = forward_pass(
+            legs,
+            geometry.service[sequence],
+            geometry.windows,
+            sequence,
+            float(geometry.shift_start[robot]),
+        )[3]
+        pick = missed[0] if missed else k - 1
+    state.unroute(sequence[pick : pick + 1])
+    state.set_route(robot, np.delete(sequence, pick))
 
 
 def _shed(state: SearchState, robot: int) -> bool:
@@ -125,6 +214,14 @@ def _shed(state: SearchState, robot: int) -> bool:
         sequence = state.sequences[robot]
         before = np.concatenate([[depot], sequence[:-1]])
         after = np.concatenate([sequence[1:], [depot]])
+        if geometry.timed and not within(
+            state.route_lengths()[robot], geometry.max_distance[robot]
+        ):
+            pass  # a distance limit is broken: shed for it below, as without windows
+        elif geometry.timed:
+            _shed_timed(state, robot, sequence, before, after)
+            shed = True
+            continue
         # the saving on the limit that is broken: length (its own metric when the distances
         # are kept apart from the travel times), else duration
         too_long = not within(state.route_lengths()[robot], geometry.max_distance[robot])

@@ -31,6 +31,7 @@ import numpy as np
 from ..core.constraints import within
 from ..core.objective import Objective
 from ..core.problem import Problem
+from ..core.segments import DurationSegment, earliest_service_start, forward_pass, late
 from ..core.solution import Solution
 
 # A full distance matrix up to this many nodes (8 bytes * N^2: 18 MB at 1500, built in tens of
@@ -132,6 +133,22 @@ class Geometry:
             axis=1,
         )
         self.robot_group = _groups(signature)
+        # windows and shifts: a route's value is its end time (``SearchState.durations``)
+        self.timed = rules.timed
+        self.windows = rules.time_windows
+        self.shift_start = np.asarray(rules.shift[:, 0])
+        self.shift_end = np.asarray(rules.shift[:, 1])
+        # O(1) suffix segments are exact for one window per task; a stretch timed for one
+        # robot is reused by another only when they drive at the same speed
+        self.segmented = bool(
+            self.timed and not rules.multi_window and (rules.speed == rules.speed[0]).all()
+        )
+        # re-planning: each task's previous robot (-1: none), and what moving it costs
+        self.has_reassignment = rules.has_reassignment
+        self.reassignment_cost = rules.reassignment_cost
+        self.previous = np.concatenate([rules.previous_robot, np.full(m, -1)])
+        # the padded route matrix serves timed evaluation and reassignment counts
+        self.keeps_rows = self.timed or self.has_reassignment
 
     def distance(self, a: np.ndarray | int, b: np.ndarray | int) -> np.ndarray:
         """Costs from node index arrays ``a`` to ``b`` (broadcast together)."""
@@ -161,7 +178,20 @@ class Geometry:
         return np.asarray(np.hypot(x[:, None] - x[None, :], y[:, None] - y[None, :]))
 
     def fits(self, robots: np.ndarray, length: np.ndarray, duration: np.ndarray) -> np.ndarray:
-        """Mask: routes of ``robots`` with these lengths and durations are within limits."""
+        """Mask: routes of ``robots`` with these lengths and durations are within limits.
+        With windows or shifts ``duration`` is the route's end time (inf: a window or the
+        shift is broken) and the duration limit counts from the start of the shift."""
+        if self.timed:
+            duration = np.asarray(duration)
+            timely = np.isfinite(duration)
+            if not self.has_limits:
+                return np.asarray(timely)
+            on_shift = duration - self.shift_start[robots]
+            return np.asarray(
+                timely
+                & within(length, self.max_distance[robots])
+                & within(np.where(timely, on_shift, 0.0), self.max_duration[robots])
+            )
         if not self.has_limits:
             return np.ones(np.shape(length), dtype=bool)
         return within(length, self.max_distance[robots]) & within(
@@ -250,6 +280,23 @@ class SearchState:
         self.length_total = np.zeros(m if geometry.lengths_apart else 0, dtype=np.float64)
         self.sizes = np.zeros(m, dtype=np.int64)
         self.sequences: list[np.ndarray] = [np.zeros(0, dtype=np.int64)] * m
+        # windows and shifts: the earliest departure from every node along its route (a
+        # depot node: its robot's shift start), each route's tasks in a padded matrix (for
+        # exact forward evaluation of the rest of a route), and with one window per task the
+        # duration segment of every stretch "this task .. the route's last task"
+        timed = geometry.timed
+        self.depart = np.zeros(size if timed else 0, dtype=np.float64)
+        if timed:
+            self.depart[n:] = geometry.shift_start
+        self.rows = np.full((m if geometry.keeps_rows else 0, 1), -1, dtype=np.int64)
+        # per route, its tasks that had another robot before; per node, those up to it
+        self.moved = np.zeros(m if geometry.has_reassignment else 0, dtype=np.int64)
+        self.moved_prefix = np.zeros(size if geometry.has_reassignment else 0, dtype=np.int64)
+        count = size if geometry.segmented else 0
+        self.tail_duration = np.zeros(count, dtype=np.float64)
+        self.tail_warp = np.zeros(count, dtype=np.float64)
+        self.tail_earliest = np.zeros(count, dtype=np.float64)
+        self.tail_latest = np.zeros(count, dtype=np.float64)
         for robot, route in enumerate(solution.routes):
             self.set_route(robot, np.asarray(route, dtype=np.int64))
 
@@ -274,6 +321,14 @@ class SearchState:
             "length_prefix",
             "length_total",
             "sizes",
+            "depart",
+            "rows",
+            "moved",
+            "moved_prefix",
+            "tail_duration",
+            "tail_warp",
+            "tail_earliest",
+            "tail_latest",
         ):
             setattr(twin, name, getattr(self, name).copy())
         twin.sequences = list(self.sequences)
@@ -303,6 +358,13 @@ class SearchState:
             self.durations[robot] = self.travel[robot] * geometry.inverse_speed[robot]
             if geometry.lengths_apart:
                 self.length_total[robot] = float(geometry.length(depot, depot))
+            if geometry.keeps_rows:
+                self.rows[robot] = -1
+            if geometry.has_reassignment:
+                self.moved[robot] = 0
+            if geometry.timed:
+                end = geometry.shift_start[robot] + self.durations[robot]
+                self.durations[robot] = np.inf if late(end, geometry.shift_end[robot]) else end
             return
         closed = np.empty(k + 2, dtype=np.int64)
         closed[0] = closed[-1] = depot
@@ -333,6 +395,167 @@ class SearchState:
             counts = np.cumsum(geometry.forbidden[sequence], axis=0)
             self.forbidden_prefix[sequence] = counts
             self.forbidden_total[robot] = counts[-1]
+        if geometry.keeps_rows:
+            if self.rows.shape[1] < k:
+                grown = np.full((self.num_robots, max(k, 2 * self.rows.shape[1])), -1, np.int64)
+                grown[:, : self.rows.shape[1]] = self.rows
+                self.rows = grown
+            self.rows[robot] = -1
+            self.rows[robot, :k] = sequence
+        if geometry.has_reassignment:
+            previous = geometry.previous[sequence]
+            counts = np.cumsum((previous >= 0) & (previous != robot))
+            self.moved_prefix[sequence] = counts
+            self.moved[robot] = counts[-1]
+        if geometry.timed:
+            self._time_route(robot, sequence, edges * geometry.inverse_speed[robot])
+
+    def moved_after(
+        self, robots: np.ndarray, prefix: np.ndarray, middle: np.ndarray, suffix: np.ndarray
+    ) -> np.ndarray:
+        """Tasks on new routes (described as for ``timed_ends``) that had another robot in
+        the previous plan."""
+        geometry = self.geometry
+        n = self.num_tasks
+        robots = np.asarray(robots, dtype=np.int64)
+        count = np.where(prefix < n, self.moved_prefix[prefix], 0)
+        previous = geometry.previous
+        for column in range(middle.shape[1]):
+            node = middle[:, column]
+            before = previous[np.where(node >= 0, node, n)]
+            count = count + ((node >= 0) & (before >= 0) & (before != robots))
+        has = suffix >= 0
+        if has.any():
+            first = np.where(has, suffix, 0)
+            owner = self.route_of[first]
+            begin = np.where(has, self.position[first] - 1, self.rows.shape[1])
+            rows = self.rows[owner]
+            columns = np.arange(rows.shape[1])[None, :]
+            inside = (columns >= begin[:, None]) & (rows >= 0)
+            before = previous[np.where(rows >= 0, rows, n)]
+            hits = inside & (before >= 0) & (before != robots[:, None])
+            count = count + hits.sum(axis=1)
+        return np.asarray(count)
+
+    def _time_route(self, robot: int, sequence: np.ndarray, legs: np.ndarray) -> None:
+        """Earliest departures along the route, its end time (inf: a window or the shift is
+        broken) and, with one window per task, the segments of its tails."""
+        geometry = self.geometry
+        k = len(sequence)
+        service = geometry.service[sequence]
+        start = float(geometry.shift_start[robot])
+        _, begins, leave, missed = forward_pass(legs, service, geometry.windows, sequence, start)
+        self.depart[sequence] = begins + service
+        end = leave + float(legs[-1])
+        broken = bool(missed) or bool(late(end, geometry.shift_end[robot]))
+        self.durations[robot] = np.inf if broken else end
+        if geometry.segmented:
+            # Vidal's concatenation (``DurationSegment.merge``) on plain floats, backwards
+            first = geometry.windows[sequence, 0].tolist()
+            times = service.tolist()
+            leg_list = legs.tolist()
+            duration, warp = times[-1], 0.0
+            earliest, latest = first[-1]
+            tails = [(duration, warp, earliest, latest)]
+            for position in range(k - 2, -1, -1):
+                delta = times[position] + leg_list[position + 1]  # head: duration s, no warp
+                head_e, head_l = first[position]
+                wait = max(earliest - delta - head_l, 0.0)
+                late_by = max(head_e + delta - latest, 0.0)
+                duration = times[position] + duration + leg_list[position + 1] + wait
+                warp = warp + late_by
+                earliest = max(earliest - delta, head_e) - wait
+                latest = min(latest - delta, head_l) + late_by
+                tails.append((duration, warp, earliest, latest))
+            tails.reverse()
+            values = np.array(tails)
+            self.tail_duration[sequence] = values[:, 0]
+            self.tail_warp[sequence] = values[:, 1]
+            self.tail_earliest[sequence] = values[:, 2]
+            self.tail_latest[sequence] = values[:, 3]
+
+    def timed_ends(
+        self, robots: np.ndarray, prefix: np.ndarray, middle: np.ndarray, suffix: np.ndarray
+    ) -> np.ndarray:
+        """End times of new routes (inf: a window or the shift broken), one per candidate:
+        robot ``robots[c]`` drives its current route up to node ``prefix[c]`` (a task of
+        its own route, or its depot: nothing before), then the tasks ``middle[c]`` (a row
+        padded with -1), then the stretch from task ``suffix[c]`` to the last task of
+        ``suffix[c]``'s route (-1: none), then to its own end.
+
+        Exact: the prefix's earliest departure is stored, the middle is timed forward, and
+        the stretch in O(1) from its duration segment (one window per task, equal speeds)
+        or else timed forward stop by stop (any number of windows)."""
+        geometry = self.geometry
+        n = self.num_tasks
+        robots = np.asarray(robots, dtype=np.int64)
+        inverse = geometry.inverse_speed[robots]
+        clock = self.depart[prefix].astype(np.float64)
+        previous = np.asarray(prefix, dtype=np.int64).copy()
+        ok = np.ones(len(robots), dtype=bool)
+        node: np.ndarray
+        for column in range(middle.shape[1]):
+            node = middle[:, column]
+            clock, previous, ok = self._visit(node, node >= 0, clock, previous, ok, inverse)
+        has = suffix >= 0
+        if has.any():
+            first = np.where(has, suffix, 0)
+            owner = self.route_of[first]
+            if geometry.segmented:
+                arrival = clock + geometry.distance(previous, first) * inverse
+                segment = DurationSegment(
+                    self.tail_duration[first],
+                    self.tail_warp[first],
+                    self.tail_earliest[first],
+                    self.tail_latest[first],
+                )
+                leave = segment.end_after(arrival)
+                ok &= ~has | np.isfinite(leave)
+                clock = np.where(has, leave, clock)
+                previous = np.where(has, self.predecessor[n + owner], previous)
+            else:
+                position = self.position[first] - 1  # 0-based column in ``rows``
+                remaining = np.where(has, self.sizes[owner] - position, 0)
+                for step in range(int(remaining.max())):
+                    active = remaining > step
+                    at = np.minimum(position + step, self.rows.shape[1] - 1)
+                    node = self.rows[owner, at]
+                    clock, previous, ok = self._visit(node, active, clock, previous, ok, inverse)
+        end = clock + geometry.distance(previous, n + robots) * inverse
+        ok &= ~late(end, geometry.shift_end[robots])
+        return np.asarray(np.where(ok, end, np.inf))
+
+    def _visit(self, node, active, clock, previous, ok, inverse):
+        """One forward step of ``timed_ends`` where ``active``: drive to ``node``, wait for
+        its window, serve it."""
+        safe = np.where(active, node, 0)
+        arrival = clock + self.geometry.distance(previous, safe) * inverse
+        begin = earliest_service_start(self.geometry.windows, safe, arrival)
+        ok = ok & (~active | np.isfinite(begin))
+        begin = np.where(np.isfinite(begin), begin, arrival)
+        clock = np.where(active, begin + self.geometry.service[safe], clock)
+        previous = np.where(active, safe, previous)
+        return clock, previous, ok
+
+    def sequence_end(self, robot: int, sequence: np.ndarray) -> float:
+        """End time of ``robot`` driving ``sequence`` (inf: a window or the shift broken):
+        one forward pass in plain floats (one route, so no vectorising to gain)."""
+        geometry = self.geometry
+        sequence = np.asarray(sequence, dtype=np.int64)
+        depot = self.num_tasks + robot
+        path = np.concatenate([[depot], sequence, [depot]])
+        legs = geometry.distance(path[:-1], path[1:]) * geometry.inverse_speed[robot]
+        _, _, leave, missed = forward_pass(
+            legs,
+            geometry.service[sequence],
+            geometry.windows,
+            sequence,
+            float(geometry.shift_start[robot]),
+        )
+        end = leave + float(legs[-1])
+        if missed or late(end, geometry.shift_end[robot]):
+            return float(np.inf)
+        return end
 
     def unroute(self, tasks: np.ndarray) -> None:
         self.route_of[tasks] = -1
@@ -354,6 +577,16 @@ class SearchState:
         """Would ``sequence`` (same tasks as robot's route, other order) keep its limits? Only
         a separate distance metric can say no: a shorter tour is never a longer duration."""
         geometry = self.geometry
+        if geometry.timed:
+            # with windows a shorter tour may end later, or miss a window: keep it only if
+            # it ends no later (and within the duration limit, counted from the shift)
+            end = self.sequence_end(robot, sequence)
+            tolerance = 1e-12 * (1.0 + abs(end)) if np.isfinite(end) else 0.0
+            if not end <= self.durations[robot] + tolerance:
+                return False
+            on_shift = end - geometry.shift_start[robot]
+            if not within(on_shift, geometry.max_duration[robot]):
+                return False
         if not (geometry.lengths_apart and geometry.has_limits):
             return True
         depot = self.num_tasks + robot
@@ -371,7 +604,10 @@ class SearchState:
     # -- objective -------------------------------------------------------------------------
 
     def value(self) -> float:
-        return self.objective(self.durations)
+        value = self.objective(self.durations)
+        if self.geometry.has_reassignment:
+            value += self.geometry.reassignment_cost * float(self.moved.sum())
+        return value
 
     def left_out(self) -> tuple[int, ...]:
         """Unassigned tasks per priority level, highest level first (() when none is)."""
@@ -397,17 +633,29 @@ class SearchState:
         values[:count] = self.durations[order]
         return indices, values
 
-    def values_after(self, route, new_length) -> np.ndarray:
-        """Objective after one route takes a new duration (arrays: one entry per candidate)."""
+    def values_after(self, route, new_length, moved_change=None) -> np.ndarray:
+        """Objective after one route takes a new duration (arrays: one entry per candidate);
+        ``moved_change``: how many more tasks end off their previous robot."""
         lengths = self.durations
         w = self.objective.makespan_weight
         total = lengths.sum() - lengths[route] + new_length
         others = np.where(np.argmax(lengths) == route, _second(lengths), lengths.max())
-        return w * np.maximum(others, new_length) + (1.0 - w) * total / self.num_robots
+        value = w * np.maximum(others, new_length) + (1.0 - w) * total / self.num_robots
+        return self._with_moves(value, moved_change)
 
-    def pair_values(self, route_a, route_b, new_a, new_b) -> np.ndarray:
+    def _with_moves(self, value: np.ndarray, moved_change) -> np.ndarray:
+        geometry = self.geometry
+        if not geometry.has_reassignment:
+            return value
+        moved = float(self.moved.sum())
+        if moved_change is not None:
+            moved = moved + moved_change
+        return np.asarray(value + geometry.reassignment_cost * moved)
+
+    def pair_values(self, route_a, route_b, new_a, new_b, moved_change=None) -> np.ndarray:
         """Objective after routes ``route_a`` and ``route_b`` (distinct) take durations ``new_a``
-        and ``new_b``; every argument may be an array (one entry per candidate move)."""
+        and ``new_b``; every argument may be an array (one entry per candidate move);
+        ``moved_change``: how many more tasks end off their previous robot."""
         indices, values = self.top_three()
         first_ok = (indices[0] != route_a) & (indices[0] != route_b)
         second_ok = (indices[1] != route_a) & (indices[1] != route_b)
@@ -416,7 +664,7 @@ class SearchState:
         durations = self.durations
         total = durations.sum() - durations[route_a] - durations[route_b] + new_a + new_b
         w = self.objective.makespan_weight
-        return w * new_max + (1.0 - w) * total / self.num_robots
+        return self._with_moves(w * new_max + (1.0 - w) * total / self.num_robots, moved_change)
 
 
 def _second(lengths: np.ndarray) -> float:
@@ -441,4 +689,8 @@ def solution_rank(
 ) -> tuple[tuple[int, ...], float]:
     """How good a solution is: its left-out tasks first, then the objective on durations."""
     left_out = left_out_counts(problem, solution.unassigned(problem.num_tasks))
-    return left_out, objective(solution.durations(problem))
+    value = objective(solution.values(problem))
+    rules = problem.constraints
+    if rules.has_reassignment:
+        value += rules.reassignment_cost * rules.reassigned(solution.assignment(problem.num_tasks))
+    return left_out, value
