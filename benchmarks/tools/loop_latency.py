@@ -1,10 +1,12 @@
-"""/healthz latency while 4 MiB bodies are posted: parsing on the event loop vs off it.
+"""/healthz latency while 4 MiB bodies are posted: parsed on the event loop, a thread, a process.
 
 A real server (uvicorn, the shipped model, default settings but routing in-process) runs in a
 subprocess; two client threads post 4 MiB JSON bodies (5000 tasks and 501 robots: parsed and
 validated in full, then refused with 413 too_many_robots) back to back while a third asks
 /healthz every 20 ms. "on the loop" sets ``request_body.OFFLOAD_BYTES`` above the body size,
-which is how FastAPI's own body parameter parsed it before.
+which is how FastAPI's own body parameter parsed it; "worker thread" parses it off the loop but
+in the server's process (``GNPN_PARSE_PROCESSES=0``); the shipped default parses bodies over
+``request_body.PROCESS_BYTES`` in a parse process.
 
     .venv/bin/python benchmarks/tools/loop_latency.py   # writes loop-latency.md
 """
@@ -83,10 +85,16 @@ def wait_ready(url: str) -> None:
 
 
 def probe_while_posting(
-    url: str, body: bytes, duration_s: float, expected_status: int
+    url: str,
+    body: bytes,
+    duration_s: float,
+    expected_status: int,
+    headers: dict[str, str] | None = None,
 ) -> dict[str, float]:
-    """Two clients post ``body`` back to back while a third asks /healthz every 20 ms for
-    ``duration_s``: how many bodies were posted, and the probe's latency percentiles."""
+    """Two clients post ``body`` (with ``headers``, default a JSON content type) back to back
+    while a third asks /healthz every 20 ms for ``duration_s``: how many bodies were posted, and
+    the probe's latency percentiles."""
+    sent_headers = headers or {"content-type": "application/json"}
     stop = threading.Event()
     posted: list[int] = []
 
@@ -96,7 +104,7 @@ def probe_while_posting(
                 response = client.post(
                     url + "/allocate",
                     content=body,
-                    headers={"content-type": "application/json"},
+                    headers=sent_headers,
                 )
                 posted.append(response.status_code)
 
@@ -125,8 +133,9 @@ def probe_while_posting(
     }
 
 
-def measure(offload_bytes: int, body: bytes) -> dict[str, float]:
-    with served(f"request_body.OFFLOAD_BYTES = {offload_bytes}") as url:
+def measure(offload_bytes: int, parse_processes: int | None, body: bytes) -> dict[str, float]:
+    settings = {} if parse_processes is None else {"parse_processes": str(parse_processes)}
+    with served(f"request_body.OFFLOAD_BYTES = {offload_bytes}", **settings) as url:
         return probe_while_posting(url, body, DURATION_S, expected_status=413)
 
 
@@ -136,13 +145,14 @@ def main() -> int:
         "| parsing | 4 MiB bodies posted | /healthz probes | p50 ms | p99 ms | max ms |",
         "|---|---:|---:|---:|---:|---:|",
     ]
-    for label, offload in (
-        ("on the event loop (before)", 1 << 40),
-        ("off the loop (shipped)", None),
-    ):
-        from service.api.request_body import OFFLOAD_BYTES
+    from service.api.request_body import OFFLOAD_BYTES
 
-        r = measure(OFFLOAD_BYTES if offload is None else offload, body)
+    for label, offload, processes in (
+        ("on the event loop (FastAPI's way)", 1 << 40, 0),
+        ("on a worker thread (parse_processes=0)", OFFLOAD_BYTES, 0),
+        ("in the parse process (shipped)", OFFLOAD_BYTES, None),
+    ):
+        r = measure(offload, processes, body)
         rows.append(
             f"| {label} | {r['bodies']} | {r['probes']} | {r['p50']:.1f} | {r['p99']:.1f} | "
             f"{r['max']:.1f} |"

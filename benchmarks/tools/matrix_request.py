@@ -6,14 +6,19 @@ MDS embedding, then the fast-path solve with the shipped model): ``ru_maxrss`` m
 after a warm-up solve, against the size of the JSON body and of the float64 matrix itself.
 
 Event loop: a real server (uvicorn, shipped model) takes back-to-back matrix requests from two
-client threads while a third asks /healthz every 20 ms.
+client threads while a third asks /healthz every 20 ms, for each form of the body (JSON rows,
+gzip, base64) and with the parse in a worker thread (``GNPN_PARSE_PROCESSES=0``) or in the
+parse process (the default).
 
     .venv/bin/python benchmarks/tools/matrix_request.py   # writes matrix-request.md
 """
 
 from __future__ import annotations
 
+import base64
+import gzip
 import json
+import os
 import resource
 import subprocess
 import sys
@@ -27,9 +32,12 @@ MIB = 1024 * 1024
 LOOP_DURATION_S = 20.0
 
 
-def matrix_body(locations: int, tasks: int, robots: int, coordinates: bool) -> bytes:
+def matrix_body(
+    locations: int, tasks: int, robots: int, coordinates: bool, base64_matrix: bool = False
+) -> bytes:
     """Uniform points given as their Euclidean matrix (2 decimals, as a routing engine would
-    send them); tasks at locations 1.., robots at location 0."""
+    send them), as JSON rows or as ``distances_base64`` (little-endian float64, row-major);
+    tasks at locations 1.., robots at location 0."""
     rng = np.random.default_rng(locations)
     points = rng.random((locations, 2)) * 1000.0
     delta = points[:, None, :] - points[None, :, :]
@@ -38,7 +46,11 @@ def matrix_body(locations: int, tasks: int, robots: int, coordinates: bool) -> b
     body = {
         "robots": [{"id": f"r{j}", "depot_index": 0} for j in range(robots)],
         "tasks": [{"id": f"t{i}", "location_index": int(s)} for i, s in enumerate(spots)],
-        "matrices": {"distances": matrix.tolist()},
+        "matrices": (
+            {"distances_base64": base64.b64encode(matrix.astype("<f8").tobytes()).decode()}
+            if base64_matrix
+            else {"distances": matrix.tolist()}
+        ),
     }
     if coordinates:
         for robot in body["robots"]:
@@ -53,7 +65,9 @@ def _rss() -> int:
         return int(handle.read().split()[1]) * resource.getpagesize()
 
 
-def measure(locations: int, tasks: int, robots: int, coordinates: bool) -> dict[str, float]:
+def measure(
+    locations: int, tasks: int, robots: int, coordinates: bool, base64_matrix: bool = False
+) -> dict[str, float]:
     """In the child: the service's path on one body, timed per stage."""
     from service.api.mapping import to_problem
     from service.api.request_body import parse_allocate_request
@@ -65,7 +79,7 @@ def measure(locations: int, tasks: int, robots: int, coordinates: bool) -> dict[
     solver = load_default_solver(ApiSettings(solve_concurrency=1))
     rng = np.random.default_rng(0)
     solver.solve(Problem(rng.random((3, 2)), rng.random((20, 2))), SolveOptions())
-    raw = matrix_body(locations, tasks, robots, coordinates)
+    raw = matrix_body(locations, tasks, robots, coordinates, base64_matrix)
     idle = _rss()
     began = time.perf_counter()
     request = parse_allocate_request(raw)
@@ -86,10 +100,12 @@ def measure(locations: int, tasks: int, robots: int, coordinates: bool) -> dict[
     }
 
 
-def run_child(locations: int, tasks: int, robots: int, coordinates: bool) -> dict[str, float]:
+def run_child(
+    locations: int, tasks: int, robots: int, coordinates: bool, base64_matrix: bool
+) -> dict[str, float]:
     code = (
-        "import json, matrix_request as m; "
-        f"print(json.dumps(m.measure({locations}, {tasks}, {robots}, {coordinates})))"
+        "import json, matrix_request as m; print(json.dumps(m.measure("
+        f"{locations}, {tasks}, {robots}, {coordinates}, {base64_matrix})))"
     )
     out = subprocess.run(
         [sys.executable, "-c", code],
@@ -102,9 +118,14 @@ def run_child(locations: int, tasks: int, robots: int, coordinates: bool) -> dic
     return dict(json.loads(out.stdout.strip().splitlines()[-1]))
 
 
-def loop_latency(body: bytes) -> dict[str, float]:
-    with served(max_body_bytes=str(64 * MIB)) as url:
-        return probe_while_posting(url, body, LOOP_DURATION_S, expected_status=200)
+def loop_latency(
+    body: bytes, headers: dict[str, str], parse_processes: int | None
+) -> dict[str, float]:
+    settings = {"max_body_bytes": str(64 * MIB)}
+    if parse_processes is not None:
+        settings["parse_processes"] = str(parse_processes)
+    with served(**settings) as url:
+        return probe_while_posting(url, body, LOOP_DURATION_S, 200, headers)
 
 
 def main() -> int:
@@ -113,36 +134,60 @@ def main() -> int:
         ".venv/bin/python benchmarks/tools/matrix_request.py",
     )
     lines += [
-        "One fresh process per row: parse + validate the raw body, `to_problem` (numpy checks; "
-        "MDS for a matrix-only request), fast-path solve with the shipped model. Peak RSS above "
-        "the idle pipeline.",
+        "One fresh process per row: parse + validate the raw body (and decode a base64 matrix), "
+        "`to_problem` (numpy checks; MDS for a matrix-only request), fast-path solve with the "
+        "shipped model. Peak RSS above the idle pipeline.",
         "",
-        "| locations | tasks x robots | coordinates | JSON body MiB | float64 matrix MiB | "
+        "| locations | tasks x robots | coordinates | matrix as | body MiB | float64 matrix MiB | "
         "peak above idle MiB | parse s | to_problem s | solve s |",
-        "|---:|---|---|---:|---:|---:|---:|---:|---:|",
+        "|---:|---|---|---|---:|---:|---:|---:|---:|---:|",
     ]
-    for locations, tasks, robots, coordinates in (
-        (500, 1000, 10, True),
-        (2000, 1000, 10, True),
-        (2000, 1000, 10, False),
-        (2000, 5000, 50, False),
+    for locations, tasks, robots, coordinates, encoded in (
+        (500, 1000, 10, True, False),
+        (2000, 1000, 10, True, False),
+        (2000, 1000, 10, False, False),
+        (2000, 1000, 10, False, True),
+        (2000, 5000, 50, False, False),
     ):
-        row = run_child(locations, tasks, robots, coordinates)
+        row = run_child(locations, tasks, robots, coordinates, encoded)
         lines.append(
             f"| {locations} | {tasks} x {robots} | {'yes' if coordinates else 'no (MDS)'} | "
+            f"{'base64' if encoded else 'JSON rows'} | "
             f"{row['body_mib']:.1f} | {row['matrix_mib']:.1f} | {row['above_idle_mib']:.0f} | "
             f"{row['parse_s']:.2f} | {row['to_problem_s']:.2f} | {row['solve_s']:.2f} |"
         )
         print(lines[-1], flush=True)
-    body = matrix_body(2000, 1000, 10, coordinates=False)
-    loop = loop_latency(body)
+    rows_body = matrix_body(2000, 1000, 10, coordinates=False)
+    base64_body = matrix_body(2000, 1000, 10, coordinates=False, base64_matrix=True)
+    gzip_body = gzip.compress(rows_body, compresslevel=6)
+    plain = {"content-type": "application/json"}
+    gzipped = {**plain, "content-encoding": "gzip"}
     lines += [
         "",
         f"/healthz every 20 ms for {LOOP_DURATION_S:.0f} s while two clients post the 2,000-"
-        f"location matrix-only request back to back ({loop['bodies']:.0f} requests answered 200):"
-        f" p50 {loop['p50']:.1f} ms, p99 {loop['p99']:.1f} ms, max {loop['max']:.1f} ms.",
+        "location matrix-only request back to back, in each form; answered 200 each time. "
+        "`parse_processes=0` parses on a worker thread of the server (the way before parse "
+        "processes); the default (1) parses bodies over 1 MiB in a parse process.",
+        "",
+        "| body | body MiB | parsed | requests answered | /healthz probes | p50 ms | p99 ms | "
+        "max ms |",
+        "|---|---:|---|---:|---:|---:|---:|---:|",
     ]
-    print(lines[-1])
+    for label, body, headers, processes in (
+        ("JSON rows", rows_body, plain, 0),
+        ("JSON rows", rows_body, plain, None),
+        ("JSON rows, Content-Encoding: gzip", gzip_body, gzipped, None),
+        ("distances_base64", base64_body, plain, 0),
+        ("distances_base64", base64_body, plain, None),
+    ):
+        where = "worker thread (parse_processes=0)" if processes == 0 else "parse process"
+        loop = loop_latency(body, headers, processes)
+        lines.append(
+            f"| {label} | {len(body) / MIB:.1f} | {where} | {loop['bodies']:.0f} | "
+            f"{loop['probes']:.0f} | {loop['p50']:.1f} | {loop['p99']:.1f} | {loop['max']:.1f} |"
+        )
+        print(lines[-1], flush=True)
+    lines += ["", f"Load average when the table was done: {os.getloadavg()[0]:.2f}."]
     print(write("matrix-request.md", lines))
     return 0
 

@@ -14,6 +14,7 @@ from .errors import PROBLEM_MEDIA_TYPE, install_error_handlers
 from .mapping import spec_with_limits
 from .metrics import ApiMetrics
 from .middleware import BodySizeLimitMiddleware, RequestContextMiddleware
+from .parse_process import ParseProcesses
 from .routes import contract_router, router
 from .settings import ApiSettings, load_settings
 from .solve_service import SolverLoader, SolveService, load_default_solver
@@ -56,6 +57,9 @@ def create_app(
     settings = settings or load_settings()
     metrics = ApiMetrics()
     solve_service = SolveService(settings, solver_loader or load_default_solver, metrics)
+    parse_processes = (
+        ParseProcesses(settings.parse_processes) if settings.parse_processes > 0 else None
+    )
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
@@ -64,6 +68,8 @@ def create_app(
             yield
         finally:
             await solve_service.stop()
+            if parse_processes is not None:
+                parse_processes.close()
             metrics.close()
 
     app = FastAPI(
@@ -78,6 +84,7 @@ def create_app(
     app.state.settings = settings
     app.state.metrics = metrics
     app.state.solve_service = solve_service
+    app.state.parse_processes = parse_processes
     app.include_router(router)
     app.include_router(ui_router)  # the route viewer page at /, left out of the spec
     install_error_handlers(app)

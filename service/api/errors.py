@@ -83,6 +83,21 @@ class ApiError(Exception):
         self.headers = headers or {}
         self.unassigned = list(unassigned) if unassigned is not None else None
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        # Picklable with its keyword fields (a body's parse process sends errors back).
+        fields = {
+            "errors": self.errors,
+            "errors_truncated": self.errors_truncated,
+            "limit": self.limit,
+            "headers": self.headers,
+            "unassigned": self.unassigned,
+        }
+        return (_rebuild_api_error, (self.status, self.code, self.detail, fields))
+
+
+def _rebuild_api_error(status: int, code: str, detail: str, fields: dict[str, Any]) -> ApiError:
+    return ApiError(status, code, detail, **fields)
+
 
 def field_error(pointer: str, detail: str, code: str) -> dict[str, str]:
     return {"pointer": pointer, "detail": detail, "code": code}
@@ -135,6 +150,15 @@ def unsupported_media_type(content_type: str | None) -> ApiError:
         415,
         "unsupported_media_type",
         f"the body must be application/json, got {content_type!r}",
+    )
+
+
+def unsupported_content_encoding(content_encoding: str) -> ApiError:
+    return ApiError(
+        415,
+        "unsupported_content_encoding",
+        f"the body's Content-Encoding must be gzip or identity, got {content_encoding!r}",
+        headers={"accept-encoding": "gzip"},
     )
 
 

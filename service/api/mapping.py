@@ -173,8 +173,8 @@ def check_fleet_fields(request: AllocateRequest) -> list[dict[str, str]]:
         if (
             robot.max_distance is not None
             and matrices is not None
-            and matrices.durations is not None
-            and matrices.distances is None
+            and matrices.given("durations")
+            and not matrices.given("distances")
         ):
             errors.append(
                 field_error(
@@ -301,9 +301,10 @@ def to_problem(request: AllocateRequest) -> Problem:
         pointer = _request_pointer(exc.field, request)
         raise invalid_input([field_error(pointer, str(exc), exc.code)]) from exc
     if request.matrices is not None:
-        # The arrays now hold the matrices: drop the request's lists of Python floats (about
-        # four times the array's memory) instead of keeping them alive for the whole solve.
+        # The problem now holds the matrices: drop the request's copies (lists of Python floats
+        # take about four times the array's memory) instead of keeping them for the whole solve.
         request.matrices.distances = request.matrices.durations = None
+        request.matrices.decoded.clear()
     return problem
 
 

@@ -18,6 +18,8 @@ at speed 1: a robot's ``speed`` divides them like distances.
 
 from __future__ import annotations
 
+import binascii
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -59,23 +61,74 @@ class MatrixRequest:
         return TravelCosts(matrix, self.locations, self.arrivals)
 
 
+#: The matrices a request may give, each as JSON rows (``name``) or base64 (``name_base64``).
+MATRIX_NAMES = ("distances", "durations")
+
+
+@dataclass(frozen=True)
+class DecodedMatrix:
+    """One matrix of the request as float64, or the errors that say why it is not one."""
+
+    size: int  # locations: the rows given, or the square root of the entries decoded
+    array: np.ndarray | None
+    errors: tuple[dict[str, str], ...] = ()
+
+
+def _base64_size(text: str) -> int:
+    """The locations a base64 matrix holds (from its length, without decoding it)."""
+    entries = (len(text) // 4 * 3 - text[-2:].count("=")) // 8
+    return math.isqrt(max(entries, 0))
+
+
+def matrix_size(matrices: Matrices, name: str) -> int | None:
+    """How many locations the matrix ``name`` covers; None when it is not given."""
+    decoded = matrices.decoded.get(name)
+    if decoded is not None:
+        return int(decoded.size)
+    rows = getattr(matrices, name)
+    if rows is not None:
+        return len(rows)
+    text = getattr(matrices, f"{name}_base64")
+    return None if text is None else _base64_size(text)
+
+
 def check_location_limit(matrices: Matrices, max_locations: int) -> None:
     """413 for matrices over more locations than this deployment serves."""
-    for name in ("distances", "durations"):
-        rows = getattr(matrices, name)
-        if rows is not None and len(rows) > max_locations:
+    for name in MATRIX_NAMES:
+        size = matrix_size(matrices, name)
+        if size is not None and size > max_locations:
             raise ApiError(
                 413,
                 "too_many_locations",
-                f"{name} has {len(rows)} locations; this server's limit is {max_locations}",
+                f"{name} has {size} locations; this server's limit is {max_locations}",
                 limit=max_locations,
             )
 
 
-def _matrix(name: str, rows: list[list[float]], errors: list[dict[str, str]]) -> np.ndarray | None:
+def _checked_entries(pointer: str, array: np.ndarray, errors: list[dict[str, str]]) -> bool:
+    """Whether every entry is a travel cost; else an error per bad entry (the first few)."""
+    bad = ~np.isfinite(array) | (array < 0) | (array > MAX_COST)
+    if not bad.any():
+        return True
+    for row, column in np.argwhere(bad)[:_MAX_ENTRY_ERRORS].tolist():
+        value = array[row, column]
+        reason = "negative" if value < 0 else "not finite" if not np.isfinite(value) else "huge"
+        errors.append(
+            field_error(
+                f"{pointer}/{row}/{column}",
+                f"a travel cost must be finite and in [0, {MAX_COST:g}]: {reason} {float(value)!r}",
+                "invalid_cost",
+            )
+        )
+    return False
+
+
+def _rows_matrix(
+    name: str, rows: list[list[float]], errors: list[dict[str, str]]
+) -> np.ndarray | None:
     pointer = f"/matrices/{name}"
     size = len(rows)
-    if size == 0:
+    if size == 0:  # the schema's minItems already refuses it; kept for a model built in code
         errors.append(field_error(pointer, "a matrix needs at least one location", "too_short"))
         return None
     bad_rows = [i for i, row in enumerate(rows) if len(row) != size]
@@ -90,21 +143,72 @@ def _matrix(name: str, rows: list[list[float]], errors: list[dict[str, str]]) ->
             )
         return None
     array = np.array(rows, dtype=np.float64)
-    bad = ~np.isfinite(array) | (array < 0) | (array > MAX_COST)
-    if bad.any():
-        for row, column in np.argwhere(bad)[:_MAX_ENTRY_ERRORS].tolist():
-            value = array[row, column]
-            reason = "negative" if value < 0 else "not finite" if not np.isfinite(value) else "huge"
+    return array if _checked_entries(pointer, array, errors) else None
+
+
+def _base64_matrix(name: str, text: str, errors: list[dict[str, str]]) -> np.ndarray | None:
+    """L * L little-endian float64 values, row-major, in standard padded base64: decoded into
+    one buffer by numpy, never a Python float per entry. Entry errors point at
+    ``/matrices/<name>/<row>/<column>``, the entry's place in the JSON-rows form."""
+    pointer = f"/matrices/{name}_base64"
+    try:
+        raw = binascii.a2b_base64(text, strict_mode=True)
+    except (binascii.Error, ValueError) as exc:
+        errors.append(
+            field_error(
+                pointer,
+                f"not base64 (RFC 4648 standard alphabet, padded, no whitespace): {exc}",
+                "invalid_base64",
+            )
+        )
+        return None
+    entries, remainder = divmod(len(raw), 8)
+    size = math.isqrt(entries)
+    if remainder or size * size != entries or size == 0:
+        errors.append(
+            field_error(
+                pointer,
+                f"decodes to {len(raw)} bytes: a matrix of L x L float64 entries needs 8 * L * L "
+                f"bytes (L = {size} needs {8 * size * size}, L = {size + 1} needs "
+                f"{8 * (size + 1) ** 2})",
+                "invalid_matrix_length",
+            )
+        )
+        return None
+    # A native-endian copy: the core computes on it, and the decoded bytes are read-only.
+    array = np.frombuffer(raw, dtype="<f8").reshape(size, size).astype(np.float64)
+    return array if _checked_entries(f"/matrices/{name}", array, errors) else None
+
+
+def decode_matrices(matrices: Matrices) -> None:
+    """Each given matrix as float64 (or its errors) into ``matrices.decoded``, dropping the
+    JSON rows and base64 text it came from (a list of Python floats takes about four times the
+    array's memory). Idempotent: the parse process of a large body does it before sending the
+    request back, and then the arrays travel instead of the lists."""
+    for name in MATRIX_NAMES:
+        rows = getattr(matrices, name)
+        text = getattr(matrices, f"{name}_base64")
+        if rows is None and text is None:
+            continue
+        errors: list[dict[str, str]] = []
+        if rows is not None and text is not None:
             errors.append(
                 field_error(
-                    f"{pointer}/{row}/{column}",
-                    f"a travel cost must be finite and in [0, {MAX_COST:g}]: "
-                    f"{reason} {float(value)!r}",
-                    "invalid_cost",
+                    f"/matrices/{name}_base64",
+                    f"give {name} or {name}_base64, not both",
+                    "conflicting_fields",
                 )
             )
-        return None
-    return array
+            array, size = None, len(rows)
+        elif rows is not None:
+            array, size = _rows_matrix(name, rows, errors), len(rows)
+        else:
+            assert text is not None
+            array = _base64_matrix(name, text, errors)
+            size = _base64_size(text) if array is None else array.shape[0]
+        matrices.decoded[name] = DecodedMatrix(size, array, tuple(errors))
+        setattr(matrices, name, None)
+        setattr(matrices, f"{name}_base64", None)
 
 
 def validate_matrix_request(request: AllocateRequest) -> MatrixRequest:
@@ -112,16 +216,23 @@ def validate_matrix_request(request: AllocateRequest) -> MatrixRequest:
     matrices = request.matrices
     assert matrices is not None
     errors: list[dict[str, str]] = []
-    if matrices.distances is None and matrices.durations is None:
+    if not any(matrices.given(name) for name in MATRIX_NAMES):
         raise invalid_input(
-            [field_error("/matrices", "give distances, durations or both", "missing")]
+            [
+                field_error(
+                    "/matrices",
+                    "give distances, durations or both (as JSON rows or base64)",
+                    "missing",
+                )
+            ]
         )
-    distances = durations = None
-    if matrices.distances is not None:
-        distances = _matrix("distances", matrices.distances, errors)
-    if matrices.durations is not None:
-        durations = _matrix("durations", matrices.durations, errors)
-    sizes = [len(rows) for rows in (matrices.distances, matrices.durations) if rows is not None]
+    decode_matrices(matrices)
+    decoded = [matrices.decoded.get(name) for name in MATRIX_NAMES]
+    for matrix in decoded:
+        if matrix is not None:
+            errors.extend(matrix.errors)
+    distances, durations = (None if m is None else m.array for m in decoded)
+    sizes = [m.size for m in decoded if m is not None]
     if len(sizes) == 2 and sizes[0] != sizes[1]:
         errors.append(
             field_error(

@@ -1,33 +1,43 @@
-"""Reading the /allocate body: JSON parsing and validation, off the event loop when large.
+"""Reading the /allocate body: gzip, JSON parsing and validation, off the event loop when large.
 
 FastAPI would parse and validate a declared body on the event loop: ~20 ms for a 4 MiB body,
 and ~0.3 s for a body with 50,000 invalid fields, during which every other request waits. The
 route reads the raw bytes instead and parses them here, in a worker thread for bodies of more
-than ``OFFLOAD_BYTES``. Every outcome is the one FastAPI gave (same statuses, codes, details
-and pointers; ``tests/api/test_errors.py``), except that a 422 lists at most
-``errors.MAX_LISTED_ERRORS`` fields.
+than ``OFFLOAD_BYTES`` and in a parse process (``parse_process``) above ``PROCESS_BYTES``: a
+thread does not help there, since the parse holds the GIL. Every outcome is the one FastAPI
+gave (same statuses, codes, details and pointers; ``tests/api/test_errors.py``), except that a
+422 lists at most ``errors.MAX_LISTED_ERRORS`` fields.
 """
 
 from __future__ import annotations
 
 import json
-from typing import Any
+import zlib
+from typing import TYPE_CHECKING, Any
 
 import anyio.to_thread
 from pydantic import ValidationError
 from starlette.requests import Request
 
 from .errors import (
+    ApiError,
     field_errors,
     is_json_media_type,
     malformed_json,
     unparseable_body,
+    unsupported_content_encoding,
     unsupported_media_type,
 )
 from .schemas import AllocateRequest
 
+if TYPE_CHECKING:
+    from .parse_process import ParseProcesses
+
 #: Bodies larger than this are parsed and validated in a worker thread.
 OFFLOAD_BYTES = 64 * 1024
+#: Bodies larger than this go to a parse process: pydantic holds the GIL while it parses (~15 ms
+#: per MiB of matrix JSON), so on a thread a big body still stalls every other request.
+PROCESS_BYTES = 1024 * 1024
 
 
 def parse_allocate_request(raw: bytes) -> AllocateRequest:
@@ -55,11 +65,60 @@ def parse_allocate_request(raw: bytes) -> AllocateRequest:
         raise field_errors(exc.errors(include_url=False, include_input=False)) from exc
 
 
+def _codings(content_encoding: str) -> list[str]:
+    """The content codings applied, in order (``identity`` means none)."""
+    codings = [c.strip().lower() for c in content_encoding.split(",")]
+    return [c for c in codings if c and c != "identity"]
+
+
+def gunzip(raw: bytes, max_bytes: int) -> bytes:
+    """A gzip body (RFC 1952; several members are concatenated), never inflated past
+    ``max_bytes``: the decompressed size counts against the body limit (413), so a few KiB that
+    inflate to gigabytes cost nothing. zlib releases the GIL while it inflates."""
+    parts: list[bytes] = []
+    size = 0
+    data = raw
+    while True:
+        inflater = zlib.decompressobj(16 + zlib.MAX_WBITS)
+        try:
+            part = inflater.decompress(data, max_bytes + 1 - size)
+        except zlib.error as exc:
+            raise ApiError(400, "malformed_body", f"the body is not valid gzip ({exc})") from exc
+        size += len(part)
+        if size > max_bytes:
+            raise ApiError(
+                413,
+                "body_too_large",
+                f"the decompressed request body exceeds this server's limit of {max_bytes} bytes",
+                limit=max_bytes,
+            )
+        parts.append(part)
+        if not inflater.eof:
+            raise ApiError(400, "malformed_body", "the gzip body is truncated")
+        data = inflater.unused_data
+        if not data:
+            return b"".join(parts)
+
+
 async def read_allocate_request(request: Request) -> AllocateRequest:
+    """The validated request from the raw body: declared as JSON, optionally gzip-encoded;
+    parsed on the loop when small, on a worker thread when larger, and in a parse process
+    (when the server has them) above ``PROCESS_BYTES``."""
     content_type = request.headers.get("content-type")
+    content_encoding = request.headers.get("content-encoding")
     raw = await request.body()
     if not is_json_media_type(content_type) and raw:
         raise unsupported_media_type(content_type)
+    if content_encoding is not None:
+        codings = _codings(content_encoding)
+        if codings and codings not in (["gzip"], ["x-gzip"]):
+            raise unsupported_content_encoding(content_encoding)
+        if codings:
+            max_bytes = request.app.state.settings.max_body_bytes
+            raw = await anyio.to_thread.run_sync(gunzip, raw, max_bytes)
+    processes: ParseProcesses | None = request.app.state.parse_processes
+    if len(raw) > PROCESS_BYTES and processes is not None:
+        return await anyio.to_thread.run_sync(processes.parse, raw)
     if len(raw) > OFFLOAD_BYTES:
         return await anyio.to_thread.run_sync(parse_allocate_request, raw)
     return parse_allocate_request(raw)

@@ -28,13 +28,20 @@ from .security import require_api_key
 from .solve_service import SolveService
 
 _STATUS_MEANING = {
-    400: "The body is not parseable JSON (code malformed_json or malformed_body).",
+    400: (
+        "The body is not parseable JSON (code malformed_json or malformed_body), or not valid "
+        "gzip under Content-Encoding: gzip (malformed_body)."
+    ),
     401: "An API key is configured and the request did not carry it (code unauthorized).",
     413: (
-        "Too large for this server: body bytes (body_too_large), tasks (too_many_tasks) or "
-        "robots (too_many_robots); `limit` holds the limit."
+        "Too large for this server: body bytes, also once gunzipped (body_too_large), tasks "
+        "(too_many_tasks), robots (too_many_robots) or matrix locations (too_many_locations); "
+        "`limit` holds the limit."
     ),
-    415: "The body is not declared as application/json (code unsupported_media_type).",
+    415: (
+        "The body is not declared as application/json (code unsupported_media_type), or its "
+        "Content-Encoding is neither gzip nor identity (unsupported_content_encoding)."
+    ),
     422: (
         "Invalid input (code invalid_input): `errors` lists each offending field as a JSON "
         "pointer, e.g. /tasks/3/location; an option above the server's cap names the cap. "
@@ -99,7 +106,10 @@ async def allocate_contract(
     `task_ids` in order to its end (start and end: its depot unless the robot gives `start`,
     `end` or `open_tour`). Every task is in at most one route: a task that no robot can serve
     within its skills and limits is listed in `unassigned` with its reason (a 422 `infeasible`
-    instead when `options.allow_unassigned` is false)."""
+    instead when `options.allow_unassigned` is false).
+
+    The body may be sent with `Content-Encoding: gzip` (its decompressed size counts against
+    the body limit); large matrices may be sent as base64 (`matrices.distances_base64`)."""
     raise NotImplementedError("spec only; the served route is allocate")
 
 

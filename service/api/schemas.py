@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, StringConstraints
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, StringConstraints
 
 from ..core.objective import DEFAULT_MAKESPAN_WEIGHT
 from ..core.problem import MAX_ABS_COORDINATE
@@ -166,20 +166,76 @@ class Task(_Request):
     )
 
 
+#: A matrix as JSON rows: at least one location, at most ``ABSOLUTE_MAX_LOCATIONS``; every row as
+#: long as the number of rows (JSON Schema cannot say that; the server checks it).
+MatrixRows = Annotated[
+    list[Annotated[list[Cost], Field(min_length=1, max_length=ABSOLUTE_MAX_LOCATIONS)]],
+    Field(min_length=1, max_length=ABSOLUTE_MAX_LOCATIONS),
+]
+#: Standard base64 (RFC 4648 section 4, padded), as ``matrices.decode_base64_matrix`` accepts it.
+BASE64_PATTERN = r"^(?:[A-Za-z0-9+/]{4})*(?:[A-Za-z0-9+/]{2}==|[A-Za-z0-9+/]{3}=)?$"
+#: A matrix as bytes: L * L little-endian IEEE 754 float64, row-major, in base64. Decoded with
+#: numpy, without a Python float per entry: the compact form for large matrices. The pattern and
+#: minimum length (one 8-byte entry) are checked when it is decoded, with the field's pointer.
+MatrixBase64 = Annotated[
+    str,
+    Field(
+        json_schema_extra={
+            "minLength": 12,
+            "pattern": BASE64_PATTERN,
+            "contentEncoding": "base64",
+            "contentMediaType": "application/octet-stream",
+        }
+    ),
+]
+
+
 class Matrices(_Request):
     """Travel costs between locations 0..L-1 (row = from, column = to; may be asymmetric,
-    e.g. one-way aisles). Square, finite, non-negative; the diagonal is taken as 0."""
+    e.g. one-way aisles). Square, finite, non-negative; the diagonal is taken as 0. Each matrix
+    is given as JSON rows (`distances`) or, more compactly, as base64 of L * L little-endian
+    float64 values, row-major (`distances_base64`), not both."""
 
-    distances: list[list[Cost]] | None = Field(
+    distances: MatrixRows | None = Field(
         default=None, description="route lengths (and max_distance) are on this matrix"
     )
-    durations: list[list[Cost]] | None = Field(
+    durations: MatrixRows | None = Field(
         default=None,
         description=(
             "travel times at speed 1; when given, the objective (makespan) is on durations and "
             "route durations come from it (divided by each robot's speed)"
         ),
     )
+    distances_base64: MatrixBase64 | None = Field(
+        default=None,
+        description=(
+            "distances as base64 of L * L little-endian float64 values, row-major (entry [i][j] "
+            "at byte 8 * (i * L + j)); instead of distances"
+        ),
+    )
+    durations_base64: MatrixBase64 | None = Field(
+        default=None,
+        description=(
+            "durations as base64 of L * L little-endian float64 values, row-major; instead of "
+            "durations"
+        ),
+    )
+    # The decoded float64 arrays by matrix name ("distances", "durations"), or the errors found
+    # while decoding them: filled by ``matrices.decode_matrices`` (in the parse process for a
+    # large body, which then drops the JSON rows or base64 text). Never read from the body.
+    _decoded: dict[str, Any] = PrivateAttr(default_factory=dict)
+
+    def given(self, name: str) -> bool:
+        """Whether the request gives the matrix ``name`` in either form (or it was decoded)."""
+        return (
+            name in self._decoded
+            or getattr(self, name) is not None
+            or getattr(self, f"{name}_base64") is not None
+        )
+
+    @property
+    def decoded(self) -> dict[str, Any]:
+        return self._decoded
 
 
 class ObjectiveSpec(_Request):

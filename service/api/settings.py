@@ -93,6 +93,16 @@ class ApiSettings(BaseSettings):
     max_queued_requests: int = Field(
         64, ge=0, description="solves waiting beyond solve_concurrency; more: 503 overloaded"
     )
+    parse_processes: int = Field(
+        1,
+        ge=0,
+        le=64,
+        description=(
+            "child processes that parse request bodies over 1 MiB, so a large body's JSON "
+            "parse (~0.5 s for a 2,000-location matrix, holding the GIL) never stalls other "
+            "requests; 0: on a worker thread of the server"
+        ),
+    )
     isolate_routing: bool = Field(
         True, description="run the native LKH solver in a child process (a crash costs one call)"
     )

@@ -7,6 +7,7 @@ root); the driver path is given explicitly, so selenium never downloads anything
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
 import time
@@ -130,11 +131,20 @@ def _api_answer(url: str, text: str) -> dict:
     return response.json()
 
 
+def _check_makespan(driver, makespan: float) -> None:
+    """#makespan reads the makespan to 4 significant digits; its data-value is the API's float."""
+    element = driver.find_element(By.ID, "makespan")
+    assert float(element.get_attribute("data-value")) == makespan
+    shown = float(element.text)
+    assert abs(shown - makespan) <= 0.5 * 10 ** (math.floor(math.log10(makespan)) - 3)
+    assert len(element.text.replace(".", "").lstrip("0")) <= max(4, len(str(int(makespan))))
+
+
 def test_first_example_runs_and_matches_the_api(viewer_server, browser):
     """The page opens with the first bundled example; Run draws one route element per robot
-    (longest marked), #makespan is the API's own makespan for the same body, exactly, the table
-    has a row per robot, hovering a task names it; takes a screenshot (docs/images/viewer.png with
-    GNPN_UPDATE_SCREENSHOT=1)."""
+    (longest marked), #makespan is the API's own makespan for the same body (rounded; exactly in
+    data-value), the table has a row per robot, hovering a task names it; takes a screenshot
+    (docs/images/viewer.png with GNPN_UPDATE_SCREENSHOT=1)."""
     _open(browser, viewer_server.url)
     first = (REPO / "examples" / "mixed_fleet.json").read_text(encoding="utf-8")
     text = browser.find_element(By.ID, "request").get_attribute("value")
@@ -147,8 +157,7 @@ def test_first_example_runs_and_matches_the_api(viewer_server, browser):
     assert sorted(r.get_attribute("data-robot-id") for r in routes) == sorted(
         robot["id"] for robot in request["robots"]
     )
-    makespan = browser.find_element(By.ID, "makespan").text
-    assert float(makespan) == answer["summary"]["makespan"]
+    _check_makespan(browser, answer["summary"]["makespan"])
     longest = max(answer["routes"], key=lambda r: r["length"])["robot_id"]
     (marked,) = browser.find_elements(By.CSS_SELECTOR, '#drawing [data-longest="true"]')
     assert marked.get_attribute("data-robot-id") == longest
@@ -366,6 +375,42 @@ def test_future_fields_and_hostile_ids_are_drawn_as_text(viewer_server, browser)
     assert browser.execute_script("return window.pwned === undefined")
 
 
+def test_results_are_read_to_a_few_significant_digits(viewer_server, browser):
+    """The makespan, the summary and the computing times show a few significant digits and no
+    exponent (a sub-microsecond search in µs); data-value keeps the makespan's every digit."""
+    _open(browser, viewer_server.url)
+    request = {
+        "robots": [{"id": "r1", "depot": [0, 0]}],
+        "tasks": [{"id": "a", "location": [1, 2]}],
+    }
+    answer = {
+        "routes": [{"robot_id": "r1", "task_ids": ["a"], "length": 2.426970035835291}],
+        "summary": {
+            "makespan": 2.426970035835291,
+            "total_length": 1234.56789,
+            "mean_length": 0.000123456,
+            "objective": 2.426970035835291,
+        },
+        "unassigned": [],
+        "computing_times": {
+            "inference_ms": 12.3456,
+            "routing_ms": 0.0421,
+            "search_ms": 0.000832,
+            "total_ms": 0.0,
+        },
+    }
+    browser.execute_script("window.gnpnViewer.show(arguments[0], arguments[1]);", request, answer)
+    makespan = browser.find_element(By.ID, "makespan")
+    assert makespan.text == "2.427"
+    assert makespan.get_attribute("data-value") == "2.426970035835291"
+    summary = browser.find_element(By.ID, "summary-rest").text
+    assert "1235" in summary and "0.0001235" in summary and "2.427" in summary
+    times = browser.find_element(By.ID, "times").text
+    for shown in ("inference 12.3 ms", "routing 0.0421 ms", "search 0.832 \u00b5s", "total 0 ms"):
+        assert shown in times, times
+    assert "e-" not in times and "e-" not in summary
+
+
 def test_a_matrix_only_request_fills_the_table_and_says_why_nothing_is_drawn(
     viewer_server, browser
 ):
@@ -381,7 +426,7 @@ def test_a_matrix_only_request_fills_the_table_and_says_why_nothing_is_drawn(
     _set_request(browser, text)
     assert _run(browser) == "done"
     answer = _api_answer(viewer_server.url, text)
-    assert float(browser.find_element(By.ID, "makespan").text) == answer["summary"]["makespan"]
+    _check_makespan(browser, answer["summary"]["makespan"])
     rows = browser.find_elements(By.CSS_SELECTOR, "#routes-body tr")
     assert len(rows) == len(example["robots"])
     note = browser.find_element(By.ID, "empty-note")

@@ -69,6 +69,24 @@
     return value.toFixed(abs >= 1e4 ? Math.min(d, 1) : d);
   }
 
+  // What people read of a result: a few significant digits, no exponent in the everyday range
+  // (the JSON answer, and each such element's data-value, keep every digit).
+  function sig(value, digits) {
+    if (typeof value !== "number" || !isFinite(value)) return String(value);
+    if (value === 0) return "0";
+    var d = digits === undefined ? 4 : digits;
+    var abs = Math.abs(value);
+    if (abs >= 1e9 || abs < 1e-6) return value.toExponential(d - 1);
+    var decimals = Math.max(0, d - 1 - Math.floor(Math.log10(abs)));
+    return String(Number(value.toFixed(decimals)));
+  }
+
+  // A duration given in ms, in µs below 0.001 ms (a skipped search takes well under a µs).
+  function sigMs(ms) {
+    if (typeof ms === "number" && ms !== 0 && Math.abs(ms) < 1e-3) return sig(ms * 1e3, 3) + " \u00b5s";
+    return sig(ms, 3) + " ms";
+  }
+
   function colourOf(index, count) {
     if (count <= PALETTE.length) return PALETTE[index];
     var hue = (index * 137.508) % 360;
@@ -738,25 +756,29 @@
     var answer = v && v.answer;
     if (!answer || !answer.summary) {
       els.makespan.textContent = "—";
+      els.makespan.removeAttribute("data-value");
+      els.makespan.removeAttribute("title");
       els.model.hidden = true;
       return;
     }
     var s = answer.summary;
-    // The full float exactly as the API returned it (tests compare it with the API's answer).
-    els.makespan.textContent = String(s.makespan);
+    // Rounded for reading; the full float as the API returned it in data-value and the tooltip.
+    els.makespan.textContent = sig(s.makespan);
+    els.makespan.setAttribute("data-value", String(s.makespan));
+    els.makespan.title = String(s.makespan);
     var labels = { total_length: "Total length", mean_length: "Mean length", objective: "Objective" };
     var known = ["total_length", "mean_length", "objective"];
     var keys = known.filter(function (k) { return k in s; }).concat(
       Object.keys(s).filter(function (k) { return k !== "makespan" && known.indexOf(k) < 0; }));
     keys.forEach(function (key) {
-      els.summaryRest.appendChild(metric(labels[key] || key.replace(/_/g, " "), fmt(s[key])));
+      els.summaryRest.appendChild(metric(labels[key] || key.replace(/_/g, " "), sig(s[key])));
     });
     els.summaryRest.appendChild(metric("Robots · tasks", v.routes.length + " · " + v.tasks.length));
     var times = answer.computing_times || {};
     if (Object.keys(times).length) els.times.appendChild(el("span", "times-label", "Computing times"));
     function time(label, ms) {
       var item = el("span", null, label + " ");
-      item.appendChild(el("b", null, fmt(ms, 1) + " ms"));
+      item.appendChild(el("b", null, sigMs(ms)));
       els.times.appendChild(item);
     }
     Object.keys(times).forEach(function (key) {
@@ -906,7 +928,7 @@
     out.appendChild(svgEl("rect", { x: 0, y: 0, width: v.width, height: v.height + caption, fill: "#ffffff" }));
     var title = svgEl("text", { x: 16, y: 24, "font-size": "15", "font-weight": "600", fill: "#0f172a", "font-family": "system-ui, sans-serif" });
     var parts = [v.robots.length + " robots", v.tasks.length + " tasks"];
-    if (v.answer && v.answer.summary) parts.unshift("makespan " + fmt(v.answer.summary.makespan));
+    if (v.answer && v.answer.summary) parts.unshift("makespan " + sig(v.answer.summary.makespan));
     if (v.answer && v.answer.model) parts.push(v.answer.model.name + " " + v.answer.model.version);
     title.textContent = parts.join(" · ");
     out.appendChild(title);

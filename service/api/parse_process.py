@@ -1,0 +1,182 @@
+"""Large /allocate bodies parsed in child processes, so their parse never holds our GIL.
+
+pydantic parses and validates JSON in Rust without releasing the GIL: ~0.5 s for a
+2,000-location matrix (30 MB of JSON), during which a worker thread blocks the event loop as
+surely as the loop itself would (``/healthz`` p99 ~0.5 s while two clients post such bodies).
+Here a child process does the whole parse (the same ``parse_allocate_request``, so the same
+answers and errors) and decodes the matrices into float64 arrays; what comes back is the
+request with its robots and tasks, and the arrays instead of millions of Python floats, which
+unpickle as one copy each.
+
+The protocol on the child's stdin and a duplicate of its stdout is length-prefixed frames: the
+raw body in, the pickled request or ``ApiError`` out. The child is a plain ``python -m`` of this
+module (not ``multiprocessing``, whose spawn would re-import the server's main module and with
+it the solver and torch), starts on the first large body, and exits when its stdin closes.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import pickle
+import queue
+import signal
+import struct
+import subprocess
+import sys
+import threading
+from typing import IO
+
+from .errors import ApiError
+from .matrices import decode_matrices
+from .request_body import parse_allocate_request
+from .schemas import AllocateRequest
+
+logger = logging.getLogger("gnpn.api")
+
+_LENGTH = struct.Struct("<Q")
+
+
+class ParseProcessError(RuntimeError):
+    """The parse process died or answered nonsense (it is replaced on the next body)."""
+
+
+def _read_frame(stream: IO[bytes]) -> bytes | None:
+    """One frame, or None at the end of the stream."""
+    head = stream.read(_LENGTH.size)
+    if len(head) < _LENGTH.size:
+        return None
+    (size,) = _LENGTH.unpack(head)
+    data = stream.read(size)
+    if len(data) < size:
+        return None
+    return data
+
+
+def _write_frame(stream: IO[bytes], data: bytes) -> None:
+    stream.write(_LENGTH.pack(len(data)))
+    stream.write(data)
+    stream.flush()
+
+
+def parse_and_decode(raw: bytes) -> AllocateRequest | ApiError:
+    """The child's work on one body: the validated request with its matrices decoded, or the
+    error to answer with."""
+    try:
+        request = parse_allocate_request(raw)
+        if request.matrices is not None:
+            decode_matrices(request.matrices)
+        return request
+    except ApiError as exc:
+        return exc
+
+
+class _Child:
+    """One parse process."""
+
+    def __init__(self) -> None:
+        # The parent's import path, so the child finds this package however the server started.
+        env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}
+        self.process = subprocess.Popen(
+            [sys.executable, "-m", __name__],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            env=env,
+        )
+
+    def parse(self, raw: bytes) -> AllocateRequest:
+        assert self.process.stdin is not None and self.process.stdout is not None
+        try:
+            _write_frame(self.process.stdin, raw)
+        except OSError as exc:
+            raise ParseProcessError(f"the parse process is gone ({exc})") from exc
+        answer = _read_frame(self.process.stdout)
+        if answer is None:
+            raise ParseProcessError(f"the parse process exited ({self.process.poll()})")
+        result = pickle.loads(answer)  # noqa: S301 - our own child, on a private pipe
+        if isinstance(result, ApiError):
+            raise result
+        if not isinstance(result, AllocateRequest):
+            raise ParseProcessError(f"the parse process answered a {type(result).__name__}")
+        return result
+
+    def close(self) -> None:
+        if self.process.stdin is not None:
+            try:
+                self.process.stdin.close()  # the child exits at the end of its input
+            except OSError:  # it is gone already, with a frame unsent
+                pass
+        try:
+            self.process.wait(5)
+        except subprocess.TimeoutExpired:
+            self.process.kill()
+            self.process.wait()
+        if self.process.stdout is not None:
+            self.process.stdout.close()
+
+
+class ParseProcesses:
+    """Up to ``processes`` parse processes, started when first needed; a body waits for a free
+    one. ``parse`` blocks (pipe I/O, which releases the GIL): call it from a worker thread."""
+
+    def __init__(self, processes: int) -> None:
+        if processes < 1:
+            raise ValueError(f"processes must be >= 1, got {processes}")
+        self.processes = processes
+        self._idle: queue.SimpleQueue[_Child | None] = queue.SimpleQueue()
+        for _ in range(processes):
+            self._idle.put(None)  # a slot whose process is not started yet
+        self._lock = threading.Lock()
+        self._children: set[_Child] = set()
+        self._closed = False
+
+    def parse(self, raw: bytes) -> AllocateRequest:
+        child = self._idle.get()
+        try:
+            if child is None:
+                child = self._start()
+            return child.parse(raw)
+        except ParseProcessError:
+            logger.error("body parse process failed; it is replaced for the next body")
+            if child is not None:
+                self._forget(child)
+                child = None
+            raise
+        finally:
+            self._idle.put(child)
+
+    def _start(self) -> _Child:
+        with self._lock:
+            if self._closed:
+                raise ParseProcessError("the server is shutting down")
+            child = _Child()
+            self._children.add(child)
+            return child
+
+    def _forget(self, child: _Child) -> None:
+        with self._lock:
+            self._children.discard(child)
+        child.close()
+
+    def close(self) -> None:
+        with self._lock:
+            self._closed = True
+            children = list(self._children)
+            self._children.clear()
+        for child in children:
+            child.close()
+
+
+def _serve() -> None:
+    """The child: frames in on stdin, answers out on what was stdout (stdout itself now goes
+    to stderr, so a stray print cannot corrupt a frame)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C stops the server, which closes stdin
+    answers = os.fdopen(os.dup(sys.stdout.fileno()), "wb")
+    os.dup2(sys.stderr.fileno(), sys.stdout.fileno())
+    requests = sys.stdin.buffer
+    while (raw := _read_frame(requests)) is not None:
+        _write_frame(answers, pickle.dumps(parse_and_decode(raw), protocol=5))
+
+
+if __name__ == "__main__":
+    _serve()
