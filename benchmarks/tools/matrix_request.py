@@ -121,7 +121,9 @@ def run_child(
 def loop_latency(
     body: bytes, headers: dict[str, str], parse_processes: int | None
 ) -> dict[str, float]:
-    settings = {"max_body_bytes": str(64 * MIB)}
+    # Routing isolated as shipped: in-process LKH holds the GIL for each tour (tens of ms at
+    # 100 tasks a robot), which would stall /healthz whatever the parse does.
+    settings = {"max_body_bytes": str(64 * MIB), "isolate_routing": "true"}
     if parse_processes is not None:
         settings["parse_processes"] = str(parse_processes)
     with served(**settings) as url:
@@ -134,8 +136,8 @@ def main() -> int:
         ".venv/bin/python benchmarks/tools/matrix_request.py",
     )
     lines += [
-        "One fresh process per row: parse + validate the raw body (and decode a base64 matrix), "
-        "`to_problem` (numpy checks; MDS for a matrix-only request), fast-path solve with the "
+        "One fresh process per row: parse + validate the raw body, `to_problem` (decoding a "
+        "base64 matrix, numpy checks; MDS for a matrix-only request), fast-path solve with the "
         "shipped model. Peak RSS above the idle pipeline.",
         "",
         "| locations | tasks x robots | coordinates | matrix as | body MiB | float64 matrix MiB | "
@@ -166,8 +168,10 @@ def main() -> int:
         "",
         f"/healthz every 20 ms for {LOOP_DURATION_S:.0f} s while two clients post the 2,000-"
         "location matrix-only request back to back, in each form; answered 200 each time. "
-        "`parse_processes=0` parses on a worker thread of the server (the way before parse "
-        "processes); the default (1) parses bodies over 1 MiB in a parse process.",
+        "Shipped settings (routing isolated, one solve at a time, body limit raised to 64 MiB) "
+        "but `parse_processes=0` in the rows so marked: it parses on a worker thread of the "
+        "server (the way before parse processes); the default (1) parses bodies over 1 MiB in "
+        "a parse process.",
         "",
         "| body | body MiB | parsed | requests answered | /healthz probes | p50 ms | p99 ms | "
         "max ms |",

@@ -16,6 +16,7 @@ it the solver and torch), starts on the first large body, and exits when its std
 
 from __future__ import annotations
 
+import ctypes
 import logging
 import os
 import pickle
@@ -25,6 +26,7 @@ import struct
 import subprocess
 import sys
 import threading
+from collections.abc import Callable
 from typing import IO
 
 from .errors import ApiError
@@ -167,6 +169,15 @@ class ParseProcesses:
             child.close()
 
 
+def _memory_releaser() -> Callable[[int], object] | None:
+    """glibc's ``malloc_trim(0)``, where there is one: after a body of JSON rows the freed
+    Python floats (~250 MB for 2,000 locations) would otherwise stay in this process's RSS."""
+    try:
+        return ctypes.CDLL("libc.so.6").malloc_trim
+    except (OSError, AttributeError):  # not glibc
+        return None
+
+
 def _serve() -> None:
     """The child: frames in on stdin, answers out on what was stdout (stdout itself now goes
     to stderr, so a stray print cannot corrupt a frame)."""
@@ -174,8 +185,13 @@ def _serve() -> None:
     answers = os.fdopen(os.dup(sys.stdout.fileno()), "wb")
     os.dup2(sys.stderr.fileno(), sys.stdout.fileno())
     requests = sys.stdin.buffer
+    release = _memory_releaser()
     while (raw := _read_frame(requests)) is not None:
-        _write_frame(answers, pickle.dumps(parse_and_decode(raw), protocol=5))
+        answer = pickle.dumps(parse_and_decode(raw), protocol=5)
+        _write_frame(answers, answer)
+        del raw, answer
+        if release is not None:
+            release(0)
 
 
 if __name__ == "__main__":
