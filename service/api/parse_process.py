@@ -119,7 +119,8 @@ class _Child:
 
 class ParseProcesses:
     """Up to ``processes`` parse processes, started when first needed; a body waits for a free
-    one. ``parse`` blocks (pipe I/O, which releases the GIL): call it from a worker thread."""
+    one. ``parse`` blocks (pipe I/O, which releases the GIL): call it from a worker thread. A
+    process that dies costs its body a 500 ``parse_failed`` and is replaced for the next."""
 
     def __init__(self, processes: int) -> None:
         if processes < 1:
@@ -138,12 +139,16 @@ class ParseProcesses:
             if child is None:
                 child = self._start()
             return child.parse(raw)
-        except ParseProcessError:
-            logger.error("body parse process failed; it is replaced for the next body")
+        except ParseProcessError as exc:
+            logger.error("body parse process failed (%s); it is replaced for the next body", exc)
             if child is not None:
                 self._forget(child)
                 child = None
-            raise
+            raise ApiError(
+                500,
+                "parse_failed",
+                "the process parsing this body failed; it is replaced for the next request",
+            ) from exc
         finally:
             self._idle.put(child)
 

@@ -50,7 +50,8 @@ _STATUS_MEANING = {
     ),
     500: (
         "The solver failed on this request (code routing_failed when the native TSP solver "
-        "crashed or hung); the service itself keeps serving."
+        "crashed or hung), or the process parsing a large body died (parse_failed); the "
+        "service itself keeps serving."
     ),
     503: (
         "Not ready (code model_unavailable: model missing, truncated or tampered) or "

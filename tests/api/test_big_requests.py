@@ -269,13 +269,31 @@ def test_a_dead_parse_process_is_replaced():
         (child,) = processes._children
         child.process.kill()
         child.process.wait()
-        with pytest.raises(RuntimeError):
+        with pytest.raises(ApiError) as failed:
             processes.parse(raw)
+        assert (failed.value.status, failed.value.code) == (500, "parse_failed")
         again = processes.parse(raw)
         assert again.model_dump() == first.model_dump()
         assert child not in processes._children and len(processes._children) == 1
     finally:
         processes.close()
+
+
+def test_a_body_whose_parse_process_died_is_a_500_and_the_next_is_served(make_client, monkeypatch):
+    """The body in flight when its parse process dies gets 500 parse_failed (problem+json);
+    the next large body starts a new process and is answered."""
+    monkeypatch.setattr(request_body, "PROCESS_BYTES", 1024)
+    raw = json.dumps(_body(_matrix(40), tasks=30)).encode()
+    with make_client() as client:
+        assert client.post("/allocate", content=raw, headers=JSON).status_code == 200
+        (child,) = client.app.state.parse_processes._children
+        child.process.kill()
+        child.process.wait()
+        failed = client.post("/allocate", content=raw, headers=JSON)
+        assert failed.status_code == 500, failed.text
+        assert failed.headers["content-type"] == "application/problem+json"
+        assert failed.json()["code"] == "parse_failed"
+        assert client.post("/allocate", content=raw, headers=JSON).status_code == 200
 
 
 def test_api_errors_survive_pickling():

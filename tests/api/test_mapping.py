@@ -198,6 +198,7 @@ def test_both_matrices_carry_distances_along_the_same_starts_and_ends():
     np.testing.assert_array_equal(problem.distances.arrivals, problem.costs.arrivals)
     np.testing.assert_array_equal(problem.costs.arrivals, [1, 2])
     assert req.matrices.distances is None and req.matrices.durations is None  # lists dropped
+    assert not req.matrices.decoded  # and the request's decoded copies
 
 
 def test_allow_unassigned_reaches_solve_options():
