@@ -90,10 +90,11 @@ def probe_while_posting(
     duration_s: float,
     expected_status: int,
     headers: dict[str, str] | None = None,
+    posters: int = 2,
 ) -> dict[str, float]:
-    """Two clients post ``body`` (with ``headers``, default a JSON content type) back to back
-    while a third asks /healthz every 20 ms for ``duration_s``: how many bodies were posted, and
-    the probe's latency percentiles."""
+    """``posters`` clients post ``body`` (with ``headers``, default a JSON content type) back to
+    back while another asks /healthz every 20 ms for ``duration_s``: how many bodies were
+    posted, and the probe's latency percentiles (with no posters: the machine's noise floor)."""
     sent_headers = headers or {"content-type": "application/json"}
     stop = threading.Event()
     posted: list[int] = []
@@ -108,8 +109,8 @@ def probe_while_posting(
                 )
                 posted.append(response.status_code)
 
-    posters = [threading.Thread(target=post) for _ in range(2)]
-    for thread in posters:
+    threads = [threading.Thread(target=post) for _ in range(posters)]
+    for thread in threads:
         thread.start()
     latencies = []
     with httpx.Client(timeout=60) as client:
@@ -120,9 +121,9 @@ def probe_while_posting(
             latencies.append((time.perf_counter() - began) * 1e3)
             time.sleep(0.02)
     stop.set()
-    for thread in posters:
+    for thread in threads:
         thread.join()
-    assert set(posted) == {expected_status}, set(posted)
+    assert set(posted) == ({expected_status} if posters else set()), set(posted)
     values = np.array(latencies)
     return {
         "bodies": len(posted),

@@ -119,7 +119,7 @@ def run_child(
 
 
 def loop_latency(
-    body: bytes, headers: dict[str, str], parse_processes: int | None
+    body: bytes, headers: dict[str, str], parse_processes: int | None, posters: int = 2
 ) -> dict[str, float]:
     # Routing isolated as shipped: in-process LKH holds the GIL for each tour (tens of ms at
     # 100 tasks a robot), which would stall /healthz whatever the parse does.
@@ -127,7 +127,7 @@ def loop_latency(
     if parse_processes is not None:
         settings["parse_processes"] = str(parse_processes)
     with served(**settings) as url:
-        return probe_while_posting(url, body, LOOP_DURATION_S, 200, headers)
+        return probe_while_posting(url, body, LOOP_DURATION_S, 200, headers, posters)
 
 
 def main() -> int:
@@ -178,16 +178,25 @@ def main() -> int:
         "|---|---:|---|---:|---:|---:|---:|---:|",
     ]
     for label, body, headers, processes in (
+        ("none: /healthz alone (this machine's noise floor)", None, plain, None),
         ("JSON rows", rows_body, plain, 0),
         ("JSON rows", rows_body, plain, None),
         ("JSON rows, Content-Encoding: gzip", gzip_body, gzipped, None),
         ("distances_base64", base64_body, plain, 0),
         ("distances_base64", base64_body, plain, None),
     ):
-        where = "worker thread (parse_processes=0)" if processes == 0 else "parse process"
-        loop = loop_latency(body, headers, processes)
+        posters = 0 if body is None else 2
+        loop = loop_latency(body or b"", headers, processes, posters)
+        size = "-" if body is None else f"{len(body) / MIB:.1f}"
+        where = (
+            "-"
+            if body is None
+            else "worker thread (parse_processes=0)"
+            if processes == 0
+            else "parse process"
+        )
         lines.append(
-            f"| {label} | {len(body) / MIB:.1f} | {where} | {loop['bodies']:.0f} | "
+            f"| {label} | {size} | {where} | {loop['bodies']:.0f} | "
             f"{loop['probes']:.0f} | {loop['p50']:.1f} | {loop['p99']:.1f} | {loop['max']:.1f} |"
         )
         print(lines[-1], flush=True)
