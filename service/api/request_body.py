@@ -116,7 +116,8 @@ async def read_allocate_request(request: Request) -> AllocateRequest:
         if codings:
             max_bytes = request.app.state.settings.max_body_bytes
             raw = await anyio.to_thread.run_sync(gunzip, raw, max_bytes)
-    processes: ParseProcesses | None = request.app.state.parse_processes
+    # None where the server runs none (parse_processes 0)
+    processes: ParseProcesses | None = getattr(request.app.state, "parse_processes", None)
     if len(raw) > PROCESS_BYTES and processes is not None:
         return await anyio.to_thread.run_sync(processes.parse, raw)
     if len(raw) > OFFLOAD_BYTES:
