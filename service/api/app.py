@@ -18,6 +18,7 @@ from .job_service import JobService
 from .mapping import spec_with_limits
 from .metrics import ApiMetrics
 from .middleware import BodySizeLimitMiddleware, RequestContextMiddleware
+from .parse_process import ParseProcesses
 from .routes import contract_router, router
 from .settings import ApiSettings, load_settings
 from .solve_service import SolverLoader, SolveService, load_default_solver
@@ -61,6 +62,9 @@ def create_app(
     metrics = ApiMetrics()
     solve_service = SolveService(settings, solver_loader or load_default_solver, metrics)
     job_service = JobService(settings, solve_service, metrics)
+    parse_processes = (
+        ParseProcesses(settings.parse_processes) if settings.parse_processes > 0 else None
+    )
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
@@ -71,6 +75,8 @@ def create_app(
         finally:
             await job_service.stop()  # running jobs go back to the queue first
             await solve_service.stop()
+            if parse_processes is not None:
+                parse_processes.close()
             metrics.close()
 
     app = FastAPI(
@@ -86,6 +92,7 @@ def create_app(
     app.state.metrics = metrics
     app.state.solve_service = solve_service
     app.state.job_service = job_service
+    app.state.parse_processes = parse_processes
     app.include_router(router)
     app.include_router(job_router)
     app.include_router(ui_router)  # the route viewer page at /, left out of the spec
