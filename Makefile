@@ -6,7 +6,8 @@ STAMP := $(VENV)/.installed
 HOST ?= 127.0.0.1
 PORT ?= 8000
 
-.PHONY: run test lint bench bench-quick openapi train clean browser docker-image docker-test
+.PHONY: run test lint bench bench-quick openapi train clean browser docker-image docker-test \
+	stress-ng stress-test
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -38,6 +39,33 @@ browser:
 		echo "browser: /usr/bin/chromedriver missing and not root with apt-get:" \
 			"the browser test will skip (install chromium and chromium-driver)" >&2; \
 	fi
+
+# stress-ng for `make stress-test` (the Debian package). Installed only as root with apt-get;
+# otherwise says why not and fails: the target means nothing without its load.
+stress-ng:
+	@if command -v stress-ng >/dev/null 2>&1; then :; \
+	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
+		echo "installing stress-ng (apt-get)"; \
+		apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
+			stress-ng >/dev/null; \
+	else \
+		echo "stress-ng: not installed and not root with apt-get (install Debian's" \
+			"stress-ng)" >&2; exit 1; \
+	fi
+
+# The whole suite while `stress-ng --cpu $(STRESS_CPUS)` keeps that many cores busy: no
+# test's verdict may depend on the machine's speed (docs/development.md, "Testing under
+# load"). Random order by default (pytest-randomly; the header prints the seed); PYTEST_ARGS adds
+# options, e.g. PYTEST_ARGS="-p no:randomly" or a test path. The hog stops with the run.
+STRESS_CPUS ?= 2
+PYTEST_ARGS ?=
+stress-test: $(STAMP) browser stress-ng
+	@stress-ng --cpu $(STRESS_CPUS) --quiet & hog=$$!; \
+	trap 'kill $$hog 2>/dev/null; wait $$hog 2>/dev/null' EXIT INT TERM; \
+	echo "stress-ng --cpu $(STRESS_CPUS) running (pid $$hog)"; \
+	$(BIN)/python -m pytest -p no:cacheprovider $(PYTEST_ARGS); status=$$?; \
+	if [ $$status -eq 5 ]; then echo "no tests collected" >&2; status=1; fi; \
+	exit $$status
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -89,13 +89,20 @@ def test_bundled_examples_exist():
 
 
 @pytest.mark.parametrize("path", EXAMPLES, ids=[p.stem for p in EXAMPLES])
-def test_examples_solve_to_valid_responses(capsys, path):
-    """Each example, with the sweep allocator, gives a response of the service's shape."""
+def test_examples_solve_to_valid_responses(capsys, monkeypatch, path):
+    """Each example, with the sweep allocator, gives a response of the service's shape; with
+    time_limit_ms = 0 no search runs."""
+    from service.search import LocalSearchRefiner
+
+    def no_search(*arguments):
+        raise AssertionError("time_limit_ms = 0 must not search")
+
+    monkeypatch.setattr(LocalSearchRefiner, "refine", no_search)
     response = _solve_json(capsys, str(path), "--allocator", "sweep")
     _check_response(json.loads(path.read_text()), response)
     assert response["model"]["name"] == "sweep"
     assert set(response["computing_times"]) >= {"inference_ms", "routing_ms", "total_ms"}
-    assert response["computing_times"]["search_ms"] < 5.0  # time_limit_ms = 0: no search
+    assert response["computing_times"]["search_ms"] >= 0.0
 
 
 @pytest.mark.parametrize("path", EXAMPLES, ids=[p.stem for p in EXAMPLES])
@@ -236,7 +243,7 @@ def test_sweep_solve_does_not_load_torch():
         "assert 'torch' not in sys.modules, 'torch was imported'"
     )
     done = subprocess.run(
-        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120
+        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=600
     )
     assert done.returncode == 0, done.stderr
     assert "makespan" in done.stdout

@@ -45,6 +45,7 @@ def test_params_reach_the_solver():
     assert solver.refiner is not None and solver.refiner.params.neighbours == 4  # type: ignore[attr-defined]
     assert solver.tour_solver.max_trials == 2  # type: ignore[attr-defined]
     problem = random_problem(np.random.default_rng(3), 30, 3)
-    result = solver.solve(problem, SolveOptions(time_limit_ms=5000, max_iterations=5))
+    # a time limit never reached: the five iterations end the search on any machine
+    result = solver.solve(problem, SolveOptions(time_limit_ms=300_000, max_iterations=5))
     assert result.search_stats is not None and result.search_stats.iterations == 5
     result.solution.validate(problem)

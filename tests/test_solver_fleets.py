@@ -15,6 +15,9 @@ from service.search.state import left_out_counts
 from service.solver import SolveOptions
 
 SOLVER = build_solver("gnpn")
+#: The time limit of the refined solves: never reached, so max_iterations alone ends each
+#: search and the answers are the same on a loaded machine.
+UNREACHED_MS = 300_000
 
 
 def independent_check(problem, result):
@@ -114,7 +117,9 @@ def test_any_fleet_gets_a_valid_answer_whose_left_out_tasks_are_justified(seed):
     rng = np.random.default_rng([21, seed])
     problem = random_fleet(rng, int(rng.integers(5, 60)), int(rng.integers(1, 6)))
     fast = SOLVER.solve(problem, SolveOptions(seed=seed))
-    refined = SOLVER.solve(problem, SolveOptions(time_limit_ms=5_000, max_iterations=30, seed=seed))
+    refined = SOLVER.solve(
+        problem, SolveOptions(time_limit_ms=UNREACHED_MS, max_iterations=30, seed=seed)
+    )
     fast_out = independent_check(problem, fast)
     refined_out = independent_check(problem, refined)
     assert left_out_counts(problem, np.array(refined_out, dtype=int)) <= left_out_counts(
@@ -135,7 +140,10 @@ def test_unit_rules_answer_exactly_as_the_plain_problem():
             open_tour=np.zeros(6, dtype=bool),
             constraints=Constraints(6, 70, speed=np.ones(6), service_time=np.zeros(70)),
         )
-        for options in (SolveOptions(), SolveOptions(time_limit_ms=5_000, max_iterations=40)):
+        for options in (
+            SolveOptions(),
+            SolveOptions(time_limit_ms=UNREACHED_MS, max_iterations=40),
+        ):
             a, b = SOLVER.solve(plain, options), SOLVER.solve(explicit, options)
             assert a.solution == b.solution
             assert a.objective == b.objective and a.makespan == b.makespan
@@ -150,7 +158,10 @@ def test_a_range_that_the_unconstrained_answer_meets_leaves_no_task_out():
         plain = Problem(np.repeat(rng.random((1, 2)), 5, axis=0), rng.random((100, 2)))
         limit = 1.1 * SOLVER.solve(plain, SolveOptions()).lengths.max()
         limited = plain.with_constraints(Constraints(5, 100, max_distance=np.full(5, limit)))
-        for options in (SolveOptions(), SolveOptions(time_limit_ms=5_000, max_iterations=20)):
+        for options in (
+            SolveOptions(),
+            SolveOptions(time_limit_ms=UNREACHED_MS, max_iterations=20),
+        ):
             result = SOLVER.solve(limited, options)
             assert result.unassigned == ()
             assert result.lengths.max() <= limit * (1 + 1e-9)
@@ -178,7 +189,7 @@ def test_heterogeneous_speeds_balance_durations_not_lengths():
         rng.random((80, 2)),
         constraints=Constraints(2, 80, speed=[1.0, 2.0]),
     )
-    result = SOLVER.solve(problem, SolveOptions(time_limit_ms=5_000, max_iterations=50))
+    result = SOLVER.solve(problem, SolveOptions(time_limit_ms=UNREACHED_MS, max_iterations=50))
     assert result.lengths[1] > 1.5 * result.lengths[0]
     assert result.durations.max() < 1.1 * result.durations.min()
 
@@ -201,7 +212,7 @@ def test_two_matrices_keep_the_range_on_distances_while_balancing_durations():
         constraints=Constraints(m, n, max_distance=np.full(m, 2.2)),
         distances=TravelCosts(distances, locations),
     )
-    for options in (SolveOptions(), SolveOptions(time_limit_ms=5_000, max_iterations=30)):
+    for options in (SolveOptions(), SolveOptions(time_limit_ms=UNREACHED_MS, max_iterations=30)):
         result = SOLVER.solve(problem, options)
         for robot, route in enumerate(result.solution.routes):
             path = [n, *route, n]

@@ -80,6 +80,14 @@ def register(subparsers: Any) -> None:
         f"(default {DEFAULT_ORTOOLS_INSTANCES}; 0 = all)",
     )
     parser.add_argument(
+        "--ortools-solution-limit",
+        type=int,
+        default=None,
+        help="OR-Tools rows stop after N solutions instead of at their time limit: the same "
+        "answers on any machine, however loaded (tests, reproducible tables); the "
+        "quality-versus-time curve still runs OR-Tools by time (default: by time)",
+    )
+    parser.add_argument(
         "--refine-instances",
         type=int,
         default=None,
@@ -236,6 +244,9 @@ def main(args: argparse.Namespace) -> int:
 def _main_suite(args: argparse.Namespace, command: str) -> int:
     from .suite import SuiteConfig, quick_config, run_suite
 
+    if args.ortools_solution_limit is not None and args.ortools_solution_limit < 1:
+        raise ValueError("--ortools-solution-limit must be >= 1")
+
     ortools = args.ortools_instances
     overrides = {
         "sets": args.sets,
@@ -245,6 +256,7 @@ def _main_suite(args: argparse.Namespace, command: str) -> int:
         "refine_instances": args.refine_instances or None,
         "time_limit_ms": args.time_limit_ms,
         "search_workers": args.search_workers,
+        "ortools_solution_limit": args.ortools_solution_limit,
         "model_path": args.model,
         "torch_threads": args.threads or None,
         "out_dir": args.out,

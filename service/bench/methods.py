@@ -13,6 +13,8 @@ A method key names an allocator and what is done after it, e.g.::
     baseline-refine   the non-learned allocation + the same search (what the policy adds)
     ortools           OR-Tools within the set's budget; ortools-10x within 10x it;
     ortools1000       OR-Tools within 1000 ms
+                      (``--ortools-solution-limit N``: every OR-Tools row stops after N
+                      solutions instead, whatever the time: the same answer on any machine)
     gnpn-served       the fast path as the service runs it: on a travel-cost matrix the
                       sweep / nearest-depot allocation is routed too and the better one kept
     gnpn-mds, gnpn-mds-refine, ...   the same rows solved from the problem as a matrix-only
@@ -35,7 +37,7 @@ from __future__ import annotations
 import importlib
 import re
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -80,6 +82,10 @@ DEFAULT_ORTOOLS_INSTANCES = 20
 #: The untrained network's weights are drawn from this seed (fixed, so the row reproduces).
 UNTRAINED_SEED = 0
 
+#: The time limit of a solution-limited OR-Tools row: never reached by a run that works (20
+#: solutions at n = 100 take ~0.1 s), it only stops one that hangs.
+ORTOOLS_HANG_GUARD_MS = 600_000
+
 
 @dataclass(frozen=True)
 class MethodSpec:
@@ -93,6 +99,9 @@ class MethodSpec:
     factor: int = 1
     mds: bool = False  # solve the matrix-only version of the problem (MDS coordinates)
     served: bool = False  # as the service solves it: off the policy's training, with the companion
+    #: OR-Tools only: stop after this many solutions instead of at the time limit (None: the
+    #: time limit, the benchmark's default)
+    solution_limit: int | None = None
 
     @property
     def needs_model(self) -> bool:
@@ -101,6 +110,8 @@ class MethodSpec:
     def time_limit_ms(self, bench_set: BenchSet) -> int:
         if self.family != "ortools" and not self.refine:
             return 0
+        if self.solution_limit is not None:
+            return 0  # no time limit: the row stops after its solutions
         return self.fixed_ms if self.fixed_ms is not None else bench_set.time_limit_ms * self.factor
 
     def label(self, time_limit_ms: int | None = None) -> str:
@@ -115,6 +126,8 @@ class MethodSpec:
             )
         )
         if self.family == "ortools":
+            if self.solution_limit is not None:
+                return f"OR-Tools ({self.solution_limit} solutions)"
             return f"OR-Tools ({limit})"
         text = _ALLOCATOR_LABELS[self.family]
         if self.needs_model and not self.samples and not self.refine:
@@ -215,7 +228,11 @@ class Method:
         if self.spec.family == "ortools":
             from .ortools_mtsp import solve_ortools
 
-            outcome = solve_ortools(problem, limit_ms)
+            solutions = self.spec.solution_limit
+            if solutions is not None:
+                outcome = solve_ortools(problem, ORTOOLS_HANG_GUARD_MS, solutions)
+            else:
+                outcome = solve_ortools(problem, limit_ms)
             return Run(outcome.solution, outcome.seconds, {"total_ms": outcome.seconds * 1e3})
         from ..solver import SolveOptions
 
@@ -269,6 +286,9 @@ class MethodContext:
     torch_threads: int | None = DEFAULT_TORCH_THREADS
     refine_instances: int | None = None  # refine rows on the first N instances (None: all)
     search_workers: int = 0  # helper searches of a refine row on idle cores
+    #: OR-Tools rows stop after this many solutions instead of at their time limit (None: at
+    #: the time limit); for tests and tables that must not depend on the machine's speed
+    ortools_solution_limit: int | None = None
     _policy: Allocator | None = None
     _policy_error: str | None = None
 
@@ -340,6 +360,8 @@ def build_methods(
             except ImportError as exc:
                 skipped.append((spec.key, f"OR-Tools is not installed ({exc})"))
                 continue
+            if context.ortools_solution_limit is not None:
+                spec = replace(spec, solution_limit=context.ortools_solution_limit)
             methods.append(Method(spec, None, context.ortools_instances))
             continue
         if spec.refine and (reason := _search_available()):

@@ -11,7 +11,9 @@ The model follows the usual min-max recipe for OR-Tools' routing solver:
   the cost from ``a`` to ``b``: OR-Tools reads the transit matrix as from-row, to-column);
 * a "distance" dimension accumulates route length and carries a global span cost, which
   penalises the longest route (the min-max objective) on top of the sum of arc costs;
-* first solution by PATH_CHEAPEST_ARC, then guided local search until the time limit.
+* first solution by PATH_CHEAPEST_ARC, then guided local search until the time limit (or,
+  with ``solution_limit``, until that many solutions: a run whose answer does not depend on
+  how fast the machine is, for tests and reproducible tables; the time limit stays a bound).
 
 A problem with a real fleet's rules (speeds, service times, limits, skills, other ends, open
 tours; anything but the paper's problem) gets the same constraints in OR-Tools
@@ -79,15 +81,23 @@ def _integer_distances(problem: Problem) -> np.ndarray:
     return np.rint(distances).astype(np.int64)
 
 
-def solve_ortools(problem: Problem, time_limit_ms: int) -> ORToolsOutcome:
+def solve_ortools(
+    problem: Problem, time_limit_ms: int, solution_limit: int | None = None
+) -> ORToolsOutcome:
     """The best min-max solution OR-Tools finds within ``time_limit_ms`` (model building included
-    in ``seconds``); with a real fleet's rules, the constrained model (module docstring)."""
+    in ``seconds``); with a real fleet's rules, the constrained model (module docstring).
+
+    ``solution_limit``: stop after that many solutions (the first one included) or at the time
+    limit, whichever comes first; with a time limit that is never reached, the answer is the
+    same on every machine (OR-Tools' search is deterministic but for its clock)."""
+    if solution_limit is not None and solution_limit < 1:
+        raise ValueError(f"solution_limit must be >= 1, got {solution_limit}")
     start = time.perf_counter()
     n, m = problem.num_tasks, problem.num_robots
     if n == 0:
         return ORToolsOutcome(Solution(tuple(() for _ in range(m))), time.perf_counter() - start)
     if not problem.constraints.trivial or problem.free_ends:
-        return _solve_constrained(problem, time_limit_ms, start)
+        return _solve_constrained(problem, time_limit_ms, start, solution_limit)
     distances = _integer_distances(problem)
     depot_nodes = [n + j for j in range(m)]
     manager = pywrapcp.RoutingIndexManager(n + m, m, depot_nodes, depot_nodes)
@@ -99,7 +109,7 @@ def solve_ortools(problem: Problem, time_limit_ms: int) -> ORToolsOutcome:
     routing.AddDimension(transit, 0, capacity, True, "distance")
     routing.GetDimensionOrDie("distance").SetGlobalSpanCostCoefficient(GLOBAL_SPAN_COST_COEFFICIENT)
 
-    return _search(manager, routing, n, m, time_limit_ms, start)
+    return _search(manager, routing, n, m, time_limit_ms, start, solution_limit)
 
 
 def _search(
@@ -109,8 +119,10 @@ def _search(
     m: int,
     time_limit_ms: int,
     start: float,
+    solution_limit: int | None = None,
 ) -> ORToolsOutcome:
-    """Guided local search from PATH_CHEAPEST_ARC until the time limit; the routes' tasks."""
+    """Guided local search from PATH_CHEAPEST_ARC until the time limit (or the solution limit);
+    the routes' tasks."""
     parameters = pywrapcp.DefaultRoutingSearchParameters()
     parameters.first_solution_strategy = routing_enums_pb2.FirstSolutionStrategy.PATH_CHEAPEST_ARC
     parameters.local_search_metaheuristic = (
@@ -119,6 +131,8 @@ def _search(
     # The limit counts from here; model building above is part of the reported time.
     remaining_ms = max(1, int(time_limit_ms - (time.perf_counter() - start) * 1e3))
     parameters.time_limit.FromMilliseconds(remaining_ms)
+    if solution_limit is not None:
+        parameters.solution_limit = solution_limit
     assignment = routing.SolveWithParameters(parameters)
     if assignment is None:
         return ORToolsOutcome(None, time.perf_counter() - start)
@@ -166,7 +180,9 @@ def _capacity(limit: float, scale: float, bound: int) -> int:
     return int(min(bound, np.floor(limit * scale)))
 
 
-def _solve_constrained(problem: Problem, time_limit_ms: int, start: float) -> ORToolsOutcome:
+def _solve_constrained(
+    problem: Problem, time_limit_ms: int, start: float, solution_limit: int | None
+) -> ORToolsOutcome:
     n, m = problem.num_tasks, problem.num_robots
     rules = problem.constraints
     costs, scale = _constrained_costs(problem)
@@ -219,4 +235,4 @@ def _solve_constrained(problem: Problem, time_limit_ms: int, start: float) -> OR
         for task in range(n):
             weight = penalty * (1 + int(rules.priority[task]))
             routing.AddDisjunction([manager.NodeToIndex(task)], weight)
-    return _search(manager, routing, n, m, time_limit_ms, start)
+    return _search(manager, routing, n, m, time_limit_ms, start, solution_limit)

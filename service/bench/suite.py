@@ -48,6 +48,9 @@ class SuiteConfig:
     #: helper search processes of a refine row on idle cores (0: one core per solve, so that
     #: two benchmark streams can share a 2-core machine)
     search_workers: int = 0
+    #: OR-Tools rows stop after this many solutions instead of at their time limit (None: at
+    #: the time limit); the quality-versus-time curve always runs OR-Tools by time
+    ortools_solution_limit: int | None = None
     out_dir: Path = Path("benchmarks/results")
     curve: bool = True
     curve_set: str = DEFAULT_CURVE_SET
@@ -109,7 +112,7 @@ def run_curve(
     ]
     keys += [f"ortools{b}" for b in config.curve_budgets_ms if b > 0]
     # The curve's few instances all get OR-Tools; the policy is shared, not loaded again.
-    curve_context = replace(context, ortools_instances=None)
+    curve_context = replace(context, ortools_instances=None, ortools_solution_limit=None)
     methods, skipped = build_methods(parse_methods(",".join(keys)), curve_context)
     records = run_benchmark([bench_set], methods, progress=config.progress)
     points = []
@@ -252,6 +255,7 @@ def run_suite(config: SuiteConfig) -> dict[str, Any]:
         torch_threads=config.torch_threads,
         refine_instances=config.refine_instances,
         search_workers=config.search_workers,
+        ortools_solution_limit=config.ortools_solution_limit,
     )
     machine = machine_info()
     methods, skipped = build_methods(parse_methods(config.methods), context)

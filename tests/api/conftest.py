@@ -68,7 +68,8 @@ def server(model_dir, tmp_path_factory) -> Iterator[ServerProcess]:
     with running_server(
         model_dir,
         tmp_path_factory.mktemp("server-logs"),
-        max_time_limit_ms=10_000,
+        # room for limits that are never reached (max_iterations ends those searches)
+        max_time_limit_ms=300_000,
         solve_concurrency=2,
     ) as process:
         yield process

@@ -130,7 +130,7 @@ def running_server(model_dir: Path, log_dir: Path, **env_settings) -> Iterator[S
         )
     server = ServerProcess(process, f"http://127.0.0.1:{port}", log_path)
     try:
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + 180  # generous: a loaded machine starts slowly
         while True:
             assert process.poll() is None, f"server exited: {log_path.read_text()[-2000:]}"
             with contextlib.suppress(httpx.HTTPError):
@@ -143,7 +143,7 @@ def running_server(model_dir: Path, log_dir: Path, **env_settings) -> Iterator[S
         if process.poll() is None:
             process.send_signal(signal.SIGTERM)
             try:
-                process.wait(timeout=20)
+                process.wait(timeout=120)
             except subprocess.TimeoutExpired:
                 process.kill()
                 process.wait()

@@ -19,7 +19,7 @@ def test_importing_and_building_the_app_loads_no_torch():
         "if m in sys.modules))"
     )
     completed = subprocess.run(
-        [sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=60
+        [sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=600
     )
     assert completed.stdout.strip() == "[]", completed.stderr
 

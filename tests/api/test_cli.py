@@ -36,7 +36,7 @@ def test_openapi_prints_the_committed_spec():
         capture_output=True,
         text=True,
         check=True,
-        timeout=60,
+        timeout=600,  # a hang guard: a loaded machine imports slowly
     )
     assert completed.stdout == (REPO / "openapi" / "openapi.json").read_text()
     assert json.loads(completed.stdout)["paths"]["/allocate"]["post"]["operationId"] == "allocate"
@@ -50,7 +50,7 @@ def test_openapi_does_not_load_torch():
         "print('torch' in sys.modules)"
     )
     completed = subprocess.run(
-        [sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=60
+        [sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=600
     )
     assert completed.stdout.strip() == "False", completed.stderr
 

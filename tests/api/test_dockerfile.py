@@ -123,7 +123,7 @@ def test_the_healthcheck_probes_healthz(server):
     command = json.loads(healthcheck[healthcheck.index("CMD") + 3 :])
     assert command[:2] == ["python", "-c"] and "/healthz" in command[2]
     live = command[2].replace("http://127.0.0.1:8000", server.url)
-    assert subprocess.run([sys.executable, "-c", live], timeout=30).returncode == 0
+    assert subprocess.run([sys.executable, "-c", live], timeout=300).returncode == 0
     dead = re.sub(r":\d+/healthz", ":9/healthz", live)
-    completed = subprocess.run([sys.executable, "-c", dead], capture_output=True, timeout=30)
+    completed = subprocess.run([sys.executable, "-c", dead], capture_output=True, timeout=300)
     assert completed.returncode != 0

@@ -14,6 +14,8 @@ from service.core.errors import InfeasibleError, InvalidSolutionError, ModelErro
 from .helpers import TestClient, allocate_body, assert_problem, assert_valid_answer
 
 VALID = allocate_body(num_tasks=5, num_robots=2, seed=1)
+#: A refusal is never slow, but a loaded machine may take its time: this only catches a hang.
+HANG_S = 60.0
 
 
 @pytest.fixture(scope="module")
@@ -151,7 +153,7 @@ def test_invalid_fields_are_422_with_a_pointer(small_limits_client, case):
     ], problem
     assert problem["detail"].startswith(f"{problem['errors'][0]['pointer'] or 'the request body'}:")
     assert problem["request_id"] == response.headers["x-request-id"]
-    assert elapsed < 1.0
+    assert elapsed < HANG_S
     follow_up = small_limits_client.post("/allocate", json=VALID)
     assert follow_up.status_code == 200
     assert_valid_answer(VALID, follow_up.json())

@@ -14,6 +14,10 @@ from service.routing.isolated import IsolatedTourSolver
 
 from .helpers import allocate_body, assert_problem, assert_valid_answer
 
+#: How long past the solver's timeout a hung call may take to fail: generous, so only a call
+#: that is not cut off fails (a hang lasts 60 s).
+GRACE_S = 30.0
+
 
 def faulty_loader(mode: str, timeout_s: float = 30.0):
     """The real policy, with LKH isolated in a child that fails on a depot at the trigger."""
@@ -50,7 +54,7 @@ def test_a_crashing_native_solver_costs_one_request(make_client, mode, timeout_s
         elapsed = time.perf_counter() - started
         problem = assert_problem(response, 500, "routing_failed")
         assert problem["request_id"] == mode
-        assert elapsed < timeout_s + 5.0
+        assert elapsed < timeout_s + GRACE_S
         assert tour_solver.worker_pids != before  # the broken child was replaced
         assert all(pid != os.getpid() for pid in tour_solver.worker_pids)
         for seed in range(3):

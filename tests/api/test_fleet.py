@@ -21,7 +21,8 @@ EXAMPLES = REPO / "examples"
 
 @pytest.fixture(scope="module")
 def fleet_client(model_dir):
-    settings = ApiSettings(model_path=model_dir, isolate_routing=False, max_time_limit_ms=2000)
+    # room for limits that are never reached (max_iterations ends those searches)
+    settings = ApiSettings(model_path=model_dir, isolate_routing=False, max_time_limit_ms=300_000)
     with TestClient(create_app(settings), raise_server_exceptions=False) as client:
         yield client
 
@@ -526,7 +527,8 @@ def test_examples_answer_the_same_with_the_new_fields_at_their_defaults(fleet_cl
     gets the same routes and the same numbers (bit for bit), also after a bounded search; its
     routes are closed tours over every task, durations equal to lengths."""
     plain = json.loads((EXAMPLES / f"{name}.json").read_text())
-    plain["options"] = {"time_limit_ms": 1000, "seed": 4, "max_iterations": 30}
+    # a limit never reached: the 30 iterations end both searches, bit for bit on any machine
+    plain["options"] = {"time_limit_ms": 300_000, "seed": 4, "max_iterations": 30}
     for options in ({}, plain["options"]):
         body = {**plain, "options": options}
         first = fleet_client.post("/allocate", json=body).json()

@@ -91,4 +91,4 @@ def test_the_served_spec_is_the_committed_one_with_the_servers_caps(fuzz_server)
 def test_no_server_errors_and_conforming_responses(case, fuzz_server):
     """Generated requests never get a 5xx; status, content type, headers and body match the
     spec; invalid requests are rejected."""
-    case.call_and_validate(base_url=fuzz_server.url, checks=CHECKS, timeout=30)
+    case.call_and_validate(base_url=fuzz_server.url, checks=CHECKS, timeout=300)

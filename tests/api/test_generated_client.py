@@ -42,7 +42,7 @@ def generated(tmp_path_factory):
         check=True,
         capture_output=True,
         text=True,
-        timeout=120,
+        timeout=600,  # a hang guard: a loaded machine is slow
     )
     sys.path.insert(0, str(root))
     try:

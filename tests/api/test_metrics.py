@@ -50,7 +50,7 @@ def test_workers_are_aggregated_in_multiprocess_mode(tmp_path):
         "ApiMetrics().observe_request('POST', '/allocate', 200, 0.1)\n"
     )
     for _ in range(2):  # two worker processes, one request each
-        subprocess.run([sys.executable, "-c", worker], env=env, cwd=REPO, check=True, timeout=60)
+        subprocess.run([sys.executable, "-c", worker], env=env, cwd=REPO, check=True, timeout=600)
     scrape = (
         "from service.api.metrics import ApiMetrics\nprint(ApiMetrics().render()[0].decode())\n"
     )
@@ -59,7 +59,7 @@ def test_workers_are_aggregated_in_multiprocess_mode(tmp_path):
         env=env,
         cwd=REPO,
         check=True,
-        timeout=60,
+        timeout=600,  # a hang guard: a loaded machine imports slowly
         capture_output=True,
         text=True,
     )

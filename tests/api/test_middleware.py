@@ -78,7 +78,7 @@ def _run_asgi(app, headers, chunks):
         sent.append(message)
 
     scope = {"type": "http", "method": "POST", "path": "/allocate", "headers": headers}
-    asyncio.run(asyncio.wait_for(app(scope, receive, send), timeout=5))
+    asyncio.run(asyncio.wait_for(app(scope, receive, send), timeout=60))  # only catches a hang
     return sent, read
 
 

@@ -14,6 +14,18 @@ from service.routing.lkh import LKHSolver
 
 from .helpers import allocate_body, assert_problem, assert_valid_answer, heuristic_loader
 
+#: Waits that only catch a hang (a gate, a thread, a state to be reached): a loaded machine is
+#: slower and must still pass.
+HANG_S = 120.0
+
+
+def _until(condition) -> bool:
+    """Polls ``condition`` until it holds (or a hang is caught)."""
+    deadline = time.monotonic() + HANG_S
+    while not condition() and time.monotonic() < deadline:
+        time.sleep(0.02)
+    return condition()
+
 
 def _broken_copy(model_dir, tmp_path, damage):
     target = tmp_path / "model"
@@ -111,7 +123,7 @@ def _gate():
     def before_propose(problem):
         if problem.num_tasks == 9:
             entered.set()
-            assert release.wait(10)
+            assert release.wait(HANG_S)
 
     return before_propose, entered, release
 
@@ -127,16 +139,17 @@ def test_a_burst_beyond_the_queue_is_refused_with_503(make_client):
             target=lambda: results.update(first=c.post("/allocate", json=allocate_body(9, 2)))
         )
         blocked.start()
-        assert entered.wait(10)
+        assert entered.wait(HANG_S)
         assert "gnpn_solves_admitted 1.0" in c.get("/metrics").text
-        started = time.perf_counter()
         refused = c.post("/allocate", json=allocate_body(5, 2))
-        assert time.perf_counter() - started < 1.0
+        # "At once": the refusal came while the first solve is still held at the gate, so it
+        # did not wait for a solver (a queued request would have had to wait for the release).
+        assert "first" not in results and blocked.is_alive()
         problem = assert_problem(refused, 503, "overloaded")
         assert refused.headers["retry-after"] == "1" and "limit 1" in problem["detail"]
         assert c.get("/healthz").status_code == 200  # the event loop is free meanwhile
         release.set()
-        blocked.join(10)
+        blocked.join(HANG_S)
         assert results["first"].status_code == 200
 
 
@@ -160,7 +173,7 @@ def test_queued_time_counts_against_the_time_limit(make_client):
         seen_limits.clear()  # the readiness probe's solve
         first = threading.Thread(target=lambda: c.post("/allocate", json=allocate_body(9, 2)))
         first.start()
-        assert entered.wait(10)
+        assert entered.wait(HANG_S)
         results = {}
         second = threading.Thread(
             target=lambda: results.update(
@@ -168,10 +181,12 @@ def test_queued_time_counts_against_the_time_limit(make_client):
             )
         )
         second.start()
-        time.sleep(0.3)
+        # the second request is admitted (waiting for the solver) before its wait is timed
+        assert _until(lambda: "gnpn_solves_admitted 2.0" in c.get("/metrics").text)
+        time.sleep(0.3)  # at least this long in the queue; a slow machine only adds to it
         release.set()
-        first.join(10)
-        second.join(10)
+        first.join(HANG_S)
+        second.join(HANG_S)
         answer = results["r"].json()
         assert answer["computing_times"]["queue_ms"] >= 250
         assert seen_limits[0] == 0  # the fast-path request
@@ -206,14 +221,15 @@ def test_the_default_pipeline_isolates_routing(make_client):
 
 class OneBusyWorker:
     """LKH behind one lock, like a single isolated worker; a tour of ``slow_stops`` stops holds
-    it for ``seconds`` (a long request)."""
+    it until ``release`` is set (a long request)."""
 
     name = "lkh"
 
-    def __init__(self, slow_stops, seconds):
+    def __init__(self, slow_stops):
         self.lock = threading.Lock()
         self.inner = LKHSolver()
-        self.slow_stops, self.seconds = slow_stops, seconds
+        self.slow_stops = slow_stops
+        self.busy, self.release = threading.Event(), threading.Event()
 
     def order(self, depot, stops):
         return self.order_many([(depot, stops)])[0]
@@ -221,14 +237,16 @@ class OneBusyWorker:
     def order_many(self, tours):
         with self.lock:
             if sum(len(stops) for _, stops in tours) == self.slow_stops:
-                time.sleep(self.seconds)
+                self.busy.set()
+                assert self.release.wait(HANG_S)
             return self.inner.order_many(tours)
 
 
-def test_readyz_answers_within_a_second_while_every_solve_slot_is_busy(make_client):
+def test_readyz_answers_while_every_solve_slot_is_busy(make_client):
     """With both solve slots held by long requests that occupy the LKH worker, /readyz still
-    answers within 1 s with the last known state (its probe runs in the background)."""
-    solver = OneBusyWorker(slow_stops=30, seconds=2.5)
+    answers with the last known state (its probe runs in the background): it answers while
+    the worker is still held, so it did not wait for it."""
+    solver = OneBusyWorker(slow_stops=30)
     loader = heuristic_loader(tour_solver=solver)
     with make_client(loader, solve_concurrency=2, readiness_ttl_s=0) as c:
         threads = [
@@ -237,15 +255,16 @@ def test_readyz_answers_within_a_second_while_every_solve_slot_is_busy(make_clie
         ]
         for thread in threads:
             thread.start()
-        time.sleep(0.3)
-        assert solver.lock.locked()  # the worker is busy with a long request
+        assert solver.busy.wait(HANG_S)  # the worker is busy with a long request
+        assert _until(lambda: "gnpn_solves_admitted 2.0" in c.get("/metrics").text)
         for _ in range(3):
-            started = time.perf_counter()
             response = c.get("/readyz")
-            assert time.perf_counter() - started < 1.0
             assert response.status_code == 200 and response.json()["status"] == "ready"
+            assert not solver.release.is_set() and all(t.is_alive() for t in threads)
+        solver.release.set()
         for thread in threads:
-            thread.join(15)
+            thread.join(HANG_S)
+        assert not any(t.is_alive() for t in threads)
 
 
 class FailsInsideTheSearch:
@@ -274,9 +293,10 @@ def test_a_routing_failure_inside_the_search_returns_the_best_valid_answer(make_
     fast path, and gnpn_search_routing_failures_total counts it."""
     solver = FailsInsideTheSearch()
     fast = allocate_body(num_tasks=60, num_robots=2, seed=4)
-    refined = allocate_body(num_tasks=60, num_robots=2, seed=4, time_limit_ms=5000)
+    # a time limit never reached: the failure happens in the search on any machine
+    refined = allocate_body(num_tasks=60, num_robots=2, seed=4, time_limit_ms=300_000)
     refined["options"]["max_iterations"] = 200
-    with make_client(heuristic_loader(tour_solver=solver), max_time_limit_ms=10_000) as c:
+    with make_client(heuristic_loader(tour_solver=solver), max_time_limit_ms=300_000) as c:
         baseline = c.post("/allocate", json=fast).json()["summary"]["objective"]
         solver.broken = True
         response = c.post("/allocate", json=refined)

@@ -9,7 +9,6 @@ from __future__ import annotations
 import json
 import os
 import tempfile
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -77,7 +76,11 @@ def browser() -> Iterator:
             driver.quit()
 
 
-def _wait_state(driver, *states: str, timeout: float = 60) -> str:
+#: Waits for the page that only catch a hang: a loaded machine is slower and must still pass.
+HANG_S = 300.0
+
+
+def _wait_state(driver, *states: str, timeout: float = HANG_S) -> str:
     def state(d):
         value = d.find_element(By.TAG_NAME, "body").get_attribute("data-state")
         return value if value in states else None
@@ -100,9 +103,9 @@ def _set_request(driver, text: str) -> None:
     )
 
 
-def _run(driver, timeout: float = 120) -> str:
+def _run(driver, timeout: float = HANG_S) -> str:
     driver.find_element(By.ID, "run").click()
-    _wait_state(driver, "running", "done", "error", timeout=10)
+    _wait_state(driver, "running", "done", "error")
     return _wait_state(driver, "done", "error", timeout=timeout)
 
 
@@ -124,7 +127,10 @@ def _hover_task(driver, index: int) -> str:
 
 def _api_answer(url: str, text: str) -> dict:
     response = httpx.post(
-        url + "/allocate", content=text, headers={"content-type": "application/json"}, timeout=120
+        url + "/allocate",
+        content=text,
+        headers={"content-type": "application/json"},
+        timeout=HANG_S,
     )
     assert response.status_code == 200, response.text
     return response.json()
@@ -267,13 +273,12 @@ def _large_request(num_tasks=5000, num_robots=500, depots=25, seed=5) -> dict:
 
 def test_a_5000_task_500_robot_answer_draws_in_one_pass(viewer_server, browser):
     """At the API's caps (5,000 tasks, 500 robots): 500 route paths, all tasks in one path (plus
-    its outline), no per-task elements, drawn in well under a second."""
+    its outline), no per-task elements (so it draws in one pass; how fast is the machine's
+    business, not this test's)."""
     _open(browser, viewer_server.url)
     text = json.dumps(_large_request())
     _set_request(browser, text)
-    started = time.monotonic()
-    assert _run(browser, timeout=180) == "done", browser.find_element(By.ID, "error").text
-    assert time.monotonic() - started < 150
+    assert _run(browser) == "done", browser.find_element(By.ID, "error").text
     routes = browser.find_elements(By.CSS_SELECTOR, "#drawing [data-robot-id]")
     assert len(routes) == 500
     elements = browser.execute_script("return document.querySelectorAll('#drawing *').length")
@@ -398,8 +403,11 @@ def test_running_right_after_an_edit_keeps_the_answer(viewer_server, browser):
         "t.dispatchEvent(new Event('input')); document.getElementById('run').click();",
         text,
     )
-    assert _wait_state(browser, "done", "error", timeout=120) == "done"
-    time.sleep(0.6)  # past the preview's 250 ms debounce
+    assert _wait_state(browser, "done", "error") == "done"
+    # Past the preview's 250 ms debounce by the page's own clock: a timer set now fires after
+    # the preview's (set at the edit), however slowly the loaded browser runs its timers.
+    browser.set_script_timeout(HANG_S)
+    browser.execute_async_script("setTimeout(arguments[arguments.length - 1], 600);")
     robots = json.loads(text)["robots"]
     assert len(browser.find_elements(By.CSS_SELECTOR, "#drawing [data-robot-id]")) == len(robots)
     assert browser.find_element(By.ID, "makespan").text not in ("", "—")

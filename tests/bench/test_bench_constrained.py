@@ -181,13 +181,14 @@ def test_a_broken_answer_on_a_constrained_set_is_flagged_not_fatal():
 def test_bench_run_on_constrained_sets_writes_the_table(tmp_path):
     """`gnpn bench --sets range-100x5,open-100x5 --instances 2` writes the constrained table,
     the unassigned table and the validation count; every answer in the JSON passes the
-    validator again from its routes."""
+    validator again from its routes. OR-Tools stops after 20 solutions, not at a time limit,
+    so the count is the same on a loaded machine."""
     checkpoint = pytest.importorskip("service.policy.checkpoint")
     pytest.importorskip("ortools")
     checkpoint.random_checkpoint(tmp_path / "model")
     status = main(
         ["bench", "--sets", "range-100x5,open-100x5", "--instances", "2"]
-        + ["--ortools-instances", "1", "--time-limit-ms", "100"]
+        + ["--ortools-instances", "1", "--ortools-solution-limit", "20"]
         + ["--methods", "gnpn,baseline,ortools"]
         + ["--model", str(tmp_path / "model"), "--out", str(tmp_path / "out")]
         + ["--no-plots", "--no-curve", "--no-progress"]
@@ -197,6 +198,7 @@ def test_bench_run_on_constrained_sets_writes_the_table(tmp_path):
     assert "## Real fleets" in text
     assert "## Unassigned tasks where a feasible plan is known (target 0)" in text
     assert "**10 of 10 answers passed**" in text
+    assert "| OR-Tools (20 solutions) |" in text
     data = json.loads((tmp_path / "out" / "bench.json").read_text())
     assert data["validation"] == {"checked": 10, "passed": 10, "failed_cells": []}
     problems = {

@@ -17,6 +17,8 @@ from service.bench.http_driver import LoadReport, format_load, load_calls, rss_k
 from service.cli import main
 
 REPO = Path(__file__).resolve().parents[2]
+#: Bounds that only catch a hang: a loaded machine is slower and must still pass.
+HANG_S = 600
 
 
 def _bench(*args: str) -> subprocess.CompletedProcess[str]:
@@ -25,7 +27,7 @@ def _bench(*args: str) -> subprocess.CompletedProcess[str]:
         cwd=REPO,
         capture_output=True,
         text=True,
-        timeout=120,
+        timeout=HANG_S,
     )
 
 
@@ -91,11 +93,12 @@ def test_invalid_answers_are_errors_not_latencies(stand_in):
 
 
 def test_a_duration_bounds_the_run(stand_in):
-    """With --duration alone the run stops after about that long, every request answered."""
+    """With --duration alone the run stops after that long (requests in flight still finish;
+    the bound only catches a run that does not stop), every request answered."""
     service = stand_in()
     began = time.perf_counter()
-    report = run_load(service.url, load_calls(3, 8, 2, 0, 0), concurrency=2, duration_s=0.5)
-    assert 0.5 <= report.duration_s <= time.perf_counter() - began < 10
+    report = run_load(service.url, load_calls(3, 8, 2, 0, 0), concurrency=2, duration_s=2.0)
+    assert 2.0 <= report.duration_s <= time.perf_counter() - began < HANG_S
     assert report.requests == report.ok > 0 and report.errors == 0
     assert report.rss_before is None and report.rss_peak is None  # no pid given
 
@@ -144,7 +147,8 @@ def test_format_load_writes_the_historical_lines():
 
 def test_rss_includes_children():
     """rss_kib counts a process and its descendants."""
-    child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(5)"])
+    # it sleeps far longer than a loaded machine needs to measure it; it is killed after
+    child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(600)"])
     try:
         memory = rss_kib(os.getpid())
         assert memory["with_children_kib"] > memory["process_kib"] > 0

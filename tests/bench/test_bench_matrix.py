@@ -131,7 +131,7 @@ def test_ortools_scores_on_an_asymmetric_matrix():
     problem = Problem([[0.0, 0.0]], [[5.0, 0.0], [9.0, 0.0], [0.1, 0.0]], costs)
     integer = ortools_mtsp._integer_distances(problem)
     assert not np.array_equal(integer, integer.T)
-    outcome = ortools_mtsp.solve_ortools(problem, time_limit_ms=300)
+    outcome = ortools_mtsp.solve_ortools(problem, time_limit_ms=120_000, solution_limit=50)
     outcome.solution.validate(problem)
     assert outcome.solution.routes == ((0, 1, 2),)
     assert outcome.solution.lengths(problem)[0] == pytest.approx(4.0)
@@ -150,6 +150,7 @@ def test_bench_run_on_a_matrix_set_writes_the_table(tmp_path):
     status = main(
         ["bench", "--sets", "warehouse-oneway-100x5", "--instances", "2"]
         + ["--refine-instances", "1", "--ortools-instances", "1", "--time-limit-ms", "100"]
+        + ["--ortools-solution-limit", "20"]  # OR-Tools answers however loaded the machine
         + ["--methods", "gnpn,gnpn-mds,nearest-depot,gnpn-refine,ortools-10x"]
         + ["--model", str(tmp_path / "model"), "--out", str(tmp_path / "out")]
         + ["--no-plots", "--no-curve", "--no-progress"]

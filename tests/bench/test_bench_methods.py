@@ -32,6 +32,25 @@ def test_ortools_keys_scale_the_budget():
     assert parse_method("gnpn-refine").time_limit_ms(large) == 10_000
 
 
+def test_a_solution_limit_replaces_the_time_limit_of_every_ortools_row():
+    """--ortools-solution-limit N: each OR-Tools row runs N solutions with no time limit (the
+    same answers on any machine), says so in its label; the other rows keep their budgets."""
+    pytest.importorskip("ortools")
+    small = catalogue()["uniform-50x5"]
+    context = MethodContext(None, ortools_solution_limit=7)
+    methods, _ = build_methods(parse_methods("ortools,ortools-10x,sweep"), context)
+    by_key = {m.key: m for m in methods}
+    for key in ("ortools", "ortools-10x"):
+        assert by_key[key].spec.solution_limit == 7
+        assert by_key[key].time_limit_ms(small) == 0
+        assert by_key[key].label(small) == "OR-Tools (7 solutions)"
+    assert by_key["sweep"].spec.solution_limit is None
+    problem = small.problems()[0]
+    first, again = (by_key["ortools"].run(problem, small) for _ in range(2))
+    assert first.solution is not None and first.solution == again.solution
+    assert parse_method("ortools").time_limit_ms(small) == 1000  # by time unless asked
+
+
 def test_labels_name_what_the_row_did():
     """Labels spell out greedy, samples, the refine limit and OR-Tools' limit."""
     assert parse_method("gnpn").label() == "gnPN greedy"

@@ -14,6 +14,9 @@ from service.routing.lkh import LKHSolver
 from service.routing.protocol import route_assignment
 
 TIMEOUT_S = 1.0
+#: How long past ``TIMEOUT_S`` the hung call may take to fail (kill, restart): generous, so
+#: only a call that is not cut off fails (the child hangs for an hour).
+GRACE_S = 30.0
 
 
 def _tours(seed, sizes=(0, 1, 3, 9, 25, 60)):
@@ -96,7 +99,7 @@ def test_hang_is_killed_after_the_timeout():
         with pytest.raises(RoutingError, match="time limit"):
             solver.order_many([CRASHING_TOUR])
         elapsed = time.perf_counter() - start
-        assert TIMEOUT_S <= elapsed < TIMEOUT_S + 5.0
+        assert TIMEOUT_S <= elapsed < TIMEOUT_S + GRACE_S
         assert hung_pid not in solver.worker_pids
         tours = _tours(7)
         _assert_same_orders(solver.order_many(tours), LKHSolver().order_many(tours))

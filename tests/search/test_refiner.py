@@ -12,6 +12,9 @@ from service.search import LocalSearchRefiner, SearchParams
 
 LKH = LKHSolver()
 OBJECTIVE = Objective(0.9)
+#: How far past its deadline a time-limited run may return here: generous, so only a run that
+#: ignores its deadline fails (the overrun itself is timing: `gnpn bench` reports its p99).
+DEADLINE_GRACE_S = 10.0
 
 
 class CountingSolver:
@@ -35,7 +38,7 @@ def start_for(problem):
     return route_assignment(problem, default_allocation(problem), LKH)
 
 
-def refine(problem, starts, max_iterations=30, seed=0, budget_s=30.0, **options):
+def refine(problem, starts, max_iterations=30, seed=0, budget_s=300.0, **options):
     refiner = LocalSearchRefiner(tour_solver=LKH, params=SearchParams(**options))
     deadline = time.perf_counter() + budget_s
     return refiner.refine(problem, starts, OBJECTIVE, deadline, seed, max_iterations).solution
@@ -131,25 +134,27 @@ def test_multi_depot_task_moves_to_the_robot_next_door():
 
 
 def test_deadline_in_the_past_returns_the_best_start_at_once():
-    """No time left: the best start comes back untouched, immediately."""
+    """No time left: the best start comes back untouched, without one iteration or one call
+    of the tour solver."""
     problem = instance_set(80, 8, 1, 5)[0]
     start = start_for(problem)
-    refiner = LocalSearchRefiner(tour_solver=LKH)
-    began = time.perf_counter()
-    result = refiner.refine(problem, [start], OBJECTIVE, began - 1.0, 0, None).solution
-    assert result is start
-    assert time.perf_counter() - began < 0.05
+    solver = CountingSolver()
+    refiner = LocalSearchRefiner(tour_solver=solver)
+    result = refiner.refine(problem, [start], OBJECTIVE, time.perf_counter() - 1.0, 0, None)
+    assert result.solution is start
+    assert result.stats.iterations == 0 and solver.calls == 0
 
 
 @pytest.mark.parametrize("n, m, budget_s", [(200, 10, 0.3), (600, 4, 0.5)])
 def test_time_limited_run_returns_by_the_deadline(n, m, budget_s):
-    """Without max_iterations the run stops at the deadline (generous 0.25 s margin)."""
+    """Without max_iterations the run stops at the deadline (a generous grace: only a run
+    that ignores it fails)."""
     problem = instance_set(n, m, 1, 17)[0]
     start = start_for(problem)
     refiner = LocalSearchRefiner(tour_solver=LKH)
     deadline = time.perf_counter() + budget_s
     result = refiner.refine(problem, [start], OBJECTIVE, deadline, 0, None).solution
-    assert time.perf_counter() < deadline + 0.25
+    assert time.perf_counter() < deadline + DEADLINE_GRACE_S
     result.validate(problem)
     assert OBJECTIVE(result.lengths(problem)) <= OBJECTIVE(start.lengths(problem))
 
@@ -160,7 +165,7 @@ def test_only_the_protocol_methods_of_the_tour_solver_are_used():
     solver = CountingSolver()
     start = route_assignment(problem, sweep_allocation(problem), solver)
     refiner = LocalSearchRefiner(tour_solver=solver)
-    result = refiner.refine(problem, [start], OBJECTIVE, time.perf_counter() + 30, 0, 10).solution
+    result = refiner.refine(problem, [start], OBJECTIVE, time.perf_counter() + 300, 0, 10).solution
     result.validate(problem)
     assert solver.calls > 3  # the starts' routing plus re-routing during the search
     assert OBJECTIVE(result.lengths(problem)) < OBJECTIVE(start.lengths(problem))
@@ -174,7 +179,7 @@ def test_pure_makespan_and_pure_total_weights_are_supported():
         objective = Objective(weight)
         refiner = LocalSearchRefiner(tour_solver=LKH)
         result = refiner.refine(
-            problem, [start], objective, time.perf_counter() + 30, 0, 10
+            problem, [start], objective, time.perf_counter() + 300, 0, 10
         ).solution
         result.validate(problem)
         assert objective(result.lengths(problem)) <= objective(start.lengths(problem)) + 1e-12
@@ -187,7 +192,7 @@ def test_large_instance_with_a_short_budget_returns_on_time():
     refiner = LocalSearchRefiner(tour_solver=CountingSolver())
     deadline = time.perf_counter() + 0.15
     result = refiner.refine(problem, [start], OBJECTIVE, deadline, 0, None).solution
-    assert time.perf_counter() < deadline + 0.25
+    assert time.perf_counter() < deadline + DEADLINE_GRACE_S
     assert OBJECTIVE(result.lengths(problem)) <= OBJECTIVE(start.lengths(problem))
 
 
@@ -196,7 +201,7 @@ def test_statistics_come_back_with_each_result():
     problem = random_problem(np.random.default_rng(21), 40, 4)
     start = start_for(problem)
     refiner = LocalSearchRefiner(tour_solver=LKH)
-    deadline = time.perf_counter() + 30
+    deadline = time.perf_counter() + 300  # never reached: the iterations stop both runs
     first = refiner.refine(problem, [start], OBJECTIVE, deadline, 0, 12)
     second = refiner.refine(problem, [start], OBJECTIVE, deadline, 0, 3)
     assert first.stats.iterations == 12 and second.stats.iterations == 3

@@ -4,6 +4,7 @@ import dataclasses
 import hashlib
 import json
 import os
+import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -137,7 +138,15 @@ def test_fixed_seed_reproduces_a_run(tmp_path):
     assert digests[0] == digests[1]
 
 
-@pytest.mark.timeout(240)
+def _free_port() -> int:
+    """A loopback port nobody listens on now (a fixed one collides with a parallel run)."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+# Generous bounds that only catch a hang (measured: ~35 s on a loaded 2-core machine).
+@pytest.mark.timeout(900)
 def test_two_ddp_processes_hold_identical_weights(tmp_path):
     """torchrun with 2 gloo processes: after a few steps both ranks hold the same weights."""
     worker = Path(__file__).with_name("ddp_worker.py")
@@ -150,13 +159,13 @@ def test_two_ddp_processes_hold_identical_weights(tmp_path):
             "--nproc_per_node",
             "2",
             "--master_port",
-            "29517",
+            str(_free_port()),
             str(worker),
             str(tmp_path),
         ],
         capture_output=True,
         text=True,
-        timeout=220,
+        timeout=840,
         env=env,
     )
     assert result.returncode == 0, result.stderr[-3000:]
