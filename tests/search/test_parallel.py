@@ -101,7 +101,8 @@ def test_a_helper_answer_that_is_better_wins(workers):
     recorded = Recorded(workers)
     refiner = ParallelRefiner(AwaitsHelpers(recorded), recorded, cores)  # type: ignore[arg-type]
     with cores.solving():
-        result = refiner.refine(problem, [start], OBJECTIVE, time.perf_counter() + 0.6, 1, None)
+        # 3 s: a helper that gets a fraction of a loaded core still improves on the sweep
+        result = refiner.refine(problem, [start], OBJECTIVE, time.perf_counter() + 3.0, 1, None)
     result.solution.validate(problem)
     assert len(recorded.futures) == 1
     assert result.stats.helpers == 1 and result.stats.helper_won
