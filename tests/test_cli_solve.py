@@ -1,5 +1,6 @@
 """``gnpn solve``: request files and mTSPLib instances in, tours and lengths out."""
 
+import copy
 import io
 import json
 import subprocess
@@ -9,8 +10,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from service.api.mapping import to_problem
+from service.api.schemas import AllocateRequest
+from service.bench.validator import check
 from service.cli import main
-from service.core import mtsplib_best_known
+from service.core import Solution, mtsplib_best_known
 from tests.api.helpers import assert_valid_fleet_answer
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -22,9 +26,45 @@ def _solve_json(capsys, *argv):
     return json.loads(capsys.readouterr().out)
 
 
+def _timed(request) -> bool:
+    return any("time_windows" in t for t in request["tasks"]) or any(
+        "time_window" in r or "committed" in r for r in request["robots"]
+    )
+
+
+def _check_timed(request, response):
+    """A windowed answer, rechecked from the raw request by the independent validator (every
+    window, shift and claimed time), every task served, committed tasks first."""
+    problem = to_problem(AllocateRequest.model_validate(copy.deepcopy(request)))
+    index = {t["id"]: k for k, t in enumerate(request["tasks"])}
+    routes = response["routes"]
+    assert [r["robot_id"] for r in routes] == [r["id"] for r in request["robots"]]
+    solution = Solution.from_lists([[index[t] for t in r["task_ids"]] for r in routes])
+    verdict = check(
+        problem,
+        solution,
+        lengths=[r["length"] for r in routes],
+        durations=[r["duration"] for r in routes],
+        arrival_times=[r["arrival_times"] for r in routes],
+        start_times=[r["start_time"] for r in routes],
+        end_times=[r["end_time"] for r in routes],
+        service_starts=[r["service_starts"] for r in routes],
+        require_all=True,
+    )
+    assert verdict.passed, verdict.violations
+    for robot, route in zip(request["robots"], routes, strict=True):
+        committed = robot.get("committed", [])
+        assert route["task_ids"][: len(committed)] == committed
+    assert response["summary"]["makespan"] == pytest.approx(max(r["end_time"] for r in routes))
+    return [route["length"] for route in routes]
+
+
 def _check_response(request, response):
     """Every robot has a route in request order, every task is visited once, lengths add up
-    (a request with real-fleet fields: checked against the request by the API tests' checker)."""
+    (a request with real-fleet fields: checked against the request by the API tests' checker;
+    one with windows, shifts or committed work: by the independent validator)."""
+    if _timed(request):
+        return _check_timed(request, response)
     assert_valid_fleet_answer(request, response)
     if any(key in r for r in request["robots"] for key in ("end", "start", "speed", "skills")):
         return [route["length"] for route in response["routes"]]
@@ -59,14 +99,15 @@ def _check_response(request, response):
 
 
 def test_bundled_examples_exist():
-    """A single-depot, a multi-depot, a mixed-fleet, a one-way warehouse (matrix) and a real
-    warehouse fleet (chargers, speeds, service times, skills, limits) example, each of 12-30
-    tasks."""
+    """A single-depot, a multi-depot, a mixed-fleet, a time-windows (windows, shifts, committed
+    work), a one-way warehouse (matrix) and a real warehouse fleet (chargers, speeds, service
+    times, skills, limits) example, each of 12-30 tasks."""
     names = [path.name for path in EXAMPLES]
     assert names == [
         "mixed_fleet.json",
         "multi_depot.json",
         "single_depot.json",
+        "time_windows.json",
         "warehouse_fleet.json",
         "warehouse_one_way.json",
     ]
@@ -77,6 +118,10 @@ def test_bundled_examples_exist():
         kind = path.stem
         if kind == "single_depot":
             assert len(depots) == 1
+        elif kind == "time_windows":
+            assert len(depots) == 1
+            assert sum("time_windows" in t for t in request["tasks"]) >= 5
+            assert any(r["time_window"][0] > 0 and r.get("committed") for r in request["robots"])
         elif kind in ("multi_depot", "warehouse_one_way"):
             assert len(depots) == len(request["robots"])
         elif kind == "warehouse_fleet":

@@ -493,3 +493,139 @@ def test_a_time_limit_above_the_synchronous_cap_runs_as_a_job(viewer_server, bro
     makespan = browser.find_element(By.ID, "makespan").text
     assert float(makespan) == job["result"]["summary"]["makespan"]
     assert browser.find_element(By.ID, "run").text == "Run allocation"
+
+
+def _gantt_rows(driver) -> list[dict]:
+    """Each Gantt row as drawn: its robot id and its blocks (kind, task id, SVG x and width,
+    the data-start / data-end times it was drawn from)."""
+    return driver.execute_script(
+        "return Array.from(document.querySelectorAll('#gantt .gantt-row')).map(function (g) {"
+        "  return {robot: g.getAttribute('data-robot-id'),"
+        "    blocks: Array.from(g.querySelectorAll('rect[class^=\"g-\"]')).map(function (r) {"
+        "      return {kind: r.getAttribute('class').split(' ')[0],"
+        "        task: r.getAttribute('data-task-id'),"
+        "        x: Number(r.getAttribute('x')), width: Number(r.getAttribute('width')),"
+        "        start: r.getAttribute('data-start'), end: r.getAttribute('data-end')}; })}; });"
+    )
+
+
+def test_a_windowed_answer_gets_a_gantt_row_per_robot_and_timed_tooltips(viewer_server, browser):
+    """The bundled time-windows example run through the page: the schedule strip appears with
+    one row per robot (request order); each service block starts at the answer's
+    service_starts on the strip's time axis, a waiting block spans arrival to service start
+    exactly where the answer waits, each task window is a faint bar; hovering a task on the map
+    or its block on the strip shows its arrival, service start, waiting, window and the robot's
+    shift; an untimed answer hides the strip. Writes docs/images/time-windows.png with
+    GNPN_UPDATE_SCREENSHOT=1."""
+    from selenium.webdriver.support.ui import Select
+
+    _open(browser, viewer_server.url)
+    assert not browser.find_element(By.ID, "gantt-wrap").is_displayed()
+    Select(browser.find_element(By.ID, "example")).select_by_value("time_windows")
+    text = (REPO / "examples" / "time_windows.json").read_text(encoding="utf-8")
+    WebDriverWait(browser, 30).until(
+        lambda d: d.find_element(By.ID, "request").get_attribute("value") == text
+    )
+    assert _wait_state(browser, "ready") == "ready"
+    assert _run(browser) == "done", browser.find_element(By.ID, "error").text
+    request = json.loads(text)
+    answer = browser.execute_script("return window.gnpnViewer.view.answer")
+    same = _api_answer(viewer_server.url, text)  # time_limit_ms 0, seed 0: the same plan
+    assert answer["routes"] == same["routes"] and answer["summary"] == same["summary"]
+    assert browser.find_element(By.ID, "gantt-wrap").is_displayed()
+    latest = max(answer["routes"], key=lambda r: r["end_time"])["robot_id"]
+    (marked,) = browser.find_elements(By.CSS_SELECTOR, '#drawing [data-longest="true"]')
+    assert marked.get_attribute("data-robot-id") == latest  # the makespan's robot, by end time
+
+    gantt = browser.find_element(By.ID, "gantt")
+    origin = float(gantt.get_attribute("data-origin"))
+    scale = float(gantt.get_attribute("data-scale"))
+    horizon = float(gantt.get_attribute("data-horizon"))
+    assert horizon == max(r["end_time"] for r in answer["routes"])
+    rows = _gantt_rows(browser)
+    assert [row["robot"] for row in rows] == [robot["id"] for robot in request["robots"]]
+    tasks = {t["id"]: t for t in request["tasks"]}
+    waits = 0
+    for row, route in zip(rows, answer["routes"], strict=True):
+        services = [b for b in row["blocks"] if b["kind"] == "g-service"]
+        assert [b["task"] for b in services] == route["task_ids"]
+        for block, start in zip(services, route["service_starts"], strict=True):
+            assert float(block["start"]) == start
+            assert block["x"] == pytest.approx(origin + start * scale, abs=0.01)
+            service = tasks[block["task"]].get("service_time", 0.0)
+            assert block["width"] == pytest.approx(max(1.5, service * scale), abs=0.02)
+        expected_waits = [
+            (task, arrival, start)
+            for task, arrival, start in zip(
+                route["task_ids"], route["arrival_times"], route["service_starts"], strict=True
+            )
+            if start > arrival
+        ]
+        drawn_waits = [
+            (b["task"], float(b["start"]), float(b["end"]))
+            for b in row["blocks"]
+            if b["kind"] == "g-wait"
+        ]
+        assert drawn_waits == expected_waits
+        waits += len(drawn_waits)
+        travel = [b for b in row["blocks"] if b["kind"] == "g-travel"]
+        if route["task_ids"]:
+            assert float(travel[0]["start"]) == route["start_time"]
+            assert float(travel[-1]["end"]) == route["end_time"]
+        windows = [b["task"] for b in row["blocks"] if b["kind"] == "g-window"]
+        assert windows == [
+            task
+            for task in route["task_ids"]
+            for window in tasks[task].get("time_windows", [])
+            if window[0] <= horizon
+        ]
+        shift = [b for b in row["blocks"] if b["kind"] == "g-shift"]
+        assert len(shift) == 1
+    assert waits >= 1  # the example is made so that one robot waits for a window
+
+    # The map's tooltip of a task that waits: arrival, service start and wait, window, shift.
+    route, position = next(
+        (r, k)
+        for r in answer["routes"]
+        for k, (a, s) in enumerate(zip(r["arrival_times"], r["service_starts"], strict=True))
+        if s > a
+    )
+    task_id = route["task_ids"][position]
+    arrival, start = route["arrival_times"][position], route["service_starts"][position]
+    (window,) = tasks[task_id]["time_windows"]
+    robot = next(r for r in request["robots"] if r["id"] == route["robot_id"])
+    index = [t["id"] for t in request["tasks"]].index(task_id)
+    tip = _hover_task(browser, index)
+    assert task_id in tip and f"robot {route['robot_id']} · stop {position + 1} of" in tip
+    assert f"arrival time {arrival:.3f} (from the answer)" in tip
+    assert f"service start {start:.3f} · waiting {start - arrival:.3f}" in tip
+    assert f"window [{window[0]:.3f}, {window[1]:.3f}]" in tip
+    assert f"robot shift [{robot['time_window'][0]:.3f}, {robot['time_window'][1]:.3f}]" in tip
+
+    screenshot = (
+        README_SCREENSHOT.with_name("time-windows.png")
+        if os.environ.get("GNPN_UPDATE_SCREENSHOT") == "1"
+        else Path(tempfile.mkdtemp()) / "time-windows.png"
+    )
+    browser.execute_script("window.scrollTo(0, 0)")
+    browser.save_screenshot(str(screenshot))
+    assert screenshot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+    # The same stop hovered on the strip: the strip's own tooltip says the same.
+    strip_tip = browser.execute_script(
+        "var r = document.querySelector('#gantt rect.g-service[data-task-id=\"' + arguments[0] +"
+        " '\"]'), b = r.getBoundingClientRect();"
+        "r.dispatchEvent(new PointerEvent('pointermove', {clientX: b.x + b.width / 2,"
+        " clientY: b.y + b.height / 2, bubbles: true}));"
+        "var t = document.getElementById('gantt-tooltip');"
+        "return t.hidden ? null : t.textContent;",
+        task_id,
+    )
+    assert strip_tip is not None and task_id in strip_tip
+    assert f"service start {start:.3f} · waiting {start - arrival:.3f}" in strip_tip
+
+    # An untimed answer (the first example) hides the strip again.
+    Select(browser.find_element(By.ID, "example")).select_by_value("mixed_fleet")
+    WebDriverWait(browser, 30).until(
+        lambda d: not d.find_element(By.ID, "gantt-wrap").is_displayed()
+    )

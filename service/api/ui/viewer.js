@@ -30,6 +30,7 @@
     unassignedCount: $("unassigned-count"), legend: $("legend"),
     downloadJson: $("download-json"), downloadSvg: $("download-svg"),
     downloadPng: $("download-png"),
+    gantt: $("gantt"), ganttWrap: $("gantt-wrap"), ganttTip: $("gantt-tooltip"),
   };
 
   // What is on screen: the request drawn, the answer (if any) and derived lookups.
@@ -529,6 +530,7 @@
     var taskIndex = new Map();
     v.tasks.forEach(function (t, i) { if (t && !taskIndex.has(t.id)) taskIndex.set(t.id, i); });
     var longestLength = -Infinity;
+    var timed = isTimed(answer);
     answer.routes.forEach(function (route, k) {
       var robot = v.robots[robotIndex.has(route.robot_id) ? robotIndex.get(route.robot_id) : k] || {};
       var from = isPoint(robot.start) ? robot.start : robot.depot;
@@ -540,6 +542,7 @@
       var previous = isPoint(from) ? from : null;
       if (previous) points.push(v.project(previous));
       var arrival = Array.isArray(route.arrival_times) ? route.arrival_times : null;
+      var serviceStarts = Array.isArray(route.service_starts) ? route.service_starts : null;
       ids.forEach(function (id, position) {
         var t = taskIndex.get(id);
         if (t === undefined || !isPoint(v.tasks[t].location)) return;
@@ -550,13 +553,15 @@
         v.info[t] = {
           route: k, position: position, count: ids.length, distance: cumulative,
           arrival: arrival && typeof arrival[position] === "number" ? arrival[position] : null,
+          serviceStart: serviceStarts && typeof serviceStarts[position] === "number" ? serviceStarts[position] : null,
         };
       });
       if (isPoint(to)) points.push(v.project(to));
       var length = typeof route.length === "number" ? route.length : NaN;
       var duration = typeof route.duration === "number" ? route.duration : null;
-      // the makespan is the longest duration (the length when the answer has no durations)
-      var measure = duration === null ? length : duration;
+      // the makespan is the longest duration (the length when the answer has no durations),
+      // the latest end time when the answer is timed (robots start at different times, wait)
+      var measure = timed ? route.end_time : duration === null ? length : duration;
       if (measure > longestLength) { longestLength = measure; v.longest = k; }
       v.routes.push({
         index: k, robotId: String(route.robot_id), tasks: ids.length, length: length,
@@ -796,6 +801,7 @@
         tip.appendChild(el("div", null, "distance along the route " + fmt(info.distance, 3)));
         tip.appendChild(el("div", "tip-muted", "computed in the browser (the answer has no arrival_times)"));
       }
+      appendSchedule(tip, v, i);
     } else if (v.unassignedById && v.unassignedById.has(task.id)) {
       var u = v.unassignedById.get(task.id);
       tip.appendChild(el("div", null, "unassigned: " + (u.code || "") + (u.detail ? " — " + u.detail : "")));
@@ -818,6 +824,213 @@
     v.arrowsGroup.classList.toggle("dimmed", k !== null);
     v.routeElements.forEach(function (p, i) { p.classList.toggle("focus", i === k); });
     v.arrowElements.forEach(function (p, i) { p.classList.toggle("focus", i === k); });
+  }
+
+  // ---------------------------------------------------------------- schedule (timed answers)
+
+  var GANTT = { width: 1000, label: 120, right: 14, axis: 22, row: 30 };
+
+  /** An answer is timed when its routes carry the schedule fields (requests with windows,
+   * shifts, committed work or previous routes get them; others keep today's answer). */
+  function isTimed(answer) {
+    return Boolean(answer && Array.isArray(answer.routes) && answer.routes.length &&
+      answer.routes.every(function (r) {
+        return r && Array.isArray(r.service_starts) && typeof r.end_time === "number" &&
+          typeof r.start_time === "number" && Array.isArray(r.arrival_times) &&
+          r.service_starts.length === (Array.isArray(r.task_ids) ? r.task_ids.length : -1);
+      }));
+  }
+
+  function fmtTime(value) { return fmt(value, 3); }
+
+  function windowsText(windows) {
+    if (!Array.isArray(windows) || !windows.length) return "";
+    return windows.map(function (w) {
+      return "[" + fmtTime(w[0]) + ", " + fmtTime(w[1]) + "]";
+    }).join(" ");
+  }
+
+  function serviceTimeOf(task) {
+    return task && typeof task.service_time === "number" ? task.service_time : 0;
+  }
+
+  /** The per-stop schedule lines of a task's tooltip (map or Gantt): service start and the
+   * wait before it, when the service ends, the task's windows and the robot's shift. */
+  function appendSchedule(tip, v, taskIndex) {
+    var task = v.tasks[taskIndex], info = v.info[taskIndex];
+    if (info && typeof info.serviceStart === "number") {
+      var waited = info.arrival === null ? 0 : Math.max(0, info.serviceStart - info.arrival);
+      tip.appendChild(el("div", null, "service start " + fmtTime(info.serviceStart) +
+        " · waiting " + fmtTime(waited)));
+      tip.appendChild(el("div", "tip-muted", "service ends " +
+        fmtTime(info.serviceStart + serviceTimeOf(task))));
+    }
+    var windows = task && task.time_windows;
+    if (Array.isArray(windows) && windows.length) {
+      tip.appendChild(el("div", null, (windows.length > 1 ? "windows " : "window ") + windowsText(windows)));
+    } else if (info && typeof info.serviceStart === "number") {
+      tip.appendChild(el("div", "tip-muted", "no window (always open)"));
+    }
+    if (info) {
+      var robot = v.robotById && v.robotById.get(v.routes[info.route].robotId);
+      if (robot && Array.isArray(robot.time_window)) {
+        tip.appendChild(el("div", "tip-muted", "robot shift " + windowsText([robot.time_window])));
+      }
+    }
+  }
+
+  /** The blocks of one timed route: travel, waiting and service, from the answer's times. */
+  function routeBlocks(v, route) {
+    var blocks = [];
+    var ids = route.task_ids, arrivals = route.arrival_times, starts = route.service_starts;
+    var depart = route.start_time;
+    for (var p = 0; p < ids.length; p++) {
+      var t = v.taskIndexById.get(ids[p]);
+      var task = t === undefined ? null : v.tasks[t];
+      var arrival = arrivals[p], start = starts[p];
+      blocks.push({ kind: "travel", from: depart, to: arrival, task: t, position: p });
+      if (start > arrival) blocks.push({ kind: "wait", from: arrival, to: start, task: t, position: p });
+      var end = start + serviceTimeOf(task);
+      blocks.push({ kind: "service", from: start, to: end, task: t, position: p });
+      depart = end;
+    }
+    if (route.end_time > depart) blocks.push({ kind: "travel", from: depart, to: route.end_time, task: null, position: ids.length });
+    return blocks;
+  }
+
+  /** The Gantt strip under the map: a time axis, a row per robot with its travel, waiting and
+   * service blocks, its shift and its tasks' windows as faint bars. Hidden for untimed answers. */
+  function renderGantt(v) {
+    var svg = els.gantt;
+    clear(svg);
+    els.ganttTip.hidden = true;
+    var answer = v && v.answer;
+    if (!isTimed(answer)) { els.ganttWrap.hidden = true; return; }
+    els.ganttWrap.hidden = false;
+    v.taskIndexById = new Map();
+    v.tasks.forEach(function (t, i) { if (t && !v.taskIndexById.has(t.id)) v.taskIndexById.set(t.id, i); });
+    v.robotById = new Map();
+    v.robots.forEach(function (r) { if (r && !v.robotById.has(r.id)) v.robotById.set(r.id, r); });
+    var horizon = 0;
+    answer.routes.forEach(function (r) { horizon = Math.max(horizon, r.end_time, r.start_time); });
+    if (!(horizon > 0)) horizon = 1;
+    var g = GANTT;
+    var plot = g.width - g.label - g.right;
+    var scale = plot / horizon;
+    var height = g.axis + g.row * answer.routes.length + 4;
+    var x = function (t) { return r2(g.label + Math.max(0, Math.min(horizon, t)) * scale); };
+    svg.setAttribute("viewBox", "0 0 " + g.width + " " + height);
+    svg.setAttribute("data-origin", String(g.label));
+    svg.setAttribute("data-scale", String(scale));
+    svg.setAttribute("data-horizon", String(horizon));
+
+    var axis = svgEl("g", { "font-size": "11", fill: "#64748b", "font-family": "system-ui, sans-serif" });
+    var step = niceStep(horizon);
+    var decimals = Math.max(0, -Math.floor(Math.log10(step)));
+    var grid = [];
+    for (var t = 0; t <= horizon + step * 1e-9; t += step) {
+      grid.push("M" + x(t) + " " + (g.axis - 4) + "V" + (height - 2));
+      var label = svgEl("text", { x: x(t), y: g.axis - 8, "text-anchor": "middle" });
+      label.textContent = t.toFixed(decimals);
+      axis.appendChild(label);
+    }
+    svg.appendChild(svgEl("path", { d: grid.join(""), stroke: "#eef2f6", "stroke-width": "1", fill: "none" }));
+    svg.appendChild(axis);
+
+    answer.routes.forEach(function (route, k) {
+      var top = g.axis + k * g.row;
+      var row = svgEl("g", { "class": "gantt-row", "data-robot-id": String(route.robot_id), "data-route-index": String(k) });
+      var colour = v.routes[k] ? v.routes[k].colour : colourOf(k, answer.routes.length);
+      var name = svgEl("text", {
+        x: g.label - 8, y: top + g.row / 2 + 5, "text-anchor": "end", "font-size": "12",
+        fill: "#0f172a", "font-family": "ui-monospace, monospace",
+      });
+      var id = String(route.robot_id);
+      name.textContent = id.length > 18 ? id.slice(0, 17) + "…" : id;
+      row.appendChild(name);
+      row.appendChild(svgEl("rect", { x: 4, y: top + g.row / 2 - 4, width: 9, height: 9, rx: 2, fill: colour }));
+      var robot = v.robotById.get(route.robot_id);
+      if (robot && Array.isArray(robot.time_window)) {
+        var from = x(robot.time_window[0]), to = x(robot.time_window[1]);
+        row.appendChild(svgEl("rect", {
+          x: from, y: top + 2, width: r2(Math.max(0, to - from)), height: g.row - 4,
+          fill: "#f8fafc", stroke: "#94a3b8", "stroke-dasharray": "3 3", "stroke-width": "1", "class": "g-shift",
+        }));
+      }
+      route.task_ids.forEach(function (taskId, p) {
+        var ti = v.taskIndexById.get(taskId);
+        var windows = ti === undefined ? null : v.tasks[ti].time_windows;
+        if (!Array.isArray(windows)) return;
+        windows.forEach(function (w) {
+          if (w[0] > horizon) return;
+          var a = x(w[0]), b = x(w[1]);
+          var bar = svgEl("rect", {
+            x: a, y: top + 3, width: r2(Math.max(1, b - a)), height: 5, fill: colour,
+            "fill-opacity": "0.25", "class": "g-window",
+          });
+          bar.setAttribute("data-task-id", String(taskId));
+          bar.setAttribute("data-position", String(p));
+          row.appendChild(bar);
+        });
+      });
+      routeBlocks(v, route).forEach(function (b) {
+        var a = x(b.from), w = r2(Math.max(b.kind === "service" ? 1.5 : 0, x(b.to) - a));
+        var attrs = b.kind === "travel"
+          ? { x: a, y: top + 15, width: w, height: 4, fill: "#94a3b8", rx: 1 }
+          : b.kind === "wait"
+            ? { x: a, y: top + 10, width: w, height: 14, fill: "#fef3c7", stroke: "#f59e0b", "stroke-width": "1" }
+            : { x: a, y: top + 10, width: w, height: 14, fill: colour, rx: 2 };
+        attrs["class"] = "g-" + b.kind;
+        attrs["data-start"] = String(b.from);
+        attrs["data-end"] = String(b.to);
+        var rect = svgEl("rect", attrs);
+        if (b.task !== null && b.task !== undefined) {
+          rect.setAttribute("data-task-id", String(v.tasks[b.task].id));
+          rect.setAttribute("data-position", String(b.position));
+        }
+        row.appendChild(rect);
+      });
+      svg.appendChild(row);
+    });
+  }
+
+  var ganttHovered = null;
+
+  function onGanttMove(event) {
+    var v = view;
+    var target = event.target && event.target.closest ? event.target.closest("[data-task-id]") : null;
+    if (ganttHovered && ganttHovered !== target) ganttHovered.classList.remove("hover");
+    ganttHovered = target;
+    var tip = els.ganttTip;
+    if (!v || !target || !v.taskIndexById) { tip.hidden = true; return; }
+    var i = v.taskIndexById.get(target.getAttribute("data-task-id"));
+    if (i === undefined) { tip.hidden = true; return; }
+    if (target.tagName.toLowerCase() === "rect") target.classList.add("hover");
+    var info = v.info[i];
+    clear(tip);
+    tip.appendChild(el("div", "tip-id", v.tasks[i].id));
+    if (info) {
+      var kind = (target.getAttribute("class") || "").replace(/^g-/, "").split(" ")[0];
+      tip.appendChild(el("div", null, "robot " + v.routes[info.route].robotId + " · stop " + (info.position + 1) + " of " + info.count));
+      if (kind === "travel" || kind === "wait") {
+        tip.appendChild(el("div", "tip-muted", (kind === "travel" ? "travel " : "waiting ") +
+          fmtTime(Number(target.getAttribute("data-start"))) + " → " + fmtTime(Number(target.getAttribute("data-end")))));
+      }
+      if (info.arrival !== null) tip.appendChild(el("div", null, "arrival time " + fmtTime(info.arrival)));
+    }
+    appendSchedule(tip, v, i);
+    tip.hidden = false;
+    var box = els.ganttWrap.getBoundingClientRect();
+    var left = event.clientX - box.left + 14, top = event.clientY - box.top + 14;
+    if (left + tip.offsetWidth > box.width - 4) left = event.clientX - box.left - tip.offsetWidth - 14;
+    tip.style.left = Math.max(4, left) + "px";
+    tip.style.top = Math.max(4, top) + "px";
+  }
+
+  function hideGanttTip() {
+    els.ganttTip.hidden = true;
+    if (ganttHovered) ganttHovered.classList.remove("hover");
+    ganttHovered = null;
   }
 
   // ---------------------------------------------------------------- summary and tables
@@ -966,6 +1179,7 @@
     renderSummary(v, roundTrip);
     renderRoutesTable(v);
     renderUnassigned(v);
+    renderGantt(v);
     if (!answer) answerText = null;
     var ready = Boolean(answer);
     els.downloadJson.disabled = !ready;
@@ -1097,6 +1311,8 @@
     });
     els.svg.addEventListener("pointermove", onPointerMove);
     els.svg.addEventListener("pointerleave", hideHover);
+    els.gantt.addEventListener("pointermove", onGanttMove);
+    els.gantt.addEventListener("pointerleave", hideGanttTip);
     els.routesTable.querySelector("thead").addEventListener("click", function (event) {
       var button = event.target.closest("button[data-sort]");
       if (!button) return;
