@@ -1,7 +1,8 @@
 """The benchmark's instance sets: the paper's protocol (section 5.2), fleet and layout variants,
 the mTSPLib maps of Figure 7, instances given as travel-cost matrices (warehouses,
-Euclidean matrices; ``matrix_sets``) and instances with real fleets' constraints (speeds,
-service times, a range limit, open tours, chargers, skills; ``constrained_sets``).
+Euclidean matrices; ``matrix_sets``), instances with real fleets' constraints (speeds,
+service times, a range limit, open tours, chargers, skills; ``constrained_sets``) and the
+same instances with time windows and shifts (``window_sets``).
 
 Seeds are fixed here and printed with every report, so anyone can regenerate the exact
 instances; training must draw from other seeds (it never sees these sets). A set's seed encodes
@@ -32,6 +33,7 @@ from .constrained_sets import (
 
 if TYPE_CHECKING:
     from ..core.warehouse import WarehouseMap
+    from .window_sets import WindowedInstance
 
 #: Seed families: a set of family f with n tasks and m robots uses f * 1e6 + 100 n + m.
 _FAMILY_SEEDS = {
@@ -84,6 +86,20 @@ _MATRIX_WORDS = {
 }
 
 
+#: The window sets: every family of ``window_sets`` on the instances of these plain sets
+#: (instance k of a window set is instance k of its plain set with windows drawn from seed k,
+#: as ``benchmarks/tools/windows_bench.py`` draws them).
+WINDOW_BASES = ("uniform-100x5", "uniform-200x10", "warehouse-100x5")
+
+_WINDOW_WORDS = {
+    "narrow": "one window per task, 10 % of the reference horizon wide",
+    "wide": "one window per task, 40 % of the reference horizon wide",
+    "shifts": "robot shifts (start in the first 10 % of the horizon, end 10 % after the "
+    "reference end) and 40 % windows",
+    "mixed": "service times, speeds in [0.7, 1.4], shifts, 10 % windows, half of the tasks "
+    "with a second window",
+}
+
 #: Beyond the paper: more tasks and robots (uniform, single depot; group ``large``).
 LARGE_SIZES = ((1000, 20), (2000, 20))
 
@@ -114,7 +130,8 @@ class BenchSet:
     """One column of the report: a named, reproducible list of problems."""
 
     name: str
-    group: str  # "protocol", "fleets", "mtsplib", "matrix" or "constrained": its table
+    #: "protocol", "large", "fleets", "mtsplib", "matrix", "constrained" or "windows": its table
+    group: str
     num_tasks: int
     num_robots: int
     fleet: str
@@ -124,6 +141,14 @@ class BenchSet:
     time_limit_ms: int  # the refine budget of this set
     best_known: float | None = None  # mTSPLib only: best known max tour length
     map_name: str = ""  # mTSPLib only: the bundled map
+    base: str = ""  # window sets only: the plain set whose instances get the windows
+
+    @property
+    def rules_may_leave_tasks(self) -> bool:
+        """A set whose rules (limits, skills, windows, shifts) may force tasks out: its answers
+        are scored on their makespan with unassigned tasks counted, a broken rule is flagged
+        rather than fatal."""
+        return self.group in ("constrained", "windows")
 
     def problems(self) -> list[Problem]:
         if self.group == "mtsplib":
@@ -132,6 +157,8 @@ class BenchSet:
             raise ValueError(f"random set {self.name} has no seed")
         if self.group == "constrained":
             return [instance.problem for instance in self.constrained()]
+        if self.group == "windows":
+            return [instance.problem for instance in self.windowed()]
         if self.layout in ("warehouse", "warehouse-oneway"):
             return [problem for problem, _ in self.warehouses()]
         if self.layout == "euclid-matrix":
@@ -159,7 +186,26 @@ class BenchSet:
             self.layout, self.num_tasks, self.num_robots, self.count, self.seed
         )
 
+    def windowed(self) -> list[WindowedInstance]:
+        """A window set's instances with the reference plans their windows were drawn around
+        (routed by the service's default LKH, which is deterministic)."""
+        if self.group != "windows":
+            raise ValueError(f"{self.name} is not a window set")
+        from ..factory import build_solver
+        from .window_sets import windowed
+
+        plain = with_count(catalogue()[self.base], self.count).problems()
+        tour_solver = build_solver("baseline", refine=False).tour_solver
+        return [windowed(problem, self.layout, tour_solver, k) for k, problem in enumerate(plain)]
+
     def describe(self) -> str:
+        if self.group == "windows":
+            return (
+                f"{self.name}: n={self.num_tasks}, m={self.num_robots}, the instances of "
+                f"{self.base} with {_WINDOW_WORDS[self.layout]}, drawn around a feasible "
+                f"reference schedule (sweep + LKH; windows seed k for instance k), "
+                f"{self.count} instances, seed {self.seed}"
+            )
         if self.group == "constrained":
             return (
                 f"{self.name}: n={self.num_tasks}, m={self.num_robots}, single depot, uniform "
@@ -248,6 +294,24 @@ def constrained_set(
     )
 
 
+def window_set(base: str, family: str, count: int | None = None) -> BenchSet:
+    """``windows-<family>-<base>``: the instances of the plain set ``base`` with the
+    ``window_sets`` family's windows (and shifts, service times, speeds)."""
+    plain = catalogue_plain()[base]
+    return BenchSet(
+        name=f"windows-{family}-{base}",
+        group="windows",
+        num_tasks=plain.num_tasks,
+        num_robots=plain.num_robots,
+        fleet=plain.fleet,
+        layout=family,
+        count=default_count(plain.num_tasks) if count is None else count,
+        seed=plain.seed,
+        time_limit_ms=default_time_limit_ms(plain.num_tasks),
+        base=base,
+    )
+
+
 def mtsplib_set(name: str, num_robots: int = 5) -> BenchSet:
     """``mtsplib-<map>`` for the paper's m = 5, ``mtsplib-<map>-m<m>`` for the others."""
     problem = load_mtsplib(name, num_robots)
@@ -266,8 +330,8 @@ def mtsplib_set(name: str, num_robots: int = 5) -> BenchSet:
     )
 
 
-def catalogue() -> dict[str, BenchSet]:
-    """Every set the benchmark knows, by name, at its default instance count."""
+def catalogue_plain() -> dict[str, BenchSet]:
+    """The sets without windows, by name (the window sets are drawn on some of them)."""
     sets = [random_set(n, m) for n, m in PROTOCOL_SIZES]
     sets += [random_set(n, m, group="large") for n, m in LARGE_SIZES]
     for n, m in ((50, 5), (100, 10)):
@@ -288,8 +352,20 @@ def catalogue() -> dict[str, BenchSet]:
     return {s.name: s for s in sets}
 
 
+def catalogue() -> dict[str, BenchSet]:
+    """Every set the benchmark knows, by name, at its default instance count."""
+    from .window_sets import FAMILIES
+
+    sets = catalogue_plain()
+    for base in WINDOW_BASES:
+        for family in FAMILIES:
+            chosen = window_set(base, family)
+            sets[chosen.name] = chosen
+    return sets
+
+
 #: ``--sets`` accepts these group names as well as set names.
-GROUPS = ("protocol", "large", "fleets", "mtsplib", "matrix", "constrained")
+GROUPS = ("protocol", "large", "fleets", "mtsplib", "matrix", "constrained", "windows")
 
 
 def select_sets(spec: str | None, count: int | None = None) -> list[BenchSet]:

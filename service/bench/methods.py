@@ -184,6 +184,11 @@ class Run:
     reported_lengths: tuple[float, ...] | None = None
     reported_durations: tuple[float, ...] | None = None
     reported_arrival_times: tuple[tuple[float, ...], ...] | None = None
+    #: with windows or shifts: the claimed schedule (each route's start and end time, each
+    #: stop's service start), checked by the validator from the raw windows
+    reported_start_times: tuple[float, ...] | None = None
+    reported_end_times: tuple[float, ...] | None = None
+    reported_service_starts: tuple[tuple[float, ...], ...] | None = None
 
 
 class Method:
@@ -232,6 +237,7 @@ class Method:
         result = self.solver.solve(problem, options)
         seconds = time.perf_counter() - start
         timings.update(result.timings_ms)
+        timed = problem.constraints.timed
         return Run(
             result.solution,
             seconds,
@@ -241,6 +247,13 @@ class Method:
             reported_durations=tuple(float(x) for x in result.durations),
             reported_arrival_times=tuple(
                 tuple(float(t) for t in times) for times in result.arrival_times
+            ),
+            reported_start_times=(tuple(float(x) for x in result.start_times) if timed else None),
+            reported_end_times=tuple(float(x) for x in result.end_times) if timed else None,
+            reported_service_starts=(
+                tuple(tuple(float(t) for t in times) for times in result.service_starts)
+                if timed
+                else None
             ),
         )
 

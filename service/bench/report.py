@@ -25,6 +25,8 @@ _GROUP_TITLES = {
     "aisles make them asymmetric) and uniform instances given only as a Euclidean matrix",
     "constrained": "Real fleets: speeds, service times, a range limit, open tours, chargers as "
     "route ends, skills (uniform tasks, single depot)",
+    "windows": "Time windows and shifts: the window families (narrow, wide, shifts, mixed) on "
+    "uniform and warehouse instances, every plan re-timed by the validator",
 }
 
 #: The comparisons the matrix sets are run for: (what, row A, layout prefix of A's sets or None
@@ -162,6 +164,12 @@ def headline_table(
             "times) · gap to the best answer any row found on the same instances · tasks left "
             "unassigned, summed over the instances · mean time per instance."
         )
+    elif group == "windows":
+        lines.append(
+            "Each cell: mean makespan (the latest end time, waiting included, from the plan's "
+            "time 0) · gap to the best answer any row found on the same instances · tasks left "
+            "unassigned, summed over the instances · mean time per instance."
+        )
     else:
         bounded = any(c.gap_bound is not None for (name, _), c in cells.items() if name in names)
         lines.append(
@@ -190,9 +198,7 @@ def headline_table(
                     continue
                 mark = _subset_mark(cell, s)
                 subset_rows |= bool(mark)
-                text = (
-                    _constrained_cell_text(cell) if s.group == "constrained" else _cell_text(cell)
-                )
+                text = _constrained_cell_text(cell) if s.rules_may_leave_tasks else _cell_text(cell)
                 if s.group == "mtsplib" and cell.gap_best_known is not None:
                     text += f" · {_gap(cell.gap_best_known)} vs best known"
                 row.append(text + mark)
@@ -246,6 +252,9 @@ def _size_blocks(group: str, chosen: list[BenchSet]) -> list[tuple[str | None, l
         if len(counts) == 1:
             return [(None, chosen)]
         return [(f"m = {m}", [s for s in chosen if s.num_robots == m]) for m in counts]
+    if group == "windows":
+        bases = dict.fromkeys(s.base for s in chosen)
+        return [(f"on {base}", [s for s in chosen if s.base == base]) for base in bases]
     if group != "constrained":
         return [(None, chosen)]
     sizes = dict.fromkeys((s.num_tasks, s.num_robots) for s in chosen)
@@ -282,6 +291,17 @@ def _footnotes(group: str, chosen: list[BenchSet], subset_rows: bool) -> list[st
             "validator; an answer that leaves tasks out is in the mean makespan but not in "
             "the gap."
         )
+    if group == "windows":
+        notes.append(
+            "Every window was drawn around a reference plan's own service start, so every "
+            "instance has a plan that serves every task (service/bench/window_sets.py). Every "
+            "row solves with the windows and shifts: the service's rows through its Solver, "
+            "OR-Tools with a time dimension (windows as cumul ranges, waiting as slack, shifts "
+            "on the start and end cumuls, the makespan as the global span cost). The validator "
+            "re-times every plan from the raw windows; gaps compare the answers that serve "
+            "every task and pass it. An OR-Tools row with no first solution within its limit "
+            "counts as not solved."
+        )
     if group == "matrix":
         notes.append(
             "Every length is the matrix's (tours, the search's gains, LKH's tours and "
@@ -303,7 +323,7 @@ def detail_table(
         else {}
     )
     lines = [f"### {bench_set.describe()}", ""]
-    constrained = bench_set.group == "constrained"
+    constrained = bench_set.rules_may_leave_tasks
     header = [
         "method",
         "instances",
@@ -688,7 +708,7 @@ def markdown_report(
     ]
     if skipped:
         lines += ["Skipped methods:", ""] + [f"- `{k}`: {why}" for k, why in skipped] + [""]
-    for group in ("protocol", "large", "fleets", "mtsplib", "matrix", "constrained"):
+    for group in ("protocol", "large", "fleets", "mtsplib", "matrix", "constrained", "windows"):
         lines += headline_table(group, sets, methods, by_key)
     lines += unassigned_table(sets, methods, by_key)
     lines += matrix_comparison_table(comparisons or [])

@@ -10,9 +10,12 @@ Every answer of every row also goes through the independent validator (``validat
 lengths, durations and arrival times recomputed in plain Python from the raw data, limits,
 skills, each task at most once, the method's claimed numbers), and the scored makespan is
 checked against its recomputation. What it finds is recorded with the answer
-(``InstanceRecord.violations``) and flagged in the report. On the constrained sets an answer
-may leave tasks out where the rules allow it (limits or skills: counted as ``unassigned``),
-and an answer that breaks a rule is flagged rather than stopping the run.
+(``InstanceRecord.violations``) and flagged in the report. On the constrained and window sets
+an answer may leave tasks out where the rules allow it (limits, skills, windows, shifts:
+counted as ``unassigned``), and an answer that breaks a rule is flagged rather than stopping
+the run. With windows or shifts the validator re-times every route from the raw windows (from
+the claimed start times where the method states them, else from the shifts' starts) and the
+makespan is the latest end time.
 """
 
 from __future__ import annotations
@@ -111,13 +114,16 @@ def score(
     if run.solution is None:
         return record
     where = f"{method.key} on {bench_set.name} instance {index}"
-    constrained_set = bench_set.group == "constrained"
+    constrained_set = bench_set.rules_may_leave_tasks
     verdict = validator.check(
         problem,
         run.solution,
         lengths=run.reported_lengths,
         durations=run.reported_durations,
         arrival_times=run.reported_arrival_times,
+        start_times=run.reported_start_times,
+        end_times=run.reported_end_times,
+        service_starts=run.reported_service_starts,
     )
     record.violations = list(verdict.violations)
     if verdict.measured is None:  # malformed routes: nothing to measure
@@ -132,7 +138,8 @@ def score(
     lengths = run.solution.lengths(problem)
     durations = run.solution.durations(problem)
     max_length = float(lengths.max()) if len(lengths) else 0.0
-    makespan = float(durations.max()) if len(durations) else 0.0
+    # with windows or shifts: the latest end time (robots leave at different times and wait)
+    makespan = run.solution.makespan(problem) if len(durations) else 0.0
     reported = run.reported_max_length
     if reported is not None and abs(reported - makespan) > _REPORT_TOLERANCE * max(1.0, makespan):
         message = f"{where} reports makespan {reported} but its routes measure {makespan}"
@@ -147,7 +154,8 @@ def score(
     record.max_length = max_length
     record.makespan = makespan
     record.total_length = float(lengths.sum())
-    record.objective = float(Objective()(durations))  # eq. 10 at the service's default weight
+    # eq. 10 at the service's default weight, on the route values (end times when timed)
+    record.objective = float(Objective()(run.solution.values(problem)))
     record.lengths = [float(x) for x in lengths]
     record.durations = [float(x) for x in durations]
     record.unassigned = len(verdict.measured.unassigned)
@@ -173,7 +181,7 @@ def run_benchmark(
             lower: dict[int, float] = {}
             # Routes are kept where they are drawn (mTSPLib, warehouses) and on every matrix
             # and constrained set, so its answers can be checked again from the JSON alone.
-            keep_routes = bench_set.group in ("mtsplib", "matrix", "constrained")
+            keep_routes = bench_set.group in ("mtsplib", "matrix", "constrained", "windows")
             for method in methods:
                 bar.set_description(f"{bench_set.name} {method.key}")
                 count = min(method.instances(bench_set), len(problems))

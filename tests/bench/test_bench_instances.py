@@ -17,12 +17,19 @@ def test_protocol_sizes_and_default_counts():
 
 def test_every_set_has_its_own_seed():
     """No two random sets share a seed, so no instance appears in two columns, except the
-    euclid-matrix sets: they hold a uniform set's very instances and take its seed."""
+    euclid-matrix sets and the window sets: they hold a plain set's very instances (as a matrix,
+    with windows) and take its seed."""
     sets = catalogue()
-    seeds = [s.seed for s in sets.values() if s.seed is not None and s.layout != "euclid-matrix"]
+    seeds = [
+        s.seed
+        for s in sets.values()
+        if s.seed is not None and s.layout != "euclid-matrix" and s.group != "windows"
+    ]
     assert len(seeds) == len(set(seeds))
     for s in (s for s in sets.values() if s.layout == "euclid-matrix"):
         assert s.seed == sets[s.name.replace("euclid-matrix", "uniform")].seed
+    for s in (s for s in sets.values() if s.group == "windows"):
+        assert s.seed == sets[s.base].seed
 
 
 def test_instances_are_reproducible_and_independent_of_the_count():

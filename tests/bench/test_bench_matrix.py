@@ -28,7 +28,11 @@ def test_matrix_group_selects_the_warehouse_and_euclid_matrix_sets():
         "warehouse-oneway-200x10",
         "euclid-matrix-100x10",
     }
-    seeds = [s.seed for s in catalogue().values() if s.seed is not None and s.group != "matrix"]
+    seeds = [
+        s.seed
+        for s in catalogue().values()
+        if s.seed is not None and s.group not in ("matrix", "windows")  # windows: their bases'
+    ]
     warehouse_seeds = [s.seed for s in select_sets("matrix") if s.layout != "euclid-matrix"]
     assert not set(seeds) & set(warehouse_seeds)  # a family of their own
     assert catalogue()["euclid-matrix-100x10"].seed == catalogue()["uniform-100x10"].seed
