@@ -629,3 +629,55 @@ def test_a_windowed_answer_gets_a_gantt_row_per_robot_and_timed_tooltips(viewer_
     WebDriverWait(browser, 30).until(
         lambda d: not d.find_element(By.ID, "gantt-wrap").is_displayed()
     )
+
+
+def test_a_timed_answer_of_many_robots_scrolls_in_its_strip(viewer_server, browser):
+    """200 robots with schedules: one Gantt row each, drawn in one pass, inside a strip that
+    scrolls rather than growing the page; an answer without schedule fields has no strip."""
+    _open(browser, viewer_server.url)
+    robots = [
+        {"id": f"r{j}", "depot": [0.0, float(j)], "time_window": [j, 500.0]} for j in range(200)
+    ]
+    tasks = [{"id": f"t{i}", "location": [1.0 + i % 5, float(i // 5)]} for i in range(1000)]
+    for task in tasks[::3]:
+        task["time_windows"] = [[10.0, 60.0]]
+    routes = []
+    for j, robot in enumerate(robots):
+        ids = [f"t{5 * j + k}" for k in range(5)]
+        arrivals = [j + 1.0 + k for k in range(5)]
+        starts = [max(a, 10.0) if int(t[1:]) % 3 == 0 else a for a, t in zip(arrivals, ids)]
+        routes.append(
+            {
+                "robot_id": robot["id"],
+                "task_ids": ids,
+                "length": 10.0,
+                "duration": 10.0,
+                "arrival_times": arrivals,
+                "start_time": float(j),
+                "end_time": starts[-1] + 6.0,
+                "service_starts": starts,
+                "waiting_time": sum(s - a for s, a in zip(starts, arrivals)),
+            }
+        )
+    answer = {
+        "routes": routes,
+        "unassigned": [],
+        "summary": {"makespan": max(r["end_time"] for r in routes)},
+    }
+    request = {"robots": robots, "tasks": tasks}
+    browser.execute_script("window.gnpnViewer.show(arguments[0], arguments[1])", request, answer)
+    rows = browser.find_elements(By.CSS_SELECTOR, "#gantt .gantt-row")
+    assert len(rows) == 200
+    box = browser.execute_script(
+        "var s = document.querySelector('.gantt-scroll');return [s.clientHeight, s.scrollHeight];"
+    )
+    assert box[0] <= 520 < box[1]
+    plain = {
+        "routes": [
+            {k: v for k, v in r.items() if k in ("robot_id", "task_ids", "length")} for r in routes
+        ],
+        "unassigned": [],
+        "summary": {"makespan": 10.0},
+    }
+    browser.execute_script("window.gnpnViewer.show(arguments[0], arguments[1])", request, plain)
+    assert not browser.find_element(By.ID, "gantt-wrap").is_displayed()
