@@ -146,6 +146,16 @@ class SolveResult:
         return mean_length(self.lengths)
 
 
+def _serves_all(problem: Problem, candidates: Sequence[Solution]) -> bool:
+    """Some repaired proposal serves every task (inside its windows and shifts: the repair
+    keeps them). With windows or shifts the window-aware construction is then skipped: it
+    fills routes greedily in closing-time order and, measured on every window family
+    (``benchmarks/tools/windows_fast_path.py``), never ranked above a repaired proposal that
+    served every task, while it costs as much as both repairs together."""
+    n = problem.num_tasks
+    return any(len(candidate.unassigned(n)) == 0 for candidate in candidates)
+
+
 def outside_training(problem: Problem) -> bool:
     """The policy was trained on coordinates, closed tours and the paper's plain robots."""
     return problem.costs is not None or problem.free_ends or not problem.constraints.trivial
@@ -240,8 +250,9 @@ class Solver:
                 candidates = [
                     repair(problem, c, objective, geometry, self.tour_solver) for c in candidates
                 ]
-            candidates.append(construct(problem, objective, geometry, self.tour_solver))
-            names.append("insertion")
+            if not (problem.constraints.timed and _serves_all(problem, candidates)):
+                candidates.append(construct(problem, objective, geometry, self.tour_solver))
+                names.append("insertion")
         refining = options.time_limit_ms > 0 and self.refiner is not None
         if any(options.previous_routes):
             # the plan being executed (tasks still in the request), repaired: new tasks in,

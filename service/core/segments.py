@@ -113,13 +113,28 @@ def earliest_service_start(
     return np.asarray(np.where(inside, start, np.inf).min(axis=-1))
 
 
-def latest_start_within(windows: np.ndarray, task: int, bound: float) -> float:
-    """The latest time ``<= bound`` inside one of the task's windows (-inf when none is)."""
-    rows = windows[task]
-    usable = rows[:, 0] <= bound
-    if not usable.any():
-        return -np.inf
-    return float(np.minimum(rows[usable, 1], bound).max())
+def latest_starts(
+    windows: list[list[list[float]]], service: np.ndarray, legs: np.ndarray, leave: float
+) -> np.ndarray:
+    """Per stop of a route, the latest service start from which the route can still leave
+    its last stop by ``leave`` (-inf where none can): a backward pass in plain floats.
+    ``windows`` holds each stop's sorted windows, padded with ``[inf, inf]`` (as a list:
+    ``windows[tasks].tolist()``); at each stop the latest time ``<= bound`` inside one of
+    its windows, where ``bound`` is the next stop's latest start less the leg between."""
+    times = np.asarray(service, dtype=np.float64).tolist()
+    leg_list = np.asarray(legs, dtype=np.float64).tolist()
+    latest = [0.0] * len(windows)
+    bound = float(leave)
+    for position in range(len(windows) - 1, -1, -1):
+        bound -= times[position]
+        best = -INFINITY
+        for earliest, closing in windows[position]:
+            if not earliest <= bound:  # this window (and every later one) opens too late
+                break
+            best = closing if closing < bound else bound
+        latest[position] = best
+        bound = best - leg_list[position]
+    return np.array(latest)
 
 
 @dataclass(frozen=True)
@@ -201,12 +216,8 @@ def route_schedule(
     departure = float(earliest_start)
     if not missed and len(tasks):
         # latest service starts that keep this end: backward from the end
-        bound = end - float(legs[-1])
-        latest = np.zeros(len(tasks))
-        for position in range(len(tasks) - 1, -1, -1):
-            bound -= float(service[position])
-            latest[position] = latest_start_within(windows, int(tasks[position]), bound)
-            bound = latest[position] - float(legs[position])
+        latest = latest_starts(windows[tasks].tolist(), service, legs, end - float(legs[-1]))
+        bound = float(latest[0]) - float(legs[0])
         # never earlier than the shift allows (the forward pass left then)
         candidate = max(bound, float(earliest_start))
         # a later start by a rounding error only would shift every time by noise

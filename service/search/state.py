@@ -31,7 +31,13 @@ import numpy as np
 from ..core.constraints import within
 from ..core.objective import Objective
 from ..core.problem import Problem
-from ..core.segments import DurationSegment, earliest_service_start, forward_pass, late
+from ..core.segments import (
+    DurationSegment,
+    earliest_service_start,
+    forward_pass,
+    late,
+    latest_starts,
+)
 from ..core.solution import Solution
 
 # A full distance matrix up to this many nodes (8 bytes * N^2: 18 MB at 1500, built in tens of
@@ -292,6 +298,14 @@ class SearchState:
         # per route, its tasks that had another robot before; per node, those up to it
         self.moved = np.zeros(m if geometry.has_reassignment else 0, dtype=np.int64)
         self.moved_prefix = np.zeros(size if geometry.has_reassignment else 0, dtype=np.int64)
+        # without segments (several windows per task, or speeds that differ): per node the
+        # service start of the stored schedule and the latest start that still leaves the
+        # route's last task when it does now, and per route that time (``timed_ends`` stops
+        # timing a candidate forward once it starts a stop of the rest inside that range)
+        count = size if timed and not geometry.segmented else 0
+        self.begin = np.zeros(count, dtype=np.float64)
+        self.latest_begin = np.full(count, -np.inf, dtype=np.float64)
+        self.leave_last = np.zeros(m if count else 0, dtype=np.float64)
         count = size if geometry.segmented else 0
         self.tail_duration = np.zeros(count, dtype=np.float64)
         self.tail_warp = np.zeros(count, dtype=np.float64)
@@ -325,6 +339,9 @@ class SearchState:
             "rows",
             "moved",
             "moved_prefix",
+            "begin",
+            "latest_begin",
+            "leave_last",
             "tail_duration",
             "tail_warp",
             "tail_earliest",
@@ -449,7 +466,15 @@ class SearchState:
         end = leave + float(legs[-1])
         broken = bool(missed) or bool(late(end, geometry.shift_end[robot]))
         self.durations[robot] = np.inf if broken else end
-        if geometry.segmented:
+        if not geometry.segmented:
+            self.begin[sequence] = begins
+            self.leave_last[robot] = leave
+            self.latest_begin[sequence] = (
+                latest_starts(geometry.windows[sequence].tolist(), service, legs, leave)
+                if not missed
+                else -np.inf  # a broken window: the rest is always timed forward
+            )
+        else:
             # Vidal's concatenation (``DurationSegment.merge``) on plain floats, backwards
             first = geometry.windows[sequence, 0].tolist()
             times = service.tolist()
@@ -514,16 +539,50 @@ class SearchState:
                 clock = np.where(has, leave, clock)
                 previous = np.where(has, self.predecessor[n + owner], previous)
             else:
-                position = self.position[first] - 1  # 0-based column in ``rows``
-                remaining = np.where(has, self.sizes[owner] - position, 0)
-                for step in range(int(remaining.max())):
-                    active = remaining > step
-                    at = np.minimum(position + step, self.rows.shape[1] - 1)
-                    node = self.rows[owner, at]
-                    clock, previous, ok = self._visit(node, active, clock, previous, ok, inverse)
+                clock, previous, ok = self._time_rest(
+                    first, has, owner, clock, previous, ok, inverse
+                )
         end = clock + geometry.distance(previous, n + robots) * inverse
         ok &= ~late(end, geometry.shift_end[robots])
         return np.asarray(np.where(ok, end, np.inf))
+
+    def _time_rest(self, first, has, owner, clock, previous, ok, inverse):
+        """``timed_ends``' stretch from ``first`` to its route's last task, timed forward
+        stop by stop (where ``has``). A candidate that starts a stop of the stretch no
+        earlier than the stored schedule does and no later than ``latest_begin`` leaves the
+        last task exactly when the stored schedule does (arrival is monotone in the start
+        and waiting is allowed), so it is done: only the others are timed on. That holds at
+        the speed the stretch was timed at (its own robot's)."""
+        geometry = self.geometry
+        n = self.num_tasks
+        position = self.position[first] - 1  # 0-based column in ``rows``
+        remaining = np.where(has, self.sizes[owner] - position, 0)
+        same_speed = inverse == geometry.inverse_speed[owner]
+        last = self.predecessor[n + owner]
+        width = self.rows.shape[1] - 1
+        for step in range(int(remaining.max())):
+            active = remaining > step
+            if not active.any():
+                break
+            at = np.minimum(position + step, width)
+            safe = np.where(active, self.rows[owner, at], 0)
+            arrival = clock + geometry.distance(previous, safe) * inverse
+            begin = earliest_service_start(geometry.windows, safe, arrival)
+            ok = ok & (~active | np.isfinite(begin))
+            begin = np.where(np.isfinite(begin), begin, arrival)
+            clock = np.where(active, begin + geometry.service[safe], clock)
+            previous = np.where(active, safe, previous)
+            done = (
+                active
+                & same_speed
+                & (begin >= self.begin[safe])
+                & (begin <= self.latest_begin[safe])
+            )
+            if done.any():
+                clock = np.where(done, self.leave_last[owner], clock)
+                previous = np.where(done, last, previous)
+                remaining = np.where(done, 0, remaining)
+        return clock, previous, ok
 
     def _visit(self, node, active, clock, previous, ok, inverse):
         """One forward step of ``timed_ends`` where ``active``: drive to ``node``, wait for

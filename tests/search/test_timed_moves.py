@@ -155,3 +155,30 @@ def test_claimed_objective_with_a_reassignment_cost_is_exact(timed):
         routes[route_a], routes[route_b] = seq_a, seq_b
         actual = solution_rank(problem, Solution.from_lists(routes), objective)[1]
         assert claimed[k] == pytest.approx(actual, rel=1e-9)
+
+
+@pytest.mark.parametrize(
+    "seed, multi, speeds", [(8, True, False), (9, False, True), (10, True, True)]
+)
+def test_stopping_at_the_stored_schedule_changes_no_end(seed, multi, speeds):
+    """Without segments a candidate stops being timed once it starts a stop of the rest of a
+    route between the stored start and the latest start: the ends (inf included) are those of
+    timing every stop forward, for random prefixes, inserted stops and suffixes."""
+    problem = _problem(seed, multi, speeds, free=True)
+    geometry = Geometry(problem)
+    assert not geometry.segmented
+    state = SearchState(geometry, Objective(0.9), construct(problem, Objective(0.9), geometry))
+    rng = np.random.default_rng(seed)
+    n, m, count = problem.num_tasks, problem.num_robots, 3000
+    routed = np.flatnonzero(state.route_of[:n] >= 0)
+    robots = rng.integers(0, m, count)
+    prefix = np.where(rng.random(count) < 0.2, n + robots, rng.choice(routed, count))
+    middle = np.where(rng.random((count, 2)) < 0.4, rng.integers(0, n, (count, 2)), -1)
+    suffix = np.where(rng.random(count) < 0.15, -1, rng.choice(routed, count))
+    ends = state.timed_ends(robots, prefix, middle, suffix)
+    state.latest_begin[:] = -np.inf  # no candidate ever stops early
+    forward = state.timed_ends(robots, prefix, middle, suffix)
+    assert np.isfinite(ends).sum() > 100
+    np.testing.assert_array_equal(np.isfinite(ends), np.isfinite(forward))
+    finite = np.isfinite(ends)
+    np.testing.assert_allclose(ends[finite], forward[finite], rtol=1e-12, atol=1e-12)
