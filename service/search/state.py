@@ -32,6 +32,8 @@ from ..core.constraints import within
 from ..core.objective import Objective
 from ..core.problem import Problem
 from ..core.segments import (
+    INFINITY,
+    TIME_TOLERANCE,
     DurationSegment,
     earliest_service_start,
     forward_pass,
@@ -47,6 +49,10 @@ FULL_MATRIX_NODES = 1500
 #: Seconds per (node count)^2 that building the geometry and neighbour lists may take, at most
 #: (measured 10-25 ns on one loaded core), used to decide whether a search can start at all.
 SETUP_SECONDS_PER_PAIR = 4e-8
+#: Candidates still being timed forward at most for ``SearchState._time_rest`` to finish them
+#: one by one in plain floats (a numpy step over all candidates costs about as much as timing
+#: this many one by one).
+SCALAR_REST = 16
 # Nodes per chunk when neighbour lists are built without a full matrix.
 _NEIGHBOUR_CHUNK = 512
 
@@ -142,6 +148,8 @@ class Geometry:
         # windows and shifts: a route's value is its end time (``SearchState.durations``)
         self.timed = rules.timed
         self.windows = rules.time_windows
+        # the same as nested lists, for timing a few stops in plain floats
+        self.window_lists: list[list[list[float]]] = self.windows.tolist() if self.timed else []
         self.shift_start = np.asarray(rules.shift[:, 0])
         self.shift_end = np.asarray(rules.shift[:, 1])
         # O(1) suffix segments are exact for one window per task; a stretch timed for one
@@ -582,6 +590,60 @@ class SearchState:
                 clock = np.where(done, self.leave_last[owner], clock)
                 previous = np.where(done, last, previous)
                 remaining = np.where(done, 0, remaining)
+            left = np.flatnonzero(remaining > step + 1)
+            if len(left) <= SCALAR_REST:
+                # few candidates are still being timed: a numpy step costs as much for one
+                # candidate as for all, so finish them one by one in plain floats
+                clock, previous, ok = clock.copy(), previous.copy(), ok.copy()
+                for c in left.tolist():
+                    start = int(position[c]) + step + 1
+                    stop = start + int(remaining[c]) - step - 1
+                    clock[c], previous[c], ok[c] = self._time_stops(
+                        int(owner[c]),
+                        start,
+                        stop,
+                        float(clock[c]),
+                        int(previous[c]),
+                        bool(ok[c]),
+                        float(inverse[c]),
+                        bool(same_speed[c]),
+                    )
+                break
+        return clock, previous, ok
+
+    def _time_stops(self, owner, start, stop, clock, previous, ok, inverse, same_speed):
+        """``_time_rest`` for one candidate from column ``start`` to ``stop`` of ``owner``'s
+        route, in plain floats (the same operations as the numpy steps, so the same values):
+        ``(leave, last node, ok)``."""
+        geometry = self.geometry
+        windows = geometry.window_lists
+        matrix = geometry.matrix
+        service = geometry.service
+        sequence = self.sequences[owner].tolist()
+        for column in range(start, stop):
+            node = sequence[column]
+            if matrix is not None:
+                leg = matrix.item(previous, node)
+            else:
+                leg = float(geometry.distance(previous, node))
+            arrival = clock + leg * inverse
+            begin = INFINITY
+            for earliest, closing in windows[node]:
+                if earliest == INFINITY:  # padding: no more windows
+                    break
+                candidate = arrival if arrival > earliest else earliest
+                # ``late`` in plain floats (an infinite closing is never late)
+                if candidate <= closing + TIME_TOLERANCE * (1.0 + abs(closing)):
+                    begin = candidate
+                    break
+            if begin == INFINITY:
+                ok = False
+                begin = arrival
+            clock = begin + service.item(node)
+            previous = node
+            if same_speed and self.begin.item(node) <= begin <= self.latest_begin.item(node):
+                last = self.predecessor.item(self.num_tasks + owner)
+                return self.leave_last.item(owner), last, ok
         return clock, previous, ok
 
     def _visit(self, node, active, clock, previous, ok, inverse):
