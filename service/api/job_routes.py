@@ -23,7 +23,7 @@ from .job_schemas import Job as JobBody
 from .job_schemas import JobCreated, JobPage, JobRequest, JobStatusName
 from .job_service import JobService, canonical_request
 from .mapping import check_limits, to_problem
-from .request_body import read_allocate_request
+from .request_body import read_allocate_request, with_matrices_restored
 from .schemas import EXAMPLE_REQUEST, ProblemDetails
 from .security import require_api_key
 
@@ -153,7 +153,8 @@ async def submit_job_contract(
 async def submit_job(request: Request, jobs: JobServiceDependency) -> Response:
     body = await read_allocate_request(request)
     check_limits(body, jobs.limits)
-    canonical = canonical_request(body)  # before to_problem, which frees the matrices' lists
+    # before to_problem, which frees the matrices' lists; a parse process sent them decoded
+    canonical = canonical_request(with_matrices_restored(body))
     if body.matrices is not None:
         await anyio.to_thread.run_sync(to_problem, body)
     else:

@@ -8,8 +8,17 @@ answers and errors) and decodes the matrices into float64 arrays; what comes bac
 request with its robots and tasks, and the arrays instead of millions of Python floats, which
 unpickle as one copy each.
 
-The protocol on the child's stdin and a duplicate of its stdout is length-prefixed frames: the
-raw body in, the pickled request or ``ApiError`` out. The child is a plain ``python -m`` of this
+For /allocate the child goes on to the ``core.Problem`` (``mapping.to_problem``: the numpy
+checks of every entry and, for a matrix-only request, the MDS embedding, ~1.2 s at 2,000
+locations, much of it holding the GIL) and sends it back with the request, or the 422
+``to_problem`` raised: the server then only unpickles arrays (protocol 5 keeps them read-only,
+as the core made them). It does so only for a request within the server's limits (sent along),
+so an oversized one costs no embedding, and the server still checks the limits first: every
+answer is the one of the in-process path, in the same order.
+
+The protocol on the child's stdin and a duplicate of its stdout is length-prefixed frames: per
+body, the pickled limits (an empty frame: parse only) and the raw body in, the pickled request,
+``PreparedRequest`` or ``ApiError`` out. The child is a plain ``python -m`` of this
 module (not ``multiprocessing``, whose spawn would re-import the server's main module and with
 it the solver and torch), starts on the first large body, and exits when its stdin closes.
 """
@@ -30,8 +39,9 @@ from collections.abc import Callable
 from typing import IO
 
 from .errors import ApiError
+from .mapping import Limits, check_limits, to_problem
 from .matrices import decode_matrices
-from .request_body import parse_allocate_request
+from .request_body import PreparedRequest, parse_allocate_request
 from .schemas import AllocateRequest
 
 logger = logging.getLogger("gnpn.api")
@@ -73,6 +83,29 @@ def parse_and_decode(raw: bytes) -> AllocateRequest | ApiError:
         return exc
 
 
+def parse_and_prepare(raw: bytes, limits: Limits) -> PreparedRequest | ApiError:
+    """The child's work on one /allocate body: ``parse_and_decode``, then, for a request within
+    ``limits``, its ``Problem`` or the ``ApiError`` that ``to_problem`` raised. Anything else
+    (over a limit, an unexpected failure) comes back without a problem, for the server to meet
+    on its own path and answer as it always did."""
+    parsed = parse_and_decode(raw)
+    if isinstance(parsed, ApiError):
+        return parsed
+    try:
+        check_limits(parsed, limits)
+    except ApiError:
+        return PreparedRequest(parsed)
+    # to_problem clears the request's matrices once it succeeds: the server gets them only in
+    # the problem. Where it fails half-way, the request goes back as the server would keep it.
+    try:
+        return PreparedRequest(parsed, problem=to_problem(parsed))
+    except ApiError as exc:
+        return PreparedRequest(parsed, problem_error=exc)
+    except Exception:  # noqa: BLE001 - the server's own to_problem meets it and answers
+        logger.exception("to_problem failed in the parse process; the server retries it")
+        return PreparedRequest(parse_allocate_request(raw))
+
+
 class _Child:
     """One parse process."""
 
@@ -86,9 +119,11 @@ class _Child:
             env=env,
         )
 
-    def parse(self, raw: bytes) -> AllocateRequest:
+    def run(self, raw: bytes, limits: Limits | None) -> object:
+        """The child's answer on ``raw`` (an ``ApiError`` raised)."""
         assert self.process.stdin is not None and self.process.stdout is not None
         try:
+            _write_frame(self.process.stdin, b"" if limits is None else pickle.dumps(limits))
             _write_frame(self.process.stdin, raw)
         except OSError as exc:
             raise ParseProcessError(f"the parse process is gone ({exc})") from exc
@@ -98,8 +133,6 @@ class _Child:
         result = pickle.loads(answer)  # noqa: S301 - our own child, on a private pipe
         if isinstance(result, ApiError):
             raise result
-        if not isinstance(result, AllocateRequest):
-            raise ParseProcessError(f"the parse process answered a {type(result).__name__}")
         return result
 
     def close(self) -> None:
@@ -119,8 +152,9 @@ class _Child:
 
 class ParseProcesses:
     """Up to ``processes`` parse processes, started when first needed; a body waits for a free
-    one. ``parse`` blocks (pipe I/O, which releases the GIL): call it from a worker thread. A
-    process that dies costs its body a 500 ``parse_failed`` and is replaced for the next."""
+    one. ``parse`` and ``prepare`` block (pipe I/O, which releases the GIL): call them from a
+    worker thread. A process that dies costs its body a 500 ``parse_failed`` and is replaced
+    for the next."""
 
     def __init__(self, processes: int) -> None:
         if processes < 1:
@@ -134,11 +168,29 @@ class ParseProcesses:
         self._closed = False
 
     def parse(self, raw: bytes) -> AllocateRequest:
+        """The validated request, its matrices decoded."""
+        result = self._run(raw, None)
+        if not isinstance(result, AllocateRequest):
+            raise self._nonsense(result)
+        return result
+
+    def prepare(self, raw: bytes, limits: Limits) -> PreparedRequest:
+        """The validated request and, within ``limits``, its problem or its 422."""
+        result = self._run(raw, limits)
+        if not isinstance(result, PreparedRequest):
+            raise self._nonsense(result)
+        return result
+
+    def _nonsense(self, result: object) -> ApiError:
+        logger.error("the parse process answered a %s", type(result).__name__)
+        return ApiError(500, "parse_failed", "the process parsing this body answered nonsense")
+
+    def _run(self, raw: bytes, limits: Limits | None) -> object:
         child = self._idle.get()
         try:
             if child is None:
                 child = self._start()
-            return child.parse(raw)
+            return child.run(raw, limits)
         except ParseProcessError as exc:
             logger.error("body parse process failed (%s); it is replaced for the next body", exc)
             if child is not None:
@@ -191,8 +243,16 @@ def _serve() -> None:
     os.dup2(sys.stderr.fileno(), sys.stdout.fileno())
     requests = sys.stdin.buffer
     release = _memory_releaser()
-    while (raw := _read_frame(requests)) is not None:
-        answer = pickle.dumps(parse_and_decode(raw), protocol=5)
+    while (head := _read_frame(requests)) is not None:
+        raw = _read_frame(requests)
+        if raw is None:
+            break
+        # protocol 5 keeps a read-only array read-only (the problem's are): bytes, not bytearray
+        limits: Limits | None = pickle.loads(head) if head else None  # noqa: S301 - our server
+        answer = pickle.dumps(
+            parse_and_decode(raw) if limits is None else parse_and_prepare(raw, limits),
+            protocol=5,
+        )
         _write_frame(answers, answer)
         del raw, answer
         if release is not None:

@@ -12,7 +12,7 @@ from fastapi.responses import PlainTextResponse, Response
 from ..core.errors import InfeasibleError
 from .errors import ApiError, infeasible
 from .mapping import check_limits, to_problem, unassigned_tasks
-from .request_body import read_allocate_request
+from .request_body import prepare_allocate_request
 from .schemas import (
     EXAMPLE_REQUEST,
     FLEET_EXAMPLE_REQUEST,
@@ -118,10 +118,15 @@ async def allocate_contract(
 async def allocate(request: Request, solve_service: SolveServiceDependency) -> Response:
     """The served /allocate: the body is read raw and parsed by ``request_body`` (off the event
     loop when large); its declaration for the spec is ``allocate_contract``."""
-    body = await read_allocate_request(request)
+    prepared = await prepare_allocate_request(request, solve_service.limits)
+    body = prepared.request
     solve_service.require_model()
     check_limits(body, solve_service.limits)
-    if body.matrices is not None:
+    if prepared.problem_error is not None:  # to_problem's 422, raised in the parse process
+        raise prepared.problem_error
+    if prepared.problem is not None:  # built in the parse process: only unpickled here
+        problem = prepared.problem
+    elif body.matrices is not None:
         # numpy validation of up to millions of entries, and the MDS embedding of a matrix-only
         # request (hundreds of ms at 2,000 locations): not on the event loop.
         problem = await anyio.to_thread.run_sync(to_problem, body)

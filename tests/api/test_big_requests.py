@@ -6,14 +6,18 @@ import base64
 import gzip
 import json
 import pickle
+import time
 
 import numpy as np
 import pytest
 
 from service.api import request_body
 from service.api.errors import ApiError
+from service.api.mapping import Limits, to_problem
 from service.api.parse_process import ParseProcesses
+from service.api.request_body import parse_allocate_request
 from service.api.schemas import BASE64_PATTERN
+from tests.api.helpers import heuristic_loader
 
 JSON = {"content-type": "application/json"}
 GZIP_JSON = {**JSON, "content-encoding": "gzip"}
@@ -58,6 +62,11 @@ def _answer(response) -> dict:
     """The answer without its timings (the only part that differs between two solves)."""
     assert response.status_code == 200, response.text
     return {k: v for k, v in response.json().items() if k != "computing_times"}
+
+
+def _plan(response) -> dict:
+    """The answer without its timings and search statistics (which hold timings too)."""
+    return {k: v for k, v in _answer(response).items() if k != "search_stats"}
 
 
 def _problem(response) -> dict:
@@ -309,3 +318,122 @@ def test_api_errors_survive_pickling():
         error.errors,
         3,
     )
+
+
+def _assert_same(built: object, sent: object, where: str = "problem") -> None:
+    """Field by field (the core's types compare by identity): arrays equal with their dtype and
+    read-only flag, everything else by its fields or ==."""
+    assert type(built) is type(sent), where
+    if isinstance(built, np.ndarray):
+        assert isinstance(sent, np.ndarray)
+        assert built.dtype == sent.dtype and built.shape == sent.shape, where
+        assert np.array_equal(built, sent, equal_nan=built.dtype.kind == "f"), where
+        assert built.flags.writeable == sent.flags.writeable, where
+    elif hasattr(built, "__dict__") and not isinstance(built, type):
+        assert vars(built).keys() == vars(sent).keys(), where
+        for name, value in vars(built).items():
+            _assert_same(value, vars(sent)[name], f"{where}.{name}")
+    elif isinstance(built, (list, tuple)):
+        assert isinstance(sent, (list, tuple)) and len(built) == len(sent), where
+        for i, (a, b) in enumerate(zip(built, sent, strict=True)):
+            _assert_same(a, b, f"{where}[{i}]")
+    else:
+        assert built == sent, where
+
+
+LIMITS = Limits(max_tasks=1000, max_robots=100, max_time_limit_ms=60_000, max_samples=64)
+
+
+def test_the_parse_process_builds_the_problem_the_server_would():
+    """For a matrix-only body within the limits the parse process sends back the Problem (MDS
+    embedding, constraints) equal field by field to the in-process to_problem, and the request
+    as the server keeps it; over a limit it sends no problem (the server answers the 413)."""
+    body = _body(_matrix(30), tasks=20)
+    body["robots"][1].update(speed=2.0, max_distance=1000.0)
+    body["tasks"][3].update(service_time=5.0, priority=2)
+    raw = json.dumps(body).encode()
+    request = parse_allocate_request(raw)
+    expected = to_problem(request)
+    processes = ParseProcesses(1)
+    try:
+        prepared = processes.prepare(raw, LIMITS)
+        assert prepared.problem is not None and prepared.problem_error is None
+        _assert_same(expected, prepared.problem)
+        assert prepared.request.model_dump() == request.model_dump()
+        over = processes.prepare(raw, Limits(**{**vars(LIMITS), "max_locations": 10}))
+        assert over.problem is None and over.problem_error is None
+        assert over.request.matrices is not None and over.request.matrices.decoded
+    finally:
+        processes.close()
+
+
+def test_a_matrix_only_body_gets_the_same_answers_and_422s_in_the_parse_process(
+    make_client, monkeypatch
+):
+    """A matrix-only body above PROCESS_BYTES, whose problem the parse process builds, gets the
+    answer and every to_problem 422 (duplicate ids, bad entries, indices out of range, a range
+    that cannot reach the end) that parse_processes=0 gives, and limits still come first."""
+    monkeypatch.setattr(request_body, "PROCESS_BYTES", 1024)
+    body = _body(_matrix(40), tasks=30)
+    body["options"].update(max_iterations=5, time_limit_ms=20_000)  # iterations end it
+    duplicate = json.loads(json.dumps(body))
+    duplicate["tasks"][4]["id"] = duplicate["tasks"][2]["id"]
+    entries = json.loads(json.dumps(body))
+    entries["matrices"]["distances"][2][5] = -3.0
+    entries["matrices"]["distances"][7] = entries["matrices"]["distances"][7][:-1]
+    index = json.loads(json.dumps(body))
+    index["tasks"][1]["location_index"] = 99
+    index["robots"][0]["depot_index"] = -1
+    no_range = json.loads(json.dumps(body))
+    no_range["robots"][2].update(end_index=39, max_distance=0.001)
+    conflicting = _as_base64(body)
+    conflicting["matrices"]["distances"] = body["matrices"]["distances"]
+    bodies = [body, _as_base64(body), duplicate, entries, index, no_range, conflicting]
+    for sent in bodies:
+        assert len(json.dumps(sent)) > 1024
+    with make_client(parse_processes=0) as client:
+        expected = [client.post("/allocate", json=b) for b in bodies]
+        over_cap = client.post("/allocate", json={**duplicate, "options": {"samples": 10**6}})
+        assert over_cap.json()["errors"][0]["pointer"] == "/options/samples", over_cap.text
+    assert _plan(expected[0]) == _plan(expected[1])
+    assert all(r.status_code == 422 for r in expected[2:]), [r.text for r in expected]
+    with make_client(parse_processes=1) as client:
+        answers = [client.post("/allocate", json=b) for b in bodies]
+        assert len(client.app.state.parse_processes._children) == 1
+        assert _plan(answers[0]) == _plan(expected[0])
+        assert _plan(answers[1]) == _plan(expected[1])
+        for got, want in zip(answers[2:], expected[2:], strict=True):
+            assert _problem(got) == _problem(want)
+            assert got.headers["content-type"] == "application/problem+json"
+        # an option above its cap is answered before the duplicate ids, as in-process
+        capped = client.post("/allocate", json={**duplicate, "options": {"samples": 10**6}})
+        assert _problem(capped) == _problem(over_cap)
+    with make_client(parse_processes=1, max_locations=20) as client:
+        response = client.post("/allocate", json=duplicate)
+        assert response.status_code == 413 and response.json()["code"] == "too_many_locations"
+
+
+def test_a_large_matrix_job_is_stored_and_checked_as_before(make_client, monkeypatch):
+    """/jobs parses a large body in the parse process and stores it: a matrix-only job is
+    accepted and succeeds, its 422s are those of /allocate."""
+    monkeypatch.setattr(request_body, "PROCESS_BYTES", 1024)
+    body = _body(_matrix(40), tasks=30)
+    body["options"].update(max_iterations=5, time_limit_ms=20_000)
+    bad = json.loads(json.dumps(body))
+    bad["matrices"]["distances"][2][5] = -3.0
+    with make_client(
+        solver_loader=heuristic_loader(), job_heartbeat_s=0.1, job_poll_s=0.2
+    ) as client:
+        created = client.post("/jobs", json=body)
+        assert created.status_code == 202, created.text
+        refused = client.post("/jobs", json=bad)
+        assert _problem(refused) == _problem(client.post("/allocate", json=bad))
+        job = {"status": "queued"}
+        for _ in range(600):  # a hang guard only: the job needs a few polls
+            job = client.get(f"/jobs/{created.json()['id']}").json()
+            if job["status"] not in ("queued", "running"):
+                break
+            time.sleep(0.1)
+        assert job["status"] == "succeeded", job["error"]
+        assert job["result"]["routes"] == _routes(client.post("/allocate", json=body))
+        assert len(client.app.state.parse_processes._children) == 1
