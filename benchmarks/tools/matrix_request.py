@@ -7,8 +7,10 @@ after a warm-up solve, against the size of the JSON body and of the float64 matr
 
 Event loop: a real server (uvicorn, shipped model) takes back-to-back matrix requests from two
 client threads while a third asks /healthz every 20 ms, for each form of the body (JSON rows,
-gzip, base64) and with the parse in a worker thread (``GNPN_PARSE_PROCESSES=0``) or in the
-parse process (the default).
+gzip, base64) and with the parse in a worker thread (``GNPN_PARSE_PROCESSES=0``), in the
+parse process with ``to_problem`` on a worker thread of the server
+(``request_body.PROBLEM_IN_PARSE_PROCESS = False``), or with both in the parse process (the
+default), all in one run so that the rows share the machine's load.
 
     .venv/bin/python benchmarks/tools/matrix_request.py   # writes matrix-request.md
 """
@@ -119,14 +121,19 @@ def run_child(
 
 
 def loop_latency(
-    body: bytes, headers: dict[str, str], parse_processes: int | None, posters: int = 2
+    body: bytes,
+    headers: dict[str, str],
+    parse_processes: int | None,
+    posters: int = 2,
+    problem_in_parse_process: bool = True,
 ) -> dict[str, float]:
     # Routing isolated as shipped: in-process LKH holds the GIL for each tour (tens of ms at
     # 100 tasks a robot), which would stall /healthz whatever the parse does.
     settings = {"max_body_bytes": str(64 * MIB), "isolate_routing": "true"}
     if parse_processes is not None:
         settings["parse_processes"] = str(parse_processes)
-    with served(**settings) as url:
+    setup = "" if problem_in_parse_process else "request_body.PROBLEM_IN_PARSE_PROCESS = False"
+    with served(setup, **settings) as url:
         return probe_while_posting(url, body, LOOP_DURATION_S, 200, headers, posters)
 
 
@@ -171,29 +178,36 @@ def main() -> int:
         "Shipped settings (routing isolated, one solve at a time, body limit raised to 64 MiB) "
         "but `parse_processes=0` in the rows so marked: it parses on a worker thread of the "
         "server (the way before parse processes); the default (1) parses bodies over 1 MiB in "
-        "a parse process.",
+        "a parse process, which also builds the problem (`to_problem`: numpy checks, MDS) and "
+        "sends it back; the rows marked `to_problem on a server thread` turn that off "
+        "(`request_body.PROBLEM_IN_PARSE_PROCESS = False`, the way before).",
         "",
         "| body | body MiB | parsed | requests answered | /healthz probes | p50 ms | p99 ms | "
         "max ms |",
         "|---|---:|---|---:|---:|---:|---:|---:|",
     ]
-    for label, body, headers, processes in (
-        ("none: /healthz alone (this machine's noise floor)", None, plain, None),
-        ("JSON rows", rows_body, plain, 0),
-        ("JSON rows", rows_body, plain, None),
-        ("JSON rows, Content-Encoding: gzip", gzip_body, gzipped, None),
-        ("distances_base64", base64_body, plain, 0),
-        ("distances_base64", base64_body, plain, None),
+    for label, body, headers, processes, in_process in (
+        ("none: /healthz alone (this machine's noise floor)", None, plain, None, True),
+        ("JSON rows", rows_body, plain, 0, True),
+        ("JSON rows", rows_body, plain, None, False),
+        ("JSON rows", rows_body, plain, None, True),
+        ("JSON rows, Content-Encoding: gzip", gzip_body, gzipped, None, False),
+        ("JSON rows, Content-Encoding: gzip", gzip_body, gzipped, None, True),
+        ("distances_base64", base64_body, plain, 0, True),
+        ("distances_base64", base64_body, plain, None, False),
+        ("distances_base64", base64_body, plain, None, True),
     ):
         posters = 0 if body is None else 2
-        loop = loop_latency(body or b"", headers, processes, posters)
+        loop = loop_latency(body or b"", headers, processes, posters, in_process)
         size = "-" if body is None else f"{len(body) / MIB:.1f}"
         where = (
             "-"
             if body is None
             else "worker thread (parse_processes=0)"
             if processes == 0
-            else "parse process"
+            else "parse process, to_problem on a server thread"
+            if not in_process
+            else "parse process, problem built there too"
         )
         lines.append(
             f"| {label} | {size} | {where} | {loop['bodies']:.0f} | "
