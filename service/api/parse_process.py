@@ -11,16 +11,18 @@ unpickle as one copy each.
 For /allocate the child goes on to the ``core.Problem`` (``mapping.to_problem``: the numpy
 checks of every entry and, for a matrix-only request, the MDS embedding, ~1.2 s at 2,000
 locations, much of it holding the GIL) and sends it back with the request, or the 422
-``to_problem`` raised: the server then only unpickles arrays (protocol 5 keeps them read-only,
-as the core made them). It does so only for a request within the server's limits (sent along),
+``to_problem`` raised: the server then only unpickles arrays, sent out of band (pickle
+protocol 5) so that their bytes are read straight into place off the GIL, and kept read-only as
+the core made them. It does so only for a request within the server's limits (sent along),
 so an oversized one costs no embedding, and the server still checks the limits first: every
 answer is the one of the in-process path, in the same order.
 
 The protocol on the child's stdin and a duplicate of its stdout is length-prefixed frames: per
-body, the pickled limits (an empty frame: parse only) and the raw body in, the pickled request,
-``PreparedRequest`` or ``ApiError`` out. The child is a plain ``python -m`` of this
-module (not ``multiprocessing``, whose spawn would re-import the server's main module and with
-it the solver and torch), starts on the first large body, and exits when its stdin closes.
+body, the pickled limits (an empty frame: parse only) and the raw body in; out, the pickled
+request, ``PreparedRequest`` or ``ApiError``, then its out-of-band buffers. The child is a
+plain ``python -m`` of this module (not ``multiprocessing``, whose spawn would re-import the
+server's main module and with it the solver and torch), starts on the first large body, and
+exits when its stdin closes.
 """
 
 from __future__ import annotations
@@ -65,10 +67,56 @@ def _read_frame(stream: IO[bytes]) -> bytes | None:
     return data
 
 
-def _write_frame(stream: IO[bytes], data: bytes) -> None:
+def _write_frame(stream: IO[bytes], data: bytes | memoryview) -> None:
     stream.write(_LENGTH.pack(len(data)))
     stream.write(data)
     stream.flush()
+
+
+def _write_answer(stream: IO[bytes], answer: object) -> None:
+    """``answer`` pickled with its large arrays out of band: the pickle, the number of buffers,
+    then each buffer's read-only flag and bytes."""
+    buffers: list[pickle.PickleBuffer] = []
+    _write_frame(stream, pickle.dumps(answer, protocol=5, buffer_callback=buffers.append))
+    _write_frame(stream, _LENGTH.pack(len(buffers)))
+    for buffer in buffers:
+        view = buffer.raw()
+        _write_frame(stream, b"r" if view.readonly else b"w")
+        _write_frame(stream, view)
+
+
+def _read_buffer(stream: IO[bytes]) -> bytearray | None:
+    """One frame read into a fresh buffer: the copy happens in ``readinto``, which releases the
+    GIL, instead of in ``pickle.loads``, which holds it (~25 ms for a 2,000-location matrix)."""
+    head = stream.read(_LENGTH.size)
+    if len(head) < _LENGTH.size:
+        return None
+    (size,) = _LENGTH.unpack(head)
+    data = bytearray(size)
+    view = memoryview(data)
+    done = 0
+    while done < size:
+        got = stream.readinto(view[done:])  # type: ignore[attr-defined]
+        if not got:
+            return None
+        done += got
+    return data
+
+
+def _read_answer(stream: IO[bytes]) -> object:
+    """What ``_write_answer`` wrote; the arrays keep their read-only flag."""
+    answer = _read_frame(stream)
+    count = _read_frame(stream)
+    if answer is None or count is None:
+        raise ParseProcessError("the parse process exited")
+    buffers: list[bytearray | memoryview] = []
+    for _ in range(_LENGTH.unpack(count)[0]):
+        flag = _read_frame(stream)
+        data = _read_buffer(stream)
+        if flag is None or data is None:
+            raise ParseProcessError("the parse process exited")
+        buffers.append(memoryview(data).toreadonly() if flag == b"r" else data)
+    return pickle.loads(answer, buffers=buffers)  # noqa: S301 - our own child, private pipe
 
 
 def parse_and_decode(raw: bytes) -> AllocateRequest | ApiError:
@@ -127,10 +175,10 @@ class _Child:
             _write_frame(self.process.stdin, raw)
         except OSError as exc:
             raise ParseProcessError(f"the parse process is gone ({exc})") from exc
-        answer = _read_frame(self.process.stdout)
-        if answer is None:
-            raise ParseProcessError(f"the parse process exited ({self.process.poll()})")
-        result = pickle.loads(answer)  # noqa: S301 - our own child, on a private pipe
+        try:
+            result = _read_answer(self.process.stdout)
+        except ParseProcessError as exc:
+            raise ParseProcessError(f"{exc} ({self.process.poll()})") from exc
         if isinstance(result, ApiError):
             raise result
         return result
@@ -247,13 +295,9 @@ def _serve() -> None:
         raw = _read_frame(requests)
         if raw is None:
             break
-        # protocol 5 keeps a read-only array read-only (the problem's are): bytes, not bytearray
         limits: Limits | None = pickle.loads(head) if head else None  # noqa: S301 - our server
-        answer = pickle.dumps(
-            parse_and_decode(raw) if limits is None else parse_and_prepare(raw, limits),
-            protocol=5,
-        )
-        _write_frame(answers, answer)
+        answer = parse_and_decode(raw) if limits is None else parse_and_prepare(raw, limits)
+        _write_answer(answers, answer)
         del raw, answer
         if release is not None:
             release(0)
