@@ -8,10 +8,21 @@ answers and errors) and decodes the matrices into float64 arrays; what comes bac
 request with its robots and tasks, and the arrays instead of millions of Python floats, which
 unpickle as one copy each.
 
-The protocol on the child's stdin and a duplicate of its stdout is length-prefixed frames: the
-raw body in, the pickled request or ``ApiError`` out. The child is a plain ``python -m`` of this
-module (not ``multiprocessing``, whose spawn would re-import the server's main module and with
-it the solver and torch), starts on the first large body, and exits when its stdin closes.
+For /allocate the child goes on to the ``core.Problem`` (``mapping.to_problem``: the numpy
+checks of every entry and, for a matrix-only request, the MDS embedding, ~1.2 s at 2,000
+locations, much of it holding the GIL) and sends it back with the request, or the 422
+``to_problem`` raised: the server then only unpickles arrays, sent out of band (pickle
+protocol 5) so that their bytes are read straight into place off the GIL, and kept read-only as
+the core made them. It does so only for a request within the server's limits (sent along),
+so an oversized one costs no embedding, and the server still checks the limits first: every
+answer is the one of the in-process path, in the same order.
+
+The protocol on the child's stdin and a duplicate of its stdout is length-prefixed frames: per
+body, the pickled limits (an empty frame: parse only) and the raw body in; out, the pickled
+request, ``PreparedRequest`` or ``ApiError``, then its out-of-band buffers. The child is a
+plain ``python -m`` of this module (not ``multiprocessing``, whose spawn would re-import the
+server's main module and with it the solver and torch), starts on the first large body, and
+exits when its stdin closes.
 """
 
 from __future__ import annotations
@@ -30,8 +41,9 @@ from collections.abc import Callable
 from typing import IO
 
 from .errors import ApiError
+from .mapping import Limits, check_limits, to_problem
 from .matrices import decode_matrices
-from .request_body import parse_allocate_request
+from .request_body import PreparedRequest, parse_allocate_request
 from .schemas import AllocateRequest
 
 logger = logging.getLogger("gnpn.api")
@@ -55,10 +67,56 @@ def _read_frame(stream: IO[bytes]) -> bytes | None:
     return data
 
 
-def _write_frame(stream: IO[bytes], data: bytes) -> None:
+def _write_frame(stream: IO[bytes], data: bytes | memoryview) -> None:
     stream.write(_LENGTH.pack(len(data)))
     stream.write(data)
     stream.flush()
+
+
+def _write_answer(stream: IO[bytes], answer: object) -> None:
+    """``answer`` pickled with its large arrays out of band: the pickle, the number of buffers,
+    then each buffer's read-only flag and bytes."""
+    buffers: list[pickle.PickleBuffer] = []
+    _write_frame(stream, pickle.dumps(answer, protocol=5, buffer_callback=buffers.append))
+    _write_frame(stream, _LENGTH.pack(len(buffers)))
+    for buffer in buffers:
+        view = buffer.raw()
+        _write_frame(stream, b"r" if view.readonly else b"w")
+        _write_frame(stream, view)
+
+
+def _read_buffer(stream: IO[bytes]) -> bytearray | None:
+    """One frame read into a fresh buffer: the copy happens in ``readinto``, which releases the
+    GIL, instead of in ``pickle.loads``, which holds it (~25 ms for a 2,000-location matrix)."""
+    head = stream.read(_LENGTH.size)
+    if len(head) < _LENGTH.size:
+        return None
+    (size,) = _LENGTH.unpack(head)
+    data = bytearray(size)
+    view = memoryview(data)
+    done = 0
+    while done < size:
+        got = stream.readinto(view[done:])  # type: ignore[attr-defined]
+        if not got:
+            return None
+        done += got
+    return data
+
+
+def _read_answer(stream: IO[bytes]) -> object:
+    """What ``_write_answer`` wrote; the arrays keep their read-only flag."""
+    answer = _read_frame(stream)
+    count = _read_frame(stream)
+    if answer is None or count is None:
+        raise ParseProcessError("the parse process exited")
+    buffers: list[bytearray | memoryview] = []
+    for _ in range(_LENGTH.unpack(count)[0]):
+        flag = _read_frame(stream)
+        data = _read_buffer(stream)
+        if flag is None or data is None:
+            raise ParseProcessError("the parse process exited")
+        buffers.append(memoryview(data).toreadonly() if flag == b"r" else data)
+    return pickle.loads(answer, buffers=buffers)  # noqa: S301 - our own child, private pipe
 
 
 def parse_and_decode(raw: bytes) -> AllocateRequest | ApiError:
@@ -71,6 +129,29 @@ def parse_and_decode(raw: bytes) -> AllocateRequest | ApiError:
         return request
     except ApiError as exc:
         return exc
+
+
+def parse_and_prepare(raw: bytes, limits: Limits) -> PreparedRequest | ApiError:
+    """The child's work on one /allocate body: ``parse_and_decode``, then, for a request within
+    ``limits``, its ``Problem`` or the ``ApiError`` that ``to_problem`` raised. Anything else
+    (over a limit, an unexpected failure) comes back without a problem, for the server to meet
+    on its own path and answer as it always did."""
+    parsed = parse_and_decode(raw)
+    if isinstance(parsed, ApiError):
+        return parsed
+    try:
+        check_limits(parsed, limits)
+    except ApiError:
+        return PreparedRequest(parsed)
+    # to_problem clears the request's matrices once it succeeds: the server gets them only in
+    # the problem. Where it fails half-way, the request goes back as the server would keep it.
+    try:
+        return PreparedRequest(parsed, problem=to_problem(parsed))
+    except ApiError as exc:
+        return PreparedRequest(parsed, problem_error=exc)
+    except Exception:  # noqa: BLE001 - the server's own to_problem meets it and answers
+        logger.exception("to_problem failed in the parse process; the server retries it")
+        return PreparedRequest(parse_allocate_request(raw))
 
 
 class _Child:
@@ -86,20 +167,20 @@ class _Child:
             env=env,
         )
 
-    def parse(self, raw: bytes) -> AllocateRequest:
+    def run(self, raw: bytes, limits: Limits | None) -> object:
+        """The child's answer on ``raw`` (an ``ApiError`` raised)."""
         assert self.process.stdin is not None and self.process.stdout is not None
         try:
+            _write_frame(self.process.stdin, b"" if limits is None else pickle.dumps(limits))
             _write_frame(self.process.stdin, raw)
         except OSError as exc:
             raise ParseProcessError(f"the parse process is gone ({exc})") from exc
-        answer = _read_frame(self.process.stdout)
-        if answer is None:
-            raise ParseProcessError(f"the parse process exited ({self.process.poll()})")
-        result = pickle.loads(answer)  # noqa: S301 - our own child, on a private pipe
+        try:
+            result = _read_answer(self.process.stdout)
+        except ParseProcessError as exc:
+            raise ParseProcessError(f"{exc} ({self.process.poll()})") from exc
         if isinstance(result, ApiError):
             raise result
-        if not isinstance(result, AllocateRequest):
-            raise ParseProcessError(f"the parse process answered a {type(result).__name__}")
         return result
 
     def close(self) -> None:
@@ -119,8 +200,9 @@ class _Child:
 
 class ParseProcesses:
     """Up to ``processes`` parse processes, started when first needed; a body waits for a free
-    one. ``parse`` blocks (pipe I/O, which releases the GIL): call it from a worker thread. A
-    process that dies costs its body a 500 ``parse_failed`` and is replaced for the next."""
+    one. ``parse`` and ``prepare`` block (pipe I/O, which releases the GIL): call them from a
+    worker thread. A process that dies costs its body a 500 ``parse_failed`` and is replaced
+    for the next."""
 
     def __init__(self, processes: int) -> None:
         if processes < 1:
@@ -134,11 +216,29 @@ class ParseProcesses:
         self._closed = False
 
     def parse(self, raw: bytes) -> AllocateRequest:
+        """The validated request, its matrices decoded."""
+        result = self._run(raw, None)
+        if not isinstance(result, AllocateRequest):
+            raise self._nonsense(result)
+        return result
+
+    def prepare(self, raw: bytes, limits: Limits) -> PreparedRequest:
+        """The validated request and, within ``limits``, its problem or its 422."""
+        result = self._run(raw, limits)
+        if not isinstance(result, PreparedRequest):
+            raise self._nonsense(result)
+        return result
+
+    def _nonsense(self, result: object) -> ApiError:
+        logger.error("the parse process answered a %s", type(result).__name__)
+        return ApiError(500, "parse_failed", "the process parsing this body answered nonsense")
+
+    def _run(self, raw: bytes, limits: Limits | None) -> object:
         child = self._idle.get()
         try:
             if child is None:
                 child = self._start()
-            return child.parse(raw)
+            return child.run(raw, limits)
         except ParseProcessError as exc:
             logger.error("body parse process failed (%s); it is replaced for the next body", exc)
             if child is not None:
@@ -191,9 +291,13 @@ def _serve() -> None:
     os.dup2(sys.stderr.fileno(), sys.stdout.fileno())
     requests = sys.stdin.buffer
     release = _memory_releaser()
-    while (raw := _read_frame(requests)) is not None:
-        answer = pickle.dumps(parse_and_decode(raw), protocol=5)
-        _write_frame(answers, answer)
+    while (head := _read_frame(requests)) is not None:
+        raw = _read_frame(requests)
+        if raw is None:
+            break
+        limits: Limits | None = pickle.loads(head) if head else None  # noqa: S301 - our server
+        answer = parse_and_decode(raw) if limits is None else parse_and_prepare(raw, limits)
+        _write_answer(answers, answer)
         del raw, answer
         if release is not None:
             release(0)
