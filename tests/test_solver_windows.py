@@ -89,7 +89,7 @@ def test_committed_tasks_stay_first_and_refinement_is_no_worse(seed, multi):
     committed = ((3, 1), (7,), ())
     fast = SOLVER.solve(problem, SolveOptions(committed=committed))
     refined = SOLVER.solve(
-        problem, SolveOptions(committed=committed, time_limit_ms=60_000, max_iterations=15)
+        problem, SolveOptions(committed=committed, time_limit_ms=300_000, max_iterations=15)
     )
     for result in (fast, refined):
         _verify(problem, result)

@@ -202,7 +202,7 @@ def test_submit_poll_and_cancel_a_job_through_the_generated_client(generated, se
     created = submitted.parsed
     assert isinstance(created, models.JobCreated) and created.status == "queued"
     assert submitted.headers["location"] == f"/jobs/{created.id}"
-    deadline = time.monotonic() + 60
+    deadline = time.monotonic() + 300  # only catches a hang: a loaded machine is slow
     while True:
         job = get_job.sync(created.id, client=client)
         assert isinstance(job, models.Job)

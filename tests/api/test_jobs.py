@@ -10,7 +10,10 @@ import pytest
 from .helpers import allocate_body, assert_problem, assert_valid_answer, heuristic_loader
 
 #: Generous: only catches a hang (no verdict depends on speed).
-HANG_S = 60
+HANG_S = 120
+#: A time limit no solve here reaches: max_iterations ends the searches whose answers are
+#: compared, so the answer is the same on a loaded machine.
+NEVER_REACHED_MS = 300_000
 
 
 def wait_for(client, job_id, done, timeout=HANG_S):
@@ -29,14 +32,19 @@ def finished(job):
 
 @pytest.fixture
 def jobs_client(make_client):
-    with make_client(solver_loader=heuristic_loader(), job_heartbeat_s=0.1, job_poll_s=0.2) as c:
+    with make_client(
+        solver_loader=heuristic_loader(),
+        job_heartbeat_s=0.1,
+        job_poll_s=0.2,
+        max_time_limit_ms=NEVER_REACHED_MS,  # /allocate answers the same body for comparison
+    ) as c:
         yield c
 
 
 def test_a_job_answers_exactly_what_allocate_answers(jobs_client):
     """202 with Location, then succeeded with attempts 1 and a result equal to /allocate's
     answer to the same body (fixed iterations), progress stating the result's objective."""
-    body = allocate_body(num_tasks=40, num_robots=3, seed=5, time_limit_ms=20_000)
+    body = allocate_body(num_tasks=40, num_robots=3, seed=5, time_limit_ms=NEVER_REACHED_MS)
     body["options"]["max_iterations"] = 40
     response = jobs_client.post("/jobs", json=body)
     assert response.status_code == 202
@@ -61,7 +69,9 @@ def test_a_running_job_reports_progress_and_a_cancel_keeps_its_best_plan(jobs_cl
     job_id = jobs_client.post("/jobs", json=body).json()["id"]
     seen = []
     deadline = time.monotonic() + HANG_S
-    while len(seen) < 3:
+    # At least three samples, the last written by a later heartbeat than the first: on a
+    # loaded machine several polls may read the same heartbeat's progress.
+    while len(seen) < 3 or seen[-1]["elapsed_ms"] <= seen[0]["elapsed_ms"]:
         job = jobs_client.get(f"/jobs/{job_id}").json()
         if job["status"] == "running" and job["progress"]["best_objective"] is not None:
             seen.append(job["progress"])
@@ -131,10 +141,10 @@ def test_idempotency_key_and_the_queue_bound(make_client):
         assert len(c.get("/jobs").json()["jobs"]) == 2
 
 
-def test_list_pages_filters_and_unknown_or_expired_jobs(make_client):
-    """GET /jobs pages newest first without results; unknown id 404 job_not_found; a finished
-    job past its TTL 404 job_expired; a bad cursor 422."""
-    with make_client(solver_loader=heuristic_loader(), job_ttl_s=1.0, job_poll_s=0.2) as c:
+def test_list_pages_filters_and_unknown_jobs(make_client):
+    """GET /jobs pages newest first without results; unknown id 404 job_not_found; a bad
+    cursor 422."""
+    with make_client(solver_loader=heuristic_loader(), job_poll_s=0.2) as c:
         ids = [
             c.post("/jobs", json=allocate_body(num_tasks=4, seed=k)).json()["id"] for k in (1, 2, 3)
         ]
@@ -150,8 +160,23 @@ def test_list_pages_filters_and_unknown_or_expired_jobs(make_client):
         assert_problem(c.get("/jobs?cursor=garbage"), 422, "invalid_input")
         assert_problem(c.get("/jobs/not-a-job"), 404, "job_not_found")
         assert_problem(c.delete("/jobs/not-a-job"), 404, "job_not_found")
-        time.sleep(1.1)
-        assert_problem(c.get(f"/jobs/{ids[0]}"), 404, "job_expired")
+
+
+def test_a_finished_job_past_its_ttl_is_expired_not_unknown(make_client):
+    """A finished job answers 200 until its TTL has passed, then 404 job_expired (its
+    tombstone, kept another TTL, says so rather than job_not_found)."""
+    # The TTL is the window in which a poll must see the tombstone: long enough that a
+    # loaded machine cannot stall the poll past it, and no verdict waits on a fixed sleep.
+    ttl_s = 10.0
+    with make_client(solver_loader=heuristic_loader(), job_ttl_s=ttl_s, job_poll_s=0.2) as c:
+        job_id = c.post("/jobs", json=allocate_body(num_tasks=4, seed=1)).json()["id"]
+        wait_for(c, job_id, finished)
+        deadline = time.monotonic() + HANG_S
+        while (response := c.get(f"/jobs/{job_id}")).status_code == 200:
+            assert response.json()["status"] == "succeeded"
+            assert time.monotonic() < deadline, "never expired"
+            time.sleep(0.2)
+        assert_problem(response, 404, "job_expired")
 
 
 def test_a_job_whose_solve_fails_carries_the_code_allocate_gives(jobs_client):

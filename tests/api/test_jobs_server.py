@@ -9,14 +9,18 @@ import httpx
 from .helpers import allocate_body, assert_problem, assert_valid_answer, running_server
 
 #: Generous: only catches a hang (no verdict depends on speed).
-HANG_S = 90
-#: Short leases, so that a killed server's jobs are free again within seconds.
+HANG_S = 120
+#: Leases short enough that a killed server's jobs are free again soon, long enough that a
+#: loaded machine never misses a lease's worth of heartbeats (which would rerun a job that
+#: is still running and change its attempt count).
 FAST_LEASES = {
     "job_workers": 2,
-    "job_lease_s": 2.0,
+    "job_lease_s": 10.0,
     "job_heartbeat_s": 0.3,
     "job_poll_s": 0.3,
     "solve_concurrency": 2,
+    # /allocate answers a short body too (for comparison): room for its never-reached limit
+    "max_time_limit_ms": 300_000,
 }
 
 
@@ -48,8 +52,9 @@ def long_body(seed: int) -> dict:
 
 
 def short_body(seed: int) -> dict:
-    """A fixed number of iterations: the same answer whichever process runs it."""
-    body = allocate_body(num_tasks=30, num_robots=3, seed=seed, time_limit_ms=20_000)
+    """A fixed number of iterations (the time limit is never reached): the same answer
+    whichever process runs it, however loaded the machine."""
+    body = allocate_body(num_tasks=30, num_robots=3, seed=seed, time_limit_ms=300_000)
     body["options"]["max_iterations"] = 30
     return body
 

@@ -305,7 +305,7 @@ def test_upload_replaces_the_request(viewer_server, browser):
     _open(browser, viewer_server.url)
     path = REPO / "examples" / "single_depot.json"
     browser.find_element(By.ID, "upload").send_keys(str(path))
-    WebDriverWait(browser, 10).until(
+    WebDriverWait(browser, HANG_S).until(
         lambda d: (
             d.find_element(By.ID, "request").get_attribute("value")
             == path.read_text(encoding="utf-8")
@@ -495,7 +495,7 @@ def test_the_readme_example_is_the_plan_of_the_readme_picture(viewer_server, bro
     _open(browser, viewer_server.url)
     Select(browser.find_element(By.ID, "example")).select_by_value("single_depot")
     text = (REPO / "examples" / "single_depot.json").read_text(encoding="utf-8")
-    WebDriverWait(browser, 30).until(
+    WebDriverWait(browser, HANG_S).until(
         lambda d: d.find_element(By.ID, "request").get_attribute("value") == text
     )
     assert _wait_state(browser, "ready") == "ready"
@@ -527,17 +527,18 @@ def test_a_time_limit_above_the_synchronous_cap_runs_as_a_job(viewer_server, bro
     request = {
         "robots": [{"id": f"r{j}", "depot": [50.0, 50.0]} for j in range(5)],
         "tasks": [{"id": f"t{i}", "location": (rng.random(2) * 100).tolist()} for i in range(150)],
-        "options": {"time_limit_ms": 120_000, "seed": 0},
+        # The job cap: a limit the loaded machine never reaches before the Stop click.
+        "options": {"time_limit_ms": 600_000, "seed": 0},
     }
     _set_request(browser, json.dumps(request))
     browser.find_element(By.ID, "run").click()
-    WebDriverWait(browser, 60, poll_frequency=0.1).until(
+    WebDriverWait(browser, HANG_S, poll_frequency=0.1).until(
         lambda d: len(d.execute_script("return window.gnpnViewer.jobProgress || []")) >= 4
     )
     assert browser.find_element(By.ID, "run").text == "Stop job"
     assert "best makespan" in browser.find_element(By.ID, "status").text
     browser.find_element(By.ID, "run").click()
-    assert _wait_state(browser, "done", "error", timeout=60) == "done"
+    assert _wait_state(browser, "done", "error") == "done"
     seen = browser.execute_script("return window.gnpnViewer.jobProgress")
     assert seen == sorted(seen, reverse=True)
     job_id = browser.execute_script("return window.gnpnViewer.jobId")

@@ -22,7 +22,11 @@ from .helpers import TestClient, assert_problem
 @pytest.fixture(scope="module")
 def windows_client(model_dir):
     settings = ApiSettings(
-        model_path=model_dir, isolate_routing=False, max_time_limit_ms=5000, search_workers=0
+        model_path=model_dir,
+        isolate_routing=False,
+        # room for limits that are never reached (max_iterations ends those searches)
+        max_time_limit_ms=300_000,
+        search_workers=0,
     )
     with TestClient(create_app(settings), raise_server_exceptions=False) as client:
         yield client
@@ -69,7 +73,7 @@ def _validated(body: dict, answer: dict) -> None:
         assert route["duration"] == pytest.approx(route["end_time"] - route["start_time"])
 
 
-@pytest.mark.parametrize("options", [{}, {"time_limit_ms": 3000, "max_iterations": 20}])
+@pytest.mark.parametrize("options", [{}, {"time_limit_ms": 300_000, "max_iterations": 20}])
 def test_windows_shifts_and_committed_are_kept(windows_client, options):
     """Fast path and search: every window and shift kept (validator), the committed task
     first on its robot, every task served."""
@@ -257,7 +261,7 @@ def test_committed_tasks_and_windows_on_matrices(windows_client, name):
     for i, task in enumerate(body["tasks"]):
         if i % 4 == 1:
             task["time_windows"] = [[0.0, 400.0], [600.0, 5000.0]]
-    body.setdefault("options", {}).update(time_limit_ms=3000, max_iterations=10)
+    body.setdefault("options", {}).update(time_limit_ms=300_000, max_iterations=10)
     response = windows_client.post("/allocate", json=body)
     assert response.status_code == 200, response.text
     answer = response.json()

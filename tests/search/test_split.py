@@ -83,7 +83,7 @@ def test_refiner_with_the_split_start_is_reproducible():
     refiner = LocalSearchRefiner(tour_solver=LKH, params=SearchParams(split_start=True))
 
     def run():
-        deadline = time.perf_counter() + 60.0
+        deadline = time.perf_counter() + 300.0  # never reached: 20 iterations end it
         return refiner.refine(problem, [start], Objective(0.9), deadline, 7, 20).solution
 
     first, second = run(), run()
