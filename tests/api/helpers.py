@@ -131,7 +131,8 @@ def running_server(model_dir: Path, log_dir: Path, **env_settings) -> Iterator[S
         )
     server = ServerProcess(process, f"http://127.0.0.1:{port}", log_path)
     try:
-        deadline = time.monotonic() + 180  # generous: a loaded machine starts slowly
+        # generous, only catches a hang: under load, loading the model alone took 167 s once
+        deadline = time.monotonic() + 600
         while True:
             assert process.poll() is None, f"server exited: {log_path.read_text()[-2000:]}"
             with contextlib.suppress(httpx.HTTPError):

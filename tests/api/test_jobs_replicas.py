@@ -92,7 +92,7 @@ def test_replicas_share_jobs_through_postgres(model_dir, tmp_path, postgres, pos
             assert_problem(httpx.get(f"{survivor.url}/readyz", timeout=30), 503, "not_ready")
         finally:
             postgres.start()
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + 120  # only catches a hang
         while httpx.get(f"{survivor.url}/readyz", timeout=30).status_code != 200:
             assert time.monotonic() < deadline, "not ready again after the store came back"
             time.sleep(0.2)

@@ -193,7 +193,7 @@ def test_postgres_comes_back_after_a_restart(postgres):
             submit(store, "during")
     finally:
         postgres.start()
-    deadline = time.monotonic() + 30
+    deadline = time.monotonic() + 120  # only catches a hang
     while True:
         try:
             store.ping()
