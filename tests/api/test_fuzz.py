@@ -74,7 +74,9 @@ schema.config.generation.update(max_examples=MAX_EXAMPLES)
 
 def test_the_served_spec_is_the_committed_one_with_the_servers_caps(fuzz_server):
     """The fuzzed spec is what the server serves: the committed spec with the server's caps."""
-    served = httpx.get(fuzz_server.url + "/openapi.json").json()
+    # httpx's default 5 s timeout is a speed verdict: the first /openapi.json builds the spec,
+    # which took longer than that under load. This bound only catches a hang.
+    served = httpx.get(fuzz_server.url + "/openapi.json", timeout=300).json()
     schemas = served["components"]["schemas"]
     assert schemas["AllocateRequest"]["properties"]["tasks"]["maxItems"] == 200
     assert schemas["AllocateRequest"]["properties"]["robots"]["maxItems"] == 50

@@ -36,10 +36,12 @@ def _refused(url: str) -> bool:
 def test_a_real_server_allocates_and_explains_errors(server):
     """Over real HTTP: a valid answer, a problem+json 422, request ids and JSON access lines."""
     body = allocate_body(num_tasks=25, num_robots=3, seed=8, multi_depot=True)
-    response = httpx.post(server.url + "/allocate", json=body, headers={"X-Request-ID": "real-1"})
+    response = httpx.post(
+        server.url + "/allocate", json=body, headers={"X-Request-ID": "real-1"}, timeout=300
+    )
     assert response.status_code == 200 and response.headers["x-request-id"] == "real-1"
     assert_valid_answer(body, response.json())
-    bad = httpx.post(server.url + "/allocate", json={**body, "robots": []})
+    bad = httpx.post(server.url + "/allocate", json={**body, "robots": []}, timeout=300)
     problem = assert_problem(bad, 422, "invalid_input")
     assert problem["errors"][0]["pointer"] == "/robots"
 
