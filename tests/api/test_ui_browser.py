@@ -544,6 +544,5 @@ def test_a_time_limit_above_the_synchronous_cap_runs_as_a_job(viewer_server, bro
     job_id = browser.execute_script("return window.gnpnViewer.jobId")
     job = httpx.get(f"{viewer_server.url}/jobs/{job_id}", timeout=30).json()
     assert job["status"] == "cancelled"
-    makespan = browser.find_element(By.ID, "makespan").text
-    assert float(makespan) == job["result"]["summary"]["makespan"]
+    _check_makespan(browser, job["result"]["summary"]["makespan"])  # rounded as it reads
     assert browser.find_element(By.ID, "run").text == "Run allocation"
