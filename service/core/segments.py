@@ -113,6 +113,20 @@ def earliest_service_start(
     return np.asarray(np.where(inside, start, np.inf).min(axis=-1))
 
 
+def window_start(arrival: float, windows: list[list[float]]) -> float:
+    """``earliest_service_start`` for one stop in plain floats (the per-stop loops of the
+    schedule and of the search): the earliest time ``>= arrival`` inside one of ``windows``
+    (sorted, padded with ``[inf, inf]``, as a list), ``INFINITY`` when every one has closed."""
+    for earliest, latest in windows:
+        if earliest == INFINITY:  # padding: no more windows
+            break
+        candidate = arrival if arrival > earliest else earliest
+        # ``late`` in plain floats (an infinite closing is never late)
+        if candidate <= latest + TIME_TOLERANCE * (1.0 + abs(latest)):
+            return candidate
+    return INFINITY
+
+
 def latest_starts(
     windows: list[list[list[float]]], service: np.ndarray, legs: np.ndarray, leave: float
 ) -> np.ndarray:
@@ -183,15 +197,8 @@ def forward_pass(
     for position in range(k):
         time += leg_list[position]
         arrivals[position] = time
-        begin = -1.0
-        for earliest, latest in rows[position]:
-            if earliest == INFINITY:  # padding: no more windows
-                break
-            candidate = time if time > earliest else earliest
-            if candidate <= latest + TIME_TOLERANCE * (1.0 + abs(latest)):
-                begin = candidate
-                break
-        if begin < 0.0:
+        begin = window_start(time, rows[position])
+        if begin == INFINITY:
             missed.append(position)
             begin = time
         starts[position] = begin

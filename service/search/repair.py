@@ -138,22 +138,6 @@ def construct(
     return state.to_solution()
 
 
-def _missed(state: SearchState, robot: int, sequence: np.ndarray) -> tuple[int, float]:
-    """(windows missed, end time) of ``robot`` driving ``sequence`` from its shift start."""
-    geometry = state.geometry
-    n = state.num_tasks
-    path = np.concatenate([[n + robot], sequence, [n + robot]])
-    legs = geometry.distance(path[:-1], path[1:]) * geometry.inverse_speed[robot]
-    _, _, leave, missed = forward_pass(
-        legs,
-        geometry.service[sequence],
-        geometry.windows,
-        sequence,
-        float(geometry.shift_start[robot]),
-    )
-    return len(missed), leave + float(legs[-1])
-
-
 def _time_order(state: SearchState, robot: int) -> bool:
     """A route that breaks windows in its tour order (LKH's, which knows no time) is tried in
     the order of its windows' opening times instead; the order that misses fewer windows
@@ -163,7 +147,7 @@ def _time_order(state: SearchState, robot: int) -> bool:
     sequence = state.sequences[robot]
     windows = state.geometry.windows[sequence, 0]
     by_time = sequence[np.lexsort((windows[:, 1], windows[:, 0]))]
-    if _missed(state, robot, by_time) < _missed(state, robot, sequence):
+    if state.sequence_timing(robot, by_time) < state.sequence_timing(robot, sequence):
         state.set_route(robot, by_time)
         return True
     return False

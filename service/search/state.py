@@ -33,12 +33,12 @@ from ..core.objective import Objective
 from ..core.problem import Problem
 from ..core.segments import (
     INFINITY,
-    TIME_TOLERANCE,
     DurationSegment,
     earliest_service_start,
     forward_pass,
     late,
     latest_starts,
+    window_start,
 )
 from ..core.solution import Solution
 
@@ -627,15 +627,7 @@ class SearchState:
             else:
                 leg = float(geometry.distance(previous, node))
             arrival = clock + leg * inverse
-            begin = INFINITY
-            for earliest, closing in windows[node]:
-                if earliest == INFINITY:  # padding: no more windows
-                    break
-                candidate = arrival if arrival > earliest else earliest
-                # ``late`` in plain floats (an infinite closing is never late)
-                if candidate <= closing + TIME_TOLERANCE * (1.0 + abs(closing)):
-                    begin = candidate
-                    break
+            begin = window_start(arrival, windows[node])
             if begin == INFINITY:
                 ok = False
                 begin = arrival
@@ -658,9 +650,9 @@ class SearchState:
         previous = np.where(active, safe, previous)
         return clock, previous, ok
 
-    def sequence_end(self, robot: int, sequence: np.ndarray) -> float:
-        """End time of ``robot`` driving ``sequence`` (inf: a window or the shift broken):
-        one forward pass in plain floats (one route, so no vectorising to gain)."""
+    def sequence_timing(self, robot: int, sequence: np.ndarray) -> tuple[int, float]:
+        """``(windows missed, end time)`` of ``robot`` driving ``sequence`` from its shift
+        start: one forward pass in plain floats (one route, so no vectorising to gain)."""
         geometry = self.geometry
         sequence = np.asarray(sequence, dtype=np.int64)
         depot = self.num_tasks + robot
@@ -673,8 +665,12 @@ class SearchState:
             sequence,
             float(geometry.shift_start[robot]),
         )
-        end = leave + float(legs[-1])
-        if missed or late(end, geometry.shift_end[robot]):
+        return len(missed), leave + float(legs[-1])
+
+    def sequence_end(self, robot: int, sequence: np.ndarray) -> float:
+        """End time of ``robot`` driving ``sequence`` (inf: a window or the shift broken)."""
+        missed, end = self.sequence_timing(robot, sequence)
+        if missed or late(end, self.geometry.shift_end[robot]):
             return float(np.inf)
         return end
 
