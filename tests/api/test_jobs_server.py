@@ -77,7 +77,11 @@ def test_jobs_survive_sigkill_and_a_job_that_kills_its_worker_twice_fails(model_
     with running_server(model_dir, tmp_path, **FAST_LEASES) as second:
         url = second.url
         for job_id in (doomed, rerun):
-            again = wait_until(url, job_id, lambda j: j["status"] == "running")
+            # until its killed lease runs out, the record still shows the first attempt
+            # running; then this server claims it again
+            again = wait_until(
+                url, job_id, lambda j: j["status"] == "running" and j["attempts"] >= 2
+            )
             assert again["attempts"] == 2
         # The rerun is cancelled: its best plan so far is its result; the queued ones run.
         httpx.delete(f"{url}/jobs/{rerun}", timeout=30)
