@@ -18,33 +18,9 @@ from typing import Any
 import psycopg
 
 from .model import StoreUnavailableError
-from .store import Cursor, SqlJobStore
+from .store import Cursor, SqlJobStore, first_schema
 
-MIGRATIONS = (
-    """
-    CREATE TABLE gnpn_jobs (
-        id TEXT PRIMARY KEY,
-        status TEXT NOT NULL,
-        created_at DOUBLE PRECISION NOT NULL,
-        started_at DOUBLE PRECISION,
-        finished_at DOUBLE PRECISION,
-        expires_at DOUBLE PRECISION,
-        attempts INTEGER NOT NULL DEFAULT 0,
-        cancel_requested INTEGER NOT NULL DEFAULT 0,
-        owner TEXT,
-        lease_expires_at DOUBLE PRECISION,
-        progress TEXT,
-        request TEXT,
-        request_hash TEXT NOT NULL,
-        idempotency_key TEXT UNIQUE,
-        result TEXT,
-        error TEXT
-    );
-    CREATE INDEX gnpn_jobs_by_status ON gnpn_jobs (status, created_at);
-    CREATE INDEX gnpn_jobs_by_creation ON gnpn_jobs (created_at, id);
-    CREATE INDEX gnpn_jobs_by_expiry ON gnpn_jobs (expires_at);
-    """,
-)
+MIGRATIONS = (first_schema("DOUBLE PRECISION"),)
 
 #: Advisory lock keys (any two constants no other application of the database uses).
 _MIGRATION_LOCK = 0x676E706E01

@@ -15,34 +15,10 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from .model import StoreUnavailableError
-from .store import Cursor, SqlJobStore
+from .store import Cursor, SqlJobStore, first_schema
 
 #: Each entry moves the schema one version up; applied in order at start-up.
-MIGRATIONS = (
-    """
-    CREATE TABLE gnpn_jobs (
-        id TEXT PRIMARY KEY,
-        status TEXT NOT NULL,
-        created_at REAL NOT NULL,
-        started_at REAL,
-        finished_at REAL,
-        expires_at REAL,
-        attempts INTEGER NOT NULL DEFAULT 0,
-        cancel_requested INTEGER NOT NULL DEFAULT 0,
-        owner TEXT,
-        lease_expires_at REAL,
-        progress TEXT,
-        request TEXT,
-        request_hash TEXT NOT NULL,
-        idempotency_key TEXT UNIQUE,
-        result TEXT,
-        error TEXT
-    );
-    CREATE INDEX gnpn_jobs_by_status ON gnpn_jobs (status, created_at);
-    CREATE INDEX gnpn_jobs_by_creation ON gnpn_jobs (created_at, id);
-    CREATE INDEX gnpn_jobs_by_expiry ON gnpn_jobs (expires_at);
-    """,
-)
+MIGRATIONS = (first_schema("REAL"),)
 
 #: How long a write waits for another process's write lock before the store is "unavailable".
 BUSY_TIMEOUT_MS = 10_000

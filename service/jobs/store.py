@@ -43,6 +43,37 @@ _COLUMNS = (
 )
 
 
+def first_schema(time_type: str) -> str:
+    """Schema version 1 of both SQL stores: the same table and indexes, with the database's
+    own type for timestamps (seconds since the epoch as floats)."""
+    return _FIRST_SCHEMA.format(time=time_type)
+
+
+_FIRST_SCHEMA = """
+    CREATE TABLE gnpn_jobs (
+        id TEXT PRIMARY KEY,
+        status TEXT NOT NULL,
+        created_at {time} NOT NULL,
+        started_at {time},
+        finished_at {time},
+        expires_at {time},
+        attempts INTEGER NOT NULL DEFAULT 0,
+        cancel_requested INTEGER NOT NULL DEFAULT 0,
+        owner TEXT,
+        lease_expires_at {time},
+        progress TEXT,
+        request TEXT,
+        request_hash TEXT NOT NULL,
+        idempotency_key TEXT UNIQUE,
+        result TEXT,
+        error TEXT
+    );
+    CREATE INDEX gnpn_jobs_by_status ON gnpn_jobs (status, created_at);
+    CREATE INDEX gnpn_jobs_by_creation ON gnpn_jobs (created_at, id);
+    CREATE INDEX gnpn_jobs_by_expiry ON gnpn_jobs (expires_at);
+    """
+
+
 class JobStore(Protocol):
     """Each method is atomic: it happens whole or not at all (``StoreUnavailableError``)."""
 
