@@ -18,7 +18,19 @@
   Times count from the plan's time 0 ("now"); a robot that arrives early waits;
 * ``previous_robot[i]`` (-1: none) and ``reassignment_cost`` (>= 0, time units): the robot
   task ``i`` had in the plan the fleet is executing, and what the objective adds for every
-  task that ends on another robot (a re-plan should not shuffle the fleet for nothing).
+  task that ends on another robot (a re-plan should not shuffle the fleet for nothing);
+* loads over ``D`` dimensions (``D = 0``: nothing is carried): ``capacity`` ``(m, D)`` (>= 0,
+  ``inf``: unlimited in that dimension), and per task ``delivery`` / ``pickup`` ``(n, D)``
+  (VROOM's job semantics: a plain task's delivery is on board from the robot's start and is
+  dropped at the task, its pickup is loaded at the task and stays on board to the end) and
+  ``amount`` ``(n, D)`` (a shipment's amount, on both of its nodes);
+* shipments as ``pair`` ``(n,)``: ``-1`` for a plain task, else the index of the shipment's
+  other node. Of the two nodes of a pair the LOWER index is the pickup, the higher the delivery
+  (``role``); both must go to the same robot, the pickup first, the amount on board between.
+
+The load along a route: ``load_0`` = the delivery of its plain tasks; at each stop ``load +=
+pickup - delivery`` (plain task), ``+= amount`` (pickup node), ``-= amount`` (delivery node); the
+route is feasible iff ``0 <= load <= capacity`` at every point, start included.
 
 With every value at its default the problem is the paper's: durations equal tour lengths
 exactly (``length / 1.0 + 0.0``), so nothing changes for a request that does not use them.
@@ -175,6 +187,102 @@ def _skills(name: str, values: object, rows: int, columns: int | None) -> np.nda
     return array
 
 
+def _load_rows(name: str, values: object, rows: int) -> np.ndarray | None:
+    """``(rows, D)`` float64 from one list of per-dimension amounts per row (None: not given);
+    a row of another length than the first is refused at its own pointer."""
+    if values is None:
+        return None
+    try:
+        array = np.array(values, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        _ragged_row(name, values, exc)
+        raise InvalidProblemError(f"{name} must be numeric", field=f"/{name}") from exc
+    if array.size == 0 and array.shape[0] == rows:
+        array = array.reshape(rows, 0 if array.ndim < 2 else array.shape[1])
+    if array.ndim != 2 or array.shape[0] != rows:
+        raise InvalidProblemError(
+            f"{name} must have {rows} rows of one amount per load dimension, got shape "
+            f"{array.shape}",
+            field=f"/{name}",
+        )
+    return array
+
+
+def _ragged_row(name: str, values: object, exc: Exception) -> None:
+    """Raise at the first row whose length differs from the first row's, if there is one."""
+    try:
+        lengths = [len(row) for row in values]  # type: ignore[attr-defined]
+    except TypeError:
+        return
+    for index, length in enumerate(lengths):
+        if length != lengths[0]:
+            raise InvalidProblemError(
+                f"{name}[{index}] has {length} load dimensions, {name}[0] has {lengths[0]}",
+                field=f"/{name}/{index}",
+            ) from exc
+
+
+def _first_bad_cell(name: str, bad: np.ndarray, rule: str) -> None:
+    if bad.any():
+        row, column = (int(k) for k in np.argwhere(bad)[0])
+        raise InvalidProblemError(
+            f"{name}[{row}][{column}] must be {rule}", field=f"/{name}/{row}/{column}"
+        )
+
+
+def _loads(
+    m: int, n: int, capacity: object, delivery: object, pickup: object, amount: object
+) -> dict[str, np.ndarray]:
+    """Capacity ``(m, D)`` and the per-task amounts ``(n, D)``, with one ``D`` for all: the
+    capacity's when given (absent: unlimited in every dimension the amounts name)."""
+    given = {
+        "capacity": _load_rows("capacity", capacity, m),
+        "delivery": _load_rows("delivery", delivery, n),
+        "pickup": _load_rows("pickup", pickup, n),
+        "amount": _load_rows("amount", amount, n),
+    }
+    named = [(name, array) for name, array in given.items() if array is not None]
+    dims = named[0][1].shape[1] if named else 0
+    first = named[0][0] if named else "capacity"
+    result: dict[str, np.ndarray] = {}
+    for name, array in given.items():
+        if array is None:
+            array = np.full((m, dims), np.inf) if name == "capacity" else np.zeros((n, dims))
+        elif array.shape[1] != dims:
+            raise InvalidProblemError(
+                f"{name} has {array.shape[1]} load dimensions, {first} has {dims}",
+                field=f"/{name}",
+            )
+        if name == "capacity":
+            _first_bad_cell(name, np.isnan(array) | (array < 0), ">= 0 (inf for unlimited)")
+        else:
+            _first_bad_cell(name, ~(np.isfinite(array) & (array >= 0)), "finite and >= 0")
+        array.setflags(write=False)
+        result[name] = array
+    return result
+
+
+def _pairs(values: object, n: int) -> np.ndarray:
+    """``pair[i]``: -1 or the other node of task ``i``'s shipment, checked to be symmetric."""
+    if values is None:
+        array = np.full(n, -1, dtype=np.int64)
+    else:
+        array = np.array(values)
+        if array.shape != (n,) or (n and not np.issubdtype(array.dtype, np.integer)):
+            raise InvalidProblemError(f"pair must be {n} integers", field="/pair")
+        array = array.astype(np.int64)
+        nodes = np.arange(n)
+        _first_bad("pair", (array < -1) | (array >= n) | (array == nodes), "-1 or another task")
+        paired = array >= 0
+        _first_bad(
+            "pair",
+            paired & (array[np.where(paired, array, 0)] != nodes),
+            "symmetric (pair[pair[i]] == i)",
+        )
+    array.setflags(write=False)
+    return array
+
+
 @dataclass(frozen=True, eq=False)
 class Constraints:
     speed: np.ndarray
@@ -188,6 +296,11 @@ class Constraints:
     shift: np.ndarray
     previous_robot: np.ndarray
     reassignment_cost: float
+    capacity: np.ndarray
+    delivery: np.ndarray
+    pickup: np.ndarray
+    amount: np.ndarray
+    pair: np.ndarray
 
     def __init__(
         self,
@@ -205,6 +318,11 @@ class Constraints:
         shift: object = None,
         previous_robot: object = None,
         reassignment_cost: float = 0.0,
+        capacity: object = None,
+        delivery: object = None,
+        pickup: object = None,
+        amount: object = None,
+        pair: object = None,
     ) -> None:
         m, n = int(num_robots), int(num_tasks)
         speed_a = _vector("speed", speed, m, 1.0)
@@ -261,6 +379,36 @@ class Constraints:
             )
         object.__setattr__(self, "previous_robot", previous)
         object.__setattr__(self, "reassignment_cost", cost)
+        loads = _loads(m, n, capacity, delivery, pickup, amount)
+        pair_a = _pairs(pair, n)
+        self._check_shipments(pair_a, loads, task_s, priority_a)
+        for name, array in loads.items():
+            object.__setattr__(self, name, array)
+        object.__setattr__(self, "pair", pair_a)
+
+    @staticmethod
+    def _check_shipments(
+        pair: np.ndarray, loads: dict[str, np.ndarray], skills: np.ndarray, priority: np.ndarray
+    ) -> None:
+        """A plain task carries no shipment amount, a shipment node no task delivery/pickup;
+        the two nodes of a shipment carry one amount and share skills and priority."""
+        paired = pair >= 0
+        other = np.where(paired, pair, np.arange(len(pair)))
+        amount = loads["amount"]
+        _first_bad("amount", ~paired & (amount != 0).any(axis=1), "zero on a plain task")
+        for name in ("delivery", "pickup"):
+            _first_bad(name, paired & (loads[name] != 0).any(axis=1), "zero on a shipment node")
+        _first_bad(
+            "amount", paired & (amount != amount[other]).any(axis=1), "equal on both shipment nodes"
+        )
+        _first_bad(
+            "task_skills",
+            paired & (skills != skills[other]).any(axis=1),
+            "equal on both shipment nodes",
+        )
+        _first_bad(
+            "priority", paired & (priority != priority[other]), "equal on both shipment nodes"
+        )
 
     @property
     def num_robots(self) -> int:
@@ -327,6 +475,39 @@ class Constraints:
         moved = (previous >= 0) & (assignment >= 0) & (assignment != previous)
         return int(moved.sum())
 
+    @property
+    def num_dimensions(self) -> int:
+        """Load dimensions ``D`` (0: nothing is carried)."""
+        return int(self.capacity.shape[1])
+
+    @cached_property
+    def role(self) -> np.ndarray:
+        """Per task: 0 a plain task, 1 a shipment's pickup, 2 its delivery (the pair's lower
+        index is the pickup)."""
+        nodes = np.arange(self.num_tasks)
+        result = np.where(self.pair < 0, 0, np.where(self.pair > nodes, 1, 2)).astype(np.int8)
+        result.setflags(write=False)
+        return result
+
+    @cached_property
+    def has_loads(self) -> bool:
+        """Capacity can bind: some dimension has a finite capacity and a non-zero amount."""
+        if self.num_dimensions == 0:
+            return False
+        limited = np.isfinite(self.capacity).any(axis=0)
+        carried = (self.delivery != 0) | (self.pickup != 0) | (self.amount != 0)
+        return bool((limited & carried.any(axis=0)).any())
+
+    @cached_property
+    def has_pairs(self) -> bool:
+        """Some tasks are shipments (a pickup and a delivery for the same robot, in order)."""
+        return bool((self.pair >= 0).any())
+
+    @cached_property
+    def loaded(self) -> bool:
+        """What a route carries limits it: capacities that can bind, or shipments' order."""
+        return self.has_loads or self.has_pairs
+
     @cached_property
     def inverse_speed(self) -> np.ndarray:
         result = 1.0 / self.speed
@@ -342,12 +523,14 @@ class Constraints:
             and not self.has_limits
             and not self.has_skills
             and not self.timed
+            and not self.loaded
         )
 
     @cached_property
     def constrained(self) -> bool:
-        """Some task may be left out: limits, skills, windows or shifts."""
-        return self.has_limits or self.has_skills or self.timed
+        """Some task may be left out, or a route's content is limited: limits, skills, windows,
+        shifts, capacities or shipments."""
+        return self.has_limits or self.has_skills or self.timed or self.loaded
 
     def scaled(self, factor: float) -> Constraints:
         """The same fleet on a map scaled by ``factor`` (distances scale, durations with them)."""
@@ -365,7 +548,18 @@ class Constraints:
             shift=self.shift * factor if self.has_shifts else None,
             previous_robot=self.previous_robot,
             reassignment_cost=self.reassignment_cost * factor,
+            **self._load_values(),
         )
+
+    def _load_values(self) -> dict[str, np.ndarray]:
+        """The load fields as constructor arguments (amounts are not scaled with the map)."""
+        return {
+            "capacity": self.capacity,
+            "delivery": self.delivery,
+            "pickup": self.pickup,
+            "amount": self.amount,
+            "pair": self.pair,
+        }
 
     def _scaled_windows(self, factor: float) -> list[list[list[float]]] | None:
         if not self.has_windows:
@@ -398,6 +592,7 @@ class Constraints:
             "shift": self.shift,
             "previous_robot": self.previous_robot,
             "reassignment_cost": self.reassignment_cost,
+            **self._load_values(),
         }
         values.update(changes)
         return Constraints(self.num_robots, self.num_tasks, **values)  # type: ignore[arg-type]
