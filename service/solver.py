@@ -27,6 +27,7 @@ from .core.feasibility import Unassigned, unassigned_reasons, violations
 from .core.objective import DEFAULT_MAKESPAN_WEIGHT, Objective, makespan, mean_length
 from .core.problem import Problem
 from .core.solution import Solution
+from .heuristics import shipments
 from .routing.protocol import TourSolver, route_assignment
 from .search.parallel import CoreBudget
 from .search.progress import SearchWatch
@@ -156,6 +157,14 @@ def _serves_all(problem: Problem, candidates: Sequence[Solution]) -> bool:
     return any(len(candidate.unassigned(n)) == 0 for candidate in candidates)
 
 
+def searchable(problem: Problem) -> bool:
+    """Whether the time-boxed search may refine this problem's plans. Its moves do not yet keep
+    a shipment's two nodes on one route in order nor the load within capacity, so a problem
+    with shipments or binding capacities is answered by its fast path (which keeps both) even
+    when a time limit is given. (The one guard: drop it once the moves keep them.)"""
+    return not problem.constraints.loaded
+
+
 def outside_training(problem: Problem) -> bool:
     """The policy was trained on coordinates, closed tours and the paper's plain robots."""
     return problem.costs is not None or problem.free_ends or not problem.constraints.trivial
@@ -242,9 +251,18 @@ class Solver:
             names.append(self.companion.name)
         allocated = time.perf_counter()
 
-        candidates = [route_assignment(problem, a, self.tour_solver) for a in proposals]
         geometry = None
-        if not problem.constraints.trivial:
+        if problem.constraints.loaded:
+            # shipments and capacities: each pair allocated as one unit, routed with
+            # precedence, made feasible by pair-aware insertion (``heuristics.shipments``)
+            candidates = [
+                shipments.plan(problem, a, self.tour_solver, objective) for a in proposals
+            ]
+            candidates.append(shipments.construct(problem, objective))
+            names.append("insertion")
+        else:
+            candidates = [route_assignment(problem, a, self.tour_solver) for a in proposals]
+        if not problem.constraints.trivial and not problem.constraints.loaded:
             geometry = Geometry(problem)
             if problem.constraints.constrained:
                 candidates = [
@@ -253,8 +271,12 @@ class Solver:
             if not (problem.constraints.timed and _serves_all(problem, candidates)):
                 candidates.append(construct(problem, objective, geometry, self.tour_solver))
                 names.append("insertion")
-        refining = options.time_limit_ms > 0 and self.refiner is not None
-        if any(options.previous_routes):
+        refining = options.time_limit_ms > 0 and self.refiner is not None and searchable(problem)
+        if any(options.previous_routes) and problem.constraints.loaded:
+            previous_plan = shipments.repaired(problem, options.previous_routes, objective)
+            candidates.append(previous_plan)
+            names.append("previous_routes")
+        elif any(options.previous_routes):
             # the plan being executed (tasks still in the request), repaired: new tasks in,
             # broken windows or limits out, as one more candidate and a start of the search
             geometry = geometry or Geometry(problem)
@@ -284,7 +306,8 @@ class Solver:
         routed = time.perf_counter()
 
         search_stats = None
-        if options.time_limit_ms > 0 and self.refiner is not None:
+        if refining:
+            assert self.refiner is not None
             starts = [candidates[k] for k in order]
             args = (problem, starts, objective, deadline, options.seed, options.max_iterations)
             if options.watch is None:  # a refiner that takes no watch keeps working

@@ -55,6 +55,12 @@ def check_chains(problem: Problem, chains: Sequence[Sequence[int]]) -> None:
     ``/committed/robot/position``."""
     n = problem.num_tasks
     rules = problem.constraints
+    if rules.loaded and any(chains):
+        # the reduced problem would start robots with loads on board and half shipments
+        raise InvalidProblemError(
+            "committed tasks are not supported together with shipments or capacities",
+            field="/committed",
+        )
     if len(chains) != problem.num_robots:
         raise InvalidProblemError(
             f"committed must have one list per robot ({problem.num_robots})", field="/committed"

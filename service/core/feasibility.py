@@ -13,8 +13,16 @@ within its limits); ``unassigned_reasons`` turns it into the stable codes of the
   straight there);
 * ``shift_ended``: a skilled robot can start it in a window, but none can then reach its end
   before its shift ends;
-* ``capacity_exhausted``: a robot could serve it alone, but the limits (and windows and
-  shifts) leave no room once the tasks that were kept (higher priorities first) are placed.
+* ``over_capacity``: what it puts on board (a plain task's delivery or pickup, a shipment's
+  amount) is more than every skilled robot's capacity in some dimension;
+* ``capacity_exhausted``: a robot could serve it alone, but the limits (and windows, shifts
+  and capacities) leave no room once the tasks that were kept (higher priorities first) are
+  placed.
+
+A shipment is left out whole: both of its nodes get one code, the first of its pickup's and
+its delivery's that is not ``capacity_exhausted`` (else that), and a pair whose nodes fit a
+robot one by one but not together, pickup then delivery, on any robot is ``unreachable``
+(``time_window`` with windows or shifts).
 """
 
 from __future__ import annotations
@@ -32,6 +40,7 @@ from .solution import Solution
 
 class UnassignedCode(StrEnum):
     UNREACHABLE = "unreachable"
+    OVER_CAPACITY = "over_capacity"
     NO_SKILLED_ROBOT = "no_skilled_robot"
     CAPACITY_EXHAUSTED = "capacity_exhausted"
     TIME_WINDOW = "time_window"
@@ -75,9 +84,12 @@ def solo_times(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
 
 def solo_feasible(problem: Problem) -> np.ndarray:
     """``(n, m)`` bool: robot ``j`` has task ``i``'s skills and can serve it alone in its limits
-    (and, with windows or shifts, inside a window and its shift)."""
+    (and, with windows or shifts, inside a window and its shift; with loads, in its
+    capacity)."""
     rules = problem.constraints
     allowed = rules.allowed
+    if rules.num_dimensions:
+        allowed = allowed & ~over_capacity(problem)
     if not (rules.has_limits or rules.timed) or problem.num_tasks == 0:
         return allowed
     length, duration = solo_costs(problem)
@@ -96,7 +108,7 @@ def solo_feasible(problem: Problem) -> np.ndarray:
 def violations(problem: Problem, solution: Solution) -> list[str]:
     """What the solution breaks, one line per broken rule (empty: a valid plan)."""
     rules = problem.constraints
-    found: list[str] = []
+    found: list[str] = solution.load_violations(problem) if rules.loaded else []
     lengths = solution.lengths(problem)
     durations = solution.durations(problem)
     for robot, route in enumerate(solution.routes):
@@ -128,20 +140,76 @@ def violations(problem: Problem, solution: Solution) -> list[str]:
     return found
 
 
+def over_capacity(problem: Problem) -> np.ndarray:
+    """``(n, m)`` bool: what task ``i`` puts on board alone exceeds robot ``j``'s capacity in
+    some dimension (all False without load dimensions)."""
+    rules = problem.constraints
+    carried = np.maximum(np.maximum(rules.delivery, rules.pickup), rules.amount)
+    return np.asarray(late(carried[:, None, :], rules.capacity[None, :, :]).any(axis=2))
+
+
+def pair_solo_feasible(problem: Problem, pickup: int) -> bool:
+    """Some robot can serve the shipment whose pickup node is ``pickup`` alone: start ->
+    pickup -> delivery -> end within its skills, limits, windows, shift and capacity."""
+    rules = problem.constraints
+    route = (pickup, int(rules.pair[pickup]))
+    for robot in np.flatnonzero(rules.allowed[pickup]).tolist():
+        routes: list[tuple[int, ...]] = [() for _ in range(problem.num_robots)]
+        routes[robot] = route
+        if not violations(problem, Solution(tuple(routes))):
+            return True
+    return False
+
+
 def unassigned_reasons(problem: Problem, tasks: np.ndarray) -> list[Unassigned]:
-    """The code and a human-readable detail for each left-out task."""
+    """The code and a human-readable detail for each left-out task (both nodes of a shipment
+    the same, see the module docstring)."""
     tasks = np.asarray(tasks, dtype=np.int64)
     if len(tasks) == 0:
         return []
+    reasons = {reason.task: reason for reason in _task_reasons(problem, tasks)}
+    rules = problem.constraints
+    if rules.has_pairs:
+        exhausted = UnassignedCode.CAPACITY_EXHAUSTED
+        for task in tasks.tolist():
+            if rules.role[task] != 1:
+                continue
+            drop = int(rules.pair[task])
+            own = reasons[task]
+            other = reasons.get(drop) or _task_reasons(problem, np.array([drop]))[0]
+            chosen = own if own.code != exhausted or other.code == exhausted else other
+            if chosen.code == exhausted and not pair_solo_feasible(problem, task):
+                code = UnassignedCode.TIME_WINDOW if rules.timed else UnassignedCode.UNREACHABLE
+                chosen = Unassigned(
+                    task,
+                    code,
+                    "no robot can serve the shipment alone, pickup then delivery, within its "
+                    "limits" + (", windows and shift" if rules.timed else ""),
+                )
+            for node in (task, drop):
+                if node in reasons:
+                    reasons[node] = Unassigned(node, chosen.code, chosen.detail)
+    return [reasons[task] for task in tasks.tolist()]
+
+
+def _task_reasons(problem: Problem, tasks: np.ndarray) -> list[Unassigned]:
+    """Each task's code on its own (``unassigned_reasons`` before shipments are joined)."""
     rules = problem.constraints
     feasible = solo_feasible(problem)
     travel, duration = solo_costs(problem) if rules.has_limits else (None, None)
     starts, ends = solo_times(problem) if rules.timed else (None, None)
+    too_big = over_capacity(problem) if rules.num_dimensions else None
     reasons = []
     for task in tasks.tolist():
         skilled = np.flatnonzero(rules.allowed[task])
         if len(skilled) == 0:
             code, detail = UnassignedCode.NO_SKILLED_ROBOT, "no robot has every skill it needs"
+        elif too_big is not None and too_big[task, skilled].all():
+            code = UnassignedCode.OVER_CAPACITY
+            detail = (
+                "what it puts on board exceeds the capacity of every robot that has its "
+                "skills in some dimension"
+            )
         elif starts is not None and not np.isfinite(starts[task, skilled]).any():
             code = UnassignedCode.TIME_WINDOW
             detail = (
@@ -176,6 +244,8 @@ def unassigned_reasons(problem: Problem, tasks: np.ndarray) -> list[Unassigned]:
         else:
             code = UnassignedCode.CAPACITY_EXHAUSTED
             rule = "limits, windows and shifts" if rules.timed else "limits"
+            if rules.loaded:
+                rule += ", capacities and shipments"
             detail = (
                 f"{int(feasible[task].sum())} robot(s) could serve it alone, but their {rule} "
                 f"leave no room once the tasks kept (priority {int(rules.priority[task])} and "

@@ -77,3 +77,53 @@ def instance_set(
         random_problem(np.random.default_rng(child), num_tasks, num_robots, fleet, layout)
         for child in children
     ]
+
+
+def random_shipments(
+    rng: np.random.Generator,
+    num_shipments: int,
+    num_robots: int,
+    capacity: float = np.inf,
+    *,
+    layout: TaskLayout | str = TaskLayout.UNIFORM,
+    fleet: Fleet | str = Fleet.SINGLE,
+    window_width: float | None = None,
+) -> Problem:
+    """Shipments of amount 1 (one load dimension) on the unit square, each robot carrying
+    ``capacity``; node ``2s`` is shipment ``s``'s pickup, ``2s + 1`` its delivery (the API's
+    layout with no plain task). ``CLUSTERED``: pickups in one Gaussian cluster, drops in
+    another (Li & Lim style). ``window_width``: each pickup gets a window of that width in
+    ``[0, 2]``, its delivery the same window shifted by the direct travel time."""
+    from .constraints import Constraints
+
+    if num_shipments < 0 or num_robots < 1:
+        raise InvalidParameterError("need num_shipments >= 0 and num_robots >= 1")
+    depots = random_depots(rng, num_robots, Fleet(fleet))
+    if TaskLayout(layout) is TaskLayout.UNIFORM:
+        pickups, drops = rng.random((num_shipments, 2)), rng.random((num_shipments, 2))
+    else:
+        centres = rng.uniform(0.15, 0.85, size=(2, 2))
+        spread = rng.normal(size=(2, num_shipments, 2)) * 0.08
+        pickups = np.clip(centres[0] + spread[0], 0.0, 1.0)
+        drops = np.clip(centres[1] + spread[1], 0.0, 1.0)
+    n = 2 * num_shipments
+    tasks = np.empty((n, 2))
+    tasks[0::2], tasks[1::2] = pickups, drops
+    pair = np.arange(n) ^ 1  # 0 <-> 1, 2 <-> 3, ...
+    windows = None
+    if window_width is not None:
+        opens = rng.uniform(0.0, 2.0, size=num_shipments)
+        direct = np.hypot(*(drops - pickups).T)
+        windows = []
+        for s in range(num_shipments):
+            windows.append([[opens[s], opens[s] + window_width]])
+            windows.append([[opens[s] + direct[s], opens[s] + direct[s] + window_width]])
+    rules = Constraints(
+        num_robots,
+        n,
+        capacity=np.full((num_robots, 1), capacity),
+        amount=np.ones((n, 1)),
+        pair=pair,
+        time_windows=windows,
+    )
+    return Problem(depots, tasks, constraints=rules)

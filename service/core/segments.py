@@ -247,3 +247,108 @@ def route_schedule(
         missed=missed,
         overtime=bool(late(end, latest_end)),
     )
+
+
+@dataclass(frozen=True)
+class LoadSegment:
+    """What a stretch of a route carries (PyVRP's ``LoadSegment``, extended with shipments);
+    fields are arrays whose last axis is the load dimension (any leading axes: one entry per
+    stretch or candidate), so two stretches concatenate in O(1) with numpy.
+
+    Started with ``delivery`` on board (the stretch's plain deliveries, loaded at the route's
+    start) and nothing else, the stretch holds:
+
+    * ``pickup``: what is on board when it ends: its plain pickups, plus the shipments picked
+      up and not dropped in it, less those dropped whose pickup lies before it (so a stretch
+      with a drop and without its pickup may end below zero);
+    * ``load``: the most on board at any point of it (its start included);
+    * ``least``: the least on board at any point (below 0 only when a drop comes before its
+      pickup, which the precedence check refuses anyway).
+
+    Concatenation: what ``other`` delivers is on board through all of ``self``, and ``self``
+    hands ``pickup`` over to ``other``, so ``load = max(self.load + other.delivery,
+    other.load + self.pickup)`` (PyVRP's rule; ``self.pickup`` carries the shipments too).
+    A route's load is within capacity iff its segment's ``load <= capacity`` and ``least >=
+    0``: the route starts with its deliveries on board and the segment covers every point.
+    """
+
+    delivery: np.ndarray
+    pickup: np.ndarray
+    load: np.ndarray
+    least: np.ndarray
+
+    @staticmethod
+    def stops(
+        delivery: np.ndarray, pickup: np.ndarray, amount: np.ndarray, role: np.ndarray
+    ) -> LoadSegment:
+        """One segment per stop (rows of ``(k, D)`` arrays; ``role`` 0 task, 1 pickup node, 2
+        delivery node): a plain task drops its delivery and loads its pickup, a shipment's
+        pickup node loads its amount, its delivery node drops it."""
+        delivery = np.asarray(delivery, dtype=np.float64)
+        pickup = np.asarray(pickup, dtype=np.float64)
+        amount = np.asarray(amount, dtype=np.float64)
+        kind = np.asarray(role)[..., None]
+        zero = np.zeros_like(amount)
+        handed = np.where(kind == 1, amount, np.where(kind == 2, -amount, pickup))
+        start = np.where(kind == 0, delivery, zero)
+        return LoadSegment(
+            delivery=start,
+            pickup=handed,
+            load=np.maximum(start, handed),
+            least=np.minimum(start, handed),
+        )
+
+    @staticmethod
+    def empty(dims: int) -> LoadSegment:
+        """The segment of no stop (a depot): carries nothing."""
+        zero = np.zeros(dims, dtype=np.float64)
+        return LoadSegment(zero, zero, zero, zero)
+
+    def merge(self, other: LoadSegment) -> LoadSegment:
+        """This stretch, then ``other`` (see the class docstring)."""
+        return LoadSegment(
+            delivery=self.delivery + other.delivery,
+            pickup=self.pickup + other.pickup,
+            load=np.maximum(self.load + other.delivery, other.load + self.pickup),
+            least=np.minimum(self.least + other.delivery, other.least + self.pickup),
+        )
+
+    def excess(self, capacity: np.ndarray) -> np.ndarray:
+        """How far the most on board exceeds ``capacity``, per dimension (0: within it; an
+        infinite capacity is never exceeded)."""
+        capacity = np.asarray(capacity, dtype=np.float64)
+        over = self.load - capacity
+        return np.asarray(np.where(late(self.load, capacity), over, 0.0))
+
+    def fits(self, capacity: np.ndarray) -> np.ndarray:
+        """The stretch, started with its deliveries on board, stays in ``[0, capacity]`` in
+        every dimension (one bool per leading entry)."""
+        within_capacity = ~late(self.load, np.asarray(capacity, dtype=np.float64))
+        non_negative = ~late(0.0, self.least)
+        return np.asarray((within_capacity & non_negative).all(axis=-1))
+
+
+def route_load_segment(
+    delivery: np.ndarray, pickup: np.ndarray, amount: np.ndarray, role: np.ndarray
+) -> LoadSegment:
+    """The segment of a whole route from its stops' rows (in route order): the stops merged
+    left to right (``LoadSegment.empty`` for a route without stops)."""
+    stops = LoadSegment.stops(delivery, pickup, amount, role)
+    segment = LoadSegment.empty(np.asarray(amount).shape[-1])
+    for k in range(len(role)):
+        segment = segment.merge(
+            LoadSegment(stops.delivery[k], stops.pickup[k], stops.load[k], stops.least[k])
+        )
+    return segment
+
+
+def load_profile(
+    delivery: np.ndarray, pickup: np.ndarray, amount: np.ndarray, role: np.ndarray
+) -> np.ndarray:
+    """``(k + 1, D)``: what is on board at a route's start and after each of its ``k`` stops
+    (rows in route order): the plain deliveries from the start, then ``+= pickup - delivery``
+    at a plain task, ``+= amount`` at a pickup node, ``-= amount`` at a delivery node."""
+    stops = LoadSegment.stops(delivery, pickup, amount, role)
+    start = stops.delivery.sum(axis=0)
+    change = stops.pickup - stops.delivery
+    return np.asarray(np.vstack([start, start + np.cumsum(change, axis=0)]))

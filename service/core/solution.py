@@ -11,7 +11,7 @@ import numpy as np
 from .errors import InvalidSolutionError
 from .objective import Objective, makespan, mean_length
 from .problem import Problem
-from .segments import Schedule, route_schedule
+from .segments import LoadSegment, Schedule, load_profile, route_load_segment, route_schedule
 from .travel import TravelCosts
 
 
@@ -64,6 +64,68 @@ class Solution:
                 f"every task must be visited exactly once; missing {missing[:10]}, "
                 f"repeated {repeated[:10]}"
             )
+        if problem.constraints.loaded:
+            broken = self.load_violations(problem)
+            if broken:
+                raise InvalidSolutionError("; ".join(broken[:5]))
+
+    def load_violations(self, problem: Problem) -> list[str]:
+        """What the routes break of the shipments and capacities, one line per rule broken: a
+        pickup or delivery without its other half on the same route, a delivery before its
+        pickup, a load outside ``[0, capacity]`` somewhere on a route (empty: none)."""
+        rules = problem.constraints
+        found: list[str] = []
+        if rules.has_pairs:
+            robot_of = self.assignment(problem.num_tasks)
+            position = np.full(problem.num_tasks, -1, dtype=np.int64)
+            for route in self.routes:
+                position[list(route)] = np.arange(len(route))
+            paired = np.flatnonzero((rules.pair >= 0) & (robot_of >= 0))
+            partner = rules.pair[paired]
+            half = paired[robot_of[partner] != robot_of[paired]]
+            if len(half):
+                found.append(f"tasks {half[:10].tolist()} are on another route than their pair")
+            pickups = paired[(rules.role[paired] == 1) & (robot_of[partner] == robot_of[paired])]
+            backwards = pickups[position[rules.pair[pickups]] < position[pickups]]
+            if len(backwards):
+                found.append(
+                    f"the deliveries of pickups {backwards[:10].tolist()} come before them"
+                )
+        if rules.num_dimensions:
+            for robot, segment in enumerate(self.load_segments(problem)):
+                if not segment.fits(rules.capacity[robot]):
+                    found.append(
+                        f"robot {robot} carries up to {segment.load.tolist()}, beyond its "
+                        f"capacity {rules.capacity[robot].tolist()}"
+                    )
+        return found
+
+    def load_segments(self, problem: Problem) -> list[LoadSegment]:
+        """Each route's load segment (``core.segments.LoadSegment``): what it carries."""
+        rules = problem.constraints
+        return [
+            route_load_segment(
+                rules.delivery[list(route)],
+                rules.pickup[list(route)],
+                rules.amount[list(route)],
+                rules.role[list(route)],
+            )
+            for route in self.routes
+        ]
+
+    def loads(self, problem: Problem) -> list[np.ndarray]:
+        """Per route, ``(len(route) + 1, D)``: what is on board at its start and after each
+        stop (``core.segments.load_profile``; ``D = 0`` without loads)."""
+        rules = problem.constraints
+        return [
+            load_profile(
+                rules.delivery[list(route)],
+                rules.pickup[list(route)],
+                rules.amount[list(route)],
+                rules.role[list(route)],
+            )
+            for route in self.routes
+        ]
 
     def assignment(self, num_tasks: int) -> np.ndarray:
         """``assignment[i]`` = the robot that visits task ``i`` (-1 if none)."""

@@ -1,0 +1,118 @@
+"""Routing and allocation with shipments: the fast path's choices measured side by side.
+
+    .venv/bin/python benchmarks/tools/precedence_routing.py [COUNT] [SIZES]
+
+On seeded shipment families (``core.generators.random_shipments``: uniform and clustered
+pairs, capacities 1, 3 and unlimited; SIZES ``50x5,100x10`` by default, COUNT instances each,
+default 3), two tables:
+
+1. routing: the same allocation (sweep over every node, each pair on its pickup's robot)
+   routed with precedence by LKH's order repaired (``lkh``) or by cheapest pair insertion per
+   robot (``insertion``), each followed by the same global reinsertion; mean makespan, mean
+   milliseconds, left-out nodes and invalid answers (``Solution.validate`` + ``violations``);
+2. allocation: the policy (gnpn) over every node with the pair on its pickup's robot
+   (``gnpn/pickup``) or on the cheaper of the two robots (``gnpn/cheaper``), sweep and nearest
+   depot allocating each shipment as one unit at its middle point (``sweep/units``,
+   ``nearest/units``), and cheapest insertion from empty routes (``construct``); each then
+   planned the same way (``heuristics.shipments.plan``).
+
+Times are wall-clock on whatever else runs on the machine: comparable within one run only.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+
+def main() -> int:
+    import numpy as np
+
+    from service.core import InvalidSolutionError, Objective
+    from service.core.feasibility import violations
+    from service.core.generators import random_shipments
+    from service.factory import build_allocator
+    from service.heuristics import nearest_depot_allocation, shipments, sweep_allocation
+    from service.routing import LKHSolver
+
+    count = int(sys.argv[1]) if len(sys.argv) > 1 else 3
+    sizes = [
+        tuple(int(v) for v in size.split("x"))
+        for size in (sys.argv[2] if len(sys.argv) > 2 else "50x5,100x10").split(",")
+    ]
+    lkh, objective = LKHSolver(), Objective()
+    policy = build_allocator("gnpn", None)
+    families = [
+        (layout, capacity)
+        for layout in ("uniform", "clustered")
+        for capacity in (1.0, 3.0, float("inf"))
+    ]
+
+    def plan_variant(name, problem, units, proposed):
+        """One variant's plan of ``problem`` (see the module docstring)."""
+        if name in ("lkh", "insertion"):
+            return shipments.plan(problem, sweep_allocation(problem), lkh, objective, routing=name)
+        if name.startswith("gnpn/"):
+            rule = name.split("/")[1]
+            return shipments.plan(problem, proposed, lkh, objective, rule=rule)
+        if name == "construct":
+            return shipments.construct(problem, objective)
+        allocate = sweep_allocation if name == "sweep/units" else nearest_depot_allocation
+        together = shipments.unit_assignment(problem, allocate(units))
+        return shipments.plan(problem, together, lkh, objective)
+
+    def measure(name, problem, units, proposed):
+        began = time.perf_counter()
+        solution = plan_variant(name, problem, units, proposed)
+        spent = (time.perf_counter() - began) * 1e3
+        invalid = 0
+        try:
+            solution.validate(problem, allow_unassigned=True)
+            invalid = int(bool(violations(problem, solution)))
+        except InvalidSolutionError:
+            invalid = 1
+        left = len(solution.unassigned(problem.num_tasks))
+        return solution.makespan(problem), spent, left, invalid
+
+    routing_rows: dict[tuple, list] = {}
+    allocation_rows: dict[tuple, list] = {}
+    allocations = ("gnpn/pickup", "gnpn/cheaper", "sweep/units", "nearest/units", "construct")
+    for shipments_count, robots in sizes:
+        for layout, capacity in families:
+            for k in range(count):
+                rng = np.random.default_rng([shipments_count, robots, k])
+                problem = random_shipments(rng, shipments_count, robots, capacity, layout=layout)
+                family = (f"{shipments_count}x{robots}", layout, capacity)
+                units = shipments.unit_points(problem)
+                proposed = policy.propose(problem, 0, 0)[0]
+                for name in ("lkh", "insertion"):
+                    row = measure(name, problem, units, proposed)
+                    routing_rows.setdefault((*family, name), []).append(row)
+                for name in allocations:
+                    row = measure(name, problem, units, proposed)
+                    allocation_rows.setdefault((*family, name), []).append(row)
+
+    def table(title, rows):
+        print(f"\n{title}")
+        print(
+            f"{'size':>7} {'layout':>9} {'cap':>4} {'variant':>14} {'makespan':>9} "
+            f"{'ms':>7} {'left':>5} {'invalid':>7}"
+        )
+        for (size, layout, capacity, name), values in rows.items():
+            array = np.array(values)
+            print(
+                f"{size:>7} {layout:>9} {capacity:>4g} {name:>14} {array[:, 0].mean():>9.3f} "
+                f"{array[:, 1].mean():>7.0f} {int(array[:, 2].sum()):>5} "
+                f"{int(array[:, 3].sum()):>7}"
+            )
+
+    print(f"{count} instances per family")
+    table(
+        "routing with precedence (same allocation: sweep, pair on its pickup's robot)", routing_rows
+    )
+    table("allocation of pairs (each planned with heuristics.shipments.plan)", allocation_rows)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,505 @@
+"""Routing with pickups and deliveries: precedence and capacity on top of a plain tour order.
+
+LKH orders a plain TSP: it knows neither that a shipment's pickup must come before its
+delivery on the same route nor what a robot can carry. This module keeps both, with the core's
+rules (``core.segments``: ``LoadSegment``, the window schedule; ``Solution.load_violations``):
+
+* ``Insertion`` holds routes under construction and inserts a *unit* (a plain task, or a
+  shipment's two nodes together) at its cheapest feasible place. A pair's candidates are every
+  pickup edge ``i`` and delivery edge ``j >= i`` of a route, evaluated at once with numpy: the
+  travel delta as a ``(k + 1, k + 1)`` table, the load as the range maxima of the route's load
+  profile (the amount is on board from ``i`` to ``j``: ``max(load[i..j]) + amount <=
+  capacity``; a plain task needs the prefix maximum up to its edge plus its delivery and the
+  suffix maximum plus its pickup), the distance and duration limits from the route's totals.
+  With windows or shifts, the cheapest candidates that pass those checks are timed exactly
+  (``route_schedule``, any number of windows) and the earliest end wins.
+* ``order_with_precedence`` turns a tour order (LKH's) into a feasible route: both directions
+  of the tour are tried, every shipment whose delivery comes before its pickup is taken out and
+  put back as a pair at its cheapest feasible place, and while the load exceeds the capacity
+  somewhere the unit carrying most there is taken out (and put back where it fits).
+* ``insertion_route``: cheapest insertion of a robot's units from an empty route.
+
+``benchmarks/tools/precedence_routing.py`` measures the two against each other
+(``docs/architecture.md``, "Routing with pickups and deliveries").
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..core.constraints import within
+from ..core.objective import Objective
+from ..core.problem import Problem
+from ..core.segments import forward_pass, late, load_profile, route_schedule, window_start
+
+#: Up to this many nodes (tasks and depots) the travel costs are looked up in one matrix built
+#: once (a float64 matrix of this size is 32 MB); beyond, from the problem on each candidate.
+MATRIX_MAX_NODES = 2000
+#: With windows or shifts, this many of a route's cheapest candidates (by travel) that pass
+#: the load and limit checks are timed exactly; the earliest end among the feasible wins.
+TIMED_CHECKS = 8
+
+
+@dataclass(frozen=True)
+class RouteValue:
+    """One route evaluated exactly: whether it keeps every rule, its value (the duration, or
+    the end time with windows or shifts) and its length (the distance metric)."""
+
+    feasible: bool
+    value: float
+    length: float
+    travel: float
+
+
+@dataclass
+class _Route:
+    """One route and the arrays cheapest insertion reads (rebuilt when the route changes)."""
+
+    nodes: list[int]
+    starts: np.ndarray  # each edge's tail (the start node first)
+    ends: np.ndarray  # each edge's head (the end node last)
+    edges: np.ndarray  # travel cost of each edge
+    lengths: np.ndarray  # distance-metric length of each edge
+    profile: np.ndarray  # (k + 1, D): on board at the start and after each stop
+    evaluated: RouteValue
+    leaves: list[float]  # timed: when each stop is left on the earliest schedule
+
+
+class Insertion:
+    """Routes under construction (``routes[j]``: robot ``j``'s node order) with cheapest
+    feasible insertion of units; every route it builds keeps every rule of the problem."""
+
+    def __init__(
+        self, problem: Problem, routes: Sequence[Sequence[int]], objective: Objective
+    ) -> None:
+        self.problem = problem
+        self.rules = problem.constraints
+        self.objective = objective
+        self.n = problem.num_tasks
+        nodes = np.arange(self.n + problem.num_robots)
+        self._matrix = (
+            problem.node_distances(nodes[:, None], nodes[None, :])
+            if len(nodes) <= MATRIX_MAX_NODES
+            else None
+        )
+        self._windows = self.rules.time_windows.tolist() if self.rules.timed else []
+        self._routes = [self._build(robot, list(route)) for robot, route in enumerate(routes)]
+
+    # --- exact evaluation -------------------------------------------------------------
+    def evaluate(self, robot: int, nodes: Sequence[int]) -> RouteValue:
+        """``robot`` serving ``nodes`` in this order: every rule checked exactly (skills,
+        shipments and loads, distance and duration limits, windows and shift)."""
+        problem, rules, n = self.problem, self.rules, self.n
+        tasks = np.asarray(nodes, dtype=np.int64)
+        path = np.concatenate([[n + robot], tasks, [n + robot]])
+        legs = problem.node_distances(path[:-1], path[1:])
+        travel = float(legs.sum())
+        length = travel
+        if problem.distances is not None:
+            length = float(problem.distances.between(path[:-1], path[1:]).sum())
+        feasible = bool(rules.allowed[tasks, robot].all()) and self._carries(robot, tasks)
+        if rules.timed:
+            schedule = route_schedule(
+                legs * rules.inverse_speed[robot],
+                rules.service_time[tasks],
+                rules.time_windows,
+                tasks,
+                float(rules.shift[robot, 0]),
+                float(rules.shift[robot, 1]),
+            )
+            duration, value = schedule.duration, schedule.end_time
+            feasible = feasible and schedule.feasible
+        else:
+            duration = travel * float(rules.inverse_speed[robot])
+            duration += float(rules.service_time[tasks].sum())
+            value = duration
+        feasible = (
+            feasible
+            and bool(within(length, rules.max_distance[robot]))
+            and bool(within(duration, rules.max_duration[robot]))
+        )
+        return RouteValue(feasible, float(value), length, travel)
+
+    def _carries(self, robot: int, tasks: np.ndarray) -> bool:
+        """Both nodes of every shipment on the route, pickup first, and the load within the
+        robot's capacity everywhere."""
+        rules = self.rules
+        if rules.has_pairs and len(tasks):
+            paired = rules.pair[tasks] >= 0
+            position = {int(t): k for k, t in enumerate(tasks.tolist())}
+            for k, task in enumerate(tasks.tolist()):
+                if not paired[k]:
+                    continue
+                other = position.get(int(rules.pair[task]))
+                if other is None or (other < k) == (rules.role[task] == 1):
+                    return False
+        if rules.num_dimensions and len(tasks):
+            profile = self._profile(tasks)
+            capacity = rules.capacity[robot]
+            if late(profile, capacity).any() or late(0.0, profile).any():
+                return False
+        return True
+
+    def _profile(self, tasks: np.ndarray) -> np.ndarray:
+        rules = self.rules
+        return load_profile(
+            rules.delivery[tasks], rules.pickup[tasks], rules.amount[tasks], rules.role[tasks]
+        )
+
+    def _build(self, robot: int, nodes: list[int]) -> _Route:
+        n = self.n
+        path = np.array([n + robot, *nodes, n + robot], dtype=np.int64)
+        edges = self.problem.node_distances(path[:-1], path[1:])
+        if self.problem.distances is not None:
+            lengths = self.problem.distances.between(path[:-1], path[1:])
+        else:
+            lengths = edges
+        tasks = np.asarray(nodes, dtype=np.int64)
+        if self.rules.num_dimensions:
+            profile = self._profile(tasks)
+        else:
+            profile = np.zeros((len(nodes) + 1, 0))
+        leaves: list[float] = []
+        if self.rules.timed and nodes:
+            rules = self.rules
+            times = edges * rules.inverse_speed[robot]
+            _, starts, _, _ = forward_pass(
+                times, rules.service_time[tasks], rules.time_windows, tasks, rules.shift[robot, 0]
+            )
+            leaves = (starts + rules.service_time[tasks]).tolist()
+        evaluated = self.evaluate(robot, nodes)
+        return _Route(nodes, path[:-1], path[1:], edges, lengths, profile, evaluated, leaves)
+
+    def _timed_end(self, robot: int, route: _Route, nodes: list[int], edge: int) -> float:
+        """When ``robot`` ends ``nodes`` on its earliest schedule (inf: a window or its shift
+        broken), timed from ``edge`` on: the stops before it are ``route``'s, unchanged."""
+        rules, n = self.rules, self.n
+        inverse = float(rules.inverse_speed[robot])
+        time = route.leaves[edge - 1] if edge > 0 else float(rules.shift[robot, 0])
+        previous = nodes[edge - 1] if edge > 0 else n + robot
+        service = rules.service_time
+        for task in nodes[edge:]:
+            time += float(self._distance(previous, task)) * inverse
+            begin = window_start(time, self._windows[task])
+            if begin == np.inf:
+                return np.inf
+            time = begin + float(service[task])
+            previous = task
+        time += float(self._distance(previous, n + robot)) * inverse
+        return np.inf if late(time, rules.shift[robot, 1]) else time
+
+    # --- the plan ---------------------------------------------------------------------
+    @property
+    def routes(self) -> list[list[int]]:
+        return [list(route.nodes) for route in self._routes]
+
+    def values(self) -> np.ndarray:
+        return np.array([route.evaluated.value for route in self._routes], dtype=np.float64)
+
+    def feasible(self, robot: int) -> bool:
+        return self._routes[robot].evaluated.feasible
+
+    def set_route(self, robot: int, nodes: Sequence[int]) -> None:
+        self._routes[robot] = self._build(robot, [int(t) for t in nodes])
+
+    def remove(self, robot: int, units: Sequence[int]) -> None:
+        """Take tasks (both nodes of each shipment named) off ``robot``'s route."""
+        gone = set(self.unit_nodes(units))
+        self.set_route(robot, [t for t in self._routes[robot].nodes if t not in gone])
+
+    def unit_nodes(self, units: Sequence[int]) -> list[int]:
+        """The nodes of the units ``units`` (a shipment named by either node: both)."""
+        pair = self.rules.pair
+        nodes: list[int] = []
+        for task in units:
+            nodes.append(int(task))
+            if pair[task] >= 0:
+                nodes.append(int(pair[task]))
+        return nodes
+
+    # --- cheapest insertion -----------------------------------------------------------
+    def best_place(self, robot: int, unit: int) -> tuple[float, list[int]] | None:
+        """The cheapest feasible route of ``robot`` with ``unit`` (a plain task or a
+        shipment's pickup node) inserted: ``(new value, new node order)``, None if nowhere."""
+        rules, route = self.rules, self._routes[robot]
+        if not route.evaluated.feasible:
+            return None
+        second = int(rules.pair[unit]) if rules.pair[unit] >= 0 else -1
+        if not rules.allowed[unit, robot]:
+            return None
+        distance = self._distance
+        k = len(route.nodes)
+        a, b, edge = route.starts, route.ends, route.edges
+        into = distance(a, unit) + distance(unit, b)
+        delta_one = into - edge
+        if second < 0:
+            delta = delta_one[None, :]
+            ok = self._fits_single(robot, unit)[None, :]
+        else:
+            delta_two = distance(a, second) + distance(second, b) - edge
+            delta = delta_one[:, None] + delta_two[None, :]
+            adjacent = distance(a, unit) + distance(unit, second) + distance(second, b) - edge
+            np.fill_diagonal(delta, adjacent)
+            ok = _upper(k + 1) & self._fits_pair(robot, unit)
+        ok = ok & self._within_limits(robot, unit, second, delta, route)
+        if not ok.any():
+            return None
+        speed = float(rules.inverse_speed[robot])
+        service = float(rules.service_time[unit]) + (
+            float(rules.service_time[second]) if second >= 0 else 0.0
+        )
+        if not rules.timed:
+            flat = np.where(ok, delta, np.inf).ravel()
+            cell = int(np.argmin(flat))
+            value = route.evaluated.value + float(flat[cell]) * speed + service
+            return value, self._placed(route.nodes, unit, second, cell, delta.shape[1])
+        cells = np.flatnonzero(ok.ravel())
+        cells = cells[np.argsort(delta.ravel()[cells], kind="stable")][:TIMED_CHECKS]
+        best: tuple[float, list[int]] | None = None
+        exact = np.isfinite(rules.max_duration[robot])  # the duration needs the full schedule
+        for cell in cells.tolist():
+            nodes = self._placed(route.nodes, unit, second, cell, delta.shape[1])
+            if exact:
+                checked = self.evaluate(robot, nodes)
+                value = checked.value if checked.feasible else np.inf
+            else:
+                first, last = divmod(cell, delta.shape[1])
+                value = self._timed_end(robot, route, nodes, first if second >= 0 else last)
+            if np.isfinite(value) and (best is None or value < best[0]):
+                best = (value, nodes)
+        return best
+
+    def _distance(self, a: np.ndarray | int, b: np.ndarray | int) -> np.ndarray:
+        if self._matrix is None:
+            return self.problem.node_distances(a, b)
+        return np.asarray(self._matrix[a, b])
+
+    @staticmethod
+    def _placed(nodes: list[int], unit: int, second: int, cell: int, width: int) -> list[int]:
+        i, j = divmod(cell, width)
+        if second < 0:
+            return nodes[:j] + [unit] + nodes[j:]
+        return nodes[:i] + [unit] + nodes[i:j] + [second] + nodes[j:]
+
+    def _fits_single(self, robot: int, task: int) -> np.ndarray:
+        """Per edge: a plain task inserted there keeps the load within the capacity (its
+        delivery is on board up to it, its pickup after it)."""
+        rules, profile = self.rules, self._routes[robot].profile
+        if not rules.num_dimensions:
+            return np.ones(len(profile), dtype=bool)
+        capacity = rules.capacity[robot]
+        before = np.maximum.accumulate(profile, axis=0) + rules.delivery[task]
+        after = np.maximum.accumulate(profile[::-1], axis=0)[::-1] + rules.pickup[task]
+        bad = late(before, capacity) | late(after, capacity)
+        return np.asarray(~bad.any(axis=1))
+
+    def _fits_pair(self, robot: int, pickup: int) -> np.ndarray:
+        """``(k + 1, k + 1)``: the shipment picked up at edge ``i`` and dropped at edge ``j``
+        keeps the load within capacity (its amount is on board over ``load[i..j]``)."""
+        rules, profile = self.rules, self._routes[robot].profile
+        size = len(profile)
+        if not rules.num_dimensions:
+            return np.ones((size, size), dtype=bool)
+        span = np.where(_upper(size)[:, :, None], profile[None, :, :], -np.inf)
+        most = np.maximum.accumulate(span, axis=1) + rules.amount[pickup]
+        return np.asarray(~late(most, rules.capacity[robot]).any(axis=2))
+
+    def _within_limits(
+        self, robot: int, unit: int, second: int, delta: np.ndarray, route: _Route
+    ) -> np.ndarray:
+        """Candidates that keep the distance and (untimed) duration limits."""
+        rules = self.rules
+        ok = np.ones(delta.shape, dtype=bool)
+        limit = float(rules.max_distance[robot])
+        if np.isfinite(limit):
+            if self.problem.distances is None:
+                grown = delta
+            else:
+                metric = self.problem.distances.between
+                a, b = route.starts, route.ends
+                one = metric(a, unit) + metric(unit, b) - route.lengths
+                if second < 0:
+                    grown = one[None, :]
+                else:
+                    two = metric(a, second) + metric(second, b) - route.lengths
+                    grown = one[:, None] + two[None, :]
+                    adjacent = (
+                        metric(a, unit) + metric(unit, second) + metric(second, b) - route.lengths
+                    )
+                    np.fill_diagonal(grown, adjacent)
+            ok &= within(route.evaluated.length + grown, limit)
+        duration_limit = float(rules.max_duration[robot])
+        if np.isfinite(duration_limit) and not rules.timed:
+            service = float(rules.service_time[unit])
+            service += float(rules.service_time[second]) if second >= 0 else 0.0
+            grown_time = delta * float(rules.inverse_speed[robot]) + service
+            ok &= within(route.evaluated.value + grown_time, duration_limit)
+        return ok
+
+    def insert(self, unit: int, robots: Sequence[int] | None = None) -> int:
+        """Insert ``unit`` where the objective grows least (over ``robots``, default all);
+        returns the robot, or -1 when it fits nowhere (then nothing changes)."""
+        values = self.values()
+        candidates = range(len(self._routes)) if robots is None else robots
+        best_robot, best_score, best_nodes = -1, np.inf, None
+        for robot in candidates:
+            placed = self.best_place(robot, unit)
+            if placed is None:
+                continue
+            trial = values.copy()
+            trial[robot] = placed[0]
+            score = self.objective(trial)
+            if score < best_score:
+                best_robot, best_score, best_nodes = robot, score, placed[1]
+        if best_nodes is not None:
+            self.set_route(best_robot, best_nodes)
+        return best_robot
+
+    def units(self, nodes: Sequence[int]) -> list[int]:
+        """The units among ``nodes``: plain tasks and each shipment once, by its pickup."""
+        rules = self.rules
+        seen: set[int] = set()
+        result = []
+        for task in nodes:
+            unit = int(task) if rules.role[task] != 2 else int(rules.pair[task])
+            if unit not in seen:
+                seen.add(unit)
+                result.append(unit)
+        return result
+
+    def insertion_order(self, units: Sequence[int]) -> list[int]:
+        """Highest priority first; with windows, the earliest-closing first (a late window
+        can still be met after an early one is placed); then the farthest from every depot."""
+        if not units:
+            return []
+        problem, rules, n = self.problem, self.rules, self.n
+        array = np.asarray(units, dtype=np.int64)
+        depots = n + np.arange(problem.num_robots)
+        far = problem.node_distances(depots[None, :], array[:, None]).min(axis=1)
+        partner = np.where(rules.pair[array] >= 0, rules.pair[array], array)
+        far = np.maximum(far, problem.node_distances(depots[None, :], partner[:, None]).min(axis=1))
+        keys: list[np.ndarray] = [-far]
+        if rules.timed:
+            closing = np.minimum(rules.time_windows[array, 0, 1], rules.time_windows[partner, 0, 1])
+            keys.append(closing)
+        keys.append(-rules.priority[array])
+        return [int(u) for u in array[np.lexsort(tuple(keys))]]
+
+    def insert_all(self, units: Sequence[int], robots: Sequence[int] | None = None) -> list[int]:
+        """Insert ``units`` in ``insertion_order``; returns those that fit nowhere."""
+        return [unit for unit in self.insertion_order(units) if self.insert(unit, robots) < 0]
+
+    # --- making a route feasible ------------------------------------------------------
+    def shed(self, robot: int) -> list[int]:
+        """Take units off ``robot``'s route until it keeps every rule; returns them. A unit
+        on a robot without its skills goes first, then shipments out of order, then, while the
+        load exceeds the capacity somewhere, the unit carrying most there; then (limits,
+        windows) the lowest-priority unit whose removal makes the route feasible with the
+        least value, else the lowest-priority unit whose removal saves the most value."""
+        rules = self.rules
+        nodes = self._routes[robot].nodes
+        out = [u for u in self.units(nodes) if not rules.allowed[u, robot]]
+        position = {t: k for k, t in enumerate(nodes)}
+        for task in nodes:
+            other = int(rules.pair[task])
+            if other < 0:
+                continue
+            unit = task if rules.role[task] == 1 else other
+            broken = other not in position or (position[other] < position[task]) == (
+                rules.role[task] == 1
+            )
+            if broken and unit not in out:
+                out.append(unit)
+        if out:
+            self.remove(robot, out)
+        while rules.num_dimensions and not self._route_fits_load(robot):
+            unit = self._heaviest(robot)
+            self.remove(robot, [unit])
+            out.append(unit)
+        while not self.feasible(robot) and self._routes[robot].nodes:
+            unit = self._cheapest_to_drop(robot)
+            self.remove(robot, [unit])
+            out.append(unit)
+        return out
+
+    def _route_fits_load(self, robot: int) -> bool:
+        profile = self._routes[robot].profile
+        return not late(profile, self.rules.capacity[robot]).any()
+
+    def _heaviest(self, robot: int) -> int:
+        """The unit on board that carries most in the dimension and at the point where the
+        load first exceeds the capacity."""
+        rules, route = self.rules, self._routes[robot]
+        over = late(route.profile, rules.capacity[robot])
+        point, dim = (int(v) for v in np.argwhere(over)[0])
+        nodes = route.nodes
+        position = {t: k for k, t in enumerate(nodes)}
+        best, most = -1, -1.0
+        for unit in self.units(nodes):
+            k = position[unit]  # after stop k the profile is at point k + 1
+            if rules.pair[unit] >= 0:
+                on_board = k < point <= position[int(rules.pair[unit])]
+                carried = float(rules.amount[unit, dim]) if on_board else 0.0
+            else:
+                carried = float(
+                    rules.delivery[unit, dim] if point <= k else rules.pickup[unit, dim]
+                )
+            if carried > most:
+                best, most = unit, carried
+        return best
+
+    def _cheapest_to_drop(self, robot: int) -> int:
+        rules, nodes = self.rules, self._routes[robot].nodes
+        units = self.units(nodes)
+        lowest = min(int(rules.priority[u]) for u in units)
+        options = [u for u in units if int(rules.priority[u]) == lowest]
+        best_unit, best_key = options[-1], (True, np.inf)
+        for unit in options:
+            gone = set(self.unit_nodes([unit]))
+            checked = self.evaluate(robot, [t for t in nodes if t not in gone])
+            key = (not checked.feasible, checked.value)
+            if key < best_key:
+                best_unit, best_key = unit, key
+        return best_unit
+
+
+_UPPER: dict[int, np.ndarray] = {}
+
+
+def _upper(size: int) -> np.ndarray:
+    """``(size, size)`` bool, True on and above the diagonal (cached: asked per candidate)."""
+    table = _UPPER.get(size)
+    if table is None:
+        table = np.triu(np.ones((size, size), dtype=bool))
+        table.setflags(write=False)
+        _UPPER[size] = table
+    return table
+
+
+def order_with_precedence(book: Insertion, robot: int, order: Sequence[int]) -> list[int]:
+    """``robot``'s route from a tour order (LKH's) that may break precedence or capacity: of
+    the order and its reverse, the one that is cheaper after the repair; shipments out of
+    order are taken out and put back as pairs at their cheapest feasible place (on this
+    route), then units over the capacity; returns the units that fit back nowhere on it."""
+    best: tuple[float, list[int], list[int]] | None = None
+    for nodes in (list(order), list(order)[::-1]):
+        book.set_route(robot, nodes)
+        out = book.shed(robot)
+        left = book.insert_all(out, robots=[robot])
+        value = book.values()[robot]
+        key = (len(left), value)
+        if best is None or key < (len(best[2]), best[0]):
+            best = (value, book.routes[robot], left)
+    assert best is not None
+    book.set_route(robot, best[1])
+    return best[2]
+
+
+def insertion_route(book: Insertion, robot: int, nodes: Sequence[int]) -> list[int]:
+    """``robot``'s route by cheapest insertion of the units among ``nodes`` from an empty
+    route; returns the units that fit nowhere on it."""
+    book.set_route(robot, [])
+    return book.insert_all(book.units(nodes), robots=[robot])

@@ -1,0 +1,108 @@
+"""The solver with shipments and capacities: every answer keeps pairs whole, pickup first, the
+load within capacity, with windows and on a matrix; what is left out has its code."""
+
+import numpy as np
+import pytest
+
+from service.core import Constraints, Problem
+from service.core.feasibility import UnassignedCode, violations
+from service.core.generators import random_shipments
+from service.core.warehouse import warehouse_problem
+from service.factory import build_solver
+from service.solver import SolveOptions, searchable
+
+
+@pytest.fixture(scope="module")
+def solver():
+    return build_solver("gnpn")
+
+
+def _check(problem, result):
+    """Valid, every left-out node with its pair, both nodes with one code."""
+    result.solution.validate(problem, allow_unassigned=True)
+    assert violations(problem, result.solution) == []
+    rules = problem.constraints
+    codes = {u.task: u.code for u in result.unassigned}
+    for task, code in codes.items():
+        if rules.pair[task] >= 0:
+            assert codes[int(rules.pair[task])] == code
+
+
+@pytest.mark.parametrize("capacity", [1.0, 3.0, np.inf])
+def test_pairs_are_served_whole_in_order_within_capacity(solver, capacity):
+    """30 shipments, 4 robots, capacity 1, 3 and unlimited: every shipment served, valid."""
+    problem = random_shipments(np.random.default_rng(5), 30, 4, capacity)
+    result = solver.solve(problem, SolveOptions())
+    _check(problem, result)
+    assert result.unassigned == ()
+    loads = result.solution.loads(problem)
+    assert all((load <= capacity).all() and (load >= 0).all() for load in loads)
+
+
+def test_pairs_with_time_windows_keep_every_window(solver):
+    """Shipments with windows: the answer keeps the windows, pairs and capacity."""
+    problem = random_shipments(np.random.default_rng(6), 20, 4, 2.0, window_width=1.5)
+    result = solver.solve(problem, SolveOptions())
+    _check(problem, result)
+    assert len(result.unassigned) < problem.num_tasks
+
+
+def test_pairs_on_a_warehouse_matrix(solver):
+    """On an aisle graph's travel matrix, with capacity 2: valid, every shipment served."""
+    base, _ = warehouse_problem(np.random.default_rng(7), 40, 4)
+    n = base.num_tasks
+    rules = Constraints(
+        4, n, capacity=np.full((4, 1), 2.0), amount=np.ones((n, 1)), pair=np.arange(n) ^ 1
+    )
+    problem = base.with_constraints(rules)
+    result = solver.solve(problem, SolveOptions())
+    _check(problem, result)
+    assert result.unassigned == ()
+
+
+def test_a_time_limit_still_answers_validly_with_pairs(solver):
+    """With a time limit a shipment problem is answered by its fast path (the guard)."""
+    problem = random_shipments(np.random.default_rng(8), 15, 3, 2.0)
+    assert not searchable(problem)
+    result = solver.solve(problem, SolveOptions(time_limit_ms=50, max_iterations=10))
+    _check(problem, result)
+    assert result.search_stats is None
+
+
+def test_over_capacity_and_capacity_exhausted_are_produced(solver):
+    """A shipment larger than the capacity is over_capacity; one that fits alone but not with
+    the kept one under a distance limit is capacity_exhausted (both nodes each)."""
+    amount = np.array([[2.0], [2.0], [2.0], [2.0], [5.0], [5.0]])
+    rules = Constraints(
+        1,
+        6,
+        capacity=[[3.0]],
+        amount=amount,
+        pair=[1, 0, 3, 2, 5, 4],
+        max_distance=[4.5],
+        priority=[9, 9, 1, 1, 1, 1],
+    )
+    tasks = [[1.0, 0.0], [2.0, 0.0], [1.0, 0.0], [2.0, 0.0], [1.0, 0.0], [2.0, 0.0]]
+    problem = Problem([[0.0, 0.0]], tasks, constraints=rules)
+    result = solver.solve(problem, SolveOptions())
+    _check(problem, result)
+    codes = {u.task: u.code for u in result.unassigned}
+    assert codes == {
+        2: UnassignedCode.CAPACITY_EXHAUSTED,
+        3: UnassignedCode.CAPACITY_EXHAUSTED,
+        4: UnassignedCode.OVER_CAPACITY,
+        5: UnassignedCode.OVER_CAPACITY,
+    }
+    assert result.solution.routes == ((0, 1),)
+
+
+def test_empty_load_fields_answer_bit_for_bit_as_the_plain_problem(solver):
+    """Load fields with no dimension and no pair: the same answer as without them."""
+    problem = random_shipments(np.random.default_rng(9), 12, 3)
+    plain = Problem(problem.depots, problem.tasks)
+    empty = plain.with_constraints(
+        Constraints(3, plain.num_tasks, capacity=np.zeros((3, 0)), pair=np.full(24, -1))
+    )
+    assert searchable(empty) and not empty.constraints.loaded
+    a, b = solver.solve(plain, SolveOptions()), solver.solve(empty, SolveOptions())
+    assert a.solution == b.solution and a.objective == b.objective
