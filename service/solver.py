@@ -246,7 +246,13 @@ class Solver:
 
         proposals = self.allocator.propose(problem, options.samples, options.seed)
         names = [self.allocator.name] * len(proposals)
-        if self.companion is not None and outside_training(problem):
+        if self.companion is not None and problem.constraints.loaded:
+            # the companion allocates each shipment as one unit (at its middle point): measured
+            # 25-55 % below the policy's allocation of the nodes at capacities 1 and 3
+            units = self.companion.propose(shipments.unit_points(problem), 0, options.seed)[0]
+            proposals.append(shipments.unit_assignment(problem, units))
+            names.append(self.companion.name)
+        elif self.companion is not None and outside_training(problem):
             proposals.append(self.companion.propose(problem, 0, options.seed)[0])
             names.append(self.companion.name)
         allocated = time.perf_counter()

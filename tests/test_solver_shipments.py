@@ -3,6 +3,8 @@ load within capacity, with windows and on a matrix; what is left out has its cod
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from service.core import Constraints, Problem
 from service.core.feasibility import UnassignedCode, violations
@@ -106,3 +108,28 @@ def test_empty_load_fields_answer_bit_for_bit_as_the_plain_problem(solver):
     assert searchable(empty) and not empty.constraints.loaded
     a, b = solver.solve(plain, SolveOptions()), solver.solve(empty, SolveOptions())
     assert a.solution == b.solution and a.objective == b.objective
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    st.integers(0, 10_000),
+    st.integers(1, 12),
+    st.integers(1, 4),
+    st.sampled_from([0.0, 1.0, 2.0, 4.0, np.inf]),
+    st.booleans(),
+)
+def test_random_shipments_and_capacities_always_answer_validly(
+    solver, seed, count, robots, capacity, windows
+):
+    """Hypothesis over shipments, fleets, capacities (0 included) and windows: every answer
+    passes the validator, and every shipment is served or left out whole with one code."""
+    problem = random_shipments(
+        np.random.default_rng(seed), count, robots, capacity, window_width=1.0 if windows else None
+    )
+    result = solver.solve(problem, SolveOptions())
+    _check(problem, result)
+    served = set(result.solution.assignment(problem.num_tasks).tolist())
+    if capacity >= 1.0 and not windows:
+        assert result.unassigned == () and served != {-1}
+    if capacity == 0.0:
+        assert {u.code for u in result.unassigned} == {UnassignedCode.OVER_CAPACITY}

@@ -4,9 +4,11 @@ made feasible by capacity- and pair-aware cheapest insertion.
 The allocators (the policy, sweep, nearest depot) see every node, a shipment's pickup and
 delivery alike, and may give the two to different robots. ``pair_assignment`` decides the
 pair's robot: the pickup's (``"pickup"``) or, of the two robots proposed, the one whose solo
-tour start -> pickup -> delivery -> end is cheaper (``"cheaper"``). ``plan`` then routes each
-robot's nodes with precedence (``routing.precedence``: LKH's order repaired, or cheapest
-insertion with windows or shifts, where a plain tour order ignores time), and puts every unit
+tour start -> pickup -> delivery -> end is cheaper (``"cheaper"``); ``unit_points`` /
+``unit_assignment`` let a non-learned allocator allocate each shipment as one unit at its
+middle point instead. ``plan`` then routes each robot's nodes with precedence
+(``routing.precedence``: cheapest insertion per robot, or LKH's order repaired), and puts every
+unit
 that did not fit back at the cheapest feasible place on any robot; what fits nowhere is left
 out whole. ``construct`` is that cheapest insertion from empty routes, the candidate that
 competes with the allocated ones.
@@ -67,8 +69,9 @@ def plan(
     routing: RoutingMethod | None = None,
 ) -> Solution:
     """A feasible plan from an allocation of the nodes (see the module docstring);
-    ``routing`` None: LKH's order repaired, cheapest insertion with windows or shifts."""
-    method = routing or ("insertion" if problem.constraints.timed else "lkh")
+    ``routing`` None: cheapest insertion per robot (measured as good as LKH's order repaired
+    at a third of its time, ``benchmarks/tools/precedence_routing.py``)."""
+    method = routing or "insertion"
     together = pair_assignment(problem, assignment, rule)
     m = problem.num_robots
     book = Insertion(problem, [[] for _ in range(m)], objective)

@@ -66,6 +66,8 @@ class _Route:
     profile: np.ndarray  # (k + 1, D): on board at the start and after each stop
     evaluated: RouteValue
     leaves: list[float]  # timed: when each stop is left on the earliest schedule
+    #: (k + 1, k + 1, D): the most on board over points i..j (built on first use)
+    span_most: np.ndarray | None = None
 
 
 class Insertion:
@@ -86,6 +88,7 @@ class Insertion:
             else None
         )
         self._windows = self.rules.time_windows.tolist() if self.rules.timed else []
+        self._stack: _Padded | None = None
         self._routes = [self._build(robot, list(route)) for robot, route in enumerate(routes)]
 
     # --- exact evaluation -------------------------------------------------------------
@@ -204,6 +207,7 @@ class Insertion:
 
     def set_route(self, robot: int, nodes: Sequence[int]) -> None:
         self._routes[robot] = self._build(robot, [int(t) for t in nodes])
+        self._stack = None
 
     def remove(self, robot: int, units: Sequence[int]) -> None:
         """Take tasks (both nodes of each shipment named) off ``robot``'s route."""
@@ -299,12 +303,15 @@ class Insertion:
     def _fits_pair(self, robot: int, pickup: int) -> np.ndarray:
         """``(k + 1, k + 1)``: the shipment picked up at edge ``i`` and dropped at edge ``j``
         keeps the load within capacity (its amount is on board over ``load[i..j]``)."""
-        rules, profile = self.rules, self._routes[robot].profile
+        rules, route = self.rules, self._routes[robot]
+        profile = route.profile
         size = len(profile)
         if not rules.num_dimensions:
             return np.ones((size, size), dtype=bool)
-        span = np.where(_upper(size)[:, :, None], profile[None, :, :], -np.inf)
-        most = np.maximum.accumulate(span, axis=1) + rules.amount[pickup]
+        if route.span_most is None:  # the route's range maxima, whatever the shipment
+            span = np.where(_upper(size)[:, :, None], profile[None, :, :], -np.inf)
+            route.span_most = np.maximum.accumulate(span, axis=1)
+        most = route.span_most + rules.amount[pickup]
         return np.asarray(~late(most, rules.capacity[robot]).any(axis=2))
 
     def _within_limits(
@@ -339,9 +346,69 @@ class Insertion:
             ok &= within(route.evaluated.value + grown_time, duration_limit)
         return ok
 
+    def _batched(self) -> bool:
+        """Every robot's candidates can be weighed in one numpy pass: untimed (the timed check
+        walks each candidate's schedule) and one metric for the length limit."""
+        return (
+            self._matrix is not None
+            and not self.rules.timed
+            and (self.problem.distances is None or not np.isfinite(self.rules.max_distance).any())
+        )
+
+    def _padded(self) -> _Padded:
+        """The routes' insertion arrays stacked, one row per robot (rebuilt when they change)."""
+        if self._stack is None:
+            self._stack = _Padded.of(self, self._routes)
+        return self._stack
+
+    def best_places(self, unit: int) -> tuple[np.ndarray, np.ndarray]:
+        """``best_place`` for every robot at once (untimed, ``_batched``): per robot the new
+        value (inf: nowhere) and the cell of its cheapest feasible candidate."""
+        rules, stack = self.rules, self._padded()
+        d = self._matrix
+        assert d is not None
+        second = int(rules.pair[unit]) if rules.pair[unit] >= 0 else -1
+        size = stack.size
+        tails, heads, edges = stack.tails, stack.heads, stack.edges
+        valid = stack.valid
+        one = d[tails, unit] + d[unit, heads] - edges
+        capacity = rules.capacity[:, None, None, :]
+        if second < 0:
+            delta = np.where(valid, one, np.inf)[:, None, :]
+            if rules.num_dimensions:
+                bad = late(stack.before + rules.delivery[unit], capacity[:, 0]) | late(
+                    stack.after + rules.pickup[unit], capacity[:, 0]
+                )
+                delta = np.where(bad.any(axis=2)[:, None, :], np.inf, delta)
+        else:
+            two = d[tails, second] + d[second, heads] - edges
+            delta = one[:, :, None] + two[:, None, :]
+            adjacent = d[tails, unit] + d[unit, second] + d[second, heads] - edges
+            diagonal = np.arange(size)
+            delta[:, diagonal, diagonal] = adjacent
+            ok = _upper(size)[None] & valid[:, :, None] & valid[:, None, :]
+            if rules.num_dimensions:
+                ok &= ~late(stack.span + rules.amount[unit], capacity).any(axis=3)
+            delta = np.where(ok, delta, np.inf)
+        speed = rules.inverse_speed[:, None, None]
+        service = float(rules.service_time[unit])
+        service += float(rules.service_time[second]) if second >= 0 else 0.0
+        values = stack.values[:, None, None]
+        limited = ~within(stack.lengths[:, None, None] + delta, rules.max_distance[:, None, None])
+        limited |= ~within(values + (delta * speed + service), rules.max_duration[:, None, None])
+        delta = np.where(limited, np.inf, delta)
+        flat = delta.reshape(len(delta), -1)
+        cells = np.argmin(flat, axis=1)
+        best = flat[np.arange(len(flat)), cells]
+        new_values = stack.values + best * rules.inverse_speed + service
+        usable = np.isfinite(best) & rules.allowed[unit] & stack.feasible
+        return np.where(usable, new_values, np.inf), cells
+
     def insert(self, unit: int, robots: Sequence[int] | None = None) -> int:
         """Insert ``unit`` where the objective grows least (over ``robots``, default all);
         returns the robot, or -1 when it fits nowhere (then nothing changes)."""
+        if robots is None and self._batched():
+            return self._insert_batched(unit)
         values = self.values()
         candidates = range(len(self._routes)) if robots is None else robots
         best_robot, best_score, best_nodes = -1, np.inf, None
@@ -357,6 +424,23 @@ class Insertion:
         if best_nodes is not None:
             self.set_route(best_robot, best_nodes)
         return best_robot
+
+    def _insert_batched(self, unit: int) -> int:
+        new_values, cells = self.best_places(unit)
+        usable = np.flatnonzero(np.isfinite(new_values))
+        if len(usable) == 0:
+            return -1
+        values = self.values()
+        trials = np.repeat(values[None, :], len(usable), axis=0)
+        trials[np.arange(len(usable)), usable] = new_values[usable]
+        # the objective of each trial, as ``Objective.__call__`` computes it (ties: lowest robot)
+        scores = [self.objective(trial) for trial in trials]
+        robot = int(usable[int(np.argmin(scores))])
+        second = int(self.rules.pair[unit]) if self.rules.pair[unit] >= 0 else -1
+        size = self._padded().size
+        nodes = self._placed(self._routes[robot].nodes, unit, second, int(cells[robot]), size)
+        self.set_route(robot, nodes)
+        return robot
 
     def units(self, nodes: Sequence[int]) -> list[int]:
         """The units among ``nodes``: plain tasks and each shipment once, by its pickup."""
@@ -464,6 +548,62 @@ class Insertion:
             if key < best_key:
                 best_unit, best_key = unit, key
         return best_unit
+
+
+@dataclass
+class _Padded:
+    """Every route's insertion arrays in one block, padded to the longest route's ``size``
+    edges (a padded edge is never a candidate)."""
+
+    size: int
+    tails: np.ndarray  # (m, size)
+    heads: np.ndarray
+    edges: np.ndarray
+    valid: np.ndarray  # (m, size) bool: a real edge
+    span: np.ndarray  # (m, size, size, D): most on board over points i..j
+    before: np.ndarray  # (m, size, D): most on board up to point i
+    after: np.ndarray  # (m, size, D): most on board from point i on
+    values: np.ndarray  # (m,)
+    lengths: np.ndarray
+    feasible: np.ndarray
+
+    @staticmethod
+    def of(book: Insertion, routes: list[_Route]) -> _Padded:
+        m, dims = len(routes), book.rules.num_dimensions
+        size = max(len(route.nodes) for route in routes) + 1
+        tails = np.zeros((m, size), dtype=np.int64)
+        heads = np.zeros((m, size), dtype=np.int64)
+        edges = np.zeros((m, size))
+        valid = np.zeros((m, size), dtype=bool)
+        span = np.full((m, size, size, dims), np.inf)
+        before = np.full((m, size, dims), np.inf)
+        after = np.full((m, size, dims), np.inf)
+        for robot, route in enumerate(routes):
+            k = len(route.nodes) + 1
+            tails[robot, :k], heads[robot, :k] = route.starts, route.ends
+            edges[robot, :k] = route.edges
+            valid[robot, :k] = True
+            if dims:
+                profile = route.profile
+                if route.span_most is None:
+                    cut = np.where(_upper(k)[:, :, None], profile[None, :, :], -np.inf)
+                    route.span_most = np.maximum.accumulate(cut, axis=1)
+                span[robot, :k, :k] = route.span_most
+                before[robot, :k] = np.maximum.accumulate(profile, axis=0)
+                after[robot, :k] = np.maximum.accumulate(profile[::-1], axis=0)[::-1]
+        return _Padded(
+            size,
+            tails,
+            heads,
+            edges,
+            valid,
+            span,
+            before,
+            after,
+            np.array([route.evaluated.value for route in routes]),
+            np.array([route.evaluated.length for route in routes]),
+            np.array([route.evaluated.feasible for route in routes]),
+        )
 
 
 _UPPER: dict[int, np.ndarray] = {}

@@ -56,3 +56,20 @@ def test_shed_takes_out_a_half_pair_and_the_excess():
     out = book.shed(0)
     assert book.feasible(0)
     assert set(out) <= {0, 2, 4} and 0 in out
+
+
+@pytest.mark.parametrize("capacity", [1.0, 3.0, np.inf])
+def test_batched_insertion_chooses_exactly_as_the_robot_by_robot_loop(capacity):
+    """Weighing every robot's candidates in one numpy pass builds the same routes as asking
+    each robot's cheapest place in turn (with speeds and a distance limit too)."""
+    problem = random_shipments(np.random.default_rng(5), 25, 4, capacity)
+    rules = problem.constraints.replaced(max_distance=np.full(4, 5.0), speed=[1.0, 1.5, 2, 1])
+    problem = problem.with_constraints(rules)
+    routes = []
+    for robots in (None, [0, 1, 2, 3]):
+        book = Insertion(problem, [[], [], [], []], Objective())
+        for unit in book.insertion_order(book.units(range(50))):
+            book.insert(unit, robots)
+        routes.append(book.routes)
+        assert all(book.evaluate(r, route).feasible for r, route in enumerate(book.routes))
+    assert routes[0] == routes[1]
