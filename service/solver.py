@@ -132,6 +132,9 @@ class SolveResult:
     waiting: np.ndarray = field(default_factory=lambda: np.zeros(0))
     #: tasks that end on another robot than in ``previous_routes``
     reassigned: int = 0
+    #: per route with load dimensions, ``(len(route) + 1, D)``: on board at its start and
+    #: after each stop (``Solution.loads``); () for a problem without loads
+    loads: tuple[np.ndarray, ...] = ()
 
     @property
     def makespan(self) -> float:
@@ -248,7 +251,7 @@ class Solver:
         names = [self.allocator.name] * len(proposals)
         if self.companion is not None and problem.constraints.loaded:
             # the companion allocates each shipment as one unit (at its middle point): measured
-            # 25-55 % below the policy's allocation of the nodes at capacities 1 and 3
+            # 25-56 % below the policy's allocation of the nodes at capacities 1 and 3
             units = self.companion.propose(shipments.unit_points(problem), 0, options.seed)[0]
             proposals.append(shipments.unit_assignment(problem, units))
             names.append(self.companion.name)
@@ -404,4 +407,5 @@ class Solver:
             service_starts=service_starts,
             waiting=waiting,
             reassigned=reassigned,
+            loads=tuple(best.loads(problem)) if rules.num_dimensions else (),
         )

@@ -37,7 +37,10 @@ def test_pairs_are_served_whole_in_order_within_capacity(solver, capacity):
     result = solver.solve(problem, SolveOptions())
     _check(problem, result)
     assert result.unassigned == ()
-    loads = result.solution.loads(problem)
+    loads = result.loads
+    assert len(loads) == 4 and all(
+        len(load) == len(r) + 1 for load, r in zip(loads, result.solution.routes)
+    )
     assert all((load <= capacity).all() and (load >= 0).all() for load in loads)
 
 

@@ -14,13 +14,18 @@ default 3), two tables:
    (``gnpn/pickup``) or on the cheaper of the two robots (``gnpn/cheaper``), sweep and nearest
    depot allocating each shipment as one unit at its middle point (``sweep/units``,
    ``nearest/units``), and cheapest insertion from empty routes (``construct``); each then
-   planned the same way (``heuristics.shipments.plan``).
+   planned the same way (``heuristics.shipments.plan``);
+3. the served fast path (``build_solver("gnpn")``, ``time_limit_ms = 0``: the policy's
+   allocation and the companion's units planned, and the construction; the best answer):
+   its makespan, the median wall-clock and CPU (``time.process_time``) milliseconds of
+   three solves after a warm-up, and which candidate won.
 
 Times are wall-clock on whatever else runs on the machine: comparable within one run only.
 """
 
 from __future__ import annotations
 
+import statistics
 import sys
 import time
 
@@ -31,9 +36,10 @@ def main() -> int:
     from service.core import InvalidSolutionError, Objective
     from service.core.feasibility import violations
     from service.core.generators import random_shipments
-    from service.factory import build_allocator
+    from service.factory import build_allocator, build_solver
     from service.heuristics import nearest_depot_allocation, shipments, sweep_allocation
     from service.routing import LKHSolver
+    from service.solver import SolveOptions
 
     count = int(sys.argv[1]) if len(sys.argv) > 1 else 3
     sizes = [
@@ -74,6 +80,20 @@ def main() -> int:
         left = len(solution.unassigned(problem.num_tasks))
         return solution.makespan(problem), spent, left, invalid
 
+    served = build_solver("gnpn", refine=False)
+    served_rows: dict[tuple, list] = {}
+    winners: dict[tuple, list] = {}
+
+    def fast_path(problem):
+        served.solve(problem, SolveOptions())  # warm-up
+        walls, cpus = [], []
+        for _ in range(3):
+            began, began_cpu = time.perf_counter(), time.process_time()
+            result = served.solve(problem, SolveOptions())
+            walls.append((time.perf_counter() - began) * 1e3)
+            cpus.append((time.process_time() - began_cpu) * 1e3)
+        return result, statistics.median(walls), statistics.median(cpus)
+
     routing_rows: dict[tuple, list] = {}
     allocation_rows: dict[tuple, list] = {}
     allocations = ("gnpn/pickup", "gnpn/cheaper", "sweep/units", "nearest/units", "construct")
@@ -91,6 +111,12 @@ def main() -> int:
                 for name in allocations:
                     row = measure(name, problem, units, proposed)
                     allocation_rows.setdefault((*family, name), []).append(row)
+                result, wall, cpu = fast_path(problem)
+                left = len(result.unassigned)
+                served_rows.setdefault((*family, "served"), []).append(
+                    (result.makespan, wall, left, 0, cpu)
+                )
+                winners.setdefault((*family, "served"), []).append(result.allocated_by)
 
     def table(title, rows):
         print(f"\n{title}")
@@ -111,6 +137,20 @@ def main() -> int:
         "routing with precedence (same allocation: sweep, pair on its pickup's robot)", routing_rows
     )
     table("allocation of pairs (each planned with heuristics.shipments.plan)", allocation_rows)
+    print("\nserved fast path (gnpn, time_limit_ms = 0; medians of 3 solves)")
+    print(
+        f"{'size':>7} {'layout':>9} {'cap':>4} {'makespan':>9} {'wall ms':>8} {'cpu ms':>7} "
+        f"{'left':>5}  won by"
+    )
+    for key, values in served_rows.items():
+        size, layout, capacity, _ = key
+        array = np.array(values)
+        won = ",".join(sorted(set(winners[key])))
+        print(
+            f"{size:>7} {layout:>9} {capacity:>4g} {array[:, 0].mean():>9.3f} "
+            f"{np.median(array[:, 1]):>8.0f} {np.median(array[:, 4]):>7.0f} "
+            f"{int(array[:, 2].sum()):>5}  {won}"
+        )
     return 0
 
 
