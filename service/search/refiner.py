@@ -33,6 +33,7 @@ from ..core.problem import Problem
 from ..core.solution import Solution
 from ..routing.protocol import TourSolver
 from .local_search import LocalSearch
+from .pairs import PairSearch, needs_pair_search
 from .params import SearchParams
 from .progress import REPORT_INTERVAL_S, SearchProgress, SearchWatch
 from .rerouting import SAFETY, Rerouter
@@ -67,7 +68,9 @@ class LocalSearchRefiner:
         if not starts:
             raise InvalidParameterError("refine needs at least one start solution")
         left = deadline - time.perf_counter()
-        if self.params.split_start and split_wanted(problem, left, max_iterations is not None):
+        # (a split of one giant tour knows no pairs)
+        wanted = self.params.split_start and not needs_pair_search(problem)
+        if wanted and split_wanted(problem, left, max_iterations is not None):
             starts = [*starts, split_start(problem, self.tour_solver)]
         ranks = [solution_rank(problem, s, objective) for s in starts]
         order = sorted(range(len(starts)), key=lambda k: ranks[k])
@@ -116,7 +119,9 @@ class _Run:
         self.max_iterations = max_iterations
         self.rng = np.random.default_rng(seed)
         self.geometry = Geometry(problem)
-        self.local_search = LocalSearch(
+        # pickups and deliveries, or loads: the moves on whole units that keep them
+        search = PairSearch if needs_pair_search(problem) else LocalSearch
+        self.local_search = search(
             self.geometry, self.geometry.task_neighbours(options.neighbours), self.rng
         )
         self.rerouter = Rerouter(problem, tour_solver)
@@ -177,7 +182,7 @@ class _Run:
         phase_one_end = self.began + options.start_share * (self.stop - self.began)
         states: list[SearchState] = []
         for start in starts[: options.max_starts]:
-            state = SearchState(self.geometry, self.objective, start)
+            state = self.new_state(start)
             # the starts are LKH-routed already: remember their tours
             for robot, seq in enumerate(state.sequences):
                 self.rerouter.cache.setdefault(self.rerouter.key(robot, seq), seq)
@@ -202,6 +207,12 @@ class _Run:
         self.stats.routing_failures = getattr(self.rerouter, "failures", 0)
         self.stats.seconds = self.now() - self.began
         return best.to_solution()
+
+    def new_state(self, start: Solution) -> SearchState:
+        search = self.local_search
+        if isinstance(search, PairSearch):  # every route made valid for pairs and loads
+            return search.new_state(self.objective, start)
+        return SearchState(self.geometry, self.objective, start)
 
     def lkh_improve(self, state: SearchState, stop: float) -> SearchState:
         """Re-route the state's unseen routes with LKH (longest first); descend if shorter."""
