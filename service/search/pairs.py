@@ -42,7 +42,7 @@ Committed tasks never reach the search: the planner removes them beforehand
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, fields
 from typing import cast
 
 import numpy as np
@@ -62,7 +62,7 @@ LOAD_TOLERANCE = 1e-9
 #: Timed candidates of one insertion timed forward per batch (in lower-bound order).
 TIMED_BATCH = 256
 #: Exchange partners of a unit: the units of its nodes' this many nearest tasks.
-EXCHANGE_NEIGHBOURS = 4
+EXCHANGE_NEIGHBOURS = 3
 #: Routes whose insertion arrays are kept at most (the current routes and a few variants).
 BASE_CACHE = 256
 #: Rounds of intra-route unit relocation per polish at most.
@@ -234,33 +234,66 @@ class Insertion:
 
 
 @dataclass
+class _Places:
+    """Every place of a unit in some routes, one entry per place (flat arrays, the routes'
+    places one after the other): the pickup (or the plain task) goes after position
+    ``first`` of the route, the delivery after position ``second >= first`` (the same as
+    ``first`` for a plain task). Position ``a`` lies between ``before[a]`` and ``after[a]``.
+    Load fields: the running maxima the capacity check reads (module docstring); timing
+    fields: the earliest departure before the place and the duration segments of the route's
+    stretches between and after the unit's nodes (one window per task)."""
+
+    robot: np.ndarray
+    first: np.ndarray
+    second: np.ndarray
+    size: np.ndarray  # the route's task count
+    before_first: np.ndarray
+    after_first: np.ndarray
+    edge_first: np.ndarray
+    before_second: np.ndarray
+    after_second: np.ndarray
+    edge_second: np.ndarray
+    travel: np.ndarray
+    service: np.ndarray
+    length: np.ndarray
+    length_first: np.ndarray
+    length_second: np.ndarray
+    up_to: np.ndarray | None = None  # max load up to ``first`` (a plain task's delivery)
+    from_here: np.ndarray | None = None  # max load from ``first`` on (its pickup)
+    running: np.ndarray | None = None  # max load from ``first`` to ``second`` (a pair)
+    depart: np.ndarray | None = None
+    middle: DurationSegment | None = None  # the stretch from ``first`` to ``second``
+    tail: DurationSegment | None = None  # the stretch after ``second``
+    last_leg: np.ndarray | None = None  # the route's last task to its end, in time
+
+    @staticmethod
+    def concatenate(parts: list[_Places]) -> _Places:
+        if len(parts) == 1:
+            return parts[0]
+        values: dict[str, object] = {}
+        for item in fields(_Places):
+            pieces = [getattr(p, item.name) for p in parts]
+            if pieces[0] is None:
+                values[item.name] = None
+            elif isinstance(pieces[0], DurationSegment):
+                values[item.name] = DurationSegment(
+                    *(
+                        np.concatenate([getattr(s, f.name) for s in pieces])
+                        for f in fields(DurationSegment)
+                    )
+                )
+            else:
+                values[item.name] = np.concatenate(pieces)
+        return _Places(**values)  # type: ignore[arg-type]
+
+
+@dataclass
 class _Base:
-    """A route as insertions into it read it: position ``a`` lies between ``before[a]`` and
-    ``after[a]`` (depot nodes at both ends)."""
+    """One route's arrays that insertions into it read (cached per route object)."""
 
     sequence: np.ndarray
-    before: np.ndarray
-    after: np.ndarray
-    edges: np.ndarray
-    travel: float
-    service: float
-    length_edges: np.ndarray
-    loads: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
-    up_to: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
-    from_here: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
-    running: np.ndarray | None = None
-    timing: _Timing | None = None
-
-
-@dataclass(frozen=True)
-class _Timing:
-    """A route's schedule pieces for O(1) timed insertions (``PairMoves._segments``)."""
-
-    depart: np.ndarray
-    duration: np.ndarray
-    warp: np.ndarray
-    earliest: np.ndarray
-    latest: np.ndarray
+    singles: _Places | None = None
+    pairs: _Places | None = None
 
 
 class PairMoves:
@@ -270,10 +303,11 @@ class PairMoves:
         self.geometry = geometry
         self.rules = PairRules(geometry)
         self._bases: dict[tuple[int, int], _Base] = {}
-        self._pair_places: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._layouts: dict[tuple[bool, tuple[tuple[int, int], ...]], tuple[list, _Places]] = {}
+        self._triangles: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         rules = geometry.problem.constraints
         # one window per task: O(1) timed insertions from duration segments
-        self.multi_window = bool(rules.multi_window)
+        self.segmented = geometry.timed and not rules.multi_window
         self.first_window = geometry.windows[:, 0, :]
 
     def allowed(self, head: int, robot: int) -> bool:
@@ -295,45 +329,152 @@ class PairMoves:
             return False
         return self.fits(robot, route_value(self.geometry, robot, sequence))
 
-    def _base(self, robot: int, base: np.ndarray) -> _Base:
-        """The arrays of ``base`` that every insertion into it reads (cached: the same route
-        takes the insertions of many units)."""
+    # -- the places of a route ---------------------------------------------------------------
+
+    def _places_of(self, robot: int, base: np.ndarray, pair: bool) -> _Places:
+        """Every place of a plain task (``pair`` False) or of a pair in ``base`` (cached:
+        the same route takes the insertions of many units)."""
         key = (robot, id(base))
         entry = self._bases.get(key)
-        if entry is not None and entry.sequence is base:
-            return entry
-        if len(self._bases) >= BASE_CACHE:
-            self._bases.clear()
+        if entry is None or entry.sequence is not base:
+            if len(self._bases) >= BASE_CACHE:
+                self._bases.clear()
+            entry = _Base(base)
+            self._bases[key] = entry
+        places = entry.pairs if pair else entry.singles
+        if places is None:
+            places = self._build(robot, base, pair)
+            if pair:
+                entry.pairs = places
+            else:
+                entry.singles = places
+        return places
+
+    def _pair_places(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """Every (pickup after ``a``, delivery after ``b >= a``) of a route of ``k`` tasks."""
+        places = self._triangles.get(k)
+        if places is None:
+            places = np.triu_indices(k + 1)
+            self._triangles[k] = places
+        return places
+
+    def _build(self, robot: int, base: np.ndarray, pair: bool) -> _Places:
         geometry, rules = self.geometry, self.rules
+        k = len(base)
         depot = geometry.num_tasks + robot
         closed = np.concatenate([[depot], base, [depot]])
         before, after = closed[:-1], closed[1:]
         edges = geometry.distance(before, after)
-        data = _Base(
-            sequence=base,
-            before=before,
-            after=after,
-            edges=edges,
-            travel=float(edges.sum()),
-            service=float(geometry.service[base].sum()),
-            length_edges=geometry.length(before, after) if geometry.lengths_apart else edges,
+        lengths = geometry.length(before, after) if geometry.lengths_apart else edges
+        if pair:
+            first, second = self._pair_places(k)
+        else:
+            first = second = np.arange(k + 1)
+        count = len(first)
+        places = _Places(
+            robot=np.full(count, robot),
+            first=first,
+            second=second,
+            size=np.full(count, k),
+            before_first=before[first],
+            after_first=after[first],
+            edge_first=edges[first],
+            before_second=before[second],
+            after_second=after[second],
+            edge_second=edges[second],
+            travel=np.full(count, float(edges.sum())),
+            service=np.full(count, float(geometry.service[base].sum())),
+            length=np.full(count, float(lengths.sum())),
+            length_first=lengths[first],
+            length_second=lengths[second],
         )
         if rules.has_loads:
             loads = rules.profile(base)
-            data.loads = loads
-            data.up_to = np.maximum.accumulate(loads, axis=0)  # max L[0..a]
-            data.from_here = np.maximum.accumulate(loads[::-1], axis=0)[::-1]  # max L[a..k]
-        self._bases[key] = data
-        return data
-
-    def _places(self, k: int) -> tuple[np.ndarray, np.ndarray]:
-        """Every (pickup after ``a``, delivery after ``b >= a``) of a route of ``k`` tasks."""
-        places = self._pair_places.get(k)
-        if places is None:
-            first, second = np.triu_indices(k + 1)
-            places = (first, second)
-            self._pair_places[k] = places
+            if pair:
+                size = len(loads)
+                stretch = np.where(
+                    (np.arange(size)[None, :] >= np.arange(size)[:, None])[:, :, None],
+                    loads[None, :, :],
+                    -np.inf,
+                )
+                running = np.maximum.accumulate(stretch, axis=1)  # [a, b] = max L[a..b]
+                places.running = running[first, second]
+            else:
+                places.up_to = np.maximum.accumulate(loads, axis=0)
+                places.from_here = np.maximum.accumulate(loads[::-1], axis=0)[::-1]
+        if self.segmented:
+            self._time_places(robot, base, edges, places)
         return places
+
+    def _time_places(
+        self, robot: int, base: np.ndarray, edges: np.ndarray, places: _Places
+    ) -> None:
+        """The timing fields of ``places``: the route's earliest departures, and the duration
+        segment of every stretch ``base[a..b-1]`` grown one stop at a time (Vidal et al.)."""
+        geometry = self.geometry
+        k = len(base)
+        inverse = geometry.inverse_speed[robot]
+        legs = edges * inverse
+        service = geometry.service[base]
+        depart = np.empty(k + 1)
+        depart[0] = geometry.shift_start[robot]
+        if k:
+            _, begins, _, _ = forward_pass(legs, service, geometry.windows, base, float(depart[0]))
+            depart[1:] = begins + service
+        opens, closes = self.first_window[base, 0], self.first_window[base, 1]
+        shape = (k + 1, k + 1)  # [a, b]: base[a..b-1] for a < b (nan elsewhere)
+        duration, warp = np.full(shape, np.nan), np.full(shape, np.nan)
+        earliest, latest = np.full(shape, np.nan), np.full(shape, np.nan)
+        for stop in range(k):
+            if stop:
+                starts = np.arange(stop)
+                grown = DurationSegment(
+                    duration[starts, stop],
+                    warp[starts, stop],
+                    earliest[starts, stop],
+                    latest[starts, stop],
+                ).merge(legs[stop], DurationSegment.stop(service[stop], opens[stop], closes[stop]))
+                duration[starts, stop + 1] = grown.duration
+                warp[starts, stop + 1] = grown.time_warp
+                earliest[starts, stop + 1] = grown.earliest_start
+                latest[starts, stop + 1] = grown.latest_start
+            duration[stop, stop + 1] = service[stop]
+            warp[stop, stop + 1] = 0.0
+            earliest[stop, stop + 1] = opens[stop]
+            latest[stop, stop + 1] = closes[stop]
+        first, second = places.first, places.second
+        places.depart = depart[first]
+        places.middle = DurationSegment(
+            duration[first, second],
+            warp[first, second],
+            earliest[first, second],
+            latest[first, second],
+        )
+        places.tail = DurationSegment(
+            duration[second, k], warp[second, k], earliest[second, k], latest[second, k]
+        )
+        places.last_leg = np.full(len(first), legs[-1])
+
+    def _layout(
+        self, routes: list[tuple[int, np.ndarray]], pair: bool
+    ) -> tuple[_Places, np.ndarray]:
+        """The places of all ``routes`` and where each route's begin (cached for the current
+        routes, which many units are tried in)."""
+        key = (pair, tuple((robot, id(base)) for robot, base in routes))
+        entry = self._layouts.get(key)
+        if entry is not None and all(a is b for (_, a), b in zip(routes, entry[0])):
+            places = entry[1]
+        else:
+            if len(self._layouts) >= BASE_CACHE:
+                self._layouts.clear()
+            places = _Places.concatenate([self._places_of(r, b, pair) for r, b in routes])
+            self._layouts[key] = ([base for _, base in routes], places)
+        sizes = np.array([len(base) for _, base in routes])
+        counts = (sizes + 1) * (sizes + 2) // 2 if pair else sizes + 1
+        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        return places, starts
+
+    # -- insertions ----------------------------------------------------------------------------
 
     def best_insertion(
         self,
@@ -346,226 +487,193 @@ class PairMoves:
         """``head``'s unit at its best feasible place in ``base`` (a valid route of ``robot``
         without it), the place that gives the shortest duration; None when it fits nowhere.
         With ``blink`` each place is skipped with that probability (as long as one is left)."""
+        return self.insertions([(robot, base)], head, rng, blink)[0]
+
+    def insertions(
+        self,
+        routes: list[tuple[int, np.ndarray]],
+        head: int,
+        rng: np.random.Generator | None = None,
+        blink: float = 0.0,
+    ) -> list[Insertion | None]:
+        """``best_insertion`` into each of ``routes`` (robot, valid route without the unit),
+        all places of all routes scored at once."""
+        if not routes:
+            return []
         geometry, rules = self.geometry, self.rules
-        if not self.allowed(head, robot):
-            return None
-        data = self._base(robot, base)
-        k = len(base)
-        before, after, edges = data.before, data.after, data.edges
-        d = geometry.distance
         partner = int(rules.partner[head])
-        into_p = d(before, head) + d(head, after) - edges
-        if partner < 0:
-            first = second = np.arange(k + 1)
-            added = into_p
+        pair = partner >= 0
+        places, starts = self._layout(routes, pair)
+        d = geometry.distance
+        into_first = d(places.before_first, head)
+        out_first = d(head, places.after_first)
+        if pair:
+            into_second = d(places.before_second, partner)
+            out_second = d(partner, places.after_second)
+            direct = float(d(head, partner))
+            together = places.first == places.second
+            added = np.where(
+                together,
+                into_first + direct + out_second - places.edge_first,
+                into_first
+                + out_first
+                - places.edge_first
+                + into_second
+                + out_second
+                - places.edge_second,
+            )
         else:
-            first, second = self._places(k)
-            into_d = d(before, partner) + d(partner, after) - edges
-            together = d(before, head) + d(head, partner) + d(partner, after) - edges
-            added = np.where(first == second, together[first], into_p[first] + into_d[second])
-        keep = self._loads_allow(robot, data, head, first, second)
-        if rng is not None and blink > 0 and len(added) > 1:
-            skip = rng.random(len(added)) < blink
-            thinned = keep & ~skip if keep is not None else ~skip
-            if thinned.any():
-                keep = thinned
-        places = np.flatnonzero(keep) if keep is not None else None
-        if places is not None:
-            if len(places) == 0:
-                return None
-            added, first, second = added[places], first[places], second[places]
-        travel = data.travel + added
-        units = rules.nodes(head)
-        service = data.service + float(geometry.service[units].sum())
-        inverse = geometry.inverse_speed[robot]
-        estimate = travel if geometry.trivial else travel * inverse + service
-        if geometry.lengths_apart:
-            length, bare = geometry.length, data.length_edges
-            into = length(before, head) + length(head, after) - bare
-            if partner < 0:
-                extra = into[first]
+            added = into_first + out_first - places.edge_first
+        ok = geometry.allowed[head, places.robot]
+        if rules.has_loads:
+            limit = rules.limit[places.robot]
+            if pair:
+                assert places.running is not None
+                fit = places.running + rules.amount[head] <= limit
             else:
-                into_d = length(before, partner) + length(partner, after) - bare
-                pair = length(before, head) + length(head, partner) + length(partner, after) - bare
-                extra = np.where(first == second, pair[first], into[first] + into_d[second])
-            lengths = float(bare.sum()) + extra
+                assert places.up_to is not None and places.from_here is not None
+                fit = (places.up_to + rules.delivery[head] <= limit) & (
+                    places.from_here + rules.pickup[head] <= limit
+                )
+            ok = ok & fit.all(axis=1)
+        if rng is not None and blink > 0 and len(ok) > 1:
+            thinned = ok & (rng.random(len(ok)) >= blink)
+            if thinned.any():
+                ok = thinned
+        units = rules.nodes(head)
+        travel = places.travel + added
+        inverse = geometry.inverse_speed[places.robot]
+        if geometry.trivial:
+            duration = travel
+        else:
+            duration = travel * inverse + (places.service + float(geometry.service[units].sum()))
+        if geometry.lengths_apart:
+            length = geometry.length
+            into = length(places.before_first, head)
+            if pair:
+                out_p = length(head, places.after_first)
+                into_d = length(places.before_second, partner)
+                out_d = length(partner, places.after_second)
+                extra = np.where(
+                    together,
+                    into + float(length(head, partner)) + out_d - places.length_first,
+                    into + out_p - places.length_first + into_d + out_d - places.length_second,
+                )
+            else:
+                extra = into + length(head, places.after_first) - places.length_first
+            lengths = places.length + extra
         else:
             lengths = travel
         if geometry.timed:
-            duration = self._timed(robot, data, head, first, second, estimate, lengths)
-        else:
-            duration = estimate
-        if geometry.has_limits or geometry.timed:
-            robots = np.full(len(duration), robot)
-            fit = np.flatnonzero(np.isfinite(duration) & geometry.fits(robots, lengths, duration))
-            if len(fit) == 0:
-                return None
-            best = int(fit[np.argmin(duration[fit])])
-        else:
-            best = int(np.argmin(duration))
-        sequence = _inserted(base, units, int(first[best]), int(second[best]))
-        value = route_value(geometry, robot, sequence)
-        if not self.fits(robot, value):  # rounding at a limit's edge: refuse, never break it
-            return None
-        return Insertion(sequence, value)
-
-    def _loads_allow(
-        self, robot: int, data: _Base, head: int, first: np.ndarray, second: np.ndarray
-    ) -> np.ndarray | None:
-        """Which places (pickup after position ``first``, delivery after ``second``) keep the
-        loads within the capacity (None: every one): prefix / suffix maxima for a plain
-        task, the running maxima of every stretch ``first..second`` for a pair."""
-        rules = self.rules
-        if not rules.has_loads:
-            return None
-        limit = rules.limit[robot]
-        if rules.partner[head] < 0:
-            ok = (data.up_to + rules.delivery[head] <= limit) & (
-                data.from_here + rules.pickup[head] <= limit
-            )
-            return np.asarray(ok.all(axis=1)[first])
-        if data.running is None:
-            loads = data.loads
-            size = len(loads)
-            stretch = np.where(
-                (np.arange(size)[None, :] >= np.arange(size)[:, None])[:, :, None],
-                loads[None, :, :],
-                -np.inf,
-            )
-            data.running = np.maximum.accumulate(stretch, axis=1)  # [a, b] = max L[a..b]
-        ok = data.running[first, second] + rules.amount[head] <= limit
-        return np.asarray(ok.all(axis=1))
-
-    def _timed(
-        self,
-        robot: int,
-        data: _Base,
-        head: int,
-        first: np.ndarray,
-        second: np.ndarray,
-        estimate: np.ndarray,
-        lengths: np.ndarray,
-    ) -> np.ndarray:
-        """Exact end times of the places (inf where a window or the shift breaks): in O(1)
-        each from duration segments with one window per task, else timed forward, only the
-        places whose lower bound (no waiting) can still beat the best end within limits."""
-        geometry = self.geometry
-        if not self.multi_window:
-            return self._segment_ends(robot, data, head, first, second)
-        bound = float(geometry.shift_start[robot]) + estimate
-        order = np.argsort(bound, kind="stable")
-        result = np.full(len(first), np.inf)
-        best = np.inf
-        units = self.rules.nodes(head)
-        for start in range(0, len(order), TIMED_BATCH):
-            batch = order[start : start + TIMED_BATCH]
-            if bound[batch[0]] > best:
-                break
-            rows = _inserted_rows(data.sequence, units, first[batch], second[batch])
-            ends = _time_rows(geometry, robot, rows)
-            result[batch] = ends
-            usable = geometry.fits(np.full(len(batch), robot), lengths[batch], ends)
-            if usable.any():
-                best = min(best, float(ends[usable].min()))
+            if self.segmented:
+                duration = self._segment_ends(
+                    places,
+                    head,
+                    partner,
+                    into_first,
+                    out_first,
+                    into_second if pair else None,
+                    out_second if pair else None,
+                    direct if pair else 0.0,
+                )
+            else:
+                duration = self._forward_ends(routes, starts, places, head, duration, lengths, ok)
+        if geometry.timed or geometry.has_limits:
+            ok = ok & np.isfinite(duration) & geometry.fits(places.robot, lengths, duration)
+        scored = np.where(ok, duration, np.inf)
+        result: list[Insertion | None] = []
+        for index, (robot, base) in enumerate(routes):
+            low = int(starts[index])
+            high = int(starts[index + 1]) if index + 1 < len(routes) else len(scored)
+            best = low + int(np.argmin(scored[low:high]))
+            if not np.isfinite(scored[best]):
+                result.append(None)
+                continue
+            sequence = _inserted(base, units, int(places.first[best]), int(places.second[best]))
+            value = route_value(geometry, robot, sequence)
+            # rounding at a limit's edge: refuse, never break it
+            result.append(Insertion(sequence, value) if self.fits(robot, value) else None)
         return result
 
-    def _segments(self, robot: int, data: _Base) -> _Timing:
-        """``data``'s schedule pieces: the earliest departure after each position and the
-        duration segment of every stretch ``base[a..b-1]`` (one window per task)."""
-        if data.timing is not None:
-            return data.timing
-        geometry = self.geometry
-        base = data.sequence
-        k = len(base)
-        inverse = geometry.inverse_speed[robot]
-        legs = data.edges * inverse
-        service = geometry.service[base]
-        depart = np.empty(k + 1)
-        depart[0] = geometry.shift_start[robot]
-        if k:
-            _, begins, _, _ = forward_pass(legs, service, geometry.windows, base, float(depart[0]))
-            depart[1:] = begins + service
-        opens, closes = self.first_window[base, 0], self.first_window[base, 1]
-        # stretch[a, b]: base[a..b-1] for a < b (nan elsewhere), grown one stop at a time
-        shape = (k + 1, k + 1)
-        duration, warp = np.full(shape, np.nan), np.full(shape, np.nan)
-        earliest, latest = np.full(shape, np.nan), np.full(shape, np.nan)
-        for stop in range(k):
-            single = DurationSegment.stop(service[stop], opens[stop], closes[stop])
-            if stop:
-                starts = np.arange(stop)
-                grown = DurationSegment(
-                    duration[starts, stop],
-                    warp[starts, stop],
-                    earliest[starts, stop],
-                    latest[starts, stop],
-                ).merge(legs[stop], single)
-                duration[starts, stop + 1] = grown.duration
-                warp[starts, stop + 1] = grown.time_warp
-                earliest[starts, stop + 1] = grown.earliest_start
-                latest[starts, stop + 1] = grown.latest_start
-            duration[stop, stop + 1] = service[stop]
-            warp[stop, stop + 1] = 0.0
-            earliest[stop, stop + 1] = opens[stop]
-            latest[stop, stop + 1] = closes[stop]
-        data.timing = _Timing(depart, duration, warp, earliest, latest)
-        return data.timing
-
     def _segment_ends(
-        self, robot: int, data: _Base, head: int, first: np.ndarray, second: np.ndarray
+        self,
+        places: _Places,
+        head: int,
+        partner: int,
+        into_first: np.ndarray,
+        out_first: np.ndarray,
+        into_second: np.ndarray | None,
+        out_second: np.ndarray | None,
+        direct: float,
     ) -> np.ndarray:
-        """End times of the places from the segments: the prefix left at its earliest
-        departure, the unit's stops timed, the stretches between and after in O(1)."""
-        geometry, rules = self.geometry, self.rules
-        timing = self._segments(robot, data)
-        base = data.sequence
-        k = len(base)
-        d = geometry.distance
-        inverse = geometry.inverse_speed[robot]
-        depot = geometry.num_tasks + robot
-        padded = np.concatenate([base, [depot]])  # padded[k]: the end
+        """End times of the places from the segments: the route left at its earliest
+        departure before the place, the unit's stops timed, the stretches between and after
+        them in O(1) (inf where a window or the shift breaks)."""
+        geometry = self.geometry
+        assert places.depart is not None and places.middle is not None
+        assert places.tail is not None and places.last_leg is not None
+        inverse = geometry.inverse_speed[places.robot]
         window = self.first_window
         service = geometry.service
 
         def serve(node: int, clock: np.ndarray, ok: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             begin = np.maximum(clock, window[node, 0])
-            ok = ok & ~late(begin, window[node, 1])
-            return begin + service[node], ok
+            return begin + service[node], ok & ~late(begin, window[node, 1])
 
-        def stretch(a: np.ndarray, b: np.ndarray, arrival: np.ndarray) -> np.ndarray:
-            index = (a, b)
-            segment = DurationSegment(
-                timing.duration[index],
-                timing.warp[index],
-                timing.earliest[index],
-                timing.latest[index],
-            )
-            return segment.end_after(arrival)
-
-        ok = np.ones(len(first), dtype=bool)
-        clock = timing.depart[first] + d(data.before[first], head) * inverse
-        clock, ok = serve(head, clock, ok)
-        last = np.full(len(first), head, dtype=np.int64)
-        partner = int(rules.partner[head])
+        ok = np.ones(len(places.first), dtype=bool)
+        clock, ok = serve(head, places.depart + into_first * inverse, ok)
         if partner >= 0:
-            between = first < second
-            if between.any():
-                arrival = clock + d(head, padded[first]) * inverse
-                inner = stretch(np.where(between, first, 0), np.where(between, second, 1), arrival)
-                clock = np.where(between, inner, clock)
-                last = np.where(between, padded[np.maximum(second - 1, 0)], last)
-            clock = clock + d(last, partner) * inverse
+            assert into_second is not None and out_second is not None
+            between = places.first < places.second
+            inner = places.middle.end_after(clock + out_first * inverse)
+            clock = np.where(between, inner + into_second * inverse, clock + direct * inverse)
             clock, ok = serve(partner, clock, ok)
-            last = np.full(len(first), partner, dtype=np.int64)
-        tail = second < k
-        if tail.any():
-            arrival = clock + d(last, padded[second]) * inverse
-            rest = stretch(np.where(tail, second, 0), np.where(tail, k, 1), arrival)
-            clock = np.where(tail, rest, clock)
-            last = np.where(tail, padded[max(k - 1, 0)], last)
-        end = clock + d(last, depot) * inverse
-        ok &= np.isfinite(end) & ~late(end, geometry.shift_end[robot])
+            out = out_second
+            tail = places.second < places.size
+        else:
+            out = out_first
+            tail = places.first < places.size
+        rest = places.tail.end_after(clock + out * inverse) + places.last_leg
+        end = np.where(tail, rest, clock + out * inverse)
+        with np.errstate(invalid="ignore"):
+            ok &= np.isfinite(end) & ~late(end, geometry.shift_end[places.robot])
         return np.asarray(np.where(ok, end, np.inf))
+
+    def _forward_ends(
+        self,
+        routes: list[tuple[int, np.ndarray]],
+        starts: np.ndarray,
+        places: _Places,
+        head: int,
+        estimate: np.ndarray,
+        lengths: np.ndarray,
+        ok: np.ndarray,
+    ) -> np.ndarray:
+        """End times of the places timed forward (several windows per task), per route only
+        the allowed places whose lower bound (no waiting) can still beat the best end within
+        the limits."""
+        geometry = self.geometry
+        units = self.rules.nodes(head)
+        result = np.full(len(estimate), np.inf)
+        for index, (robot, base) in enumerate(routes):
+            low = int(starts[index])
+            high = int(starts[index + 1]) if index + 1 < len(routes) else len(estimate)
+            candidates = low + np.flatnonzero(ok[low:high])
+            bound = float(geometry.shift_start[robot]) + estimate[candidates]
+            order = candidates[np.argsort(bound, kind="stable")]
+            bound = float(geometry.shift_start[robot]) + estimate[order]
+            best = np.inf
+            for start in range(0, len(order), TIMED_BATCH):
+                if bound[start] > best:
+                    break
+                batch = order[start : start + TIMED_BATCH]
+                rows = _inserted_rows(base, units, places.first[batch], places.second[batch])
+                ends = _time_rows(geometry, robot, rows)
+                result[batch] = ends
+                usable = geometry.fits(np.full(len(batch), robot), lengths[batch], ends)
+                if usable.any():
+                    best = min(best, float(ends[usable].min()))
+        return result
 
 
 def _inserted(base: np.ndarray, units: list[int], first: int, second: int) -> np.ndarray:
@@ -743,10 +851,9 @@ class PairSearch(LocalSearch):
         """Insert ``task``'s unit where the objective grows least (its robot, -1: nowhere)."""
         head = int(self.rules.head[task])
         best_value, best_robot, best_insertion = np.inf, -1, None
-        for robot in range(state.num_robots):
-            insertion = self.pair_moves.best_insertion(
-                robot, state.sequences[robot], head, self.rng, blink
-            )
+        routes = list(enumerate(state.sequences))
+        found = self.pair_moves.insertions(routes, head, self.rng, blink)
+        for robot, insertion in enumerate(found):
             if insertion is None:
                 continue
             moved = (
@@ -754,13 +861,11 @@ class PairSearch(LocalSearch):
                 if self.geometry.has_reassignment
                 else None
             )
-            value = float(
-                state.values_after(np.array([robot]), np.array([insertion.value.duration]), moved)[
-                    0
-                ]
+            values = state.values_after(
+                np.array([robot]), np.array([insertion.value.duration]), moved
             )
-            if value < best_value:
-                best_value, best_robot, best_insertion = value, robot, insertion
+            if float(values[0]) < best_value:
+                best_value, best_robot, best_insertion = float(values[0]), robot, insertion
         if best_insertion is None:
             state.unroute(np.array(self.rules.nodes(head)))
             return -1
@@ -858,14 +963,16 @@ class PairSearch(LocalSearch):
                 near = self.neighbours[nodes].reshape(-1)
                 nearby = set(state.route_of[near].tolist()) | set(empty.tolist())
                 targets = sorted(nearby - {home, -1})
-            for robot in targets:
-                insertion = moves.best_insertion(robot, state.sequences[robot], head)
+            found = moves.insertions([(r, state.sequences[r]) for r in targets], head)
+            for robot, insertion in zip(targets, found):
                 if insertion is None:
                     continue
                 moved = self._moved_change(head, robot, home)
                 collector.add(
                     home, robot, left_value, insertion.value, moved, left, insertion.sequence
                 )
+            if not anywhere:
+                continue  # exchanges only in the focus step (ruin and recreate does the rest)
             close = self.neighbours[nodes, :EXCHANGE_NEIGHBOURS].reshape(-1)
             close = close[(state.route_of[close] >= 0) & (state.route_of[close] != home)]
             for other in self.heads(close).tolist():
@@ -891,7 +998,8 @@ class PairSearch(LocalSearch):
         moves = self.pair_moves
         a, b = int(state.route_of[head]), int(state.route_of[other])
         into_a = moves.best_insertion(a, left_a, other)
-        if into_a is None:
+        # (the focus step: an exchange that does not shorten the longest route is not tried)
+        if into_a is None or into_a.value.duration >= state.durations[a]:
             return
         into_b = moves.best_insertion(b, left_b, head)
         if into_b is None:
