@@ -157,14 +157,6 @@ def _serves_all(problem: Problem, candidates: Sequence[Solution]) -> bool:
     return any(len(candidate.unassigned(n)) == 0 for candidate in candidates)
 
 
-def searchable(problem: Problem) -> bool:
-    """Whether the time-boxed search may refine this problem's plans. Its moves do not yet keep
-    a shipment's two nodes on one route in order nor the load within capacity, so a problem
-    with shipments or binding capacities is answered by its fast path (which keeps both) even
-    when a time limit is given. (The one guard: drop it once the moves keep them.)"""
-    return not problem.constraints.loaded
-
-
 def outside_training(problem: Problem) -> bool:
     """The policy was trained on coordinates, closed tours and the paper's plain robots."""
     return problem.costs is not None or problem.free_ends or not problem.constraints.trivial
@@ -271,7 +263,7 @@ class Solver:
             if not (problem.constraints.timed and _serves_all(problem, candidates)):
                 candidates.append(construct(problem, objective, geometry, self.tour_solver))
                 names.append("insertion")
-        refining = options.time_limit_ms > 0 and self.refiner is not None and searchable(problem)
+        refining = options.time_limit_ms > 0 and self.refiner is not None
         if any(options.previous_routes) and problem.constraints.loaded:
             previous_plan = shipments.repaired(problem, options.previous_routes, objective)
             candidates.append(previous_plan)

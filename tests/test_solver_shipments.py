@@ -9,7 +9,7 @@ from service.core.feasibility import UnassignedCode, violations
 from service.core.generators import random_shipments
 from service.core.warehouse import warehouse_problem
 from service.factory import build_solver
-from service.solver import SolveOptions, searchable
+from service.solver import SolveOptions
 
 
 @pytest.fixture(scope="module")
@@ -60,13 +60,17 @@ def test_pairs_on_a_warehouse_matrix(solver):
     assert result.unassigned == ()
 
 
-def test_a_time_limit_still_answers_validly_with_pairs(solver):
-    """With a time limit a shipment problem is answered by its fast path (the guard)."""
+def test_a_time_limit_refines_pairs_validly(solver):
+    """With a time limit the search refines a shipment problem (moves on whole pairs): the
+    answer is valid, searched, and no worse than the fast path's."""
     problem = random_shipments(np.random.default_rng(8), 15, 3, 2.0)
-    assert not searchable(problem)
-    result = solver.solve(problem, SolveOptions(time_limit_ms=50, max_iterations=10))
+    fast = solver.solve(problem, SolveOptions())
+    result = solver.solve(problem, SolveOptions(time_limit_ms=300_000, max_iterations=10))
     _check(problem, result)
-    assert result.search_stats is None
+    assert result.search_stats is not None
+    assert len(result.unassigned) <= len(fast.unassigned)
+    if len(result.unassigned) == len(fast.unassigned):
+        assert result.objective <= fast.objective + 1e-9
 
 
 def test_over_capacity_and_capacity_exhausted_are_produced(solver):
@@ -103,6 +107,6 @@ def test_empty_load_fields_answer_bit_for_bit_as_the_plain_problem(solver):
     empty = plain.with_constraints(
         Constraints(3, plain.num_tasks, capacity=np.zeros((3, 0)), pair=np.full(24, -1))
     )
-    assert searchable(empty) and not empty.constraints.loaded
+    assert not empty.constraints.loaded
     a, b = solver.solve(plain, SolveOptions()), solver.solve(empty, SolveOptions())
     assert a.solution == b.solution and a.objective == b.objective

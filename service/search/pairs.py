@@ -49,7 +49,13 @@ import numpy as np
 
 from ..core.objective import Objective
 from ..core.problem import Problem
-from ..core.segments import DurationSegment, earliest_service_start, forward_pass, late
+from ..core.segments import (
+    DurationSegment,
+    earliest_service_start,
+    forward_pass,
+    late,
+    load_profile,
+)
 from ..core.solution import Solution
 from .local_search import DIRTY_TASKS, MOVES_PER_PASS, LocalSearch
 from .moves import Candidates
@@ -97,11 +103,6 @@ class PairRules:
         delivery = np.concatenate([np.asarray(rules.delivery, np.float64).reshape(n, -1), zeros])
         pickup = np.concatenate([np.asarray(rules.pickup, np.float64).reshape(n, -1), zeros])
         amount = np.concatenate([np.asarray(rules.amount, np.float64).reshape(n, -1), zeros])
-        #: what a node puts on board at the start (a plain task's delivery)
-        self.on_start = delivery
-        #: the load change at the node (after serving it)
-        sign = np.where(role == 1, 1.0, np.where(role == 2, -1.0, 0.0))[:, None]
-        self.change = pickup - delivery + sign * amount
         self.delivery, self.pickup, self.amount = delivery, pickup, amount
         #: the unit a node belongs to (its head: the node itself, or its pickup node)
         self.head = np.where(role == 2, self.partner, np.arange(n + m))
@@ -120,14 +121,15 @@ class PairRules:
         return np.asarray(sequence[(sequence != head) & (sequence != partner)])
 
     def profile(self, sequence: np.ndarray) -> np.ndarray:
-        """``(k + 1, D)``: the load leaving the start, then after each stop."""
+        """``(k + 1, D)``: the load leaving the start, then after each stop (the core's
+        ``load_profile``: the one load rule)."""
         sequence = np.asarray(sequence, dtype=np.int64)
-        start = self.on_start[sequence].sum(axis=0)
-        loads = np.empty((len(sequence) + 1, self.dimensions))
-        loads[0] = start
-        if len(sequence):
-            loads[1:] = start + np.cumsum(self.change[sequence], axis=0)
-        return loads
+        return load_profile(
+            self.delivery[sequence],
+            self.pickup[sequence],
+            self.amount[sequence],
+            self.role[sequence],
+        )
 
     def loads_fit(self, robot: int, sequence: np.ndarray) -> bool:
         if not self.has_loads:
@@ -262,6 +264,7 @@ class _Places:
     from_here: np.ndarray | None = None  # max load from ``first`` on (its pickup)
     running: np.ndarray | None = None  # max load from ``first`` to ``second`` (a pair)
     depart: np.ndarray | None = None
+    timely: np.ndarray | None = None  # no window missed before the place
     middle: DurationSegment | None = None  # the stretch from ``first`` to ``second``
     tail: DurationSegment | None = None  # the stretch after ``second``
     last_leg: np.ndarray | None = None  # the route's last task to its end, in time
@@ -418,9 +421,15 @@ class PairMoves:
         service = geometry.service[base]
         depart = np.empty(k + 1)
         depart[0] = geometry.shift_start[robot]
+        missed: tuple[int, ...] = ()
         if k:
-            _, begins, _, _ = forward_pass(legs, service, geometry.windows, base, float(depart[0]))
+            _, begins, _, missed = forward_pass(
+                legs, service, geometry.windows, base, float(depart[0])
+            )
             depart[1:] = begins + service
+        # a place after a missed window is late whatever comes next (a route without a unit
+        # can miss one on a matrix without the triangle inequality)
+        timely = np.arange(k + 1) <= (missed[0] if missed else k)
         opens, closes = self.first_window[base, 0], self.first_window[base, 1]
         shape = (k + 1, k + 1)  # [a, b]: base[a..b-1] for a < b (nan elsewhere)
         duration, warp = np.full(shape, np.nan), np.full(shape, np.nan)
@@ -444,6 +453,7 @@ class PairMoves:
             latest[stop, stop + 1] = closes[stop]
         first, second = places.first, places.second
         places.depart = depart[first]
+        places.timely = timely[first]
         places.middle = DurationSegment(
             duration[first, second],
             warp[first, second],
@@ -620,8 +630,8 @@ class PairMoves:
             begin = np.maximum(clock, window[node, 0])
             return begin + service[node], ok & ~late(begin, window[node, 1])
 
-        ok = np.ones(len(places.first), dtype=bool)
-        clock, ok = serve(head, places.depart + into_first * inverse, ok)
+        assert places.timely is not None
+        clock, ok = serve(head, places.depart + into_first * inverse, places.timely)
         if partner >= 0:
             assert into_second is not None and out_second is not None
             between = places.first < places.second
