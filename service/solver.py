@@ -247,13 +247,21 @@ class Solver:
         deadline = start + options.time_limit_ms / 1000.0
         objective = Objective(options.makespan_weight)
 
-        proposals = self.allocator.propose(problem, options.samples, options.seed)
+        if problem.constraints.loaded:
+            # every allocator allocates each shipment as one unit at its middle point
+            # (``heuristics.shipments.unit_points``): measured well below allocating the nodes
+            # one by one under a capacity (docs/architecture.md), at half the policy's nodes
+            units = shipments.unit_points(problem)
+            proposals = [
+                shipments.unit_assignment(problem, a)
+                for a in self.allocator.propose(units, options.samples, options.seed)
+            ]
+        else:
+            proposals = self.allocator.propose(problem, options.samples, options.seed)
         names = [self.allocator.name] * len(proposals)
         if self.companion is not None and problem.constraints.loaded:
-            # the companion allocates each shipment as one unit (at its middle point): measured
-            # 25-56 % below the policy's allocation of the nodes at capacities 1 and 3
-            units = self.companion.propose(shipments.unit_points(problem), 0, options.seed)[0]
-            proposals.append(shipments.unit_assignment(problem, units))
+            companion = self.companion.propose(units, 0, options.seed)[0]
+            proposals.append(shipments.unit_assignment(problem, companion))
             names.append(self.companion.name)
         elif self.companion is not None and outside_training(problem):
             proposals.append(self.companion.propose(problem, 0, options.seed)[0])

@@ -136,3 +136,34 @@ def test_random_shipments_and_capacities_always_answer_validly(
         assert result.unassigned == () and served != {-1}
     if capacity == 0.0:
         assert {u.code for u in result.unassigned} == {UnassignedCode.OVER_CAPACITY}
+
+
+def test_plain_tasks_with_deliveries_and_pickups_keep_the_capacity(solver):
+    """VROOM-style plain tasks (a delivery on board from the start, a pickup to the end) and
+    shipments together: the load stays within capacity at every point, start included."""
+    rng = np.random.default_rng(11)
+    plain, pairs, m = 12, 6, 3
+    n = plain + 2 * pairs
+    delivery = np.zeros((n, 2))
+    pickup = np.zeros((n, 2))
+    amount = np.zeros((n, 2))
+    delivery[:plain] = rng.integers(0, 3, (plain, 2))
+    pickup[:plain] = rng.integers(0, 3, (plain, 2))
+    amount[plain:] = np.repeat(rng.integers(1, 3, (pairs, 2)), 2, axis=0)
+    pair = np.full(n, -1)
+    pair[plain:] = np.arange(plain, n) ^ 1
+    rules = Constraints(
+        m,
+        n,
+        capacity=np.full((m, 2), 10.0),
+        delivery=delivery,
+        pickup=pickup,
+        amount=amount,
+        pair=pair,
+    )
+    problem = Problem(rng.random((m, 2)), rng.random((n, 2)), constraints=rules)
+    result = solver.solve(problem, SolveOptions())
+    _check(problem, result)
+    assert result.unassigned == ()
+    for load in result.loads:
+        assert (load >= 0).all() and (load <= 10.0).all()

@@ -11,12 +11,13 @@ default 3), two tables:
    robot (``insertion``), each followed by the same global reinsertion; mean makespan, mean
    milliseconds, left-out nodes and invalid answers (``Solution.validate`` + ``violations``);
 2. allocation: the policy (gnpn) over every node with the pair on its pickup's robot
-   (``gnpn/pickup``) or on the cheaper of the two robots (``gnpn/cheaper``), sweep and nearest
-   depot allocating each shipment as one unit at its middle point (``sweep/units``,
-   ``nearest/units``), and cheapest insertion from empty routes (``construct``); each then
-   planned the same way (``heuristics.shipments.plan``);
-3. the served fast path (``build_solver("gnpn")``, ``time_limit_ms = 0``: the policy's
-   allocation and the companion's units planned, and the construction; the best answer):
+   (``gnpn/pickup``) or on the cheaper of the two robots (``gnpn/cheaper``); the policy, sweep
+   and nearest depot allocating each shipment as one unit at its middle point (``gnpn/units``,
+   ``sweep/units``, ``nearest/units``; the policy's time included in its row); and cheapest
+   insertion from empty routes (``construct``); each planned the same way
+   (``heuristics.shipments.plan``);
+3. the served fast path (``build_solver("gnpn")``, ``time_limit_ms = 0``: the policy's and
+   the companion's allocations of units planned, and the construction; the best answer):
    its makespan, the median wall-clock and CPU (``time.process_time``) milliseconds of
    three solves after a warm-up, and which candidate won.
 
@@ -58,6 +59,9 @@ def main() -> int:
         """One variant's plan of ``problem`` (see the module docstring)."""
         if name in ("lkh", "insertion"):
             return shipments.plan(problem, sweep_allocation(problem), lkh, objective, routing=name)
+        if name == "gnpn/units":
+            together = shipments.unit_assignment(problem, policy.propose(units, 0, 0)[0])
+            return shipments.plan(problem, together, lkh, objective)
         if name.startswith("gnpn/"):
             rule = name.split("/")[1]
             return shipments.plan(problem, proposed, lkh, objective, rule=rule)
@@ -96,7 +100,14 @@ def main() -> int:
 
     routing_rows: dict[tuple, list] = {}
     allocation_rows: dict[tuple, list] = {}
-    allocations = ("gnpn/pickup", "gnpn/cheaper", "sweep/units", "nearest/units", "construct")
+    allocations = (
+        "gnpn/pickup",
+        "gnpn/cheaper",
+        "gnpn/units",
+        "sweep/units",
+        "nearest/units",
+        "construct",
+    )
     for shipments_count, robots in sizes:
         for layout, capacity in families:
             for k in range(count):
