@@ -6,6 +6,11 @@ allocate (gnPN policy or a non-learned allocator)
   -> refine (optional, time-boxed search when ``time_limit_ms > 0``)
   -> validate (every task at most once, no rule broken) and explain what was left out
 
+With shipments or binding capacities (``constraints.loaded``) every allocator allocates each
+shipment as one unit, each proposal is routed with precedence and made feasible by pair-aware
+cheapest insertion, the construction competes (``heuristics.shipments``), and the search is
+not run yet (``searchable``).
+
 With committed tasks the whole pipeline runs on the problem without them
 (``core.commitments``: each robot starts after its committed chain) and the chains are put
 back in front; ``previous_routes`` (the plan being executed) is repaired into one more
