@@ -21,6 +21,13 @@ default 3), two tables:
    its makespan, the median wall-clock and CPU (``time.process_time``) milliseconds of
    three solves after a warm-up, and which candidate won.
 
+    .venv/bin/python benchmarks/tools/precedence_routing.py COUNT SIZES rules
+
+runs only the served fast path on two more families per size: pairs with time windows (width
+1.5, ``random_shipments(window_width=1.5)``, capacity 2) and pairs on a warehouse matrix
+(``core.warehouse``, capacity 2): makespan, left-out nodes, invalid answers, medians of wall
+and CPU milliseconds.
+
 Times are wall-clock on whatever else runs on the machine: comparable within one run only.
 """
 
@@ -42,6 +49,8 @@ def main() -> int:
     from service.routing import LKHSolver
     from service.solver import SolveOptions
 
+    if len(sys.argv) > 3 and sys.argv[3] == "rules":
+        return rules_table()
     count = int(sys.argv[1]) if len(sys.argv) > 1 else 3
     sizes = [
         tuple(int(v) for v in size.split("x"))
@@ -162,6 +171,70 @@ def main() -> int:
             f"{np.median(array[:, 1]):>8.0f} {np.median(array[:, 4]):>7.0f} "
             f"{int(array[:, 2].sum()):>5}  {won}"
         )
+    return 0
+
+
+def rules_table() -> int:
+    """The served fast path with windows and on a matrix (see the module docstring)."""
+    import numpy as np
+
+    from service.core import Constraints
+    from service.core.feasibility import violations
+    from service.core.generators import random_shipments
+    from service.core.warehouse import warehouse_problem
+    from service.factory import build_solver
+    from service.solver import SolveOptions
+
+    count = int(sys.argv[1])
+    sizes = [tuple(int(v) for v in size.split("x")) for size in sys.argv[2].split(",")]
+    served = build_solver("gnpn", refine=False)
+    print(f"{count} instances per family; served fast path (gnpn, time_limit_ms = 0)")
+    print(
+        f"{'size':>7} {'family':>9} {'makespan':>9} {'left':>5} {'invalid':>7} "
+        f"{'wall ms':>8} {'cpu ms':>7}"
+    )
+    for shipments_count, robots in sizes:
+        for family in ("windows", "matrix"):
+            rows = []
+            for k in range(count):
+                rng = np.random.default_rng([shipments_count, robots, k, 7])
+                if family == "windows":
+                    problem = random_shipments(rng, shipments_count, robots, 2.0, window_width=1.5)
+                else:
+                    base, _ = warehouse_problem(rng, 2 * shipments_count, robots)
+                    n = base.num_tasks
+                    rules = Constraints(
+                        robots,
+                        n,
+                        capacity=np.full((robots, 1), 2.0),
+                        amount=np.ones((n, 1)),
+                        pair=np.arange(n) ^ 1,
+                    )
+                    problem = base.with_constraints(rules)
+                served.solve(problem, SolveOptions())  # warm-up
+                walls, cpus = [], []
+                for _ in range(3):
+                    began, began_cpu = time.perf_counter(), time.process_time()
+                    result = served.solve(problem, SolveOptions())
+                    walls.append((time.perf_counter() - began) * 1e3)
+                    cpus.append((time.process_time() - began_cpu) * 1e3)
+                invalid = int(bool(violations(problem, result.solution)))
+                left = len(result.unassigned)
+                rows.append(
+                    (
+                        result.makespan,
+                        left,
+                        invalid,
+                        statistics.median(walls),
+                        statistics.median(cpus),
+                    )
+                )
+            array = np.array(rows)
+            print(
+                f"{shipments_count}x{robots:<3} {family:>9} {array[:, 0].mean():>9.3f} "
+                f"{int(array[:, 1].sum()):>5} {int(array[:, 2].sum()):>7} "
+                f"{np.median(array[:, 3]):>8.0f} {np.median(array[:, 4]):>7.0f}"
+            )
     return 0
 
 
