@@ -227,12 +227,37 @@ def _time_rows(geometry: Geometry, robot: int, rows: np.ndarray) -> np.ndarray:
     return np.asarray(np.where(ok, end, np.inf))
 
 
-@dataclass(frozen=True)
 class Insertion:
-    """The best feasible place of a unit in a route: the new route and its value."""
+    """A new route: ``duration`` as scored (exact up to rounding), and on demand the route
+    itself and its value evaluated from scratch (``exact``: None when that breaks a limit,
+    which only rounding at a limit's edge can do)."""
 
-    sequence: np.ndarray
-    value: RouteValue
+    def __init__(
+        self,
+        moves: PairMoves,
+        robot: int,
+        duration: float,
+        build: tuple[np.ndarray, list[int], int, int] | None = None,
+        sequence: np.ndarray | None = None,
+        value: RouteValue | None = None,
+    ) -> None:
+        self.moves, self.robot, self.duration = moves, robot, duration
+        self._build, self._sequence, self._value = build, sequence, value
+        self._checked = value is not None
+
+    @property
+    def sequence(self) -> np.ndarray:
+        if self._sequence is None:
+            assert self._build is not None
+            self._sequence = _inserted(*self._build)
+        return self._sequence
+
+    def exact(self) -> RouteValue | None:
+        if not self._checked:
+            value = route_value(self.moves.geometry, self.robot, self.sequence)
+            self._value = value if self.moves.fits(self.robot, value) else None
+            self._checked = True
+        return self._value
 
 
 @dataclass
@@ -599,10 +624,8 @@ class PairMoves:
             if not np.isfinite(scored[best]):
                 result.append(None)
                 continue
-            sequence = _inserted(base, units, int(places.first[best]), int(places.second[best]))
-            value = route_value(geometry, robot, sequence)
-            # rounding at a limit's edge: refuse, never break it
-            result.append(Insertion(sequence, value) if self.fits(robot, value) else None)
+            build = (base, units, int(places.first[best]), int(places.second[best]))
+            result.append(Insertion(self, robot, float(scored[best]), build))
         return result
 
     def _segment_ends(
@@ -746,7 +769,7 @@ class PairCandidates:
     new_a: np.ndarray
     new_b: np.ndarray
     moved: np.ndarray | None
-    sequences: list[tuple[np.ndarray, np.ndarray]]
+    sides: list[tuple[Insertion, Insertion]]
 
     def __len__(self) -> int:
         return len(self.route_a)
@@ -759,16 +782,16 @@ class PairCandidates:
             self.new_a[index],
             self.new_b[index],
             None if self.moved is None else self.moved[index],
-            [self.sequences[i] for i in index.tolist()],
+            [self.sides[i] for i in index.tolist()],
         )
 
 
 class _Collector:
     def __init__(self) -> None:
-        self.rows: list[tuple[int, int, float, float, int, np.ndarray, np.ndarray]] = []
+        self.rows: list[tuple[int, int, float, float, int, Insertion, Insertion]] = []
 
-    def add(self, a: int, b: int, new_a: RouteValue, new_b: RouteValue, moved: int, seq_a, seq_b):
-        self.rows.append((a, b, new_a.duration, new_b.duration, moved, seq_a, seq_b))
+    def add(self, a: int, b: int, new_a: Insertion, new_b: Insertion, moved: int) -> None:
+        self.rows.append((a, b, new_a.duration, new_b.duration, moved, new_a, new_b))
 
     def candidates(self, with_moved: bool) -> PairCandidates:
         rows = self.rows
@@ -860,27 +883,24 @@ class PairSearch(LocalSearch):
     def insert_cheapest(self, state: SearchState, task: int, blink: float) -> int:
         """Insert ``task``'s unit where the objective grows least (its robot, -1: nowhere)."""
         head = int(self.rules.head[task])
-        best_value, best_robot, best_insertion = np.inf, -1, None
         routes = list(enumerate(state.sequences))
         found = self.pair_moves.insertions(routes, head, self.rng, blink)
-        for robot, insertion in enumerate(found):
-            if insertion is None:
-                continue
-            moved = (
-                np.array([self._moved_change(head, robot, -1)])
-                if self.geometry.has_reassignment
-                else None
-            )
-            values = state.values_after(
-                np.array([robot]), np.array([insertion.value.duration]), moved
-            )
-            if float(values[0]) < best_value:
-                best_value, best_robot, best_insertion = float(values[0]), robot, insertion
-        if best_insertion is None:
-            state.unroute(np.array(self.rules.nodes(head)))
-            return -1
-        state.set_route(best_robot, best_insertion.sequence)
-        return best_robot
+        robots = np.array([r for r, insertion in enumerate(found) if insertion is not None])
+        if len(robots):
+            durations = np.array([i.duration for i in found if i is not None])
+            moved = None
+            if self.geometry.has_reassignment:
+                moved = np.array([self._moved_change(head, int(r), -1) for r in robots])
+            values = state.values_after(robots, durations, moved)
+            for index in np.argsort(values, kind="stable").tolist():
+                robot = int(robots[index])
+                insertion = found[robot]
+                assert insertion is not None
+                if insertion.exact() is not None:
+                    state.set_route(robot, insertion.sequence)
+                    return robot
+        state.unroute(np.array(self.rules.nodes(head)))
+        return -1
 
     def insert_pool(self, state: SearchState, dirty: np.ndarray, deadline: float) -> bool:
         pool = state.pool()
@@ -919,11 +939,11 @@ class PairSearch(LocalSearch):
             for head in self.rules.units(sequence).tolist():
                 base = self.rules.without(sequence, head)
                 insertion = moves.best_insertion(robot, base, head)
-                if (
-                    insertion is not None
-                    and insertion.value.duration < current.duration - tolerance
-                ):
-                    sequence, current = insertion.sequence, insertion.value
+                if insertion is None or insertion.duration >= current.duration - tolerance:
+                    continue
+                exact = insertion.exact()
+                if exact is not None and exact.duration < current.duration - tolerance:
+                    sequence, current = insertion.sequence, exact
                     improved = True
             if not improved:
                 break
@@ -946,15 +966,20 @@ class PairSearch(LocalSearch):
         m = state.num_robots
         empty = self.empty_routes(state)
         # each unit's route without it (a unit may be in several exchanges)
-        withouts: dict[int, tuple[np.ndarray, RouteValue] | None] = {}
+        withouts: dict[int, Insertion | None] = {}
 
-        def without(head: int) -> tuple[np.ndarray, RouteValue] | None:
+        def without(head: int) -> Insertion | None:
             if head not in withouts:
                 home = int(state.route_of[head])
                 left = rules.without(state.sequences[home], head)
                 value = route_value(self.geometry, home, left)
                 # (only a matrix without the triangle inequality can make a shorter route late)
-                withouts[head] = (left, value) if moves.fits(home, value) else None
+                fits = moves.fits(home, value)
+                withouts[head] = (
+                    Insertion(moves, home, value.duration, sequence=left, value=value)
+                    if fits
+                    else None
+                )
             return withouts[head]
 
         done: set[tuple[int, int]] = set()
@@ -965,7 +990,6 @@ class PairSearch(LocalSearch):
             rest = without(head)
             if rest is None:
                 continue
-            left, left_value = rest
             nodes = rules.nodes(head)
             if anywhere:
                 targets = [r for r in range(m) if r != home]
@@ -978,9 +1002,7 @@ class PairSearch(LocalSearch):
                 if insertion is None:
                     continue
                 moved = self._moved_change(head, robot, home)
-                collector.add(
-                    home, robot, left_value, insertion.value, moved, left, insertion.sequence
-                )
+                collector.add(home, robot, rest, insertion, moved)
             if not anywhere:
                 continue  # exchanges only in the focus step (ruin and recreate does the rest)
             close = self.neighbours[nodes, :EXCHANGE_NEIGHBOURS].reshape(-1)
@@ -991,7 +1013,9 @@ class PairSearch(LocalSearch):
                 done.add((head, other))
                 other_rest = without(other)
                 if other_rest is not None:
-                    self._exchange(state, head, other, left, other_rest[0], collector)
+                    self._exchange(
+                        state, head, other, rest.sequence, other_rest.sequence, collector
+                    )
         return collector.candidates(self.geometry.has_reassignment)
 
     def _exchange(
@@ -1009,13 +1033,13 @@ class PairSearch(LocalSearch):
         a, b = int(state.route_of[head]), int(state.route_of[other])
         into_a = moves.best_insertion(a, left_a, other)
         # (the focus step: an exchange that does not shorten the longest route is not tried)
-        if into_a is None or into_a.value.duration >= state.durations[a]:
+        if into_a is None or into_a.duration >= state.durations[a]:
             return
         into_b = moves.best_insertion(b, left_b, head)
         if into_b is None:
             return
         moved = self._moved_change(head, b, a) + self._moved_change(other, a, b)
-        collector.add(a, b, into_a.value, into_b.value, moved, into_a.sequence, into_b.sequence)
+        collector.add(a, b, into_a, into_b, moved)
 
     def _improving(self, state: SearchState, moves: PairCandidates) -> np.ndarray:
         """Indices of the improving candidates (``LocalSearch.improving``: it reads only the
@@ -1041,10 +1065,11 @@ class PairSearch(LocalSearch):
             values = state.pair_values(
                 moves.route_a, moves.route_b, moves.new_a, moves.new_b, moves.moved
             )
-            index = int(np.argmin(values))
-            self._apply(state, moves, index, deadline)
-            dirty[moves.route_a[index]] = dirty[moves.route_b[index]] = True
-            return True
+            for index in np.argsort(values, kind="stable").tolist():
+                if self.confirm(state, moves, index):
+                    self._apply(state, moves, index, deadline)
+                    dirty[moves.route_a[index]] = dirty[moves.route_b[index]] = True
+                    return True
         dirty[longest] = False
         if not dirty.any():
             return False
@@ -1071,7 +1096,7 @@ class PairSearch(LocalSearch):
             a, b = int(moves.route_a[index]), int(moves.route_b[index])
             if touched[a] or touched[b]:
                 continue
-            if applied and not len(self._improving(state, moves.take([index]))):
+            if not self.confirm(state, moves, index):
                 continue
             self._apply(state, moves, index, deadline)
             touched[a] = touched[b] = True
@@ -1082,11 +1107,21 @@ class PairSearch(LocalSearch):
         self._learn_step("dirty", len(sources), began)
         return True
 
+    def confirm(self, state: SearchState, moves: PairCandidates, index: int) -> bool:
+        """Evaluate candidate ``index``'s two routes from scratch (its claimed durations
+        become the exact ones) and whether it still improves the state as it is now."""
+        side_a, side_b = moves.sides[index]
+        exact_a, exact_b = side_a.exact(), side_b.exact()
+        if exact_a is None or exact_b is None:
+            return False
+        moves.new_a[index], moves.new_b[index] = exact_a.duration, exact_b.duration
+        return bool(len(self._improving(state, moves.take([index]))))
+
     def _apply(
         self, state: SearchState, moves: PairCandidates, index: int, deadline: float
     ) -> None:
         a, b = int(moves.route_a[index]), int(moves.route_b[index])
-        seq_a, seq_b = moves.sequences[index]
+        seq_a, seq_b = (side.sequence for side in moves.sides[index])
         state.set_route(a, seq_a)
         state.set_route(b, seq_b)
         self.polish(state, a, seq_a, deadline)

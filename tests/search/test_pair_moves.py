@@ -143,15 +143,22 @@ def test_every_pair_move_claims_its_exact_durations(case):
     moves = search.unit_moves(state, heads, anywhere=True)
     for k in range(len(moves)):
         a, b = int(moves.route_a[k]), int(moves.route_b[k])
-        seq_a, seq_b = moves.sequences[k]
+        scored_a, scored_b = float(moves.new_a[k]), float(moves.new_b[k])
+        side_a, side_b = moves.sides[k]
+        seq_a, seq_b = side_a.sequence, side_b.sequence
         assert route_errors(problem, a, seq_a) == []
         assert route_errors(problem, b, seq_b) == []
+        search.confirm(state, moves, k)  # the claim becomes the from-scratch evaluation
+        assert side_a.exact() is not None and side_b.exact() is not None
         routes = [list(s) for s in state.sequences]
         routes[a], routes[b] = list(seq_a), list(seq_b)
         solution = Solution.from_lists(routes)
         values = solution.values(problem)  # the core's evaluation, not the search's
         assert values[a] == pytest.approx(moves.new_a[k], rel=1e-12, abs=1e-12)
         assert values[b] == pytest.approx(moves.new_b[k], rel=1e-12, abs=1e-12)
+        # the score that ranked the candidate differs from it by rounding only
+        assert scored_a == pytest.approx(values[a], rel=1e-9, abs=1e-9)
+        assert scored_b == pytest.approx(values[b], rel=1e-9, abs=1e-9)
         claimed = state.pair_values(
             moves.route_a[k : k + 1],
             moves.route_b[k : k + 1],
@@ -200,7 +207,10 @@ def test_best_insertion_is_the_best_valid_place(case):
                 continue
             assert found is not None
             assert route_errors(problem, robot, found.sequence) == []
-            assert found.value.duration == pytest.approx(best, rel=1e-12, abs=1e-12)
+            exact = found.exact()
+            assert exact is not None
+            assert exact.duration == pytest.approx(best, rel=1e-12, abs=1e-12)
+            assert found.duration == pytest.approx(best, rel=1e-9, abs=1e-9)
 
 
 @pytest.mark.parametrize(
