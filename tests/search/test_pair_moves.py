@@ -27,10 +27,13 @@ def pair_problem(
     fleet: bool = False,
     matrix: bool = False,
     loads: bool = True,
+    multi: bool = False,
+    limits: bool = False,
 ) -> Problem:
     """Plain tasks then shipments (pickup node, delivery node) with one or two load
     dimensions; optionally windows and shifts, speeds / service / other ends / open tours, or
-    an asymmetric travel-cost matrix."""
+    an asymmetric travel-cost matrix (with ``limits``: distance and duration limits, the
+    distance on a matrix of its own); ``multi``: two windows for some tasks."""
     rng = np.random.default_rng(seed)
     n, m = plain + 2 * shipments, robots
     dims = 2 if seed % 2 else 1
@@ -56,12 +59,18 @@ def pair_problem(
                 spans.append(None)
             else:
                 a = float(rng.random() * 3)
-                spans.append([[a, a + 1.0 + 2 * float(rng.random())]])
+                if multi and rng.random() < 0.5:
+                    spans.append([[a, a + 0.5], [a + 1.5, a + 3.0]])
+                else:
+                    spans.append([[a, a + 1.0 + 2 * float(rng.random())]])
         extra["time_windows"] = spans
         extra["shift"] = [[0.0, 9.0 + j] for j in range(m)]
     if fleet or windows:
         extra["service_time"] = rng.random(n) * 0.1
         extra["speed"] = rng.random(m) + 0.5
+    if limits:
+        extra["max_distance"] = rng.uniform(3.0, 6.0, m)
+        extra["max_duration"] = rng.uniform(4.0, 9.0, m)
     rules = Constraints(
         m, n, capacity=cap, delivery=delivery, pickup=pickup, amount=amount, pair=pair, **extra
     )
@@ -69,7 +78,10 @@ def pair_problem(
     if matrix:
         locations = n + m
         costs = TravelCosts(rng.random((locations, locations)) * 2 + 0.1, np.arange(locations))
-        return Problem(depots, tasks, costs, constraints=rules)
+        lengths = None
+        if limits:
+            lengths = TravelCosts(rng.random((locations, locations)) + 0.1, np.arange(locations))
+        return Problem(depots, tasks, costs, constraints=rules, distances=lengths)
     where = {}
     if fleet:
         where = {"ends": rng.random((m, 2)), "open_tour": np.arange(m) == m - 1}
@@ -126,6 +138,8 @@ CASES = st.fixed_dictionaries(
         "fleet": st.booleans(),
         "matrix": st.booleans(),
         "loads": st.booleans(),
+        "multi": st.booleans(),
+        "limits": st.booleans(),
     }
 )
 
