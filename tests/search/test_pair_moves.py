@@ -234,12 +234,14 @@ def test_best_insertion_is_the_best_valid_place(case):
         {"seed": 2, "capacity": 3.0, "windows": True},
         {"seed": 3, "capacity": None, "fleet": True},
         {"seed": 4, "capacity": 2.0, "matrix": True},
+        {"seed": 5, "capacity": 2.0, "shipments": 0, "plain": 24},
+        {"seed": 6, "capacity": 2.0, "windows": True, "multi": True, "limits": True},
     ],
 )
 def test_refined_plans_keep_pairs_and_capacity(case):
     """A search of fixed iterations from a valid start: every route valid, every unit served
     at most once and whole, never worse than the start."""
-    problem = pair_problem(plain=6, shipments=12, robots=3, **case)
+    problem = pair_problem(**{"plain": 6, "shipments": 12, "robots": 3, **case})
     _, _, state = start_state(problem)
     start = state.to_solution()
     refiner = LocalSearchRefiner(tour_solver=LKHSolver())
