@@ -72,7 +72,7 @@ EXCHANGE_NEIGHBOURS = 3
 #: Routes whose insertion arrays are kept at most (the current routes and a few variants).
 BASE_CACHE = 256
 #: Rounds of intra-route unit relocation per polish at most.
-INTRA_ROUNDS = 8
+INTRA_ROUNDS = 2
 
 
 def needs_pair_search(problem: Problem) -> bool:

@@ -147,9 +147,7 @@ CASES = st.fixed_dictionaries(
 @settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(CASES)
 def test_every_pair_move_claims_its_exact_durations(case):
-    """Relocations and exchanges of whole units: each candidate's two new routes are valid
-    (pairs whole, pickup first, loads within capacity, recomputed from the raw input) and the
-    durations it claims, and the objective, are the ones a from-scratch evaluation gives."""
+    """Every relocation and exchange keeps pairs and loads, and claims the exact new durations."""
     problem = pair_problem(**case)
     assert needs_pair_search(problem)
     geometry, search, state = start_state(problem, case["seed"])
@@ -199,9 +197,7 @@ def _all_places(base: list[int], nodes: list[int]):
 @settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(CASES)
 def test_best_insertion_is_the_best_valid_place(case):
-    """A unit's best insertion is, among every place of its nodes (pickup first), the valid
-    one (capacity, windows, shift) with the shortest duration, and None when none is valid:
-    the load-segment checks refuse exactly the overloading places."""
+    """A unit's best insertion is the shortest valid place among all of them (None if none)."""
     problem = pair_problem(**case)
     geometry, search, state = start_state(problem, case["seed"])
     moves, rules = search.pair_moves, search.rules
@@ -239,8 +235,7 @@ def test_best_insertion_is_the_best_valid_place(case):
     ],
 )
 def test_refined_plans_keep_pairs_and_capacity(case):
-    """A search of fixed iterations from a valid start: every route valid, every unit served
-    at most once and whole, never worse than the start."""
+    """A fixed-iteration search keeps pairs, loads and windows and is never worse."""
     problem = pair_problem(**{"plain": 6, "shipments": 12, "robots": 3, **case})
     _, _, state = start_state(problem)
     start = state.to_solution()
