@@ -132,6 +132,9 @@ class SolveResult:
     waiting: np.ndarray = field(default_factory=lambda: np.zeros(0))
     #: tasks that end on another robot than in ``previous_routes``
     reassigned: int = 0
+    #: per route with load dimensions, ``(len(route) + 1, D)``: on board at its start and
+    #: after each stop (``Solution.loads``); () for a problem without loads
+    loads: tuple[np.ndarray, ...] = ()
 
     @property
     def makespan(self) -> float:
@@ -236,9 +239,23 @@ class Solver:
         deadline = start + options.time_limit_ms / 1000.0
         objective = Objective(options.makespan_weight)
 
-        proposals = self.allocator.propose(problem, options.samples, options.seed)
+        if problem.constraints.loaded:
+            # every allocator allocates each shipment as one unit at its middle point
+            # (``heuristics.shipments.unit_points``): measured well below allocating the nodes
+            # one by one under a capacity (docs/architecture.md), at half the policy's nodes
+            units = shipments.unit_points(problem)
+            proposals = [
+                shipments.unit_assignment(problem, a)
+                for a in self.allocator.propose(units, options.samples, options.seed)
+            ]
+        else:
+            proposals = self.allocator.propose(problem, options.samples, options.seed)
         names = [self.allocator.name] * len(proposals)
-        if self.companion is not None and outside_training(problem):
+        if self.companion is not None and problem.constraints.loaded:
+            companion = self.companion.propose(units, 0, options.seed)[0]
+            proposals.append(shipments.unit_assignment(problem, companion))
+            names.append(self.companion.name)
+        elif self.companion is not None and outside_training(problem):
             proposals.append(self.companion.propose(problem, 0, options.seed)[0])
             names.append(self.companion.name)
         allocated = time.perf_counter()
@@ -390,4 +407,5 @@ class Solver:
             service_starts=service_starts,
             waiting=waiting,
             reassigned=reassigned,
+            loads=tuple(best.loads(problem)) if rules.num_dimensions else (),
         )
