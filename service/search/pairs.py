@@ -57,8 +57,12 @@ from ..core.segments import (
     load_profile,
 )
 from ..core.solution import Solution
+from ..routing.precedence import Insertion as PrecedenceInsertion
+from ..routing.precedence import order_with_precedence
+from ..routing.protocol import TourSolver
 from .local_search import DIRTY_TASKS, MOVES_PER_PASS, LocalSearch
 from .moves import Candidates
+from .rerouting import Rerouter
 from .state import Geometry, SearchState
 from .tour import improve_route
 
@@ -738,6 +742,27 @@ def _inserted_rows(
     rows = np.where(column == a, units[0], rows)
     rows = np.where(column == b + 1, units[1], rows)
     return np.asarray(rows)
+
+
+class PairRerouter(Rerouter):
+    """LKH re-routing that keeps pairs and loads: the tour's order repaired with precedence
+    (``routing.precedence.order_with_precedence``: out-of-order shipments and overloading
+    units put back at their cheapest feasible place); a repair that leaves a unit out
+    proposes nothing."""
+
+    def __init__(self, problem: Problem, tour_solver: TourSolver, objective: Objective) -> None:
+        super().__init__(problem, tour_solver)
+        self.objective = objective
+        self._book: PrecedenceInsertion | None = None
+
+    def arrange(self, robot: int, sequence: np.ndarray, order: np.ndarray) -> np.ndarray:
+        if self._book is None:  # (built on the first call: it holds the cost matrix)
+            empty: list[list[int]] = [[] for _ in range(self.problem.num_robots)]
+            self._book = PrecedenceInsertion(self.problem, empty, self.objective)
+        left = order_with_precedence(self._book, robot, sequence[order].tolist())
+        if left:
+            return sequence
+        return np.asarray(self._book.routes[robot], dtype=np.int64)
 
 
 class PairState(SearchState):

@@ -33,7 +33,7 @@ from ..core.problem import Problem
 from ..core.solution import Solution
 from ..routing.protocol import TourSolver
 from .local_search import LocalSearch
-from .pairs import PairSearch, needs_pair_search
+from .pairs import PairRerouter, PairSearch, needs_pair_search
 from .params import SearchParams
 from .progress import REPORT_INTERVAL_S, SearchProgress, SearchWatch
 from .rerouting import SAFETY, Rerouter
@@ -124,7 +124,11 @@ class _Run:
         self.local_search = search(
             self.geometry, self.geometry.task_neighbours(options.neighbours), self.rng
         )
-        self.rerouter = Rerouter(problem, tour_solver)
+        self.rerouter = (
+            PairRerouter(problem, tour_solver, objective)
+            if isinstance(self.local_search, PairSearch)
+            else Rerouter(problem, tour_solver)
+        )
         self.stats = SearchStats()
         self.local_search.lexicographic = options.lexicographic
         self.watch: SearchWatch | None = None

@@ -124,7 +124,7 @@ class Rerouter:
             elapsed = time.perf_counter() - began
             spent += elapsed
             self._learn(elapsed, stops)
-            candidate = sequence[np.asarray(order, dtype=np.int64)]
+            candidate = self.arrange(robot, sequence, np.asarray(order, dtype=np.int64))
             depot = state.num_tasks + robot
             better = route_length(geometry, depot, candidate) < state.travel[robot] - 1e-12
             better = better and state.route_fits(robot, candidate)
@@ -133,6 +133,11 @@ class Rerouter:
                 state.set_route(robot, candidate)
                 changed.append(robot)
         return changed
+
+    def arrange(self, robot: int, sequence: np.ndarray, order: np.ndarray) -> np.ndarray:
+        """The route the tour solver's ``order`` of ``sequence`` proposes (kept only when
+        shorter and within the rules)."""
+        return sequence[order]
 
     def _learn(self, elapsed: float, stops: int) -> None:
         self.seconds += elapsed
