@@ -27,10 +27,13 @@ def pair_problem(
     fleet: bool = False,
     matrix: bool = False,
     loads: bool = True,
+    multi: bool = False,
+    limits: bool = False,
 ) -> Problem:
     """Plain tasks then shipments (pickup node, delivery node) with one or two load
     dimensions; optionally windows and shifts, speeds / service / other ends / open tours, or
-    an asymmetric travel-cost matrix."""
+    an asymmetric travel-cost matrix (with ``limits``: distance and duration limits, the
+    distance on a matrix of its own); ``multi``: two windows for some tasks."""
     rng = np.random.default_rng(seed)
     n, m = plain + 2 * shipments, robots
     dims = 2 if seed % 2 else 1
@@ -56,12 +59,18 @@ def pair_problem(
                 spans.append(None)
             else:
                 a = float(rng.random() * 3)
-                spans.append([[a, a + 1.0 + 2 * float(rng.random())]])
+                if multi and rng.random() < 0.5:
+                    spans.append([[a, a + 0.5], [a + 1.5, a + 3.0]])
+                else:
+                    spans.append([[a, a + 1.0 + 2 * float(rng.random())]])
         extra["time_windows"] = spans
         extra["shift"] = [[0.0, 9.0 + j] for j in range(m)]
     if fleet or windows:
         extra["service_time"] = rng.random(n) * 0.1
         extra["speed"] = rng.random(m) + 0.5
+    if limits:
+        extra["max_distance"] = rng.uniform(3.0, 6.0, m)
+        extra["max_duration"] = rng.uniform(4.0, 9.0, m)
     rules = Constraints(
         m, n, capacity=cap, delivery=delivery, pickup=pickup, amount=amount, pair=pair, **extra
     )
@@ -69,7 +78,10 @@ def pair_problem(
     if matrix:
         locations = n + m
         costs = TravelCosts(rng.random((locations, locations)) * 2 + 0.1, np.arange(locations))
-        return Problem(depots, tasks, costs, constraints=rules)
+        lengths = None
+        if limits:
+            lengths = TravelCosts(rng.random((locations, locations)) + 0.1, np.arange(locations))
+        return Problem(depots, tasks, costs, constraints=rules, distances=lengths)
     where = {}
     if fleet:
         where = {"ends": rng.random((m, 2)), "open_tour": np.arange(m) == m - 1}
@@ -126,6 +138,8 @@ CASES = st.fixed_dictionaries(
         "fleet": st.booleans(),
         "matrix": st.booleans(),
         "loads": st.booleans(),
+        "multi": st.booleans(),
+        "limits": st.booleans(),
     }
 )
 
@@ -133,9 +147,7 @@ CASES = st.fixed_dictionaries(
 @settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(CASES)
 def test_every_pair_move_claims_its_exact_durations(case):
-    """Relocations and exchanges of whole units: each candidate's two new routes are valid
-    (pairs whole, pickup first, loads within capacity, recomputed from the raw input) and the
-    durations it claims, and the objective, are the ones a from-scratch evaluation gives."""
+    """Every relocation and exchange keeps pairs and loads, and claims the exact new durations."""
     problem = pair_problem(**case)
     assert needs_pair_search(problem)
     geometry, search, state = start_state(problem, case["seed"])
@@ -143,15 +155,22 @@ def test_every_pair_move_claims_its_exact_durations(case):
     moves = search.unit_moves(state, heads, anywhere=True)
     for k in range(len(moves)):
         a, b = int(moves.route_a[k]), int(moves.route_b[k])
-        seq_a, seq_b = moves.sequences[k]
+        scored_a, scored_b = float(moves.new_a[k]), float(moves.new_b[k])
+        side_a, side_b = moves.sides[k]
+        seq_a, seq_b = side_a.sequence, side_b.sequence
         assert route_errors(problem, a, seq_a) == []
         assert route_errors(problem, b, seq_b) == []
+        search.confirm(state, moves, k)  # the claim becomes the from-scratch evaluation
+        assert side_a.exact() is not None and side_b.exact() is not None
         routes = [list(s) for s in state.sequences]
         routes[a], routes[b] = list(seq_a), list(seq_b)
         solution = Solution.from_lists(routes)
         values = solution.values(problem)  # the core's evaluation, not the search's
         assert values[a] == pytest.approx(moves.new_a[k], rel=1e-12, abs=1e-12)
         assert values[b] == pytest.approx(moves.new_b[k], rel=1e-12, abs=1e-12)
+        # the score that ranked the candidate differs from it by rounding only
+        assert scored_a == pytest.approx(values[a], rel=1e-9, abs=1e-9)
+        assert scored_b == pytest.approx(values[b], rel=1e-9, abs=1e-9)
         claimed = state.pair_values(
             moves.route_a[k : k + 1],
             moves.route_b[k : k + 1],
@@ -178,9 +197,7 @@ def _all_places(base: list[int], nodes: list[int]):
 @settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(CASES)
 def test_best_insertion_is_the_best_valid_place(case):
-    """A unit's best insertion is, among every place of its nodes (pickup first), the valid
-    one (capacity, windows, shift) with the shortest duration, and None when none is valid:
-    the load-segment checks refuse exactly the overloading places."""
+    """A unit's best insertion is the shortest valid place among all of them (None if none)."""
     problem = pair_problem(**case)
     geometry, search, state = start_state(problem, case["seed"])
     moves, rules = search.pair_moves, search.rules
@@ -200,7 +217,10 @@ def test_best_insertion_is_the_best_valid_place(case):
                 continue
             assert found is not None
             assert route_errors(problem, robot, found.sequence) == []
-            assert found.value.duration == pytest.approx(best, rel=1e-12, abs=1e-12)
+            exact = found.exact()
+            assert exact is not None
+            assert exact.duration == pytest.approx(best, rel=1e-12, abs=1e-12)
+            assert found.duration == pytest.approx(best, rel=1e-9, abs=1e-9)
 
 
 @pytest.mark.parametrize(
@@ -210,12 +230,13 @@ def test_best_insertion_is_the_best_valid_place(case):
         {"seed": 2, "capacity": 3.0, "windows": True},
         {"seed": 3, "capacity": None, "fleet": True},
         {"seed": 4, "capacity": 2.0, "matrix": True},
+        {"seed": 5, "capacity": 2.0, "shipments": 0, "plain": 24},
+        {"seed": 6, "capacity": 2.0, "windows": True, "multi": True, "limits": True},
     ],
 )
 def test_refined_plans_keep_pairs_and_capacity(case):
-    """A search of fixed iterations from a valid start: every route valid, every unit served
-    at most once and whole, never worse than the start."""
-    problem = pair_problem(plain=6, shipments=12, robots=3, **case)
+    """A fixed-iteration search keeps pairs, loads and windows and is never worse."""
+    problem = pair_problem(**{"plain": 6, "shipments": 12, "robots": 3, **case})
     _, _, state = start_state(problem)
     start = state.to_solution()
     refiner = LocalSearchRefiner(tour_solver=LKHSolver())
