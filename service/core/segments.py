@@ -247,3 +247,83 @@ def route_schedule(
         missed=missed,
         overtime=bool(late(end, latest_end)),
     )
+
+
+def tail_pieces(
+    windows: list[list[list[float]]], service: list[float], legs: list[float], cap: int
+) -> list[list[tuple[float, float, float]] | None]:
+    """Per stop of a route, when the route leaves its last stop as a function of when it
+    reaches that stop, exact for any number of windows per stop: the piecewise
+    generalisation of a duration segment (one piece per reachable window combination).
+
+    A stop's function is a list of pieces ``(bound, earliest, length)`` with increasing
+    bounds: reaching the stop at ``a <= bound`` of the first piece whose bound is not below
+    ``a`` leaves the last stop at ``max(a, earliest) + length``; past the last bound the rest
+    of the route breaks a window. (It is non-decreasing: a robot that arrives earlier never
+    leaves later, so its domain is one interval and the pieces' bounds order it.) A single
+    window per stop gives one piece, Vidal's segment. The pieces of a stop come from those
+    of the next one, backwards: for each window ``[E, L]`` of the stop, the next stop is
+    reached at ``max(a, E) + service + leg``, which runs over the next stop's pieces in
+    order. A stop whose function has more than ``cap`` pieces gets None (as do the stops
+    before it): those stretches are timed forward instead.
+
+    ``windows`` holds each stop's sorted windows padded with ``[inf, inf]`` (as a list),
+    ``legs[i]`` the travel time from stop ``i - 1`` to stop ``i`` (``legs[0]``, into the
+    first stop, is not used). Comparisons keep ``TIME_TOLERANCE`` as ``window_start`` does."""
+    k = len(windows)
+    pieces: list[list[tuple[float, float, float]] | None] = [None] * k
+    if k == 0:
+        return pieces
+    after = [(latest, earliest, service[k - 1]) for earliest, latest in windows[k - 1]]
+    following: list[tuple[float, float, float]] = [p for p in after if p[1] != INFINITY]
+    if len(following) > cap:
+        return pieces
+    pieces[k - 1] = following
+    for position in range(k - 2, -1, -1):
+        shift = service[position] + legs[position + 1]
+        current: list[tuple[float, float, float]] = []
+        count = len(following)
+        index = 0
+        for earliest, latest in windows[position]:
+            if earliest == INFINITY:  # padding: no more windows
+                break
+            reach = earliest + shift  # the earliest the next stop is reached from here
+            while index < count:
+                bound = following[index][0]
+                if reach <= bound + TIME_TOLERANCE * (1.0 + abs(bound)):
+                    break
+                index += 1
+            if index == count:  # the rest breaks a window from here on (and later)
+                break
+            while index < count:
+                bound, next_earliest, length = following[index]
+                limit = bound - shift
+                begin = next_earliest - shift
+                piece = (
+                    latest if limit >= latest else limit,
+                    begin if begin > earliest else earliest,
+                    shift + length,
+                )
+                current.append(piece)
+                if limit >= latest:
+                    break
+                index += 1
+        if len(current) > cap:
+            return pieces
+        pieces[position] = following = current
+    return pieces
+
+
+def pieces_end_after(
+    limit: np.ndarray, earliest: np.ndarray, length: np.ndarray, arrival: np.ndarray
+) -> np.ndarray:
+    """``tail_pieces`` evaluated for many candidates at once: row ``c`` of the ``(C, P)``
+    arrays holds one stretch's pieces (``limit``: each bound with its tolerance added,
+    padded with -inf), reached at ``arrival[c]``; the time it leaves its last stop (inf:
+    a window broken)."""
+    arrival = np.asarray(arrival, dtype=np.float64)
+    inside = arrival[:, None] <= limit
+    piece = inside.argmax(axis=1)
+    rows = np.arange(len(arrival))
+    end = np.maximum(arrival, earliest[rows, piece]) + length[rows, piece]
+    return np.asarray(np.where(inside[rows, piece], end, np.inf))

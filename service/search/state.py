@@ -33,11 +33,14 @@ from ..core.objective import Objective
 from ..core.problem import Problem
 from ..core.segments import (
     INFINITY,
+    TIME_TOLERANCE,
     DurationSegment,
     earliest_service_start,
     forward_pass,
     late,
     latest_starts,
+    pieces_end_after,
+    tail_pieces,
     window_start,
 )
 from ..core.solution import Solution
@@ -53,6 +56,10 @@ SETUP_SECONDS_PER_PAIR = 4e-8
 #: one by one in plain floats (a numpy step over all candidates costs about as much as timing
 #: this many one by one).
 SCALAR_REST = 16
+#: Pieces a route tail's piecewise end function may have at most (``core.segments.tail_pieces``;
+#: at most the windows of the tail, a few dozen on long multi-window routes); a longer one is
+#: timed forward instead, so the cap bounds memory and changes no value.
+MAX_TAIL_PIECES = 48
 # Nodes per chunk when neighbour lists are built without a full matrix.
 _NEIGHBOUR_CHUNK = 512
 
@@ -314,6 +321,14 @@ class SearchState:
         self.begin = np.zeros(count, dtype=np.float64)
         self.latest_begin = np.full(count, -np.inf, dtype=np.float64)
         self.leave_last = np.zeros(m if count else 0, dtype=np.float64)
+        # without segments: per node the piecewise end function of the stretch "this task
+        # .. the route's last task" at its own robot's speed (``core.segments.tail_pieces``:
+        # exact for any number of windows), as ``(size, P)`` arrays padded with -inf bounds;
+        # ``piece_known`` is False where it had more than ``MAX_TAIL_PIECES`` pieces
+        self.piece_limit = np.full((count, 1), -np.inf, dtype=np.float64)
+        self.piece_earliest = np.zeros((count, 1), dtype=np.float64)
+        self.piece_length = np.zeros((count, 1), dtype=np.float64)
+        self.piece_known = np.zeros(count, dtype=bool)
         count = size if geometry.segmented else 0
         self.tail_duration = np.zeros(count, dtype=np.float64)
         self.tail_warp = np.zeros(count, dtype=np.float64)
@@ -350,6 +365,10 @@ class SearchState:
             "begin",
             "latest_begin",
             "leave_last",
+            "piece_limit",
+            "piece_earliest",
+            "piece_length",
+            "piece_known",
             "tail_duration",
             "tail_warp",
             "tail_earliest",
@@ -482,6 +501,7 @@ class SearchState:
                 if not missed
                 else -np.inf  # a broken window: the rest is always timed forward
             )
+            self._store_pieces(sequence, service, legs)
         else:
             # Vidal's concatenation (``DurationSegment.merge``) on plain floats, backwards
             first = geometry.windows[sequence, 0].tolist()
@@ -506,6 +526,46 @@ class SearchState:
             self.tail_warp[sequence] = values[:, 1]
             self.tail_earliest[sequence] = values[:, 2]
             self.tail_latest[sequence] = values[:, 3]
+
+    def _store_pieces(self, sequence: np.ndarray, service: np.ndarray, legs: np.ndarray) -> None:
+        """The piecewise end functions of the route's tails (see ``piece_limit``)."""
+        windows = self.geometry.window_lists
+        pieces = tail_pieces(
+            [windows[t] for t in sequence.tolist()],
+            service.tolist(),
+            legs.tolist(),
+            MAX_TAIL_PIECES,
+        )
+        width = max((len(p) for p in pieces if p is not None), default=0)
+        if width > self.piece_limit.shape[1]:
+            grow = max(width, 2 * self.piece_limit.shape[1])
+            for name, fill in (
+                ("piece_limit", -np.inf),
+                ("piece_earliest", 0.0),
+                ("piece_length", 0.0),
+            ):
+                old = getattr(self, name)
+                grown = np.full((len(old), grow), fill, dtype=np.float64)
+                grown[:, : old.shape[1]] = old
+                setattr(self, name, grown)
+        columns = self.piece_limit.shape[1]
+        limit = np.full((len(sequence), columns), -np.inf)
+        earliest = np.zeros((len(sequence), columns))
+        length = np.zeros((len(sequence), columns))
+        known = np.zeros(len(sequence), dtype=bool)
+        for row, stop in enumerate(pieces):
+            if stop is None:
+                continue
+            known[row] = True
+            for column, (bound, begin, span) in enumerate(stop):
+                # the tolerance of ``window_start`` added once here, not per candidate
+                limit[row, column] = bound + TIME_TOLERANCE * (1.0 + abs(bound))
+                earliest[row, column] = begin
+                length[row, column] = span
+        self.piece_limit[sequence] = limit
+        self.piece_earliest[sequence] = earliest
+        self.piece_length[sequence] = length
+        self.piece_known[sequence] = known
 
     def timed_ends(
         self, robots: np.ndarray, prefix: np.ndarray, middle: np.ndarray, suffix: np.ndarray
@@ -547,9 +607,28 @@ class SearchState:
                 clock = np.where(has, leave, clock)
                 previous = np.where(has, self.predecessor[n + owner], previous)
             else:
-                clock, previous, ok = self._time_rest(
-                    first, has, owner, clock, previous, ok, inverse
-                )
+                # the stretch's piecewise end function where it was built at this speed,
+                # else timed forward stop by stop
+                pieced = has & self.piece_known[first] & (inverse == geometry.inverse_speed[owner])
+                if pieced.any():
+                    at = np.flatnonzero(pieced)
+                    node = first[at]
+                    arrival = clock[at] + geometry.distance(previous[at], node) * inverse[at]
+                    leave = pieces_end_after(
+                        self.piece_limit[node],
+                        self.piece_earliest[node],
+                        self.piece_length[node],
+                        arrival,
+                    )
+                    clock, previous, ok = clock.copy(), previous.copy(), ok.copy()
+                    ok[at] &= np.isfinite(leave)
+                    clock[at] = leave
+                    previous[at] = self.predecessor[n + owner[at]]
+                rest = has & ~pieced
+                if rest.any():
+                    clock, previous, ok = self._time_rest(
+                        first, rest, owner, clock, previous, ok, inverse
+                    )
         end = clock + geometry.distance(previous, n + robots) * inverse
         ok &= ~late(end, geometry.shift_end[robots])
         return np.asarray(np.where(ok, end, np.inf))

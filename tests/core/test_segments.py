@@ -8,10 +8,13 @@ from hypothesis import strategies as st
 from service.core import Problem, Solution
 from service.core.constraints import Constraints
 from service.core.segments import (
+    TIME_TOLERANCE,
     DurationSegment,
     earliest_service_start,
     forward_pass,
+    pieces_end_after,
     route_schedule,
+    tail_pieces,
 )
 
 WINDOW = st.tuples(st.floats(0, 20), st.floats(0, 10)).map(lambda p: (p[0], p[0] + p[1]))
@@ -46,6 +49,61 @@ def test_merged_segment_ends_where_the_forward_pass_does(stops, arrival):
         assert claimed == np.inf
     else:
         assert abs(claimed - leave) <= 1e-9 * (1 + leave)
+
+
+def _disjoint(gaps: list[tuple[float, float]]) -> list[list[float]]:
+    """Sorted, non-overlapping windows from (gap before, width) pairs."""
+    windows, time = [], 0.0
+    for gap, width in gaps:
+        windows.append([time + gap, time + gap + width])
+        time += gap + width + 0.01
+    return windows
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.lists(
+        st.tuples(
+            st.lists(st.tuples(st.floats(0, 6), st.floats(0, 3)), min_size=0, max_size=4),
+            st.floats(0, 2),
+            st.floats(0, 4),
+        ),
+        min_size=1,
+        max_size=7,
+    ),
+    st.lists(st.floats(0, 30), min_size=1, max_size=6),
+)
+def test_tail_pieces_end_where_the_forward_pass_does(stops, arrivals):
+    """Several windows per stop: every tail's piecewise end function, reached at any time,
+    leaves the last stop when the forward pass from that stop does (inf exactly when the
+    forward pass misses a window)."""
+    k = len(stops)
+    rows = [_disjoint(gaps) if gaps else [[0.0, np.inf]] for gaps, _, _ in stops]
+    width = max(len(r) for r in rows)
+    windows = np.full((k, width, 2), np.inf)
+    for i, row in enumerate(rows):
+        windows[i, : len(row)] = row
+    service = np.array([s for _, s, _ in stops])
+    legs = np.array([0.0] + [leg for _, _, leg in stops[1:]] + [0.0])
+    pieces = tail_pieces(windows.tolist(), service.tolist(), legs.tolist(), cap=1000)
+    for position, stop in enumerate(pieces):
+        assert stop is not None
+        count = max(len(stop), 1)
+        limit = np.full((len(arrivals), count), -np.inf)
+        earliest = np.zeros((len(arrivals), count))
+        length = np.zeros((len(arrivals), count))
+        for column, (bound, begin, span) in enumerate(stop):
+            limit[:, column] = bound + TIME_TOLERANCE * (1.0 + abs(bound))
+            earliest[:, column], length[:, column] = begin, span
+        claimed = pieces_end_after(limit, earliest, length, np.array(arrivals))
+        tasks = np.arange(position, k)
+        for arrival, value in zip(arrivals, claimed.tolist()):
+            tail_legs = np.concatenate([[arrival], legs[position + 1 :]])
+            _, _, leave, missed = forward_pass(tail_legs, service[position:], windows, tasks, 0.0)
+            if missed:
+                assert value == np.inf
+            else:
+                assert abs(value - leave) <= 1e-9 * (1 + leave)
 
 
 @settings(max_examples=200, deadline=None)

@@ -160,10 +160,11 @@ def test_claimed_objective_with_a_reassignment_cost_is_exact(timed):
 @pytest.mark.parametrize(
     "seed, multi, speeds", [(8, True, False), (9, False, True), (10, True, True)]
 )
-def test_stopping_at_the_stored_schedule_changes_no_end(seed, multi, speeds):
-    """Without segments a candidate stops being timed once it starts a stop of the rest of a
-    route between the stored start and the latest start: the ends (inf included) are those of
-    timing every stop forward, for random prefixes, inserted stops and suffixes."""
+def test_pieces_and_stopping_at_the_stored_schedule_change_no_end(seed, multi, speeds):
+    """Without segments the rest of a route is read from its tail's piecewise end function
+    (at its own robot's speed), or a candidate stops being timed once it starts a stop of
+    the rest between the stored start and the latest start: the ends (inf included) are
+    those of timing every stop forward, for random prefixes, inserted stops and suffixes."""
     problem = _problem(seed, multi, speeds, free=True)
     geometry = Geometry(problem)
     assert not geometry.segmented
@@ -176,9 +177,13 @@ def test_stopping_at_the_stored_schedule_changes_no_end(seed, multi, speeds):
     middle = np.where(rng.random((count, 2)) < 0.4, rng.integers(0, n, (count, 2)), -1)
     suffix = np.where(rng.random(count) < 0.15, -1, rng.choice(routed, count))
     ends = state.timed_ends(robots, prefix, middle, suffix)
+    assert state.piece_known[routed].all()
+    state.piece_known[:] = False  # no tail read from its pieces
+    stopping = state.timed_ends(robots, prefix, middle, suffix)
     state.latest_begin[:] = -np.inf  # no candidate ever stops early
     forward = state.timed_ends(robots, prefix, middle, suffix)
     assert np.isfinite(ends).sum() > 100
-    np.testing.assert_array_equal(np.isfinite(ends), np.isfinite(forward))
-    finite = np.isfinite(ends)
-    np.testing.assert_allclose(ends[finite], forward[finite], rtol=1e-12, atol=1e-12)
+    for claimed in (ends, stopping):
+        np.testing.assert_array_equal(np.isfinite(claimed), np.isfinite(forward))
+        finite = np.isfinite(claimed)
+        np.testing.assert_allclose(claimed[finite], forward[finite], rtol=1e-12, atol=1e-12)
