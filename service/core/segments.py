@@ -90,13 +90,27 @@ class DurationSegment:
             np.minimum(other.latest_start - delta, self.latest_start) + warp,
         )
 
+    def warped(self) -> np.ndarray:
+        """Does the stretch break a window itself? A time warp within the tolerance of its
+        latest start is rounding (the forward pass accepts a start a hair past a window's
+        end), not a broken window."""
+        latest = np.abs(np.asarray(self.latest_start))
+        return np.asarray(np.asarray(self.time_warp) > TIME_TOLERANCE * (1.0 + latest))
+
     def end_after(self, arrival: np.ndarray | float) -> np.ndarray:
         """When the stretch ends if its first stop is reached at ``arrival`` (inf when that is
         past ``latest_start`` or the stretch breaks a window itself)."""
         arrival = np.asarray(arrival, dtype=np.float64)
         end = np.maximum(arrival, self.earliest_start) + self.duration
-        broken = late(arrival, self.latest_start) | (np.asarray(self.time_warp) > 0.0)
+        broken = late(arrival, self.latest_start) | self.warped()
         return np.asarray(np.where(broken, np.inf, end))
+
+
+def with_tolerance(bound: np.ndarray) -> np.ndarray:
+    """``bound`` plus the slack ``late`` allows (inf stays inf): ``value <= with_tolerance(b)``
+    is ``not late(value, b)``, one comparison for callers that check one bound many times."""
+    bound = np.asarray(bound, dtype=np.float64)
+    return np.asarray(bound + TIME_TOLERANCE * (1.0 + np.abs(bound)))
 
 
 def earliest_service_start(
@@ -106,11 +120,21 @@ def earliest_service_start(
     arrives after the last one). ``windows`` is ``(n, K, 2)``, padded with ``[inf, inf]``
     (always open: one window ``[0, inf]``). A start a hair past a window's end (within
     ``TIME_TOLERANCE``) still counts as inside it."""
-    rows = windows[np.asarray(tasks)]
-    arrival = np.asarray(arrival, dtype=np.float64)[..., None]
-    start = np.maximum(arrival, rows[..., 0])
-    inside = ~late(start, rows[..., 1])
-    return np.asarray(np.where(inside, start, np.inf).min(axis=-1))
+    return service_starts(windows[..., 0], with_tolerance(windows[..., 1]), tasks, arrival)
+
+
+def service_starts(
+    opening: np.ndarray, limit: np.ndarray, tasks: np.ndarray | int, arrival: np.ndarray | float
+) -> np.ndarray:
+    """``earliest_service_start`` from the windows' openings ``(n, K)`` and closings with
+    their tolerance (``with_tolerance``), precomputed by callers that time many stops."""
+    tasks = np.asarray(tasks)
+    arrival = np.asarray(arrival, dtype=np.float64)
+    if opening.shape[1] == 1:  # one window per task: no minimum over windows
+        start = np.maximum(arrival, opening[tasks, 0])
+        return np.asarray(np.where(start <= limit[tasks, 0], start, np.inf))
+    start = np.maximum(arrival[..., None], opening[tasks])
+    return np.asarray(np.where(start <= limit[tasks], start, np.inf).min(axis=-1))
 
 
 def window_start(arrival: float, windows: list[list[float]]) -> float:
@@ -186,24 +210,33 @@ def forward_pass(
     ``legs`` holds ``len(tasks) + 1`` travel times (the last one into the end). A missed window
     is recorded and the service starts on arrival, so the rest of the route is still timed.
     (Plain floats in one loop: this runs on every route change of the search.)"""
-    k = len(tasks)
     rows = windows[np.asarray(tasks, dtype=np.int64)].tolist()
     leg_list = np.asarray(legs, dtype=np.float64).tolist()
     service_list = np.asarray(service, dtype=np.float64).tolist()
+    arrivals, starts, time, missed = forward_lists(rows, service_list, leg_list, departure)
+    return np.array(arrivals), np.array(starts), time, missed
+
+
+def forward_lists(
+    rows: list[list[list[float]]], service: list[float], legs: list[float], departure: float
+) -> tuple[list[float], list[float], float, tuple[int, ...]]:
+    """``forward_pass`` on plain lists (``rows``: each stop's padded windows), for callers
+    that hold them already (the search times every changed route)."""
+    k = len(rows)
     arrivals = [0.0] * k
     starts = [0.0] * k
     missed: list[int] = []
     time = float(departure)
     for position in range(k):
-        time += leg_list[position]
+        time += legs[position]
         arrivals[position] = time
         begin = window_start(time, rows[position])
         if begin == INFINITY:
             missed.append(position)
             begin = time
         starts[position] = begin
-        time = begin + service_list[position]
-    return np.array(arrivals), np.array(starts), time, tuple(missed)
+        time = begin + service[position]
+    return arrivals, starts, time, tuple(missed)
 
 
 def route_schedule(

@@ -133,8 +133,9 @@ def _feasible(
         routes = timed()
         (prefix_a, middle_a, suffix_a), (prefix_b, middle_b, suffix_b) = routes
         if geometry.timed:
-            candidates.new_a = state.timed_ends(candidates.route_a, prefix_a, middle_a, suffix_a)
-            candidates.new_b = state.timed_ends(candidates.route_b, prefix_b, middle_b, suffix_b)
+            candidates.new_a, candidates.new_b = state.timed_pair_ends(
+                candidates.route_a, routes[0], candidates.route_b, routes[1]
+            )
         if geometry.has_reassignment:
             a, b = candidates.route_a, candidates.route_b
             candidates.moved = (

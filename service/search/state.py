@@ -34,14 +34,14 @@ from ..core.problem import Problem
 from ..core.segments import (
     INFINITY,
     TIME_TOLERANCE,
-    DurationSegment,
-    earliest_service_start,
-    forward_pass,
+    forward_lists,
     late,
     latest_starts,
     pieces_end_after,
+    service_starts,
     tail_pieces,
     window_start,
+    with_tolerance,
 )
 from ..core.solution import Solution
 
@@ -60,6 +60,9 @@ SCALAR_REST = 16
 #: at most the windows of the tail, a few dozen on long multi-window routes); a longer one is
 #: timed forward instead, so the cap bounds memory and changes no value.
 MAX_TAIL_PIECES = 48
+#: Node rows (nodes x distinct speeds) of tail pieces kept at most: about 55 MB at the cap of
+#: pieces; beyond it a tail is read from its pieces only at its own robot's speed.
+MAX_PIECE_ROWS = 50_000
 # Nodes per chunk when neighbour lists are built without a full matrix.
 _NEIGHBOUR_CHUNK = 512
 
@@ -159,11 +162,26 @@ class Geometry:
         self.window_lists: list[list[list[float]]] = self.windows.tolist() if self.timed else []
         self.shift_start = np.asarray(rules.shift[:, 0])
         self.shift_end = np.asarray(rules.shift[:, 1])
+        # the same bounds with their tolerance added (``core.segments.late``), once
+        self.shift_limit = with_tolerance(self.shift_end)
+        self.window_open = np.ascontiguousarray(self.windows[..., 0])
+        self.window_limit = with_tolerance(self.windows[..., 1])
         # O(1) suffix segments are exact for one window per task; a stretch timed for one
         # robot is reused by another only when they drive at the same speed
         self.segmented = bool(
             self.timed and not rules.multi_window and (rules.speed == rules.speed[0]).all()
         )
+        # without segments, route tails' piecewise end functions (``SearchState.piece_limit``)
+        # are kept per distinct speed, so that a tail timed at one robot's speed serves every
+        # robot of that speed (2-opt* hands a tail to another robot), when that stays small;
+        # else only at the route's own robot's speed (one slot)
+        speeds, self.speed_class = np.unique(self.inverse_speed, return_inverse=True)
+        self.speed_class = np.asarray(self.speed_class, dtype=np.int64).reshape(-1)
+        self.speed_of_class = np.asarray(speeds, dtype=np.float64)
+        self.piecewise = bool(self.timed and not self.segmented)
+        self.piece_slots = 1
+        if self.piecewise and len(speeds) > 1 and len(speeds) * count <= MAX_PIECE_ROWS:
+            self.piece_slots = len(speeds)
         # re-planning: each task's previous robot (-1: none), and what moving it costs
         self.has_reassignment = rules.has_reassignment
         self.reassignment_cost = rules.reassignment_cost
@@ -321,19 +339,25 @@ class SearchState:
         self.begin = np.zeros(count, dtype=np.float64)
         self.latest_begin = np.full(count, -np.inf, dtype=np.float64)
         self.leave_last = np.zeros(m if count else 0, dtype=np.float64)
-        # without segments: per node the piecewise end function of the stretch "this task
-        # .. the route's last task" at its own robot's speed (``core.segments.tail_pieces``:
-        # exact for any number of windows), as ``(size, P)`` arrays padded with -inf bounds;
-        # ``piece_known`` is False where it had more than ``MAX_TAIL_PIECES`` pieces
-        self.piece_limit = np.full((count, 1), -np.inf, dtype=np.float64)
-        self.piece_earliest = np.zeros((count, 1), dtype=np.float64)
-        self.piece_length = np.zeros((count, 1), dtype=np.float64)
-        self.piece_known = np.zeros(count, dtype=bool)
+        # without segments: per speed slot and node the piecewise end function of the
+        # stretch "this task .. the route's last task" (``core.segments.tail_pieces``: exact
+        # for any number of windows), as ``(slots, size, P)`` arrays padded with -inf bounds;
+        # a slot is a distinct speed (``Geometry.piece_slots`` > 1) or the route's own
+        # robot's speed (one slot). Built when first read after a route changed
+        # (``piece_fresh[route, slot]``); ``piece_known`` is False where a tail had more
+        # than ``MAX_TAIL_PIECES`` pieces (it is timed forward instead)
+        slots = geometry.piece_slots if count else 0
+        self.piece_limit = np.full((slots, count, 1), -np.inf, dtype=np.float64)
+        self.piece_earliest = np.zeros((slots, count, 1), dtype=np.float64)
+        self.piece_length = np.zeros((slots, count, 1), dtype=np.float64)
+        self.piece_known = np.zeros((slots, count), dtype=bool)
+        self.piece_fresh = np.zeros((m if count else 0, slots), dtype=bool)
         count = size if geometry.segmented else 0
         self.tail_duration = np.zeros(count, dtype=np.float64)
         self.tail_warp = np.zeros(count, dtype=np.float64)
         self.tail_earliest = np.zeros(count, dtype=np.float64)
         self.tail_latest = np.zeros(count, dtype=np.float64)
+        self.tail_limit = np.zeros(count, dtype=np.float64)
         for robot, route in enumerate(solution.routes):
             self.set_route(robot, np.asarray(route, dtype=np.int64))
 
@@ -369,10 +393,12 @@ class SearchState:
             "piece_earliest",
             "piece_length",
             "piece_known",
+            "piece_fresh",
             "tail_duration",
             "tail_warp",
             "tail_earliest",
             "tail_latest",
+            "tail_limit",
         ):
             setattr(twin, name, getattr(self, name).copy())
         twin.sequences = list(self.sequences)
@@ -488,25 +514,29 @@ class SearchState:
         k = len(sequence)
         service = geometry.service[sequence]
         start = float(geometry.shift_start[robot])
-        _, begins, leave, missed = forward_pass(legs, service, geometry.windows, sequence, start)
+        # plain lists: one route, so nothing to vectorise, and no array per stop
+        window_lists = geometry.window_lists
+        rows = [window_lists[t] for t in sequence.tolist()]
+        times = service.tolist()
+        leg_list = legs.tolist()
+        _, starts, leave, missed = forward_lists(rows, times, leg_list, start)
+        begins = np.array(starts)
         self.depart[sequence] = begins + service
-        end = leave + float(legs[-1])
+        end = leave + leg_list[-1]
         broken = bool(missed) or bool(late(end, geometry.shift_end[robot]))
         self.durations[robot] = np.inf if broken else end
         if not geometry.segmented:
             self.begin[sequence] = begins
             self.leave_last[robot] = leave
             self.latest_begin[sequence] = (
-                latest_starts(geometry.windows[sequence].tolist(), service, legs, leave)
+                latest_starts(rows, times, leg_list, leave)
                 if not missed
                 else -np.inf  # a broken window: the rest is always timed forward
             )
-            self._store_pieces(sequence, service, legs)
+            self.piece_fresh[robot] = False
         else:
             # Vidal's concatenation (``DurationSegment.merge``) on plain floats, backwards
-            first = geometry.windows[sequence, 0].tolist()
-            times = service.tolist()
-            leg_list = legs.tolist()
+            first = [row[0] for row in rows]
             duration, warp = times[-1], 0.0
             earliest, latest = first[-1]
             tails = [(duration, warp, earliest, latest)]
@@ -526,46 +556,102 @@ class SearchState:
             self.tail_warp[sequence] = values[:, 1]
             self.tail_earliest[sequence] = values[:, 2]
             self.tail_latest[sequence] = values[:, 3]
+            # what ``DurationSegment.end_after`` compares an arrival with: the latest start
+            # with its tolerance, -inf for a stretch that breaks a window itself (``warped``)
+            latest = values[:, 3]
+            warped = values[:, 1] > TIME_TOLERANCE * (1.0 + np.abs(latest))  # as ``warped``
+            self.tail_limit[sequence] = np.where(warped, -np.inf, with_tolerance(latest))
 
-    def _store_pieces(self, sequence: np.ndarray, service: np.ndarray, legs: np.ndarray) -> None:
-        """The piecewise end functions of the route's tails (see ``piece_limit``)."""
-        windows = self.geometry.window_lists
+    def _build_pieces(self, robot: int, slot: int) -> None:
+        """The piecewise end functions of ``robot``'s route tails in speed slot ``slot``
+        (see ``piece_limit``), from the stored edges (the legs ``_time_route`` timed)."""
+        geometry = self.geometry
+        self.piece_fresh[robot, slot] = True
+        sequence = self.sequences[robot]
+        if len(sequence) == 0:
+            return
+        if geometry.piece_slots > 1:
+            inverse = float(geometry.speed_of_class[slot])
+        else:
+            inverse = float(geometry.inverse_speed[robot])
+        tasks = sequence.tolist()
+        windows = geometry.window_lists
+        # legs[i]: into stop i (legs[0], from the start, is not read)
+        legs = (self.edge_out[sequence] * inverse).tolist()
+        legs.insert(0, 0.0)
         pieces = tail_pieces(
-            [windows[t] for t in sequence.tolist()],
-            service.tolist(),
-            legs.tolist(),
+            [windows[t] for t in tasks],
+            geometry.service[sequence].tolist(),
+            legs,
             MAX_TAIL_PIECES,
         )
         width = max((len(p) for p in pieces if p is not None), default=0)
-        if width > self.piece_limit.shape[1]:
-            grow = max(width, 2 * self.piece_limit.shape[1])
+        if width > self.piece_limit.shape[2]:
+            grow = max(width, 2 * self.piece_limit.shape[2])
             for name, fill in (
                 ("piece_limit", -np.inf),
                 ("piece_earliest", 0.0),
                 ("piece_length", 0.0),
             ):
                 old = getattr(self, name)
-                grown = np.full((len(old), grow), fill, dtype=np.float64)
-                grown[:, : old.shape[1]] = old
+                grown = np.full(old.shape[:2] + (grow,), fill, dtype=np.float64)
+                grown[:, :, : old.shape[2]] = old
                 setattr(self, name, grown)
-        columns = self.piece_limit.shape[1]
-        limit = np.full((len(sequence), columns), -np.inf)
-        earliest = np.zeros((len(sequence), columns))
-        length = np.zeros((len(sequence), columns))
-        known = np.zeros(len(sequence), dtype=bool)
-        for row, stop in enumerate(pieces):
-            if stop is None:
-                continue
-            known[row] = True
-            for column, (bound, begin, span) in enumerate(stop):
-                # the tolerance of ``window_start`` added once here, not per candidate
-                limit[row, column] = bound + TIME_TOLERANCE * (1.0 + abs(bound))
-                earliest[row, column] = begin
-                length[row, column] = span
-        self.piece_limit[sequence] = limit
-        self.piece_earliest[sequence] = earliest
-        self.piece_length[sequence] = length
-        self.piece_known[sequence] = known
+        rows: list[int] = []
+        columns: list[int] = []
+        values: list[tuple[float, float, float]] = []
+        for row, stop in zip(tasks, pieces):
+            if stop:
+                rows.extend([row] * len(stop))
+                columns.extend(range(len(stop)))
+                values.extend(stop)
+        self.piece_limit[slot, sequence] = -np.inf
+        self.piece_known[slot, sequence] = [stop is not None for stop in pieces]
+        if values:
+            table = np.array(values)
+            bound = table[:, 0]
+            # the tolerance of ``window_start`` added once here, not per candidate
+            self.piece_limit[slot, rows, columns] = bound + TIME_TOLERANCE * (1.0 + np.abs(bound))
+            self.piece_earliest[slot, rows, columns] = table[:, 1]
+            self.piece_length[slot, rows, columns] = table[:, 2]
+
+    def _read_pieces(self, first, has, owner, clock, previous, ok, robots, inverse):
+        """``timed_ends``' stretches from ``first`` read from their tails' piecewise end
+        functions where there is one at the candidate's speed (where ``has``); returns the
+        updated ``clock, previous, ok`` and the mask of the candidates still to be timed."""
+        geometry = self.geometry
+        n = self.num_tasks
+        if geometry.piece_slots > 1:
+            slot = geometry.speed_class[robots]
+            usable = has
+        else:
+            slot = np.zeros(len(robots), dtype=np.int64)
+            usable = has & (inverse == geometry.inverse_speed[owner])
+        if not usable.any():
+            return clock, previous, ok, has
+        stale = usable & ~self.piece_fresh[owner, slot]
+        if stale.any():
+            slots = self.piece_fresh.shape[1]
+            wanted = np.unique(owner[stale] * slots + slot[stale]).tolist()
+            for key in wanted:
+                self._build_pieces(key // slots, key % slots)
+        pieced = usable & self.piece_known[slot, first]
+        if not pieced.any():
+            return clock, previous, ok, has
+        at = np.flatnonzero(pieced)
+        node, where = first[at], slot[at]
+        arrival = clock[at] + geometry.distance(previous[at], node) * inverse[at]
+        leave = pieces_end_after(
+            self.piece_limit[where, node],
+            self.piece_earliest[where, node],
+            self.piece_length[where, node],
+            arrival,
+        )
+        clock, previous, ok = clock.copy(), previous.copy(), ok.copy()
+        ok[at] &= np.isfinite(leave)
+        clock[at] = leave
+        previous[at] = self.predecessor[n + owner[at]]
+        return clock, previous, ok, has & ~pieced
 
     def timed_ends(
         self, robots: np.ndarray, prefix: np.ndarray, middle: np.ndarray, suffix: np.ndarray
@@ -583,55 +669,60 @@ class SearchState:
         n = self.num_tasks
         robots = np.asarray(robots, dtype=np.int64)
         inverse = geometry.inverse_speed[robots]
-        clock = self.depart[prefix].astype(np.float64)
-        previous = np.asarray(prefix, dtype=np.int64).copy()
-        ok = np.ones(len(robots), dtype=bool)
-        node: np.ndarray
+        # a broken window makes the clock inf (inf stays inf), so no flag is carried along
+        clock = self.depart[prefix]
+        previous = np.asarray(prefix, dtype=np.int64)
         for column in range(middle.shape[1]):
-            node = middle[:, column]
-            clock, previous, ok = self._visit(node, node >= 0, clock, previous, ok, inverse)
-        has = suffix >= 0
+            clock, previous = self._visit(middle[:, column], clock, previous, inverse)
+        has = (suffix >= 0) & (clock < np.inf)
         if has.any():
             first = np.where(has, suffix, 0)
             owner = self.route_of[first]
+            last = self.predecessor[n + owner]
             if geometry.segmented:
+                # ``DurationSegment.end_after`` of the stored tail segment
                 arrival = clock + geometry.distance(previous, first) * inverse
-                segment = DurationSegment(
-                    self.tail_duration[first],
-                    self.tail_warp[first],
-                    self.tail_earliest[first],
-                    self.tail_latest[first],
-                )
-                leave = segment.end_after(arrival)
-                ok &= ~has | np.isfinite(leave)
+                leave = np.maximum(arrival, self.tail_earliest[first]) + self.tail_duration[first]
+                leave = np.where(arrival <= self.tail_limit[first], leave, np.inf)
                 clock = np.where(has, leave, clock)
-                previous = np.where(has, self.predecessor[n + owner], previous)
+                previous = np.where(has, last, previous)
             else:
-                # the stretch's piecewise end function where it was built at this speed,
+                # the stretch's piecewise end function where there is one at this speed,
                 # else timed forward stop by stop
-                pieced = has & self.piece_known[first] & (inverse == geometry.inverse_speed[owner])
-                if pieced.any():
-                    at = np.flatnonzero(pieced)
-                    node = first[at]
-                    arrival = clock[at] + geometry.distance(previous[at], node) * inverse[at]
-                    leave = pieces_end_after(
-                        self.piece_limit[node],
-                        self.piece_earliest[node],
-                        self.piece_length[node],
-                        arrival,
-                    )
-                    clock, previous, ok = clock.copy(), previous.copy(), ok.copy()
-                    ok[at] &= np.isfinite(leave)
-                    clock[at] = leave
-                    previous[at] = self.predecessor[n + owner[at]]
-                rest = has & ~pieced
+                ok = np.ones(len(robots), dtype=bool)
+                clock, previous, ok, rest = self._read_pieces(
+                    first, has, owner, clock, previous, ok, robots, inverse
+                )
                 if rest.any():
                     clock, previous, ok = self._time_rest(
                         first, rest, owner, clock, previous, ok, inverse
                     )
+                clock = np.where(ok, clock, np.inf)
         end = clock + geometry.distance(previous, n + robots) * inverse
-        ok &= ~late(end, geometry.shift_end[robots])
-        return np.asarray(np.where(ok, end, np.inf))
+        return np.asarray(np.where(end <= geometry.shift_limit[robots], end, np.inf))
+
+    def timed_pair_ends(
+        self,
+        robots_a: np.ndarray,
+        route_a: tuple[np.ndarray, np.ndarray, np.ndarray],
+        robots_b: np.ndarray,
+        route_b: tuple[np.ndarray, np.ndarray, np.ndarray],
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``timed_ends`` of the two new routes of each candidate move (``(prefix, middle,
+        suffix)`` each), in one call: the same values, half the numpy steps."""
+        count = len(robots_a)
+        (prefix_a, middle_a, suffix_a), (prefix_b, middle_b, suffix_b) = route_a, route_b
+        width = max(middle_a.shape[1], middle_b.shape[1])
+        middle = np.full((2 * count, width), -1, dtype=np.int64)
+        middle[:count, : middle_a.shape[1]] = middle_a
+        middle[count:, : middle_b.shape[1]] = middle_b
+        ends = self.timed_ends(
+            np.concatenate([robots_a, robots_b]),
+            np.concatenate([prefix_a, prefix_b]),
+            middle,
+            np.concatenate([suffix_a, suffix_b]),
+        )
+        return ends[:count], ends[count:]
 
     def _time_rest(self, first, has, owner, clock, previous, ok, inverse):
         """``timed_ends``' stretch from ``first`` to its route's last task, timed forward
@@ -654,7 +745,7 @@ class SearchState:
             at = np.minimum(position + step, width)
             safe = np.where(active, self.rows[owner, at], 0)
             arrival = clock + geometry.distance(previous, safe) * inverse
-            begin = earliest_service_start(geometry.windows, safe, arrival)
+            begin = service_starts(geometry.window_open, geometry.window_limit, safe, arrival)
             ok = ok & (~active | np.isfinite(begin))
             begin = np.where(np.isfinite(begin), begin, arrival)
             clock = np.where(active, begin + geometry.service[safe], clock)
@@ -717,17 +808,22 @@ class SearchState:
                 return self.leave_last.item(owner), last, ok
         return clock, previous, ok
 
-    def _visit(self, node, active, clock, previous, ok, inverse):
-        """One forward step of ``timed_ends`` where ``active``: drive to ``node``, wait for
-        its window, serve it."""
+    def _visit(self, node, clock, previous, inverse):
+        """One forward step of ``timed_ends`` where ``node >= 0``: drive to ``node``, wait
+        for its window, serve it (inf: its windows closed before the arrival)."""
+        geometry = self.geometry
+        active = node >= 0
+        if active.all():
+            arrival = clock + geometry.distance(previous, node) * inverse
+            begin = service_starts(geometry.window_open, geometry.window_limit, node, arrival)
+            return begin + geometry.service[node], node
+        if not active.any():
+            return clock, previous
         safe = np.where(active, node, 0)
-        arrival = clock + self.geometry.distance(previous, safe) * inverse
-        begin = earliest_service_start(self.geometry.windows, safe, arrival)
-        ok = ok & (~active | np.isfinite(begin))
-        begin = np.where(np.isfinite(begin), begin, arrival)
-        clock = np.where(active, begin + self.geometry.service[safe], clock)
-        previous = np.where(active, safe, previous)
-        return clock, previous, ok
+        arrival = clock + geometry.distance(previous, safe) * inverse
+        begin = service_starts(geometry.window_open, geometry.window_limit, safe, arrival)
+        clock = np.where(active, begin + geometry.service[safe], clock)
+        return clock, np.where(active, safe, previous)
 
     def sequence_timing(self, robot: int, sequence: np.ndarray) -> tuple[int, float]:
         """``(windows missed, end time)`` of ``robot`` driving ``sequence`` from its shift
@@ -736,15 +832,15 @@ class SearchState:
         sequence = np.asarray(sequence, dtype=np.int64)
         depot = self.num_tasks + robot
         path = np.concatenate([[depot], sequence, [depot]])
-        legs = geometry.distance(path[:-1], path[1:]) * geometry.inverse_speed[robot]
-        _, _, leave, missed = forward_pass(
+        legs = (geometry.distance(path[:-1], path[1:]) * geometry.inverse_speed[robot]).tolist()
+        window_lists = geometry.window_lists
+        _, _, leave, missed = forward_lists(
+            [window_lists[t] for t in sequence.tolist()],
+            geometry.service[sequence].tolist(),
             legs,
-            geometry.service[sequence],
-            geometry.windows,
-            sequence,
             float(geometry.shift_start[robot]),
         )
-        return len(missed), leave + float(legs[-1])
+        return len(missed), leave + legs[-1]
 
     def sequence_end(self, robot: int, sequence: np.ndarray) -> float:
         """End time of ``robot`` driving ``sequence`` (inf: a window or the shift broken)."""

@@ -2,7 +2,7 @@
 schedule keeps every window at the earliest end."""
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from service.core import Problem, Solution
@@ -32,6 +32,8 @@ def _stops(draw_windows, services):
     st.lists(st.tuples(WINDOW, st.floats(0, 3), st.floats(0, 5)), min_size=1, max_size=8),
     st.floats(0, 30),
 )
+# a start a hair past a zero-width window's end: rounding, not a broken window
+@example(stops=[((0.0, 0.0), 0.0, 0.0), ((0.0, 0.0), 0.0, 1e-12)], arrival=0.0)
 def test_merged_segment_ends_where_the_forward_pass_does(stops, arrival):
     """One window per stop: the concatenated segment's end after an arrival is the forward
     pass's (inf exactly when the forward pass misses a window)."""

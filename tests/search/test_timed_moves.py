@@ -177,7 +177,7 @@ def test_pieces_and_stopping_at_the_stored_schedule_change_no_end(seed, multi, s
     middle = np.where(rng.random((count, 2)) < 0.4, rng.integers(0, n, (count, 2)), -1)
     suffix = np.where(rng.random(count) < 0.15, -1, rng.choice(routed, count))
     ends = state.timed_ends(robots, prefix, middle, suffix)
-    assert state.piece_known[routed].all()
+    assert state.piece_known[:, routed].any(axis=0).all()  # every tail read at some speed
     state.piece_known[:] = False  # no tail read from its pieces
     stopping = state.timed_ends(robots, prefix, middle, suffix)
     state.latest_begin[:] = -np.inf  # no candidate ever stops early
