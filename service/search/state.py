@@ -171,7 +171,7 @@ class Geometry:
         self.segmented = bool(
             self.timed and not rules.multi_window and (rules.speed == rules.speed[0]).all()
         )
-        # without segments, route tails' piecewise end functions (``SearchState.piece_limit``)
+        # without segments, route tails' piecewise end functions (``SearchState.piece_table``)
         # are kept per distinct speed, so that a tail timed at one robot's speed serves every
         # robot of that speed (2-opt* hands a tail to another robot), when that stays small;
         # else only at the route's own robot's speed (one slot)
@@ -347,9 +347,9 @@ class SearchState:
         # (``piece_fresh[route, slot]``); ``piece_known`` is False where a tail had more
         # than ``MAX_TAIL_PIECES`` pieces (it is timed forward instead)
         slots = geometry.piece_slots if count else 0
-        self.piece_limit = np.full((slots, count, 1), -np.inf, dtype=np.float64)
-        self.piece_earliest = np.zeros((slots, count, 1), dtype=np.float64)
-        self.piece_length = np.zeros((slots, count, 1), dtype=np.float64)
+        # ``piece_table[slot, node, piece]``: (bound with its tolerance, earliest, length)
+        self.piece_table = np.zeros((slots, count, 1, 3), dtype=np.float64)
+        self.piece_table[..., 0] = -np.inf
         self.piece_known = np.zeros((slots, count), dtype=bool)
         self.piece_fresh = np.zeros((m if count else 0, slots), dtype=bool)
         count = size if geometry.segmented else 0
@@ -389,9 +389,7 @@ class SearchState:
             "begin",
             "latest_begin",
             "leave_last",
-            "piece_limit",
-            "piece_earliest",
-            "piece_length",
+            "piece_table",
             "piece_known",
             "piece_fresh",
             "tail_duration",
@@ -564,7 +562,7 @@ class SearchState:
 
     def _build_pieces(self, robot: int, slot: int) -> None:
         """The piecewise end functions of ``robot``'s route tails in speed slot ``slot``
-        (see ``piece_limit``), from the stored edges (the legs ``_time_route`` timed)."""
+        (see ``piece_table``), from the stored edges (the legs ``_time_route`` timed)."""
         geometry = self.geometry
         self.piece_fresh[robot, slot] = True
         sequence = self.sequences[robot]
@@ -586,17 +584,12 @@ class SearchState:
             MAX_TAIL_PIECES,
         )
         width = max((len(p) for p in pieces if p is not None), default=0)
-        if width > self.piece_limit.shape[2]:
-            grow = max(width, 2 * self.piece_limit.shape[2])
-            for name, fill in (
-                ("piece_limit", -np.inf),
-                ("piece_earliest", 0.0),
-                ("piece_length", 0.0),
-            ):
-                old = getattr(self, name)
-                grown = np.full(old.shape[:2] + (grow,), fill, dtype=np.float64)
-                grown[:, :, : old.shape[2]] = old
-                setattr(self, name, grown)
+        table = self.piece_table
+        if width > table.shape[2]:
+            grown = np.zeros(table.shape[:2] + (width, 3), dtype=np.float64)
+            grown[..., 0] = -np.inf
+            grown[:, :, : table.shape[2]] = table
+            self.piece_table = table = grown
         rows: list[int] = []
         columns: list[int] = []
         values: list[tuple[float, float, float]] = []
@@ -605,22 +598,20 @@ class SearchState:
                 rows.extend([row] * len(stop))
                 columns.extend(range(len(stop)))
                 values.extend(stop)
-        self.piece_limit[slot, sequence] = -np.inf
+        table[slot, sequence, :, 0] = -np.inf
         self.piece_known[slot, sequence] = [stop is not None for stop in pieces]
         if values:
-            table = np.array(values)
-            bound = table[:, 0]
+            entries = np.array(values)
             # the tolerance of ``window_start`` added once here, not per candidate
-            self.piece_limit[slot, rows, columns] = bound + TIME_TOLERANCE * (1.0 + np.abs(bound))
-            self.piece_earliest[slot, rows, columns] = table[:, 1]
-            self.piece_length[slot, rows, columns] = table[:, 2]
+            entries[:, 0] = with_tolerance(entries[:, 0])
+            table[slot, rows, columns] = entries
 
-    def _read_pieces(self, first, has, owner, clock, previous, ok, robots, inverse):
+    def _read_pieces(self, first, has, owner, clock, previous, robots, inverse):
         """``timed_ends``' stretches from ``first`` read from their tails' piecewise end
-        functions where there is one at the candidate's speed (where ``has``); returns the
-        updated ``clock, previous, ok`` and the mask of the candidates still to be timed."""
+        functions where there is one at the candidate's speed (where ``has``; inf: a window
+        broken); returns the updated ``clock, previous`` and the mask of the candidates
+        still to be timed."""
         geometry = self.geometry
-        n = self.num_tasks
         if geometry.piece_slots > 1:
             slot = geometry.speed_class[robots]
             usable = has
@@ -628,7 +619,7 @@ class SearchState:
             slot = np.zeros(len(robots), dtype=np.int64)
             usable = has & (inverse == geometry.inverse_speed[owner])
         if not usable.any():
-            return clock, previous, ok, has
+            return clock, previous, has
         stale = usable & ~self.piece_fresh[owner, slot]
         if stale.any():
             slots = self.piece_fresh.shape[1]
@@ -637,21 +628,13 @@ class SearchState:
                 self._build_pieces(key // slots, key % slots)
         pieced = usable & self.piece_known[slot, first]
         if not pieced.any():
-            return clock, previous, ok, has
-        at = np.flatnonzero(pieced)
-        node, where = first[at], slot[at]
-        arrival = clock[at] + geometry.distance(previous[at], node) * inverse[at]
-        leave = pieces_end_after(
-            self.piece_limit[where, node],
-            self.piece_earliest[where, node],
-            self.piece_length[where, node],
-            arrival,
-        )
-        clock, previous, ok = clock.copy(), previous.copy(), ok.copy()
-        ok[at] &= np.isfinite(leave)
-        clock[at] = leave
-        previous[at] = self.predecessor[n + owner[at]]
-        return clock, previous, ok, has & ~pieced
+            return clock, previous, has
+        arrival = clock + geometry.distance(previous, first) * inverse
+        table = self.piece_table[slot, first]
+        leave = pieces_end_after(table[..., 0], table[..., 1], table[..., 2], arrival)
+        clock = np.where(pieced, leave, clock)
+        previous = np.where(pieced, self.predecessor[self.num_tasks + owner], previous)
+        return clock, previous, has & ~pieced
 
     def timed_ends(
         self, robots: np.ndarray, prefix: np.ndarray, middle: np.ndarray, suffix: np.ndarray
@@ -689,15 +672,15 @@ class SearchState:
             else:
                 # the stretch's piecewise end function where there is one at this speed,
                 # else timed forward stop by stop
-                ok = np.ones(len(robots), dtype=bool)
-                clock, previous, ok, rest = self._read_pieces(
-                    first, has, owner, clock, previous, ok, robots, inverse
+                clock, previous, rest = self._read_pieces(
+                    first, has, owner, clock, previous, robots, inverse
                 )
                 if rest.any():
+                    ok = np.ones(len(robots), dtype=bool)
                     clock, previous, ok = self._time_rest(
                         first, rest, owner, clock, previous, ok, inverse
                     )
-                clock = np.where(ok, clock, np.inf)
+                    clock = np.where(ok, clock, np.inf)
         end = clock + geometry.distance(previous, n + robots) * inverse
         return np.asarray(np.where(end <= geometry.shift_limit[robots], end, np.inf))
 
