@@ -3,7 +3,7 @@
 # every method is single-threaded), about an hour on the 2-core development machine.
 #   bash benchmarks/run_all.sh              # then read benchmarks/results/*/bench.md
 #   bash benchmarks/run_all.sh constrained  # only the constrained sets (~30 min on one core)
-#   bash benchmarks/run_all.sh windows      # the window sets at reduced counts (~15 min)
+#   bash benchmarks/run_all.sh windows      # the window sets at reduced counts (~30 min)
 #   bash benchmarks/run_all.sh search       # the search at full counts, both cores (~70 min)
 #   bash benchmarks/run_all.sh policy       # the policy's tables: fast rows, quality vs budget (~35 min)
 # Instance counts are below the protocol's defaults (docs/benchmarks.md) for the time-limited
@@ -38,11 +38,11 @@ constrained() {
 # Time windows and shifts (the group `windows`: the window families of
 # service/bench/window_sets.py on uniform (100, 5), (200, 10) and warehouse (100, 5)): the
 # fast paths, the served refine (T = 1 s), OR-Tools with a time dimension at T and 10 T; every
-# plan re-timed by the validator. Reduced counts (3 instances per set).
+# plan re-timed by the validator. Reduced counts (8 instances per set, OR-Tools on 5).
 windows() {
   run windows --sets windows \
     --methods gnpn,gnpn-served,gnpn-served-refine,baseline,ortools,ortools-10x \
-    --instances 3 --ortools-instances 3 --no-curve --no-plots
+    --instances 8 --ortools-instances 5 --no-curve --no-plots
 }
 
 # The search at the protocol's full instance counts, one stream at a time: every refine row
