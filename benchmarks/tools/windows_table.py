@@ -1,14 +1,15 @@
 """The window sets' targets, instance by instance, from a ``gnpn bench --sets windows`` run.
 
-    .venv/bin/python benchmarks/tools/windows_table.py [benchmarks/results/windows/bench.json]
+    .venv/bin/python benchmarks/tools/windows_table.py [benchmarks/results/windows/bench.json] [K]
 
 For each window set, on the instances OR-Tools ran on (the first ``--ortools-instances``),
 each row's mean makespan (latest end time) and the tasks it left out, summed, and the two
 targets compared per instance, lexicographically as the service ranks plans (fewer tasks
 left out first, then the makespan): ``refine (T) vs OR-Tools (10 T)`` and ``fast path vs
 OR-Tools (T)`` as wins / ties / losses (a tie: the same tasks left out and makespans within
-0.1 %; an instance a row did not answer counts as a loss for that row). The numbers are the
-committed run's; its machine and load are in its ``bench.md``.
+0.1 %; an instance a row did not answer counts as a loss for that row). K: only the first K
+of those instances. The numbers are the committed run's; its machine and load are in its
+``bench.md``.
 """
 
 from __future__ import annotations
@@ -44,12 +45,13 @@ def main() -> int:
     path = Path(sys.argv[1] if len(sys.argv) > 1 else "benchmarks/results/windows/bench.json")
     data = json.loads(path.read_text())
     limit = data["config"].get("ortools_instances")
+    first = int(sys.argv[2]) if len(sys.argv) > 2 else None
     runs: dict[str, dict[str, dict[int, dict]]] = defaultdict(lambda: defaultdict(dict))
     for entry in data["instances"]:
         runs[entry["set"]][entry["method"]][int(entry["instance"])] = entry
     print(
         f"{path}: commit {(data['machine'].get('git_commit') or 'unknown')[:12]}, OR-Tools on "
-        f"the first {limit} instances of each set"
+        f"the first {limit} instances of each set" + (f", the first {first} here" if first else "")
     )
     header = " | ".join(ROWS.values())
     print(f"| set | {header} | refine vs OR-Tools 10 T | fast path vs OR-Tools T |")
@@ -57,7 +59,7 @@ def main() -> int:
     for bench_set in data["sets"]:
         name = bench_set["name"]
         methods = runs.get(name, {})
-        shared = sorted(methods.get("ortools-10x", {}))
+        shared = sorted(methods.get("ortools-10x", {}))[:first]
         cells = []
         for key in ROWS:
             entries = [methods.get(key, {}).get(i) for i in shared]
