@@ -8,8 +8,7 @@ allocate (gnPN policy or a non-learned allocator)
 
 With shipments or binding capacities (``constraints.loaded``) every allocator allocates each
 shipment as one unit, each proposal is routed with precedence and made feasible by pair-aware
-cheapest insertion, the construction competes (``heuristics.shipments``), and the search is
-not run yet (``searchable``).
+cheapest insertion, and the construction competes (``heuristics.shipments``).
 
 With committed tasks the whole pipeline runs on the problem without them
 (``core.commitments``: each robot starts after its committed chain) and the chains are put
