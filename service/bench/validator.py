@@ -1,5 +1,8 @@
 """An independent check of a plan: every number recomputed from the raw problem data.
 
+Shipments (``check_shipments``): loads, pairing and precedence recomputed from the raw request
+body itself (section at the end of the module).
+
 The benchmark scores with the core's ``Solution.lengths`` / ``durations``; this module does
 not trust them. From the coordinates (or the travel-cost matrix, indexed directly) it walks
 every route in plain Python, start -> tasks -> end (no return leg for an open tour), and
@@ -23,6 +26,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -362,3 +366,173 @@ def _claims(
                     f"recomputed {actual_times[k]:.9g} ({len(wrong)} stops wrong)"
                 )
     return found
+
+
+# -- Shipments: loads, pairing and precedence, from the raw request body ----------------------
+#
+# Nothing below reads ``core.Problem`` or ``core.Constraints``: the loads are recomputed from
+# the request's own ``robots[].capacity``, ``tasks[].delivery`` / ``pickup`` and
+# ``shipments[].amount``, and the node layout the API promises (plain tasks ``0..T-1``, then
+# shipment ``s`` as pickup node ``T + 2s`` and delivery node ``T + 2s + 1``) is re-implemented
+# here, so a mapping that numbered the nodes otherwise would show up as broken pairs.
+
+
+@dataclass(frozen=True)
+class ShipmentVerdict:
+    """``violations``: one line per broken rule (empty: the plan passes); ``loads``: per
+    route the recomputed load at its start and after each stop (one list per dimension)."""
+
+    violations: tuple[str, ...]
+    loads: tuple[tuple[tuple[float, ...], ...], ...]
+
+    @property
+    def passed(self) -> bool:
+        return not self.violations
+
+
+def _amounts(values: Sequence[float] | None, dims: int) -> list[float]:
+    """A per-dimension amount of the body (absent: zero in every dimension)."""
+    return [0.0] * dims if values is None else [float(v) for v in values]
+
+
+def _dimensions(request: dict[str, Any]) -> int:
+    """The number of load dimensions: from the capacities, else from any amount."""
+    for robot in request["robots"]:
+        if robot.get("capacity") is not None:
+            return len(robot["capacity"])
+    for item in [*request.get("shipments", []), *request.get("tasks", [])]:
+        for key in ("amount", "delivery", "pickup"):
+            value = item.get(key)
+            if isinstance(value, list):
+                return len(value)
+    return 0
+
+
+def request_steps(
+    request: dict[str, Any], routes: Sequence[Sequence[int]]
+) -> list[list[dict[str, str]]]:
+    """Node routes of the problem the request maps to, as answer steps ``{type, id}`` (the
+    API's node layout, re-implemented: tasks first, then each shipment's pickup and drop)."""
+    tasks = request.get("tasks", [])
+    shipments = request.get("shipments", [])
+    count = len(tasks)
+    steps = []
+    for route in routes:
+        row = []
+        for node in (int(v) for v in route):
+            if node < count:
+                row.append({"type": "task", "id": str(tasks[node]["id"])})
+            else:
+                s, second = divmod(node - count, 2)
+                kind = "delivery" if second else "pickup"
+                row.append({"type": kind, "id": str(shipments[s]["id"])})
+        steps.append(row)
+    return steps
+
+
+def check_shipments(
+    request: dict[str, Any],
+    steps: Sequence[Sequence[dict[str, Any]]],
+    *,
+    require_all: bool = True,
+) -> ShipmentVerdict:
+    """Every pickup-and-delivery rule the answer ``steps`` (one list per robot, in request
+    order, each step ``{type: task | pickup | delivery, id, load?}``) breaks on ``request``:
+    unknown ids, a stop served twice, half shipments (one stop without the other on the same
+    route), a drop before its pickup, a load outside ``[0, capacity]`` at the start or after
+    any stop, and a claimed ``load`` that differs from the recomputed one; with
+    ``require_all``, every task and shipment unserved."""
+    robots = request["robots"]
+    tasks = {str(t["id"]): t for t in request.get("tasks", [])}
+    shipments = {str(s["id"]): s for s in request.get("shipments", [])}
+    dims = _dimensions(request)
+    found: list[str] = []
+    if len(steps) != len(robots):
+        return ShipmentVerdict((f"{len(steps)} routes for {len(robots)} robots",), ())
+    seen: dict[tuple[str, str], int] = {}  # (type, id) -> robot
+    position: dict[tuple[str, str], int] = {}
+    all_loads = []
+    for robot, route in enumerate(steps):
+        capacity = robots[robot].get("capacity")
+        limit = [math.inf] * dims if capacity is None else [float(v) for v in capacity]
+        if len(limit) != dims:
+            found.append(f"robot {robot}: {len(limit)} capacity dimensions, expected {dims}")
+            limit = [math.inf] * dims
+        known = []
+        for k, step in enumerate(route):
+            kind, ident = str(step.get("type")), str(step.get("id"))
+            key = (kind, ident)
+            if (kind == "task" and ident not in tasks) or (
+                kind in ("pickup", "delivery") and ident not in shipments
+            ):
+                found.append(f"robot {robot} stop {k}: unknown {kind} {ident!r}")
+                continue
+            if kind not in ("task", "pickup", "delivery"):
+                found.append(f"robot {robot} stop {k}: unknown step type {kind!r}")
+                continue
+            if key in seen:
+                found.append(f"{kind} {ident!r} served twice (robots {seen[key]} and {robot})")
+                continue
+            seen[key] = robot
+            position[key] = k
+            known.append((k, step, kind, ident))
+        # the load: the plain tasks' deliveries on board at the start, then stop by stop
+        load = [0.0] * dims
+        for _, _, kind, ident in known:
+            if kind == "task":
+                for d, v in enumerate(_amounts(tasks[ident].get("delivery"), dims)):
+                    load[d] += v
+        loads = [tuple(load)]
+        where = ["at its start"]
+        for k, step, kind, ident in known:
+            if kind == "task":
+                task = tasks[ident]
+                change = [
+                    p - q
+                    for p, q in zip(
+                        _amounts(task.get("pickup"), dims), _amounts(task.get("delivery"), dims)
+                    )
+                ]
+            else:
+                amount = _amounts(shipments[ident].get("amount"), dims)
+                change = amount if kind == "pickup" else [-v for v in amount]
+            load = [a + b for a, b in zip(load, change)]
+            loads.append(tuple(load))
+            where.append(f"after stop {k} ({kind} {ident!r})")
+            claimed = step.get("load")
+            if claimed is not None and (
+                len(claimed) != dims or any(not _close(c, a) for c, a in zip(claimed, load))
+            ):
+                found.append(
+                    f"robot {robot} stop {k}: claimed load {list(claimed)}, recomputed {load}"
+                )
+        for point, values in zip(where, loads):
+            for d, (value, cap) in enumerate(zip(values, limit)):
+                if value < -TOLERANCE:
+                    found.append(f"robot {robot} {point}: load {value:g} < 0 in dimension {d}")
+                elif not _within(value, cap):
+                    found.append(
+                        f"robot {robot} {point}: load {value:g} > capacity {cap:g} in dimension {d}"
+                    )
+        all_loads.append(tuple(loads))
+    for ident in shipments:
+        at_pickup, at_drop = seen.get(("pickup", ident)), seen.get(("delivery", ident))
+        if at_pickup is None and at_drop is None:
+            if require_all:
+                found.append(f"shipment {ident!r} is not served")
+        elif at_pickup is None or at_drop is None:
+            served = "pickup" if at_drop is None else "delivery"
+            found.append(f"half shipment {ident!r}: only its {served} is served")
+        elif at_pickup != at_drop:
+            found.append(
+                f"shipment {ident!r}: pickup on robot {at_pickup}, delivery on robot {at_drop}"
+            )
+        elif position[("pickup", ident)] > position[("delivery", ident)]:
+            found.append(
+                f"shipment {ident!r}: delivered before it is picked up (robot {at_pickup})"
+            )
+    if require_all:
+        missing = [ident for ident in tasks if ("task", ident) not in seen]
+        if missing:
+            found.append(f"{len(missing)} tasks are not served: {missing[:10]}")
+    return ShipmentVerdict(tuple(found), tuple(all_loads))

@@ -1,0 +1,165 @@
+"""The independent validator recomputes loads, pairing and precedence from the raw request body:
+hand-made valid answers pass with the loads worked out by hand, each broken rule is named."""
+
+import pytest
+
+from service.bench.validator import check_shipments, request_steps
+
+
+def _request(capacity=(2,)):
+    """Two robots of capacity ``capacity``; shipments a (1 tote) and b (2 totes); one plain
+    task t that drops 1 tote (loaded at the start) and picks 1 up (kept to the end)."""
+    robots = [{"id": "r0", "depot": [0.0, 0.0]}, {"id": "r1", "depot": [0.0, 0.0]}]
+    if capacity is not None:
+        for robot in robots:
+            robot["capacity"] = list(capacity)
+    return {
+        "robots": robots,
+        "tasks": [{"id": "t", "location": [1.0, 0.0], "delivery": [1], "pickup": [1]}],
+        "shipments": [
+            {
+                "id": "a",
+                "amount": [1],
+                "pickup": {"location": [2.0, 0.0]},
+                "delivery": {"location": [3.0, 0.0]},
+            },
+            {
+                "id": "b",
+                "amount": [2],
+                "pickup": {"location": [0.0, 2.0]},
+                "delivery": {"location": [0.0, 3.0]},
+            },
+        ],
+    }
+
+
+def _steps(*routes):
+    return [[{"type": kind, "id": ident} for kind, ident in route] for route in routes]
+
+
+def test_a_valid_answer_passes_with_the_loads_worked_out_by_hand():
+    """r0: start with t's 1 tote, t (-1 +1), a up (+1), a down (-1): 1, 1, 2, 1; r1 carries b:
+    0, 2, 0. Both within capacity 2."""
+    verdict = check_shipments(
+        _request(),
+        _steps(
+            [("task", "t"), ("pickup", "a"), ("delivery", "a")],
+            [("pickup", "b"), ("delivery", "b")],
+        ),
+    )
+    assert verdict.passed, verdict.violations
+    assert verdict.loads == (((1.0,), (1.0,), (2.0,), (1.0,)), ((0.0,), (2.0,), (0.0,)))
+
+
+def test_over_capacity_after_a_pickup_is_named():
+    """b (2 totes) picked up while a (1) is on board: 3 > 2."""
+    verdict = check_shipments(
+        _request(),
+        _steps(
+            [("pickup", "a"), ("pickup", "b"), ("delivery", "a"), ("delivery", "b")],
+            [("task", "t")],
+        ),
+    )
+    assert verdict.violations == (
+        "robot 0 after stop 1 (pickup 'b'): load 3 > capacity 2 in dimension 0",
+    )
+
+
+def test_the_start_load_counts_the_plain_tasks_deliveries():
+    """Capacity 0: t's delivery does not fit on board at the start."""
+    verdict = check_shipments(
+        _request(capacity=(0,)), _steps([("task", "t")], []), require_all=False
+    )
+    assert "robot 0 at its start: load 1 > capacity 0 in dimension 0" in verdict.violations
+
+
+def test_a_delivery_before_its_pickup_is_refused():
+    """b dropped before it is loaded: precedence, and the load goes below 0 on the way."""
+    verdict = check_shipments(
+        _request(),
+        _steps(
+            [("task", "t"), ("pickup", "a"), ("delivery", "a")],
+            [("delivery", "b"), ("pickup", "b")],
+        ),
+    )
+    assert verdict.violations == (
+        "robot 1 after stop 0 (delivery 'b'): load -2 < 0 in dimension 0",
+        "shipment 'b': delivered before it is picked up (robot 1)",
+    )
+
+
+def test_a_shipment_split_over_two_routes_is_refused():
+    """a picked up by r0 and dropped by r1."""
+    verdict = check_shipments(
+        _request(capacity=None),
+        _steps(
+            [("task", "t"), ("pickup", "a"), ("pickup", "b"), ("delivery", "b")],
+            [("delivery", "a")],
+        ),
+    )
+    assert "shipment 'a': pickup on robot 0, delivery on robot 1" in verdict.violations
+
+
+def test_a_half_shipment_is_refused_even_when_unassigned_shipments_are_allowed():
+    """Only b's pickup served: a half shipment (a missing entirely is fine here)."""
+    verdict = check_shipments(_request(), _steps([("pickup", "b")], []), require_all=False)
+    assert verdict.violations == ("half shipment 'b': only its pickup is served",)
+
+
+def test_unserved_shipments_and_tasks_are_named_when_all_are_required():
+    """Only a served: b and t are missing."""
+    verdict = check_shipments(_request(), _steps([("pickup", "a"), ("delivery", "a")], []))
+    assert verdict.violations == (
+        "shipment 'b' is not served",
+        "1 tasks are not served: ['t']",
+    )
+
+
+def test_unknown_ids_stops_served_twice_and_route_count():
+    """A stop of an unknown shipment, a task served twice, and the wrong number of routes."""
+    request = _request(capacity=None)
+    twice = check_shipments(
+        request,
+        _steps(
+            [("task", "t"), ("pickup", "zz"), ("pickup", "a"), ("delivery", "a")],
+            [("task", "t"), ("pickup", "b"), ("delivery", "b")],
+        ),
+    )
+    assert twice.violations == (
+        "robot 0 stop 1: unknown pickup 'zz'",
+        "task 't' served twice (robots 0 and 1)",
+    )
+    assert check_shipments(request, _steps([])).violations == ("1 routes for 2 robots",)
+
+
+def test_a_claimed_load_is_checked_against_the_recomputed_one():
+    """b's pickup claims 1 tote on board; it is 2."""
+    steps = _steps(
+        [("task", "t"), ("pickup", "a"), ("delivery", "a")], [("pickup", "b"), ("delivery", "b")]
+    )
+    steps[1][0]["load"] = [1]
+    steps[0][0]["load"] = [1]  # right
+    verdict = check_shipments(_request(), steps)
+    assert verdict.violations == ("robot 1 stop 0: claimed load [1], recomputed [2.0]",)
+
+
+def test_unlimited_robots_accept_any_load():
+    """No capacity anywhere: a and b on board together pass."""
+    verdict = check_shipments(
+        _request(capacity=None),
+        _steps(
+            [("task", "t"), ("pickup", "a"), ("pickup", "b"), ("delivery", "b"), ("delivery", "a")],
+            [],
+        ),
+    )
+    assert verdict.passed, verdict.violations
+    assert verdict.loads[0][-1] == pytest.approx((1.0,))
+
+
+def test_node_routes_map_to_steps_in_the_api_layout():
+    """Node 0 is the task, 1 / 2 a's pickup / drop, 3 / 4 b's."""
+    steps = request_steps(_request(), [[0, 1, 2], [3, 4]])
+    assert steps == _steps(
+        [("task", "t"), ("pickup", "a"), ("delivery", "a")], [("pickup", "b"), ("delivery", "b")]
+    )
+    assert check_shipments(_request(), request_steps(_request(), [[0, 2, 1], [3, 4]])).violations
