@@ -34,6 +34,23 @@ tours; anything but the paper's problem) gets the same constraints in OR-Tools
 * with limits or skills, every task is a disjunction with a large penalty (times 1 +
   priority), so OR-Tools may leave tasks out when the rules force it, lower priorities first.
 
+Shipments and loads (``_pickups_and_deliveries``, ``_load_dimensions``) in the same model:
+
+* every shipment is ``AddPickupAndDelivery(pickup, delivery)`` with the vehicle variables of
+  its two nodes equal and their active variables equal (both served or both left out), and
+  the pickup strictly before the delivery on a "stops" dimension (one per arc): strict even
+  where the two stops share a location and no time passes between them;
+* one capacity dimension per load dimension that some robot limits: the unary transit of a
+  node is what serving it changes on board (``pickup - delivery`` of a plain task, ``+amount``
+  at a pickup, ``-amount`` at a delivery), the vehicle capacity the robot's (unlimited: a
+  bound no route reaches), so OR-Tools keeps ``0 <= load <= capacity`` at the start and after
+  every stop. Plain tasks' deliveries are on board from the start: there the start cumul is
+  free and tied to the route's sum of deliveries (a second dimension accumulating them);
+* the first solution by PARALLEL_CHEAPEST_INSERTION (OR-Tools' advice for pickup and
+  delivery), then guided local search, the makespan as the global span cost as above.
+
+Amounts are integers (the contract's), so the capacity dimensions are exact.
+
 The limits are kept exactly despite the integer scaling: in the dimensions each arc is rounded
 up and each capacity down, so an integer-feasible route is feasible in real numbers.
 
@@ -265,6 +282,11 @@ def _solve_constrained(
             "distance",
         )
 
+    if rules.has_pairs:
+        _pickups_and_deliveries(manager, routing, problem)
+    if rules.has_loads:
+        _load_dimensions(manager, routing, problem)
+
     if rules.has_skills:
         # The vehicle a task may ride with, -1 meaning "left out" (a disjunction below). This
         # is what SetAllowedVehiclesForIndex does, whose Python binding takes no list here.
@@ -280,6 +302,73 @@ def _solve_constrained(
         for task in range(n):
             weight = penalty * (1 + int(rules.priority[task]))
             routing.AddDisjunction([manager.NodeToIndex(task)], weight)
+    insertion = rules.timed or rules.has_pairs
     return _search(
-        manager, routing, n, m, time_limit_ms, start, solution_limit, insertion_start=rules.timed
+        manager, routing, n, m, time_limit_ms, start, solution_limit, insertion_start=insertion
     )
+
+
+def _pickups_and_deliveries(
+    manager: pywrapcp.RoutingIndexManager, routing: pywrapcp.RoutingModel, problem: Problem
+) -> None:
+    """Each shipment's two nodes on one vehicle, both or neither served, the pickup strictly
+    before the delivery (module docstring)."""
+    rules = problem.constraints
+    solver = routing.solver()
+    routing.AddConstantDimension(1, problem.num_tasks + 2, True, "stops")
+    stops = routing.GetDimensionOrDie("stops")
+    for pickup in (int(v) for v in np.flatnonzero(rules.role == 1)):
+        first = manager.NodeToIndex(pickup)
+        second = manager.NodeToIndex(int(rules.pair[pickup]))
+        routing.AddPickupAndDelivery(first, second)
+        solver.Add(routing.VehicleVar(first) == routing.VehicleVar(second))
+        solver.Add(routing.ActiveVar(first) == routing.ActiveVar(second))
+        solver.Add(stops.CumulVar(first) < stops.CumulVar(second))
+
+
+def _integer_amounts(values: np.ndarray, name: str) -> list[int]:
+    rounded = np.rint(values)
+    if not np.array_equal(rounded, values):
+        raise ValueError(f"OR-Tools' capacity dimensions need integer amounts; {name} has others")
+    return [int(v) for v in rounded]
+
+
+def _load_dimensions(
+    manager: pywrapcp.RoutingIndexManager, routing: pywrapcp.RoutingModel, problem: Problem
+) -> None:
+    """One capacity dimension per load dimension that some robot limits (module docstring)."""
+    rules = problem.constraints
+    m = problem.num_robots
+    role = rules.role
+    solver = routing.solver()
+    for dim in range(rules.num_dimensions):
+        capacity = rules.capacity[:, dim]
+        if not np.isfinite(capacity).any():
+            continue
+        signed = np.where(role == 1, 1.0, np.where(role == 2, -1.0, 0.0))
+        change = rules.pickup[:, dim] - rules.delivery[:, dim] + signed * rules.amount[:, dim]
+        on_board_first = rules.delivery[:, dim]
+        # node space: the tasks, then start and end nodes (nothing changes there)
+        transits = _integer_amounts(np.concatenate([change, np.zeros(2 * m)]), "a load")
+        delivered = _integer_amounts(np.concatenate([on_board_first, np.zeros(2 * m)]), "delivery")
+        # no route ever carries more than everything there is
+        bound = int(sum(abs(v) for v in transits) + sum(delivered)) + 1
+        limits = [bound if not np.isfinite(c) else min(bound, int(np.floor(c))) for c in capacity]
+        name = f"load{dim}"
+        free_start = any(delivered)
+        routing.AddDimensionWithVehicleCapacity(
+            routing.RegisterUnaryTransitVector(transits), 0, limits, not free_start, name
+        )
+        if not free_start:
+            continue
+        # the start load is the route's sum of plain-task deliveries, counted on a second
+        # dimension that starts at 0
+        routing.AddDimension(
+            routing.RegisterUnaryTransitVector(delivered), 0, bound, True, f"delivered{dim}"
+        )
+        load = routing.GetDimensionOrDie(name)
+        counted = routing.GetDimensionOrDie(f"delivered{dim}")
+        for vehicle in range(m):
+            solver.Add(
+                load.CumulVar(routing.Start(vehicle)) == counted.CumulVar(routing.End(vehicle))
+            )
