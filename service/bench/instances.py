@@ -2,7 +2,8 @@
 the mTSPLib maps of Figure 7, instances given as travel-cost matrices (warehouses,
 Euclidean matrices; ``matrix_sets``), instances with real fleets' constraints (speeds,
 service times, a range limit, open tours, chargers, skills; ``constrained_sets``) and the
-same instances with time windows and shifts (``window_sets``).
+same instances with time windows and shifts (``window_sets``), and pickup-and-delivery requests
+(``shipment_sets``: built as request bodies, parsed by the API into problems).
 
 Seeds are fixed here and printed with every report, so anyone can regenerate the exact
 instances; training must draw from other seeds (it never sees these sets). A set's seed encodes
@@ -12,7 +13,8 @@ its family and size (``family * 1_000_000 + n * 100 + m``) so that no two sets s
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from functools import lru_cache
+from typing import TYPE_CHECKING, Any
 
 from ..core import (
     MTSPLIB_ROBOTS,
@@ -51,6 +53,12 @@ _FAMILY_SEEDS = {
     ("single", "open"): 51,
     ("single", "start-end"): 52,
     ("single", "skills"): 53,
+    # the shipment sets (service/bench/shipment_sets.py): one seed per family and size, the
+    # same for every capacity (the same stops)
+    ("shipments", "uniform"): 54,
+    ("shipments", "clustered"): 55,
+    ("shipments", "windows"): 56,
+    ("shipments", "warehouse"): 57,
 }
 
 #: The matrix sets: warehouses (46 two-way, 47 with one-way aisles) and the Euclidean matrices
@@ -100,6 +108,20 @@ _WINDOW_WORDS = {
     "with a second window",
 }
 
+#: Instances per shipment set: OR-Tools runs on each of them at T and 10 T (11 s per instance).
+SHIPMENT_COUNT = 20
+#: The refine budget T of the shipment sets (OR-Tools at T and 10 T).
+SHIPMENT_TIME_LIMIT_MS = 1000
+
+_SHIPMENT_WORDS = {
+    "uniform": "depot, pickups and drops uniform in the unit square",
+    "clustered": "pickups in one cluster, drops in another (Li & Lim style), depot uniform",
+    "windows": "the uniform stops with a window on every pickup and drop (40 % of a "
+    "feasible reference schedule's horizon wide)",
+    "warehouse": "a 10-aisle warehouse (shortest paths along the aisles as the matrix), "
+    "robots at the docks, half picks (shelf to dock), half put-aways (dock to shelf)",
+}
+
 #: Beyond the paper: more tasks and robots (uniform, single depot; group ``large``).
 LARGE_SIZES = ((1000, 20), (2000, 20))
 
@@ -142,13 +164,15 @@ class BenchSet:
     best_known: float | None = None  # mTSPLib only: best known max tour length
     map_name: str = ""  # mTSPLib only: the bundled map
     base: str = ""  # window sets only: the plain set whose instances get the windows
+    #: shipment sets only: what a robot carries at once, in totes (None: unlimited)
+    capacity: int | None = None
 
     @property
     def rules_may_leave_tasks(self) -> bool:
         """A set whose rules (limits, skills, windows, shifts) may force tasks out: its answers
         are scored on their makespan with unassigned tasks counted, a broken rule is flagged
         rather than fatal."""
-        return self.group in ("constrained", "windows")
+        return self.group in ("constrained", "windows", "shipments")
 
     def problems(self) -> list[Problem]:
         if self.group == "mtsplib":
@@ -159,6 +183,10 @@ class BenchSet:
             return [instance.problem for instance in self.constrained()]
         if self.group == "windows":
             return [instance.problem for instance in self.windowed()]
+        if self.group == "shipments":
+            from .shipment_sets import shipment_problem
+
+            return [shipment_problem(body) for body in self.shipment_bodies()]
         if self.layout in ("warehouse", "warehouse-oneway"):
             return [problem for problem, _ in self.warehouses()]
         if self.layout == "euclid-matrix":
@@ -186,6 +214,16 @@ class BenchSet:
             self.layout, self.num_tasks, self.num_robots, self.count, self.seed
         )
 
+    def shipment_bodies(self) -> list[dict[str, Any]]:
+        """A shipment set's request bodies (``problems()`` parses them through the API)."""
+        if self.seed is None or self.group != "shipments":
+            raise ValueError(f"{self.name} is not a shipment set")
+        return list(
+            _shipment_bodies(
+                self.layout, self.num_tasks, self.num_robots, self.capacity, self.count, self.seed
+            )
+        )
+
     def windowed(self) -> list[WindowedInstance]:
         """A window set's instances with the reference plans their windows were drawn around
         (routed by the service's default LKH, which is deterministic)."""
@@ -199,6 +237,13 @@ class BenchSet:
         return [windowed(problem, self.layout, tour_solver, k) for k, problem in enumerate(plain)]
 
     def describe(self) -> str:
+        if self.group == "shipments":
+            carried = "unlimited" if self.capacity is None else f"{self.capacity} tote(s)"
+            return (
+                f"{self.name}: {self.num_tasks} shipments (one tote each), {self.num_robots} "
+                f"robots carrying {carried} at once, {_SHIPMENT_WORDS[self.layout]}, "
+                f"{self.count} instances, seed {self.seed}"
+            )
         if self.group == "windows":
             return (
                 f"{self.name}: n={self.num_tasks}, m={self.num_robots}, the instances of "
@@ -312,6 +357,52 @@ def window_set(base: str, family: str, count: int | None = None) -> BenchSet:
     )
 
 
+@lru_cache(maxsize=32)
+def _shipment_bodies(
+    family: str, num_shipments: int, num_robots: int, capacity: int | None, count: int, seed: int
+) -> tuple[dict[str, Any], ...]:
+    from .shipment_sets import shipment_requests
+
+    return tuple(shipment_requests(family, num_shipments, num_robots, capacity, count, seed))
+
+
+def shipment_set(
+    family: str, num_shipments: int, num_robots: int, capacity: int | None, count: int | None = None
+) -> BenchSet:
+    """``pd-<family>-<shipments>x<robots>-cap<c>``: a set of the shipments group; its
+    ``num_tasks`` counts shipments (each is two stops of the problem)."""
+    from .shipment_sets import capacity_name
+
+    return BenchSet(
+        name=f"pd-{family}-{num_shipments}x{num_robots}-{capacity_name(capacity)}",
+        group="shipments",
+        num_tasks=num_shipments,
+        num_robots=num_robots,
+        fleet="single" if family != "warehouse" else "docks",
+        layout=family,
+        count=SHIPMENT_COUNT if count is None else count,
+        seed=_FAMILY_SEEDS[("shipments", family)] * 1_000_000 + num_shipments * 100 + num_robots,
+        time_limit_ms=SHIPMENT_TIME_LIMIT_MS,
+        capacity=capacity,
+    )
+
+
+def shipment_catalogue() -> list[BenchSet]:
+    """Uniform and clustered at both sizes and every capacity; one window set and one
+    warehouse set (``shipment_sets.SINGLE_SET_SIZE`` and ``SINGLE_SET_CAPACITY``)."""
+    from .shipment_sets import CAPACITIES, SHIPMENT_SIZES, SINGLE_SET_CAPACITY, SINGLE_SET_SIZE
+
+    sets = [
+        shipment_set(family, n, m, capacity)
+        for n, m in SHIPMENT_SIZES
+        for family in ("uniform", "clustered")
+        for capacity in CAPACITIES
+    ]
+    n, m = SINGLE_SET_SIZE
+    sets += [shipment_set(f, n, m, SINGLE_SET_CAPACITY) for f in ("windows", "warehouse")]
+    return sets
+
+
 def mtsplib_set(name: str, num_robots: int = 5) -> BenchSet:
     """``mtsplib-<map>`` for the paper's m = 5, ``mtsplib-<map>-m<m>`` for the others."""
     problem = load_mtsplib(name, num_robots)
@@ -361,11 +452,22 @@ def catalogue() -> dict[str, BenchSet]:
         for family in FAMILIES:
             chosen = window_set(base, family)
             sets[chosen.name] = chosen
+    for chosen in shipment_catalogue():
+        sets[chosen.name] = chosen
     return sets
 
 
 #: ``--sets`` accepts these group names as well as set names.
-GROUPS = ("protocol", "large", "fleets", "mtsplib", "matrix", "constrained", "windows")
+GROUPS = (
+    "protocol",
+    "large",
+    "fleets",
+    "mtsplib",
+    "matrix",
+    "constrained",
+    "windows",
+    "shipments",
+)
 
 
 def select_sets(spec: str | None, count: int | None = None) -> list[BenchSet]:

@@ -76,6 +76,10 @@ DEFAULT_METHODS = (
     "ortools-10x",
 )
 
+#: The rows of a run of the shipment sets alone (``--sets shipments`` without ``--methods``):
+#: the fast path, refine at the set's budget T (1 s), OR-Tools at T and at 10 T.
+SHIPMENT_METHODS = ("gnpn", "gnpn-refine", "ortools", "ortools-10x")
+
 #: OR-Tools is slow: by default it runs on the first instances of each set only.
 DEFAULT_ORTOOLS_INSTANCES = 20
 

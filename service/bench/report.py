@@ -7,6 +7,8 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from .constrained_sets import FEASIBLE_PLAN
 from .instances import BenchSet
 from .methods import Method, format_limit
@@ -27,6 +29,8 @@ _GROUP_TITLES = {
     "route ends, skills (uniform tasks, single depot)",
     "windows": "Time windows and shifts: the window families (narrow, wide, shifts, mixed) on "
     "uniform and warehouse instances, every plan re-timed by the validator",
+    "shipments": "Deliveries: pickup-and-drop shipments (one tote each) with what a robot can "
+    "carry, every plan's loads, pairs and order re-read from the request body by the validator",
 }
 
 #: The comparisons the matrix sets are run for: (what, row A, layout prefix of A's sets or None
@@ -164,6 +168,12 @@ def headline_table(
             "times) · gap to the best answer any row found on the same instances · tasks left "
             "unassigned, summed over the instances · mean time per instance."
         )
+    elif group == "shipments":
+        lines.append(
+            "Each cell: mean makespan (the longest route duration; with windows the latest end "
+            "time) · gap to the best answer any row found on the same instances · shipments "
+            "left unassigned, summed over the instances · mean time per instance."
+        )
     elif group == "windows":
         lines.append(
             "Each cell: mean makespan (the latest end time, waiting included, from the plan's "
@@ -255,7 +265,7 @@ def _size_blocks(group: str, chosen: list[BenchSet]) -> list[tuple[str | None, l
     if group == "windows":
         bases = dict.fromkeys(s.base for s in chosen)
         return [(f"on {base}", [s for s in chosen if s.base == base]) for base in bases]
-    if group != "constrained":
+    if group not in ("constrained", "shipments"):
         return [(None, chosen)]
     sizes = dict.fromkeys((s.num_tasks, s.num_robots) for s in chosen)
     return [
@@ -301,6 +311,18 @@ def _footnotes(group: str, chosen: list[BenchSet], subset_rows: bool) -> list[st
             "re-times every plan from the raw windows; gaps compare the answers that serve "
             "every task and pass it. An OR-Tools row with no first solution within its limit "
             "counts as not solved."
+        )
+    if group == "shipments":
+        notes.append(
+            "Every set's requests are built as request bodies and parsed by the API "
+            "(service/bench/shipment_sets.py); every family has a plan that serves every "
+            "shipment (capacity 1 serves them one at a time; the window set's windows were drawn "
+            "around such a plan), so the target is 0 unassigned. The service's rows solve "
+            "through its Solver; OR-Tools with pickup-and-delivery pairs (same vehicle, pickup "
+            "first), one capacity dimension per load dimension, the windows in its time "
+            "dimension and the makespan as its global span cost. Every answer is checked twice: "
+            "lengths, durations and windows from the problem's raw data, loads, pairs and order "
+            "from the request body. Gaps compare the answers that serve every shipment and pass."
         )
     if group == "matrix":
         notes.append(
@@ -682,6 +704,7 @@ def markdown_report(
     plots: list[str],
     model_path: str | Path | None = None,
     comparisons: list[dict[str, Any]] | None = None,
+    shipment_targets: dict[str, Any] | None = None,
 ) -> str:
     by_key = {(c.set, c.method): c for c in cells}
     versions = machine["versions"]
@@ -708,8 +731,18 @@ def markdown_report(
     ]
     if skipped:
         lines += ["Skipped methods:", ""] + [f"- `{k}`: {why}" for k, why in skipped] + [""]
-    for group in ("protocol", "large", "fleets", "mtsplib", "matrix", "constrained", "windows"):
+    for group in (
+        "protocol",
+        "large",
+        "fleets",
+        "mtsplib",
+        "matrix",
+        "constrained",
+        "windows",
+        "shipments",
+    ):
         lines += headline_table(group, sets, methods, by_key)
+    lines += shipment_target_table(shipment_targets)
     lines += unassigned_table(sets, methods, by_key)
     lines += matrix_comparison_table(comparisons or [])
     lines += curve_table(curve or {})
@@ -735,6 +768,7 @@ def json_report(
     records: list[InstanceRecord],
     curve: dict[str, Any] | None,
     comparisons: list[dict[str, Any]] | None = None,
+    shipment_targets: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     return {
         "schema_version": SCHEMA_VERSION,
@@ -749,6 +783,7 @@ def json_report(
         "instances": [asdict(r) for r in records],
         "curve": curve,
         "matrix_comparisons": comparisons or [],
+        "shipment_targets": shipment_targets,
         "validation": validation_summary(cells),
         "published": {
             "source": SOURCE,
@@ -784,3 +819,160 @@ def _dirty_text(machine: dict[str, Any]) -> str:
     paths = machine.get("git_dirty_paths") or []
     shown = ", ".join(f"`{p}`" for p in paths[:5]) + (", ..." if len(paths) > 5 else "")
     return f" (uncommitted changes to {shown})" if shown else " (uncommitted changes)"
+
+
+# -- The shipment sets' targets ----------------------------------------------------------------
+
+#: The fast path's latency target at (100 shipments, 10 robots), on the 95th percentile.
+SHIPMENT_LATENCY_TARGET_MS = 200.0
+SHIPMENT_LATENCY_SIZE = (100, 10)
+
+
+def _row_key(methods: list[Method], role: str) -> str | None:
+    """The run's row that plays ``role``: the fast path, refine at T, OR-Tools at T or 10 T."""
+    for method in methods:
+        spec = method.spec
+        plain = not (spec.samples or spec.mds or spec.served)
+        if role == "fast" and spec.family == "gnpn" and plain and not spec.refine:
+            return method.key
+        if role == "refine" and spec.family == "gnpn" and plain and spec.refine:
+            if spec.fixed_ms is None:
+                return method.key
+        if role in ("ortools", "ortools-10x") and spec.family == "ortools":
+            if spec.fixed_ms is None and spec.factor == (10 if role == "ortools-10x" else 1):
+                return method.key
+    return None
+
+
+def _paired(
+    records: list[InstanceRecord], set_name: str, first: str | None, second: str | None
+) -> dict[str, Any] | None:
+    """Mean makespan of ``first`` / mean of ``second`` - 1 on the instances where both served
+    every shipment and passed the validator (None: a row is missing or no such instance)."""
+    if first is None or second is None:
+        return None
+
+    def complete(key: str) -> dict[int, float]:
+        return {
+            r.instance: r.makespan
+            for r in records
+            if r.set == set_name
+            and r.method == key
+            and r.makespan is not None
+            and not r.unassigned
+            and not r.violations
+        }
+
+    a, b = complete(first), complete(second)
+    both = sorted(set(a) & set(b))
+    if not both:
+        return {"instances": 0, "ratio": None, "met": None}
+    mean_b = float(sum(b[k] for k in both) / len(both))
+    ratio = float(sum(a[k] for k in both) / len(both)) / mean_b - 1.0 if mean_b > 0 else 0.0
+    return {"instances": len(both), "ratio": ratio, "met": ratio <= 0.0}
+
+
+def shipment_targets(
+    sets: list[BenchSet], methods: list[Method], records: list[InstanceRecord]
+) -> dict[str, Any] | None:
+    """The targets of the shipment sets, measured: 0 invalid answers, refine at T <= OR-Tools
+    at 10 T and the fast path <= OR-Tools at T on every set (mean makespans on the instances
+    both rows answered completely), the fast path at (100, 10) within
+    ``SHIPMENT_LATENCY_TARGET_MS`` (95th percentile). None without shipment sets."""
+    chosen = [s for s in sets if s.group == "shipments"]
+    if not chosen:
+        return None
+    keys = {role: _row_key(methods, role) for role in ("fast", "refine", "ortools", "ortools-10x")}
+    rows = []
+    for bench_set in chosen:
+        mine = [r for r in records if r.set == bench_set.name]
+        rows.append(
+            {
+                "set": bench_set.name,
+                "answers": sum(1 for r in mine if r.solved),
+                "invalid": sum(1 for r in mine if r.violations),
+                "unassigned": sum(r.unassigned or 0 for r in mine if r.solved),
+                "not_solved": sum(1 for r in mine if not r.solved),
+                "refine_vs_ortools_10x": _paired(
+                    records, bench_set.name, keys["refine"], keys["ortools-10x"]
+                ),
+                "fast_vs_ortools": _paired(records, bench_set.name, keys["fast"], keys["ortools"]),
+            }
+        )
+    latency_sets = [s.name for s in chosen if (s.num_tasks, s.num_robots) == SHIPMENT_LATENCY_SIZE]
+    seconds = sorted(
+        r.seconds for r in records if r.method == keys["fast"] and r.set in latency_sets
+    )
+    latency: dict[str, Any] = {
+        "sets": latency_sets,
+        "answers": len(seconds),
+        "target_ms": SHIPMENT_LATENCY_TARGET_MS,
+    }
+    if seconds:
+        values = [v * 1e3 for v in seconds]
+        p95 = float(np.percentile(values, 95))
+        latency.update(
+            median_ms=float(np.median(values)),
+            p95_ms=p95,
+            max_ms=float(values[-1]),
+            met=p95 <= SHIPMENT_LATENCY_TARGET_MS,
+        )
+    return {
+        "rows": keys,
+        "sets": rows,
+        "invalid": sum(row["invalid"] for row in rows),
+        "fast_path_latency": latency,
+    }
+
+
+def _target_text(result: dict[str, Any] | None) -> str:
+    if result is None:
+        return "— (row not run)"
+    if result["ratio"] is None:
+        return "— (no instance both answered completely)"
+    mark = "✓" if result["met"] else "✗"
+    return f"{result['ratio'] * 100:+.1f}% {mark} ({result['instances']} inst.)"
+
+
+def shipment_target_table(targets: dict[str, Any] | None) -> list[str]:
+    """One row per shipment set: invalid answers, unassigned shipments, the two quality
+    targets; then the fast path's latency at (100, 10)."""
+    if not targets:
+        return []
+    lines = [
+        "## Deliveries: the targets",
+        "",
+        "Quality targets compare mean makespans on the instances both rows answered "
+        "completely (every shipment served, the validator passed): ≤ +0.0% meets them.",
+        "",
+    ]
+    lines += _table_head(
+        [
+            "set",
+            "invalid answers (all rows)",
+            "unassigned shipments (all rows)",
+            "refine (T) vs OR-Tools (10×T)",
+            "fast path vs OR-Tools (T)",
+        ]
+    )
+    for row in targets["sets"]:
+        invalid = f"{row['invalid']}/{row['answers']}" + (" **✗**" if row["invalid"] else "")
+        unsolved = f", {row['not_solved']} without an answer" if row["not_solved"] else ""
+        lines.append(
+            f"| {row['set']} | {invalid} | {row['unassigned']}{unsolved} | "
+            f"{_target_text(row['refine_vs_ortools_10x'])} | "
+            f"{_target_text(row['fast_vs_ortools'])} |"
+        )
+    latency = targets["fast_path_latency"]
+    lines.append("")
+    if latency.get("answers"):
+        mark = "✓" if latency["met"] else "✗"
+        lines.append(
+            f"Fast path at {SHIPMENT_LATENCY_SIZE[0]} shipments, {SHIPMENT_LATENCY_SIZE[1]} "
+            f"robots ({', '.join(latency['sets'])}; {latency['answers']} answers, wall time per "
+            f"instance): median {latency['median_ms']:.1f} ms, p95 {latency['p95_ms']:.1f} ms, "
+            f"max {latency['max_ms']:.1f} ms; target p95 ≤ {latency['target_ms']:.0f} ms {mark}."
+        )
+    else:
+        lines.append("Fast path latency: no fast-path answer at (100, 10) in this run.")
+    return lines + [""]

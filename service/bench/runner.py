@@ -16,11 +16,17 @@ counted as ``unassigned``), and an answer that breaks a rule is flagged rather t
 the run. With windows or shifts the validator re-times every route from the raw windows (from
 the claimed start times where the method states them, else from the shifts' starts) and the
 makespan is the latest end time.
+
+On the shipment sets the answer is also checked against the raw request body it came from
+(``validator.check_shipments``: loads recomputed at every stop from the body's capacities and
+amounts, both stops of a shipment on one route, the pickup first, no half shipment), and
+``unassigned`` counts the shipments (and tasks) the answer leaves out, not their stops.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -100,8 +106,10 @@ def score(
     index: int,
     keep_routes: bool,
     run: Run,
+    request: dict[str, Any] | None = None,
 ) -> InstanceRecord:
-    """Validate ``run`` and turn it into a record; raises ``BenchmarkFailure`` if invalid."""
+    """Validate ``run`` and turn it into a record; raises ``BenchmarkFailure`` if invalid.
+    ``request``: the body the problem was parsed from (shipment sets), checked as well."""
     record = InstanceRecord(
         set=bench_set.name,
         method=method.key,
@@ -124,8 +132,14 @@ def score(
         start_times=run.reported_start_times,
         end_times=run.reported_end_times,
         service_starts=run.reported_service_starts,
+        # on the shipment sets a left-out shipment is counted, not a broken rule
+        require_all=False if request is not None else None,
     )
     record.violations = list(verdict.violations)
+    if request is not None and verdict.measured is not None:
+        steps = validator.request_steps(request, run.solution.routes)
+        shipments = validator.check_shipments(request, steps, require_all=False)
+        record.violations += list(shipments.violations)
     if verdict.measured is None:  # malformed routes: nothing to measure
         if not constrained_set:
             raise BenchmarkFailure(f"invalid solution from {where}: {verdict.violations[0]}")
@@ -159,9 +173,24 @@ def score(
     record.lengths = [float(x) for x in lengths]
     record.durations = [float(x) for x in durations]
     record.unassigned = len(verdict.measured.unassigned)
+    if request is not None:
+        record.unassigned = _unserved(request, run.solution.routes)
     if keep_routes:
         record.routes = [list(route) for route in run.solution.routes]
     return record
+
+
+def _unserved(request: dict[str, Any], routes: tuple[tuple[int, ...], ...]) -> int:
+    """Tasks and shipments of the body that no route serves (a shipment counts once)."""
+    served = {
+        (step["type"] == "task", step["id"])
+        for route in validator.request_steps(request, routes)
+        for step in route
+    }
+    tasks = sum(1 for t in request.get("tasks", []) if (True, str(t["id"])) not in served)
+    return tasks + sum(
+        1 for s in request.get("shipments", []) if (False, str(s["id"])) not in served
+    )
 
 
 def run_benchmark(
@@ -178,10 +207,17 @@ def run_benchmark(
     with progress_bar(total, "solve", enabled=progress) as bar:
         for bench_set in sets:
             problems = bench_set.problems()
+            bodies = bench_set.shipment_bodies() if bench_set.group == "shipments" else None
             lower: dict[int, float] = {}
             # Routes are kept where they are drawn (mTSPLib, warehouses) and on every matrix
             # and constrained set, so its answers can be checked again from the JSON alone.
-            keep_routes = bench_set.group in ("mtsplib", "matrix", "constrained", "windows")
+            keep_routes = bench_set.group in (
+                "mtsplib",
+                "matrix",
+                "constrained",
+                "windows",
+                "shipments",
+            )
             for method in methods:
                 bar.set_description(f"{bench_set.name} {method.key}")
                 count = min(method.instances(bench_set), len(problems))
@@ -189,7 +225,10 @@ def run_benchmark(
                     method.warm_up(problems[0])
                 for index in range(count):
                     run = method.run(problems[index], bench_set)
-                    record = score(problems[index], method, bench_set, index, keep_routes, run)
+                    body = None if bodies is None else bodies[index]
+                    record = score(
+                        problems[index], method, bench_set, index, keep_routes, run, body
+                    )
                     if bounds is not None:
                         if index not in lower:  # once per instance, outside any timed solve
                             bound = bounds.get(problems[index])

@@ -40,6 +40,8 @@ from typing import Any
 
 import numpy as np
 
+from ..core import Problem
+
 SHIPMENT_FAMILIES = ("uniform", "clustered", "windows", "warehouse")
 #: (shipments, robots) of the uniform and clustered families at every capacity
 SHIPMENT_SIZES = ((50, 5), (100, 10))
@@ -240,3 +242,12 @@ def shipment_requests(
 def stop_count(request: dict[str, Any]) -> int:
     """Nodes of the request's problem: its tasks plus two per shipment."""
     return len(request.get("tasks", [])) + 2 * len(request.get("shipments", []))
+
+
+def shipment_problem(body: dict[str, Any]) -> Problem:
+    """The problem the service solves for ``body``: validated by the API's request model and
+    mapped by its own ``to_problem`` (shipment nodes after the tasks, as every client gets)."""
+    from ..api.mapping import to_problem
+    from ..api.schemas import AllocateRequest
+
+    return to_problem(AllocateRequest.model_validate(body))

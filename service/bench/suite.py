@@ -17,6 +17,7 @@ from .methods import (
     DEFAULT_METHODS,
     DEFAULT_ORTOOLS_INSTANCES,
     DEFAULT_TORCH_THREADS,
+    SHIPMENT_METHODS,
     Method,
     MethodContext,
     build_methods,
@@ -27,6 +28,7 @@ from .report import (
     json_report,
     markdown_report,
     matrix_comparisons,
+    shipment_targets,
     write_json,
 )
 from .runner import CellSummary, InstanceRecord, run_benchmark, summarize
@@ -263,7 +265,13 @@ def run_suite(config: SuiteConfig) -> dict[str, Any]:
         ortools_solution_limit=config.ortools_solution_limit,
     )
     machine = machine_info()
-    methods, skipped = build_methods(parse_methods(config.methods), context)
+    # The shipment sets alone: their own rows (fast path, refine at T, OR-Tools at T and 10 T)
+    # and no quality-versus-time curve (it runs on a plain set) unless they are asked for.
+    shipments_only = bool(sets) and all(s.group == "shipments" for s in sets)
+    keys = config.methods or (",".join(SHIPMENT_METHODS) if shipments_only else None)
+    if shipments_only and config.curve_set == DEFAULT_CURVE_SET:
+        config.curve = False
+    methods, skipped = build_methods(parse_methods(keys), context)
     for key, reason in skipped:
         print(f"gnpn bench: skipping {key}: {reason}", file=sys.stderr)
     if not methods:
@@ -300,6 +308,7 @@ def run_suite(config: SuiteConfig) -> dict[str, Any]:
             plots.append(str(curve_figure(config.out_dir / "quality-vs-time.png", curve)))
 
     comparisons = matrix_comparisons(sets, methods, records)
+    targets = shipment_targets(sets, methods, records)
     markdown = markdown_report(
         comparisons=comparisons,
         model_path=config.model_path,
@@ -311,6 +320,7 @@ def run_suite(config: SuiteConfig) -> dict[str, Any]:
         cells=cells,
         curve=curve,
         plots=plots,
+        shipment_targets=targets,
     )
     (config.out_dir / "bench.md").write_text(markdown)
     settings = {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(config).items()}
@@ -325,6 +335,7 @@ def run_suite(config: SuiteConfig) -> dict[str, Any]:
         cells=cells,
         records=records,
         curve=curve,
+        shipment_targets=targets,
     )
     write_json(config.out_dir / "bench.json", data, compact=True)
     print(markdown)

@@ -18,13 +18,22 @@ def test_protocol_sizes_and_default_counts():
 def test_every_set_has_its_own_seed():
     """No two random sets share a seed, so no instance appears in two columns, except the
     euclid-matrix sets and the window sets: they hold a plain set's very instances (as a matrix,
-    with windows) and take its seed."""
+    with windows) and take its seed; and the capacities of one shipment family and size, which
+    share their stops (counted once here)."""
     sets = catalogue()
     seeds = [
         s.seed
         for s in sets.values()
-        if s.seed is not None and s.layout != "euclid-matrix" and s.group != "windows"
+        if s.seed is not None
+        and s.layout != "euclid-matrix"
+        and s.group not in ("windows", "shipments")
     ]
+    shipment_seeds = {
+        (s.layout, s.num_tasks, s.num_robots): s.seed
+        for s in sets.values()
+        if s.group == "shipments"
+    }
+    seeds += list(shipment_seeds.values())
     assert len(seeds) == len(set(seeds))
     for s in (s for s in sets.values() if s.layout == "euclid-matrix"):
         assert s.seed == sets[s.name.replace("euclid-matrix", "uniform")].seed

@@ -1,0 +1,98 @@
+"""The shipment sets in `gnpn bench`: the catalogue (families, sizes, capacities, seeds shared
+across capacities), and the targets table computed from the records (invalid answers, paired
+makespan ratios, the fast path's latency)."""
+
+from service.bench.instances import select_sets, with_count
+from service.bench.methods import SHIPMENT_METHODS, Method, parse_method
+from service.bench.report import shipment_target_table, shipment_targets
+from service.bench.runner import InstanceRecord
+
+NAMES = {
+    f"pd-{family}-{n}x{m}-{cap}"
+    for family in ("uniform", "clustered")
+    for n, m in ((50, 5), (100, 10))
+    for cap in ("cap1", "cap3", "capinf")
+} | {"pd-windows-50x5-cap3", "pd-warehouse-50x5-cap3"}
+
+
+def test_the_shipments_group_has_every_family_size_and_capacity():
+    """`--sets shipments` picks 14 sets at T = 1 s and 20 instances; the three capacities of
+    one family and size share their seed (the same stops)."""
+    chosen = select_sets("shipments")
+    assert {s.name for s in chosen} == NAMES
+    by_name = {s.name: s for s in chosen}
+    for family in ("uniform", "clustered"):
+        seeds = {by_name[f"pd-{family}-50x5-{c}"].seed for c in ("cap1", "cap3", "capinf")}
+        assert len(seeds) == 1
+    assert len({s.seed for s in chosen}) == 6  # 2 families x 2 sizes + windows + warehouse
+    for bench_set in chosen:
+        assert bench_set.time_limit_ms == 1000 and bench_set.count == 20
+        assert bench_set.rules_may_leave_tasks
+        assert "shipments" in bench_set.describe()
+    assert by_name["pd-uniform-50x5-capinf"].capacity is None
+    assert by_name["pd-clustered-100x10-cap1"].capacity == 1
+
+
+def test_a_set_bodies_depend_only_on_seed_and_index():
+    """Instance 0 of a one-instance set is instance 0 of a two-instance set."""
+    bench_set = select_sets("pd-warehouse-50x5-cap3")[0]
+    one = with_count(bench_set, 1).shipment_bodies()
+    two = with_count(bench_set, 2).shipment_bodies()
+    assert one[0] == two[0] and two[0] != two[1]
+    assert len(two[1]["shipments"]) == 50 and len(two[1]["robots"]) == 5
+
+
+def _record(set_name, method, instance, makespan, seconds=0.1, unassigned=0, violations=()):
+    return InstanceRecord(
+        set=set_name,
+        method=method,
+        instance=instance,
+        solved=makespan is not None,
+        seconds=seconds,
+        time_limit_ms=0,
+        makespan=makespan,
+        unassigned=unassigned,
+        violations=list(violations),
+    )
+
+
+def test_targets_pair_instances_and_count_invalid_answers():
+    """On pd-uniform-100x10-cap3: refine 9 vs OR-Tools 10 T 10 on instance 0 (-10 %, met);
+    instance 1 is left out of the pair because refine broke a rule there (counted invalid);
+    fast 12 vs OR-Tools T 10 (+20 %, not met); fast-path times 50, 100, 300 ms: p95 280 ms."""
+    name = "pd-uniform-100x10-cap3"
+    sets = select_sets(name)
+    methods = [Method(parse_method(k)) for k in SHIPMENT_METHODS]
+    records = [
+        _record(name, "gnpn-refine", 0, 9.0),
+        _record(name, "gnpn-refine", 1, 5.0, violations=["half shipment 's1'"]),
+        _record(name, "ortools-10x", 0, 10.0),
+        _record(name, "ortools-10x", 1, 10.0),
+        _record(name, "gnpn", 0, 12.0, seconds=0.05),
+        _record(name, "gnpn", 1, 12.0, seconds=0.1),
+        _record(name, "gnpn", 2, 12.0, seconds=0.3, unassigned=1),
+        _record(name, "ortools", 0, 10.0),
+        _record(name, "ortools", 1, 10.0),
+    ]
+    targets = shipment_targets(sets, methods, records)
+    (row,) = targets["sets"]
+    assert row["invalid"] == 1 and targets["invalid"] == 1 and row["unassigned"] == 1
+    assert row["refine_vs_ortools_10x"]["instances"] == 1
+    assert abs(row["refine_vs_ortools_10x"]["ratio"] + 0.1) < 1e-12
+    assert row["refine_vs_ortools_10x"]["met"] is True
+    assert row["fast_vs_ortools"]["instances"] == 2
+    assert abs(row["fast_vs_ortools"]["ratio"] - 0.2) < 1e-12
+    assert row["fast_vs_ortools"]["met"] is False
+    latency = targets["fast_path_latency"]
+    assert latency["answers"] == 3 and abs(latency["p95_ms"] - 280.0) < 1e-9
+    assert latency["met"] is False
+    text = "\n".join(shipment_target_table(targets))
+    assert "-10.0% ✓ (1 inst.)" in text and "+20.0% ✗ (2 inst.)" in text
+    assert "p95 280.0 ms" in text
+
+
+def test_no_shipment_set_no_targets():
+    """A run without shipment sets has no targets section."""
+    methods = [Method(parse_method("ortools"))]
+    assert shipment_targets(select_sets("uniform-50x5"), methods, []) is None
+    assert shipment_target_table(None) == []
