@@ -77,8 +77,10 @@ DEFAULT_METHODS = (
 )
 
 #: The rows of a run of the shipment sets alone (``--sets shipments`` without ``--methods``):
-#: the fast path, refine at the set's budget T (1 s), OR-Tools at T and at 10 T.
-SHIPMENT_METHODS = ("gnpn", "gnpn-refine", "ortools", "ortools-10x")
+#: the fast path and refine at the set's budget T (1 s) as the service answers them (the
+#: policy's allocation next to the sweep / nearest depot's, outside what the policy was
+#: trained on), OR-Tools at T and at 10 T.
+SHIPMENT_METHODS = ("gnpn-served", "gnpn-served-refine", "ortools", "ortools-10x")
 
 #: OR-Tools is slow: by default it runs on the first instances of each set only.
 DEFAULT_ORTOOLS_INSTANCES = 20

@@ -828,20 +828,17 @@ SHIPMENT_LATENCY_TARGET_MS = 200.0
 SHIPMENT_LATENCY_SIZE = (100, 10)
 
 
-def _row_key(methods: list[Method], role: str) -> str | None:
-    """The run's row that plays ``role``: the fast path, refine at T, OR-Tools at T or 10 T."""
-    for method in methods:
-        spec = method.spec
-        plain = not (spec.samples or spec.mds or spec.served)
-        if role == "fast" and spec.family == "gnpn" and plain and not spec.refine:
-            return method.key
-        if role == "refine" and spec.family == "gnpn" and plain and spec.refine:
-            if spec.fixed_ms is None:
-                return method.key
-        if role in ("ortools", "ortools-10x") and spec.family == "ortools":
-            if spec.fixed_ms is None and spec.factor == (10 if role == "ortools-10x" else 1):
-                return method.key
-    return None
+def shipment_row_key(methods: list[Method], role: str) -> str | None:
+    """The run's row that plays ``role``: the fast path or refine at T (as served where the
+    run has that row, else the policy's alone), OR-Tools at T or at 10 T."""
+    keys = {m.key for m in methods}
+    preferred = {
+        "fast": ("gnpn-served", "gnpn"),
+        "refine": ("gnpn-served-refine", "gnpn-refine"),
+        "ortools": ("ortools",),
+        "ortools-10x": ("ortools-10x",),
+    }[role]
+    return next((key for key in preferred if key in keys), None)
 
 
 def _paired(
@@ -882,7 +879,10 @@ def shipment_targets(
     chosen = [s for s in sets if s.group == "shipments"]
     if not chosen:
         return None
-    keys = {role: _row_key(methods, role) for role in ("fast", "refine", "ortools", "ortools-10x")}
+    keys = {
+        role: shipment_row_key(methods, role)
+        for role in ("fast", "refine", "ortools", "ortools-10x")
+    }
     rows = []
     for bench_set in chosen:
         mine = [r for r in records if r.set == bench_set.name]

@@ -4,7 +4,7 @@ makespan ratios, the fast path's latency)."""
 
 from service.bench.instances import select_sets, with_count
 from service.bench.methods import SHIPMENT_METHODS, Method, parse_method
-from service.bench.report import shipment_target_table, shipment_targets
+from service.bench.report import shipment_row_key, shipment_target_table, shipment_targets
 from service.bench.runner import InstanceRecord
 
 NAMES = {
@@ -62,7 +62,7 @@ def test_targets_pair_instances_and_count_invalid_answers():
     fast 12 vs OR-Tools T 10 (+20 %, not met); fast-path times 50, 100, 300 ms: p95 280 ms."""
     name = "pd-uniform-100x10-cap3"
     sets = select_sets(name)
-    methods = [Method(parse_method(k)) for k in SHIPMENT_METHODS]
+    methods = [Method(parse_method(k)) for k in ("gnpn", "gnpn-refine", "ortools", "ortools-10x")]
     records = [
         _record(name, "gnpn-refine", 0, 9.0),
         _record(name, "gnpn-refine", 1, 5.0, violations=["half shipment 's1'"]),
@@ -89,6 +89,15 @@ def test_targets_pair_instances_and_count_invalid_answers():
     text = "\n".join(shipment_target_table(targets))
     assert "-10.0% ✓ (1 inst.)" in text and "+20.0% ✗ (2 inst.)" in text
     assert "p95 280.0 ms" in text
+
+
+def test_the_targets_prefer_the_rows_as_served():
+    """With ``--sets shipments`` alone the rows are the service's (policy and sweep), and the
+    targets read those."""
+    methods = [Method(parse_method(k)) for k in ("gnpn", *SHIPMENT_METHODS)]
+    assert shipment_row_key(methods, "fast") == "gnpn-served"
+    assert shipment_row_key(methods, "refine") == "gnpn-served-refine"
+    assert shipment_row_key(methods, "ortools-10x") == "ortools-10x"
 
 
 def test_no_shipment_set_no_targets():
