@@ -4,6 +4,7 @@
 #   bash benchmarks/run_all.sh              # then read benchmarks/results/*/bench.md
 #   bash benchmarks/run_all.sh constrained  # only the constrained sets (~30 min on one core)
 #   bash benchmarks/run_all.sh windows      # the window sets at reduced counts (~15 min)
+#   bash benchmarks/run_all.sh shipments    # the pickup-and-delivery sets, 5 instances (~20 min)
 #   bash benchmarks/run_all.sh search       # the search at full counts, both cores (~70 min)
 #   bash benchmarks/run_all.sh policy       # the policy's tables: fast rows, quality vs budget (~35 min)
 # Instance counts are below the protocol's defaults (docs/benchmarks.md) for the time-limited
@@ -43,6 +44,17 @@ windows() {
   run windows --sets windows \
     --methods gnpn,gnpn-served,gnpn-served-refine,baseline,ortools,ortools-10x \
     --instances 3 --ortools-instances 3 --no-curve --no-plots
+}
+
+# Deliveries (the group `shipments`: the pickup-and-delivery families of
+# service/bench/shipment_sets.py, built as request bodies and parsed by the API): the fast
+# paths, the served refine (T = 1 s), the non-learned baseline, OR-Tools with pickup and
+# delivery and capacity dimensions at T and 10 T; every answer's loads, pairs and order
+# re-read from its request body by the validator. Reduced counts (5 instances per set).
+shipments() {
+  run shipments --sets shipments \
+    --methods gnpn,gnpn-served,gnpn-served-refine,baseline,ortools,ortools-10x \
+    --instances 5 --ortools-instances 5 --no-curve --no-plots
 }
 
 # The search at the protocol's full instance counts, one stream at a time: every refine row
@@ -102,6 +114,11 @@ fi
 if [[ "${1:-all}" == windows ]]; then
   windows
   echo "done: $OUT/windows/bench.md"
+  exit 0
+fi
+if [[ "${1:-all}" == shipments ]]; then
+  shipments
+  echo "done: $OUT/shipments/bench.md"
   exit 0
 fi
 if [[ "${1:-all}" == search ]]; then
