@@ -2,6 +2,8 @@
 hand-made valid answers pass with the loads worked out by hand, each broken rule is named."""
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from service.bench.validator import check_shipments, request_steps
 
@@ -163,3 +165,83 @@ def test_node_routes_map_to_steps_in_the_api_layout():
         [("task", "t"), ("pickup", "a"), ("delivery", "a")], [("pickup", "b"), ("delivery", "b")]
     )
     assert check_shipments(_request(), request_steps(_request(), [[0, 2, 1], [3, 4]])).violations
+
+
+@st.composite
+def _fleets(draw):
+    """A request with 1-4 robots of one capacity (None: unlimited), 1-8 shipments of 0-3
+    totes each (every one fits a robot alone), and each shipment's robot."""
+    robots = draw(st.integers(1, 4))
+    capacity = draw(st.one_of(st.none(), st.integers(3, 6)))
+    amounts = draw(st.lists(st.integers(0, 3), min_size=1, max_size=8))
+    body = {
+        "robots": [
+            {"id": f"r{j}", "depot": [0.0, 0.0]}
+            | ({} if capacity is None else {"capacity": [capacity]})
+            for j in range(robots)
+        ],
+        "tasks": [],
+        "shipments": [
+            {
+                "id": f"s{s}",
+                "amount": [a],
+                "pickup": {"location": [1.0, float(s)]},
+                "delivery": {"location": [2.0, float(s)]},
+            }
+            for s, a in enumerate(amounts)
+        ],
+    }
+    owner = draw(st.lists(st.integers(0, robots - 1), min_size=len(amounts), max_size=len(amounts)))
+    return body, capacity, amounts, owner
+
+
+def _one_at_a_time(owner, robots):
+    routes = [[] for _ in range(robots)]
+    for s, robot in enumerate(owner):
+        routes[robot] += [("pickup", f"s{s}"), ("delivery", f"s{s}")]
+    return routes
+
+
+@settings(max_examples=60, deadline=None)
+@given(_fleets(), st.data())
+def test_random_fleets_one_at_a_time_passes_and_each_mutation_is_named(fleet, data):
+    """Serving each shipment alone (pickup, drop) always passes and ends empty; all pickups
+    before all drops passes iff every robot's totes fit at once; swapping a pickup with its drop,
+    moving a drop to another robot and dropping a drop are each refused."""
+    body, capacity, amounts, owner = fleet
+    robots = len(body["robots"])
+    plain = _one_at_a_time(owner, robots)
+    verdict = check_shipments(body, _steps(*plain))
+    assert verdict.passed, verdict.violations
+    assert all(route[-1] == (0.0,) for route in verdict.loads)
+
+    batched = [
+        [step for step in route if step[0] == "pickup"]
+        + [step for step in route if step[0] == "delivery"]
+        for route in plain
+    ]
+    carried = [sum(a for a, r in zip(amounts, owner) if r == j) for j in range(robots)]
+    fits = capacity is None or max(carried) <= capacity
+    assert check_shipments(body, _steps(*batched)).passed == fits
+
+    s = data.draw(st.integers(0, len(amounts) - 1))
+    robot = owner[s]
+    swapped = [list(route) for route in plain]
+    k = swapped[robot].index(("pickup", f"s{s}"))
+    swapped[robot][k], swapped[robot][k + 1] = swapped[robot][k + 1], swapped[robot][k]
+    assert f"shipment 's{s}': delivered before it is picked up (robot {robot})" in (
+        check_shipments(body, _steps(*swapped)).violations
+    )
+    dropped = [list(route) for route in plain]
+    dropped[robot].remove(("delivery", f"s{s}"))
+    assert f"half shipment 's{s}': only its pickup is served" in (
+        check_shipments(body, _steps(*dropped), require_all=False).violations
+    )
+    if robots > 1:
+        other = (robot + 1) % robots
+        moved = [list(route) for route in plain]
+        moved[robot].remove(("delivery", f"s{s}"))
+        moved[other].append(("delivery", f"s{s}"))
+        assert f"shipment 's{s}': pickup on robot {robot}, delivery on robot {other}" in (
+            check_shipments(body, _steps(*moved)).violations
+        )
