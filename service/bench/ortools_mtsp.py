@@ -46,8 +46,10 @@ Shipments and loads (``_pickups_and_deliveries``, ``_load_dimensions``) in the s
   bound no route reaches), so OR-Tools keeps ``0 <= load <= capacity`` at the start and after
   every stop. Plain tasks' deliveries are on board from the start: there the start cumul is
   free and tied to the route's sum of deliveries (a second dimension accumulating them);
-* the first solution by PARALLEL_CHEAPEST_INSERTION (OR-Tools' advice for pickup and
-  delivery), then guided local search, the makespan as the global span cost as above.
+* the first solution by LOCAL_CHEAPEST_COST_INSERTION (each pair inserted where the model's
+  whole cost, the makespan's span cost included, grows least: the arc-cost insertions put
+  every pair on one vehicle, which guided local search never spreads again), then guided
+  local search, the makespan as the global span cost as above.
 
 Amounts are integers (the contract's), so the capacity dimensions are exact.
 
@@ -138,14 +140,22 @@ def _search(
     start: float,
     solution_limit: int | None = None,
     insertion_start: bool = False,
+    cost_insertion_start: bool = False,
 ) -> ORToolsOutcome:
     """Guided local search from PATH_CHEAPEST_ARC (with windows: PARALLEL_CHEAPEST_INSERTION,
-    OR-Tools' advice for time windows, whose arc-by-arc start drops most tasks) until the
-    time limit (or the solution limit); the routes' tasks."""
+    OR-Tools' advice for time windows, whose arc-by-arc start drops most tasks; with
+    shipments: LOCAL_CHEAPEST_COST_INSERTION, see ``_solve_constrained``) until the time limit
+    (or the solution limit); the routes' tasks."""
     parameters = pywrapcp.DefaultRoutingSearchParameters()
     strategies = routing_enums_pb2.FirstSolutionStrategy
     parameters.first_solution_strategy = (
-        strategies.PARALLEL_CHEAPEST_INSERTION if insertion_start else strategies.PATH_CHEAPEST_ARC
+        strategies.LOCAL_CHEAPEST_COST_INSERTION
+        if cost_insertion_start
+        else (
+            strategies.PARALLEL_CHEAPEST_INSERTION
+            if insertion_start
+            else strategies.PATH_CHEAPEST_ARC
+        )
     )
     parameters.local_search_metaheuristic = (
         routing_enums_pb2.LocalSearchMetaheuristic.GUIDED_LOCAL_SEARCH
@@ -302,9 +312,21 @@ def _solve_constrained(
         for task in range(n):
             weight = penalty * (1 + int(rules.priority[task]))
             routing.AddDisjunction([manager.NodeToIndex(task)], weight)
-    insertion = rules.timed or rules.has_pairs
+    # With shipments, the insertion heuristics that price an insertion by arc costs alone put
+    # every pair on one vehicle, and guided local search does not open the empty routes again
+    # (measured: one route of makespan 12.2 where a balanced plan has 4.1 on a uniform 50 x 5
+    # set); pricing each insertion by the model's whole cost, the makespan's span cost
+    # included, spreads the pairs from the first solution on.
     return _search(
-        manager, routing, n, m, time_limit_ms, start, solution_limit, insertion_start=insertion
+        manager,
+        routing,
+        n,
+        m,
+        time_limit_ms,
+        start,
+        solution_limit,
+        insertion_start=rules.timed,
+        cost_insertion_start=rules.has_pairs,
     )
 
 

@@ -125,3 +125,12 @@ def test_plans_on_seeded_families_pass_both_validators(family, capacity):
                 a["type"] == "pickup" and b == {"type": "delivery", "id": a["id"]}
                 for a, b in zip(route[::2], route[1::2])
             )
+
+
+def test_the_pairs_are_spread_over_the_fleet():
+    """20 uniform shipments, 4 unlimited robots: every robot gets shipments (an insertion
+    priced by arc costs alone would put all 20 pairs on one vehicle and keep them there)."""
+    request = shipment_request("uniform", np.random.default_rng(3), 20, 4, None)
+    solution = solve(_problem_of(request)).solution
+    assert all(solution.routes)
+    assert check_shipments(request, request_steps(request, solution.routes)).passed
