@@ -845,7 +845,8 @@ def _paired(
     records: list[InstanceRecord], set_name: str, first: str | None, second: str | None
 ) -> dict[str, Any] | None:
     """Mean makespan of ``first`` / mean of ``second`` - 1 on the instances where both served
-    every shipment and passed the validator (None: a row is missing or no such instance)."""
+    every shipment and passed the validator (None: a row is missing), and how many instances
+    only one of the two answered completely (``first_only``, ``second_only``)."""
     if first is None or second is None:
         return None
 
@@ -862,11 +863,12 @@ def _paired(
 
     a, b = complete(first), complete(second)
     both = sorted(set(a) & set(b))
+    alone = {"first_only": len(set(a) - set(b)), "second_only": len(set(b) - set(a))}
     if not both:
-        return {"instances": 0, "ratio": None, "met": None}
+        return {"instances": 0, "ratio": None, "met": None, **alone}
     mean_b = float(sum(b[k] for k in both) / len(both))
     ratio = float(sum(a[k] for k in both) / len(both)) / mean_b - 1.0 if mean_b > 0 else 0.0
-    return {"instances": len(both), "ratio": ratio, "met": ratio <= 0.0}
+    return {"instances": len(both), "ratio": ratio, "met": ratio <= 0.0, **alone}
 
 
 def shipment_targets(
@@ -928,10 +930,15 @@ def shipment_targets(
 def _target_text(result: dict[str, Any] | None) -> str:
     if result is None:
         return "— (row not run)"
+    alone = "".join(
+        f"; {result[key]} {words} alone served all"
+        for key, words in (("first_only", "ours"), ("second_only", "OR-Tools"))
+        if result.get(key)
+    )
     if result["ratio"] is None:
-        return "— (no instance both answered completely)"
+        return f"— (no instance both answered completely{alone})"
     mark = "✓" if result["met"] else "✗"
-    return f"{result['ratio'] * 100:+.1f}% {mark} ({result['instances']} inst.)"
+    return f"{result['ratio'] * 100:+.1f}% {mark} ({result['instances']} inst.{alone})"
 
 
 def shipment_target_table(targets: dict[str, Any] | None) -> list[str]:

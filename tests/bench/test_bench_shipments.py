@@ -78,6 +78,7 @@ def test_targets_pair_instances_and_count_invalid_answers():
     (row,) = targets["sets"]
     assert row["invalid"] == 1 and targets["invalid"] == 1 and row["unassigned"] == 1
     assert row["refine_vs_ortools_10x"]["instances"] == 1
+    assert row["refine_vs_ortools_10x"]["second_only"] == 1
     assert abs(row["refine_vs_ortools_10x"]["ratio"] + 0.1) < 1e-12
     assert row["refine_vs_ortools_10x"]["met"] is True
     assert row["fast_vs_ortools"]["instances"] == 2
@@ -87,7 +88,8 @@ def test_targets_pair_instances_and_count_invalid_answers():
     assert latency["answers"] == 3 and abs(latency["p95_ms"] - 280.0) < 1e-9
     assert latency["met"] is False
     text = "\n".join(shipment_target_table(targets))
-    assert "-10.0% ✓ (1 inst.)" in text and "+20.0% ✗ (2 inst.)" in text
+    assert "-10.0% ✓ (1 inst.; 1 OR-Tools alone served all)" in text
+    assert "+20.0% ✗ (2 inst.)" in text
     assert "p95 280.0 ms" in text
 
 
