@@ -15,7 +15,11 @@ from service.api.schemas import AllocateRequest
 from service.bench.validator import check
 from service.cli import main
 from service.core import Solution, mtsplib_best_known
-from tests.api.helpers import assert_valid_fleet_answer
+from tests.api.helpers import (
+    assert_valid_delivery_answer,
+    assert_valid_fleet_answer,
+    has_deliveries,
+)
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = sorted((ROOT / "examples").glob("*.json"))
@@ -63,6 +67,9 @@ def _check_response(request, response):
     """Every robot has a route in request order, every task is visited once, lengths add up
     (a request with real-fleet fields: checked against the request by the API tests' checker;
     one with windows, shifts or committed work: by the independent validator)."""
+    if has_deliveries(request):
+        assert_valid_delivery_answer(request, response)
+        return [route["length"] for route in response["routes"]]
     if _timed(request):
         return _check_timed(request, response)
     assert_valid_fleet_answer(request, response)
@@ -100,12 +107,14 @@ def _check_response(request, response):
 
 def test_bundled_examples_exist():
     """A single-depot, a multi-depot, a mixed-fleet, a time-windows (windows, shifts, committed
-    work), a one-way warehouse (matrix) and a real warehouse fleet (chargers, speeds, service
-    times, skills, limits) example, each of 12-30 tasks."""
+    work), a deliveries (shipments, capacities, task amounts), a one-way warehouse (matrix) and
+    a real warehouse fleet (chargers, speeds, service times, skills, limits) example, each of
+    12-30 tasks (a shipment counting as two)."""
     names = [path.name for path in EXAMPLES]
     assert names == [
         "mixed_fleet.json",
         "multi_depot.json",
+        "shipments.json",
         "single_depot.json",
         "time_windows.json",
         "warehouse_fleet.json",
@@ -113,7 +122,7 @@ def test_bundled_examples_exist():
     ]
     for path in EXAMPLES:
         request = json.loads(path.read_text())
-        assert 12 <= len(request["tasks"]) <= 30
+        assert 12 <= len(request["tasks"]) + 2 * len(request.get("shipments", [])) <= 30
         depots = {tuple(robot["depot"]) for robot in request["robots"]}
         kind = path.stem
         if kind == "single_depot":
@@ -124,6 +133,11 @@ def test_bundled_examples_exist():
             assert any(r["time_window"][0] > 0 and r.get("committed") for r in request["robots"])
         elif kind in ("multi_depot", "warehouse_one_way"):
             assert len(depots) == len(request["robots"])
+        elif kind == "shipments":
+            assert len(request["shipments"]) >= 5 and all(
+                "capacity" in r for r in request["robots"]
+            )
+            assert any("delivery" in t for t in request["tasks"])
         elif kind == "warehouse_fleet":
             assert {tuple(r["end"]) for r in request["robots"] if "end" in r} == {(0, 50), (80, 50)}
             assert len({r["speed"] for r in request["robots"]}) == 4

@@ -127,8 +127,8 @@ _NAMED_INFEASIBLE_TASKS = 5
 
 
 def infeasible(num_tasks: int, unassigned: Sequence[dict[str, str]]) -> ApiError:
-    """422 ``infeasible``: ``options.allow_unassigned`` is false and these tasks (``task_id``,
-    ``code``, ``detail`` each) cannot be served."""
+    """422 ``infeasible``: ``options.allow_unassigned`` is false and these of ``num_tasks``
+    tasks and shipments (``task_id``, ``code``, ``detail`` each) cannot be served."""
     named = ", ".join(
         f"{entry['task_id']} ({entry['code']})" for entry in unassigned[:_NAMED_INFEASIBLE_TASKS]
     )

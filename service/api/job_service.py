@@ -17,7 +17,7 @@ from ..jobs.runner import JobRunner, Outcome, RunnerConfig
 from ..jobs.store import JobStore, open_store
 from ..search.progress import SearchControl
 from .errors import ApiError, error_document, from_core_error, infeasible
-from .mapping import check_limits, to_problem, unassigned_tasks
+from .mapping import check_limits, served_items, to_problem, unassigned_tasks
 from .metrics import ApiMetrics
 from .request_body import parse_allocate_request
 from .schemas import AllocateRequest
@@ -130,7 +130,9 @@ class JobService:
             try:
                 outcome = self._solve_service.solve_job(problem, body, control)
             except InfeasibleError as exc:
-                raise infeasible(problem.num_tasks, unassigned_tasks(body, exc.unassigned)) from exc
+                raise infeasible(
+                    served_items(body), unassigned_tasks(body, exc.unassigned)
+                ) from exc
         except ApiError as error:
             return Outcome(JobStatus.FAILED, error=json.dumps(error_document(error)))
         except GnpnError as exc:

@@ -8,13 +8,13 @@ import json
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
 from ..core.commitments import reduce
 from ..core.constraints import Constraints
-from ..core.errors import InvalidProblemError
+from ..core.errors import InvalidProblemError, InvalidSolutionError
 from ..core.feasibility import Unassigned
 from ..core.problem import Problem
 from ..solver import SolveOptions, SolveResult
@@ -36,7 +36,11 @@ from .schemas import (
     PlanWarning,
     Route,
     SearchStatistics,
+    Shipment,
+    ShipmentStop,
+    Step,
     Summary,
+    Task,
     UnassignedTask,
 )
 
@@ -57,16 +61,18 @@ def spec_with_limits(
     request_schema: str = "AllocateRequest",
     options_schema: str = "AllocateOptions",
 ) -> dict[str, Any]:
-    """The deployment's caps in the spec (in place): ``tasks`` and ``robots`` get ``maxItems``,
-    ``time_limit_ms`` and ``samples`` their ``maximum``, so a client generated from a server's
-    /openapi.json never sends what that server refuses. The schema names let the job request
-    (declared apart for its own time cap) state its caps the same way."""
+    """The deployment's caps in the spec (in place): ``tasks``, ``robots`` and ``shipments`` get
+    ``maxItems``, ``time_limit_ms`` and ``samples`` their ``maximum``, so a client generated
+    from a server's /openapi.json never sends what that server refuses. The schema names let
+    the job request (declared apart for its own time cap) state its caps the same way."""
     schemas = spec.get("components", {}).get("schemas", {})
     request = schemas.get(request_schema, {}).get("properties", {})
     if "tasks" in request:
         request["tasks"]["maxItems"] = limits.max_tasks
     if "robots" in request:
         request["robots"]["maxItems"] = limits.max_robots
+    if "shipments" in request:  # two stops each, counted against the task cap
+        request["shipments"]["maxItems"] = limits.max_tasks // 2
     options = schemas.get(options_schema, {}).get("properties", {})
     if "time_limit_ms" in options:
         options["time_limit_ms"]["maximum"] = min(
@@ -78,12 +84,15 @@ def spec_with_limits(
 
 
 def check_limits(request: AllocateRequest, limits: Limits) -> None:
-    """413 for a problem larger than this deployment serves, 422 for an option above its cap."""
-    if len(request.tasks) > limits.max_tasks:
+    """413 for a problem larger than this deployment serves, 422 for an option above its cap.
+    A shipment counts as two tasks (its pickup and its delivery)."""
+    stops = len(request.tasks) + 2 * len(request.shipments)
+    if stops > limits.max_tasks:
+        what = f"{stops} tasks and shipment stops" if request.shipments else f"{stops} tasks"
         raise ApiError(
             413,
             "too_many_tasks",
-            f"{len(request.tasks)} tasks exceed this server's limit of {limits.max_tasks}",
+            f"{what} exceed this server's limit of {limits.max_tasks}",
             limit=limits.max_tasks,
         )
     if len(request.robots) > limits.max_robots:
@@ -118,21 +127,177 @@ def check_limits(request: AllocateRequest, limits: Limits) -> None:
         raise invalid_input(errors)
 
 
-def _duplicates(kind: str, ids: list[str]) -> list[dict[str, str]]:
-    first_index: dict[str, int] = {}
+def _duplicates(*kinds: tuple[str, list[str]]) -> list[dict[str, str]]:
+    """Each id used twice within the lists of ``kinds`` (one namespace for all of them)."""
+    first: dict[str, str] = {}
     errors = []
-    for index, identifier in enumerate(ids):
-        if identifier in first_index:
-            errors.append(
-                field_error(
-                    f"/{kind}/{index}/id",
-                    f"duplicate id, already used by /{kind}/{first_index[identifier]}/id",
-                    "duplicate_id",
+    for kind, ids in kinds:
+        for index, identifier in enumerate(ids):
+            pointer = f"/{kind}/{index}/id"
+            if identifier in first:
+                errors.append(
+                    field_error(
+                        pointer,
+                        f"duplicate id, already used by {first[identifier]}",
+                        "duplicate_id",
+                    )
                 )
-            )
-        else:
-            first_index[identifier] = index
+            else:
+                first[identifier] = pointer
     return errors
+
+
+# -- shipments and loads -------------------------------------------------------------------
+#
+# The core sees a shipment as two ordinary task nodes: the request's tasks 0..T-1 first, then
+# shipment s as its pickup node T + 2s and its delivery node T + 2s + 1 (``core.Constraints``
+# pairs them). Geometry, skills, priorities and windows of those nodes are built by the same
+# code as the tasks', from the node view of the request (``node_request``); pointers into it
+# are translated back to the shipment's own (``shipment_pointer``).
+
+StepType = Literal["task", "pickup", "delivery"]
+STOP_NAMES: tuple[StepType, StepType] = ("pickup", "delivery")
+#: Node fields that belong to the shipment, not to one of its stops.
+_SHIPMENT_LEVEL_FIELDS = frozenset({"id", "skills", "priority"})
+_NODE_POINTER = re.compile(r"^/tasks/(\d+)(/.*)?$")
+
+
+def has_deliveries(request: AllocateRequest) -> bool:
+    """The request has shipments, capacities or task amounts: its answer has ``steps`` and
+    ``start_load`` per route and ``kind`` per unassigned entry; any other request is answered
+    exactly as before those fields existed."""
+    return bool(
+        request.shipments
+        or any(r.capacity is not None for r in request.robots)
+        or any(t.delivery is not None or t.pickup is not None for t in request.tasks)
+    )
+
+
+def _stop_task(shipment: Shipment, stop: ShipmentStop) -> Task:
+    # Built without validation: every value comes from validated request models.
+    return Task.model_construct(
+        id=shipment.id,
+        location=stop.location,
+        location_index=stop.location_index,
+        service_time=stop.service_time,
+        skills=shipment.skills,
+        priority=shipment.priority,
+        time_windows=stop.time_windows,
+    )
+
+
+def node_request(request: AllocateRequest) -> AllocateRequest:
+    """The request as the core sees it: its tasks followed by each shipment's pickup and
+    delivery as tasks (the shipment's skills and priority on both). Itself without shipments."""
+    if not request.shipments:
+        return request
+    nodes = list(request.tasks)
+    for shipment in request.shipments:
+        nodes.extend(_stop_task(shipment, stop) for stop in (shipment.pickup, shipment.delivery))
+    return request.model_copy(update={"tasks": nodes, "shipments": []})
+
+
+def shipment_pointer(pointer: str, num_tasks: int) -> str:
+    """A pointer into the node view (``/tasks/{node}/...``) as a pointer into the request: a
+    shipment's node names the shipment's stop, or the shipment for its skills and priority."""
+    match = _NODE_POINTER.match(pointer)
+    if match is None or int(match.group(1)) < num_tasks:
+        return pointer
+    shipment, stop = divmod(int(match.group(1)) - num_tasks, 2)
+    rest = match.group(2) or ""
+    field = rest.split("/")[1] if rest else ""
+    if field in _SHIPMENT_LEVEL_FIELDS:
+        return f"/shipments/{shipment}{rest}"
+    return f"/shipments/{shipment}/{STOP_NAMES[stop]}{rest}"
+
+
+def _with_shipment_pointers(error: ApiError, num_tasks: int) -> ApiError:
+    if not error.errors:
+        return error
+    errors = [
+        {**entry, "pointer": shipment_pointer(entry["pointer"], num_tasks)}
+        for entry in error.errors
+    ]
+    return invalid_input(errors, total=len(errors) + (error.errors_truncated or 0))
+
+
+def _load_fields(request: AllocateRequest) -> list[tuple[str, list[int]]]:
+    """Every quantity list of the request with its pointer: capacities, then task deliveries
+    and pickups, then shipment amounts."""
+    given = [
+        (f"/robots/{j}/capacity", r.capacity)
+        for j, r in enumerate(request.robots)
+        if r.capacity is not None
+    ]
+    for i, task in enumerate(request.tasks):
+        for name in ("delivery", "pickup"):
+            values = getattr(task, name)
+            if values is not None:
+                given.append((f"/tasks/{i}/{name}", values))
+    given += [
+        (f"/shipments/{s}/amount", shipment.amount)
+        for s, shipment in enumerate(request.shipments)
+        if shipment.amount is not None
+    ]
+    return given
+
+
+def load_dimensions(request: AllocateRequest) -> int:
+    """D: the length of the request's quantity lists (0 when it gives none)."""
+    given = _load_fields(request)
+    return len(given[0][1]) if given else 0
+
+
+def check_loads(request: AllocateRequest) -> list[dict[str, str]]:
+    """Every capacity, delivery, pickup and amount has as many dimensions as the first one
+    given (a robot's capacity, when one is)."""
+    given = _load_fields(request)
+    if not given:
+        return []
+    reference, first = given[0]
+    return [
+        field_error(
+            pointer,
+            f"{len(values)} load dimensions where {reference} has {len(first)}: every "
+            "capacity, delivery, pickup and amount lists the same dimensions",
+            "dimension_mismatch",
+        )
+        for pointer, values in given[1:]
+        if len(values) != len(first)
+    ]
+
+
+def _load_arrays(request: AllocateRequest, dimensions: int) -> dict[str, np.ndarray]:
+    """``capacity`` (m, D; inf: unlimited), ``delivery``, ``pickup`` and ``amount`` (n, D) and
+    ``pair`` (n,) for ``core.Constraints``; empty when the request has neither loads nor
+    shipments."""
+    tasks, shipments = request.tasks, request.shipments
+    num_tasks = len(tasks)
+    n = num_tasks + 2 * len(shipments)
+    arrays: dict[str, np.ndarray] = {}
+    if dimensions:
+        capacity = np.full((len(request.robots), dimensions), np.inf)
+        for j, robot in enumerate(request.robots):
+            if robot.capacity is not None:
+                capacity[j] = robot.capacity
+        delivery = np.zeros((n, dimensions))
+        pickup = np.zeros((n, dimensions))
+        amount = np.zeros((n, dimensions))
+        for i, task in enumerate(tasks):
+            if task.delivery is not None:
+                delivery[i] = task.delivery
+            if task.pickup is not None:
+                pickup[i] = task.pickup
+        for s, shipment in enumerate(shipments):
+            if shipment.amount is not None:
+                amount[num_tasks + 2 * s : num_tasks + 2 * s + 2] = shipment.amount
+        arrays.update(capacity=capacity, delivery=delivery, pickup=pickup, amount=amount)
+    if shipments:
+        pair = np.full(n, -1, dtype=np.int64)
+        pickups = num_tasks + 2 * np.arange(len(shipments))
+        pair[pickups], pair[pickups + 1] = pickups + 1, pickups
+        arrays["pair"] = pair
+    return arrays
 
 
 # The core names its fields after its own arrays; the request names them per item.
@@ -146,6 +311,9 @@ _ITEM_FIELD = {
     "tasks": ("tasks", "location"),
     "service_time": ("tasks", "service_time"),
     "priority": ("tasks", "priority"),
+    "capacity": ("robots", "capacity"),
+    "delivery": ("tasks", "delivery"),
+    "pickup": ("tasks", "pickup"),
 }
 
 
@@ -162,6 +330,13 @@ def _request_pointer(core_field: str, request: AllocateRequest | None = None) ->
     shift = re.match(r"^/shift/(\d+)$", core_field)
     if shift is not None:
         return f"/robots/{shift.group(1)}/time_window"
+    pair = re.match(r"^/(amount|pair)/(\d+)", core_field)
+    if pair is not None and request is not None:
+        # only shipment nodes carry an amount or a pair
+        node, num_tasks = int(pair.group(2)), len(request.tasks)
+        if node >= num_tasks:
+            field = "/amount" if pair.group(1) == "amount" else ""
+            return f"/shipments/{(node - num_tasks) // 2}{field}"
     match = _CORE_FIELD.match(core_field)
     if match is None or match.group(1) not in _ITEM_FIELD:
         return {"/depots": "/robots", "/tasks": "/tasks", "/ends": "/robots"}.get(
@@ -225,9 +400,13 @@ def check_fleet_fields(request: AllocateRequest) -> list[dict[str, str]]:
 
 
 def to_constraints(request: AllocateRequest) -> Constraints | None:
-    """Speeds, limits, service times, skills and priorities (None: every value at its default,
-    the paper's problem). Skills become bool columns over the skill names the tasks need (a
-    robot's other skills cannot matter)."""
+    """Speeds, limits, service times, skills, priorities, capacities, amounts and shipment
+    pairs, over the nodes of ``node_request`` (None: every value at its default, the paper's
+    problem). Skills become bool columns over the skill names the tasks need (a robot's other
+    skills cannot matter)."""
+    loads = _load_arrays(request, load_dimensions(request))
+    num_plain_tasks = len(request.tasks)
+    request = node_request(request)
     robots, tasks = request.robots, request.tasks
     m, n = len(robots), len(tasks)
     vocabulary: dict[str, int] = {}
@@ -241,9 +420,12 @@ def to_constraints(request: AllocateRequest) -> Constraints | None:
     untimed = all(r.time_window is None for r in robots) and all(
         t.time_windows is None for t in tasks
     )
-    previous_robot, _ = previous_plan(request)
+    plain_previous, _ = previous_plan(request)
+    # previous_routes name tasks only: a shipment's nodes have no previous robot
+    previous_robot = np.full(n, -1, dtype=np.int64)
+    previous_robot[:num_plain_tasks] = plain_previous[:num_plain_tasks]
     replanned = request.options.reassignment_cost > 0 and bool((previous_robot >= 0).any())
-    if not vocabulary and plain_robots and plain_tasks and untimed and not replanned:
+    if not (vocabulary or loads) and plain_robots and plain_tasks and untimed and not replanned:
         return None
     task_skills = np.zeros((n, len(vocabulary)), dtype=bool)
     for i, task in enumerate(tasks):
@@ -268,6 +450,7 @@ def to_constraints(request: AllocateRequest) -> Constraints | None:
         else [r.time_window if r.time_window is not None else [0.0, unlimited] for r in robots],
         previous_robot=previous_robot if replanned else None,
         reassignment_cost=request.options.reassignment_cost if replanned else 0.0,
+        **loads,
     )
 
 
@@ -275,6 +458,7 @@ def committed_tasks(request: AllocateRequest) -> tuple[tuple[int, ...], ...]:
     """Each robot's committed task indices, in order; unknown ids and a task committed twice
     are 422s at their pointer (a robot lacking the skills is the core's check)."""
     index = {task.id: k for k, task in enumerate(request.tasks)}
+    shipment_ids = {shipment.id for shipment in request.shipments}
     errors = []
     owner: dict[str, str] = {}
     chains: list[tuple[int, ...]] = []
@@ -282,6 +466,15 @@ def committed_tasks(request: AllocateRequest) -> tuple[tuple[int, ...], ...]:
         chain = []
         for k, task_id in enumerate(robot.committed):
             pointer = f"/robots/{j}/committed/{k}"
+            if task_id not in index and task_id in shipment_ids:
+                errors.append(
+                    field_error(
+                        pointer,
+                        f"{task_id!r} is a shipment: only tasks can be committed",
+                        "committed_shipment",
+                    )
+                )
+                continue
             if task_id not in index:
                 errors.append(field_error(pointer, f"no task has id {task_id!r}", "unknown_task"))
                 continue
@@ -390,22 +583,38 @@ def check_start_end_legs(problem: Problem, rules: Constraints) -> list[dict[str,
 
 
 def to_problem(request: AllocateRequest) -> Problem:
-    errors = _duplicates("robots", [r.id for r in request.robots])
-    errors += _duplicates("tasks", [t.id for t in request.tasks])
+    """The core problem of a request (shipments as node pairs after the tasks), or a 422
+    listing what is wrong, each at its pointer into the request."""
+    num_tasks = len(request.tasks)
+    try:
+        return _to_problem(request)
+    except ApiError as exc:
+        if request.shipments and exc.status == 422:
+            raise _with_shipment_pointers(exc, num_tasks) from exc
+        raise
+
+
+def _to_problem(request: AllocateRequest) -> Problem:
+    nodes = node_request(request)
+    errors = _duplicates(("robots", [r.id for r in request.robots]))
+    errors += _duplicates(
+        ("tasks", [t.id for t in request.tasks]), ("shipments", [s.id for s in request.shipments])
+    )
     if request.matrices is None:
-        errors += check_no_indices(request)
-    errors += check_fleet_fields(request)
+        errors += check_no_indices(nodes)
+    errors += check_fleet_fields(nodes)
+    errors += check_loads(request)
     if errors:
         raise invalid_input(errors)
     try:
         constraints = to_constraints(request)
         # The geometry first: the limits are checked against each robot's own start -> end
         # leg (every offending robot reported) before the core gets them.
-        if request.matrices is not None:
-            parsed = validate_matrix_request(request)
-            problem = to_matrix_problem(request, parsed)
+        if nodes.matrices is not None:
+            parsed = validate_matrix_request(nodes)
+            problem = to_matrix_problem(nodes, parsed)
         else:
-            problem = _point_problem(request)
+            problem = _point_problem(nodes)
         if constraints is not None:
             legs = check_start_end_legs(problem, constraints)
             if legs:
@@ -447,25 +656,44 @@ _ROBOT_INDEX = re.compile(r"\bindex (\d+)\b")
 def unassigned_tasks(
     request: AllocateRequest, unassigned: Sequence[object]
 ) -> list[dict[str, str]]:
-    """``task_id``, ``code`` and ``detail`` of each left-out task (``core.feasibility.Unassigned``
-    entries, in task order)."""
+    """``task_id``, ``code`` and ``detail`` of each left-out task or shipment
+    (``core.feasibility.Unassigned`` entries over the nodes, in node order); ``kind`` too when
+    the request has shipments or loads. A shipment is left out whole: its two nodes share one
+    reason and make one entry."""
     robot_ids = [robot.id for robot in request.robots]
+    num_tasks = len(request.tasks)
+    with_kind = has_deliveries(request)
 
     def robot_named(match: re.Match[str]) -> str:
         index = int(match.group(1))
         return json.dumps(robot_ids[index]) if index < len(robot_ids) else match.group(0)
 
     entries = []
+    listed: set[int] = set()
     for entry in unassigned:
         assert isinstance(entry, Unassigned)
-        entries.append(
-            {
-                "task_id": request.tasks[entry.task].id,
-                "code": str(entry.code),
-                "detail": _ROBOT_INDEX.sub(robot_named, entry.detail),
-            }
-        )
+        if entry.task < num_tasks:
+            identifier, kind = request.tasks[entry.task].id, "task"
+        else:
+            shipment = (entry.task - num_tasks) // 2
+            if shipment in listed:
+                continue
+            listed.add(shipment)
+            identifier, kind = request.shipments[shipment].id, "shipment"
+        item = {
+            "task_id": identifier,
+            "code": str(entry.code),
+            "detail": _ROBOT_INDEX.sub(robot_named, entry.detail),
+        }
+        if with_kind:
+            item["kind"] = kind
+        entries.append(item)
     return entries
+
+
+def served_items(request: AllocateRequest) -> int:
+    """What the request asks to serve: its tasks and its shipments (each counted once)."""
+    return len(request.tasks) + len(request.shipments)
 
 
 def _reassigned(request: AllocateRequest, result: SolveResult) -> int:
@@ -473,34 +701,114 @@ def _reassigned(request: AllocateRequest, result: SolveResult) -> int:
     if not request.previous_routes:
         return 0
     previous, _ = previous_plan(request)
-    now = result.solution.assignment(len(request.tasks))
+    num_tasks = len(request.tasks)
+    now = result.solution.assignment(num_tasks + 2 * len(request.shipments))[:num_tasks]
     return int(((previous >= 0) & (now >= 0) & (now != previous)).sum())
+
+
+def _plus(load: list[int], amounts: list[int] | None, sign: int) -> list[int]:
+    return load if amounts is None else [a + sign * b for a, b in zip(load, amounts)]
+
+
+def _steps(
+    request: AllocateRequest,
+    route: Sequence[int],
+    arrivals: Sequence[float],
+    starts: Sequence[float] | np.ndarray | None,
+    robot: int,
+) -> tuple[list[int], list[Step]]:
+    """``(load at the start, steps)`` of one route over the nodes: every stop with its times
+    and the load after it, recomputed from the request's integers. A shipment served in part,
+    out of order or over the robot's capacity is a bug of the solver: ``InvalidSolutionError``
+    (a 500 through ``errors``), never an answer."""
+    tasks, shipments = request.tasks, request.shipments
+    num_tasks = len(tasks)
+    dimensions = load_dimensions(request)
+    load = [0] * dimensions
+    for node in route:
+        if node < num_tasks:
+            load = _plus(load, tasks[node].delivery, 1)
+    start_load = list(load)
+    capacity = request.robots[robot].capacity
+    on_board: set[int] = set()
+    steps = []
+    kind: StepType
+    for position, node in enumerate(route):
+        if node < num_tasks:
+            task = tasks[node]
+            kind, identifier = "task", task.id
+            load = _plus(_plus(load, task.delivery, -1), task.pickup, 1)
+        else:
+            index, stop = divmod(node - num_tasks, 2)
+            shipment = shipments[index]
+            kind, identifier = STOP_NAMES[stop], shipment.id
+            if stop == 0:
+                on_board.add(index)
+                load = _plus(load, shipment.amount, 1)
+            else:
+                if index not in on_board:
+                    raise InvalidSolutionError(
+                        f"shipment {shipment.id!r} is delivered before it is picked up"
+                    )
+                on_board.remove(index)
+                load = _plus(load, shipment.amount, -1)
+        arrival = float(arrivals[position])
+        steps.append(
+            Step(
+                type=kind,
+                id=identifier,
+                arrival=arrival,
+                service_start=arrival if starts is None else float(starts[position]),
+                load=load,
+            )
+        )
+    if on_board:
+        first = shipments[min(on_board)].id
+        raise InvalidSolutionError(f"shipment {first!r} is picked up but never delivered")
+    limits = capacity if capacity is not None else [None] * dimensions
+    for point in [start_load] + [step.load for step in steps]:
+        if any(v < 0 or (c is not None and v > c) for v, c in zip(point, limits)):
+            raise InvalidSolutionError(
+                f"the load {point} of robot {request.robots[robot].id!r} leaves 0..capacity "
+                f"{capacity}"
+            )
+    return start_load, steps
 
 
 def to_response(
     request: AllocateRequest, result: SolveResult, model: ModelInfo, queue_ms: float
 ) -> AllocateResponse:
     task_ids = [task.id for task in request.tasks]
+    num_tasks = len(task_ids)
     lengths = result.lengths  # on distances when given (also beside durations)
     durations = result.durations
     live = live_fleet(request)
+    deliveries = has_deliveries(request)
     routes = []
     for index, robot in enumerate(request.robots):
+        nodes = result.solution.routes[index]
+        arrivals = [float(t) for t in result.arrival_times[index]]
+        starts = result.service_starts[index] if result.service_starts else None
+        # task_ids and arrival_times list the tasks only: shipment nodes are in steps
+        is_task = [node < num_tasks for node in nodes]
         route = Route(
             robot_id=robot.id,
-            task_ids=[task_ids[t] for t in result.solution.routes[index]],
+            task_ids=[task_ids[t] for t, kept in zip(nodes, is_task) if kept],
             length=float(lengths[index]),
             duration=float(durations[index]),
-            arrival_times=[float(t) for t in result.arrival_times[index]],
+            arrival_times=[t for t, kept in zip(arrivals, is_task) if kept],
         )
         if live:  # set only here: a request without the new fields gets none of them
             route.start_time = _at(result.start_times, index, 0.0)
             route.end_time = _at(result.end_times, index, float(durations[index]))
-            starts = result.service_starts[index] if result.service_starts else None
             route.service_starts = (
-                list(route.arrival_times) if starts is None else [float(t) for t in starts]
+                list(route.arrival_times)
+                if starts is None
+                else [float(t) for t, kept in zip(starts, is_task) if kept]
             )
             route.waiting_time = _at(result.waiting, index, 0.0)
+        if deliveries:  # likewise: only a request with shipments or loads gets these
+            route.start_load, route.steps = _steps(request, nodes, arrivals, starts, index)
         routes.append(route)
     timings = result.timings_ms
     stats = result.search_stats

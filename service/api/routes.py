@@ -11,7 +11,7 @@ from fastapi.responses import PlainTextResponse, Response
 
 from ..core.errors import InfeasibleError
 from .errors import ApiError, infeasible
-from .mapping import check_limits, to_problem, unassigned_tasks
+from .mapping import check_limits, served_items, to_problem, unassigned_tasks
 from .request_body import prepare_allocate_request
 from .schemas import (
     EXAMPLE_REQUEST,
@@ -138,7 +138,7 @@ async def allocate(request: Request, solve_service: SolveServiceDependency) -> R
     try:
         outcome = await solve_service.solve(problem, body)
     except InfeasibleError as exc:
-        raise infeasible(problem.num_tasks, unassigned_tasks(body, exc.unassigned)) from exc
+        raise infeasible(served_items(body), unassigned_tasks(body, exc.unassigned)) from exc
     state.timings_ms = {k: round(v, 3) for k, v in outcome.timings_ms.items()}
     # Serialized on the worker thread already: returned as is, not validated a second time.
     return Response(outcome.body, media_type="application/json")

@@ -38,6 +38,10 @@ MAX_PRIORITY = 100
 MAX_TIME = 1e15
 #: Windows per task at most.
 MAX_WINDOWS = 32
+#: Load dimensions (totes, kilograms, ...) at most, and the largest amount or capacity in one:
+#: integers, so that loads add up exactly, bounded far inside float64's exact integers.
+MAX_DIMENSIONS = 16
+MAX_AMOUNT = 10**12
 
 
 # pydantic rejects lone surrogates ("\ud800" escapes) itself, so every id can be echoed as UTF-8.
@@ -53,6 +57,12 @@ Point = Annotated[
 
 class _Request(BaseModel):
     model_config = ConfigDict(strict=True, extra="forbid")
+
+
+#: An amount or capacity in one load dimension: a non-negative integer.
+Quantity = Annotated[int, Field(ge=0, le=MAX_AMOUNT)]
+#: One quantity per load dimension (every list of a request has the same length).
+Quantities = Annotated[list[Quantity], Field(max_length=MAX_DIMENSIONS)]
 
 
 LocationIndex = Annotated[int, Field(ge=0, le=ABSOLUTE_MAX_LOCATIONS - 1)]
@@ -158,6 +168,14 @@ class Robot(_Request):
             "next one promised): they stay first on its route in this order"
         ),
     )
+    capacity: Quantities | None = Field(
+        default=None,
+        description=(
+            "what the robot can carry at once, one non-negative integer per load dimension "
+            "(e.g. [totes, kilograms]); the load stays within it at every point of its route. "
+            "Absent: unlimited"
+        ),
+    )
 
 
 class Task(_Request):
@@ -196,6 +214,76 @@ class Task(_Request):
             "when service may start: sorted, non-overlapping [earliest, latest] pairs in time "
             "units from the plan's time 0; a robot that arrives early waits; absent: always "
             f"open (at most {MAX_WINDOWS})"
+        ),
+    )
+    delivery: Quantities | None = Field(
+        default=None,
+        description=(
+            "amount per load dimension dropped at the task: on board from the robot's start "
+            "until here. Absent: nothing"
+        ),
+    )
+    pickup: Quantities | None = Field(
+        default=None,
+        description=(
+            "amount per load dimension picked up at the task: on board from here to the "
+            "route's end. Absent: nothing"
+        ),
+    )
+
+
+class ShipmentStop(_Request):
+    location: Point | None = Field(
+        default=None,
+        description="[x, y]; required unless the request has matrices (then optional)",
+    )
+    location_index: LocationIndex | None = Field(
+        default=None, description="with matrices: the stop's row/column in them (required there)"
+    )
+    service_time: float = Field(
+        default=0.0,
+        ge=0.0,
+        le=MAX_SERVICE_TIME,
+        allow_inf_nan=False,
+        description="time spent at the stop (loading or unloading), part of the route's duration",
+    )
+    time_windows: list[TimeWindow] | None = Field(
+        default=None,
+        max_length=MAX_WINDOWS,
+        description=(
+            "when service at the stop may start, as a task's time_windows; absent: always open"
+        ),
+    )
+
+
+class Shipment(_Request):
+    """Two stops served by the same robot, the pickup first: the amount is on board from the
+    pickup to the delivery."""
+
+    id: ClientId = Field(
+        description="the client's id (unique over tasks and shipments), echoed back in steps"
+    )
+    amount: Quantities | None = Field(
+        default=None,
+        description=(
+            "what is carried, one non-negative integer per load dimension (as many as the "
+            "robots' capacity); absent: nothing in every dimension"
+        ),
+    )
+    pickup: ShipmentStop = Field(description="where the amount is loaded")
+    delivery: ShipmentStop = Field(description="where it is unloaded, later on the same route")
+    skills: list[Skill] = Field(
+        default=[],
+        max_length=MAX_SKILLS_PER_ITEM,
+        description="the robot serving both stops must have all of them",
+    )
+    priority: int = Field(
+        default=0,
+        ge=0,
+        le=MAX_PRIORITY,
+        description=(
+            "when not everything can be served, lower priorities are left out first (a "
+            "shipment always as a whole)"
         ),
     )
 
@@ -396,6 +484,29 @@ class AllocateRequest(_Request):
             "robots) are skipped and listed in warnings"
         ),
     )
+    shipments: list[Shipment] = Field(
+        default=[],
+        description=(
+            "pickup-and-delivery jobs: each is served whole by one robot, pickup before "
+            "delivery, or listed in unassigned; may be empty"
+        ),
+    )
+
+
+class Step(BaseModel):
+    type: Literal["task", "pickup", "delivery"] = Field(
+        description="a task, or a shipment's pickup or delivery"
+    )
+    id: str = Field(description="the task's or the shipment's id")
+    arrival: float = Field(description="when the robot reaches the stop")
+    service_start: float = Field(
+        description="when its service starts (later than arrival when the robot waits)"
+    )
+    load: list[int] = Field(
+        description=(
+            "on board after the stop, per load dimension (empty when the request has no amounts)"
+        )
+    )
 
 
 class Route(BaseModel):
@@ -447,23 +558,49 @@ class Route(BaseModel):
     waiting_time: float = Field(
         default=0.0, description="time spent waiting for windows; duration = end_time - start_time"
     )
+    start_load: list[int] = Field(
+        default=[],
+        description=(
+            "on board when the robot leaves its start (the deliveries of its tasks), per load "
+            "dimension; set when the request has shipments or loads"
+        ),
+    )
+    steps: list[Step] = Field(
+        default=[],
+        description=(
+            "every stop in order: tasks and shipment pickups and deliveries, with times and "
+            "the load after each; set when the request has shipments or loads (task_ids and "
+            "arrival_times list the tasks only)"
+        ),
+    )
 
 
 class UnassignedTask(BaseModel):
-    task_id: str
+    task_id: str = Field(description="the task's id, or the shipment's (see kind)")
     code: Literal[
-        "unreachable", "no_skilled_robot", "capacity_exhausted", "time_window", "shift_ended"
+        "unreachable",
+        "no_skilled_robot",
+        "capacity_exhausted",
+        "time_window",
+        "shift_ended",
+        "over_capacity",
     ] = Field(
         description=(
             "no_skilled_robot: no robot has all of its skills; unreachable: no skilled robot "
             "can serve it alone within its limits; time_window: no skilled robot can start it "
             "inside its windows, even leaving at the start of its shift; shift_ended: one "
             "can start it, but none can then reach its end before its shift ends; "
-            "capacity_exhausted: one could serve it alone, but the limits, windows and shifts "
-            "leave no room once the tasks kept (higher priorities first) are placed"
+            "over_capacity: its amount (or a task's delivery or pickup) exceeds every "
+            "robot's capacity in some dimension; capacity_exhausted: one could serve it "
+            "alone, but the limits, capacities, windows and shifts leave no room once what "
+            "is kept (higher priorities first) is placed"
         )
     )
     detail: str
+    kind: Literal["task", "shipment"] = Field(
+        default="task",
+        description="what task_id names; set when the request has shipments or loads",
+    )
 
 
 class PlanWarning(BaseModel):

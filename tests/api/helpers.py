@@ -321,3 +321,103 @@ def assert_valid_fleet_answer(request: dict, answer: dict, *, maximal: bool = Fa
                     assert not fleet.fits(robot, [*stops[:k], task, *stops[k:]]), (
                         f"{entry['task_id']} fits into {robot['id']}'s route at {k}"
                     )
+
+
+# -- deliveries: shipments and loads, checked from the request alone --------------------------
+
+
+def has_deliveries(request: dict) -> bool:
+    """The request has shipments, capacities or task amounts (its answer then has steps)."""
+    return bool(
+        request.get("shipments")
+        or any("capacity" in r for r in request["robots"])
+        or any("delivery" in t or "pickup" in t for t in request["tasks"])
+    )
+
+
+def assert_valid_delivery_answer(request: dict, answer: dict) -> None:
+    """An answer to a request with shipments or loads, recomputed from the request alone:
+
+    * every task served once or listed as unassigned (kind task), every shipment served whole
+      by one robot, its pickup before its delivery, or listed once (kind shipment);
+    * the load recomputed from the request's integers (start: the deliveries of the route's
+      tasks; then - delivery + pickup per task, + amount at a pickup, - amount at a delivery)
+      equals ``start_load`` and each step's ``load``, and stays in 0..capacity;
+    * ``task_ids`` and ``arrival_times`` are the steps' tasks; the robot has every skill of
+      what it serves; without windows or shifts each route's length, duration and arrival
+      times follow from the geometry along its steps (stops of shipments included).
+    """
+    fleet = _Fleet(request)
+    tasks = {t["id"]: t for t in request["tasks"]}
+    shipments = {s["id"]: s for s in request.get("shipments", [])}
+    lists = [r["capacity"] for r in request["robots"] if "capacity" in r]
+    lists += [t[k] for t in request["tasks"] for k in ("delivery", "pickup") if k in t]
+    lists += [s["amount"] for s in shipments.values() if "amount" in s]
+    dimensions = len(lists[0]) if lists else 0
+    zero = [0] * dimensions
+    timed = any("time_window" in r or r.get("committed") for r in request["robots"]) or any(
+        "time_windows" in stop
+        for stop in [
+            *request["tasks"],
+            *(s[k] for s in shipments.values() for k in ("pickup", "delivery")),
+        ]
+    )
+    close = lambda value: pytest.approx(value, rel=1e-9, abs=1e-9)  # noqa: E731
+    served_tasks: list[str] = []
+    served_shipments: list[str] = []
+    assert [r["robot_id"] for r in answer["routes"]] == [r["id"] for r in request["robots"]]
+    for robot, route in zip(request["robots"], answer["routes"], strict=True):
+        steps = route["steps"]
+        assert route["task_ids"] == [s["id"] for s in steps if s["type"] == "task"]
+        assert route["arrival_times"] == [s["arrival"] for s in steps if s["type"] == "task"]
+        capacity = robot.get("capacity")
+        load = list(zero)
+        for step in steps:
+            if step["type"] == "task":
+                load = [a + b for a, b in zip(load, tasks[step["id"]].get("delivery", zero))]
+        assert route["start_load"] == load
+        picked: list[str] = []
+        stops: list[dict] = []
+        for step in steps:
+            assert step["service_start"] >= step["arrival"] - 1e-9
+            if step["type"] == "task":
+                task = tasks[step["id"]]
+                served_tasks.append(step["id"])
+                stops.append({**task})
+                load = [a - b for a, b in zip(load, task.get("delivery", zero))]
+                load = [a + b for a, b in zip(load, task.get("pickup", zero))]
+            else:
+                shipment = shipments[step["id"]]
+                stops.append({**shipment[step["type"]], "skills": shipment.get("skills", [])})
+                amount = shipment.get("amount", zero)
+                if step["type"] == "pickup":
+                    picked.append(step["id"])
+                    load = [a + b for a, b in zip(load, amount)]
+                else:
+                    assert step["id"] in picked, f"{step['id']} delivered before its pickup"
+                    picked.remove(step["id"])
+                    served_shipments.append(step["id"])
+                    load = [a - b for a, b in zip(load, amount)]
+            assert step["load"] == load, (route["robot_id"], step)
+            assert all(v >= 0 for v in load)
+            if capacity is not None:
+                assert all(v <= c for v, c in zip(load, capacity)), (route["robot_id"], load)
+        assert picked == [], f"picked up but not delivered on the same route: {picked}"
+        for stop in stops:
+            assert set(stop.get("skills", [])) <= set(robot.get("skills", [])), stop
+        if timed:
+            continue
+        path = fleet.path(robot, [fleet.place(s) for s in stops])
+        speed = robot.get("speed", 1.0)
+        assert route["length"] == close(fleet.length(path)), route
+        duration = fleet.travel(path) / speed + sum(s.get("service_time", 0.0) for s in stops)
+        assert route["duration"] == close(duration), route
+        clock = 0.0
+        for k, (stop, step) in enumerate(zip(stops, steps, strict=True)):
+            clock += fleet.leg(path[k], path[k + 1]) / speed
+            assert step["arrival"] == close(clock) and step["service_start"] == close(clock)
+            clock += stop.get("service_time", 0.0)
+    left = [(u["task_id"], u["kind"]) for u in answer["unassigned"]]
+    assert len(left) == len(set(left)), "listed twice in unassigned"
+    assert sorted(served_tasks + [i for i, k in left if k == "task"]) == sorted(tasks)
+    assert sorted(served_shipments + [i for i, k in left if k == "shipment"]) == sorted(shipments)

@@ -70,6 +70,10 @@ def _committed_spec_with_small_caps() -> dict:
 # What the fuzz server serves (the next test checks it against the running server).
 schema = schemathesis.openapi.from_dict(_committed_spec_with_small_caps())
 schema.config.generation.update(max_examples=MAX_EXAMPLES)
+# A list over a served cap (the spec's maxItems: tasks, shipments, robots) is refused with the
+# 413 the spec declares for it; schemathesis' default rejection statuses leave 413 out.
+_rejection = schema.config.checks.negative_data_rejection
+_rejection.expected_statuses = [*_rejection.expected_statuses, "413"]
 
 
 def test_the_served_spec_is_the_committed_one_with_the_servers_caps(fuzz_server):

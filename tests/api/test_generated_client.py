@@ -251,3 +251,45 @@ def test_a_windowed_request_through_the_generated_client(generated, server):
     assert [(w.code.value, w.pointer) for w in response.parsed.warnings] == [
         ("unknown_task", "/previous_routes/0/task_ids/2")
     ]
+
+
+def test_a_shipment_request_through_the_generated_client(generated, server):
+    """Shipments and capacities built with the generated models: the typed answer's steps
+    give each shipment's pickup before its delivery on one route, with the load after each
+    stop, and task_ids still list the tasks only."""
+    allocate = importlib.import_module(f"{PACKAGE}.api.allocation.allocate")
+    models = importlib.import_module(f"{PACKAGE}.models")
+    client = generated.Client(base_url=server.url, raise_on_unexpected_status=True)
+    body = models.AllocateRequest(
+        robots=[models.Robot(id="r", depot=[0.0, 0.0], capacity=[1])],
+        tasks=[models.Task(id="t", location=[1.0, 1.0])],
+        shipments=[
+            models.Shipment(
+                id=f"s{k}",
+                amount=[1],
+                pickup=models.ShipmentStop(location=[float(k), 2.0]),
+                delivery=models.ShipmentStop(location=[float(k), 4.0], service_time=1.0),
+            )
+            for k in range(2)
+        ],
+    )
+    response = allocate.sync_detailed(client=client, body=body)
+    assert response.status_code == 200, response.content
+    route = response.parsed.routes[0]
+    assert route.task_ids == ["t"]
+    steps = [(step.type_.value, step.id) for step in route.steps]
+    assert sorted(steps) == [
+        ("delivery", "s0"),
+        ("delivery", "s1"),
+        ("pickup", "s0"),
+        ("pickup", "s1"),
+        ("task", "t"),
+    ]
+    loads = {(step.type_.value, step.id): step.load for step in route.steps}
+    for k in range(2):
+        assert (loads[("pickup", f"s{k}")], loads[("delivery", f"s{k}")]) == ([1], [0])
+    # one tote at a time: each pickup is followed by its own delivery before the next pickup
+    shipments = [stop for stop in steps if stop[0] != "task"]
+    assert shipments[1] == ("delivery", shipments[0][1])
+    assert [step.arrival for step in route.steps] == sorted(step.arrival for step in route.steps)
+    assert route.start_load == [0]

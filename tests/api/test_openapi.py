@@ -110,7 +110,13 @@ def test_contract_field_names_are_in_the_spec(spec):
         props["AllocateResponse"]
     )
     assert {"robot_id", "task_ids", "length", "duration", "arrival_times"} <= props["Route"]
-    assert props["UnassignedTask"] == {"task_id", "code", "detail"}
+    assert props["UnassignedTask"] == {"task_id", "code", "detail", "kind"}
+    assert {"capacity"} <= props["Robot"] and {"delivery", "pickup"} <= props["Task"]
+    assert "shipments" in props["AllocateRequest"]
+    assert {"id", "amount", "pickup", "delivery", "skills", "priority"} == props["Shipment"]
+    assert {"location", "location_index", "service_time", "time_windows"} == (props["ShipmentStop"])
+    assert {"steps", "start_load"} <= props["Route"]
+    assert props["Step"] == {"type", "id", "arrival", "service_start", "load"}
     assert "unassigned" in props["ProblemDetails"]
     assert {"makespan", "total_length", "mean_length", "objective"} <= props["Summary"]
     assert {"name", "version", "sha256"} <= props["ModelInfo"]
@@ -153,9 +159,18 @@ def test_fleet_fields_state_their_bounds_and_defaults(spec):
     assert sorted(codes) == [
         "capacity_exhausted",
         "no_skilled_robot",
+        "over_capacity",
         "shift_ended",
         "time_window",
         "unreachable",
     ]
     assert set(schemas["AllocateResponse"]["required"]) >= {"routes", "unassigned", "summary"}
     assert set(schemas["Route"]["required"]) >= {"duration", "arrival_times"}
+    # loads are non-negative integers, at most 16 dimensions; a step's type is enumerated
+    capacity = robot["capacity"]["anyOf"][0]
+    assert capacity["maxItems"] == 16 and capacity["items"]["type"] == "integer"
+    assert capacity["items"]["minimum"] == 0
+    amount = schemas["Shipment"]["properties"]["amount"]["anyOf"][0]
+    assert amount["items"]["minimum"] == 0
+    assert schemas["Step"]["properties"]["type"]["enum"] == ["task", "pickup", "delivery"]
+    assert schemas["UnassignedTask"]["properties"]["kind"]["enum"] == ["task", "shipment"]

@@ -109,6 +109,7 @@ def test_examples_are_listed_and_served_as_shipped(client):
     assert names == [
         "mixed_fleet",
         "multi_depot",
+        "shipments",
         "single_depot",
         "time_windows",
         "warehouse_fleet",
@@ -133,6 +134,7 @@ def test_packaged_examples_are_identical_to_the_examples_folder():
         == [
             "mixed_fleet.json",
             "multi_depot.json",
+            "shipments.json",
             "single_depot.json",
             "time_windows.json",
             "warehouse_fleet.json",
@@ -151,7 +153,7 @@ def test_package_data_ships_every_viewer_file():
     package = REPO / "service" / "api"
     files = [p.relative_to(package).as_posix() for p in UI_DIR.rglob("*") if p.is_file()]
     files = [f for f in files if "__pycache__" not in f]
-    assert len(files) == 9  # index.html, viewer.js, viewer.css, 6 examples
+    assert len(files) == 10  # index.html, viewer.js, viewer.css, 7 examples
     for name in files:
         assert any(fnmatch.fnmatch(name, pattern) for pattern in globs), name
 

@@ -112,7 +112,8 @@ def _run(driver, timeout: float = HANG_S) -> str:
 
 
 def _hover_task(driver, index: int) -> str:
-    """Move the pointer over task ``index`` of the drawing; the tooltip's text."""
+    """Move the pointer over point ``index`` of the drawing (a task, or a shipment stop after
+    the tasks); the tooltip's text."""
     return str(
         driver.execute_script(
             "var p = window.gnpnViewer.view.taskXY[arguments[0]];"
@@ -546,3 +547,100 @@ def test_a_time_limit_above_the_synchronous_cap_runs_as_a_job(viewer_server, bro
     assert job["status"] == "cancelled"
     _check_makespan(browser, job["result"]["summary"]["makespan"])  # rounded as it reads
     assert browser.find_element(By.ID, "run").text == "Run allocation"
+
+
+def test_a_shipment_is_drawn_as_a_linked_pair_with_the_load_on_hover(viewer_server, browser):
+    """examples/shipments.json run through the page: one dashed link per served shipment from
+    its pickup (triangle) to its delivery (square), the legend's shipment items shown, and
+    hovering a stop tells which shipment it is, its amount and the load after it, as the
+    API's steps give it (capacity included); a shipment left out is marked at both stops."""
+    _open(browser, viewer_server.url)
+    text = (REPO / "examples" / "shipments.json").read_text(encoding="utf-8")
+    request = json.loads(text)
+    _set_request(browser, text)
+    assert _run(browser) == "done", browser.find_element(By.ID, "error").text
+    answer = _api_answer(viewer_server.url, text)
+    links = browser.find_elements(By.CSS_SELECTOR, "#drawing path.shipment-link")
+    assert sorted(link.get_attribute("data-shipment-id") for link in links) == sorted(
+        s["id"] for s in request["shipments"]
+    )
+    for marker in ("pickups", "deliveries"):
+        assert browser.find_elements(By.CSS_SELECTOR, f"#drawing path.{marker}"), marker
+    legend = browser.find_elements(By.CSS_SELECTOR, "#legend .legend-shipment")
+    assert legend and all(item.is_displayed() for item in legend)
+    capacity = {r["id"]: r["capacity"] for r in request["robots"]}
+    num_tasks = len(request["tasks"])
+    stops = {
+        (kind, s["id"]): num_tasks + 2 * k + offset
+        for k, s in enumerate(request["shipments"])
+        for offset, kind in enumerate(("pickup", "delivery"))
+    }
+    hovered = 0
+    for route in answer["routes"]:
+        for step in route["steps"]:
+            if step["type"] == "task":
+                continue
+            tip = _hover_task(browser, stops[(step["type"], step["id"])])
+            assert f"{step['type']} of shipment {step['id']}" in tip, tip
+            load = "[" + ", ".join(str(v) for v in step["load"]) + "]"
+            limit = "[" + ", ".join(str(v) for v in capacity[route["robot_id"]]) + "]"
+            assert f"load after the stop {load} of capacity {limit}" in tip, tip
+            hovered += 1
+    assert hovered >= 2
+    left = [u for u in answer["unassigned"] if u["kind"] == "shipment"]
+    if left:
+        tip = _hover_task(browser, stops[("delivery", left[0]["task_id"])])
+        assert f"unassigned: {left[0]['code']}" in tip, tip
+
+
+def test_stops_of_a_shown_answer_follow_its_steps(viewer_server, browser):
+    """An answer shown as /allocate would return it: the route's points follow its steps
+    (start, pickup, task, delivery, back), the link joins the shipment's two stops, and the
+    hover on the task gives its stop number among all stops and its load."""
+    _open(browser, viewer_server.url)
+    request = {
+        "robots": [{"id": "r", "depot": [0, 0], "capacity": [2]}],
+        "tasks": [{"id": "a", "location": [5, 5]}],
+        "shipments": [
+            {
+                "id": "s",
+                "amount": [2],
+                "pickup": {"location": [2, 8]},
+                "delivery": {"location": [8, 2]},
+            }
+        ],
+    }
+    steps = [
+        {"type": "pickup", "id": "s", "arrival": 8.25, "service_start": 8.25, "load": [2]},
+        {"type": "task", "id": "a", "arrival": 12.5, "service_start": 12.5, "load": [2]},
+        {"type": "delivery", "id": "s", "arrival": 16.7, "service_start": 16.7, "load": [0]},
+    ]
+    answer = {
+        "routes": [
+            {
+                "robot_id": "r",
+                "task_ids": ["a"],
+                "length": 25.0,
+                "duration": 25.0,
+                "arrival_times": [12.5],
+                "start_load": [0],
+                "steps": steps,
+            }
+        ],
+        "summary": {"makespan": 25.0, "total_length": 25.0, "mean_length": 25.0, "objective": 25.0},
+        "unassigned": [],
+    }
+    browser.execute_script("window.gnpnViewer.show(arguments[0], arguments[1]);", request, answer)
+    points, xy = browser.execute_script(
+        "var v = window.gnpnViewer.view; return [v.routes[0].points, v.taskXY];"
+    )
+    depot = points[0]
+    assert points == [depot, xy[1], xy[0], xy[2], depot]
+    (link,) = browser.find_elements(By.CSS_SELECTOR, "#drawing path.shipment-link")
+    assert link.get_attribute("data-shipment-id") == "s"
+    start = link.get_attribute("d").split("L")[0]
+    assert start == f"M{round(xy[1][0], 2):g} {round(xy[1][1], 2):g}"
+    tip = _hover_task(browser, 0)
+    assert "stop 2 of 3" in tip and "load after the stop [2] of capacity [2]" in tip, tip
+    tip = _hover_task(browser, 2)
+    assert "delivery of shipment s · amount [2]" in tip and "arrival time 16.700" in tip, tip

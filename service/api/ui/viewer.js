@@ -4,6 +4,8 @@
  * details) is only ever written with textContent or as SVG text nodes, never as HTML.
  * The drawing is built in one pass: one <path> per route (with data-robot-id), one per route for
  * its arrow heads, one for all tasks; hovering uses one listener and a grid index of the tasks.
+ * A shipment's two stops are extra points after the tasks (view.tasks[numTasks..]): its pickup
+ * a triangle, its delivery a square, linked by a dashed line with an arrow (pickup -> delivery).
  */
 (function () {
   "use strict";
@@ -16,6 +18,7 @@
     "#8c564b", "#e377c2", "#17becf", "#bcbd22", "#7f7f7f",
   ];
   var HOVER_RADIUS_PX = 14;
+  var STOP_KINDS = ["pickup", "delivery"];
 
   var $ = function (id) { return document.getElementById(id); };
   var els = {
@@ -463,7 +466,21 @@
   /** Everything the drawing and the tables need, in view coordinates. */
   function buildView(request, answer) {
     var robots = Array.isArray(request && request.robots) ? request.robots : [];
-    var tasks = Array.isArray(request && request.tasks) ? request.tasks : [];
+    var plainTasks = Array.isArray(request && request.tasks) ? request.tasks : [];
+    var shipments = Array.isArray(request && request.shipments) ? request.shipments : [];
+    // Each shipment's pickup and delivery as points after the tasks, drawn and hovered as stops.
+    var stops = [];
+    shipments.forEach(function (s, k) {
+      if (!s) return;
+      STOP_KINDS.forEach(function (kind) {
+        var stop = s[kind] || {};
+        stops.push({
+          id: s.id, kind: kind, shipment: k, amount: s.amount, location: stop.location,
+          service_time: stop.service_time, time_windows: stop.time_windows,
+        });
+      });
+    });
+    var tasks = plainTasks.concat(stops);
     var xs = [], ys = [];
     function add(p) { if (isPoint(p)) { xs.push(p[0]); ys.push(p[1]); } }
     robots.forEach(function (r) { if (r) { add(r.depot); add(r.start); add(r.end); } });
@@ -494,6 +511,7 @@
     var n = tasks.length;
     return {
       request: request, answer: answer, robots: robots, tasks: tasks,
+      numTasks: plainTasks.length, shipments: shipments,
       width: width, height: height, scale: scale, ox: ox, oy: oy, minX: minX, maxY: maxY,
       project: project,
       taskXY: tasks.map(function (t) { return t && isPoint(t.location) ? project(t.location) : null; }),
@@ -546,7 +564,17 @@
     var robotIndex = new Map();
     v.robots.forEach(function (r, i) { if (r && !robotIndex.has(r.id)) robotIndex.set(r.id, i); });
     var taskIndex = new Map();
-    v.tasks.forEach(function (t, i) { if (t && !taskIndex.has(t.id)) taskIndex.set(t.id, i); });
+    v.tasks.forEach(function (t, i) {
+      if (t && i < v.numTasks && !taskIndex.has(t.id)) taskIndex.set(t.id, i);
+    });
+    v.stopIndex = new Map();
+    v.tasks.forEach(function (t, i) {
+      if (t && i >= v.numTasks && !v.stopIndex.has(t.kind + " " + t.id)) v.stopIndex.set(t.kind + " " + t.id, i);
+    });
+    v.nodeOfStep = function (step) {
+      if (!step) return undefined;
+      return step.type === "task" ? taskIndex.get(step.id) : v.stopIndex.get(step.type + " " + step.id);
+    };
     var longestLength = -Infinity;
     var timed = isTimed(answer);
     answer.routes.forEach(function (route, k) {
@@ -561,19 +589,39 @@
       if (previous) points.push(v.project(previous));
       var arrival = Array.isArray(route.arrival_times) ? route.arrival_times : null;
       var serviceStarts = Array.isArray(route.service_starts) ? route.service_starts : null;
-      ids.forEach(function (id, position) {
-        var t = taskIndex.get(id);
+      // With shipments or loads the answer's steps give every stop in order, with its times
+      // and the load after it; otherwise task_ids do (tasks only).
+      var steps = Array.isArray(route.steps) && route.steps.length ? route.steps : null;
+      var stopCount = steps ? steps.length : ids.length;
+      var visit = function (t, position, extra) {
         if (t === undefined || !isPoint(v.tasks[t].location)) return;
         var loc = v.tasks[t].location;
         if (previous) cumulative += Math.hypot(loc[0] - previous[0], loc[1] - previous[1]);
         previous = loc;
         points.push(v.taskXY[t]);
         v.info[t] = {
-          route: k, position: position, count: ids.length, distance: cumulative,
-          arrival: arrival && typeof arrival[position] === "number" ? arrival[position] : null,
-          serviceStart: serviceStarts && typeof serviceStarts[position] === "number" ? serviceStarts[position] : null,
+          route: k, position: position, count: stopCount, distance: cumulative,
+          arrival: extra.arrival, serviceStart: extra.serviceStart, load: extra.load,
         };
-      });
+      };
+      if (steps) {
+        steps.forEach(function (step, position) {
+          if (!step) return;
+          visit(v.nodeOfStep(step), position, {
+            arrival: typeof step.arrival === "number" ? step.arrival : null,
+            serviceStart: typeof step.service_start === "number" ? step.service_start : null,
+            load: Array.isArray(step.load) ? step.load : null,
+          });
+        });
+      } else {
+        ids.forEach(function (id, position) {
+          visit(taskIndex.get(id), position, {
+            arrival: arrival && typeof arrival[position] === "number" ? arrival[position] : null,
+            serviceStart: serviceStarts && typeof serviceStarts[position] === "number" ? serviceStarts[position] : null,
+            load: null,
+          });
+        });
+      }
       if (isPoint(to)) points.push(v.project(to));
       var length = typeof route.length === "number" ? route.length : NaN;
       var duration = typeof route.duration === "number" ? route.duration : null;
@@ -583,7 +631,8 @@
       if (measure > longestLength) { longestLength = measure; v.longest = k; }
       v.routes.push({
         index: k, robotId: String(route.robot_id), tasks: ids.length, length: length,
-        duration: duration, measure: measure,
+        duration: duration, measure: measure, capacity: Array.isArray(robot.capacity) ? robot.capacity : null,
+        startLoad: Array.isArray(route.start_load) ? route.start_load : null,
         points: points, colour: colourOf(k, answer.routes.length),
       });
     });
@@ -646,6 +695,50 @@
     return parts.join("");
   }
 
+  /** Shipment stops: pickups as triangles (apex up), deliveries as squares, one path each. */
+  function stopMarkers(v) {
+    var pickups = "", deliveries = "";
+    var s = v.dot * 1.5 + 1.5;
+    for (var i = v.numTasks; i < v.tasks.length; i++) {
+      var p = v.taskXY[i];
+      if (!p) continue;
+      if (v.tasks[i].kind === "pickup") {
+        pickups += "M" + r2(p[0]) + " " + r2(p[1] - s) + "L" + r2(p[0] + s) + " " + r2(p[1] + s * 0.8) +
+          "L" + r2(p[0] - s) + " " + r2(p[1] + s * 0.8) + "Z";
+      } else {
+        var h = s * 0.8;
+        deliveries += "M" + r2(p[0] - h) + " " + r2(p[1] - h) + "h" + r2(2 * h) + "v" + r2(2 * h) + "h" + r2(-2 * h) + "Z";
+      }
+    }
+    return { pickups: pickups, deliveries: deliveries };
+  }
+
+  /** One dashed link per shipment from its pickup to its delivery, with an arrow head. */
+  function drawShipmentLinks(svg, v) {
+    if (v.numTasks >= v.tasks.length) return 0;
+    var group = svgEl("g", { "class": "shipment-links" });
+    var size = Math.max(4, Math.min(9, v.line * 3.6));
+    var links = 0;
+    for (var i = v.numTasks; i + 1 < v.tasks.length; i += 2) {
+      var a = v.taskXY[i], b = v.taskXY[i + 1];
+      if (!a || !b) continue;
+      var link = svgEl("path", {
+        d: routePathData([a, b]) + (arrowPathData([a, b], size) || ""),
+        stroke: "#7c3aed", "stroke-width": r2(Math.max(1, v.line * 0.8)), "stroke-dasharray": "5 4",
+        fill: "#7c3aed", "fill-opacity": "0.85", "stroke-opacity": "0.7", "class": "shipment-link",
+      });
+      link.setAttribute("data-shipment-id", String(v.tasks[i].id));
+      group.appendChild(link);
+      links++;
+    }
+    svg.appendChild(group);
+    return links;
+  }
+
+  function loadText(values) {
+    return "[" + values.map(function (x) { return String(x); }).join(", ") + "]";
+  }
+
   var EMPTY_NOTE = "Load or paste a request, then run it.";
   var MATRIX_ONLY_NOTE = "This request gives only travel-cost matrices, no coordinates: there " +
     "is nothing to place on the map. Its routes are in the table below (send coordinates " +
@@ -706,17 +799,37 @@
     svg.appendChild(arrowsGroup);
 
     var markers = markerPaths(v);
-    var tasks = dotsPath(v.taskXY);
+    var links = drawShipmentLinks(svg, v);
+    var tasks = dotsPath(v.taskXY.slice(0, v.numTasks));
     var taskGroup = svgEl("g", { "class": "tasks", fill: "none", "stroke-linecap": "round" });
     taskGroup.appendChild(svgEl("path", { d: tasks || "M0 0", stroke: "#ffffff", "stroke-width": r2(v.dot * 2 + 1.6) }));
     taskGroup.appendChild(svgEl("path", { d: tasks || "M0 0", stroke: "#1e293b", "stroke-width": r2(v.dot * 2) }));
     svg.appendChild(taskGroup);
+    var stops = stopMarkers(v);
+    if (stops.pickups) {
+      svg.appendChild(svgEl("path", { d: stops.pickups, fill: "#059669", stroke: "#ffffff", "stroke-width": "1.2", "class": "pickups" }));
+    }
+    if (stops.deliveries) {
+      svg.appendChild(svgEl("path", { d: stops.deliveries, fill: "#7c3aed", stroke: "#ffffff", "stroke-width": "1.2", "class": "deliveries" }));
+    }
 
     var unassigned = v.answer && Array.isArray(v.answer.unassigned) ? v.answer.unassigned : [];
     if (unassigned.length) {
       var index = new Map();
-      v.tasks.forEach(function (t, i) { if (t) index.set(t.id, i); });
-      var xy = unassigned.map(function (u) { var i = index.get(u && u.task_id); return i === undefined ? null : v.taskXY[i]; });
+      v.tasks.forEach(function (t, i) { if (t && i < v.numTasks) index.set(t.id, i); });
+      var xy = [];
+      unassigned.forEach(function (u) {
+        if (u && u.kind === "shipment" && v.stopIndex) {
+          // a shipment is left out whole: both of its stops are marked
+          STOP_KINDS.forEach(function (kind) {
+            var s = v.stopIndex.get(kind + " " + u.task_id);
+            xy.push(s === undefined ? null : v.taskXY[s]);
+          });
+          return;
+        }
+        var i = index.get(u && u.task_id);
+        xy.push(i === undefined ? null : v.taskXY[i]);
+      });
       svg.appendChild(svgEl("path", {
         d: dotsPath(xy) || "M0 0", fill: "none", stroke: "#dc2626", "stroke-width": r2(v.dot * 2 + 3),
         "stroke-linecap": "round", "stroke-opacity": "0.9", "class": "unassigned",
@@ -744,6 +857,7 @@
     els.legend.querySelector(".legend-start").hidden = !markers.starts;
     els.legend.querySelector(".legend-end").hidden = !markers.ends;
     els.legend.querySelector(".legend-unassigned").hidden = !unassigned.length;
+    els.legend.querySelectorAll(".legend-shipment").forEach(function (item) { item.hidden = !links; });
   }
 
   // ---------------------------------------------------------------- hover (one listener)
@@ -809,10 +923,18 @@
     var tip = els.tooltip;
     clear(tip);
     tip.appendChild(el("div", "tip-id", task.id));
+    if (i >= v.numTasks) {
+      tip.appendChild(el("div", null, task.kind + " of shipment " + task.id +
+        (Array.isArray(task.amount) ? " · amount " + loadText(task.amount) : "")));
+    }
     tip.appendChild(el("div", "tip-muted", "at (" + fmt(task.location[0], 3) + ", " + fmt(task.location[1], 3) + ")"));
     if (info) {
       var route = v.routes[info.route];
       tip.appendChild(el("div", null, "robot " + route.robotId + " · stop " + (info.position + 1) + " of " + info.count));
+      if (info.load) {
+        tip.appendChild(el("div", "tip-load", "load after the stop " + loadText(info.load) +
+          (route.capacity ? " of capacity " + loadText(route.capacity) : "")));
+      }
       if (info.arrival !== null) {
         tip.appendChild(el("div", null, "arrival time " + fmt(info.arrival, 3) + " (from the answer)"));
       } else {
@@ -901,18 +1023,21 @@
   function routeBlocks(v, route) {
     var blocks = [];
     var ids = route.task_ids, arrivals = route.arrival_times, starts = route.service_starts;
+    // with steps (shipments or loads) every stop is a block, shipment pickups and drops too
+    var steps = Array.isArray(route.steps) && route.steps.length ? route.steps : null;
+    var count = steps ? steps.length : ids.length;
     var depart = route.start_time;
-    for (var p = 0; p < ids.length; p++) {
-      var t = v.taskIndexById.get(ids[p]);
+    for (var p = 0; p < count; p++) {
+      var t = steps ? v.nodeOfStep(steps[p]) : v.taskIndexById.get(ids[p]);
       var task = t === undefined ? null : v.tasks[t];
-      var arrival = arrivals[p], start = starts[p];
+      var arrival = steps ? steps[p].arrival : arrivals[p], start = steps ? steps[p].service_start : starts[p];
       blocks.push({ kind: "travel", from: depart, to: arrival, task: t, position: p });
       if (start > arrival) blocks.push({ kind: "wait", from: arrival, to: start, task: t, position: p });
       var end = start + serviceTimeOf(task);
       blocks.push({ kind: "service", from: start, to: end, task: t, position: p });
       depart = end;
     }
-    if (route.end_time > depart) blocks.push({ kind: "travel", from: depart, to: route.end_time, task: null, position: ids.length });
+    if (route.end_time > depart) blocks.push({ kind: "travel", from: depart, to: route.end_time, task: null, position: count });
     return blocks;
   }
 
@@ -1004,6 +1129,7 @@
         var rect = svgEl("rect", attrs);
         if (b.task !== null && b.task !== undefined) {
           rect.setAttribute("data-task-id", String(v.tasks[b.task].id));
+          rect.setAttribute("data-node", String(b.task));
           rect.setAttribute("data-position", String(b.position));
         }
         row.appendChild(rect);
@@ -1021,7 +1147,8 @@
     ganttHovered = target;
     var tip = els.ganttTip;
     if (!v || !target || !v.taskIndexById) { tip.hidden = true; return; }
-    var i = v.taskIndexById.get(target.getAttribute("data-task-id"));
+    var node = target.getAttribute("data-node");
+    var i = node !== null ? Number(node) : v.taskIndexById.get(target.getAttribute("data-task-id"));
     if (i === undefined) { tip.hidden = true; return; }
     if (target.tagName.toLowerCase() === "rect") target.classList.add("hover");
     var info = v.info[i];
