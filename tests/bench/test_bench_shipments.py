@@ -1,11 +1,20 @@
 """The shipment sets in `gnpn bench`: the catalogue (families, sizes, capacities, seeds shared
 across capacities), and the targets table computed from the records (invalid answers, paired
-makespan ratios, the fast path's latency)."""
+makespan ratios, the fast path's latency), and a small `gnpn bench --sets` run on them whose
+every answer passes both validators again from the JSON."""
 
-from service.bench.instances import select_sets, with_count
+import json
+
+import pytest
+
+from service.bench.instances import catalogue, select_sets, with_count
 from service.bench.methods import SHIPMENT_METHODS, Method, parse_method
 from service.bench.report import shipment_row_key, shipment_target_table, shipment_targets
 from service.bench.runner import InstanceRecord
+from service.bench.shipment_sets import shipment_problem
+from service.bench.validator import check, check_shipments, request_steps
+from service.cli import main
+from service.core import Solution
 
 NAMES = {
     f"pd-{family}-{n}x{m}-{cap}"
@@ -107,3 +116,44 @@ def test_no_shipment_set_no_targets():
     methods = [Method(parse_method("ortools"))]
     assert shipment_targets(select_sets("uniform-50x5"), methods, []) is None
     assert shipment_target_table(None) == []
+
+
+def test_bench_run_on_shipment_sets_writes_the_targets(tmp_path):
+    """`gnpn bench --sets pd-uniform-50x5-cap1,pd-warehouse-50x5-cap3 --instances 1` with the
+    served fast path (a random-weight checkpoint) and OR-Tools stopped after 20 solutions: the
+    deliveries tables are written, no answer is refused, and every answer in the JSON passes
+    both validators again from its routes, on the problem the API parses from the set's body."""
+    checkpoint = pytest.importorskip("service.policy.checkpoint")
+    pytest.importorskip("ortools")
+    checkpoint.random_checkpoint(tmp_path / "model")
+    names = ("pd-uniform-50x5-cap1", "pd-warehouse-50x5-cap3")
+    status = main(
+        ["bench", "--sets", ",".join(names), "--instances", "1"]
+        + ["--methods", "gnpn-served,ortools", "--ortools-solution-limit", "20"]
+        + ["--model", str(tmp_path / "model"), "--out", str(tmp_path / "out")]
+        + ["--no-plots", "--no-curve", "--no-progress", "--no-bounds"]
+    )
+    assert status == 0
+    text = (tmp_path / "out" / "bench.md").read_text()
+    assert "## Deliveries: pickup-and-drop shipments" in text
+    assert "## Deliveries: the targets" in text
+    data = json.loads((tmp_path / "out" / "bench.json").read_text())
+    assert data["shipment_targets"]["invalid"] == 0
+    records = data["instances"]
+    assert {(r["set"], r["method"]) for r in records} == {
+        (name, key) for name in names for key in ("gnpn-served", "ortools")
+    }
+    for record in records:
+        assert record["solved"] and record["violations"] == []
+        bench_set = with_count(catalogue()[record["set"]], 1)
+        body = bench_set.shipment_bodies()[0]
+        problem = shipment_problem(body)
+        assert problem.constraints.has_pairs and problem.num_tasks == 100
+        verdict = check(problem, Solution.from_lists(record["routes"]), require_all=False)
+        assert verdict.passed, verdict.violations
+        assert record["makespan"] == pytest.approx(verdict.measured.makespan, rel=1e-9)
+        steps = request_steps(body, record["routes"])
+        shipments = check_shipments(body, steps, require_all=False)
+        assert shipments.passed, shipments.violations
+        served = sum(1 for route in steps for step in route if step["type"] == "pickup")
+        assert record["unassigned"] == 50 - served

@@ -7,6 +7,7 @@ import pytest
 from service.bench.shipment_sets import (
     SHIPMENT_FAMILIES,
     reference_schedule,
+    shipment_problem,
     shipment_request,
     shipment_requests,
 )
@@ -82,3 +83,25 @@ def test_the_window_families_reference_plan_keeps_every_window_and_capacity_one(
     ]
     assert check_shipments(body, steps).passed
     assert sorted(s for run in runs for s in run) == list(range(12))
+
+
+@pytest.mark.parametrize("family", SHIPMENT_FAMILIES)
+def test_every_family_parses_through_the_api_in_its_node_layout(family):
+    """The API's request model accepts every body; shipment s becomes nodes 2s (pickup) and
+    2s + 1 (drop) with the body's locations, amount, capacity and windows."""
+    body = shipment_request(family, np.random.default_rng(6), 8, 2, 3)
+    problem = shipment_problem(body)
+    rules = problem.constraints
+    assert problem.num_tasks == 16 and list(rules.pair[:4]) == [1, 0, 3, 2]
+    assert list(rules.role[:2]) == [1, 2]
+    assert rules.capacity.tolist() == [[3.0], [3.0]] and rules.amount[:, 0].tolist() == [1.0] * 16
+    for s, shipment in enumerate(body["shipments"]):
+        for node, stop in ((2 * s, shipment["pickup"]), (2 * s + 1, shipment["delivery"])):
+            if "location" in stop:
+                assert problem.tasks[node].tolist() == stop["location"]
+            else:
+                assert int(problem.costs.locations[node]) == stop["location_index"]
+            if "time_windows" in stop:
+                assert rules.time_windows[node, 0].tolist() == pytest.approx(
+                    stop["time_windows"][0]
+                )
