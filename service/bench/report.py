@@ -938,7 +938,8 @@ def _target_text(result: dict[str, Any] | None) -> str:
     if result["ratio"] is None:
         return f"— (no instance both answered completely{alone})"
     mark = "✓" if result["met"] else "✗"
-    return f"{result['ratio'] * 100:+.1f}% {mark} ({result['instances']} inst.{alone})"
+    # two decimals: a verdict of a hair above zero must not read "+0.0% ✗"
+    return f"{result['ratio'] * 100:+.2f}% {mark} ({result['instances']} inst.{alone})"
 
 
 def shipment_target_table(targets: dict[str, Any] | None) -> list[str]:

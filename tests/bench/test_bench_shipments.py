@@ -97,8 +97,8 @@ def test_targets_pair_instances_and_count_invalid_answers():
     assert latency["answers"] == 3 and abs(latency["p95_ms"] - 280.0) < 1e-9
     assert latency["met"] is False
     text = "\n".join(shipment_target_table(targets))
-    assert "-10.0% ✓ (1 inst.; 1 OR-Tools alone served all)" in text
-    assert "+20.0% ✗ (2 inst.)" in text
+    assert "-10.00% ✓ (1 inst.; 1 OR-Tools alone served all)" in text
+    assert "+20.00% ✗ (2 inst.)" in text
     assert "p95 280.0 ms" in text
 
 
