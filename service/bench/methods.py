@@ -76,6 +76,12 @@ DEFAULT_METHODS = (
     "ortools-10x",
 )
 
+#: The rows of a run of the shipment sets alone (``--sets shipments`` without ``--methods``):
+#: the fast path and refine at the set's budget T (1 s) as the service answers them (the
+#: policy's allocation next to the sweep / nearest depot's, outside what the policy was
+#: trained on), OR-Tools at T and at 10 T.
+SHIPMENT_METHODS = ("gnpn-served", "gnpn-served-refine", "ortools", "ortools-10x")
+
 #: OR-Tools is slow: by default it runs on the first instances of each set only.
 DEFAULT_ORTOOLS_INSTANCES = 20
 
