@@ -166,18 +166,28 @@ def format_tours(request, response, timings: dict, allocator_name: str) -> str:
     order), the tasks left out with their reasons, then the summary."""
     id_width = max((len(robot.id) for robot in request.robots), default=0)
     lines = [
-        f"{len(request.robots)} robots, {len(request.tasks)} tasks, allocator {allocator_name}"
+        f"{len(request.robots)} robots, {len(request.tasks)} tasks"
+        + (f", {len(request.shipments)} shipments" if request.shipments else "")
+        + f", allocator {allocator_name}"
     ]
     for robot, route in zip(request.robots, response.routes):
         start, end = _route_ends(robot)
-        stops = [start, *route.task_ids, *([end] if end else [])]
-        path = " -> ".join(stops) + ("" if end else " (open tour)") if route.task_ids else "(idle)"
+        # with shipments or loads every stop is in steps (a shipment's as "pickup:id" ...)
+        visits = (
+            [s.id if s.type == "task" else f"{s.type}:{s.id}" for s in route.steps]
+            if route.steps
+            else route.task_ids
+        )
+        stops = [start, *visits, *([end] if end else [])]
+        path = " -> ".join(stops) + ("" if end else " (open tour)") if visits else "(idle)"
+        count = f"{len(visits):4d} stops" if route.steps else f"{len(route.task_ids):4d} tasks"
         lines.append(
             f"  {robot.id:<{id_width}}  length {route.length:12.4f}  duration "
-            f"{route.duration:12.4f}  {len(route.task_ids):4d} tasks  {path}"
+            f"{route.duration:12.4f}  {count}  {path}"
         )
     if response.unassigned:
-        lines.append(f"unassigned: {len(response.unassigned)} tasks")
+        what = "(tasks and shipments)" if request.shipments else "tasks"
+        lines.append(f"unassigned: {len(response.unassigned)} {what}")
         lines += _unassigned_lines([entry.model_dump() for entry in response.unassigned])
     summary = response.summary
     lines.append(

@@ -590,10 +590,11 @@ class UnassignedTask(BaseModel):
             "can serve it alone within its limits; time_window: no skilled robot can start it "
             "inside its windows, even leaving at the start of its shift; shift_ended: one "
             "can start it, but none can then reach its end before its shift ends; "
-            "over_capacity: its amount (or a task's delivery or pickup) exceeds every "
-            "robot's capacity in some dimension; capacity_exhausted: one could serve it "
-            "alone, but the limits, capacities, windows and shifts leave no room once what "
-            "is kept (higher priorities first) is placed"
+            "over_capacity: its amount (or a task's delivery or pickup) exceeds, in some "
+            "dimension, the capacity of every robot that has its skills; "
+            "capacity_exhausted: one could serve it alone, but the limits, capacities, "
+            "windows and shifts leave no room once what is kept (higher priorities first) "
+            "is placed"
         )
     )
     detail: str
