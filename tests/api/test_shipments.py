@@ -7,12 +7,14 @@ import copy
 from collections.abc import Callable
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from service.api import create_app
 from service.api.mapping import shipment_pointer
 from service.api.settings import ApiSettings
 
-from .helpers import TestClient, assert_problem, assert_valid_delivery_answer
+from .helpers import TestClient, assert_problem, assert_valid_delivery_answer, has_deliveries
 
 
 @pytest.fixture(scope="module")
@@ -133,6 +135,12 @@ BAD_INPUTS = [
         lambda b: b["shipments"][1]["delivery"].update(service_time=-1.0),
         "/shipments/1/delivery/service_time",
         "greater_than_equal",
+    ),
+    # a stop's windows out of order: the core's check, at the stop's own pointer
+    (
+        lambda b: b["shipments"][1]["pickup"].update(time_windows=[[5.0, 6.0], [1.0, 2.0]]),
+        "/shipments/1/pickup/time_windows/1",
+        "invalid_problem",
     ),
     # a shipment cannot be committed (only tasks are)
     (lambda b: b["robots"][0].update(committed=["s2"]), "/robots/0/committed/0", None),
@@ -416,3 +424,56 @@ def test_a_half_shipment_in_an_answer_is_refused_as_an_internal_error(routes, me
         to_response(request, result, ModelInfo(name="m", version="1", sha256="0"), 0.0)
     error = from_core_error(raised.value)
     assert (error.status, error.code) == (500, "invalid_solution")
+
+
+@st.composite
+def delivery_requests(draw):
+    """Up to 3 robots with 1-2 load dimensions (some unlimited), up to 6 tasks with amounts and
+    up to 6 shipments on a few distinct points, amounts sometimes larger than any capacity."""
+    dimensions = draw(st.integers(1, 2))
+    amounts = st.lists(st.integers(0, 3), min_size=dimensions, max_size=dimensions)
+    pool = draw(st.lists(st.tuples(st.integers(0, 9), st.integers(0, 9)), min_size=1, max_size=8))
+    place = st.sampled_from(pool).map(lambda p: [float(p[0]), float(p[1])])
+    robots = []
+    for j in range(draw(st.integers(1, 3))):
+        robot = {"id": f"r{j}", "depot": draw(place)}
+        if draw(st.booleans()):
+            robot["capacity"] = draw(amounts)
+        robots.append(robot)
+    tasks = []
+    for i in range(draw(st.integers(0, 6))):
+        task = {"id": f"t{i}", "location": draw(place)}
+        for name in ("delivery", "pickup"):
+            if draw(st.booleans()):
+                task[name] = draw(amounts)
+        tasks.append(task)
+    shipments = [
+        {
+            "id": f"s{k}",
+            "amount": draw(amounts),
+            "pickup": {"location": draw(place)},
+            "delivery": {"location": draw(place)},
+        }
+        for k in range(draw(st.integers(0, 6)))
+    ]
+    options = draw(st.sampled_from([{}, {"time_limit_ms": NEVER_REACHED_MS, "max_iterations": 5}]))
+    return {"robots": robots, "tasks": tasks, "shipments": shipments, "options": options}
+
+
+@settings(
+    max_examples=30,
+    deadline=None,
+    derandomize=True,  # the same examples on every run: a failure reproduces
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
+@given(body=delivery_requests())
+def test_any_valid_delivery_request_gets_an_answer_that_keeps_every_rule(deliveries_client, body):
+    """Random shipments, capacities and task amounts, fast path and search: a 200 whose every
+    shipment is whole and in order, loads within capacity, recomputed from the request."""
+    response = deliveries_client.post("/allocate", json=body)
+    assert response.status_code == 200, response.text
+    answer = response.json()
+    if has_deliveries(body):
+        assert_valid_delivery_answer(body, answer)
+    else:  # nothing to carry, no shipment: answered as before the new fields
+        assert all("steps" not in route for route in answer["routes"])

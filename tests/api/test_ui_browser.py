@@ -595,8 +595,9 @@ def test_a_shipment_is_drawn_as_a_linked_pair_with_the_load_on_hover(viewer_serv
 
 def test_stops_of_a_shown_answer_follow_its_steps(viewer_server, browser):
     """An answer shown as /allocate would return it: the route's points follow its steps
-    (start, pickup, task, delivery, back), the link joins the shipment's two stops, and the
-    hover on the task gives its stop number among all stops and its load."""
+    (start, pickup, task, delivery, back), the link joins the shipment's two stops, the hover
+    on the task gives its stop number among all stops and its load, and the schedule strip
+    has a block per stop."""
     _open(browser, viewer_server.url)
     request = {
         "robots": [{"id": "r", "depot": [0, 0], "capacity": [2]}],
@@ -625,6 +626,10 @@ def test_stops_of_a_shown_answer_follow_its_steps(viewer_server, browser):
                 "arrival_times": [12.5],
                 "start_load": [0],
                 "steps": steps,
+                "start_time": 0.0,
+                "end_time": 25.0,
+                "service_starts": [12.5],
+                "waiting_time": 0.0,
             }
         ],
         "summary": {"makespan": 25.0, "total_length": 25.0, "mean_length": 25.0, "objective": 25.0},
@@ -644,3 +649,7 @@ def test_stops_of_a_shown_answer_follow_its_steps(viewer_server, browser):
     assert "stop 2 of 3" in tip and "load after the stop [2] of capacity [2]" in tip, tip
     tip = _hover_task(browser, 2)
     assert "delivery of shipment s · amount [2]" in tip and "arrival time 16.700" in tip, tip
+    # the schedule strip has a service block per stop, shipment stops included, in order
+    blocks = browser.find_elements(By.CSS_SELECTOR, "#gantt rect.g-service")
+    assert [b.get_attribute("data-task-id") for b in blocks] == ["s", "a", "s"]
+    assert [float(b.get_attribute("data-start")) for b in blocks] == [8.25, 12.5, 16.7]
