@@ -3,6 +3,8 @@ load within capacity, with windows and on a matrix; what is left out has its cod
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from service.core import Constraints, Problem
 from service.core.feasibility import UnassignedCode, violations
@@ -35,7 +37,10 @@ def test_pairs_are_served_whole_in_order_within_capacity(solver, capacity):
     result = solver.solve(problem, SolveOptions())
     _check(problem, result)
     assert result.unassigned == ()
-    loads = result.solution.loads(problem)
+    loads = result.loads
+    assert len(loads) == 4 and all(
+        len(load) == len(r) + 1 for load, r in zip(loads, result.solution.routes)
+    )
     assert all((load <= capacity).all() and (load >= 0).all() for load in loads)
 
 
@@ -106,3 +111,59 @@ def test_empty_load_fields_answer_bit_for_bit_as_the_plain_problem(solver):
     assert searchable(empty) and not empty.constraints.loaded
     a, b = solver.solve(plain, SolveOptions()), solver.solve(empty, SolveOptions())
     assert a.solution == b.solution and a.objective == b.objective
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    st.integers(0, 10_000),
+    st.integers(1, 12),
+    st.integers(1, 4),
+    st.sampled_from([0.0, 1.0, 2.0, 4.0, np.inf]),
+    st.booleans(),
+)
+def test_random_shipments_and_capacities_always_answer_validly(
+    solver, seed, count, robots, capacity, windows
+):
+    """Hypothesis over shipments, fleets, capacities (0 included) and windows: every answer
+    passes the validator, and every shipment is served or left out whole with one code."""
+    problem = random_shipments(
+        np.random.default_rng(seed), count, robots, capacity, window_width=1.0 if windows else None
+    )
+    result = solver.solve(problem, SolveOptions())
+    _check(problem, result)
+    served = set(result.solution.assignment(problem.num_tasks).tolist())
+    if capacity >= 1.0 and not windows:
+        assert result.unassigned == () and served != {-1}
+    if capacity == 0.0:
+        assert {u.code for u in result.unassigned} == {UnassignedCode.OVER_CAPACITY}
+
+
+def test_plain_tasks_with_deliveries_and_pickups_keep_the_capacity(solver):
+    """VROOM-style plain tasks (a delivery on board from the start, a pickup to the end) and
+    shipments together: the load stays within capacity at every point, start included."""
+    rng = np.random.default_rng(11)
+    plain, pairs, m = 12, 6, 3
+    n = plain + 2 * pairs
+    delivery = np.zeros((n, 2))
+    pickup = np.zeros((n, 2))
+    amount = np.zeros((n, 2))
+    delivery[:plain] = rng.integers(0, 3, (plain, 2))
+    pickup[:plain] = rng.integers(0, 3, (plain, 2))
+    amount[plain:] = np.repeat(rng.integers(1, 3, (pairs, 2)), 2, axis=0)
+    pair = np.full(n, -1)
+    pair[plain:] = np.arange(plain, n) ^ 1
+    rules = Constraints(
+        m,
+        n,
+        capacity=np.full((m, 2), 10.0),
+        delivery=delivery,
+        pickup=pickup,
+        amount=amount,
+        pair=pair,
+    )
+    problem = Problem(rng.random((m, 2)), rng.random((n, 2)), constraints=rules)
+    result = solver.solve(problem, SolveOptions())
+    _check(problem, result)
+    assert result.unassigned == ()
+    for load in result.loads:
+        assert (load >= 0).all() and (load <= 10.0).all()
