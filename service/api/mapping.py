@@ -330,6 +330,10 @@ def _request_pointer(core_field: str, request: AllocateRequest | None = None) ->
     shift = re.match(r"^/shift/(\d+)$", core_field)
     if shift is not None:
         return f"/robots/{shift.group(1)}/time_window"
+    if core_field == "/committed" and request is not None:
+        # a rule on committed work as a whole: the first robot that has some
+        robot = next((j for j, r in enumerate(request.robots) if r.committed), 0)
+        return f"/robots/{robot}/committed"
     pair = re.match(r"^/(amount|pair)/(\d+)", core_field)
     if pair is not None and request is not None:
         # only shipment nodes carry an amount or a pair
