@@ -57,13 +57,16 @@ def build_solver(
     companion: bool = True,
     search_workers: int = 0,
     cores: int | None = None,
+    construction: bool = True,
 ) -> Solver:
     """``params`` set the search and, when no ``tour_solver`` is given, LKH's parameters.
     ``companion``: where the policy was not trained (matrices, other ends, fleet rules) the
     sweep / nearest-depot allocation competes with a learned allocator's (see ``Solver``); a
     non-learned allocator needs no companion. ``search_workers``: helper searches a
     time-limited request may run on idle cores (``search.parallel``; 0: one core per solve),
-    of ``cores`` (default: the cores this process may run on)."""
+    of ``cores`` (default: the cores this process may run on). ``construction``: with fleet
+    rules the insertion construction competes too (False: the allocator's repaired proposals
+    alone)."""
     params = params or SolveParams()
     routing: TourSolver = tour_solver if tour_solver is not None else params.lkh
     if isinstance(allocator, str):
@@ -75,7 +78,7 @@ def build_solver(
     partner = None
     if companion and not isinstance(allocator, HeuristicAllocator):
         partner = HeuristicAllocator("baseline", ALLOCATORS["baseline"])
-    return Solver(allocator, routing, refiner, partner, budget)
+    return Solver(allocator, routing, refiner, partner, budget, construction)
 
 
 def available_cores() -> int:

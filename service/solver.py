@@ -177,6 +177,9 @@ class Solver:
     companion: Allocator | None = None
     #: every solve holds one core while it runs; a time-limited search may borrow idle ones
     cores: CoreBudget | None = None
+    #: with fleet rules, the constraint-aware insertion construction competes with the
+    #: proposals; False: the allocator's proposals alone (repaired), to measure what it is worth
+    construction: bool = True
 
     def solve(self, problem: Problem, options: SolveOptions | None = None) -> SolveResult:
         if self.cores is None:
@@ -250,7 +253,9 @@ class Solver:
                 candidates = [
                     repair(problem, c, objective, geometry, self.tour_solver) for c in candidates
                 ]
-            if not (problem.constraints.timed and _serves_all(problem, candidates)):
+            if self.construction and not (
+                problem.constraints.timed and _serves_all(problem, candidates)
+            ):
                 candidates.append(construct(problem, objective, geometry, self.tour_solver))
                 names.append("insertion")
         refining = options.time_limit_ms > 0 and self.refiner is not None

@@ -31,6 +31,7 @@ from .schemas import (
     MAX_DISTINCT_TASK_SKILLS,
     AllocateRequest,
     AllocateResponse,
+    AnswerModel,
     ComputingTimes,
     ModelInfo,
     PlanWarning,
@@ -529,7 +530,9 @@ def to_response(
             total_duration=float(durations.sum()),
             objective=float(result.objective),
         ),
-        model=model,
+        model=AnswerModel(
+            **model.model_dump(), allocated_by=result.allocated_by or result.allocator
+        ),
         computing_times=ComputingTimes(
             inference_ms=timings.get("inference_ms", 0.0),
             routing_ms=timings.get("routing_ms", 0.0),

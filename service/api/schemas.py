@@ -504,6 +504,17 @@ class ModelInfo(BaseModel):
     sha256: str = Field(description="sha256 of the served weights")
 
 
+class AnswerModel(ModelInfo):
+    allocated_by: str = Field(
+        description=(
+            "whose allocation the served answer grew from: the model's name (the policy),"
+            " 'baseline' (sweep / nearest depot, the companion on matrices, other ends and"
+            " fleet rules), 'insertion' (the constraint-aware construction) or"
+            " 'previous_routes'; with a time limit, the search's start that ranked first"
+        )
+    )
+
+
 class ComputingTimes(BaseModel):
     inference_ms: float = Field(description="allocation by the policy")
     routing_ms: float = Field(description="one TSP per robot")
@@ -554,7 +565,12 @@ class AllocateResponse(BaseModel):
                         "total_duration": 2.848,
                         "objective": 1.806,
                     },
-                    "model": {"name": "gnpn", "version": "1", "sha256": "5f1c..."},
+                    "model": {
+                        "name": "gnpn",
+                        "version": "1",
+                        "sha256": "5f1c...",
+                        "allocated_by": "gnpn",
+                    },
                     "computing_times": {
                         "inference_ms": 0.9,
                         "routing_ms": 0.1,
@@ -574,7 +590,7 @@ class AllocateResponse(BaseModel):
         )
     )
     summary: Summary
-    model: ModelInfo
+    model: AnswerModel
     computing_times: ComputingTimes
     search_stats: SearchStatistics | None = Field(
         None, description="what the time-limited search did (null on the fast path)"

@@ -82,6 +82,15 @@ class ApiSettings(BaseSettings):
             " 1 judges the cut and the rounds' allocation only, the cheapest arbiter"
         ),
     )
+    companion: bool = Field(
+        True,
+        description=(
+            "on matrices, other ends and fleet rules the sweep / nearest-depot allocation and"
+            " the insertion construction compete with the policy's proposal; false serves the"
+            " policy's proposal alone (repaired), to measure what the network contributes"
+            " (the answer's model.allocated_by says whose proposal was served)"
+        ),
+    )
     solve_concurrency: int = Field(
         default_factory=_default_solve_concurrency,
         ge=1,

@@ -291,6 +291,8 @@ def load_default_solver(settings: ApiSettings) -> Solver:
         params=params,
         search_workers=search_workers(settings),
         cores=settings.solve_concurrency,
+        companion=settings.companion,
+        construction=settings.companion,
     )
     solver.start()
     return solver

@@ -24,15 +24,20 @@ from safetensors.torch import load as load_safetensors_bytes  # no pickle: raw t
 
 from ..core.errors import ModelError
 from .decoding import ARBITER_PHASES
-from .network import PolicyConfig, PolicyNetwork
+from .network import FLEET_INPUT_DIM, PAPER_INPUT_DIM, PolicyConfig, PolicyNetwork
 from .policy import GnpnPolicy
 
 CHECKPOINT_FORMAT = "gnpn-checkpoint"
-CHECKPOINT_FORMAT_VERSION = 2
+CHECKPOINT_FORMAT_VERSION = 3
 #: Versions this build reads. Version 1 predates the equity rounds: its architecture has no
 #: ``rounds``, ``start`` or ``sector_head`` field and means the paper's decoder alone.
 VERSION_1_DEFAULTS = {"rounds": 0, "start": "decoder", "sector_head": False}
-READABLE_FORMAT_VERSIONS = (1, 2)
+#: Versions 1 and 2 read coordinates only: no ``fleet_inputs`` field, ``input_dim`` 3. They
+#: are migrated on loading to a network with fleet inputs whose weights on every new input
+#: are zero (the projection's new columns, the leg weights), which computes exactly what the
+#: old network did (``migrate_state``); the card then says ``migrated_from_format``.
+MIGRATED_FORMAT_VERSIONS = (1, 2)
+READABLE_FORMAT_VERSIONS = (1, 2, 3)
 CARD_FILE = "card.json"
 WEIGHTS_FILE = "model.safetensors"
 
@@ -92,11 +97,25 @@ def load_network(directory: str | Path) -> tuple[PolicyNetwork, dict]:
     directory = Path(directory)
     card = read_card(directory)
     architecture = card["architecture"]
-    if card["format_version"] == 1 and isinstance(architecture, dict):
+    if not isinstance(architecture, dict):
+        raise ModelError("the card's architecture must be an object")
+    version = card["format_version"]
+    if version == 1:
         for name in VERSION_1_DEFAULTS:
             if name in architecture:
                 raise ModelError(f"a format_version 1 card cannot name {name!r}")
         architecture = {**architecture, **VERSION_1_DEFAULTS}
+    migrated = version in MIGRATED_FORMAT_VERSIONS
+    if migrated:
+        if "fleet_inputs" in architecture:
+            raise ModelError(f"a format_version {version} card cannot name 'fleet_inputs'")
+        if architecture.get("input_dim") != PAPER_INPUT_DIM:
+            raise ModelError(
+                f"a format_version {version} card has input_dim {PAPER_INPUT_DIM}, "
+                f"not {architecture.get('input_dim')!r}"
+            )
+        old_config = PolicyConfig.from_dict({**architecture, "fleet_inputs": False})
+        architecture = {**architecture, "fleet_inputs": True, "input_dim": FLEET_INPUT_DIM}
     config = PolicyConfig.from_dict(architecture)
     weights_path = directory / card.get("weights_file", WEIGHTS_FILE)
     if weights_path.parent != directory:
@@ -117,11 +136,38 @@ def load_network(directory: str | Path) -> tuple[PolicyNetwork, dict]:
         raise ModelError(f"malformed safetensors file {weights_path}: {exc}") from exc
     network = PolicyNetwork(config)
     try:
+        if migrated:
+            old_network = PolicyNetwork(old_config)
+            old_network.load_state_dict(state, strict=True)
+            state = migrate_state(old_network.state_dict(), network)
         network.load_state_dict(state, strict=True)
     except RuntimeError as exc:
         raise ModelError(f"weights do not match the card's architecture: {exc}") from exc
     network.eval()
-    return network, {**card, "weights_sha256": digest}
+    loaded = {**card, "weights_sha256": digest}
+    if migrated:
+        loaded.update(
+            format_version=CHECKPOINT_FORMAT_VERSION,
+            migrated_from_format=version,
+            architecture=config.to_dict(),
+        )
+    return network, loaded
+
+
+def migrate_state(old: dict[str, torch.Tensor], network: PolicyNetwork) -> dict[str, torch.Tensor]:
+    """A coordinates-only network's weights as a fleet-input network's: the input projection
+    gains zero columns for the fleet inputs and the leg weights are zero, so on every input
+    the migrated network computes what the old one did (a test pins this down)."""
+    state = {k: v.clone() for k, v in old.items()}
+    target = network.state_dict()
+    weight = state["project.0.weight"]
+    wide = torch.zeros_like(target["project.0.weight"])
+    if weight.shape[0] != wide.shape[0] or weight.shape[1] != PAPER_INPUT_DIM:
+        raise ModelError("the old input projection has an unexpected shape")
+    wide[:, :PAPER_INPUT_DIM] = weight
+    state["project.0.weight"] = wide
+    state["leg_weight"] = torch.zeros_like(target["leg_weight"])
+    return state
 
 
 def load_policy(
@@ -165,6 +211,7 @@ __all__ = [
     "GnpnPolicy",
     "load_network",
     "load_policy",
+    "migrate_state",
     "random_checkpoint",
     "read_card",
     "save_checkpoint",

@@ -121,12 +121,44 @@ def phased_sector_allocations(
     return result
 
 
+def compatible(
+    allocation: np.ndarray,
+    allowed: np.ndarray | None,
+    log_probs: torch.Tensor | np.ndarray,
+    graph: NormalizedGraph,
+) -> np.ndarray:
+    """``allocation`` with every task whose robot lacks a skill it needs (``allowed[i, j]``
+    false) given to the most probable allowed robot instead, the nearest (canonical) allowed
+    depot where the decoder gives none a finite probability (a start allocation taken with
+    certainty). The sector cut chooses robots within a depot by angle alone; this keeps its
+    allocations, and every other, within the skills."""
+    allocation = np.asarray(allocation, dtype=np.int64)
+    if allowed is None or len(allocation) == 0 or allowed.all():
+        return allocation
+    tasks = np.arange(len(allocation))
+    forbidden = ~allowed[tasks, allocation]
+    if not forbidden.any():
+        return allocation
+    values = log_probs.numpy() if isinstance(log_probs, torch.Tensor) else np.asarray(log_probs)
+    rows = np.flatnonzero(forbidden)
+    robots = allowed.shape[1]
+    scores = np.where(allowed[rows], values[rows, :robots], -np.inf)
+    points = graph.canonical_points
+    distance = np.hypot(*(points[rows, None, :] - points[None, graph.num_tasks :, :]).T).T
+    nearest = np.where(allowed[rows], -distance, -np.inf).argmax(axis=1)
+    best = np.where(np.isfinite(scores.max(axis=1)), scores.argmax(axis=1), nearest)
+    result = allocation.copy()
+    result[rows] = best
+    return result
+
+
 def decode_greedy(
     log_probs: torch.Tensor,
     log_charge: torch.Tensor | None,
     graphs: Sequence[NormalizedGraph],
     arbiter: Objective | None = None,
     phases: int = ARBITER_PHASES,
+    allowed: Sequence[np.ndarray | None] | None = None,
 ) -> list[np.ndarray]:
     """The deterministic allocation of every instance of a batch: argmax, then (with a sector
     head) charged sectors at each shared depot. With an ``arbiter`` objective (serving), an
@@ -134,22 +166,30 @@ def decode_greedy(
     (``arbitrated_allocation``) of the sector cut at ``arbiter_phases(n, phases)`` phases and
     the plain argmax, the phase-0 cut first (``phases = 1``: the cut and the argmax);
     ``log_probs`` must then be the equity rounds' (the network's ``forward`` with explicit
-    ``rounds``)."""
+    ``rounds``). ``allowed``: per instance the skill mask (``fleet.skill_mask``), which every
+    allocation returned keeps (``compatible``)."""
     choice = greedy(log_probs).numpy()
+    values = log_probs.detach().numpy()
     charges = None if log_charge is None else log_charge.detach().numpy()
     result, start = [], 0
-    for graph in graphs:
+    for index, graph in enumerate(graphs):
         block = slice(start, start + graph.num_tasks)
         start += graph.num_tasks
-        allocation = choice[block]
+        mask = None if allowed is None else allowed[index]
+
+        def keep(candidate: np.ndarray) -> np.ndarray:
+            return compatible(candidate, mask, values[block], graph)  # noqa: B023
+
+        allocation = keep(choice[block])
         if charges is not None:
             if arbiter is not None and graph.num_tasks <= ARBITER_MAX_TASKS:
                 count = arbiter_phases(graph.num_tasks, phases)
                 shifts = [k / count for k in range(count)]
                 phased = phased_sector_allocations(allocation, charges[block], graph, shifts)
-                allocation = arbitrated_allocation([*phased, allocation], graph, arbiter)
+                cuts = [keep(cut) for cut in phased]
+                allocation = arbitrated_allocation([*cuts, allocation], graph, arbiter)
             else:
-                allocation = sector_allocation(allocation, charges[block], graph)
+                allocation = keep(sector_allocation(allocation, charges[block], graph))
         result.append(allocation)
     return result
 

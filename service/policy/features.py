@@ -5,7 +5,8 @@ nodes are concatenated, neighbour indices point into the concatenation, and per-
 context (means) and decoder keys are gathered through index tensors.
 
 Shapes (B instances, N nodes in all, T = tasks in all, M = largest fleet, k = neighbours):
-    features          (N, 3)  [token, x~, y~]
+    features          (N, F)  [token, x~, y~] (eq. 19), then with fleet inputs the
+                              ``fleet.NODE_LAYOUT`` columns (F = 3 + fleet.FLEET_COLUMNS)
     neighbours        (N, k)  node indices of each node's k nearest *tasks* (self excluded)
     neighbour_weight  (N, k)  1/count for real neighbours, 0 for padding (mean aggregation)
     node_graph        (N,)    instance of each node
@@ -14,6 +15,9 @@ Shapes (B instances, N nodes in all, T = tasks in all, M = largest fleet, k = ne
     robot_nodes       (B, M)  node index of each robot (padding points at node 0)
     robot_mask        (B, M)  True for real robots
     task_robot_distance (T, M) canonical distance from each task to each robot's depot
+    task_robot_terms  (T, M, 2) with fleet inputs: start- and end-leg costs beyond that
+                              distance (``fleet.task_robot_terms``); zeros otherwise
+    task_allowed      (T, M)  the skill mask: robot j may serve task i (padding: True)
     task_polar        (T, 4)  the coarse level around each task's nearest depot: its distance
                               to it, and over the angular bin it lies in (POLAR_BINS bins,
                               smoothed with the two next ones) the share of the instance's
@@ -40,6 +44,7 @@ import torch
 from ..core.normalize import NormalizedGraph
 from ..core.problem import Problem
 from ..heuristics.allocators import angle_keys, default_allocation
+from .fleet import FLEET_COLUMNS, TASK_ROBOT_TERMS, node_columns, skill_mask, task_robot_terms
 
 #: Angular bins of the coarse polar level (``polar_context``).
 POLAR_BINS = 16
@@ -98,6 +103,8 @@ class GraphBatch:
     robot_mask: torch.Tensor
     task_robot_distance: torch.Tensor
     task_polar: torch.Tensor
+    task_robot_terms: torch.Tensor
+    task_allowed: torch.Tensor
     num_tasks: list[int]
     num_robots: list[int]
     aggregation: SparsePair
@@ -212,10 +219,20 @@ def polar_context(tasks: np.ndarray, depots: np.ndarray) -> np.ndarray:
     return np.stack([radius, share[d, b], mean[d, b], largest_s[d, b]], axis=1).astype(np.float32)
 
 
-def build_batch(graphs: Sequence[NormalizedGraph], neighbours: int) -> GraphBatch:
+def build_batch(
+    graphs: Sequence[NormalizedGraph],
+    neighbours: int,
+    problems: Sequence[Problem] | None = None,
+    fleet_inputs: bool = False,
+) -> GraphBatch:
+    """One disjoint graph of ``graphs``. ``fleet_inputs``: the nodes carry the fleet columns
+    of ``problems`` (the problems the graphs were normalized from; without them, the paper's
+    problem: zeros), and the skill mask and leg terms are filled in."""
+    if problems is not None and len(problems) != len(graphs):
+        raise ValueError("one problem per graph")
     feature_blocks, neighbour_blocks, weight_blocks, graph_ids = [], [], [], []
     is_task_blocks, task_nodes, task_graph, distance_blocks = [], [], [], []
-    polar_blocks = []
+    polar_blocks, term_blocks, allowed_blocks = [], [], []
     max_robots = max(g.num_robots for g in graphs)
     robot_nodes = torch.zeros((len(graphs), max_robots), dtype=torch.long)
     robot_mask = torch.zeros((len(graphs), max_robots), dtype=torch.bool)
@@ -223,7 +240,21 @@ def build_batch(graphs: Sequence[NormalizedGraph], neighbours: int) -> GraphBatc
     for b, graph in enumerate(graphs):
         n, m = graph.num_tasks, graph.num_robots
         features = torch.from_numpy(np.array(graph.features, dtype=np.float32))
-        points = features[:, 1:]
+        points = features[:, 1:3]
+        terms = torch.zeros((n, max_robots, TASK_ROBOT_TERMS), dtype=torch.float32)
+        allowed = torch.ones((n, max_robots), dtype=torch.bool)
+        if fleet_inputs:
+            problem = problems[b] if problems is not None else None
+            columns = np.zeros((n + m, FLEET_COLUMNS), dtype=np.float32)
+            if problem is not None:
+                columns = node_columns(problem, graph)
+                terms[:, :m] = torch.from_numpy(task_robot_terms(problem, graph))
+                allowed[:, :m] = torch.from_numpy(skill_mask(problem))
+            features = torch.cat([features, torch.from_numpy(columns)], dim=1)
+        elif problems is not None:
+            allowed[:, :m] = torch.from_numpy(skill_mask(problems[b]))
+        term_blocks.append(terms)
+        allowed_blocks.append(allowed)
         nearest, k_eff = _nearest_tasks(points, n, neighbours)
         padded = torch.zeros((n + m, neighbours), dtype=torch.long)
         weight = torch.zeros((n + m, neighbours), dtype=torch.float32)
@@ -243,7 +274,7 @@ def build_batch(graphs: Sequence[NormalizedGraph], neighbours: int) -> GraphBatc
         distance = torch.zeros((n, max_robots), dtype=torch.float32)
         distance[:, :m] = torch.cdist(points[:n], points[n:]) if n else distance[:, :m]
         distance_blocks.append(distance)
-        canonical = np.asarray(graph.features[:, 1:], dtype=np.float64)
+        canonical = np.asarray(graph.features[:, 1:3], dtype=np.float64)
         polar_blocks.append(torch.from_numpy(polar_context(canonical[:n], canonical[n:])))
         offset += n + m
     neighbours_all = torch.cat(neighbour_blocks)
@@ -271,6 +302,8 @@ def build_batch(graphs: Sequence[NormalizedGraph], neighbours: int) -> GraphBatc
         robot_mask=robot_mask,
         task_robot_distance=torch.cat(distance_blocks),
         task_polar=torch.cat(polar_blocks),
+        task_robot_terms=torch.cat(term_blocks),
+        task_allowed=torch.cat(allowed_blocks),
         num_tasks=[g.num_tasks for g in graphs],
         num_robots=[g.num_robots for g in graphs],
         aggregation=aggregation,

@@ -49,6 +49,12 @@ from torch import nn
 
 from ..core.errors import ModelError
 from .features import POLAR_FEATURES, GraphBatch
+from .fleet import FLEET_COLUMNS, TASK_ROBOT_TERMS
+
+#: The paper's node features: [token, x~, y~] (eq. 19).
+PAPER_INPUT_DIM = 3
+#: With fleet inputs: the paper's three, then the ``fleet.NODE_LAYOUT`` columns.
+FLEET_INPUT_DIM = PAPER_INPUT_DIM + FLEET_COLUMNS
 
 START_KINDS = ("decoder", "baseline")
 
@@ -59,12 +65,15 @@ class PolicyConfig:
     num_layers: int = 3
     neighbours: int = 10
     logit_clip: float = 10.0
-    input_dim: int = 3  # [token, x~, y~] (eq. 19)
+    input_dim: int = FLEET_INPUT_DIM  # [token, x~, y~] (eq. 19), then the fleet columns
     rounds: int = 0  # equity re-decoding rounds after the first allocation (0: the paper's)
     # Where the rounds start: "decoder", the paper's one-shot decoder; "baseline", the
     # sweep / nearest-depot allocation of the canonical instance (the decoder is then unused).
     start: str = "decoder"
     sector_head: bool = False  # predict per-task charges; shared depots get charged sectors
+    # Read the fleet (``fleet``): speeds, ends, limits, shifts, service times, windows, skills
+    # (as a decoder mask) and matrices; False: coordinates only (input_dim 3).
+    fleet_inputs: bool = True
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -85,6 +94,14 @@ class PolicyConfig:
             raise ModelError(f"rounds must be an int in [0, 16], got {config.rounds!r}")
         if config.start not in START_KINDS or (config.start == "baseline" and config.rounds < 1):
             raise ModelError(f"start must be one of {START_KINDS} (baseline needs rounds >= 1)")
+        if not isinstance(config.fleet_inputs, bool):
+            raise ModelError("fleet_inputs must be true or false")
+        expected = FLEET_INPUT_DIM if config.fleet_inputs else PAPER_INPUT_DIM
+        if config.input_dim != expected:
+            raise ModelError(
+                f"input_dim must be {expected} with fleet_inputs = {config.fleet_inputs}, "
+                f"got {config.input_dim}"
+            )
         return config
 
 
@@ -143,10 +160,21 @@ class PolicyNetwork(nn.Module):
         self.equity = EquityRound(d) if config.rounds > 0 else None
         # input: the task's embedding and the coarse polar level around its depot
         self.charge = _mlp(d + POLAR_FEATURES, d, 1) if config.sector_head else None
+        # Weights of the start- and end-leg terms (``fleet.task_robot_terms``) in every
+        # decoding step's logits; zero at initialization, so a network migrated from one
+        # without fleet inputs decodes as it did.
+        self.leg_weight = (
+            nn.Parameter(torch.zeros(TASK_ROBOT_TERMS)) if config.fleet_inputs else None
+        )
 
     def encode(self, batch: GraphBatch) -> torch.Tensor:
         """Node embeddings (N, d), eq. 20-23."""
-        h = self.project_norm(self.project(batch.features))
+        features = batch.features
+        if features.shape[1] == PAPER_INPUT_DIM < self.config.input_dim:
+            # a batch built without fleet columns is the paper's problem, whose columns are 0
+            padding = torch.zeros((features.shape[0], FLEET_COLUMNS), dtype=features.dtype)
+            features = torch.cat([features, padding], dim=1)
+        h = self.project_norm(self.project(features))
         outputs = []
         for layer in self.layers:
             h = layer(h, batch)
@@ -156,7 +184,9 @@ class PolicyNetwork(nn.Module):
     def _finish(self, compat: torch.Tensor, batch: GraphBatch) -> torch.Tensor:
         clip = self.config.logit_clip
         logits = clip * torch.tanh(compat / clip)
-        logits = logits.masked_fill(~batch.robot_mask[batch.task_graph], float("-inf"))
+        # padding robots, and robots that lack a skill the task needs, are never chosen
+        allowed = batch.robot_mask[batch.task_graph] & batch.task_allowed
+        logits = logits.masked_fill(~allowed, float("-inf"))
         return torch.log_softmax(logits, dim=1)  # eq. 25
 
     def forward_rounds(self, batch: GraphBatch, rounds: int | None = None) -> list[torch.Tensor]:
@@ -170,6 +200,8 @@ class PolicyNetwork(nn.Module):
         the previous step's greedy allocation (or, first, the baseline allocation with start
         "baseline"); no gradient flows through an allocation."""
         distance_bias = nn.functional.softplus(self.distance_weight) * batch.task_robot_distance
+        if self.leg_weight is not None:
+            distance_bias = distance_bias + batch.task_robot_terms @ self.leg_weight
         results: list[torch.Tensor] = []
         if self.config.start == "decoder":
             queries = self.query(h[batch.task_nodes])  # (T, d), eq. 24

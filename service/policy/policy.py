@@ -12,12 +12,14 @@ from .decoding import (
     ARBITER_MAX_TASKS,
     ARBITER_PHASES,
     ARBITER_ROUNDS,
+    compatible,
     decode_greedy,
     noisy_log_charge,
     sample,
     sector_allocation,
 )
 from .features import GraphBatch, build_batch
+from .fleet import skill_mask
 from .network import PolicyNetwork, PolicyOutputs
 
 
@@ -77,7 +79,8 @@ class GnpnPolicy:
 
     def outputs(self, problem: Problem) -> tuple[NormalizedGraph, PolicyOutputs]:
         graph = normalize(problem)
-        batch = build_batch([graph], self.network.config.neighbours)
+        config = self.network.config
+        batch = build_batch([graph], config.neighbours, [problem], config.fleet_inputs)
         with torch.inference_mode():
             return graph, self.network(batch, self.served_rounds(problem, batch))
 
@@ -88,8 +91,9 @@ class GnpnPolicy:
         graph, outputs = self.outputs(problem)
         log_probs = outputs.log_probs[:, : problem.num_robots]
         arbiter = self.objective if self.arbitrates(problem) else None
+        allowed = skill_mask(problem) if problem.constraints.has_skills else None
         proposals = decode_greedy(
-            log_probs, outputs.log_charge, [graph], arbiter, self.arbiter_phases
+            log_probs, outputs.log_charge, [graph], arbiter, self.arbiter_phases, [allowed]
         )
         if samples > 0 and problem.num_tasks > 0:
             generator = torch.Generator().manual_seed(int(seed))
@@ -99,6 +103,7 @@ class GnpnPolicy:
                 rng = np.random.default_rng(int(seed))
                 charges = noisy_log_charge(outputs.log_charge.numpy(), samples, rng)
                 drawn = np.stack([sector_allocation(a, c, graph) for a, c in zip(drawn, charges)])
+            drawn = np.stack([compatible(row, allowed, log_probs, graph) for row in drawn])
             # Distinct allocations only: a repeated one would cost routing time for nothing.
             seen = {proposals[0].tobytes()}
             for row in drawn:  # keep the draw order (deterministic), drop repeats

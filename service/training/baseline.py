@@ -39,7 +39,9 @@ def greedy_allocations(
     batch = batch if batch is not None else build_batch(graphs, network.config.neighbours)
     with torch.inference_mode():
         outputs = network(batch)
-    return decode_greedy(outputs.log_probs, outputs.log_charge, graphs)
+    masks = split_by_instance(batch.task_allowed.T, graphs)
+    allowed = [mask.T[:, : g.num_robots].numpy() for mask, g in zip(masks, graphs)]
+    return decode_greedy(outputs.log_probs, outputs.log_charge, graphs, allowed=allowed)
 
 
 def paired_one_sided_p(candidate: np.ndarray, baseline: np.ndarray) -> float:

@@ -39,6 +39,10 @@ class TrainConfig:
     # m ~ U[m_min, m_max]; otherwise (n, m) drawn uniformly from these pairs, so that a run
     # can weight the sizes it is judged on instead of spending most tasks at the largest n.
     sizes: tuple[tuple[int, int], ...] = ()
+    # Instance families (``training.families``) with their weights: empty = the paper's
+    # problem only (``fleet_weights``, ``clustered_fraction``); otherwise each instance's family
+    # is drawn by weight and built by ``families.family_problem``.
+    families: tuple[tuple[str, float], ...] = ()
     # Share of the instances whose tasks are clustered (TaskLayout.CLUSTERED), the rest uniform.
     clustered_fraction: float = 0.0
     batch_size: int = 16  # instances per step (per process under torchrun)
@@ -152,6 +156,17 @@ class TrainConfig:
                 or pair[1] < 1
             ):
                 raise InvalidParameterError(f"a size is (n >= 1, m >= 1), got {pair!r}")
+        from .families import FAMILIES
+
+        for entry in self.families:
+            if (
+                len(entry) != 2
+                or entry[0] not in FAMILIES
+                or not (_is_real(entry[1]) and math.isfinite(entry[1]) and entry[1] > 0)
+            ):
+                raise InvalidParameterError(
+                    f"a family is (name in {FAMILIES}, weight > 0), got {entry!r}"
+                )
         if not isinstance(self.centre_advantages, bool):
             raise InvalidParameterError("centre_advantages must be true or false")
         if not (_is_real(self.clustered_fraction) and 0.0 <= self.clustered_fraction <= 1.0):
@@ -195,6 +210,7 @@ class TrainConfig:
             self.fleet_weights,
             self.sizes,
             self.clustered_fraction,
+            self.families,
         )
 
     @staticmethod
@@ -222,4 +238,5 @@ class TrainConfig:
         data["fleet_weights"] = tuple(data["fleet_weights"])
         data["curriculum"] = tuple(tuple(stage) for stage in data.get("curriculum", ()))
         data["sizes"] = tuple(tuple(pair) for pair in data.get("sizes", ()))
+        data["families"] = tuple(tuple(entry) for entry in data.get("families", ()))
         return cls(**data)

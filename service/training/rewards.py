@@ -1,4 +1,5 @@
-"""Rewards: the objective of eq. 10 on allocations routed by the same LKH routing as serving.
+"""Rewards: the objective of eq. 10 on allocations routed by the same LKH routing as serving,
+on the problem's own metric (durations, ends, matrices; ``route_values``).
 
 Routing dominates the cost of a training step (one TSP per robot per sampled allocation), so
 the instances of a batch are routed in a pool of worker processes, one per core.
@@ -37,10 +38,44 @@ def route_lengths(
     return np.stack([route_assignment(problem, a, solver).lengths(problem) for a in assignments])
 
 
-def _route_job(job: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
-    depots, tasks, assignments = job
+def route_values(
+    problem: Problem, assignments: np.ndarray, solver: LKHSolver
+) -> tuple[np.ndarray, np.ndarray]:
+    """(K, m) what eq. 10 is taken over for each of K allocations (tour lengths for the
+    paper's problem; durations, start to end, with speeds, service times, ends or a matrix;
+    end times with windows or shifts) and (K,) a penalty for the rules the plain routing
+    breaks, which the served repair would fix by moving or dropping tasks: every unit of
+    distance or duration beyond a robot's limit, and per missed window or late shift end the
+    longest route's value over the number of tasks. Cheap on purpose: no repair, no search."""
+    rules = problem.constraints
+    values, penalties = [], []
+    for assignment in assignments:
+        solution = route_assignment(problem, assignment, solver)
+        penalty = 0.0
+        if rules.timed:
+            schedules = solution.schedules(problem)
+            value = np.array([s.end_time for s in schedules])
+            broken = sum(len(s.missed) + int(s.overtime) for s in schedules)
+            penalty += float(value.max(initial=0.0)) * broken / max(problem.num_tasks, 1)
+        elif rules.trivial and problem.distances is None:
+            value = solution.lengths(problem)
+        else:
+            value = solution.durations(problem)
+        if rules.has_limits:
+            lengths = solution.lengths(problem)
+            durations = solution.durations(problem)
+            for used, limit in ((lengths, rules.max_distance), (durations, rules.max_duration)):
+                finite = np.isfinite(limit)
+                penalty += float(np.maximum(used[finite] - limit[finite], 0.0).sum())
+        values.append(value)
+        penalties.append(penalty)
+    return np.stack(values), np.asarray(penalties)
+
+
+def _route_job(job: tuple[Problem, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    problem, assignments = job
     assert _worker_solver is not None, "the pool initializer sets the worker's solver"
-    return route_lengths(depots, tasks, assignments, _worker_solver)
+    return route_values(problem, assignments, _worker_solver)
 
 
 class RewardComputer:
@@ -59,12 +94,12 @@ class RewardComputer:
         self, problems: Sequence[Problem], assignments: Sequence[np.ndarray]
     ) -> list[np.ndarray]:
         """For each problem, the objective of each of its allocations (array of shape (K,))."""
-        jobs = [(p.depots, p.tasks, np.atleast_2d(a)) for p, a in zip(problems, assignments)]
+        jobs = [(p, np.atleast_2d(a)) for p, a in zip(problems, assignments)]
         if self._pool is not None:
-            lengths = self._pool.map(_route_job, jobs, chunksize=1)
+            routed = self._pool.map(_route_job, jobs, chunksize=1)
         else:
-            lengths = [route_lengths(*job, self._solver) for job in jobs]
-        return [self.objective.batch(block) for block in lengths]
+            routed = [route_values(*job, self._solver) for job in jobs]
+        return [self.objective.batch(values) + penalty for values, penalty in routed]
 
     def close(self) -> None:
         if self._pool is not None:

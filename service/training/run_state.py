@@ -75,7 +75,15 @@ def save_run_state(trainer: Trainer) -> None:
 def read_run_config(run_dir: str | Path) -> dict[str, Any]:
     """The config a run was started with (to rebuild its trainer before loading the state)."""
     meta = json.loads((Path(run_dir) / STATE_META).read_text())
-    config: dict[str, Any] = meta["config"]
+    return upgraded_config(meta["config"])
+
+
+def upgraded_config(config: dict[str, Any]) -> dict[str, Any]:
+    """A stored run config in this build's terms: a run from before fleet inputs read
+    coordinates only (its architecture has no ``fleet_inputs``; it resumes as it was)."""
+    architecture = config.get("architecture")
+    if isinstance(architecture, dict) and "fleet_inputs" not in architecture:
+        config = {**config, "architecture": {**architecture, "fleet_inputs": False}}
     return config
 
 
@@ -118,7 +126,7 @@ def load_run_state(trainer: Trainer) -> None:
     # The cached costs are the baseline's on the evaluation set the run was saved with; a
     # resumed run that draws another set (other sizes, fleets or seed) must evaluate it afresh,
     # or the paired t-test would pair costs of different instances.
-    saved = TrainConfig.from_dict(meta["config"])
+    saved = TrainConfig.from_dict(upgraded_config(meta["config"]))
     if meta["baseline_eval"] is not None and (
         saved.evaluation_key() == trainer.config.evaluation_key()
     ):

@@ -40,7 +40,7 @@ from ..core.generators import Fleet, TaskLayout, random_problem
 from ..core.normalize import normalize
 from ..core.objective import Objective
 from ..core.problem import Problem
-from ..policy.decoding import sample, sector_allocation, sweep_order
+from ..policy.decoding import compatible, sample, sector_allocation, sweep_order
 from ..policy.features import build_batch
 from ..policy.network import PolicyNetwork
 from .baseline import (
@@ -51,6 +51,7 @@ from .baseline import (
 )
 from .config import TrainConfig
 from .exploration import angular_noise, per_task_noise
+from .families import family_problem
 from .imitation import centred_log, charge_loss, depot_log_probs, matched_loss
 from .rewards import RewardComputer
 from .run_state import export_checkpoint, load_run_state, read_run_config, save_run_state
@@ -61,22 +62,40 @@ __all__ = ["Trainer", "TrainConfig", "draw_instances", "evaluation_set", "paired
 FLEETS = (Fleet.SINGLE, Fleet.MULTI, Fleet.MIXED)
 
 
-def draw_instances(rng: np.random.Generator, config: TrainConfig, count: int) -> list[Problem]:
-    """Algorithm 1 line 4: mixed fleets, random sizes (or the config's ``sizes``), a
-    ``clustered_fraction`` of them clustered."""
+def draw_instances(
+    rng: np.random.Generator, config: TrainConfig, count: int, largest_n: int | None = None
+) -> list[Problem]:
+    """Algorithm 1 line 4: mixed fleets, random sizes (or the config's ``sizes``, those up to
+    ``largest_n`` where a curriculum stage caps them), a ``clustered_fraction`` of them
+    clustered; with ``families``, each instance of a family drawn by weight."""
     problems = []
+    sizes = config.sizes
+    if largest_n is not None and sizes:
+        capped = tuple(pair for pair in sizes if pair[0] <= largest_n)
+        sizes = capped or (min(sizes),)
+    weights = np.array([w for _, w in config.families], dtype=np.float64)
     for _ in range(count):
+        if config.families:
+            family = config.families[int(rng.choice(len(weights), p=weights / weights.sum()))][0]
+            n, m = sizes[int(rng.integers(len(sizes)))] if sizes else _uniform_size(rng, config)
+            problems.append(family_problem(rng, family, n, m))
+            continue
         fleet = FLEETS[int(rng.choice(3, p=np.asarray(config.fleet_weights)))]
-        if config.sizes:
-            n, m = config.sizes[int(rng.integers(len(config.sizes)))]
+        if sizes:
+            n, m = sizes[int(rng.integers(len(sizes)))]
         else:
-            n = int(rng.integers(config.n_min, config.n_max + 1))
-            m = int(rng.integers(config.m_min, config.m_max + 1))
+            n, m = _uniform_size(rng, config)
         # No draw when the share is 0, so runs from before the field see the same instances.
         clustered = config.clustered_fraction > 0 and rng.random() < config.clustered_fraction
         layout = TaskLayout.CLUSTERED if clustered else TaskLayout.UNIFORM
         problems.append(random_problem(rng, n, m, fleet, layout))
     return problems
+
+
+def _uniform_size(rng: np.random.Generator, config: TrainConfig) -> tuple[int, int]:
+    n = int(rng.integers(config.n_min, config.n_max + 1))
+    m = int(rng.integers(config.m_min, config.m_max + 1))
+    return n, m
 
 
 def evaluation_set(config: TrainConfig) -> list[Problem]:
@@ -118,11 +137,16 @@ class Trainer:
         self.eval_problems = evaluation_set(config)
         self.eval_graphs = [normalize(p) for p in self.eval_problems]
         # The evaluation set is fixed, so its graph batch is built once for every evaluation.
-        self.eval_batch = build_batch(self.eval_graphs, config.architecture.neighbours)
+        self.eval_batch = self._batch(self.eval_graphs, self.eval_problems)
         self.baseline = BootstrappedBaseline(self.network, self.evaluate, config.significance)
         if config.charge_dataset and not config.architecture.sector_head:
             raise ValueError("a charge dataset needs an architecture with sector_head = true")
         self.curriculum = config.make_curriculum()
+
+    def _batch(self, graphs: list, problems: list[Problem] | None) -> Any:
+        """The network's batch of ``graphs`` (normalized ``problems``: the fleet columns)."""
+        architecture = self.config.architecture
+        return build_batch(graphs, architecture.neighbours, problems, architecture.fleet_inputs)
 
     # ---------------------------------------------------------------- evaluation
 
@@ -170,24 +194,28 @@ class Trainer:
         the sector head's error on the balanced sweep's charges. One forward pass: labelled
         instances first, then the charge instances."""
         graphs, labels = [], np.zeros(0, dtype=np.int64)
+        problems: list[Problem] = []
         if self.teacher_items is not None:
             picked = self._draw(len(self.teacher_items), self.teacher_sizes)
-            graphs = [normalize(self.teacher_items[i][0]) for i in picked]
+            problems = [self.teacher_items[i][0] for i in picked]
+            graphs = [normalize(p) for p in problems]
             labels = np.concatenate([self.teacher_items[i][1] for i in picked])
         elif self.charge_items is None:
             problems = draw_instances(self.rng, self.config, self.config.imitation_batch_size)
             graphs = [normalize(p) for p in problems]
             labels = np.concatenate([teacher_labels(g) for g in graphs])
         charge_graphs, charge_target = [], np.zeros(0)
+        charge_problems: list[Problem] = []
         if self.charge_items is not None:
             picked = self._draw(len(self.charge_items), self.charge_sizes)
-            charge_graphs = [normalize(self.charge_items[i][0]) for i in picked]
+            charge_problems = [self.charge_items[i][0] for i in picked]
+            charge_graphs = [normalize(p) for p in charge_problems]
             charge_target = centred_log(
                 np.concatenate([self.charge_items[i][1] for i in picked]),
                 [g.num_tasks for g in charge_graphs],
             )
             orders = [sweep_order(g) for g in charge_graphs]
-        batch = build_batch(graphs + charge_graphs, self.network.config.neighbours)
+        batch = self._batch(graphs + charge_graphs, problems + charge_problems)
         outputs = self.model(batch)
         record: dict[str, Any] = {"phase": "imitation"}
         terms = []
@@ -221,9 +249,10 @@ class Trainer:
 
     def reinforce_step(self) -> dict:
         config = self.config
-        problems = draw_instances(self.rng, config, config.batch_size)
+        largest = self.curriculum.largest_n(self.step) if self.curriculum is not None else None
+        problems = draw_instances(self.rng, config, config.batch_size, largest)
         graphs = [normalize(p) for p in problems]
-        batch = build_batch(graphs, self.network.config.neighbours)
+        batch = self._batch(graphs, problems)
         outputs = self.model(batch)
         log_probs = outputs.log_probs
         choices = sample(log_probs.detach(), config.samples, self.sampler)  # (K, T)
@@ -250,9 +279,23 @@ class Trainer:
                 charges = per_task_noise(mean, config.samples, config.charge_noise, self.sampler)
             per_task = per_task + charges.surrogate.T
             charge_blocks = split_by_instance(charges.drawn, graphs)
+            masks = split_by_instance(batch.task_allowed.T, graphs)
+            probabilities = split_by_instance(log_probs.detach().T, graphs)
             sample_blocks = [
-                np.stack([sector_allocation(row, c.numpy(), g) for row, c in zip(block, cuts)])
-                for block, cuts, g in zip(sample_blocks, charge_blocks, graphs)
+                np.stack(
+                    [
+                        compatible(
+                            sector_allocation(row, c.numpy(), g),
+                            mask.T[:, : g.num_robots].numpy(),
+                            lp.T,
+                            g,
+                        )
+                        for row, c in zip(block, cuts)
+                    ]
+                )
+                for block, cuts, g, mask, lp in zip(
+                    sample_blocks, charge_blocks, graphs, masks, probabilities
+                )
             ]
         baseline_blocks = self.baseline.allocations(graphs, batch)  # same batch
         costs = self.rewards.costs(problems, sample_blocks)

@@ -49,4 +49,9 @@ def test_an_injected_solver_serves_requests(make_client):
     its allocator's name/version/sha256 are what the responses report."""
     with make_client(heuristic_loader()) as client:
         answer = client.post("/allocate", json=allocate_body(8, 2)).json()
-    assert answer["model"] == {"name": "test-heuristic", "version": "0", "sha256": "0" * 64}
+    assert answer["model"] == {
+        "name": "test-heuristic",
+        "version": "0",
+        "sha256": "0" * 64,
+        "allocated_by": "test-heuristic",
+    }

@@ -44,6 +44,7 @@ def test_allocate_answers_the_contract_example(client, model_card):
         "name": "gnpn",
         "version": model_card["version"],
         "sha256": model_card["weights_sha256"],
+        "allocated_by": "gnpn",  # the paper's problem: the policy's proposal alone
     }
     assert_valid_answer(CONTRACT_EXAMPLE, answer)
     assert answer["search_stats"] is None  # the fast path runs no search

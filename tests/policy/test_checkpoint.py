@@ -14,7 +14,7 @@ from service.policy.checkpoint import (
     save_checkpoint,
     untrained_like,
 )
-from service.policy.network import PolicyConfig, PolicyNetwork
+from service.policy.network import FLEET_INPUT_DIM, PolicyConfig, PolicyNetwork
 
 
 @pytest.fixture()
@@ -99,11 +99,27 @@ def test_untrained_like_keeps_architecture_but_not_weights(checkpoint):
     assert not np.allclose(a.numpy(), b.numpy())
 
 
-def test_a_format_1_card_loads_as_the_papers_decoder_and_cannot_name_rounds(checkpoint):
+def _coordinates_only_checkpoint(directory, **architecture) -> dict:
+    """A checkpoint of a network without fleet inputs, its card rewritten as format 2 wrote
+    it (no ``fleet_inputs`` field)."""
+    torch.manual_seed(7)
+    config = PolicyConfig(
+        hidden_dim=16, num_layers=2, input_dim=3, fleet_inputs=False, **architecture
+    )
+    save_checkpoint(directory, PolicyNetwork(config), {"version": "old"})
+    card = json.loads((directory / "card.json").read_text())
+    del card["architecture"]["fleet_inputs"]
+    card["format_version"] = 2
+    (directory / "card.json").write_text(json.dumps(card))
+    return card
+
+
+def test_a_format_1_card_loads_as_the_papers_decoder_and_cannot_name_rounds(tmp_path):
     """Version 1 predates the equity rounds: it loads with rounds = 0 (same weights), and a
     version 1 card that names rounds is refused rather than guessed at."""
-    card = json.loads((checkpoint / "card.json").read_text())
-    assert card["format_version"] == 2 and card["architecture"]["rounds"] == 0
+    checkpoint = tmp_path / "old"
+    card = _coordinates_only_checkpoint(checkpoint)
+    assert card["architecture"]["rounds"] == 0
     legacy = {
         k: v for k, v in card["architecture"].items() if k not in ("rounds", "start", "sector_head")
     }
@@ -118,4 +134,80 @@ def test_a_format_1_card_loads_as_the_papers_decoder_and_cannot_name_rounds(chec
         json.dumps({**card, "format_version": 1, "architecture": with_rounds})
     )
     with pytest.raises(ModelError, match="cannot name 'rounds'"):
+        load_policy(checkpoint)
+
+
+def test_a_new_checkpoint_is_format_3_with_fleet_inputs(checkpoint):
+    """What this build writes: format 3, the fleet inputs named and sized in the card."""
+    card = read_card(checkpoint)
+    assert card["format_version"] == 3
+    assert card["architecture"]["fleet_inputs"] is True
+    assert card["architecture"]["input_dim"] == FLEET_INPUT_DIM
+
+
+def test_a_format_2_checkpoint_is_migrated_and_decodes_as_before(tmp_path):
+    """A coordinates-only (format 2) checkpoint loads as a fleet-input network whose new
+    weights are zero: on the paper's problem and on a fleet problem (speeds, open tours,
+    service times) its log-probabilities and charges equal the old network's exactly."""
+    from service.core import Constraints, Problem
+    from service.core.normalize import normalize
+    from service.policy.features import build_batch
+
+    checkpoint = tmp_path / "old"
+    _coordinates_only_checkpoint(checkpoint, rounds=1, start="baseline", sector_head=True)
+    policy = load_policy(checkpoint)
+    assert policy.card["migrated_from_format"] == 2 and policy.card["format_version"] == 3
+    assert policy.network.config.fleet_inputs
+    torch.manual_seed(7)
+    old = PolicyNetwork(
+        PolicyConfig(
+            hidden_dim=16,
+            num_layers=2,
+            input_dim=3,
+            fleet_inputs=False,
+            rounds=1,
+            start="baseline",
+            sector_head=True,
+        )
+    ).eval()
+    plain = instance_set(40, 4, 1, 9)[0]
+    rng = np.random.default_rng(1)
+    fleet = Problem(
+        plain.depots,
+        plain.tasks,
+        open_tour=np.array([True, False, True, False]),
+        constraints=Constraints(4, 40, speed=rng.uniform(0.5, 2, 4), service_time=rng.random(40)),
+    )
+    for problem in (plain, fleet):
+        graph = normalize(problem)
+        with torch.inference_mode():
+            before = old(build_batch([graph], 10), 1)
+            after = policy.network(build_batch([graph], 10, [problem], True), 1)
+        assert torch.equal(before.log_probs, after.log_probs)
+        assert torch.equal(before.log_charge, after.log_charge)
+
+
+def test_old_cards_that_claim_fleet_inputs_or_another_width_are_refused(tmp_path):
+    """A format 2 card naming fleet_inputs, or with an input_dim other than 3, is refused."""
+    checkpoint = tmp_path / "old"
+    card = _coordinates_only_checkpoint(checkpoint)
+    (checkpoint / "card.json").write_text(
+        json.dumps({**card, "architecture": {**card["architecture"], "fleet_inputs": True}})
+    )
+    with pytest.raises(ModelError, match="cannot name 'fleet_inputs'"):
+        load_policy(checkpoint)
+    (checkpoint / "card.json").write_text(
+        json.dumps({**card, "architecture": {**card["architecture"], "input_dim": 27}})
+    )
+    with pytest.raises(ModelError, match="input_dim"):
+        load_policy(checkpoint)
+
+
+def test_a_format_3_card_whose_input_width_disagrees_with_fleet_inputs_is_refused(checkpoint):
+    """fleet_inputs fixes input_dim: a card claiming the paper's 3 inputs with fleet inputs
+    is refused before any weight is read."""
+    card = json.loads((checkpoint / "card.json").read_text())
+    card["architecture"]["input_dim"] = 3
+    (checkpoint / "card.json").write_text(json.dumps(card))
+    with pytest.raises(ModelError, match="input_dim must be"):
         load_policy(checkpoint)

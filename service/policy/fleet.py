@@ -1,0 +1,211 @@
+"""What the policy reads of a real fleet beyond coordinates, in the canonical frame.
+
+The paper's tokens are ``[token, x~, y~]`` (``core.normalize``). A request from a fleet also
+carries speeds, ends or open tours, range and duration limits, shifts, service times, time
+windows, skills and travel-cost matrices; this module turns them into
+
+* ``FLEET_COLUMNS`` more columns per node (``node_columns``), laid out in ``NODE_LAYOUT``:
+  robot columns (zero on task rows), task columns (zero on robot rows), matrix columns;
+* two per (task, robot) terms for the decoder (``task_robot_terms``): how much more the leg
+  from the robot's start to the task, and from the task to the robot's end, costs than the
+  canonical distance to the robot's depot that the decoder's distance bias already knows;
+* the skill mask (``skill_mask``): ``allowed[i, j]``, robot ``j`` may serve task ``i``.
+
+Every column is **zero for the paper's problem** (unit speeds, closed tours, no limit, no
+window, no skill, no matrix), so a network whose weights on these columns are zero behaves
+exactly as one that never had them: that is how an older checkpoint is migrated
+(``checkpoint``) and where training warm-starts from.
+
+Frame: lengths are divided by the diameter, as the coordinates are (``graph.frame`` is the
+rotation over the diameter, so its scale is ``sqrt(|det frame|)``); times are lengths over a
+speed, so they are divided by the same diameter. A shifted, scaled, rotated or mirrored copy of
+a problem (``Problem.transformed`` scales limits, service times, shifts and windows with the
+map) therefore gets the same columns. Unbounded quantities are squashed: ``x / (1 + x)``
+for what is 0 by default (a service time, a window's opening), ``1 / (1 + x)`` for what is
+infinite by default (a limit, a window's closing), so the default is 0 either way.
+
+Capacity, demand and pickup-delivery pairing have their slots (zeros until the core carries
+them), so that the checkpoint format does not change again when they arrive.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..core.normalize import NormalizedGraph
+from ..core.problem import Problem
+
+ROBOT_COLUMNS = (
+    "log_speed",
+    "end_dx",  # canonical end minus canonical start (0: back to the start)
+    "end_dy",
+    "open_tour",
+    "range_limit",  # 1 / (1 + max_distance~): 0 without a limit
+    "duration_limit",  # 1 / (1 + max_duration~)
+    "shift_start",  # s / (1 + s)
+    "shift_end",  # 1 / (1 + e)
+    "skill_reach",  # share of the tasks this robot may NOT serve (0: every task)
+    "capacity",  # slot: zero until the core carries capacities
+)
+TASK_COLUMNS = (
+    "service_time",  # s / (1 + s)
+    "window_open",  # earliest opening, e / (1 + e)
+    "window_close",  # latest closing, 1 / (1 + l)
+    "window_count",  # windows beyond the first, / (1 + that)
+    "skill_reach",  # share of the robots that may NOT serve this task
+    "demand",  # slot: zero until the core carries demands
+    "pickup",  # slot: pickup of a pickup-delivery pair
+    "delivery",  # slot: delivery of a pair
+    "partner_dx",  # slot: canonical offset to the pair's other end
+    "partner_dy",
+)
+MATRIX_COLUMNS = (
+    "has_matrix",
+    "start_detour",  # log(matrix cost from the nearest start / canonical distance)
+    "end_detour",  # log(matrix cost to the nearest end / canonical distance)
+    "neighbour_detour",  # log(round-trip cost to the k nearest by it / Euclidean)
+)
+NODE_LAYOUT = (
+    tuple(f"robot.{c}" for c in ROBOT_COLUMNS)
+    + tuple(f"task.{c}" for c in TASK_COLUMNS)
+    + tuple(f"matrix.{c}" for c in MATRIX_COLUMNS)
+)
+FLEET_COLUMNS = len(NODE_LAYOUT)
+#: Per (task, robot) terms of the decoder (``task_robot_terms``).
+TASK_ROBOT_TERMS = 2
+#: Neighbours of the round-trip-cost neighbourhood of ``matrix.neighbour_detour``.
+MATRIX_NEIGHBOURS = 10
+#: Round-trip costs (canonical) are compared on this grid when picking those neighbours.
+NEIGHBOUR_RESOLUTION = 1e-9
+#: Detour logarithms are clipped to this magnitude (a factor of ~20).
+DETOUR_CLIP = 3.0
+# Below this (canonical) length a detour ratio is not taken: the task sits on the depot.
+_TINY = 1e-9
+
+_ROBOT = 0
+_TASK = len(ROBOT_COLUMNS)
+_MATRIX = _TASK + len(TASK_COLUMNS)
+
+
+def frame_scale(graph: NormalizedGraph) -> float:
+    """Canonical units per input unit (1 / the diameter); 0 for a degenerate map."""
+    return float(np.sqrt(abs(np.linalg.det(np.asarray(graph.frame, dtype=np.float64)))))
+
+
+def _rising(value: np.ndarray) -> np.ndarray:
+    """0 at 0, towards 1 at infinity."""
+    value = np.maximum(np.asarray(value, dtype=np.float64), 0.0)
+    return np.where(np.isfinite(value), value / (1.0 + value), 1.0)
+
+
+def _falling(value: np.ndarray) -> np.ndarray:
+    """1 at 0, 0 at infinity (no limit)."""
+    value = np.maximum(np.asarray(value, dtype=np.float64), 0.0)
+    return np.where(np.isfinite(value), 1.0 / (1.0 + value), 0.0)
+
+
+def skill_mask(problem: Problem) -> np.ndarray:
+    """(n, m) robot j may serve task i. A task no robot may serve is left unmasked (the repair
+    leaves it out and says why), so every row of the decoder keeps a finite probability."""
+    rules = problem.constraints
+    if not rules.has_skills:
+        return np.ones((problem.num_tasks, problem.num_robots), dtype=bool)
+    allowed = np.array(rules.allowed, dtype=bool)
+    allowed[~allowed.any(axis=1)] = True
+    return allowed
+
+
+def _detour(cost: np.ndarray, euclid: np.ndarray) -> np.ndarray:
+    ratio = np.log(np.maximum(cost, _TINY) / np.maximum(euclid, _TINY))
+    ratio = np.where((cost < _TINY) & (euclid < _TINY), 0.0, ratio)
+    return np.clip(ratio, -DETOUR_CLIP, DETOUR_CLIP)
+
+
+def node_columns(problem: Problem, graph: NormalizedGraph) -> np.ndarray:
+    """(n + m, FLEET_COLUMNS) the fleet columns of every node, tasks first (``NODE_LAYOUT``)."""
+    n, m = problem.num_tasks, problem.num_robots
+    rules = problem.constraints
+    out = np.zeros((n + m, FLEET_COLUMNS), dtype=np.float64)
+    scale = frame_scale(graph)
+    robots, tasks = slice(n, n + m), slice(0, n)
+    # robots
+    out[robots, _ROBOT + 0] = np.log(rules.speed)
+    if problem.free_ends and problem.costs is None:
+        offset = graph.to_canonical(problem.ends) - graph.canonical_points[n:]
+        out[robots, _ROBOT + 1 : _ROBOT + 3] = offset * (~problem.open_tour)[:, None]
+    out[robots, _ROBOT + 3] = problem.open_tour.astype(np.float64)
+    if scale > 0:
+        out[robots, _ROBOT + 4] = _falling(rules.max_distance * scale)
+        out[robots, _ROBOT + 5] = _falling(rules.max_duration * scale)
+        if rules.has_shifts:
+            out[robots, _ROBOT + 6] = _rising(rules.shift[:, 0] * scale)
+            out[robots, _ROBOT + 7] = _falling(rules.shift[:, 1] * scale)
+    allowed = skill_mask(problem)
+    if rules.has_skills and n:
+        out[robots, _ROBOT + 8] = 1.0 - allowed.mean(axis=0)
+        out[tasks, _TASK + 4] = 1.0 - allowed.mean(axis=1)
+    # tasks
+    if scale > 0 and n:
+        out[tasks, _TASK + 0] = _rising(rules.service_time * scale)
+        if rules.has_windows:
+            windows = rules.time_windows
+            real = np.isfinite(windows[:, :, 0])
+            out[tasks, _TASK + 1] = _rising(windows[:, 0, 0] * scale)
+            last = np.maximum(real.sum(axis=1) - 1, 0)
+            out[tasks, _TASK + 2] = _falling(windows[np.arange(n), last, 1] * scale)
+            out[tasks, _TASK + 3] = _rising(last.astype(np.float64))
+    if problem.costs is not None and n and scale > 0:
+        out[:, _MATRIX + 0] = 1.0
+        out[tasks, _MATRIX + 1 : _MATRIX + 4] = _matrix_detours(problem, graph, scale)
+    return out.astype(np.float32)
+
+
+def _matrix_detours(problem: Problem, graph: NormalizedGraph, scale: float) -> np.ndarray:
+    """(n, 3) per task: start, end and neighbourhood detour of the matrix over the canonical
+    coordinates (for a request given as coordinates these are the true positions; for a
+    matrix-only request the embedding, which a one-way aisle map bends a lot)."""
+    n, m = problem.num_tasks, problem.num_robots
+    points = graph.canonical_points
+    task_nodes, depot_nodes = np.arange(n), n + np.arange(m)
+    euclid = np.hypot(*(points[:n, None, :] - points[None, n:, :]).transpose(2, 0, 1))
+    from_start = problem.node_distances(depot_nodes[None, :], task_nodes[:, None]) * scale
+    to_end = problem.node_distances(task_nodes[:, None], depot_nodes[None, :]) * scale
+    nearest = euclid.min(axis=1)
+    closed = ~problem.open_tour
+    ends = to_end[:, closed].min(axis=1) if closed.any() else np.zeros(n)
+    result = np.zeros((n, 3))
+    result[:, 0] = _detour(from_start.min(axis=1), nearest)
+    result[:, 1] = _detour(ends, nearest) if closed.any() else 0.0
+    if n > 1:
+        block = problem.node_distances(task_nodes[:, None], task_nodes[None, :]) * scale
+        round_trip = block + block.T
+        np.fill_diagonal(round_trip, np.inf)
+        k = min(MATRIX_NEIGHBOURS, n - 1)
+        # ties (tasks at one pick position, an aisle's equal spacings) go to the lower index,
+        # decided on a grid so that float noise cannot pick other neighbours in a scaled copy
+        keys = np.round(round_trip / NEIGHBOUR_RESOLUTION)
+        picked = np.argsort(keys, axis=1, kind="stable")[:, :k]
+        rows = np.arange(n)[:, None]
+        straight = 2.0 * np.hypot(*(points[:n][picked] - points[:n][:, None, :]).transpose(2, 0, 1))
+        result[:, 2] = _detour(round_trip[rows, picked].mean(axis=1), straight.mean(axis=1))
+    return result
+
+
+def task_robot_terms(problem: Problem, graph: NormalizedGraph) -> np.ndarray:
+    """(n, m, TASK_ROBOT_TERMS): per task and robot, the canonical cost of the leg from the
+    robot's start to the task and from the task to its end (0 into an open tour's end), each
+    minus the canonical distance between the task and the robot's depot. Zero for closed tours
+    on coordinates; the ends, open tours and matrices are what they add."""
+    n, m = problem.num_tasks, problem.num_robots
+    terms = np.zeros((n, m, TASK_ROBOT_TERMS), dtype=np.float64)
+    scale = frame_scale(graph)
+    if n == 0 or scale == 0 or not (problem.free_ends or problem.costs is not None):
+        return terms.astype(np.float32)
+    points = graph.canonical_points
+    euclid = np.hypot(*(points[:n, None, :] - points[None, n:, :]).transpose(2, 0, 1))
+    task_nodes, depot_nodes = np.arange(n), n + np.arange(m)
+    from_start = problem.node_distances(depot_nodes[None, :], task_nodes[:, None]) * scale
+    to_end = problem.node_distances(task_nodes[:, None], depot_nodes[None, :]) * scale
+    terms[..., 0] = from_start - euclid
+    terms[..., 1] = to_end - euclid
+    return terms.astype(np.float32)
