@@ -1,0 +1,95 @@
+"""Training over the fleet's families: every family builds valid instances, the config refuses
+unknown ones, the rewards use the problem's own metric and a run steps through them all."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from service.core import Constraints, InvalidParameterError, Problem
+from service.core.objective import Objective
+from service.policy.network import PolicyConfig
+from service.training.families import FAMILIES, family_problem
+from service.training.rewards import RewardComputer
+from service.training.trainer import TrainConfig, Trainer, draw_instances
+
+FLEET = TrainConfig(
+    batch_size=len(FAMILIES),
+    samples=2,
+    imitation_steps=0,
+    rl_steps=2,
+    eval_every=1000,
+    eval_instances=4,
+    save_every=1000,
+    reward_workers=0,
+    families=tuple((name, 1.0) for name in FAMILIES),
+    sizes=((12, 3), (30, 4)),
+    curriculum=((0, 12),),
+    architecture=PolicyConfig(
+        hidden_dim=16, num_layers=2, neighbours=4, rounds=1, start="baseline", sector_head=True
+    ),
+)
+
+
+@pytest.mark.parametrize("family", FAMILIES)
+def test_each_family_builds_its_rule_on_a_problem_of_the_asked_size(family):
+    """The family's rule is there (a matrix, other ends, limits, windows, skills ...)."""
+    problem = family_problem(np.random.default_rng(0), family, 25, 4)
+    assert (problem.num_tasks, problem.num_robots) == (25, 4)
+    rules = problem.constraints
+    expected = {
+        "plain": True,
+        "multi-depot": len(np.unique(problem.depots, axis=0)) == 4,
+        "speeds": not (rules.speed == 1).all(),
+        "service": rules.service_time.any(),
+        "range": rules.has_limits,
+        "open": problem.open_tour.all(),
+        "start-end": problem.free_ends and not problem.open_tour.any(),
+        "skills": rules.has_skills,
+        "windows": rules.has_windows,
+        "warehouse": problem.costs is not None and problem.costs.symmetric,
+        "one-way": problem.costs is not None and not problem.costs.symmetric,
+    }
+    assert expected[family]
+
+
+def test_an_unknown_family_or_weight_is_refused():
+    """Families are named from FAMILIES with positive weights."""
+    with pytest.raises(InvalidParameterError, match="family"):
+        dataclasses.replace(FLEET, families=(("teleport", 1.0),))
+    with pytest.raises(InvalidParameterError, match="family"):
+        dataclasses.replace(FLEET, families=(("plain", 0.0),))
+
+
+def test_the_curriculum_caps_the_sizes_reinforce_draws():
+    """A stage's largest n keeps larger listed sizes out of the batch."""
+    rng = np.random.default_rng(4)
+    drawn = draw_instances(rng, FLEET, 20, largest_n=12)
+    assert {p.num_tasks for p in drawn} == {12}
+    assert {p.num_tasks for p in draw_instances(rng, FLEET, 40)} == {12, 30}
+
+
+def test_rewards_are_on_durations_and_penalize_a_broken_range():
+    """Speeds halve a robot's travel time; a range limit below the route adds its excess."""
+    depots = np.zeros((2, 2))
+    tasks = np.array([[1.0, 0.0], [0.0, 1.0]])
+    plain = Problem(depots, tasks)
+    fast = plain.with_constraints(Constraints(2, 2, speed=[2.0, 2.0]))
+    short = plain.with_constraints(Constraints(2, 2, max_distance=[1.5, 1.5]))
+    allocation = np.array([[0, 1]])
+    rewards = RewardComputer(Objective(1.0))
+    [base], [halved], [penalized] = (
+        rewards.costs([p], [allocation])[0] for p in (plain, fast, short)
+    )
+    assert base == pytest.approx(2.0) and halved == pytest.approx(1.0)
+    assert penalized == pytest.approx(2.0 + 2 * 0.5)
+
+
+def test_a_run_reinforces_over_every_family(tmp_path):
+    """Two REINFORCE steps on batches that hold every family finish with finite losses."""
+    trainer = Trainer(FLEET, tmp_path / "run", quiet=True)
+    try:
+        records = [trainer.reinforce_step() for _ in range(2)]
+    finally:
+        trainer.close()
+    assert all(np.isfinite(r["loss"]) and np.isfinite(r["cost"]) for r in records)
