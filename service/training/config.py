@@ -43,6 +43,10 @@ class TrainConfig:
     # problem only (``fleet_weights``, ``clustered_fraction``); otherwise each instance's family
     # is drawn by weight and built by ``families.family_problem``.
     families: tuple[tuple[str, float], ...] = ()
+    # Train only the weights of the fleet inputs (the input projection's fleet columns and the
+    # leg weights): on the paper's problem those inputs are all zero, so the network then
+    # decodes it exactly as the checkpoint it started from, whatever the run learns.
+    fleet_weights_only: bool = False
     # Share of the instances whose tasks are clustered (TaskLayout.CLUSTERED), the rest uniform.
     clustered_fraction: float = 0.0
     batch_size: int = 16  # instances per step (per process under torchrun)
@@ -167,6 +171,10 @@ class TrainConfig:
                 raise InvalidParameterError(
                     f"a family is (name in {FAMILIES}, weight > 0), got {entry!r}"
                 )
+        if not isinstance(self.fleet_weights_only, bool):
+            raise InvalidParameterError("fleet_weights_only must be true or false")
+        if self.fleet_weights_only and not self.architecture.fleet_inputs:
+            raise InvalidParameterError("fleet_weights_only needs fleet_inputs")
         if not isinstance(self.centre_advantages, bool):
             raise InvalidParameterError("centre_advantages must be true or false")
         if not (_is_real(self.clustered_fraction) and 0.0 <= self.clustered_fraction <= 1.0):

@@ -42,7 +42,7 @@ from ..core.objective import Objective
 from ..core.problem import Problem
 from ..policy.decoding import compatible, sample, sector_allocation, sweep_order
 from ..policy.features import build_batch
-from ..policy.network import PolicyNetwork
+from ..policy.network import PAPER_INPUT_DIM, PolicyNetwork
 from .baseline import (
     BootstrappedBaseline,
     greedy_allocations,
@@ -90,6 +90,19 @@ def draw_instances(
         layout = TaskLayout.CLUSTERED if clustered else TaskLayout.UNIFORM
         problems.append(random_problem(rng, n, m, fleet, layout))
     return problems
+
+
+def freeze_paper_weights(network: PolicyNetwork) -> None:
+    """Drop every gradient but the fleet inputs' (``TrainConfig.fleet_weights_only``): Adam
+    skips a parameter without a gradient, and the projection's paper columns get a zero one
+    (their Adam moments stay zero, so they do not move)."""
+    for name, parameter in network.named_parameters():
+        if name == "leg_weight":
+            continue
+        if name == "project.0.weight" and parameter.grad is not None:
+            parameter.grad[:, :PAPER_INPUT_DIM] = 0.0
+            continue
+        parameter.grad = None
 
 
 def _uniform_size(rng: np.random.Generator, config: TrainConfig) -> tuple[int, int]:
@@ -323,6 +336,8 @@ class Trainer:
     def _apply(self, loss: torch.Tensor) -> None:
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
+        if self.config.fleet_weights_only:
+            freeze_paper_weights(self.network)
         torch.nn.utils.clip_grad_norm_(self.network.parameters(), self.config.grad_clip)
         self.optimizer.step()
 

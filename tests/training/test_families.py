@@ -93,3 +93,22 @@ def test_a_run_reinforces_over_every_family(tmp_path):
     finally:
         trainer.close()
     assert all(np.isfinite(r["loss"]) and np.isfinite(r["cost"]) for r in records)
+
+
+def test_fleet_weights_only_leaves_the_papers_problem_decoded_as_before(tmp_path):
+    """With fleet_weights_only, REINFORCE steps move only the fleet inputs' weights: every
+    other weight and the paper's columns of the projection are bit for bit unchanged."""
+    import torch
+
+    config = dataclasses.replace(FLEET, fleet_weights_only=True, learning_rate=1e-2)
+    trainer = Trainer(config, tmp_path / "run", quiet=True)
+    before = {k: v.clone() for k, v in trainer.network.state_dict().items()}
+    try:
+        for _ in range(2):
+            trainer.reinforce_step()
+    finally:
+        trainer.close()
+    after = trainer.network.state_dict()
+    moved = {k for k in before if not torch.equal(before[k], after[k])}
+    assert moved <= {"project.0.weight", "leg_weight"} and "project.0.weight" in moved
+    assert torch.equal(before["project.0.weight"][:, :3], after["project.0.weight"][:, :3])
