@@ -1,6 +1,7 @@
 """Checkpoints: safetensors weights + a JSON model card; loading never unpickles anything.
 
-A checkpoint is a directory:
+A checkpoint is a directory (format 3: the architecture names ``fleet_inputs``; formats 1 and
+2, coordinates only, are migrated on loading, see MIGRATED_FORMAT_VERSIONS):
     card.json          format, format_version, name, version, architecture (PolicyConfig),
                        training config and seed, steps, wall time, hardware, evaluation table,
                        weights_sha256

@@ -77,6 +77,9 @@ TASK_ROBOT_TERMS = 2
 MATRIX_NEIGHBOURS = 10
 #: Round-trip costs (canonical) are compared on this grid when picking those neighbours.
 NEIGHBOUR_RESOLUTION = 1e-9
+# Round-trip steps beyond this (and the diagonal's infinity) compare as equal: times n they
+# stay far inside int64.
+_MAX_STEPS = 1e12
 #: Detour logarithms are clipped to this magnitude (a factor of ~20).
 DETOUR_CLIP = 3.0
 # Below this (canonical) length a detour ratio is not taken: the task sits on the depot.
@@ -177,14 +180,21 @@ def _matrix_detours(problem: Problem, graph: NormalizedGraph, scale: float) -> n
     result[:, 0] = _detour(from_start.min(axis=1), nearest)
     result[:, 1] = _detour(ends, nearest) if closed.any() else 0.0
     if n > 1:
-        block = problem.node_distances(task_nodes[:, None], task_nodes[None, :]) * scale
+        assert problem.costs is not None
+        block = problem.costs.node_block(task_nodes)  # tasks are entered where they are left
         round_trip = block + block.T
+        round_trip *= scale
         np.fill_diagonal(round_trip, np.inf)
         k = min(MATRIX_NEIGHBOURS, n - 1)
         # ties (tasks at one pick position, an aisle's equal spacings) go to the lower index,
         # decided on a grid so that float noise cannot pick other neighbours in a scaled copy
-        keys = np.round(round_trip / NEIGHBOUR_RESOLUTION)
-        picked = np.argsort(keys, axis=1, kind="stable")[:, :k]
+        steps = round_trip / NEIGHBOUR_RESOLUTION
+        np.rint(steps, out=steps)
+        np.minimum(steps, _MAX_STEPS, out=steps)
+        keys = steps.astype(np.int64)
+        keys *= n
+        keys += np.arange(n)[None, :]  # unique keys: the index breaks ties
+        picked = np.argpartition(keys, k - 1, axis=1)[:, :k]
         rows = np.arange(n)[:, None]
         straight = 2.0 * np.hypot(*(points[:n][picked] - points[:n][:, None, :]).transpose(2, 0, 1))
         result[:, 2] = _detour(round_trip[rows, picked].mean(axis=1), straight.mean(axis=1))
