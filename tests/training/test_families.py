@@ -112,3 +112,30 @@ def test_fleet_weights_only_leaves_the_papers_problem_decoded_as_before(tmp_path
     moved = {k for k in before if not torch.equal(before[k], after[k])}
     assert moved <= {"project.0.weight", "leg_weight"} and "project.0.weight" in moved
     assert torch.equal(before["project.0.weight"][:, :3], after["project.0.weight"][:, :3])
+
+
+def test_the_release_run_state_from_before_fleet_inputs_still_loads():
+    """model_store/gnpn-run (saved before fleet inputs existed) reads as a coordinates-only
+    run, and its model equals the shipped checkpoint migrated on loading, on the paper's
+    problem."""
+    from pathlib import Path
+
+    import torch
+
+    from service.core import instance_set
+    from service.core.normalize import normalize
+    from service.policy.checkpoint import load_network
+    from service.policy.features import build_batch
+    from service.training.run_state import load_run_network
+
+    root = Path(__file__).resolve().parents[2] / "model_store"
+    run = load_run_network(root / "gnpn-run")
+    assert not run.config.fleet_inputs and run.config.input_dim == 3
+    shipped, card = load_network(root / "gnpn")
+    assert card["migrated_from_format"] == 2
+    problem = instance_set(60, 5, 1, 2)[0]
+    graph = normalize(problem)
+    with torch.inference_mode():
+        a = run(build_batch([graph], 10), 1)
+        b = shipped(build_batch([graph], 10, [problem], True), 1)
+    assert torch.equal(a.log_probs, b.log_probs) and torch.equal(a.log_charge, b.log_charge)
