@@ -139,3 +139,30 @@ def test_the_release_run_state_from_before_fleet_inputs_still_loads():
         a = run(build_batch([graph], 10), 1)
         b = shipped(build_batch([graph], 10, [problem], True), 1)
     assert torch.equal(a.log_probs, b.log_probs) and torch.equal(a.log_charge, b.log_charge)
+
+
+def test_the_committed_fleet_run_state_loads_with_fleet_inputs():
+    """model_store/gnpn-run/fleet is a format 3 run: its model has fleet inputs, and on the
+    paper's problem (fleet_weights_only) it decodes as the shipped model."""
+    from pathlib import Path
+
+    import torch
+
+    from service.core import instance_set
+    from service.core.normalize import normalize
+    from service.policy.checkpoint import load_network
+    from service.policy.features import build_batch
+    from service.training.run_state import load_run_network, read_run_config
+
+    root = Path(__file__).resolve().parents[2] / "model_store"
+    config = read_run_config(root / "gnpn-run" / "fleet")
+    assert config["fleet_weights_only"] and config["families"]
+    run = load_run_network(root / "gnpn-run" / "fleet")
+    assert run.config.fleet_inputs
+    shipped, _ = load_network(root / "gnpn")
+    problem = instance_set(60, 5, 1, 3)[0]
+    graph = normalize(problem)
+    batch = build_batch([graph], 10, [problem], True)
+    with torch.inference_mode():
+        a, b = run(batch, 1), shipped(batch, 1)
+    assert torch.equal(a.log_probs, b.log_probs) and torch.equal(a.log_charge, b.log_charge)
