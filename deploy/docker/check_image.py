@@ -363,12 +363,28 @@ def check_two_workers(image: str) -> None:
         container.remove()
 
 
-def _wait_for_job(url: str, job_id: str, wanted: set[str], timeout: float = 120) -> dict:
+def _wait_for_job(
+    url: str,
+    job_id: str,
+    wanted: set[str],
+    timeout: float = 120,
+    *,
+    attempts: int = 1,
+    searching: bool = False,
+) -> dict:
+    """The job once its status is in ``wanted``, with at least ``attempts`` runs started and,
+    with ``searching``, a first plan in its progress (its search has begun, so a cancel then
+    returns that plan): state-based, so a slow machine only waits longer."""
     start, job = time.monotonic(), {}
     while time.monotonic() - start < timeout:
         status, body = http("GET", f"{url}/jobs/{job_id}")
         job = json.loads(body) if status == 200 else {"status": f"HTTP {status}"}
-        if job.get("status") in wanted:
+        progress = job.get("progress") or {}
+        if (
+            job.get("status") in wanted
+            and (job.get("attempts") or 0) >= attempts
+            and (not searching or progress.get("best_objective") is not None)
+        ):
             return job
         time.sleep(0.25)
     return job
@@ -404,11 +420,16 @@ def check_jobs_survive_a_restart(image: str) -> None:
         docker("kill", container.name)
         docker("start", container.name)
         container.wait_ready()
-        again = _wait_for_job(container.url, long_id, {"running"})
+        # the killed container's record still says "running" (attempt 1) until its lease
+        # runs out: wait for the second attempt's claim and its first plan before cancelling
+        again = _wait_for_job(container.url, long_id, {"running"}, attempts=2, searching=True)
         kept = _wait_for_job(container.url, short_id, {"succeeded"})
         http("DELETE", f"{container.url}/jobs/{long_id}")
         cancelled = _wait_for_job(container.url, long_id, {"cancelled"})
-        ok, detail = routes_per_robot(200, json.dumps(cancelled.get("result")).encode(), EXAMPLE)
+        if isinstance(cancelled.get("result"), dict):
+            ok, detail = routes_per_robot(200, json.dumps(cancelled["result"]).encode(), EXAMPLE)
+        else:
+            ok, detail = False, f"no result (status {cancelled.get('status')})"
         report(
             again.get("attempts") == 2
             and kept.get("result") == done.get("result")
