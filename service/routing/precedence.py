@@ -33,7 +33,7 @@ import numpy as np
 from ..core.constraints import within
 from ..core.objective import Objective
 from ..core.problem import Problem
-from ..core.segments import forward_pass, late, load_profile, route_schedule, window_start
+from ..core.segments import forward_pass, late, route_schedule, window_start
 
 #: Up to this many nodes (tasks and depots) the travel costs are looked up in one matrix built
 #: once (a float64 matrix of this size is 32 MB); beyond, from the problem on each candidate.
@@ -88,6 +88,14 @@ class Insertion:
             else None
         )
         self._windows = self.rules.time_windows.tolist() if self.rules.timed else []
+        # the core's load rule (``core.segments.LoadSegment.stops``) per node, once: what a
+        # node puts on board at the start (a plain task's delivery) and its change on the way
+        rules = self.rules
+        kind = rules.role[:, None]
+        zero = np.zeros_like(rules.amount)
+        handed = np.where(kind == 1, rules.amount, np.where(kind == 2, -rules.amount, rules.pickup))
+        self._start_load = np.where(kind == 0, rules.delivery, zero)
+        self._change = handed - self._start_load
         self._stack: _Padded | None = None
         self._routes = [self._build(robot, list(route)) for robot, route in enumerate(routes)]
 
@@ -95,15 +103,28 @@ class Insertion:
     def evaluate(self, robot: int, nodes: Sequence[int]) -> RouteValue:
         """``robot`` serving ``nodes`` in this order: every rule checked exactly (skills,
         shipments and loads, distance and duration limits, windows and shift)."""
-        problem, rules, n = self.problem, self.rules, self.n
+        problem, n = self.problem, self.n
         tasks = np.asarray(nodes, dtype=np.int64)
         path = np.concatenate([[n + robot], tasks, [n + robot]])
         legs = problem.node_distances(path[:-1], path[1:])
-        travel = float(legs.sum())
-        length = travel
+        lengths = legs
         if problem.distances is not None:
-            length = float(problem.distances.between(path[:-1], path[1:]).sum())
-        feasible = bool(rules.allowed[tasks, robot].all()) and self._carries(robot, tasks)
+            lengths = problem.distances.between(path[:-1], path[1:])
+        return self._evaluated(robot, tasks, legs, lengths, None)
+
+    def _evaluated(
+        self,
+        robot: int,
+        tasks: np.ndarray,
+        legs: np.ndarray,
+        lengths: np.ndarray,
+        profile: np.ndarray | None,
+    ) -> RouteValue:
+        """``evaluate`` from the route's legs, their lengths and (if known) its profile."""
+        rules = self.rules
+        travel = float(legs.sum())
+        length = travel if lengths is legs else float(lengths.sum())
+        feasible = bool(rules.allowed[tasks, robot].all()) and self._carries(robot, tasks, profile)
         if rules.timed:
             schedule = route_schedule(
                 legs * rules.inverse_speed[robot],
@@ -126,31 +147,37 @@ class Insertion:
         )
         return RouteValue(feasible, float(value), length, travel)
 
-    def _carries(self, robot: int, tasks: np.ndarray) -> bool:
+    def _carries(self, robot: int, tasks: np.ndarray, profile: np.ndarray | None = None) -> bool:
         """Both nodes of every shipment on the route, pickup first, and the load within the
-        robot's capacity everywhere."""
+        robot's capacity everywhere (``profile``: the route's, when known)."""
         rules = self.rules
         if rules.has_pairs and len(tasks):
-            paired = rules.pair[tasks] >= 0
-            position = {int(t): k for k, t in enumerate(tasks.tolist())}
-            for k, task in enumerate(tasks.tolist()):
-                if not paired[k]:
-                    continue
-                other = position.get(int(rules.pair[task]))
-                if other is None or (other < k) == (rules.role[task] == 1):
+            partner = rules.pair[tasks]
+            paired = np.flatnonzero(partner >= 0)
+            if len(paired):
+                position = np.full(self.n, -1, dtype=np.int64)
+                position[tasks] = np.arange(len(tasks))
+                other = position[partner[paired]]
+                pickup = rules.role[tasks[paired]] == 1
+                # a partner off the route, or on the wrong side of its node
+                if (other < 0).any() or ((other < paired) == pickup).any():
                     return False
         if rules.num_dimensions and len(tasks):
-            profile = self._profile(tasks)
+            if profile is None:
+                profile = self._profile(tasks)
             capacity = rules.capacity[robot]
             if late(profile, capacity).any() or late(0.0, profile).any():
                 return False
         return True
 
     def _profile(self, tasks: np.ndarray) -> np.ndarray:
-        rules = self.rules
-        return load_profile(
-            rules.delivery[tasks], rules.pickup[tasks], rules.amount[tasks], rules.role[tasks]
-        )
+        # ``core.segments.load_profile`` from the per-node rows kept once (the same numbers)
+        start = self._start_load[tasks].sum(axis=0)
+        loads = np.empty((len(tasks) + 1, self.rules.num_dimensions))
+        loads[0] = start
+        np.cumsum(self._change[tasks], axis=0, out=loads[1:])
+        loads[1:] += start
+        return loads
 
     def _build(self, robot: int, nodes: list[int]) -> _Route:
         n = self.n
@@ -173,7 +200,7 @@ class Insertion:
                 times, rules.service_time[tasks], rules.time_windows, tasks, rules.shift[robot, 0]
             )
             leaves = (starts + rules.service_time[tasks]).tolist()
-        evaluated = self.evaluate(robot, nodes)
+        evaluated = self._evaluated(robot, tasks, edges, lengths, profile)
         return _Route(nodes, path[:-1], path[1:], edges, lengths, profile, evaluated, leaves)
 
     def _timed_end(self, robot: int, route: _Route, nodes: list[int], edge: int) -> float:
@@ -433,8 +460,8 @@ class Insertion:
         values = self.values()
         trials = np.repeat(values[None, :], len(usable), axis=0)
         trials[np.arange(len(usable)), usable] = new_values[usable]
-        # the objective of each trial, as ``Objective.__call__`` computes it (ties: lowest robot)
-        scores = [self.objective(trial) for trial in trials]
+        # the objective of each trial in one pass (ties: lowest robot)
+        scores = self.objective.batch(trials)
         robot = int(usable[int(np.argmin(scores))])
         second = int(self.rules.pair[unit]) if self.rules.pair[unit] >= 0 else -1
         size = self._padded().size

@@ -54,7 +54,6 @@ from ..core.segments import (
     earliest_service_start,
     forward_pass,
     late,
-    load_profile,
 )
 from ..core.solution import Solution
 from ..routing.precedence import Insertion as PrecedenceInsertion
@@ -108,6 +107,12 @@ class PairRules:
         pickup = np.concatenate([np.asarray(rules.pickup, np.float64).reshape(n, -1), zeros])
         amount = np.concatenate([np.asarray(rules.amount, np.float64).reshape(n, -1), zeros])
         self.delivery, self.pickup, self.amount = delivery, pickup, amount
+        # the core's load rule (``core.segments.LoadSegment.stops``) per node, once: what a
+        # node puts on board at the start (a plain task's delivery) and its change on the way
+        kind = role[:, None]
+        handed = np.where(kind == 1, amount, np.where(kind == 2, -amount, pickup))
+        self.start_load = np.where(kind == 0, delivery, np.zeros_like(amount))
+        self.change = handed - self.start_load
         #: the unit a node belongs to (its head: the node itself, or its pickup node)
         self.head = np.where(role == 2, self.partner, np.arange(n + m))
 
@@ -125,15 +130,15 @@ class PairRules:
         return np.asarray(sequence[(sequence != head) & (sequence != partner)])
 
     def profile(self, sequence: np.ndarray) -> np.ndarray:
-        """``(k + 1, D)``: the load leaving the start, then after each stop (the core's
-        ``load_profile``: the one load rule)."""
+        """``(k + 1, D)``: the load leaving the start, then after each stop: the core's
+        ``load_profile`` (the one load rule) from the per-node rows kept once."""
         sequence = np.asarray(sequence, dtype=np.int64)
-        return load_profile(
-            self.delivery[sequence],
-            self.pickup[sequence],
-            self.amount[sequence],
-            self.role[sequence],
-        )
+        start = self.start_load[sequence].sum(axis=0)
+        loads = np.empty((len(sequence) + 1, self.dimensions))
+        loads[0] = start
+        np.cumsum(self.change[sequence], axis=0, out=loads[1:])
+        loads[1:] += start
+        return loads
 
     def loads_fit(self, robot: int, sequence: np.ndarray) -> bool:
         if not self.has_loads:
@@ -531,26 +536,36 @@ class PairMoves:
     def insertions(
         self,
         routes: list[tuple[int, np.ndarray]],
-        head: int,
+        head: int | list[int],
         rng: np.random.Generator | None = None,
         blink: float = 0.0,
     ) -> list[Insertion | None]:
         """``best_insertion`` into each of ``routes`` (robot, valid route without the unit),
-        all places of all routes scored at once."""
+        all places of all routes scored at once. ``head``: one unit for every route, or one
+        per route (all of them pairs, or all plain tasks: one layout of places)."""
         if not routes:
             return []
         geometry, rules = self.geometry, self.rules
-        partner = int(rules.partner[head])
-        pair = partner >= 0
+        heads = [head] * len(routes) if isinstance(head, int) else [int(h) for h in head]
+        partners = rules.partner[heads]
+        pair = bool(partners[0] >= 0)
+        assert bool(((partners >= 0) == pair).all()), "pairs and plain tasks in one call"
         places, starts = self._layout(routes, pair)
+        counts = np.diff(np.append(starts, len(places.first)))
+        one = len(set(heads)) == 1
+        # the unit's nodes per place (a scalar when every route takes the same unit)
+        unit: int | np.ndarray = heads[0] if one else np.repeat(np.asarray(heads), counts)
+        partner: int | np.ndarray = (
+            int(partners[0]) if one else np.repeat(np.asarray(partners), counts)
+        )
         d = geometry.distance
-        into_first = d(places.before_first, head)
-        out_first = d(head, places.after_first)
+        into_first = d(places.before_first, unit)
+        out_first = d(unit, places.after_first)
+        together = places.first == places.second
         if pair:
             into_second = d(places.before_second, partner)
             out_second = d(partner, places.after_second)
-            direct = float(d(head, partner))
-            together = places.first == places.second
+            direct = d(unit, partner) if not one else float(d(unit, partner))
             added = np.where(
                 together,
                 into_first + direct + out_second - places.edge_first,
@@ -563,43 +578,47 @@ class PairMoves:
             )
         else:
             added = into_first + out_first - places.edge_first
-        ok = geometry.allowed[head, places.robot]
+        ok = geometry.allowed[unit, places.robot]
         if rules.has_loads:
             limit = rules.limit[places.robot]
             if pair:
                 assert places.running is not None
-                fit = places.running + rules.amount[head] <= limit
+                fit = places.running + rules.amount[unit] <= limit
             else:
                 assert places.up_to is not None and places.from_here is not None
-                fit = (places.up_to + rules.delivery[head] <= limit) & (
-                    places.from_here + rules.pickup[head] <= limit
+                fit = (places.up_to + rules.delivery[unit] <= limit) & (
+                    places.from_here + rules.pickup[unit] <= limit
                 )
             ok = ok & fit.all(axis=1)
         if rng is not None and blink > 0 and len(ok) > 1:
             thinned = ok & (rng.random(len(ok)) >= blink)
             if thinned.any():
                 ok = thinned
-        units = rules.nodes(head)
         travel = places.travel + added
         inverse = geometry.inverse_speed[places.robot]
         if geometry.trivial:
             duration = travel
         else:
-            duration = travel * inverse + (places.service + float(geometry.service[units].sum()))
+            service = geometry.service
+            served = service[unit] + service[partner] if pair else service[unit]
+            if one:
+                served = float(np.sum(service[rules.nodes(heads[0])]))
+            duration = travel * inverse + (places.service + served)
         if geometry.lengths_apart:
             length = geometry.length
-            into = length(places.before_first, head)
+            into = length(places.before_first, unit)
             if pair:
-                out_p = length(head, places.after_first)
+                out_p = length(unit, places.after_first)
                 into_d = length(places.before_second, partner)
                 out_d = length(partner, places.after_second)
+                joined = length(unit, partner) if not one else float(length(unit, partner))
                 extra = np.where(
                     together,
-                    into + float(length(head, partner)) + out_d - places.length_first,
+                    into + joined + out_d - places.length_first,
                     into + out_p - places.length_first + into_d + out_d - places.length_second,
                 )
             else:
-                extra = into + length(head, places.after_first) - places.length_first
+                extra = into + length(unit, places.after_first) - places.length_first
             lengths = places.length + extra
         else:
             lengths = travel
@@ -607,8 +626,9 @@ class PairMoves:
             if self.segmented:
                 duration = self._segment_ends(
                     places,
-                    head,
+                    unit,
                     partner,
+                    pair,
                     into_first,
                     out_first,
                     into_second if pair else None,
@@ -616,36 +636,45 @@ class PairMoves:
                     direct if pair else 0.0,
                 )
             else:
-                duration = self._forward_ends(routes, starts, places, head, duration, lengths, ok)
+                duration = self._forward_ends(routes, starts, places, heads, duration, lengths, ok)
         if geometry.timed or geometry.has_limits:
             ok = ok & np.isfinite(duration) & geometry.fits(places.robot, lengths, duration)
         scored = np.where(ok, duration, np.inf)
+        # every route's best place at once: the first minimum of each route's stretch
+        bounds = np.append(starts, len(scored))
+        lows = np.minimum.reduceat(scored, starts) if len(scored) else scored
         result: list[Insertion | None] = []
         for index, (robot, base) in enumerate(routes):
-            low = int(starts[index])
-            high = int(starts[index + 1]) if index + 1 < len(routes) else len(scored)
-            best = low + int(np.argmin(scored[low:high]))
-            if not np.isfinite(scored[best]):
+            if not np.isfinite(lows[index]):
                 result.append(None)
                 continue
-            build = (base, units, int(places.first[best]), int(places.second[best]))
+            low, high = int(bounds[index]), int(bounds[index + 1])
+            best = low + int(np.argmin(scored[low:high]))
+            build = (
+                base,
+                rules.nodes(heads[index]),
+                int(places.first[best]),
+                int(places.second[best]),
+            )
             result.append(Insertion(self, robot, float(scored[best]), build))
         return result
 
     def _segment_ends(
         self,
         places: _Places,
-        head: int,
-        partner: int,
+        head: int | np.ndarray,
+        partner: int | np.ndarray,
+        pair: bool,
         into_first: np.ndarray,
         out_first: np.ndarray,
         into_second: np.ndarray | None,
         out_second: np.ndarray | None,
-        direct: float,
+        direct: float | np.ndarray,
     ) -> np.ndarray:
         """End times of the places from the segments: the route left at its earliest
         departure before the place, the unit's stops timed, the stretches between and after
-        them in O(1) (inf where a window or the shift breaks)."""
+        them in O(1) (inf where a window or the shift breaks). ``head`` / ``partner``: the
+        unit's nodes, one for all places or one per place."""
         geometry = self.geometry
         assert places.depart is not None and places.middle is not None
         assert places.tail is not None and places.last_leg is not None
@@ -653,13 +682,15 @@ class PairMoves:
         window = self.first_window
         service = geometry.service
 
-        def serve(node: int, clock: np.ndarray, ok: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        def serve(
+            node: int | np.ndarray, clock: np.ndarray, ok: np.ndarray
+        ) -> tuple[np.ndarray, np.ndarray]:
             begin = np.maximum(clock, window[node, 0])
             return begin + service[node], ok & ~late(begin, window[node, 1])
 
         assert places.timely is not None
         clock, ok = serve(head, places.depart + into_first * inverse, places.timely)
-        if partner >= 0:
+        if pair:
             assert into_second is not None and out_second is not None
             between = places.first < places.second
             inner = places.middle.end_after(clock + out_first * inverse)
@@ -681,18 +712,18 @@ class PairMoves:
         routes: list[tuple[int, np.ndarray]],
         starts: np.ndarray,
         places: _Places,
-        head: int,
+        heads: list[int],
         estimate: np.ndarray,
         lengths: np.ndarray,
         ok: np.ndarray,
     ) -> np.ndarray:
         """End times of the places timed forward (several windows per task), per route only
         the allowed places whose lower bound (no waiting) can still beat the best end within
-        the limits."""
+        the limits (``heads``: the unit inserted into each route)."""
         geometry = self.geometry
-        units = self.rules.nodes(head)
         result = np.full(len(estimate), np.inf)
         for index, (robot, base) in enumerate(routes):
+            units = self.rules.nodes(heads[index])
             low = int(starts[index])
             high = int(starts[index + 1]) if index + 1 < len(routes) else len(estimate)
             candidates = low + np.flatnonzero(ok[low:high])
@@ -961,18 +992,37 @@ class PairSearch(LocalSearch):
             if time.perf_counter() > deadline:
                 break
             improved = False
-            for head in self.rules.units(sequence).tolist():
-                base = self.rules.without(sequence, head)
-                insertion = moves.best_insertion(robot, base, head)
+            units = self.rules.units(sequence).tolist()
+            # each unit's best place in the route as it is when its turn comes: those of the
+            # units still to come scored together, again after each change
+            found: dict[int, Insertion | None] = {}
+            for index, head in enumerate(units):
+                if head not in found:
+                    found = self._intra(robot, sequence, units[index:])
+                insertion = found[head]
                 if insertion is None or insertion.duration >= current.duration - tolerance:
                     continue
                 exact = insertion.exact()
                 if exact is not None and exact.duration < current.duration - tolerance:
                     sequence, current = insertion.sequence, exact
                     improved = True
+                    found = {}
             if not improved:
                 break
         state.set_route(robot, sequence)
+
+    def _intra(
+        self, robot: int, sequence: np.ndarray, heads: list[int]
+    ) -> dict[int, Insertion | None]:
+        """Each of ``heads``' best place in ``sequence`` without it (one pass per kind)."""
+        rules, moves = self.rules, self.pair_moves
+        found: dict[int, Insertion | None] = {}
+        for paired in (False, True):
+            group = [h for h in heads if (rules.partner[h] >= 0) == paired]
+            if group:
+                routes = [(robot, rules.without(sequence, h)) for h in group]
+                found.update(zip(group, moves.insertions(routes, group)))
+        return found
 
     def polish_touched(
         self, state: SearchState, touched: np.ndarray, spots: np.ndarray, deadline: float
@@ -1032,39 +1082,55 @@ class PairSearch(LocalSearch):
                 continue  # exchanges only in the focus step (ruin and recreate does the rest)
             close = self.neighbours[nodes, :EXCHANGE_NEIGHBOURS].reshape(-1)
             close = close[(state.route_of[close] >= 0) & (state.route_of[close] != home)]
+            partners: list[tuple[int, np.ndarray]] = []
             for other in self.heads(close).tolist():
                 if (other, head) in done:
                     continue
                 done.add((head, other))
                 other_rest = without(other)
                 if other_rest is not None:
-                    self._exchange(
-                        state, head, other, rest.sequence, other_rest.sequence, collector
-                    )
+                    partners.append((other, other_rest.sequence))
+            self._exchanges(state, head, rest.sequence, partners, collector)
         return collector.candidates(self.geometry.has_reassignment)
 
-    def _exchange(
+    def _exchanges(
         self,
         state: SearchState,
         head: int,
-        other: int,
         left_a: np.ndarray,
-        left_b: np.ndarray,
+        partners: list[tuple[int, np.ndarray]],
         collector: _Collector,
     ) -> None:
-        """``head``'s unit and ``other``'s trade routes, each at its best place in the other's
-        route without the other (``left_b``, ``left_a``)."""
-        moves = self.pair_moves
-        a, b = int(state.route_of[head]), int(state.route_of[other])
-        into_a = moves.best_insertion(a, left_a, other)
+        """``head``'s unit trades routes with each of ``partners`` (a unit of another route
+        and that route without it), each at its best place in the other's route without the
+        other (``left_a``: ``head``'s route without it); all insertions into ``head``'s
+        route in one pass per kind of unit, then all of ``head`` into the partners' routes."""
+        if not partners:
+            return
+        moves, rules = self.pair_moves, self.rules
+        a = int(state.route_of[head])
+        into_a: list[Insertion | None] = [None] * len(partners)
+        for paired in (False, True):
+            group = [k for k, (o, _) in enumerate(partners) if (rules.partner[o] >= 0) == paired]
+            if group:
+                found = moves.insertions(
+                    [(a, left_a)] * len(group), [partners[k][0] for k in group]
+                )
+                for k, insertion in zip(group, found):
+                    into_a[k] = insertion
         # (the focus step: an exchange that does not shorten the longest route is not tried)
-        if into_a is None or into_a.duration >= state.durations[a]:
+        limit = float(state.durations[a])
+        keep = [k for k, i in enumerate(into_a) if i is not None and i.duration < limit]
+        if not keep:
             return
-        into_b = moves.best_insertion(b, left_b, head)
-        if into_b is None:
-            return
-        moved = self._moved_change(head, b, a) + self._moved_change(other, a, b)
-        collector.add(a, b, into_a, into_b, moved)
+        routes = [(int(state.route_of[partners[k][0]]), partners[k][1]) for k in keep]
+        for k, (b, _), into_b in zip(keep, routes, moves.insertions(routes, head)):
+            side_a = into_a[k]
+            if into_b is None or side_a is None:
+                continue
+            other = partners[k][0]
+            moved = self._moved_change(head, b, a) + self._moved_change(other, a, b)
+            collector.add(a, b, side_a, into_b, moved)
 
     def _improving(self, state: SearchState, moves: PairCandidates) -> np.ndarray:
         """Indices of the improving candidates (``LocalSearch.improving``: it reads only the

@@ -9,9 +9,10 @@ from hypothesis import strategies as st
 
 from service.core import Objective, Problem, Solution, TravelCosts
 from service.core.constraints import Constraints
+from service.core.segments import load_profile
 from service.routing import LKHSolver
 from service.search import LocalSearchRefiner
-from service.search.pairs import PairSearch, needs_pair_search, route_value
+from service.search.pairs import PairRules, PairSearch, needs_pair_search, route_value
 from service.search.state import Geometry
 
 OBJECTIVE = Objective(0.9)
@@ -266,3 +267,20 @@ def test_a_pair_refine_is_reproducible():
         for _ in range(2)
     ]
     assert plans[0] == plans[1]
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_the_search_load_profile_is_the_core_rule(seed):
+    """The search's per-node load rows give the core's load profile, bit for bit."""
+    problem = pair_problem(seed, loads=bool(seed % 2))
+    rules = PairRules(Geometry(problem))
+    rng = np.random.default_rng(seed)
+    for _ in range(20):
+        sequence = rng.permutation(problem.num_tasks)[: rng.integers(0, problem.num_tasks + 1)]
+        expected = load_profile(
+            rules.delivery[sequence],
+            rules.pickup[sequence],
+            rules.amount[sequence],
+            rules.role[sequence],
+        )
+        assert np.array_equal(rules.profile(sequence), expected)
