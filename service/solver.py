@@ -43,6 +43,10 @@ from .search.state import Geometry, solution_rank
 #: the time left is more than this many times what routing one proposal took (always with
 #: ``max_iterations``, where the answer must not depend on timing).
 COMPANION_START_FACTOR = 20.0
+#: From this many units (plain tasks and shipments) an untimed shipment problem on
+#: coordinates is answered on the fast path by the insertion alone: the allocators' plans
+#: never beat it there (``benchmarks/tools/shipment_candidates.py``; docs/architecture.md).
+INSERTION_ONLY_UNITS = 50
 
 
 class Allocator(Protocol):
@@ -164,6 +168,23 @@ def _serves_all(problem: Problem, candidates: Sequence[Solution]) -> bool:
     return any(len(candidate.unassigned(n)) == 0 for candidate in candidates)
 
 
+def _insertion_only(problem: Problem, options: SolveOptions) -> bool:
+    """The fast path of an untimed shipment problem on coordinates with at least
+    ``INSERTION_ONLY_UNITS`` units: only the cheapest pair insertion from empty routes runs.
+    Measured on every shipment family from 50 units on (uniform and clustered pairs,
+    capacities 1, 2, 3 and unlimited, 50 to 200 shipments), no allocator's plan (the policy's,
+    sweep's) ranked above it, while the policy's inference and the plans cost about half of
+    the fast path; with windows, or on fewer units, the allocators' plans do win, so they run.
+    Sampling (``samples``), a search, or routes to re-plan keep every candidate."""
+    rules = problem.constraints
+    if options.time_limit_ms > 0 or options.samples > 0 or any(options.previous_routes):
+        return False
+    if not rules.has_pairs or rules.timed or problem.costs is not None or problem.free_ends:
+        return False
+    units = int(np.count_nonzero(rules.role != 2))
+    return units >= INSERTION_ONLY_UNITS
+
+
 def outside_training(problem: Problem) -> bool:
     """The policy was trained on coordinates, closed tours and the paper's plain robots."""
     return problem.costs is not None or problem.free_ends or not problem.constraints.trivial
@@ -243,7 +264,10 @@ class Solver:
         deadline = start + options.time_limit_ms / 1000.0
         objective = Objective(options.makespan_weight)
 
-        if problem.constraints.loaded:
+        insertion_only = _insertion_only(problem, options)
+        if insertion_only:
+            proposals = []
+        elif problem.constraints.loaded:
             # every allocator allocates each shipment as one unit at its middle point
             # (``heuristics.shipments.unit_points``): measured well below allocating the nodes
             # one by one under a capacity (docs/architecture.md), at half the policy's nodes
@@ -255,7 +279,9 @@ class Solver:
         else:
             proposals = self.allocator.propose(problem, options.samples, options.seed)
         names = [self.allocator.name] * len(proposals)
-        if self.companion is not None and problem.constraints.loaded:
+        if insertion_only:
+            pass
+        elif self.companion is not None and problem.constraints.loaded:
             companion = self.companion.propose(units, 0, options.seed)[0]
             proposals.append(shipments.unit_assignment(problem, companion))
             names.append(self.companion.name)

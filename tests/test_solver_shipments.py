@@ -171,3 +171,38 @@ def test_plain_tasks_with_deliveries_and_pickups_keep_the_capacity(solver):
     assert result.unassigned == ()
     for load in result.loads:
         assert (load >= 0).all() and (load <= 10.0).all()
+
+
+def test_the_large_untimed_fast_path_is_the_insertion_alone(solver):
+    """From 50 units without windows the fast path answers with the insertion, valid, and as
+    the full set of candidates (the allocators' plans too) ranks it."""
+    from service.core import Objective
+    from service.heuristics import shipments
+    from service.search.state import solution_rank
+
+    problem = random_shipments(np.random.default_rng(8), 50, 5, 3.0)
+    result = solver.solve(problem, SolveOptions())
+    _check(problem, result)
+    assert result.allocated_by == "insertion"
+    objective = Objective()
+    construct = shipments.construct(problem, objective)
+    assert result.solution.routes == construct.routes
+    sampled = solver.solve(problem, SolveOptions(samples=2))  # sampling keeps the policy
+    _check(problem, sampled)
+    assert solution_rank(problem, sampled.solution, objective) <= solution_rank(
+        problem, construct, objective
+    )
+
+
+def test_small_or_timed_fast_paths_keep_the_allocators(solver):
+    """Under 50 units, or with windows, the allocators' plans still compete."""
+    from service.solver import _insertion_only
+
+    small = random_shipments(np.random.default_rng(9), 20, 3, 3.0)
+    timed = random_shipments(np.random.default_rng(9), 60, 5, 3.0, window_width=1.5)
+    large = random_shipments(np.random.default_rng(9), 60, 5, 3.0)
+    assert not _insertion_only(small, SolveOptions())
+    assert not _insertion_only(timed, SolveOptions())
+    assert _insertion_only(large, SolveOptions())
+    assert not _insertion_only(large, SolveOptions(time_limit_ms=100))
+    _check(small, solver.solve(small, SolveOptions()))
