@@ -73,9 +73,13 @@ TIMED_BATCH = 256
 #: Exchange partners of a unit: the units of its nodes' this many nearest tasks.
 EXCHANGE_NEIGHBOURS = 3
 #: Routes whose insertion arrays are kept at most (the current routes and a few variants).
-BASE_CACHE = 256
+BASE_CACHE = 1024
 #: Rounds of intra-route unit relocation per polish at most.
 INTRA_ROUNDS = 2
+#: Best insertions (and routes without a unit) remembered at most: a unit's best place in a
+#: route object is asked again and again while that route stays as it is (the focus step of
+#: every descent pass, exchanges, the polish); the memo is emptied when full.
+MEMO_SIZE = 50_000
 
 
 def needs_pair_search(problem: Problem) -> bool:
@@ -342,6 +346,11 @@ class PairMoves:
         self._bases: dict[tuple[int, int], _Base] = {}
         self._layouts: dict[tuple[bool, tuple[tuple[int, int], ...]], tuple[list, _Places]] = {}
         self._triangles: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        # (head, robot, id(route)) -> (the route, its best insertion); the route is kept so
+        # that its id stays its own while remembered (routes are never changed in place)
+        self._memo: dict[tuple[int, int, int], tuple[np.ndarray, Insertion | None]] = {}
+        # (head, id(route)) -> (the route, the route without the unit)
+        self._left: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
         rules = geometry.problem.constraints
         # one window per task: O(1) timed insertions from duration segments
         self.segmented = geometry.timed and not rules.multi_window
@@ -533,6 +542,19 @@ class PairMoves:
         With ``blink`` each place is skipped with that probability (as long as one is left)."""
         return self.insertions([(robot, base)], head, rng, blink)[0]
 
+    def without(self, sequence: np.ndarray, head: int) -> np.ndarray:
+        """``sequence`` without ``head``'s unit, the same array object while remembered (so
+        that insertions into it are remembered too)."""
+        key = (head, id(sequence))
+        entry = self._left.get(key)
+        if entry is not None and entry[0] is sequence:
+            return entry[1]
+        if len(self._left) >= MEMO_SIZE:
+            self._left.clear()
+        left = self.rules.without(sequence, head)
+        self._left[key] = (sequence, left)
+        return left
+
     def insertions(
         self,
         routes: list[tuple[int, np.ndarray]],
@@ -542,11 +564,44 @@ class PairMoves:
     ) -> list[Insertion | None]:
         """``best_insertion`` into each of ``routes`` (robot, valid route without the unit),
         all places of all routes scored at once. ``head``: one unit for every route, or one
-        per route (all of them pairs, or all plain tasks: one layout of places)."""
+        per route (all of them pairs, or all plain tasks: one layout of places). Without
+        ``blink`` the answers are remembered per unit and route object (the same numbers as
+        scoring again: each route's places are scored on their own)."""
         if not routes:
             return []
-        geometry, rules = self.geometry, self.rules
         heads = [head] * len(routes) if isinstance(head, int) else [int(h) for h in head]
+        if rng is not None and blink > 0:
+            return self._insertions(routes, heads, rng, blink)
+        memo = self._memo
+        keys = [(h, robot, id(base)) for (robot, base), h in zip(routes, heads)]
+        result: list[Insertion | None] = [None] * len(routes)
+        missing = []
+        for index, key in enumerate(keys):
+            entry = memo.get(key)
+            if entry is not None and entry[0] is routes[index][1]:
+                result[index] = entry[1]
+            else:
+                missing.append(index)
+        if missing:
+            found = self._insertions(
+                [routes[i] for i in missing], [heads[i] for i in missing], None, 0.0
+            )
+            if len(memo) + len(missing) > MEMO_SIZE:
+                memo.clear()
+            for index, insertion in zip(missing, found):
+                result[index] = insertion
+                memo[keys[index]] = (routes[index][1], insertion)
+        return result
+
+    def _insertions(
+        self,
+        routes: list[tuple[int, np.ndarray]],
+        heads: list[int],
+        rng: np.random.Generator | None,
+        blink: float,
+    ) -> list[Insertion | None]:
+        """``insertions`` scored (one unit per route)."""
+        geometry, rules = self.geometry, self.rules
         partners = rules.partner[heads]
         pair = bool(partners[0] >= 0)
         assert bool(((partners >= 0) == pair).all()), "pairs and plain tasks in one call"
@@ -869,6 +924,8 @@ class PairSearch(LocalSearch):
         super().__init__(geometry, neighbours, rng)
         self.pair_moves = PairMoves(geometry)
         self.rules = self.pair_moves.rules
+        # (head, robot, id(route)) -> (the route, the route without the unit, evaluated)
+        self._withouts: dict[tuple[int, int, int], tuple[np.ndarray, Insertion | None]] = {}
 
     # -- states ----------------------------------------------------------------------------
 
@@ -1020,7 +1077,7 @@ class PairSearch(LocalSearch):
         for paired in (False, True):
             group = [h for h in heads if (rules.partner[h] >= 0) == paired]
             if group:
-                routes = [(robot, rules.without(sequence, h)) for h in group]
+                routes = [(robot, moves.without(sequence, h)) for h in group]
                 found.update(zip(group, moves.insertions(routes, group)))
         return found
 
@@ -1035,28 +1092,37 @@ class PairSearch(LocalSearch):
     def unit_moves(self, state: SearchState, heads: np.ndarray, anywhere: bool) -> PairCandidates:
         """Relocations of each unit in ``heads`` (routed) into other routes (every other
         route when ``anywhere``, else the routes of its nodes' neighbours and one empty
-        route per group), and exchanges with the units near it in other routes."""
+        route per group), and exchanges with the units near it in other routes. All of them
+        are scored in a few passes (one per kind of unit and side), then listed unit by unit:
+        its relocations, then its exchanges."""
         rules, moves = self.rules, self.pair_moves
-        collector = _Collector()
         m = state.num_robots
         empty = self.empty_routes(state)
-        # each unit's route without it (a unit may be in several exchanges)
-        withouts: dict[int, Insertion | None] = {}
+        # each unit's route without it (a unit may be in several exchanges), remembered per
+        # route object
+        withouts = self._withouts
 
         def without(head: int) -> Insertion | None:
-            if head not in withouts:
-                home = int(state.route_of[head])
-                left = rules.without(state.sequences[home], head)
-                value = route_value(self.geometry, home, left)
-                # (only a matrix without the triangle inequality can make a shorter route late)
-                fits = moves.fits(home, value)
-                withouts[head] = (
-                    Insertion(moves, home, value.duration, sequence=left, value=value)
-                    if fits
-                    else None
-                )
-            return withouts[head]
+            home = int(state.route_of[head])
+            sequence = state.sequences[home]
+            key = (head, home, id(sequence))
+            entry = withouts.get(key)
+            if entry is not None and entry[0] is sequence:
+                return entry[1]
+            if len(withouts) >= MEMO_SIZE:
+                withouts.clear()
+            left = moves.without(sequence, head)
+            value = route_value(self.geometry, home, left)
+            # (only a matrix without the triangle inequality can make a shorter route late)
+            fits = moves.fits(home, value)
+            rest = (
+                Insertion(moves, home, value.duration, sequence=left, value=value) if fits else None
+            )
+            withouts[key] = (sequence, rest)
+            return rest
 
+        # the jobs, unit by unit: (home, rest, relocation targets, exchange partners)
+        jobs: list[tuple[int, int, Insertion, list[int], list[tuple[int, Insertion]]]] = []
         done: set[tuple[int, int]] = set()
         for head in heads.tolist():
             home = int(state.route_of[head])
@@ -1072,65 +1138,73 @@ class PairSearch(LocalSearch):
                 near = self.neighbours[nodes].reshape(-1)
                 nearby = set(state.route_of[near].tolist()) | set(empty.tolist())
                 targets = sorted(nearby - {home, -1})
-            found = moves.insertions([(r, state.sequences[r]) for r in targets], head)
-            for robot, insertion in zip(targets, found):
-                if insertion is None:
+            partners: list[tuple[int, Insertion]] = []
+            if anywhere:  # exchanges only in the focus step (ruin and recreate does the rest)
+                close = self.neighbours[nodes, :EXCHANGE_NEIGHBOURS].reshape(-1)
+                close = close[(state.route_of[close] >= 0) & (state.route_of[close] != home)]
+                for other in self.heads(close).tolist():
+                    if (other, head) in done:
+                        continue
+                    done.add((head, other))
+                    other_rest = without(other)
+                    if other_rest is not None:
+                        partners.append((other, other_rest))
+            jobs.append((head, home, rest, targets, partners))
+        relocations = self._batch(
+            [(head, (r, state.sequences[r])) for head, _, _, targets, _ in jobs for r in targets]
+        )
+        # exchanges: the partner into the unit's route without the unit (kept only when that
+        # route gets shorter than it is now: the focus step shortens the longest route), then
+        # the unit into the partner's route without the partner
+        pairs = [
+            (head, home, rest, o, o_rest) for head, home, rest, _, ps in jobs for o, o_rest in ps
+        ]
+        into_a = self._batch([(o, (home, rest.sequence)) for _, home, rest, o, _ in pairs])
+        kept = []
+        for k, (_, home, _, _, _) in enumerate(pairs):
+            side_a = into_a[k]
+            if side_a is not None and side_a.duration < float(state.durations[home]):
+                kept.append(k)
+        found_b = self._batch(
+            [(pairs[k][0], (int(state.route_of[pairs[k][3]]), pairs[k][4].sequence)) for k in kept]
+        )
+        into_b: list[Insertion | None] = [None] * len(pairs)
+        for k, insertion in zip(kept, found_b):
+            into_b[k] = insertion
+        collector = _Collector()
+        at, pair_at = 0, 0
+        for head, home, rest, targets, partners in jobs:
+            for robot in targets:
+                insertion = relocations[at]
+                at += 1
+                if insertion is not None:
+                    collector.add(
+                        home, robot, rest, insertion, self._moved_change(head, robot, home)
+                    )
+            for other, _ in partners:
+                side_a, side_b = into_a[pair_at], into_b[pair_at]
+                pair_at += 1
+                if side_a is None or side_b is None:
                     continue
-                moved = self._moved_change(head, robot, home)
-                collector.add(home, robot, rest, insertion, moved)
-            if not anywhere:
-                continue  # exchanges only in the focus step (ruin and recreate does the rest)
-            close = self.neighbours[nodes, :EXCHANGE_NEIGHBOURS].reshape(-1)
-            close = close[(state.route_of[close] >= 0) & (state.route_of[close] != home)]
-            partners: list[tuple[int, np.ndarray]] = []
-            for other in self.heads(close).tolist():
-                if (other, head) in done:
-                    continue
-                done.add((head, other))
-                other_rest = without(other)
-                if other_rest is not None:
-                    partners.append((other, other_rest.sequence))
-            self._exchanges(state, head, rest.sequence, partners, collector)
+                b = int(state.route_of[other])
+                moved = self._moved_change(head, b, home) + self._moved_change(other, home, b)
+                collector.add(home, b, side_a, side_b, moved)
         return collector.candidates(self.geometry.has_reassignment)
 
-    def _exchanges(
-        self,
-        state: SearchState,
-        head: int,
-        left_a: np.ndarray,
-        partners: list[tuple[int, np.ndarray]],
-        collector: _Collector,
-    ) -> None:
-        """``head``'s unit trades routes with each of ``partners`` (a unit of another route
-        and that route without it), each at its best place in the other's route without the
-        other (``left_a``: ``head``'s route without it); all insertions into ``head``'s
-        route in one pass per kind of unit, then all of ``head`` into the partners' routes."""
-        if not partners:
-            return
-        moves, rules = self.pair_moves, self.rules
-        a = int(state.route_of[head])
-        into_a: list[Insertion | None] = [None] * len(partners)
+    def _batch(self, jobs: list[tuple[int, tuple[int, np.ndarray]]]) -> list[Insertion | None]:
+        """The best insertion of each job's unit into its route (robot, route), in one pass
+        per kind of unit (pairs, plain tasks)."""
+        result: list[Insertion | None] = [None] * len(jobs)
+        partner = self.rules.partner
         for paired in (False, True):
-            group = [k for k, (o, _) in enumerate(partners) if (rules.partner[o] >= 0) == paired]
+            group = [k for k, (head, _) in enumerate(jobs) if (partner[head] >= 0) == paired]
             if group:
-                found = moves.insertions(
-                    [(a, left_a)] * len(group), [partners[k][0] for k in group]
+                found = self.pair_moves.insertions(
+                    [jobs[k][1] for k in group], [jobs[k][0] for k in group]
                 )
                 for k, insertion in zip(group, found):
-                    into_a[k] = insertion
-        # (the focus step: an exchange that does not shorten the longest route is not tried)
-        limit = float(state.durations[a])
-        keep = [k for k, i in enumerate(into_a) if i is not None and i.duration < limit]
-        if not keep:
-            return
-        routes = [(int(state.route_of[partners[k][0]]), partners[k][1]) for k in keep]
-        for k, (b, _), into_b in zip(keep, routes, moves.insertions(routes, head)):
-            side_a = into_a[k]
-            if into_b is None or side_a is None:
-                continue
-            other = partners[k][0]
-            moved = self._moved_change(head, b, a) + self._moved_change(other, a, b)
-            collector.add(a, b, side_a, into_b, moved)
+                    result[k] = insertion
+        return result
 
     def _improving(self, state: SearchState, moves: PairCandidates) -> np.ndarray:
         """Indices of the improving candidates (``LocalSearch.improving``: it reads only the
