@@ -54,7 +54,6 @@ from ..core.segments import (
     earliest_service_start,
     forward_pass,
     late,
-    load_profile,
 )
 from ..core.solution import Solution
 from ..routing.precedence import Insertion as PrecedenceInsertion
@@ -74,9 +73,13 @@ TIMED_BATCH = 256
 #: Exchange partners of a unit: the units of its nodes' this many nearest tasks.
 EXCHANGE_NEIGHBOURS = 3
 #: Routes whose insertion arrays are kept at most (the current routes and a few variants).
-BASE_CACHE = 256
+BASE_CACHE = 1024
 #: Rounds of intra-route unit relocation per polish at most.
 INTRA_ROUNDS = 2
+#: Best insertions (and routes without a unit) remembered at most: a unit's best place in a
+#: route object is asked again and again while that route stays as it is (the focus step of
+#: every descent pass, exchanges, the polish); the memo is emptied when full.
+MEMO_SIZE = 50_000
 
 
 def needs_pair_search(problem: Problem) -> bool:
@@ -108,6 +111,12 @@ class PairRules:
         pickup = np.concatenate([np.asarray(rules.pickup, np.float64).reshape(n, -1), zeros])
         amount = np.concatenate([np.asarray(rules.amount, np.float64).reshape(n, -1), zeros])
         self.delivery, self.pickup, self.amount = delivery, pickup, amount
+        # the core's load rule (``core.segments.LoadSegment.stops``) per node, once: what a
+        # node puts on board at the start (a plain task's delivery) and its change on the way
+        kind = role[:, None]
+        handed = np.where(kind == 1, amount, np.where(kind == 2, -amount, pickup))
+        self.start_load = np.where(kind == 0, delivery, np.zeros_like(amount))
+        self.change = handed - self.start_load
         #: the unit a node belongs to (its head: the node itself, or its pickup node)
         self.head = np.where(role == 2, self.partner, np.arange(n + m))
 
@@ -125,15 +134,15 @@ class PairRules:
         return np.asarray(sequence[(sequence != head) & (sequence != partner)])
 
     def profile(self, sequence: np.ndarray) -> np.ndarray:
-        """``(k + 1, D)``: the load leaving the start, then after each stop (the core's
-        ``load_profile``: the one load rule)."""
+        """``(k + 1, D)``: the load leaving the start, then after each stop: the core's
+        ``load_profile`` (the one load rule) from the per-node rows kept once."""
         sequence = np.asarray(sequence, dtype=np.int64)
-        return load_profile(
-            self.delivery[sequence],
-            self.pickup[sequence],
-            self.amount[sequence],
-            self.role[sequence],
-        )
+        start = self.start_load[sequence].sum(axis=0)
+        loads = np.empty((len(sequence) + 1, self.dimensions))
+        loads[0] = start
+        np.cumsum(self.change[sequence], axis=0, out=loads[1:])
+        loads[1:] += start
+        return loads
 
     def loads_fit(self, robot: int, sequence: np.ndarray) -> bool:
         if not self.has_loads:
@@ -337,6 +346,11 @@ class PairMoves:
         self._bases: dict[tuple[int, int], _Base] = {}
         self._layouts: dict[tuple[bool, tuple[tuple[int, int], ...]], tuple[list, _Places]] = {}
         self._triangles: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        # (head, robot, id(route)) -> (the route, its best insertion); the route is kept so
+        # that its id stays its own while remembered (routes are never changed in place)
+        self._memo: dict[tuple[int, int, int], tuple[np.ndarray, Insertion | None]] = {}
+        # (head, id(route)) -> (the route, the route without the unit)
+        self._left: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
         rules = geometry.problem.constraints
         # one window per task: O(1) timed insertions from duration segments
         self.segmented = geometry.timed and not rules.multi_window
@@ -528,29 +542,85 @@ class PairMoves:
         With ``blink`` each place is skipped with that probability (as long as one is left)."""
         return self.insertions([(robot, base)], head, rng, blink)[0]
 
+    def without(self, sequence: np.ndarray, head: int) -> np.ndarray:
+        """``sequence`` without ``head``'s unit, the same array object while remembered (so
+        that insertions into it are remembered too)."""
+        key = (head, id(sequence))
+        entry = self._left.get(key)
+        if entry is not None and entry[0] is sequence:
+            return entry[1]
+        if len(self._left) >= MEMO_SIZE:
+            self._left.clear()
+        left = self.rules.without(sequence, head)
+        self._left[key] = (sequence, left)
+        return left
+
     def insertions(
         self,
         routes: list[tuple[int, np.ndarray]],
-        head: int,
+        head: int | list[int],
         rng: np.random.Generator | None = None,
         blink: float = 0.0,
     ) -> list[Insertion | None]:
         """``best_insertion`` into each of ``routes`` (robot, valid route without the unit),
-        all places of all routes scored at once."""
+        all places of all routes scored at once. ``head``: one unit for every route, or one
+        per route (all of them pairs, or all plain tasks: one layout of places). Without
+        ``blink`` the answers are remembered per unit and route object (the same numbers as
+        scoring again: each route's places are scored on their own)."""
         if not routes:
             return []
+        heads = [head] * len(routes) if isinstance(head, int) else [int(h) for h in head]
+        if rng is not None and blink > 0:
+            return self._insertions(routes, heads, rng, blink)
+        memo = self._memo
+        keys = [(h, robot, id(base)) for (robot, base), h in zip(routes, heads)]
+        result: list[Insertion | None] = [None] * len(routes)
+        missing = []
+        for index, key in enumerate(keys):
+            entry = memo.get(key)
+            if entry is not None and entry[0] is routes[index][1]:
+                result[index] = entry[1]
+            else:
+                missing.append(index)
+        if missing:
+            found = self._insertions(
+                [routes[i] for i in missing], [heads[i] for i in missing], None, 0.0
+            )
+            if len(memo) + len(missing) > MEMO_SIZE:
+                memo.clear()
+            for index, insertion in zip(missing, found):
+                result[index] = insertion
+                memo[keys[index]] = (routes[index][1], insertion)
+        return result
+
+    def _insertions(
+        self,
+        routes: list[tuple[int, np.ndarray]],
+        heads: list[int],
+        rng: np.random.Generator | None,
+        blink: float,
+    ) -> list[Insertion | None]:
+        """``insertions`` scored (one unit per route)."""
         geometry, rules = self.geometry, self.rules
-        partner = int(rules.partner[head])
-        pair = partner >= 0
+        partners = rules.partner[heads]
+        pair = bool(partners[0] >= 0)
+        assert bool(((partners >= 0) == pair).all()), "pairs and plain tasks in one call"
         places, starts = self._layout(routes, pair)
+        counts = np.diff(np.append(starts, len(places.first)))
+        one = len(set(heads)) == 1
+        # the unit's nodes per place (a scalar when every route takes the same unit)
+        unit: int | np.ndarray = heads[0] if one else np.repeat(np.asarray(heads), counts)
+        partner: int | np.ndarray = (
+            int(partners[0]) if one else np.repeat(np.asarray(partners), counts)
+        )
         d = geometry.distance
-        into_first = d(places.before_first, head)
-        out_first = d(head, places.after_first)
+        into_first = d(places.before_first, unit)
+        out_first = d(unit, places.after_first)
+        together = places.first == places.second
         if pair:
             into_second = d(places.before_second, partner)
             out_second = d(partner, places.after_second)
-            direct = float(d(head, partner))
-            together = places.first == places.second
+            direct = d(unit, partner) if not one else float(d(unit, partner))
             added = np.where(
                 together,
                 into_first + direct + out_second - places.edge_first,
@@ -563,43 +633,47 @@ class PairMoves:
             )
         else:
             added = into_first + out_first - places.edge_first
-        ok = geometry.allowed[head, places.robot]
+        ok = geometry.allowed[unit, places.robot]
         if rules.has_loads:
             limit = rules.limit[places.robot]
             if pair:
                 assert places.running is not None
-                fit = places.running + rules.amount[head] <= limit
+                fit = places.running + rules.amount[unit] <= limit
             else:
                 assert places.up_to is not None and places.from_here is not None
-                fit = (places.up_to + rules.delivery[head] <= limit) & (
-                    places.from_here + rules.pickup[head] <= limit
+                fit = (places.up_to + rules.delivery[unit] <= limit) & (
+                    places.from_here + rules.pickup[unit] <= limit
                 )
             ok = ok & fit.all(axis=1)
         if rng is not None and blink > 0 and len(ok) > 1:
             thinned = ok & (rng.random(len(ok)) >= blink)
             if thinned.any():
                 ok = thinned
-        units = rules.nodes(head)
         travel = places.travel + added
         inverse = geometry.inverse_speed[places.robot]
         if geometry.trivial:
             duration = travel
         else:
-            duration = travel * inverse + (places.service + float(geometry.service[units].sum()))
+            service = geometry.service
+            served = service[unit] + service[partner] if pair else service[unit]
+            if one:
+                served = float(np.sum(service[rules.nodes(heads[0])]))
+            duration = travel * inverse + (places.service + served)
         if geometry.lengths_apart:
             length = geometry.length
-            into = length(places.before_first, head)
+            into = length(places.before_first, unit)
             if pair:
-                out_p = length(head, places.after_first)
+                out_p = length(unit, places.after_first)
                 into_d = length(places.before_second, partner)
                 out_d = length(partner, places.after_second)
+                joined = length(unit, partner) if not one else float(length(unit, partner))
                 extra = np.where(
                     together,
-                    into + float(length(head, partner)) + out_d - places.length_first,
+                    into + joined + out_d - places.length_first,
                     into + out_p - places.length_first + into_d + out_d - places.length_second,
                 )
             else:
-                extra = into + length(head, places.after_first) - places.length_first
+                extra = into + length(unit, places.after_first) - places.length_first
             lengths = places.length + extra
         else:
             lengths = travel
@@ -607,8 +681,9 @@ class PairMoves:
             if self.segmented:
                 duration = self._segment_ends(
                     places,
-                    head,
+                    unit,
                     partner,
+                    pair,
                     into_first,
                     out_first,
                     into_second if pair else None,
@@ -616,36 +691,45 @@ class PairMoves:
                     direct if pair else 0.0,
                 )
             else:
-                duration = self._forward_ends(routes, starts, places, head, duration, lengths, ok)
+                duration = self._forward_ends(routes, starts, places, heads, duration, lengths, ok)
         if geometry.timed or geometry.has_limits:
             ok = ok & np.isfinite(duration) & geometry.fits(places.robot, lengths, duration)
         scored = np.where(ok, duration, np.inf)
+        # every route's best place at once: the first minimum of each route's stretch
+        bounds = np.append(starts, len(scored))
+        lows = np.minimum.reduceat(scored, starts) if len(scored) else scored
         result: list[Insertion | None] = []
         for index, (robot, base) in enumerate(routes):
-            low = int(starts[index])
-            high = int(starts[index + 1]) if index + 1 < len(routes) else len(scored)
-            best = low + int(np.argmin(scored[low:high]))
-            if not np.isfinite(scored[best]):
+            if not np.isfinite(lows[index]):
                 result.append(None)
                 continue
-            build = (base, units, int(places.first[best]), int(places.second[best]))
+            low, high = int(bounds[index]), int(bounds[index + 1])
+            best = low + int(np.argmin(scored[low:high]))
+            build = (
+                base,
+                rules.nodes(heads[index]),
+                int(places.first[best]),
+                int(places.second[best]),
+            )
             result.append(Insertion(self, robot, float(scored[best]), build))
         return result
 
     def _segment_ends(
         self,
         places: _Places,
-        head: int,
-        partner: int,
+        head: int | np.ndarray,
+        partner: int | np.ndarray,
+        pair: bool,
         into_first: np.ndarray,
         out_first: np.ndarray,
         into_second: np.ndarray | None,
         out_second: np.ndarray | None,
-        direct: float,
+        direct: float | np.ndarray,
     ) -> np.ndarray:
         """End times of the places from the segments: the route left at its earliest
         departure before the place, the unit's stops timed, the stretches between and after
-        them in O(1) (inf where a window or the shift breaks)."""
+        them in O(1) (inf where a window or the shift breaks). ``head`` / ``partner``: the
+        unit's nodes, one for all places or one per place."""
         geometry = self.geometry
         assert places.depart is not None and places.middle is not None
         assert places.tail is not None and places.last_leg is not None
@@ -653,13 +737,15 @@ class PairMoves:
         window = self.first_window
         service = geometry.service
 
-        def serve(node: int, clock: np.ndarray, ok: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        def serve(
+            node: int | np.ndarray, clock: np.ndarray, ok: np.ndarray
+        ) -> tuple[np.ndarray, np.ndarray]:
             begin = np.maximum(clock, window[node, 0])
             return begin + service[node], ok & ~late(begin, window[node, 1])
 
         assert places.timely is not None
         clock, ok = serve(head, places.depart + into_first * inverse, places.timely)
-        if partner >= 0:
+        if pair:
             assert into_second is not None and out_second is not None
             between = places.first < places.second
             inner = places.middle.end_after(clock + out_first * inverse)
@@ -681,18 +767,18 @@ class PairMoves:
         routes: list[tuple[int, np.ndarray]],
         starts: np.ndarray,
         places: _Places,
-        head: int,
+        heads: list[int],
         estimate: np.ndarray,
         lengths: np.ndarray,
         ok: np.ndarray,
     ) -> np.ndarray:
         """End times of the places timed forward (several windows per task), per route only
         the allowed places whose lower bound (no waiting) can still beat the best end within
-        the limits."""
+        the limits (``heads``: the unit inserted into each route)."""
         geometry = self.geometry
-        units = self.rules.nodes(head)
         result = np.full(len(estimate), np.inf)
         for index, (robot, base) in enumerate(routes):
+            units = self.rules.nodes(heads[index])
             low = int(starts[index])
             high = int(starts[index + 1]) if index + 1 < len(routes) else len(estimate)
             candidates = low + np.flatnonzero(ok[low:high])
@@ -838,6 +924,8 @@ class PairSearch(LocalSearch):
         super().__init__(geometry, neighbours, rng)
         self.pair_moves = PairMoves(geometry)
         self.rules = self.pair_moves.rules
+        # (head, robot, id(route)) -> (the route, the route without the unit, evaluated)
+        self._withouts: dict[tuple[int, int, int], tuple[np.ndarray, Insertion | None]] = {}
 
     # -- states ----------------------------------------------------------------------------
 
@@ -961,18 +1049,37 @@ class PairSearch(LocalSearch):
             if time.perf_counter() > deadline:
                 break
             improved = False
-            for head in self.rules.units(sequence).tolist():
-                base = self.rules.without(sequence, head)
-                insertion = moves.best_insertion(robot, base, head)
+            units = self.rules.units(sequence).tolist()
+            # each unit's best place in the route as it is when its turn comes: those of the
+            # units still to come scored together, again after each change
+            found: dict[int, Insertion | None] = {}
+            for index, head in enumerate(units):
+                if head not in found:
+                    found = self._intra(robot, sequence, units[index:])
+                insertion = found[head]
                 if insertion is None or insertion.duration >= current.duration - tolerance:
                     continue
                 exact = insertion.exact()
                 if exact is not None and exact.duration < current.duration - tolerance:
                     sequence, current = insertion.sequence, exact
                     improved = True
+                    found = {}
             if not improved:
                 break
         state.set_route(robot, sequence)
+
+    def _intra(
+        self, robot: int, sequence: np.ndarray, heads: list[int]
+    ) -> dict[int, Insertion | None]:
+        """Each of ``heads``' best place in ``sequence`` without it (one pass per kind)."""
+        rules, moves = self.rules, self.pair_moves
+        found: dict[int, Insertion | None] = {}
+        for paired in (False, True):
+            group = [h for h in heads if (rules.partner[h] >= 0) == paired]
+            if group:
+                routes = [(robot, moves.without(sequence, h)) for h in group]
+                found.update(zip(group, moves.insertions(routes, group)))
+        return found
 
     def polish_touched(
         self, state: SearchState, touched: np.ndarray, spots: np.ndarray, deadline: float
@@ -985,28 +1092,37 @@ class PairSearch(LocalSearch):
     def unit_moves(self, state: SearchState, heads: np.ndarray, anywhere: bool) -> PairCandidates:
         """Relocations of each unit in ``heads`` (routed) into other routes (every other
         route when ``anywhere``, else the routes of its nodes' neighbours and one empty
-        route per group), and exchanges with the units near it in other routes."""
+        route per group), and exchanges with the units near it in other routes. All of them
+        are scored in a few passes (one per kind of unit and side), then listed unit by unit:
+        its relocations, then its exchanges."""
         rules, moves = self.rules, self.pair_moves
-        collector = _Collector()
         m = state.num_robots
         empty = self.empty_routes(state)
-        # each unit's route without it (a unit may be in several exchanges)
-        withouts: dict[int, Insertion | None] = {}
+        # each unit's route without it (a unit may be in several exchanges), remembered per
+        # route object
+        withouts = self._withouts
 
         def without(head: int) -> Insertion | None:
-            if head not in withouts:
-                home = int(state.route_of[head])
-                left = rules.without(state.sequences[home], head)
-                value = route_value(self.geometry, home, left)
-                # (only a matrix without the triangle inequality can make a shorter route late)
-                fits = moves.fits(home, value)
-                withouts[head] = (
-                    Insertion(moves, home, value.duration, sequence=left, value=value)
-                    if fits
-                    else None
-                )
-            return withouts[head]
+            home = int(state.route_of[head])
+            sequence = state.sequences[home]
+            key = (head, home, id(sequence))
+            entry = withouts.get(key)
+            if entry is not None and entry[0] is sequence:
+                return entry[1]
+            if len(withouts) >= MEMO_SIZE:
+                withouts.clear()
+            left = moves.without(sequence, head)
+            value = route_value(self.geometry, home, left)
+            # (only a matrix without the triangle inequality can make a shorter route late)
+            fits = moves.fits(home, value)
+            rest = (
+                Insertion(moves, home, value.duration, sequence=left, value=value) if fits else None
+            )
+            withouts[key] = (sequence, rest)
+            return rest
 
+        # the jobs, unit by unit: (home, rest, relocation targets, exchange partners)
+        jobs: list[tuple[int, int, Insertion, list[int], list[tuple[int, Insertion]]]] = []
         done: set[tuple[int, int]] = set()
         for head in heads.tolist():
             home = int(state.route_of[head])
@@ -1022,49 +1138,73 @@ class PairSearch(LocalSearch):
                 near = self.neighbours[nodes].reshape(-1)
                 nearby = set(state.route_of[near].tolist()) | set(empty.tolist())
                 targets = sorted(nearby - {home, -1})
-            found = moves.insertions([(r, state.sequences[r]) for r in targets], head)
-            for robot, insertion in zip(targets, found):
-                if insertion is None:
-                    continue
-                moved = self._moved_change(head, robot, home)
-                collector.add(home, robot, rest, insertion, moved)
-            if not anywhere:
-                continue  # exchanges only in the focus step (ruin and recreate does the rest)
-            close = self.neighbours[nodes, :EXCHANGE_NEIGHBOURS].reshape(-1)
-            close = close[(state.route_of[close] >= 0) & (state.route_of[close] != home)]
-            for other in self.heads(close).tolist():
-                if (other, head) in done:
-                    continue
-                done.add((head, other))
-                other_rest = without(other)
-                if other_rest is not None:
-                    self._exchange(
-                        state, head, other, rest.sequence, other_rest.sequence, collector
+            partners: list[tuple[int, Insertion]] = []
+            if anywhere:  # exchanges only in the focus step (ruin and recreate does the rest)
+                close = self.neighbours[nodes, :EXCHANGE_NEIGHBOURS].reshape(-1)
+                close = close[(state.route_of[close] >= 0) & (state.route_of[close] != home)]
+                for other in self.heads(close).tolist():
+                    if (other, head) in done:
+                        continue
+                    done.add((head, other))
+                    other_rest = without(other)
+                    if other_rest is not None:
+                        partners.append((other, other_rest))
+            jobs.append((head, home, rest, targets, partners))
+        relocations = self._batch(
+            [(head, (r, state.sequences[r])) for head, _, _, targets, _ in jobs for r in targets]
+        )
+        # exchanges: the partner into the unit's route without the unit (kept only when that
+        # route gets shorter than it is now: the focus step shortens the longest route), then
+        # the unit into the partner's route without the partner
+        pairs = [
+            (head, home, rest, o, o_rest) for head, home, rest, _, ps in jobs for o, o_rest in ps
+        ]
+        into_a = self._batch([(o, (home, rest.sequence)) for _, home, rest, o, _ in pairs])
+        kept = []
+        for k, (_, home, _, _, _) in enumerate(pairs):
+            side_a = into_a[k]
+            if side_a is not None and side_a.duration < float(state.durations[home]):
+                kept.append(k)
+        found_b = self._batch(
+            [(pairs[k][0], (int(state.route_of[pairs[k][3]]), pairs[k][4].sequence)) for k in kept]
+        )
+        into_b: list[Insertion | None] = [None] * len(pairs)
+        for k, insertion in zip(kept, found_b):
+            into_b[k] = insertion
+        collector = _Collector()
+        at, pair_at = 0, 0
+        for head, home, rest, targets, partners in jobs:
+            for robot in targets:
+                insertion = relocations[at]
+                at += 1
+                if insertion is not None:
+                    collector.add(
+                        home, robot, rest, insertion, self._moved_change(head, robot, home)
                     )
+            for other, _ in partners:
+                side_a, side_b = into_a[pair_at], into_b[pair_at]
+                pair_at += 1
+                if side_a is None or side_b is None:
+                    continue
+                b = int(state.route_of[other])
+                moved = self._moved_change(head, b, home) + self._moved_change(other, home, b)
+                collector.add(home, b, side_a, side_b, moved)
         return collector.candidates(self.geometry.has_reassignment)
 
-    def _exchange(
-        self,
-        state: SearchState,
-        head: int,
-        other: int,
-        left_a: np.ndarray,
-        left_b: np.ndarray,
-        collector: _Collector,
-    ) -> None:
-        """``head``'s unit and ``other``'s trade routes, each at its best place in the other's
-        route without the other (``left_b``, ``left_a``)."""
-        moves = self.pair_moves
-        a, b = int(state.route_of[head]), int(state.route_of[other])
-        into_a = moves.best_insertion(a, left_a, other)
-        # (the focus step: an exchange that does not shorten the longest route is not tried)
-        if into_a is None or into_a.duration >= state.durations[a]:
-            return
-        into_b = moves.best_insertion(b, left_b, head)
-        if into_b is None:
-            return
-        moved = self._moved_change(head, b, a) + self._moved_change(other, a, b)
-        collector.add(a, b, into_a, into_b, moved)
+    def _batch(self, jobs: list[tuple[int, tuple[int, np.ndarray]]]) -> list[Insertion | None]:
+        """The best insertion of each job's unit into its route (robot, route), in one pass
+        per kind of unit (pairs, plain tasks)."""
+        result: list[Insertion | None] = [None] * len(jobs)
+        partner = self.rules.partner
+        for paired in (False, True):
+            group = [k for k, (head, _) in enumerate(jobs) if (partner[head] >= 0) == paired]
+            if group:
+                found = self.pair_moves.insertions(
+                    [jobs[k][1] for k in group], [jobs[k][0] for k in group]
+                )
+                for k, insertion in zip(group, found):
+                    result[k] = insertion
+        return result
 
     def _improving(self, state: SearchState, moves: PairCandidates) -> np.ndarray:
         """Indices of the improving candidates (``LocalSearch.improving``: it reads only the
