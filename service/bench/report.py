@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from .constrained_sets import FEASIBLE_PLAN
-from .instances import BenchSet
+from .instances import GROUPS, BenchSet
 from .methods import Method, format_limit
 from .published import APPROACHES, SOURCE, published_for
 from .runner import CellSummary, InstanceRecord
@@ -731,16 +731,7 @@ def markdown_report(
     ]
     if skipped:
         lines += ["Skipped methods:", ""] + [f"- `{k}`: {why}" for k, why in skipped] + [""]
-    for group in (
-        "protocol",
-        "large",
-        "fleets",
-        "mtsplib",
-        "matrix",
-        "constrained",
-        "windows",
-        "shipments",
-    ):
+    for group in GROUPS:
         lines += headline_table(group, sets, methods, by_key)
     lines += shipment_target_table(shipment_targets)
     lines += unassigned_table(sets, methods, by_key)
