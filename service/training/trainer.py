@@ -376,7 +376,7 @@ class Trainer:
                 elif self.step == config.imitation_steps or self.step % config.eval_every == 0:
                     record.update({"eval_cost": float(self.evaluate(self.network).mean())})
                 if "eval_cost" in record:
-                    record["eval_s"] = round(time.perf_counter() - evaluated, 2)
+                    record["eval_s"] = round(time.perf_counter() - evaluated, 4)
                 record.update({"step": self.step, "wall_time_s": round(self.wall_time, 2)})
                 if self.rank == 0:
                     log.write(json.dumps(record) + "\n")

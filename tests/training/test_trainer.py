@@ -239,7 +239,11 @@ def test_imitation_on_teacher_data_with_rounds_and_a_curriculum(tmp_path):
     assert "eval_cost" in records[-1]
     # an evaluation's own time is logged beside the training steps' wall time
     assert all(("eval_s" in r) == ("eval_cost" in r) for r in records)
-    assert all(r["eval_s"] > 0 for r in records if "eval_s" in r)
+    # a tiny evaluation on a fast machine may round to 0.0: the value's presence and sign are
+    # pinned, never its size (no verdict here may depend on the machine's speed)
+    assert all(
+        isinstance(r["eval_s"], float) and r["eval_s"] >= 0 for r in records if "eval_s" in r
+    )
     trainer.close()
 
 
