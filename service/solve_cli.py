@@ -445,8 +445,11 @@ def run(args: argparse.Namespace) -> int:
         result = solver.solve(problem, options)
     except InfeasibleError as exc:
         entries = unassigned_tasks(request, exc.unassigned)
+        # a shipment is one item (its two stops are two of the problem's nodes)
+        items = len(request.tasks) + len(request.shipments)
+        what = "tasks and shipments" if request.shipments else "tasks"
         print(
-            f"gnpn solve: infeasible: {len(entries)} of {problem.num_tasks} tasks cannot be "
+            f"gnpn solve: infeasible: {len(entries)} of {items} {what} cannot be "
             "served and options.allow_unassigned is false:",
             file=sys.stderr,
         )

@@ -370,3 +370,18 @@ def test_plot_without_matplotlib_says_what_to_install(tmp_path, capsys, monkeypa
     captured = capsys.readouterr()
     assert "--plot needs matplotlib" in captured.err and "[dev]" in captured.err
     assert captured.out == "" and not out.exists()
+
+
+def test_allow_unassigned_false_counts_a_shipment_as_one_item(monkeypatch, capsys):
+    """The infeasible message counts tasks and shipments (a shipment once, not its two stops)."""
+    body = json.loads((ROOT / "examples" / "shipments.json").read_text())
+    body["options"]["allow_unassigned"] = False
+    body["shipments"][0]["amount"] = [5, 6]  # more totes than any robot carries
+    assert _solve_stdin(monkeypatch, json.dumps(body)) == 2
+    captured = capsys.readouterr()
+    # pallet-202 is over every robot's capacity in the example already
+    assert "infeasible: 2 of 10 tasks and shipments cannot be served" in captured.err
+    for shipment_id in ("order-101", "pallet-202"):
+        assert any(
+            line.split()[:2] == [shipment_id, "over_capacity"] for line in captured.err.splitlines()
+        )
