@@ -597,17 +597,17 @@ def test_stops_of_a_shown_answer_follow_its_steps(viewer_server, browser):
     """An answer shown as /allocate would return it: the route's points follow its steps
     (start, pickup, task, delivery, back), the link joins the shipment's two stops, the hover
     on the task gives its stop number among all stops and its load, and the schedule strip
-    has a block per stop."""
+    has a block per stop and a window bar per windowed stop, a shipment's drop included."""
     _open(browser, viewer_server.url)
     request = {
         "robots": [{"id": "r", "depot": [0, 0], "capacity": [2]}],
-        "tasks": [{"id": "a", "location": [5, 5]}],
+        "tasks": [{"id": "a", "location": [5, 5], "time_windows": [[0, 30]]}],
         "shipments": [
             {
                 "id": "s",
                 "amount": [2],
                 "pickup": {"location": [2, 8]},
-                "delivery": {"location": [8, 2]},
+                "delivery": {"location": [8, 2], "time_windows": [[10, 20]]},
             }
         ],
     }
@@ -653,3 +653,8 @@ def test_stops_of_a_shown_answer_follow_its_steps(viewer_server, browser):
     blocks = browser.find_elements(By.CSS_SELECTOR, "#gantt rect.g-service")
     assert [b.get_attribute("data-task-id") for b in blocks] == ["s", "a", "s"]
     assert [float(b.get_attribute("data-start")) for b in blocks] == [8.25, 12.5, 16.7]
+    bars = browser.find_elements(By.CSS_SELECTOR, "#gantt rect.g-window")
+    assert [(b.get_attribute("data-task-id"), b.get_attribute("data-node")) for b in bars] == [
+        ("a", "0"),
+        ("s", "2"),
+    ]

@@ -1100,10 +1100,15 @@
           fill: "#f8fafc", stroke: "#94a3b8", "stroke-dasharray": "3 3", "stroke-width": "1", "class": "g-shift",
         }));
       }
-      route.task_ids.forEach(function (taskId, p) {
-        var ti = v.taskIndexById.get(taskId);
+      // with steps (shipments or loads) a pickup's and a drop's windows are bars too
+      var stepList = Array.isArray(route.steps) && route.steps.length ? route.steps : null;
+      var nodes = stepList
+        ? stepList.map(function (step) { return v.nodeOfStep(step); })
+        : route.task_ids.map(function (taskId) { return v.taskIndexById.get(taskId); });
+      nodes.forEach(function (ti, p) {
         var windows = ti === undefined ? null : v.tasks[ti].time_windows;
         if (!Array.isArray(windows)) return;
+        var taskId = v.tasks[ti].id;
         windows.forEach(function (w) {
           if (w[0] > horizon) return;
           var a = x(w[0]), b = x(w[1]);
@@ -1112,6 +1117,7 @@
             "fill-opacity": "0.25", "class": "g-window",
           });
           bar.setAttribute("data-task-id", String(taskId));
+          bar.setAttribute("data-node", String(ti));
           bar.setAttribute("data-position", String(p));
           row.appendChild(bar);
         });
