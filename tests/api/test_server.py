@@ -26,9 +26,11 @@ def _until(condition) -> bool:
 
 
 def _refused(url: str) -> bool:
+    """A new request is not served: refused, or (when it raced the listener's close) accepted
+    and reset or closed unanswered."""
     try:
         httpx.get(url + "/healthz", timeout=5)
-    except httpx.ConnectError:
+    except (httpx.ConnectError, httpx.ReadError, httpx.RemoteProtocolError):
         return True
     return False
 
