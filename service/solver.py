@@ -25,7 +25,7 @@ from typing import Protocol
 
 import numpy as np
 
-from .core.commitments import Reduced, reduce
+from .core.commitments import Reduced, keep_on_board, reduce
 from .core.errors import InfeasibleError, InvalidParameterError, InvalidSolutionError
 from .core.feasibility import Unassigned, unassigned_reasons, violations
 from .core.objective import DEFAULT_MAKESPAN_WEIGHT, Objective, makespan, mean_length
@@ -231,25 +231,45 @@ class Solver:
 
     def _solve(self, problem: Problem, options: SolveOptions) -> SolveResult:
         if any(options.committed):
-            reduced = reduce(problem, options.committed)
-            previous = tuple(tuple(reduced.to_reduced(r)) for r in options.previous_routes)
-            # the inner solve reports every left-out task; the refusal names original ids
-            inner = self._solve(
-                reduced.problem,
-                replace(options, committed=(), previous_routes=previous, allow_unassigned=True),
-            )
-            return self._expanded(problem, reduced, inner, options)
+            # a delivery pinned by a committed pickup that the plan cannot serve stays on
+            # board (``keep_on_board``) and the rest is planned again around it
+            current, given_up = problem, dict[int, Unassigned]()
+            while True:
+                reduced = reduce(current, options.committed, left_out=list(given_up))
+                previous = tuple(tuple(reduced.to_reduced(r)) for r in options.previous_routes)
+                # the inner solve reports every left-out task; the refusal names original ids
+                inner = self._solve(
+                    reduced.problem,
+                    replace(options, committed=(), previous_routes=previous, allow_unassigned=True),
+                )
+                undone = [
+                    Unassigned(int(reduced.kept[u.task]), u.code, u.detail)
+                    for u in inner.unassigned
+                    if int(reduced.kept[u.task]) in reduced.pinned
+                ]
+                if not undone:
+                    break
+                given_up.update((u.task, u) for u in undone)
+                current = keep_on_board(problem, list(given_up))
+            return self._expanded(current, reduced, inner, options, tuple(given_up.values()))
         return self._solve_plain(problem, options)
 
     def _expanded(
-        self, problem: Problem, reduced: Reduced, inner: SolveResult, options: SolveOptions
+        self,
+        problem: Problem,
+        reduced: Reduced,
+        inner: SolveResult,
+        options: SolveOptions,
+        given_up: tuple[Unassigned, ...] = (),
     ) -> SolveResult:
-        """The reduced problem's result on the original problem: chains put back in front."""
+        """The reduced problem's result on the original problem: chains put back in front
+        (``given_up``: pinned deliveries left on board, unassigned)."""
         best = reduced.expand(inner.solution)
         kept = reduced.kept
-        unassigned = tuple(
+        unassigned = given_up + tuple(
             Unassigned(int(kept[u.task]), u.code, u.detail) for u in inner.unassigned
         )
+        unassigned = tuple(sorted(unassigned, key=lambda u: u.task))
         return self._result(
             problem,
             best,
@@ -359,6 +379,10 @@ class Solver:
             else:
                 refined = self.refiner.refine(*args, watch=options.watch)
             best, search_stats = refined.solution, refined.stats
+            if problem.constraints.start_reserve.any() and best.load_violations(problem):
+                # the search does not read ``start_reserve`` (what a committed chain needs
+                # at the start): its plan broke it, so the fast path's best plan stands
+                best = candidates[order[0]]
         finished = time.perf_counter()
 
         unassigned: tuple[Unassigned, ...] = ()

@@ -9,6 +9,24 @@ what the chain uses. The reduced problem's plans are exactly the original's plan
 with the chains (lengths, durations, windows and shifts add up the same way: a robot that
 leaves each stop as early as it can is never later anywhere), so nothing downstream can
 remove or reorder a committed task, and ``expand`` puts the chains back in front.
+
+**Shipments and loads.** A chain may hold a shipment's nodes: a delivery needs its pickup
+earlier in the same chain (a shipment the robot already carries is, to the core, a pickup
+at its start committed first: ``api.mapping`` places it there). A committed pickup whose
+delivery is not committed leaves the delivery *pinned*: it stays in the reduced problem as a
+plain task of this robot only (a skill column of its own) whose ``delivery`` is the
+shipment's amount, i.e. on board from the reduced start and dropped there, which is what it
+is. With ``c`` the chain's load profile (its plain deliveries and what the robot carries on
+board at its start, as ``core.segments.load_profile``), ``M`` its peak and ``O`` the pinned
+amounts, the full route's load is ``D + c`` along the chain (``D``: the rest's plain
+deliveries, on board from the start too) and the reduced route's load plus ``c[-1] - O``
+after it. So the reduced robot has ``capacity - (c[-1] - O)`` (what the chain leaves on
+board for good) and ``start_reserve = M - c[-1]``: its start load ``D + O`` plus the reserve
+is ``D + M``, the chain's peak with the rest's deliveries on board (every later point of the
+chain is below it). Both bounds together are exactly the original's (``LoadSegment``
+concatenation; tests/core/test_commitments_loads.py checks it on random instances). A
+pinned delivery that the reduced plan cannot serve stays on board to the route's end
+(``keep_on_board``) and is reported unassigned.
 """
 
 from __future__ import annotations
@@ -18,10 +36,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .constraints import within
+from .constraints import Constraints, within
 from .errors import InvalidProblemError
 from .problem import Problem
-from .segments import forward_pass
+from .segments import forward_pass, late, load_profile
 from .solution import Solution
 from .travel import TravelCosts
 
@@ -33,6 +51,8 @@ class Reduced:
     problem: Problem
     kept: np.ndarray
     chains: tuple[tuple[int, ...], ...]
+    #: per pinned delivery (original node index): the robot whose chain picked it up
+    pinned: dict[int, int]
 
     def expand(self, solution: Solution) -> Solution:
         """The original plan: each robot's chain, then its planned route (original indices)."""
@@ -51,16 +71,11 @@ class Reduced:
 
 
 def check_chains(problem: Problem, chains: Sequence[Sequence[int]]) -> None:
-    """A task committed twice, an unknown index, or a robot without the skills: an error at
-    ``/committed/robot/position``."""
+    """A task committed twice, an unknown index, a robot without the skills, a delivery
+    without its pickup earlier in the same chain, or a chain whose load alone leaves
+    ``[0, capacity]``: an error at ``/committed/robot/position`` (``/committed/robot``)."""
     n = problem.num_tasks
     rules = problem.constraints
-    if rules.loaded and any(chains):
-        # the reduced problem would start robots with loads on board and half shipments
-        raise InvalidProblemError(
-            "committed tasks are not supported together with shipments or capacities",
-            field="/committed",
-        )
     if len(chains) != problem.num_robots:
         raise InvalidProblemError(
             f"committed must have one list per robot ({problem.num_robots})", field="/committed"
@@ -82,11 +97,93 @@ def check_chains(problem: Problem, chains: Sequence[Sequence[int]]) -> None:
                 raise InvalidProblemError(
                     f"robot {robot} lacks a skill committed task {task} needs", field=pointer
                 )
+    if rules.has_pairs:
+        _check_pairs(rules.pair, rules.role, chains, owner)
+    if rules.num_dimensions:
+        for robot, chain in enumerate(chains):
+            if chain and late(_chain_peak(rules, robot, chain), rules.capacity[robot]).any():
+                raise InvalidProblemError(
+                    f"robot {robot}'s committed work alone carries more than its capacity",
+                    field=f"/committed/{robot}",
+                    code="committed_over_capacity",
+                )
 
 
-def reduce(problem: Problem, chains: Sequence[Sequence[int]]) -> Reduced:
+def _check_pairs(
+    pair: np.ndarray,
+    role: np.ndarray,
+    chains: Sequence[Sequence[int]],
+    owner: dict[int, tuple[int, int]],
+) -> None:
+    """Every committed delivery has its pickup earlier in the same chain."""
+    for robot, chain in enumerate(chains):
+        for position, task in enumerate(chain):
+            if role[int(task)] != 2:
+                continue
+            pointer = f"/committed/{robot}/{position}"
+            pickup = int(pair[int(task)])
+            if pickup not in owner:
+                raise InvalidProblemError(
+                    f"committed delivery {task} has no committed (or carried) pickup {pickup}",
+                    field=pointer,
+                    code="delivery_without_pickup",
+                )
+            where = owner[pickup]
+            if where[0] != robot:
+                raise InvalidProblemError(
+                    f"committed delivery {task}'s pickup {pickup} is committed to robot "
+                    f"{where[0]}: a shipment stays on one robot",
+                    field=pointer,
+                    code="shipment_split",
+                )
+            if where[1] > position:
+                raise InvalidProblemError(
+                    f"committed delivery {task} comes before its pickup {pickup}",
+                    field=pointer,
+                    code="delivery_before_pickup",
+                )
+
+
+def _chain_profile(rules: Constraints, chain: Sequence[int]) -> np.ndarray:
+    """``(len(chain) + 1, D)``: on board along the chain alone (its plain deliveries from the
+    start; ``core.segments.load_profile``)."""
+    tasks = list(chain)
+    return load_profile(
+        rules.delivery[tasks], rules.pickup[tasks], rules.amount[tasks], rules.role[tasks]
+    )
+
+
+def _chain_peak(rules: Constraints, robot: int, chain: Sequence[int]) -> np.ndarray:
+    """The most on board anywhere on the chain, the robot's own start reserve counted."""
+    profile = _chain_profile(rules, chain)
+    return np.asarray(np.maximum(profile.max(axis=0), profile[0] + rules.start_reserve[robot]))
+
+
+def keep_on_board(problem: Problem, deliveries: Sequence[int]) -> Problem:
+    """The problem in which the shipments of ``deliveries`` (delivery nodes) are never
+    dropped: each pickup node becomes a plain task that loads the amount for good (a plain
+    pickup) and the delivery node a plain task that carries nothing (left out of every plan
+    and reported unassigned). A committed pickup whose delivery cannot be planned."""
+    rules = problem.constraints
+    if not deliveries:
+        return problem
+    pair = rules.pair.copy()
+    pickup = rules.pickup.copy()
+    amount = rules.amount.copy()
+    for delivery in deliveries:
+        start = int(pair[delivery])
+        pickup[start] = amount[start]
+        amount[[start, delivery]] = 0.0
+        pair[[start, delivery]] = -1
+    return problem.with_constraints(rules.replaced(pair=pair, pickup=pickup, amount=amount))
+
+
+def reduce(
+    problem: Problem, chains: Sequence[Sequence[int]], left_out: Sequence[int] = ()
+) -> Reduced:
     """See the module docstring; the chains must pass ``check_chains``. A chain that misses a
-    window or breaks its robot's shift or limits is an error at its pointer."""
+    window or breaks its robot's shift or limits is an error at its pointer. ``left_out``:
+    tasks kept out of the reduced problem too (deliveries ``keep_on_board`` gave up)."""
     check_chains(problem, chains)
     n, m = problem.num_tasks, problem.num_robots
     rules = problem.constraints
@@ -94,7 +191,17 @@ def reduce(problem: Problem, chains: Sequence[Sequence[int]]) -> Reduced:
     committed = np.zeros(n, dtype=bool)
     for chain in fixed:
         committed[list(chain)] = True
-    kept = np.flatnonzero(~committed)
+    outside = committed.copy()
+    outside[list(left_out)] = True
+    kept = np.flatnonzero(~outside)
+    pinned = {
+        int(rules.pair[task]): robot
+        for robot, chain in enumerate(fixed)
+        for task in chain
+        if rules.role[task] == 1 and not committed[int(rules.pair[task])]
+    }
+    capacity = rules.capacity.copy()
+    reserve = rules.start_reserve.copy()
     starts = problem.depots.copy()
     start_nodes = n + np.arange(m)  # node whose location each robot leaves from
     shift = rules.shift.copy()
@@ -139,22 +246,34 @@ def reduce(problem: Problem, chains: Sequence[Sequence[int]]) -> Reduced:
         tiny = np.finfo(np.float64).tiny
         max_distance[robot] = max(max_distance[robot] - used_length, tiny)
         max_duration[robot] = max(max_duration[robot] - used_time, tiny)
+        if rules.num_dimensions:
+            # the module docstring: what the chain leaves on board for good, and its peak
+            # above what it leaves
+            left = _chain_profile(rules, chain)[-1]
+            dropped_later = sum(
+                (rules.amount[d] for d, j in pinned.items() if j == robot),
+                np.zeros(rules.num_dimensions),
+            )
+            capacity[robot] = np.maximum(capacity[robot] - (left - dropped_later), 0.0)
+            reserve[robot] = np.maximum(_chain_peak(rules, robot, chain) - left, 0.0)
     every_window = rules.window_lists()
     window_rows = [every_window[task] for task in kept.tolist()]
+    robot_skills, task_skills = _pinning(rules, kept, pinned)
     reduced_rules = type(rules)(
         m,
         len(kept),
         speed=rules.speed,
         max_distance=max_distance,
         max_duration=max_duration,
-        robot_skills=rules.robot_skills,
+        robot_skills=robot_skills,
         service_time=rules.service_time[kept],
-        task_skills=rules.task_skills[kept],
+        task_skills=task_skills,
         priority=rules.priority[kept],
         time_windows=window_rows if rules.has_windows else None,
         shift=shift,
         previous_robot=rules.previous_robot[kept],
         reassignment_cost=rules.reassignment_cost,
+        **_reduced_loads(rules, kept, pinned, capacity, reserve),
     )
     nodes = np.concatenate([kept, start_nodes])
 
@@ -173,4 +292,54 @@ def reduce(problem: Problem, chains: Sequence[Sequence[int]]) -> Reduced:
         constraints=reduced_rules,
         distances=moved(problem.distances),
     )
-    return Reduced(reduced, kept, fixed)
+    return Reduced(reduced, kept, fixed, pinned)
+
+
+def _pinning(
+    rules: Constraints, kept: np.ndarray, pinned: dict[int, int]
+) -> tuple[np.ndarray, np.ndarray]:
+    """Skills of the reduced problem: the original columns, plus one column per robot that
+    has pinned deliveries, which only that robot has and only its pinned deliveries need."""
+    robot_skills, task_skills = rules.robot_skills, rules.task_skills[kept]
+    owners = sorted(set(pinned.values()))
+    if not owners:
+        return robot_skills, task_skills
+    own_robot = np.zeros((rules.num_robots, len(owners)), dtype=bool)
+    own_task = np.zeros((len(kept), len(owners)), dtype=bool)
+    position = {int(t): k for k, t in enumerate(kept.tolist())}
+    for column, robot in enumerate(owners):
+        own_robot[robot, column] = True
+    for delivery, robot in pinned.items():
+        own_task[position[delivery], owners.index(robot)] = True
+    return np.hstack([robot_skills, own_robot]), np.hstack([task_skills, own_task])
+
+
+def _reduced_loads(
+    rules: Constraints,
+    kept: np.ndarray,
+    pinned: dict[int, int],
+    capacity: np.ndarray,
+    reserve: np.ndarray,
+) -> dict[str, np.ndarray]:
+    """The load fields of the reduced problem: pairs renumbered, a pinned delivery as a plain
+    task that drops the shipment's amount (on board from the start), the reduced capacity
+    and start reserve (module docstring)."""
+    if not (rules.num_dimensions or rules.has_pairs):
+        return {}
+    position = np.full(rules.num_tasks, -1, dtype=np.int64)
+    position[kept] = np.arange(len(kept))
+    partner = rules.pair[kept]
+    pair = np.where(partner >= 0, position[np.maximum(partner, 0)], -1)
+    delivery = rules.delivery[kept].copy()
+    amount = rules.amount[kept].copy()
+    for task in pinned:
+        delivery[position[task]] = rules.amount[task]
+        amount[position[task]] = 0.0
+    return {
+        "capacity": capacity,
+        "delivery": delivery,
+        "pickup": rules.pickup[kept],
+        "amount": amount,
+        "pair": pair,
+        "start_reserve": reserve,
+    }

@@ -30,7 +30,11 @@
 
 The load along a route: ``load_0`` = the delivery of its plain tasks; at each stop ``load +=
 pickup - delivery`` (plain task), ``+= amount`` (pickup node), ``-= amount`` (delivery node); the
-route is feasible iff ``0 <= load <= capacity`` at every point, start included.
+route is feasible iff ``0 <= load <= capacity`` at every point, start included, and ``load_0 +
+start_reserve <= capacity``: ``start_reserve`` ``(m, D)`` (>= 0, default 0) is room a robot's
+start load must leave free, because the robot drove a stretch before this problem's start
+with that load on board and more (``core.commitments``: the peak of a committed chain above
+what it leaves on board).
 
 With every value at its default the problem is the paper's: durations equal tour lengths
 exactly (``length / 1.0 + 0.0``), so nothing changes for a request that does not use them.
@@ -262,6 +266,28 @@ def _loads(
     return result
 
 
+def _reserve(values: object, m: int, loads: dict[str, np.ndarray]) -> np.ndarray:
+    """``start_reserve`` ``(m, D)``: finite and >= 0 (absent: zeros)."""
+    dims = loads["capacity"].shape[1]
+    if values is None:
+        array = np.zeros((m, dims), dtype=np.float64)
+    else:
+        try:
+            array = np.array(values, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise InvalidProblemError(
+                "start_reserve must be numeric", field="/start_reserve"
+            ) from exc
+        if array.shape != (m, dims):
+            raise InvalidProblemError(
+                f"start_reserve must have shape ({m}, {dims}), got {array.shape}",
+                field="/start_reserve",
+            )
+        _first_bad_cell("start_reserve", ~(np.isfinite(array) & (array >= 0)), "finite and >= 0")
+    array.setflags(write=False)
+    return array
+
+
 def _pairs(values: object, n: int) -> np.ndarray:
     """``pair[i]``: -1 or the other node of task ``i``'s shipment, checked to be symmetric."""
     if values is None:
@@ -301,6 +327,7 @@ class Constraints:
     pickup: np.ndarray
     amount: np.ndarray
     pair: np.ndarray
+    start_reserve: np.ndarray
 
     def __init__(
         self,
@@ -323,6 +350,7 @@ class Constraints:
         pickup: object = None,
         amount: object = None,
         pair: object = None,
+        start_reserve: object = None,
     ) -> None:
         m, n = int(num_robots), int(num_tasks)
         speed_a = _vector("speed", speed, m, 1.0)
@@ -385,6 +413,7 @@ class Constraints:
         for name, array in loads.items():
             object.__setattr__(self, name, array)
         object.__setattr__(self, "pair", pair_a)
+        object.__setattr__(self, "start_reserve", _reserve(start_reserve, m, loads))
 
     @staticmethod
     def _check_shipments(
@@ -559,6 +588,7 @@ class Constraints:
             "pickup": self.pickup,
             "amount": self.amount,
             "pair": self.pair,
+            "start_reserve": self.start_reserve,
         }
 
     def _scaled_windows(self, factor: float) -> list[list[list[float]]] | None:

@@ -14,10 +14,12 @@ class InvalidProblemError(GnpnError, ValueError):
 
     code = "invalid_problem"
 
-    def __init__(self, message: str, *, field: str = "") -> None:
+    def __init__(self, message: str, *, field: str = "", code: str | None = None) -> None:
         super().__init__(message)
         #: JSON-pointer-like path of the offending field inside the problem, e.g. "/tasks/3".
         self.field = field
+        if code is not None:  # a rule with its own stable code (committed work, ...)
+            self.code = code
 
 
 class InvalidSolutionError(GnpnError, ValueError):

@@ -337,6 +337,16 @@ class LoadSegment:
         zero = np.zeros(dims, dtype=np.float64)
         return LoadSegment(zero, zero, zero, zero)
 
+    @staticmethod
+    def reserved(reserve: np.ndarray) -> LoadSegment:
+        """The segment of a robot's start that must leave ``reserve`` free on top of its start
+        load (``Constraints.start_reserve``): merged in front of a route, its ``load`` becomes
+        ``max(reserve + delivery, load)``, the start's load plus the room it keeps, and every
+        later point as before."""
+        reserve = np.asarray(reserve, dtype=np.float64)
+        zero = np.zeros_like(reserve)
+        return LoadSegment(zero, zero, reserve, zero)
+
     def merge(self, other: LoadSegment) -> LoadSegment:
         """This stretch, then ``other`` (see the class docstring)."""
         return LoadSegment(
@@ -362,12 +372,18 @@ class LoadSegment:
 
 
 def route_load_segment(
-    delivery: np.ndarray, pickup: np.ndarray, amount: np.ndarray, role: np.ndarray
+    delivery: np.ndarray,
+    pickup: np.ndarray,
+    amount: np.ndarray,
+    role: np.ndarray,
+    reserve: np.ndarray | None = None,
 ) -> LoadSegment:
     """The segment of a whole route from its stops' rows (in route order): the stops merged
-    left to right (``LoadSegment.empty`` for a route without stops)."""
+    left to right (``LoadSegment.empty`` for a route without stops), behind the start's
+    ``LoadSegment.reserved(reserve)`` when the robot keeps room at its start."""
     stops = LoadSegment.stops(delivery, pickup, amount, role)
-    segment = LoadSegment.empty(np.asarray(amount).shape[-1])
+    dims = np.asarray(amount).shape[-1]
+    segment = LoadSegment.empty(dims) if reserve is None else LoadSegment.reserved(reserve)
     for k in range(len(role)):
         segment = segment.merge(
             LoadSegment(stops.delivery[k], stops.pickup[k], stops.load[k], stops.least[k])

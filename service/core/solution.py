@@ -109,8 +109,9 @@ class Solution:
                 rules.pickup[list(route)],
                 rules.amount[list(route)],
                 rules.role[list(route)],
+                rules.start_reserve[robot],
             )
-            for route in self.routes
+            for robot, route in enumerate(self.routes)
         ]
 
     def loads(self, problem: Problem) -> list[np.ndarray]:

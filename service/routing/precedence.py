@@ -96,6 +96,9 @@ class Insertion:
         handed = np.where(kind == 1, rules.amount, np.where(kind == 2, -rules.amount, rules.pickup))
         self._start_load = np.where(kind == 0, rules.delivery, zero)
         self._change = handed - self._start_load
+        # room a robot's start load must leave free (``Constraints.start_reserve``, a committed
+        # chain's peak): it binds the start point only, so it is checked apart from the profile
+        self._reserved = bool(rules.num_dimensions and rules.start_reserve.any())
         self._stack: _Padded | None = None
         self._routes = [self._build(robot, list(route)) for robot, route in enumerate(routes)]
 
@@ -167,6 +170,10 @@ class Insertion:
                 profile = self._profile(tasks)
             capacity = rules.capacity[robot]
             if late(profile, capacity).any() or late(0.0, profile).any():
+                return False
+        if self._reserved and len(tasks):
+            assert profile is not None
+            if late(profile[0] + rules.start_reserve[robot], rules.capacity[robot]).any():
                 return False
         return True
 
@@ -325,6 +332,9 @@ class Insertion:
         before = np.maximum.accumulate(profile, axis=0) + rules.delivery[task]
         after = np.maximum.accumulate(profile[::-1], axis=0)[::-1] + rules.pickup[task]
         bad = late(before, capacity) | late(after, capacity)
+        if self._reserved:  # its delivery is on board at the start, beside the reserve
+            start = profile[0] + rules.start_reserve[robot] + rules.delivery[task]
+            bad |= late(start, capacity)[None, :]
         return np.asarray(~bad.any(axis=1))
 
     def _fits_pair(self, robot: int, pickup: int) -> np.ndarray:
@@ -406,6 +416,9 @@ class Insertion:
                 bad = late(stack.before + rules.delivery[unit], capacity[:, 0]) | late(
                     stack.after + rules.pickup[unit], capacity[:, 0]
                 )
+                if self._reserved:  # the start point keeps its reserve (``_fits_single``)
+                    start = stack.before[:, :1] + rules.start_reserve[:, None, :]
+                    bad = bad | late(start + rules.delivery[unit], capacity[:, 0])
                 delta = np.where(bad.any(axis=2)[:, None, :], np.inf, delta)
         else:
             two = d[tails, second] + d[second, heads] - edges
@@ -537,14 +550,22 @@ class Insertion:
         return out
 
     def _route_fits_load(self, robot: int) -> bool:
-        profile = self._routes[robot].profile
-        return not late(profile, self.rules.capacity[robot]).any()
+        return not self._over(robot).any()
+
+    def _over(self, robot: int) -> np.ndarray:
+        """``(k + 1, D)``: where the route's load exceeds the capacity, the start's reserve
+        counted at its start point."""
+        rules, profile = self.rules, self._routes[robot].profile
+        over = late(profile, rules.capacity[robot])
+        if self._reserved and len(profile) > 1:
+            over[0] |= late(profile[0] + rules.start_reserve[robot], rules.capacity[robot])
+        return np.asarray(over)
 
     def _heaviest(self, robot: int) -> int:
         """The unit on board that carries most in the dimension and at the point where the
         load first exceeds the capacity."""
         rules, route = self.rules, self._routes[robot]
-        over = late(route.profile, rules.capacity[robot])
+        over = self._over(robot)
         point, dim = (int(v) for v in np.argwhere(over)[0])
         nodes = route.nodes
         position = {t: k for k, t in enumerate(nodes)}

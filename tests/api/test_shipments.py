@@ -142,8 +142,6 @@ BAD_INPUTS = [
         "/shipments/1/pickup/time_windows/1",
         "invalid_problem",
     ),
-    # committed work is not combined with shipments or capacities (the core refuses it)
-    (lambda b: b["robots"][1].update(committed=["t1"]), "/robots/1/committed", "invalid_problem"),
     # a shipment cannot be committed (only tasks are)
     (lambda b: b["robots"][0].update(committed=["s2"]), "/robots/0/committed/0", None),
 ]
