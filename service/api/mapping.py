@@ -40,6 +40,7 @@ from .schemas import (
     Shipment,
     ShipmentStop,
     Step,
+    StepRef,
     Summary,
     Task,
     UnassignedTask,
@@ -187,14 +188,45 @@ def _stop_task(shipment: Shipment, stop: ShipmentStop) -> Task:
     )
 
 
+def carriers(request: AllocateRequest) -> dict[int, int]:
+    """Shipment index -> the robot whose ``carrying`` names it (the first, where two do:
+    ``committed_tasks`` refuses that)."""
+    index = {shipment.id: s for s, shipment in enumerate(request.shipments)}
+    found: dict[int, int] = {}
+    for j, robot in enumerate(request.robots):
+        for shipment_id in robot.carrying:
+            s = index.get(shipment_id)
+            if s is not None:
+                found.setdefault(s, j)
+    return found
+
+
+def _picked_at_start(request: AllocateRequest, robot: int) -> ShipmentStop:
+    """A carried shipment's pickup as the core sees it: done at the robot's start, with no
+    service time and no window (the core commits it first on that robot; ``_steps`` does
+    not list it, ``start_load`` counts its amount)."""
+    owner = request.robots[robot]
+    start = owner.start if owner.start is not None else owner.depot
+    index = owner.start_index if owner.start_index is not None else owner.depot_index
+    return ShipmentStop.model_construct(
+        location=start,
+        location_index=index if request.matrices is not None else None,
+        service_time=0.0,
+        time_windows=None,
+    )
+
+
 def node_request(request: AllocateRequest) -> AllocateRequest:
     """The request as the core sees it: its tasks followed by each shipment's pickup and
-    delivery as tasks (the shipment's skills and priority on both). Itself without shipments."""
+    delivery as tasks (the shipment's skills and priority on both; a carried shipment's pickup
+    at its robot's start). Itself without shipments."""
     if not request.shipments:
         return request
+    carried = carriers(request)
     nodes = list(request.tasks)
-    for shipment in request.shipments:
-        nodes.extend(_stop_task(shipment, stop) for stop in (shipment.pickup, shipment.delivery))
+    for s, shipment in enumerate(request.shipments):
+        pickup = shipment.pickup if s not in carried else _picked_at_start(request, carried[s])
+        nodes.extend(_stop_task(shipment, stop) for stop in (pickup, shipment.delivery))
     return request.model_copy(update={"tasks": nodes, "shipments": []})
 
 
@@ -327,7 +359,15 @@ def _request_pointer(core_field: str, request: AllocateRequest | None = None) ->
     nested = _NESTED_FIELD.match(core_field)
     if nested is not None:
         kind, field = _NESTED[nested.group(1)]
-        return f"/{kind}/{nested.group(2)}/{field}{nested.group(3) or ''}"
+        position = nested.group(3)
+        if nested.group(1) == "committed" and request is not None and position is not None:
+            # a core chain holds the robot's carried pickups first, then its committed items
+            carried = len(request.robots[int(nested.group(2))].carrying)
+            place = int(position[1:])
+            if place < carried:
+                return f"/robots/{nested.group(2)}/carrying/{place}"
+            position = f"/{place - carried}"
+        return f"/{kind}/{nested.group(2)}/{field}{position or ''}"
     shift = re.match(r"^/shift/(\d+)$", core_field)
     if shift is not None:
         return f"/robots/{shift.group(1)}/time_window"
@@ -410,7 +450,7 @@ def to_constraints(request: AllocateRequest) -> Constraints | None:
     problem). Skills become bool columns over the skill names the tasks need (a robot's other
     skills cannot matter)."""
     loads = _load_arrays(request, load_dimensions(request))
-    num_plain_tasks = len(request.tasks)
+    previous_robot, _ = previous_plan(request)
     request = node_request(request)
     robots, tasks = request.robots, request.tasks
     m, n = len(robots), len(tasks)
@@ -425,10 +465,6 @@ def to_constraints(request: AllocateRequest) -> Constraints | None:
     untimed = all(r.time_window is None for r in robots) and all(
         t.time_windows is None for t in tasks
     )
-    plain_previous, _ = previous_plan(request)
-    # previous_routes name tasks only: a shipment's nodes have no previous robot
-    previous_robot = np.full(n, -1, dtype=np.int64)
-    previous_robot[:num_plain_tasks] = plain_previous[:num_plain_tasks]
     replanned = request.options.reassignment_cost > 0 and bool((previous_robot >= 0).any())
     if not (vocabulary or loads) and plain_robots and plain_tasks and untimed and not replanned:
         return None
@@ -460,22 +496,70 @@ def to_constraints(request: AllocateRequest) -> Constraints | None:
 
 
 def committed_tasks(request: AllocateRequest) -> tuple[tuple[int, ...], ...]:
-    """Each robot's committed task indices, in order; unknown ids and a task committed twice
-    are 422s at their pointer (a robot lacking the skills is the core's check)."""
+    """Each robot's committed nodes, in order: the pickups of the shipments it carries first
+    (done at its start), then its ``committed`` items (a task id, or a shipment's pickup or
+    delivery step). Unknown ids, an item committed twice, a shipment carried twice or
+    carried and its pickup committed are 422s at their pointer (a robot lacking the skills,
+    a delivery without its pickup, a chain over capacity: the core's checks)."""
     index = {task.id: k for k, task in enumerate(request.tasks)}
-    shipment_ids = {shipment.id for shipment in request.shipments}
+    shipment_index = {shipment.id: s for s, shipment in enumerate(request.shipments)}
+    num_tasks = len(request.tasks)
     errors = []
     owner: dict[str, str] = {}
+    nodes: dict[int, str] = {}  # shipment node -> where it is committed (or carried)
+    carried_at: dict[int, str] = {}
     chains: list[tuple[int, ...]] = []
     for j, robot in enumerate(request.robots):
         chain = []
-        for k, task_id in enumerate(robot.committed):
-            pointer = f"/robots/{j}/committed/{k}"
-            if task_id not in index and task_id in shipment_ids:
+        for k, shipment_id in enumerate(robot.carrying):
+            pointer = f"/robots/{j}/carrying/{k}"
+            s = shipment_index.get(shipment_id)
+            if s is None:
+                what = " (it is a task)" if shipment_id in index else ""
+                errors.append(
+                    field_error(
+                        pointer, f"no shipment has id {shipment_id!r}{what}", "unknown_shipment"
+                    )
+                )
+                continue
+            if s in carried_at:
                 errors.append(
                     field_error(
                         pointer,
-                        f"{task_id!r} is a shipment: only tasks can be committed",
+                        f"shipment {shipment_id!r} is already carried at {carried_at[s]}",
+                        "carried_twice",
+                    )
+                )
+                continue
+            carried_at[s] = nodes[num_tasks + 2 * s] = pointer
+            chain.append(num_tasks + 2 * s)
+        for k, item in enumerate(robot.committed):
+            pointer = f"/robots/{j}/committed/{k}"
+            if isinstance(item, StepRef) and item.type != "task":
+                node = _committed_stop(item, shipment_index, index, carried_at, num_tasks)
+                if isinstance(node, dict):
+                    errors.append({**node, "pointer": pointer})
+                    continue
+                if node in nodes:
+                    errors.append(
+                        field_error(
+                            pointer,
+                            f"the {item.type} of shipment {item.id!r} is already committed at "
+                            f"{nodes[node]}",
+                            "committed_twice",
+                        )
+                    )
+                    continue
+                nodes[node] = pointer
+                chain.append(node)
+                continue
+            task_id = item if isinstance(item, str) else item.id
+            if task_id not in index and task_id in shipment_index:
+                errors.append(
+                    field_error(
+                        pointer,
+                        f"{task_id!r} is a shipment: commit its steps, "
+                        f'{{"type": "pickup" | "delivery", "id": {json.dumps(task_id)}}}',
                         "committed_shipment",
                     )
                 )
@@ -500,13 +584,56 @@ def committed_tasks(request: AllocateRequest) -> tuple[tuple[int, ...], ...]:
     return tuple(chains) if any(chains) else ()
 
 
-def previous_plan(request: AllocateRequest) -> tuple[np.ndarray, list[dict[str, str]]]:
-    """``(previous robot per task (-1: none), warnings)`` from ``previous_routes``: ids no
-    longer in the request are skipped with a warning; a task in two previous routes keeps
-    the first."""
-    tasks = {task.id: k for k, task in enumerate(request.tasks)}
+def _committed_stop(
+    item: StepRef,
+    shipment_index: dict[str, int],
+    task_index: dict[str, int],
+    carried_at: dict[int, str],
+    num_tasks: int,
+) -> int | dict[str, str]:
+    """The node of a committed pickup or delivery step, or the error (without its pointer)."""
+    s = shipment_index.get(item.id)
+    if s is None:
+        what = " (it is a task: commit it by its id)" if item.id in task_index else ""
+        return field_error("", f"no shipment has id {item.id!r}{what}", "unknown_shipment")
+    if item.type == "pickup" and s in carried_at:
+        return field_error(
+            "",
+            f"shipment {item.id!r} is carried ({carried_at[s]}): its pickup is done",
+            "carried_pickup_committed",
+        )
+    return num_tasks + 2 * s + (1 if item.type == "delivery" else 0)
+
+
+def _stop_nodes(request: AllocateRequest, item: str | StepRef) -> tuple[list[int] | None, str]:
+    """The nodes a ``previous_routes`` entry names (None: not in the request) and the warning
+    code for an unknown one: a task, a whole shipment (pickup then delivery), or one stop."""
+    num_tasks = len(request.tasks)
+    if isinstance(item, StepRef) and item.type != "task":
+        for s, shipment in enumerate(request.shipments):
+            if shipment.id == item.id:
+                return [num_tasks + 2 * s + (1 if item.type == "delivery" else 0)], ""
+        return None, "unknown_shipment"
+    identifier = item if isinstance(item, str) else item.id
+    for k, task in enumerate(request.tasks):
+        if task.id == identifier:
+            return [k], ""
+    for s, shipment in enumerate(request.shipments):
+        if shipment.id == identifier and not (isinstance(item, StepRef)):
+            return [num_tasks + 2 * s, num_tasks + 2 * s + 1], ""
+    return None, "unknown_task"
+
+
+def _previous_nodes(
+    request: AllocateRequest,
+) -> tuple[list[tuple[int, list[int]]], list[dict[str, str]]]:
+    """``([(robot, nodes in order)], warnings)`` of ``previous_routes``: ids no longer in the
+    request are skipped with a warning; a node in two previous routes keeps the first; a
+    shipment named by one stop gets its other stop beside it (pickup first)."""
     robots = {robot.id: j for j, robot in enumerate(request.robots)}
-    previous = np.full(len(request.tasks), -1, dtype=np.int64)
+    num_tasks = len(request.tasks)
+    taken: set[int] = set()
+    routes: list[tuple[int, list[int]]] = []
     warnings = []
     for r, route in enumerate(request.previous_routes):
         if route.robot_id not in robots:
@@ -518,37 +645,56 @@ def previous_plan(request: AllocateRequest) -> tuple[np.ndarray, list[dict[str, 
                 }
             )
             continue
-        for k, task_id in enumerate(route.task_ids):
-            if task_id not in tasks:
+        sequence: list[int] = []
+        for k, item in enumerate(route.task_ids):
+            found, code = _stop_nodes(request, item)
+            if found is None:
+                identifier = item if isinstance(item, str) else item.id
+                what = "task" if code == "unknown_task" else "shipment"
                 warnings.append(
                     {
-                        "code": "unknown_task",
+                        "code": code,
                         "pointer": f"/previous_routes/{r}/task_ids/{k}",
-                        "detail": f"no task has id {task_id!r} (finished?): skipped",
+                        "detail": f"no {what} has id {identifier!r} (finished?): skipped",
                     }
                 )
-            elif previous[tasks[task_id]] < 0:
-                previous[tasks[task_id]] = robots[route.robot_id]
+                continue
+            sequence.extend(node for node in found if node not in taken)
+            taken.update(found)
+        for node in list(sequence):  # the other stop of a shipment named by one
+            if node >= num_tasks:
+                other = node + 1 if (node - num_tasks) % 2 == 0 else node - 1
+                if other not in taken:
+                    taken.add(other)
+                    place = sequence.index(node)
+                    sequence.insert(place + 1 if other > node else place, other)
+        routes.append((robots[route.robot_id], sequence))
+    return routes, warnings
+
+
+def previous_plan(request: AllocateRequest) -> tuple[np.ndarray, list[dict[str, str]]]:
+    """``(previous robot per node (-1: none), warnings)`` from ``previous_routes`` over the
+    nodes of ``node_request`` (a shipment's robot on its pickup node only, so that moving it
+    counts once): ids no longer in the request are skipped with a warning; a task or shipment
+    in two previous routes keeps the first."""
+    num_tasks = len(request.tasks)
+    previous = np.full(num_tasks + 2 * len(request.shipments), -1, dtype=np.int64)
+    routes, warnings = _previous_nodes(request)
+    for robot, sequence in routes:
+        for node in sequence:
+            if node < num_tasks or (node - num_tasks) % 2 == 0:
+                previous[node] = robot
     return previous, warnings
 
 
 def previous_routes(request: AllocateRequest) -> tuple[tuple[int, ...], ...]:
-    """Per robot, its previous route's tasks still in the request, in order (() for none)."""
+    """Per robot, its previous route's nodes still in the request, in order (() for none)."""
     if not request.previous_routes:
         return ()
-    tasks = {task.id: k for k, task in enumerate(request.tasks)}
-    robots = {robot.id: j for j, robot in enumerate(request.robots)}
     routes: list[list[int]] = [[] for _ in request.robots]
-    taken: set[int] = set()
-    for route in request.previous_routes:
-        if route.robot_id not in robots:
-            continue
-        for task_id in route.task_ids:
-            k = tasks.get(task_id)
-            if k is not None and k not in taken:
-                taken.add(k)
-                routes[robots[route.robot_id]].append(k)
-    return tuple(tuple(r) for r in routes) if taken else ()
+    for robot, sequence in _previous_nodes(request)[0]:
+        routes[robot].extend(sequence)
+    return tuple(tuple(r) for r in routes) if any(routes) else ()
 
 
 def _point_problem(request: AllocateRequest) -> Problem:
@@ -702,12 +848,11 @@ def served_items(request: AllocateRequest) -> int:
 
 
 def _reassigned(request: AllocateRequest, result: SolveResult) -> int:
-    """Tasks the answer gives to another robot than ``previous_routes`` did."""
+    """Tasks and shipments the answer gives to another robot than ``previous_routes`` did."""
     if not request.previous_routes:
         return 0
     previous, _ = previous_plan(request)
-    num_tasks = len(request.tasks)
-    now = result.solution.assignment(num_tasks + 2 * len(request.shipments))[:num_tasks]
+    now = result.solution.assignment(len(previous))
     return int(((previous >= 0) & (now >= 0) & (now != previous)).sum())
 
 
@@ -721,11 +866,15 @@ def _steps(
     arrivals: Sequence[float],
     starts: Sequence[float] | np.ndarray | None,
     robot: int,
+    left_on_board: frozenset[int] = frozenset(),
 ) -> tuple[list[int], list[Step]]:
     """``(load at the start, steps)`` of one route over the nodes: every stop with its times
-    and the load after it, recomputed from the request's integers. A shipment served in part,
-    out of order or over the robot's capacity is a bug of the solver: ``InvalidSolutionError``
-    (a 500 through ``errors``), never an answer."""
+    and the load after it, recomputed from the request's integers. The pickups of the
+    shipments the robot carries (first on its route, done at its start) are not steps:
+    their amounts are in the start load. A shipment served in part (unless it is in
+    ``left_on_board``: carried or picked up, its delivery unassigned), out of order or over
+    the robot's capacity is a bug of the solver: ``InvalidSolutionError`` (a 500 through
+    ``errors``), never an answer."""
     tasks, shipments = request.tasks, request.shipments
     num_tasks = len(tasks)
     dimensions = load_dimensions(request)
@@ -733,12 +882,19 @@ def _steps(
     for node in route:
         if node < num_tasks:
             load = _plus(load, tasks[node].delivery, 1)
-    start_load = list(load)
+    carried = len(request.robots[robot].carrying)
     capacity = request.robots[robot].capacity
     on_board: set[int] = set()
+    for node in route[:carried]:  # ``committed_tasks`` put them first
+        index = (node - num_tasks) // 2
+        on_board.add(index)
+        load = _plus(load, shipments[index].amount, 1)
+    start_load = list(load)
     steps = []
     kind: StepType
     for position, node in enumerate(route):
+        if position < carried:
+            continue
         if node < num_tasks:
             task = tasks[node]
             kind, identifier = "task", task.id
@@ -767,8 +923,8 @@ def _steps(
                 load=load,
             )
         )
-    if on_board:
-        first = shipments[min(on_board)].id
+    if on_board - left_on_board:
+        first = shipments[min(on_board - left_on_board)].id
         raise InvalidSolutionError(f"shipment {first!r} is picked up but never delivered")
     limits = capacity if capacity is not None else [None] * dimensions
     for point in [start_load] + [step.load for step in steps]:
@@ -789,6 +945,12 @@ def to_response(
     durations = result.durations
     live = live_fleet(request)
     deliveries = has_deliveries(request)
+    # shipments whose delivery is unassigned while their pickup is done (carried, committed)
+    left_on_board = frozenset(
+        (u.task - num_tasks) // 2
+        for u in result.unassigned
+        if isinstance(u, Unassigned) and u.task >= num_tasks
+    )
     routes = []
     for index, robot in enumerate(request.robots):
         nodes = result.solution.routes[index]
@@ -813,7 +975,9 @@ def to_response(
             )
             route.waiting_time = _at(result.waiting, index, 0.0)
         if deliveries:  # likewise: only a request with shipments or loads gets these
-            route.start_load, route.steps = _steps(request, nodes, arrivals, starts, index)
+            route.start_load, route.steps = _steps(
+                request, nodes, arrivals, starts, index, left_on_board
+            )
         routes.append(route)
     timings = result.timings_ms
     stats = result.search_stats
@@ -867,7 +1031,7 @@ def live_fleet(request: AllocateRequest) -> bool:
     return bool(
         request.previous_routes
         or request.options.reassignment_cost > 0
-        or any(r.time_window is not None or r.committed for r in request.robots)
+        or any(r.time_window is not None or r.committed or r.carrying for r in request.robots)
         or any(t.time_windows is not None for t in request.tasks)
     )
 

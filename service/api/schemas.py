@@ -80,6 +80,16 @@ TimeWindow = Annotated[
 ]
 
 
+class StepRef(_Request):
+    """A stop named as the answer's ``steps[]`` spell it: a task, or a shipment's pickup or
+    delivery."""
+
+    type: Literal["task", "pickup", "delivery"] = Field(
+        description="a task, or a shipment's pickup or delivery"
+    )
+    id: ClientId = Field(description="the task's or the shipment's id")
+
+
 class Robot(_Request):
     id: ClientId = Field(description="the client's id, echoed back as robot_id")
     depot: Point | None = Field(
@@ -161,11 +171,22 @@ class Robot(_Request):
             "(its last task for an open tour) by latest_end; absent: [0, infinity)"
         ),
     )
-    committed: list[ClientId] = Field(
+    committed: list[ClientId | StepRef] = Field(
         default=[],
         description=(
-            "task ids already given to this robot, in order (the one it is driving to, the "
-            "next one promised): they stay first on its route in this order"
+            "work already given to this robot, in order (the one it is driving to, the next "
+            "one promised): task ids, or steps {type: pickup | delivery, id: shipment id}; "
+            "they stay first on its route in this order. A committed delivery needs its "
+            "pickup committed before it or the shipment in carrying; a committed pickup "
+            "without its delivery leaves the delivery to plan on this robot"
+        ),
+    )
+    carrying: list[ClientId] = Field(
+        default=[],
+        description=(
+            "shipment ids this robot picked up earlier and still has on board: their amounts "
+            "are on board from its start (in start_load) and their deliveries are planned on "
+            "this robot (or committed)"
         ),
     )
     capacity: Quantities | None = Field(
@@ -418,7 +439,12 @@ class AllocateOptions(_Request):
 
 class PreviousRoute(_Request):
     robot_id: ClientId = Field(description="a robot of the plan being executed")
-    task_ids: list[ClientId] = Field(description="its tasks, in order")
+    task_ids: list[ClientId | StepRef] = Field(
+        description=(
+            "its stops, in order: task ids, shipment ids (the whole shipment), or steps "
+            "{type: pickup | delivery, id: shipment id}"
+        )
+    )
 
 
 #: The contract's example request (also the spec's example body).
@@ -605,8 +631,11 @@ class UnassignedTask(BaseModel):
 
 
 class PlanWarning(BaseModel):
-    code: Literal["unknown_task", "unknown_robot"] = Field(
-        description="unknown_task / unknown_robot: an id of previous_routes not in the request"
+    code: Literal["unknown_task", "unknown_robot", "unknown_shipment"] = Field(
+        description=(
+            "unknown_task / unknown_robot / unknown_shipment: an id of previous_routes not in "
+            "the request"
+        )
     )
     pointer: str = Field(description="JSON pointer (RFC 6901) into the request body")
     detail: str
