@@ -160,17 +160,17 @@ def test_the_readme_stays_a_five_minute_read():
 # ---------------------------------------------------------------- the README's curl example
 
 
-def readme_example(containing: str = "") -> tuple[bytes, str]:
-    """The body the README's first curl (whose command holds ``containing``) sends, its exact
-    bytes, and the answer printed after it."""
-    text = README.read_text(encoding="utf-8")
+def readme_example(containing: str = "", path: Path = README) -> tuple[bytes, str]:
+    """The body the README's (or ``path``'s) first curl (whose command holds ``containing``)
+    sends, its exact bytes, and the answer printed after it."""
+    text = path.read_text(encoding="utf-8")
     blocks = re.findall(r"^```(\w*)\n(.*?)^```", text, flags=re.MULTILINE | re.DOTALL)
     curls = [
         i
         for i, (language, code) in enumerate(blocks)
         if language == "bash" and "curl" in code and "/allocate" in code and containing in code
     ]
-    assert curls, f"README.md has no ```bash block with a curl to /allocate holding {containing!r}"
+    assert curls, f"{path.name} has no ```bash curl to /allocate holding {containing!r}"
     index = curls[0]
     code = blocks[index][1]
     words = shlex.split(code.replace("\\\n", " "), comments=True)
@@ -274,12 +274,16 @@ def test_printed_numbers_match_to_their_printed_precision():
     ]
 
 
-@pytest.mark.parametrize("containing", ["", '"shipments"'])
-def test_the_readme_curl_example_answers_as_printed(containing):
-    """The README's curl body (the first one, and the one of its deliveries section), sent to
-    the app with the shipped model (fast path, its fixed seed), gets the printed answer: ids,
-    routes, lengths, arrival times, steps, summary and model, as far as printed."""
-    body, printed = readme_example(containing)
+@pytest.mark.parametrize(
+    ("containing", "path"),
+    [("", README), ('"shipments"', README), ('"carrying"', REPO / "docs" / "deliveries.md")],
+)
+def test_the_readme_curl_example_answers_as_printed(containing, path):
+    """The README's curl body (the first one, and the one of its deliveries section) and the
+    re-planning one of docs/deliveries.md, sent to the app with the shipped model (fast path,
+    its fixed seed), get the printed answer: ids, routes, lengths, arrival times, steps,
+    summary and model, as far as printed."""
+    body, printed = readme_example(containing, path)
     request = json.loads(body)
     assert request.get("options", {}).get("time_limit_ms", 0) == 0, "the example is the fast path"
     assert "seed" in request.get("options", {}), "the example fixes its seed"
@@ -297,7 +301,7 @@ def test_the_readme_curl_example_answers_as_printed(containing):
     answer = response.json()
     found = mismatches(parse_printed(printed), answer)
     assert found == [], (
-        "README.md's curl example no longer answers as printed:\n"
+        f"{path.name}'s curl example no longer answers as printed:\n"
         + "\n".join(found)
         + "\nThe answer now reads, in the README's layout:\n"
         + format_answer(answer)
