@@ -6,6 +6,7 @@ import pytest
 
 from service.bench.validator import check
 from service.core import Constraints, Problem
+from service.core.commitments import keep_on_board
 from service.core.feasibility import violations
 from service.core.generators import random_shipments
 from service.factory import build_solver
@@ -102,3 +103,72 @@ def test_a_pinned_delivery_that_cannot_be_served_stays_on_board(solver):
     assert [u.task for u in result.unassigned] == [1]
     assert result.solution.routes[0] == (0, 2, 3)
     assert [float(v) for v in result.loads[0][:, 0]] == [0.0, 1.0, 2.0, 1.0]
+
+
+def _live_delivery_fleet(seed: int, windows: bool) -> tuple[Problem, tuple[tuple[int, ...], ...]]:
+    """3 robots of capacity 2 (one dimension), 6 plain tasks (half deliver a tote loaded at
+    the start), 8 shipments of 1 or 2 totes (with windows: a wide one on each drop). Robot j
+    carries shipment j (its pickup at the robot's start, as the API places it) and robot 0
+    has committed that shipment's drop and the pickup of shipment 3."""
+    rng = np.random.default_rng(seed)
+    m, plain, count = 3, 6, 8
+    depots = rng.random((m, 2))
+    n = plain + 2 * count
+    tasks = rng.random((n, 2))
+    delivery = np.zeros((n, 1))
+    delivery[:plain:2] = 1.0
+    amount = np.zeros((n, 1))
+    pair = np.full(n, -1)
+    time_windows: list[list[list[float]]] | None = [[] for _ in range(n)] if windows else None
+    for s in range(count):
+        p = plain + 2 * s
+        amount[p] = amount[p + 1] = 1.0 + (s % 2) * (s >= m)
+        pair[p], pair[p + 1] = p + 1, p
+        if time_windows is not None:
+            opens = float(rng.uniform(0.0, 1.0))
+            time_windows[p + 1] = [[opens, opens + 2.5]]
+    for j in range(m):  # the carried shipments' pickups at their robot's start
+        tasks[plain + 2 * j] = depots[j]
+    rules = Constraints(
+        m,
+        n,
+        capacity=np.full((m, 1), 2.0),
+        delivery=delivery,
+        amount=amount,
+        pair=pair,
+        time_windows=time_windows,
+    )
+    carried = [plain + 2 * j for j in range(m)]
+    committed = ((carried[0], carried[0] + 1, plain + 6), (carried[1],), (carried[2],))
+    return Problem(depots, tasks, constraints=rules), committed
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("windows", [False, True])
+def test_random_live_delivery_fleets_are_answered_validly(solver, seed, windows):
+    """Random fleets carrying goods, with plain deliveries beside committed work, windows or
+    none: fast path and search (fixed iterations) answer plans valid in the original problem
+    (core validation and the independent validator), chains first, pinned drops on their
+    robot or, when they cannot be served, unassigned with the goods kept on board."""
+    problem, committed = _live_delivery_fleet(seed, windows)
+    for options in (
+        SolveOptions(committed=committed),
+        SolveOptions(committed=committed, time_limit_ms=300_000, max_iterations=15),
+    ):
+        result = solver.solve(problem, options)
+        left = {u.task for u in result.unassigned}
+        rules = problem.constraints
+        for route, chain in zip(result.solution.routes, committed):
+            assert route[: len(chain)] == chain
+        for j, chain in enumerate(committed):
+            for task in chain:
+                other = int(rules.pair[task])
+                if rules.role[task] == 1 and other not in chain:
+                    assert other in result.solution.routes[j] or other in left
+        kept = [t for t in left if rules.role[t] == 2 and int(rules.pair[t]) in sum(committed, ())]
+        answered = keep_on_board(problem, kept)
+        result.solution.validate(answered, allow_unassigned=True)
+        assert violations(answered, result.solution) == []
+        assert check(answered, result.solution, require_all=False).violations == ()
+        if not windows:  # each drop fits alone and goes first: none is left on board
+            assert kept == []

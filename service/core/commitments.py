@@ -11,22 +11,22 @@ leaves each stop as early as it can is never later anywhere), so nothing downstr
 remove or reorder a committed task, and ``expand`` puts the chains back in front.
 
 **Shipments and loads.** A chain may hold a shipment's nodes: a delivery needs its pickup
-earlier in the same chain (a shipment the robot already carries is, to the core, a pickup
-at its start committed first: ``api.mapping`` places it there). A committed pickup whose
-delivery is not committed leaves the delivery *pinned*: it stays in the reduced problem as a
-plain task of this robot only (a skill column of its own) whose ``delivery`` is the
-shipment's amount, i.e. on board from the reduced start and dropped there, which is what it
-is. With ``c`` the chain's load profile (its plain deliveries and what the robot carries on
-board at its start, as ``core.segments.load_profile``), ``M`` its peak and ``O`` the pinned
-amounts, the full route's load is ``D + c`` along the chain (``D``: the rest's plain
-deliveries, on board from the start too) and the reduced route's load plus ``c[-1] - O``
-after it. So the reduced robot has ``capacity - (c[-1] - O)`` (what the chain leaves on
-board for good) and ``start_reserve = M - c[-1]``: its start load ``D + O`` plus the reserve
-is ``D + M``, the chain's peak with the rest's deliveries on board (every later point of the
-chain is below it). Both bounds together are exactly the original's (``LoadSegment``
-concatenation; tests/core/test_commitments_loads.py checks it on random instances). A
-pinned delivery that the reduced plan cannot serve stays on board to the route's end
-(``keep_on_board``) and is reported unassigned.
+earlier in the same chain (a shipment the robot already carries is, to the core, a pickup at
+its start committed first: ``api.mapping`` places it there). A committed pickup whose delivery
+is not committed leaves the delivery *pinned*: it stays in the reduced problem as a plain task
+of this robot only (a skill column of its own) whose ``delivery`` is the shipment's amount,
+i.e. on board from the reduced start and dropped there, which is what it is; it has the highest
+priority (goods on board are the last thing to leave undelivered). With ``c`` the chain's load
+profile (its plain deliveries and what the robot carries on board at its start, as
+``core.segments.load_profile``), ``M`` its peak and ``O`` the pinned amounts, the full route's
+load is ``D + c`` along the chain (``D``: the rest's plain deliveries, on board from the start
+too) and the reduced route's load plus ``c[-1] - O`` after it. So the reduced robot has
+``capacity - (c[-1] - O)`` (what the chain leaves on board for good) and ``start_reserve = M -
+c[-1]``: its start load ``D + O`` plus the reserve is ``D + M``, the chain's peak with the
+rest's deliveries on board (every later point of the chain is below it). Both bounds together
+are exactly the original's (``LoadSegment`` concatenation; tests/core/test_commitments_loads.py
+checks it on random instances). A pinned delivery that the reduced plan cannot serve stays on
+board to the route's end (``keep_on_board``) and is reported unassigned.
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .constraints import Constraints, within
+from .constraints import MAX_PRIORITY, Constraints, within
 from .errors import InvalidProblemError
 from .problem import Problem
 from .segments import forward_pass, late, load_profile
@@ -268,7 +268,7 @@ def reduce(
         robot_skills=robot_skills,
         service_time=rules.service_time[kept],
         task_skills=task_skills,
-        priority=rules.priority[kept],
+        priority=_pinned_first(rules, kept, pinned),
         time_windows=window_rows if rules.has_windows else None,
         shift=shift,
         previous_robot=rules.previous_robot[kept],
@@ -293,6 +293,16 @@ def reduce(
         distances=moved(problem.distances),
     )
     return Reduced(reduced, kept, fixed, pinned)
+
+
+def _pinned_first(rules: Constraints, kept: np.ndarray, pinned: dict[int, int]) -> np.ndarray:
+    """Priorities of the reduced problem: a pinned delivery's goods are on board, so it is
+    the last to be left out (``MAX_PRIORITY``) whatever the request's priorities."""
+    priority = rules.priority[kept].copy()
+    if pinned:
+        position = {int(t): k for k, t in enumerate(kept.tolist())}
+        priority[[position[task] for task in pinned]] = MAX_PRIORITY
+    return np.asarray(priority)
 
 
 def _pinning(
