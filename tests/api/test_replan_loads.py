@@ -241,3 +241,35 @@ def test_a_carried_shipment_the_robot_lacks_the_skills_for_is_refused(replan_cli
     body["shipments"][0]["skills"] = ["cold"]
     problem = assert_problem(replan_client.post("/allocate", json=body), 422, "invalid_input")
     assert [e["pointer"] for e in problem["errors"]] == ["/robots/0/carrying/0"]
+
+
+def test_a_carried_shipment_on_a_matrix_is_dropped_from_the_robots_start(replan_client):
+    """With matrices: the carried shipment's pickup is at the robot's start_index (no travel),
+    so the route's length is the matrix walk start -> its steps -> depot."""
+    rows = [[0.0, 1.0, 2.0, 3.0], [1.0, 0.0, 1.0, 2.0], [2.0, 1.0, 0.0, 1.0], [3.0, 2.0, 1.0, 0.0]]
+    body = {
+        "robots": [
+            {"id": "r", "depot_index": 0, "start_index": 1, "capacity": [1], "carrying": ["s"]}
+        ],
+        "tasks": [{"id": "t", "location_index": 3}],
+        "shipments": [
+            {
+                "id": "s",
+                "amount": [1],
+                "pickup": {"location_index": 3},
+                "delivery": {"location_index": 2},
+            }
+        ],
+        "matrices": {"distances": rows},
+    }
+    answer = replan_client.post("/allocate", json=body).json()
+    route = answer["routes"][0]
+    assert route["start_load"] == [1]
+    assert sorted((s["type"], s["id"]) for s in route["steps"]) == [
+        ("delivery", "s"),
+        ("task", "t"),
+    ]
+    place = {("delivery", "s"): 2, ("task", "t"): 3}
+    walk = [1] + [place[(s["type"], s["id"])] for s in route["steps"]] + [0]
+    assert route["length"] == pytest.approx(sum(rows[a][b] for a, b in zip(walk, walk[1:])))
+    assert answer["unassigned"] == []
