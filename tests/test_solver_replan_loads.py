@@ -32,7 +32,7 @@ def _chains(problem: Problem, robots: int, seed: int) -> tuple[tuple[int, ...], 
 def _assert_valid(problem, result, committed):
     result.solution.validate(problem, allow_unassigned=True)
     assert violations(problem, result.solution) == []
-    assert check(problem, result.solution).violations == ()
+    assert check(problem, result.solution, require_all=False).violations == ()
     for route, chain in zip(result.solution.routes, committed):
         assert route[: len(chain)] == chain
     rules = problem.constraints
@@ -172,3 +172,36 @@ def test_random_live_delivery_fleets_are_answered_validly(solver, seed, windows)
         assert check(answered, result.solution, require_all=False).violations == ()
         if not windows:  # each drop fits alone and goes first: none is left on board
             assert kept == []
+
+
+def test_a_search_plan_that_breaks_the_start_reserve_is_repaired(solver):
+    """Robots that carry a tote and have committed its drop keep room for it at their start;
+    the search does not read that reserve, so its plan is repaired by the exact insertion:
+    the answer is valid in the original problem and no worse than the fast path's."""
+    rng = np.random.default_rng(21)
+    robots, plain, count = 4, 8, 12
+    n = plain + 2 * count
+    depots, tasks = rng.random((robots, 2)), rng.random((n, 2))
+    pickups = plain + 2 * np.arange(count)
+    tasks[pickups[:robots]] = depots
+    pair = np.full(n, -1)
+    pair[pickups], pair[pickups + 1] = pickups + 1, pickups
+    amount = np.zeros((n, 1))
+    amount[plain:] = 1.0
+    delivery = np.zeros((n, 1))
+    delivery[:plain] = 1.0
+    rules = Constraints(
+        robots, n, capacity=np.full((robots, 1), 2.0), delivery=delivery, amount=amount, pair=pair
+    )
+    problem = Problem(depots, tasks, constraints=rules)
+    committed = tuple((int(p), int(p) + 1) for p in pickups[:robots])
+    fast = solver.solve(problem, SolveOptions(committed=committed))
+    refined = solver.solve(
+        problem, SolveOptions(committed=committed, time_limit_ms=300_000, max_iterations=20)
+    )
+    for result in (fast, refined):
+        _assert_valid(problem, result, committed)
+        # each robot's start holds the room of its dropped tote: one plain delivery at most
+        for route in result.solution.routes:
+            assert sum(1 for t in route if t < plain) <= 1
+    assert (len(refined.unassigned), refined.objective) <= (len(fast.unassigned), fast.objective)

@@ -5,15 +5,17 @@ search's plan breaks the start reserve it does not read.
 
 Seeded live fleets (``live_fleet`` below): 5 robots, 30 one-tote shipments and 10 plain
 tasks (half of them deliver a tote loaded at the start), capacity 2 or 3 totes. Every robot
-carries one shipment (its pickup at the robot's start, as ``api.mapping`` places it) and has
-committed the pickup of another; robot 0 has also committed the drop of what it carries.
+carries one shipment (its pickup at the robot's start, as ``api.mapping`` places it); the
+even robots have committed its drop (their start keeps room for it: a start reserve of one
+tote), the odd ones the pickup of another shipment.
 The served solver (``gnpn``) answers each on its fast path and with the search
 (``max_iterations`` ITERATIONS, default 20: the answer does not depend on the machine's
 speed). One row per capacity: mean makespans, left-out nodes, invalid answers (validated on
 the original problem: ``Solution.validate``, ``violations`` and the independent
 ``bench.validator.check``), and how many times the search, started from the fast path's plan
 of the reduced problem, returned a plan that breaks ``Constraints.start_reserve`` (the solver
-then answers the fast path's plan; ``Solver._solve_plain``).
+then repairs that plan with the exact insertion and answers the better of it and the fast
+path's plan; ``Solver._solve_plain``).
 """
 
 from __future__ import annotations
@@ -49,9 +51,9 @@ def live_fleet(seed: int, capacity: float) -> tuple[Problem, tuple[tuple[int, ..
         pair=pair,
     )
     chains = [
-        (int(pickups[j]), int(pickups[robots + j])) for j in range(robots)
-    ]  # carried, then one committed pickup
-    chains[0] = (int(pickups[0]), int(pickups[0]) + 1, int(pickups[robots]))
+        (int(pickups[j]), int(pickups[j]) + 1 if j % 2 == 0 else int(pickups[robots + j]))
+        for j in range(robots)
+    ]
     return Problem(depots, tasks, constraints=rules), tuple(chains)
 
 

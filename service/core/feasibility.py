@@ -142,10 +142,13 @@ def violations(problem: Problem, solution: Solution) -> list[str]:
 
 def over_capacity(problem: Problem) -> np.ndarray:
     """``(n, m)`` bool: what task ``i`` puts on board alone exceeds robot ``j``'s capacity in
-    some dimension (all False without load dimensions)."""
+    some dimension, a delivery beside the room the robot's start keeps (``start_reserve``;
+    all False without load dimensions)."""
     rules = problem.constraints
-    carried = np.maximum(np.maximum(rules.delivery, rules.pickup), rules.amount)
-    return np.asarray(late(carried[:, None, :], rules.capacity[None, :, :]).any(axis=2))
+    carried = np.maximum(rules.pickup, rules.amount)[:, None, :]
+    at_start = rules.delivery[:, None, :] + rules.start_reserve[None, :, :]
+    most = np.maximum(carried, at_start)
+    return np.asarray(late(most, rules.capacity[None, :, :]).any(axis=2))
 
 
 def pair_solo_feasible(problem: Problem, pickup: int) -> bool:
@@ -210,6 +213,8 @@ def _task_reasons(problem: Problem, tasks: np.ndarray) -> list[Unassigned]:
                 "what it puts on board exceeds the capacity of every robot that has its "
                 "skills in some dimension"
             )
+            if rules.start_reserve[skilled].any():
+                detail += " (beside what their committed work and carried goods hold)"
         elif starts is not None and not np.isfinite(starts[task, skilled]).any():
             code = UnassignedCode.TIME_WINDOW
             detail = (

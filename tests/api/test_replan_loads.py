@@ -273,3 +273,49 @@ def test_a_carried_shipment_on_a_matrix_is_dropped_from_the_robots_start(replan_
     walk = [1] + [place[(s["type"], s["id"])] for s in route["steps"]] + [0]
     assert route["length"] == pytest.approx(sum(rows[a][b] for a, b in zip(walk, walk[1:])))
     assert answer["unassigned"] == []
+
+
+@pytest.mark.parametrize(
+    ("drop_committed", "code"), [(True, "over_capacity"), (False, "capacity_exhausted")]
+)
+def test_a_delivery_that_cannot_ride_beside_the_carried_goods_is_left_out(
+    replan_client, drop_committed, code
+):
+    """One-tote robots that each carry a tote: a task delivering a tote (loaded at the start,
+    beside the carried one) fits no robot. With the drops committed the carried tote rides
+    in the chain, so the task is over_capacity, saying why; with the drops to plan, each
+    robot could take the task alone but its carried tote's drop goes first:
+    capacity_exhausted."""
+    robots = []
+    for k in range(2):
+        robot = {"id": f"r{k}", "depot": [float(k), 0.0], "capacity": [1], "carrying": [f"s{k}"]}
+        if drop_committed:
+            robot["committed"] = [{"type": "delivery", "id": f"s{k}"}]
+        robots.append(robot)
+    body = {
+        "robots": robots,
+        "tasks": [{"id": "restock", "location": [2.0, 2.0], "delivery": [1]}],
+        "shipments": [
+            {
+                "id": f"s{k}",
+                "amount": [1],
+                "pickup": {"location": [0.0, 1.0]},
+                "delivery": {"location": [float(k), 3.0]},
+            }
+            for k in range(2)
+        ],
+    }
+    answer = replan_client.post("/allocate", json=body).json()
+    assert [(u["task_id"], u["code"]) for u in answer["unassigned"]] == [("restock", code)]
+    if drop_committed:
+        assert "carried goods" in answer["unassigned"][0]["detail"]
+    assert [r["start_load"] for r in answer["routes"]] == [[1], [1]]
+    _recomputed_one_dimension(body, answer)
+
+
+def _recomputed_one_dimension(request: dict, answer: dict) -> None:
+    """Each route's loads from its start_load, one dimension: never above the capacity."""
+    for robot, route in zip(request["robots"], answer["routes"], strict=True):
+        assert all(0 <= step["load"][0] <= robot["capacity"][0] for step in route["steps"])
+        delivered = [s["id"] for s in route["steps"] if s["type"] == "delivery"]
+        assert delivered == robot["carrying"]
