@@ -7,6 +7,8 @@ import copy
 from collections.abc import Callable
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from service.api import create_app
 from service.api.settings import ApiSettings
@@ -319,3 +321,95 @@ def _recomputed_one_dimension(request: dict, answer: dict) -> None:
         assert all(0 <= step["load"][0] <= robot["capacity"][0] for step in route["steps"])
         delivered = [s["id"] for s in route["steps"] if s["type"] == "delivery"]
         assert delivered == robot["carrying"]
+
+
+@st.composite
+def _live_requests(draw: st.DrawFn) -> dict:
+    """A random live delivery fleet: capacities (or none), plain tasks delivering a tote or
+    nothing, shipments of 1 or 2 totes (some with a window on their drop), random carried
+    shipments and committed steps (valid or not)."""
+    robots = draw(st.integers(1, 3))
+    shipments = draw(st.integers(1, 5))
+    tasks = draw(st.integers(0, 3))
+    limited = draw(st.booleans())
+    body: dict = {
+        "robots": [
+            {
+                "id": f"r{j}",
+                "depot": [float(j), 0.0],
+                **({"capacity": [draw(st.integers(1, 3))]} if limited else {}),
+            }
+            for j in range(robots)
+        ],
+        "tasks": [
+            {"id": f"t{i}", "location": [float(i), 2.0], "delivery": [draw(st.integers(0, 1))]}
+            for i in range(tasks)
+        ],
+        "shipments": [
+            {
+                "id": f"s{k}",
+                "amount": [draw(st.integers(1, 2))],
+                "pickup": {"location": [float(k), 1.0]},
+                "delivery": {
+                    "location": [float(k), 4.0],
+                    **({"time_windows": [[0.0, 3.0]]} if draw(st.booleans()) else {}),
+                },
+            }
+            for k in range(shipments)
+        ],
+        "options": {"seed": 0},
+    }
+    for k in range(shipments):
+        carrier = draw(st.integers(-1, robots - 1))
+        if carrier >= 0:
+            body["robots"][carrier].setdefault("carrying", []).append(f"s{k}")
+    for robot in body["robots"]:
+        steps = draw(
+            st.lists(
+                st.tuples(st.sampled_from(["pickup", "delivery"]), st.integers(0, shipments - 1)),
+                max_size=3,
+            )
+        )
+        robot["committed"] = [{"type": kind, "id": f"s{k}"} for kind, k in steps]
+    return body
+
+
+@settings(
+    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(body=_live_requests())
+def test_random_live_fleets_get_a_valid_answer_or_a_422(replan_client, body):
+    """Random carried shipments and committed steps, valid or not: never a 500; a 422 names
+    its pointer and code; a 200's loads, recomputed from the request, keep every capacity,
+    every shipment delivered by the robot that has it or left unassigned with its goods on
+    board."""
+    response = replan_client.post("/allocate", json=body)
+    assert response.status_code in (200, 422), response.text
+    if response.status_code == 422:
+        assert all(e["pointer"] and e["code"] for e in response.json()["errors"])
+        return
+    answer = response.json()
+    shipments = {s["id"]: s for s in body["shipments"]}
+    tasks = {t["id"]: t for t in body["tasks"]}
+    unassigned = {u["task_id"] for u in answer["unassigned"]}
+    for robot, route in zip(body["robots"], answer["routes"], strict=True):
+        on_board = list(robot.get("carrying", []))
+        load = sum(shipments[s]["amount"][0] for s in on_board) + sum(
+            tasks[s["id"]]["delivery"][0] for s in route["steps"] if s["type"] == "task"
+        )
+        assert route["start_load"] == [load]
+        steps = [(s["type"], s["id"]) for s in route["steps"]]
+        committed = [(c["type"], c["id"]) for c in robot["committed"]]
+        assert steps[: len(committed)] == committed
+        for step in route["steps"]:
+            if step["type"] == "task":
+                load -= tasks[step["id"]]["delivery"][0]
+            elif step["type"] == "pickup":
+                on_board.append(step["id"])
+                load += shipments[step["id"]]["amount"][0]
+            else:
+                on_board.remove(step["id"])
+                load -= shipments[step["id"]]["amount"][0]
+            assert step["load"] == [load]
+            assert 0 <= load <= robot.get("capacity", [load])[0]
+        assert set(on_board) <= unassigned
