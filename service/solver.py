@@ -379,16 +379,6 @@ class Solver:
             else:
                 refined = self.refiner.refine(*args, watch=options.watch)
             best, search_stats = refined.solution, refined.stats
-            if problem.constraints.start_reserve.any() and best.load_violations(problem):
-                # the search does not read ``start_reserve`` (the room a committed chain
-                # needs at the start): its plan broke it. Repaired by the exact insertion
-                # (what breaks it shed and put back where it fits), it competes with the
-                # fast path's best plan, which keeps it
-                fixed = shipments.repaired(problem, best.routes, objective)
-                fast_best = candidates[order[0]]
-                best = min(
-                    (fixed, fast_best), key=lambda plan: solution_rank(problem, plan, objective)
-                )
         finished = time.perf_counter()
 
         unassigned: tuple[Unassigned, ...] = ()

@@ -174,10 +174,10 @@ def test_random_live_delivery_fleets_are_answered_validly(solver, seed, windows)
             assert kept == []
 
 
-def test_a_search_plan_that_breaks_the_start_reserve_is_repaired(solver):
+def test_the_search_keeps_the_room_a_committed_drop_needs_at_the_start(solver):
     """Robots that carry a tote and have committed its drop keep room for it at their start;
-    the search does not read that reserve, so its plan is repaired by the exact insertion:
-    the answer is valid in the original problem and no worse than the fast path's."""
+    the search reads that reserve in every move, so its plan (no repair after it) is valid in
+    the original problem and no worse than the fast path's."""
     rng = np.random.default_rng(21)
     robots, plain, count = 4, 8, 12
     n = plain + 2 * count

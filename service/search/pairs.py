@@ -103,6 +103,9 @@ class PairRules:
         self.limit = capacity + LOAD_TOLERANCE * (
             1.0 + np.where(np.isfinite(capacity), capacity, 0)
         )
+        # room the start load must leave free (a committed chain's peak above its end load,
+        # ``Constraints.start_reserve``): only the start point of a route carries it
+        self.reserve = np.asarray(rules.start_reserve, dtype=np.float64).reshape(m, -1)
         self.partner = np.concatenate([np.asarray(rules.pair, dtype=np.int64), np.full(m, -1)])
         role = np.concatenate([np.asarray(rules.role, dtype=np.int64), np.zeros(m, np.int64)])
         self.role = role
@@ -148,7 +151,12 @@ class PairRules:
         if not self.has_loads:
             return True
         loads = self.profile(sequence)
-        return bool((loads <= self.limit[robot]).all() and (loads >= -LOAD_TOLERANCE).all())
+        reserved = loads[0] + self.reserve[robot]
+        return bool(
+            (loads <= self.limit[robot]).all()
+            and (reserved <= self.limit[robot]).all()
+            and (loads >= -LOAD_TOLERANCE).all()
+        )
 
     def precedence_holds(self, sequence: np.ndarray) -> bool:
         """Every pair on the route whole, its pickup before its delivery."""
@@ -446,7 +454,11 @@ class PairMoves:
                 running = np.maximum.accumulate(stretch, axis=1)  # [a, b] = max L[a..b]
                 places.running = running[first, second]
             else:
-                places.up_to = np.maximum.accumulate(loads, axis=0)
+                # a plain task's delivery raises every load up to its place, the start's
+                # reserved load too: max(L[0..a], L[0] + reserve) + delivery <= limit
+                places.up_to = np.maximum(
+                    np.maximum.accumulate(loads, axis=0), loads[0] + rules.reserve[robot]
+                )
                 places.from_here = np.maximum.accumulate(loads[::-1], axis=0)[::-1]
         if self.segmented:
             self._time_places(robot, base, edges, places)
@@ -972,6 +984,8 @@ class PairSearch(LocalSearch):
         if rules.has_loads:
             loads = rules.profile(sequence)
             excess = float(np.maximum(loads - rules.capacity[robot], 0.0).sum())
+            start = loads[0] + rules.reserve[robot]
+            excess += float(np.maximum(start - rules.capacity[robot], 0.0).sum())
         value = route_value(self.geometry, robot, sequence)
         broken = not self.pair_moves.fits(robot, value)
         return excess, broken, value.duration if np.isfinite(value.duration) else 0.0
