@@ -441,7 +441,9 @@ def check_shipments(
     unknown ids, a stop served twice, half shipments (one stop without the other on the same
     route), a drop before its pickup, a load outside ``[0, capacity]`` at the start or after
     any stop, and a claimed ``load`` that differs from the recomputed one; with
-    ``require_all``, every task and shipment unserved."""
+    ``require_all``, every task and shipment unserved. A shipment in a robot's ``carrying``
+    was picked up before the plan: its pickup counts as done at that robot's start (its
+    amount on board there), so only its delivery may be a step."""
     robots = request["robots"]
     tasks = {str(t["id"]): t for t in request.get("tasks", [])}
     shipments = {str(s["id"]): s for s in request.get("shipments", [])}
@@ -451,6 +453,21 @@ def check_shipments(
         return ShipmentVerdict((f"{len(steps)} routes for {len(robots)} robots",), ())
     seen: dict[tuple[str, str], int] = {}  # (type, id) -> robot
     position: dict[tuple[str, str], int] = {}
+    carried: list[list[str]] = []
+    for robot, spec in enumerate(robots):
+        mine = [str(ident) for ident in spec.get("carrying", [])]
+        carried.append(mine)
+        for ident in mine:
+            if ident not in shipments:
+                found.append(f"robot {robot}: carries unknown shipment {ident!r}")
+            elif ("pickup", ident) in seen:
+                found.append(
+                    f"shipment {ident!r} carried twice "
+                    f"(robots {seen[('pickup', ident)]} and {robot})"
+                )
+            else:
+                seen[("pickup", ident)] = robot
+                position[("pickup", ident)] = -1  # before the route's first stop
     all_loads = []
     for robot, route in enumerate(steps):
         capacity = robots[robot].get("capacity")
@@ -478,6 +495,10 @@ def check_shipments(
             known.append((k, step, kind, ident))
         # the load: the plain tasks' deliveries on board at the start, then stop by stop
         load = [0.0] * dims
+        for ident in carried[robot]:
+            if ident in shipments:
+                for d, v in enumerate(_amounts(shipments[ident].get("amount"), dims)):
+                    load[d] += v
         for _, _, kind, ident in known:
             if kind == "task":
                 for d, v in enumerate(_amounts(tasks[ident].get("delivery"), dims)):

@@ -245,3 +245,19 @@ def test_random_fleets_one_at_a_time_passes_and_each_mutation_is_named(fleet, da
         assert f"shipment 's{s}': pickup on robot {robot}, delivery on robot {other}" in (
             check_shipments(body, _steps(*moved)).violations
         )
+
+
+def test_a_carried_shipment_is_on_board_from_the_start_and_only_delivered():
+    """r1 carries b (picked up before the plan): 2 totes at its start, its drop alone is a
+    valid step; serving its pickup again, or a drop without it carried, is named."""
+    request = _request()
+    request["robots"][1]["carrying"] = ["b"]
+    steps = _steps([("task", "t"), ("pickup", "a"), ("delivery", "a")], [("delivery", "b")])
+    verdict = check_shipments(request, steps)
+    assert verdict.passed, verdict.violations
+    assert verdict.loads[1] == ((2.0,), (0.0,))
+    again = check_shipments(request, _steps([("task", "t")], [("pickup", "b"), ("delivery", "b")]))
+    assert any("'b' served twice" in v for v in again.violations), again.violations
+    del request["robots"][1]["carrying"]
+    alone = check_shipments(request, steps)
+    assert any("half shipment 'b'" in v for v in alone.violations), alone.violations
