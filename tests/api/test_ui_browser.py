@@ -658,3 +658,39 @@ def test_stops_of_a_shown_answer_follow_its_steps(viewer_server, browser):
         ("a", "0"),
         ("s", "2"),
     ]
+
+
+def test_a_carried_shipment_starts_its_link_where_its_robot_starts(viewer_server, browser):
+    """A shipment in robots[].carrying was picked up before the plan: its pickup is drawn at
+    its robot's start (its link runs from there to the drop the route serves) and the hover
+    says it is on board from the start."""
+    _open(browser, viewer_server.url)
+    request = {
+        "robots": [
+            {"id": "r", "depot": [0, 0], "start": [2, 1], "capacity": [2], "carrying": ["s"]}
+        ],
+        "tasks": [{"id": "a", "location": [5, 5]}],
+        "shipments": [
+            {
+                "id": "s",
+                "amount": [1],
+                "pickup": {"location": [9, 9]},
+                "delivery": {"location": [8, 2]},
+            }
+        ],
+    }
+    answer = _api_answer(viewer_server.url, json.dumps(request))
+    assert [step["type"] for step in answer["routes"][0]["steps"]].count("pickup") == 0
+    browser.execute_script("window.gnpnViewer.show(arguments[0], arguments[1]);", request, answer)
+    xy, start = browser.execute_script(
+        "var v = window.gnpnViewer.view; return [v.taskXY, v.project([2, 1])];"
+    )
+    assert xy[1] == start  # the pickup point is the robot's start, not (9, 9)
+    (link,) = browser.find_elements(By.CSS_SELECTOR, "#drawing path.shipment-link")
+    assert (
+        link.get_attribute("d").split("L")[0] == f"M{round(start[0], 2):g} {round(start[1], 2):g}"
+    )
+    tip = _hover_task(browser, 2)
+    assert "delivery of shipment s" in tip, tip
+    tip = _hover_task(browser, 1)
+    assert "on board robot r from its start" in tip, tip

@@ -469,14 +469,24 @@
     var plainTasks = Array.isArray(request && request.tasks) ? request.tasks : [];
     var shipments = Array.isArray(request && request.shipments) ? request.shipments : [];
     // Each shipment's pickup and delivery as points after the tasks, drawn and hovered as stops.
+    // A carried shipment was picked up before the plan: its pickup is drawn where its robot
+    // starts (the goods are on board there), not where it was picked up.
+    var carrier = new Map();
+    robots.forEach(function (r) {
+      if (r && Array.isArray(r.carrying)) r.carrying.forEach(function (id) { if (!carrier.has(id)) carrier.set(id, r); });
+    });
     var stops = [];
     shipments.forEach(function (s, k) {
       if (!s) return;
+      var robot = carrier.get(s.id);
       STOP_KINDS.forEach(function (kind) {
         var stop = s[kind] || {};
+        var carried = kind === "pickup" && robot !== undefined;
+        var at = carried ? (isPoint(robot.start) ? robot.start : robot.depot) : stop.location;
         stops.push({
-          id: s.id, kind: kind, shipment: k, amount: s.amount, location: stop.location,
-          service_time: stop.service_time, time_windows: stop.time_windows,
+          id: s.id, kind: kind, shipment: k, amount: s.amount, location: at,
+          service_time: carried ? 0 : stop.service_time, time_windows: carried ? null : stop.time_windows,
+          carriedBy: carried ? String(robot.id) : null,
         });
       });
     });
@@ -926,6 +936,9 @@
     if (i >= v.numTasks) {
       tip.appendChild(el("div", null, task.kind + " of shipment " + task.id +
         (Array.isArray(task.amount) ? " · amount " + loadText(task.amount) : "")));
+      if (task.carriedBy !== null && task.carriedBy !== undefined) {
+        tip.appendChild(el("div", "tip-muted", "on board robot " + task.carriedBy + " from its start"));
+      }
     }
     tip.appendChild(el("div", "tip-muted", "at (" + fmt(task.location[0], 3) + ", " + fmt(task.location[1], 3) + ")"));
     if (info) {
