@@ -67,7 +67,7 @@ def test_allocate_defaults_objective_and_options(client):
     response = client.post("/allocate", json=body)
     assert response.status_code == 200
     assert_valid_answer(body, response.json())
-    assert response.json()["computing_times"]["search_ms"] < 5.0  # fast path: no search
+    assert response.json()["search_stats"] is None  # the default time limit: the fast path
 
 
 def _body(depots, tasks, ids=None):
