@@ -21,16 +21,17 @@ def submit(store, body="{}", key=None, now=None, max_queued=100):
 
 def test_a_job_goes_from_queued_to_succeeded_with_its_result(store):
     """submit -> claim (running, attempt 1) -> heartbeat (progress) -> finish (result, TTL)."""
-    job = submit(store, '{"a": 1}')
+    # one clock reading for every step: the lease holds however slowly the steps run
+    now = time.time()
+    job = submit(store, '{"a": 1}', now=now)
     assert job.status is JobStatus.QUEUED and job.attempts == 0 and len(job.id) >= 24
-    claimed = store.claim("me", time.time(), 10, 2, TTL)
+    claimed = store.claim("me", now, 10, 2, TTL)
     assert claimed.id == job.id and claimed.status is JobStatus.RUNNING and claimed.attempts == 1
     assert claimed.request == '{"a": 1}'
-    assert store.claim("other", time.time(), 10, 2, TTL) is None  # nothing else to run
-    beat = store.heartbeat(job.id, "me", time.time(), 10, Progress(5.0, 2.0, 1.5, 3))
+    assert store.claim("other", now, 10, 2, TTL) is None  # nothing else to run
+    beat = store.heartbeat(job.id, "me", now, 10, Progress(5.0, 2.0, 1.5, 3))
     assert beat.still_owned and not beat.cancel_requested
     assert store.get(job.id).progress == Progress(5.0, 2.0, 1.5, 3)
-    now = time.time()
     assert store.finish(job.id, "me", JobStatus.SUCCEEDED, now, TTL, Progress(9.0), "{}", None)
     done = store.get(job.id)
     assert done.status is JobStatus.SUCCEEDED and done.result == "{}" and done.owner is None
@@ -69,16 +70,17 @@ def test_the_queue_is_bounded(store):
 def test_cancel_a_queued_job_at_once_and_a_running_one_through_its_heartbeat(store):
     """Queued: cancelled now, never claimed. Running: the runner's heartbeat sees the request.
     Cancelling again changes nothing."""
-    queued = submit(store, "q")
-    running = submit(store, "r", now=time.time() - 1)  # older: claimed first
-    assert store.claim("me", time.time(), 10, 2, TTL).id == running.id
-    assert store.cancel(queued.id, time.time(), TTL).status is JobStatus.CANCELLED
-    assert store.claim("me", time.time(), 10, 2, TTL) is None
-    asked = store.cancel(running.id, time.time(), TTL)
+    now = time.time()  # one clock reading: the lease holds however slowly the steps run
+    queued = submit(store, "q", now=now)
+    running = submit(store, "r", now=now - 1)  # older: claimed first
+    assert store.claim("me", now, 10, 2, TTL).id == running.id
+    assert store.cancel(queued.id, now, TTL).status is JobStatus.CANCELLED
+    assert store.claim("me", now, 10, 2, TTL) is None
+    asked = store.cancel(running.id, now, TTL)
     assert asked.status is JobStatus.RUNNING and asked.cancel_requested
-    assert store.heartbeat(running.id, "me", time.time(), 10, Progress()).cancel_requested
-    store.finish(running.id, "me", JobStatus.CANCELLED, time.time(), TTL, Progress(), "{}", None)
-    again = store.cancel(running.id, time.time(), TTL)
+    assert store.heartbeat(running.id, "me", now, 10, Progress()).cancel_requested
+    store.finish(running.id, "me", JobStatus.CANCELLED, now, TTL, Progress(), "{}", None)
+    again = store.cancel(running.id, now, TTL)
     assert again.status is JobStatus.CANCELLED and again.result == "{}"
 
 
@@ -101,11 +103,12 @@ def test_an_expired_lease_is_claimed_again_and_a_second_crash_fails_the_job(stor
 
 def test_a_released_job_is_queued_again_without_counting_the_attempt(store):
     """A graceful stop puts the job back; the next claim is attempt 1 again."""
-    job = submit(store)
-    store.claim("a", time.time(), 5, 2, TTL)
+    now = time.time()
+    job = submit(store, now=now)
+    store.claim("a", now, 5, 2, TTL)
     store.release(job.id, "a")
     assert store.get(job.id).status is JobStatus.QUEUED
-    assert store.claim("b", time.time(), 5, 2, TTL).attempts == 1
+    assert store.claim("b", now, 5, 2, TTL).attempts == 1
 
 
 def test_pages_are_newest_first_filtered_and_without_results(store):
@@ -145,12 +148,14 @@ def test_expired_jobs_lose_their_bodies_and_then_their_tombstones(store):
 def test_concurrent_claims_take_each_job_exactly_once(store):
     """Eight threads claiming at once (SKIP LOCKED on PostgreSQL, BEGIN IMMEDIATE on SQLite):
     every job is claimed by exactly one of them."""
-    ids = {submit(store, str(k)).id for k in range(40)}
+    now = time.time()
+    ids = {submit(store, str(k), now=now).id for k in range(40)}
     claimed: list[str] = []
     lock = threading.Lock()
 
     def claim_all(owner: str) -> None:
-        while (job := store.claim(owner, time.time(), 30, 2, TTL)) is not None:
+        # one clock reading: no lease runs out however long the threads take
+        while (job := store.claim(owner, now, 30, 2, TTL)) is not None:
             with lock:
                 claimed.append(job.id)
 
