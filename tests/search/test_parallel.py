@@ -96,12 +96,15 @@ def test_core_budget_lends_only_the_cores_no_solve_holds():
 
 def test_a_helper_answer_that_is_better_wins(workers):
     """A helper's better answer replaces the request's own; its borrowed core comes back."""
-    problem, start = problem_and_start()
+    problem, _ = problem_and_start()
+    # Every task on one robot: the helper's first descent move (or its own balanced-sweep
+    # start) is far better, so how much it searches in its time limit is no question here.
+    lopsided = np.zeros(problem.num_tasks, dtype=int)
+    start = route_assignment(problem, lopsided, LKH)
     cores = CoreBudget(2)
     recorded = Recorded(workers)
     refiner = ParallelRefiner(AwaitsHelpers(recorded), recorded, cores)  # type: ignore[arg-type]
     with cores.solving():
-        # 3 s: a helper that gets a fraction of a loaded core still improves on the sweep
         result = refiner.refine(problem, [start], OBJECTIVE, time.perf_counter() + 3.0, 1, None)
     result.solution.validate(problem)
     assert len(recorded.futures) == 1
