@@ -216,12 +216,20 @@ def test_metrics_count_jobs_and_readyz_checks_the_store(make_client, tmp_path):
     with make_client(solver_loader=heuristic_loader(), job_poll_s=0.2) as c:
         job_id = c.post("/jobs", json=allocate_body(num_tasks=4)).json()["id"]
         wait_for(c, job_id, finished)
+        # The counts come from the heartbeat thread, the run-time histogram from the job's
+        # worker thread just after it stored the result: either may be read first.
+        expected = (
+            'gnpn_jobs{status="succeeded"} 1.0',
+            "gnpn_job_queue_length 0.0",
+            'gnpn_job_run_seconds_count{status="succeeded"} 1.0',
+        )
         deadline = time.monotonic() + HANG_S
-        while 'gnpn_jobs{status="succeeded"} 1.0' not in (text := c.get("/metrics").text):
-            assert time.monotonic() < deadline
+        while True:
+            text = c.get("/metrics").text
+            if all(line in text for line in expected):
+                break
+            assert time.monotonic() < deadline, text
             time.sleep(0.2)
-        assert "gnpn_job_queue_length 0.0" in text
-        assert 'gnpn_job_run_seconds_count{status="succeeded"} 1.0' in text
         assert c.get("/readyz").status_code == 200
     (tmp_path / "blocked").write_text("a file where the data directory should be")
     with make_client(solver_loader=heuristic_loader(), data_dir=tmp_path / "blocked") as c:
