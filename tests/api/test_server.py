@@ -27,11 +27,14 @@ def _until(condition) -> bool:
 
 def _refused(url: str) -> bool:
     """A new request is not served: refused, or (when it raced the listener's close) accepted
-    and reset or closed unanswered."""
+    and reset or closed unanswered. No answer within the probe's timeout (a loaded machine)
+    proves nothing either way: False, so the caller probes again."""
     try:
         httpx.get(url + "/healthz", timeout=5)
-    except (httpx.ConnectError, httpx.ReadError, httpx.RemoteProtocolError):
+    except (httpx.ConnectError, httpx.ReadError, httpx.WriteError, httpx.RemoteProtocolError):
         return True
+    except httpx.TimeoutException:
+        return False
     return False
 
 
