@@ -41,6 +41,16 @@ def runner_of(job_id: str, servers) -> list:
     ]
 
 
+def logged_runner_of(job_id: str, servers, attempts: int = 1) -> list:
+    """``runner_of`` once ``attempts`` starts are logged: a replica logs "job started" just
+    after its claim is stored, so a GET may show the job running a moment before the line."""
+    deadline = time.monotonic() + TAKEOVER_HANG_S  # only catches a line that never comes
+    while len(found := runner_of(job_id, servers)) < attempts:
+        assert time.monotonic() < deadline, f"no 'job started' line for {job_id}"
+        time.sleep(0.1)
+    return found
+
+
 def test_replicas_share_jobs_through_postgres(model_dir, tmp_path, postgres, postgres_url):  # noqa: F811
     """Each job starts on exactly one replica; GET and DELETE work on either (the cancel
     reaches the runner through the store); SIGKILL the runner and the other replica runs the
@@ -58,8 +68,8 @@ def test_replicas_share_jobs_through_postgres(model_dir, tmp_path, postgres, pos
         wait_until(a.url, first, lambda j: j["status"] == "running")
         second = submit(a.url, long_body(2))
         wait_until(b.url, second, lambda j: j["status"] == "running")
-        (runs_first,) = runner_of(first, servers)
-        (runs_second,) = runner_of(second, servers)
+        (runs_first,) = logged_runner_of(first, servers)
+        (runs_second,) = logged_runner_of(second, servers)
         assert runs_first is not runs_second  # one worker each: the second went elsewhere
         other = a if runs_second is b else b
         httpx.delete(f"{other.url}/jobs/{second}", timeout=30)
@@ -76,7 +86,7 @@ def test_replicas_share_jobs_through_postgres(model_dir, tmp_path, postgres, pos
             timeout=TAKEOVER_HANG_S,
         )
         assert taken["attempts"] == 2
-        assert runner_of(first, [survivor]) == [survivor]
+        assert logged_runner_of(first, [survivor]) == [survivor]
         httpx.delete(f"{survivor.url}/jobs/{first}", timeout=30)
         wait_until(survivor.url, first, lambda j: j["status"] == "cancelled")
 
