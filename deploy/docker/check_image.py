@@ -10,6 +10,7 @@ per check and a closing "docker-test: N passed, M failed"; exits 1 when any chec
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import re
@@ -304,7 +305,15 @@ def check_drain(container: Container) -> None:
 
     client = threading.Thread(target=call)
     client.start()
-    time.sleep(0.8)  # the request is admitted and refining for 2 s
+    # Stop once the request is admitted (it then refines for 2 s): a fixed sleep could stop
+    # the container before a loaded machine even sent it. The bound only catches a hang.
+    start = time.monotonic()
+    while time.monotonic() - start < 120 and client.is_alive():
+        with contextlib.suppress(OSError):
+            status, body = http("GET", container.url + "/metrics", timeout=10)
+            if status == 200 and b"gnpn_solves_admitted 1.0" in body:
+                break
+        time.sleep(0.05)
     stop_start = time.monotonic()
     docker("stop", "--time", "60", container.name, timeout=90)
     stop_seconds = time.monotonic() - stop_start
@@ -336,13 +345,15 @@ def check_two_workers(image: str) -> None:
         container.wait_ready()
         statuses = [http("POST", container.url + "/allocate", EXAMPLE)[0] for _ in range(6)]
         # Summed over the series of all workers (prometheus-client's multiprocess mode). A
-        # request is counted after its last byte went out: a scrape right after may be early.
-        for _ in range(20):
+        # request is counted after its last byte went out: a scrape right after may be early
+        # (polled until counted; the bound only catches a count that never comes).
+        start = time.monotonic()
+        while True:
             status, body = http("GET", container.url + "/metrics")
             pattern = r'gnpn_http_requests_total\{([^}]*route="/allocate"[^}]*)\} (\S+)'
             counts = re.findall(pattern, body.decode(errors="replace"))
             served = sum(float(value) for _, value in counts)
-            if status != 200 or served >= 6:
+            if status != 200 or served >= 6 or time.monotonic() - start > 120:
                 break
             time.sleep(0.25)
         listing = container.exec("sh", "-c", "ls /tmp/gnpn-metrics-*/").stdout.split()
@@ -396,7 +407,9 @@ def check_jobs_survive_a_restart(image: str) -> None:
     the same volume still serves the finished one."""
     volume = f"gnpn-check-{uuid.uuid4().hex[:8]}"
     docker("volume", "create", volume)
-    run_args = (*READ_ONLY, "-v", f"{volume}:/var/lib/gnpn", "-e", "GNPN_JOB_LEASE_S=3")
+    # A lease a loaded machine cannot miss by heartbeats (0.5 s each), short enough that the
+    # restarted container claims the killed one's job soon.
+    run_args = (*READ_ONLY, "-v", f"{volume}:/var/lib/gnpn", "-e", "GNPN_JOB_LEASE_S=10")
     containers: list[Container] = []
     try:
         container = Container(image, *run_args)
