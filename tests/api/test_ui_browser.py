@@ -528,6 +528,9 @@ def test_a_time_limit_above_the_synchronous_cap_runs_as_a_job(viewer_server, bro
     request = {
         "robots": [{"id": f"r{j}", "depot": [50.0, 50.0]} for j in range(5)],
         "tasks": [{"id": f"t{i}", "location": (rng.random(2) * 100).tolist()} for i in range(150)],
+        # Makespan alone is the objective: the best plan's makespan then never rises, however
+        # far the search got before the Stop click (at 0.9 a better plan may be a longer one).
+        "objective": {"makespan_weight": 1.0},
         # The job cap: a limit the loaded machine never reaches before the Stop click.
         "options": {"time_limit_ms": 600_000, "seed": 0},
     }
@@ -541,7 +544,9 @@ def test_a_time_limit_above_the_synchronous_cap_runs_as_a_job(viewer_server, bro
     browser.find_element(By.ID, "run").click()
     assert _wait_state(browser, "done", "error") == "done"
     seen = browser.execute_script("return window.gnpnViewer.jobProgress")
-    assert seen == sorted(seen, reverse=True)
+    # never rising; the result's makespan (the last poll) is recomputed from its routes, so it
+    # may differ from the search's running sum in the last bits
+    assert all(later <= earlier * (1 + 1e-12) for earlier, later in zip(seen, seen[1:])), seen
     job_id = browser.execute_script("return window.gnpnViewer.jobId")
     job = httpx.get(f"{viewer_server.url}/jobs/{job_id}", timeout=30).json()
     assert job["status"] == "cancelled"
