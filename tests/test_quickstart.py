@@ -30,8 +30,9 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 #: The body sent when the README's `curl` example names none (`--data @FILE` or inline JSON).
 DEFAULT_REQUEST = "examples/single_depot.json"
-#: From `make run` to a ready server: creating the venv installs everything (minutes).
-READY_TIMEOUT_S = 600.0
+#: From `make run` to a ready server: creating the venv installs everything (minutes; a
+#: couple of them on an idle 2-core machine, several times that at load 10). Only catches a hang.
+READY_TIMEOUT_S = 1500.0
 #: From Ctrl-C to make's exit: the server drains and stops its workers (seconds).
 EXIT_TIMEOUT_S = 120.0
 CHROMIUM = Path("/usr/bin/chromium")
