@@ -97,11 +97,14 @@ def test_readiness_follows_the_solver(make_client):
     solver = FailingAfterStart()
     with make_client(heuristic_loader(tour_solver=solver), readiness_ttl_s=0) as c:
         assert c.get("/readyz").status_code == 200
+        # /readyz waits for the probe it starts at most READINESS_WAIT_S, then answers the last
+        # known state: on a loaded machine the new state may show one call later.
         solver.broken = True
+        assert _until(lambda: c.get("/readyz").status_code == 503)
         problem = assert_problem(c.get("/readyz"), 503, "not_ready")
         assert "RoutingError" in problem["detail"]
         solver.broken = False
-        assert c.get("/readyz").status_code == 200
+        assert _until(lambda: c.get("/readyz").status_code == 200)
 
 
 def test_a_routing_failure_costs_one_request(make_client):
