@@ -100,15 +100,38 @@ class ServerProcess:
         return lines
 
 
+#: Starts of a server whose port another process took between ``free_port()`` and its bind
+#: (an outgoing connection may be given that port meanwhile): each try takes a new port.
+PORT_TRIES = 3
+
+
 @contextlib.contextmanager
 def running_server(model_dir: Path, log_dir: Path, **env_settings) -> Iterator[ServerProcess]:
     """``gnpn serve`` on a free loopback port, ready when yielded, stopped with SIGTERM.
 
     Production settings (isolated routing included) except for ``env_settings``."""
-    port = free_port()
     env = {k: v for k, v in os.environ.items() if not k.startswith("GNPN_")}
     env["GNPN_DATA_DIR"] = str(log_dir / "data")  # the job store's file: never the user's own
     env.update({f"GNPN_{k.upper()}": str(v) for k, v in env_settings.items()})
+    for _ in range(PORT_TRIES):
+        server = _start_server(model_dir, log_dir, env)
+        try:
+            ready = _wait_ready(server)
+        except BaseException:
+            _stop_server(server.process)
+            raise
+        if ready:
+            break
+    else:
+        raise AssertionError(f"no free port in {PORT_TRIES} tries: {server.log_path.read_text()}")
+    try:
+        yield server
+    finally:
+        _stop_server(server.process)
+
+
+def _start_server(model_dir: Path, log_dir: Path, env: dict[str, str]) -> ServerProcess:
+    port = free_port()
     log_path = log_dir / f"server-{port}.log"
     with log_path.open("w") as log:
         process = subprocess.Popen(
@@ -129,26 +152,35 @@ def running_server(model_dir: Path, log_dir: Path, **env_settings) -> Iterator[S
             stdout=log,
             stderr=subprocess.STDOUT,
         )
-    server = ServerProcess(process, f"http://127.0.0.1:{port}", log_path)
-    try:
-        # generous, only catches a hang: under load, loading the model alone took 167 s once
-        deadline = time.monotonic() + 600
-        while True:
-            assert process.poll() is None, f"server exited: {log_path.read_text()[-2000:]}"
-            with contextlib.suppress(httpx.HTTPError):
-                if httpx.get(server.url + "/readyz", timeout=2).status_code == 200:
-                    break
-            assert time.monotonic() < deadline, f"not ready: {log_path.read_text()[-2000:]}"
-            time.sleep(0.1)
-        yield server
-    finally:
-        if process.poll() is None:
-            process.send_signal(signal.SIGTERM)
-            try:
-                process.wait(timeout=120)
-            except subprocess.TimeoutExpired:
-                process.kill()
-                process.wait()
+    return ServerProcess(process, f"http://127.0.0.1:{port}", log_path)
+
+
+def _wait_ready(server: ServerProcess) -> bool:
+    """True once /readyz is 200; False when the server exited because its port was taken."""
+    process, log_path = server.process, server.log_path
+    # generous, only catches a hang: under load, loading the model alone took 167 s once
+    deadline = time.monotonic() + 600
+    while True:
+        if process.poll() is not None:
+            log = log_path.read_text()
+            if "address already in use" in log.lower():
+                return False
+            raise AssertionError(f"server exited: {log[-2000:]}")
+        with contextlib.suppress(httpx.HTTPError):
+            if httpx.get(server.url + "/readyz", timeout=2).status_code == 200:
+                return True
+        assert time.monotonic() < deadline, f"not ready: {log_path.read_text()[-2000:]}"
+        time.sleep(0.1)
+
+
+def _stop_server(process: subprocess.Popen) -> None:
+    if process.poll() is None:
+        process.send_signal(signal.SIGTERM)
+        try:
+            process.wait(timeout=120)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
 
 
 class DevelopmentModel:
