@@ -34,7 +34,9 @@ def test_a_lone_time_limited_request_runs_a_helper(make_client):
             return submitted[-1]
 
         pool.submit = recording_submit
-        body = allocate_body(num_tasks=60, num_robots=5, seed=4, time_limit_ms=400)
+        # 3 s: the search (and so the helper) needs at least MIN_WORKER_BUDGET_S left after
+        # the fast path, which a loaded machine can stretch past a few hundred ms
+        body = allocate_body(num_tasks=60, num_robots=5, seed=4, time_limit_ms=3000)
         response = client.post("/allocate", json=body)
         assert response.status_code == 200, response.text
         assert_valid_answer(body, response.json())
