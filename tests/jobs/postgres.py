@@ -23,6 +23,9 @@ import pytest
 
 #: The unprivileged user the cluster runs as when the tests run as root.
 TEST_USER = "gnpn-test"
+#: How long ``pg_ctl -w`` waits for the server to start or stop: only catches a hang (its
+#: default, 60 s, is a speed verdict on a loaded machine).
+PG_CTL_WAIT_S = "600"
 
 
 def _bin_dir() -> Path | None:
@@ -95,10 +98,13 @@ class PostgresCluster:
 
     def start(self) -> None:
         options = f"-p {self.port} -h 127.0.0.1 -k {self.directory} -F -c fsync=off"
-        self._run("pg_ctl", "-D", str(self.data), "-o", options, "-l", "server.log", "-w", "start")
+        self._run(
+            "pg_ctl", "-D", str(self.data), "-o", options, "-l", "server.log",
+            "-w", "-t", PG_CTL_WAIT_S, "start",
+        )  # fmt: skip
 
     def stop(self, mode: str = "fast") -> None:
-        self._run("pg_ctl", "-D", str(self.data), "-m", mode, "-w", "stop")
+        self._run("pg_ctl", "-D", str(self.data), "-m", mode, "-w", "-t", PG_CTL_WAIT_S, "stop")
 
     def new_database(self) -> str:
         """A fresh, empty database's URL (each test gets its own)."""
