@@ -98,7 +98,8 @@ class Container:
             *command,
         )
 
-    def wait_ready(self, timeout: float = 180) -> float:
+    def wait_ready(self, timeout: float = 600) -> float:
+        # only catches a hang: under load, loading the model alone once took 167 s
         start = time.monotonic()
         while time.monotonic() - start < timeout:
             try:
