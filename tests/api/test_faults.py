@@ -40,7 +40,10 @@ def trigger_body():
 
 
 @pytest.mark.parametrize(
-    ("mode", "timeout_s"), [("segfault", 30.0), ("abort", 30.0), ("hang", 1.0)]
+    # the hang's timeout (3 s) also bounds every healthy call after it, which a loaded machine
+    # makes some ten times slower than the few ms they take
+    ("mode", "timeout_s"),
+    [("segfault", 30.0), ("abort", 30.0), ("hang", 3.0)],
 )
 def test_a_crashing_native_solver_costs_one_request(make_client, mode, timeout_s):
     """The crashing (or hanging) call is a problem+json 500 routing_failed; the service, the

@@ -13,7 +13,9 @@ from service.routing.isolated import IsolatedTourSolver, pack_tours, unpack_tour
 from service.routing.lkh import LKHSolver
 from service.routing.protocol import route_assignment
 
-TIMEOUT_S = 1.0
+#: The hung call's timeout, which also bounds the healthy calls after it (a 60-stop tour
+#: takes some 10-30 ms, a loaded machine ten times that): only a hang reaches it.
+TIMEOUT_S = 3.0
 #: How long past ``TIMEOUT_S`` the hung call may take to fail (kill, restart): generous, so
 #: only a call that is not cut off fails (the child hangs for an hour).
 GRACE_S = 30.0
