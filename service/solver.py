@@ -37,6 +37,7 @@ from .search.parallel import CoreBudget
 from .search.progress import SearchWatch
 from .search.repair import construct, repair
 from .search.result import SearchResult, SearchStats
+from .search.starts import TimedRouting
 from .search.state import Geometry, solution_rank
 
 #: A time-limited solve also routes the companion's allocation as a start for the search when
@@ -209,6 +210,9 @@ class Solver:
     #: with fleet rules, the constraint-aware insertion construction competes with the
     #: proposals; False: the allocator's proposals alone (repaired), to measure what it is worth
     construction: bool = True
+    #: what a time limit is read against (``time.perf_counter``; a test injects its own, and
+    #: gives the refiner the same)
+    clock: Callable[[], float] = field(default=time.perf_counter, compare=False, repr=False)
 
     def solve(self, problem: Problem, options: SolveOptions | None = None) -> SolveResult:
         if self.cores is None:
@@ -263,7 +267,7 @@ class Solver:
         )
 
     def _solve_plain(self, problem: Problem, options: SolveOptions) -> SolveResult:
-        start = time.perf_counter()
+        start = self.clock()
         deadline = start + options.time_limit_ms / 1000.0
         objective = Objective(options.makespan_weight)
 
@@ -291,9 +295,13 @@ class Solver:
         elif self.companion is not None and outside_training(problem):
             proposals.append(self.companion.propose(problem, 0, options.seed)[0])
             names.append(self.companion.name)
-        allocated = time.perf_counter()
+        allocated = self.clock()
 
         geometry = None
+        # a time limit plans the routing against it (a fast path routes every tour)
+        timed = (
+            TimedRouting(problem, self.tour_solver, self.clock) if options.time_limit_ms else None
+        )
         if problem.constraints.loaded:
             # shipments and capacities: each pair allocated as one unit, routed with
             # precedence, made feasible by pair-aware insertion (``heuristics.shipments``)
@@ -302,6 +310,10 @@ class Solver:
             ]
             candidates.append(shipments.construct(problem, objective))
             names.append("insertion")
+        elif timed is not None:
+            # planned against the deadline: on a huge instance under load the LKH tours of
+            # every proposal alone can outlast the budget (the search then has nothing left)
+            candidates = [timed.route(a, deadline) for a in proposals]
         else:
             candidates = [route_assignment(problem, a, self.tour_solver) for a in proposals]
         if not problem.constraints.trivial and not problem.constraints.loaded:
@@ -330,12 +342,11 @@ class Solver:
         if refining and self.companion is not None and self.companion.name not in names:
             # a second start for the search, where its routing is cheap against the budget:
             # min-max search from different starts ends in different optima
-            spent = (time.perf_counter() - allocated) / len(proposals)
-            affordable = deadline - time.perf_counter() > COMPANION_START_FACTOR * spent
+            spent = (self.clock() - allocated) / len(proposals)
+            affordable = deadline - self.clock() > COMPANION_START_FACTOR * spent
             if options.max_iterations is not None or affordable:
-                extra = route_assignment(
-                    problem, self.companion.propose(problem, 0, options.seed)[0], self.tour_solver
-                )
+                assert timed is not None  # (refining: a time limit)
+                extra = timed.route(self.companion.propose(problem, 0, options.seed)[0], deadline)
                 if problem.constraints.constrained:  # ``geometry`` was built for the repair
                     assert geometry is not None
                     extra = repair(problem, extra, objective, geometry, self.tour_solver)
@@ -347,7 +358,7 @@ class Solver:
             ranks = [((), objective(c.durations(problem))) for c in candidates]
         order = sorted(range(len(candidates)), key=lambda k: ranks[k])
         best = candidates[order[0]]
-        routed = time.perf_counter()
+        routed = self.clock()
 
         search_stats = None
         if refining:
@@ -359,7 +370,7 @@ class Solver:
             else:
                 refined = self.refiner.refine(*args, watch=options.watch)
             best, search_stats = refined.solution, refined.stats
-        finished = time.perf_counter()
+        finished = self.clock()
 
         unassigned: tuple[Unassigned, ...] = ()
         if problem.constraints.constrained:
@@ -375,7 +386,7 @@ class Solver:
                 "inference_ms": (allocated - start) * 1e3,
                 "routing_ms": (routed - allocated) * 1e3,
                 "search_ms": (finished - routed) * 1e3,
-                "total_ms": (time.perf_counter() - start) * 1e3,
+                "total_ms": (self.clock() - start) * 1e3,
             },
             search_stats=search_stats,
             allow_unassigned=options.allow_unassigned,

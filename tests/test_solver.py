@@ -92,3 +92,53 @@ def test_a_time_limited_solve_also_starts_the_search_from_the_companion():
     recorder.starts = []
     solver.solve(problem, SolveOptions())
     assert recorder.starts == []
+
+
+def test_time_limited_solve_plans_its_routing_and_search_against_an_injected_clock():
+    """Tours whose LKH time (on a fake clock, twice the first prediction) would outlast the
+    budget: the solve routes the longest ones, orders the rest quickly and answers by its
+    deadline plus the search's safety margin, with a valid plan."""
+    from service.core import random_problem
+    from service.heuristics.allocators import sweep_allocation
+    from service.routing import closed_form_order
+    from service.search import LocalSearchRefiner, SearchParams
+    from service.search.rerouting import INITIAL_RATE
+    from service.solver import HeuristicAllocator, SolveOptions, Solver
+
+    class Clock:
+        def __init__(self):
+            self.now = 50.0
+
+        def __call__(self):
+            self.now += 0.001
+            return self.now
+
+    class SlowSolver:
+        name = "slow"
+
+        def __init__(self, clock):
+            self.clock, self.tours = clock, 0
+
+        def order(self, depot, stops):
+            self.tours += 1
+            self.clock.now += 2.0 * INITIAL_RATE * len(stops) ** 2
+            tiny = closed_form_order(depot, stops)
+            return tiny if tiny is not None else np.arange(len(stops))
+
+        def order_many(self, tours):
+            return [self.order(depot, stops) for depot, stops in tours]
+
+    problem = random_problem(np.random.default_rng(9), 800, 4)
+    clock = Clock()
+    routing = SlowSolver(clock)
+    solver = Solver(
+        HeuristicAllocator("sweep", sweep_allocation),
+        routing,
+        refiner=LocalSearchRefiner(tour_solver=routing, clock=clock),
+        clock=clock,
+    )
+    began = clock.now
+    result = solver.solve(problem, SolveOptions(time_limit_ms=1000))
+    assert clock.now <= began + 1.0 + SearchParams().safety_s + 0.005
+    result.solution.validate(problem)
+    assert routing.tours < problem.num_robots  # every tour to LKH would take ~2.6 s

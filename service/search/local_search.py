@@ -32,6 +32,7 @@ frees room lets a left-out task in, and a low-priority task may make way for a h
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 
 import numpy as np
 
@@ -62,6 +63,8 @@ class LocalSearch:
         # seconds per source task of recent descent steps, to plan them against deadlines
         self.step_rate = {"focus": 0.0, "dirty": 0.0}
         self.lexicographic = False
+        #: what the deadlines are read against (``time.perf_counter``; a test injects its own)
+        self.clock: Callable[[], float] = time.perf_counter
 
     # -- helpers ---------------------------------------------------------------------------
 
@@ -128,7 +131,7 @@ class LocalSearch:
         if m == 1:
             return
         for _ in range(max_passes):
-            if time.perf_counter() > deadline:
+            if self.clock() > deadline:
                 return
             if not self._descent_pass(state, dirty, deadline):
                 # a local optimum: the moves may have made room for a left-out task
@@ -144,7 +147,7 @@ class LocalSearch:
             return False
         inserted = False
         for task in pool.tolist():
-            if time.perf_counter() > deadline:
+            if self.clock() > deadline:
                 break
             robot = self.insert_cheapest(state, task, blink=0.0)
             if robot >= 0:
@@ -226,10 +229,10 @@ class LocalSearch:
         """Will scoring (and applying) the moves of ``sources`` tasks end by the deadline?
         A step is not interrupted, so it is planned from the seconds per source task that
         steps of this kind took lately (the larger of a decaying memory and the last)."""
-        return time.perf_counter() + 1.5 * self.step_rate[kind] * sources <= deadline
+        return self.clock() + 1.5 * self.step_rate[kind] * sources <= deadline
 
     def _learn_step(self, kind: str, sources: int, began: float) -> None:
-        observed = (time.perf_counter() - began) / max(sources, 1)
+        observed = (self.clock() - began) / max(sources, 1)
         self.step_rate[kind] = max(0.9 * self.step_rate[kind], observed)
 
     def _descent_pass(self, state: SearchState, dirty: np.ndarray, deadline: float) -> bool:
@@ -240,7 +243,7 @@ class LocalSearch:
         sources = state.sequences[longest]
         if not self._fits("focus", len(sources), deadline):
             return False
-        began = time.perf_counter()
+        began = self.clock()
         x, y = self.pairs.forward(sources)
         moves = neighbourhood(state, x, y, sources, self.empty_routes(state))
         moves = Candidates.concatenate([moves, anywhere_relocations(state, sources)])
@@ -270,7 +273,7 @@ class LocalSearch:
         sources = np.flatnonzero((task_routes >= 0) & checked[np.maximum(task_routes, 0)])
         if not self._fits("dirty", len(sources), deadline):
             return False
-        began = time.perf_counter()
+        began = self.clock()
         x, y = self.pairs.both(sources)
         moves = neighbourhood(state, x, y, sources, self.empty_routes(state))
         good = np.flatnonzero(self.improving(state, moves)) if len(moves) else np.zeros(0, np.int64)
@@ -294,7 +297,7 @@ class LocalSearch:
             touched[a] = touched[b] = True
             dirty[a] = dirty[b] = True
             applied += 1
-            if applied >= MOVES_PER_PASS or time.perf_counter() > deadline:
+            if applied >= MOVES_PER_PASS or self.clock() > deadline:
                 break
         self._learn_step("dirty", len(sources), began)
         return True

@@ -22,7 +22,7 @@ on how fast the machine is at that moment.
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -52,6 +52,8 @@ class LocalSearchRefiner:
 
     tour_solver: TourSolver
     params: SearchParams = field(default_factory=SearchParams)
+    #: what ``deadline`` is read against; a test injects a clock it advances itself
+    clock: Callable[[], float] = field(default=time.perf_counter, compare=False, repr=False)
 
     def refine(
         self,
@@ -67,7 +69,7 @@ class LocalSearchRefiner:
         best plan so far is the answer)."""
         if not starts:
             raise InvalidParameterError("refine needs at least one start solution")
-        left = deadline - time.perf_counter()
+        left = deadline - self.clock()
         # (a split of one giant tour knows no pairs)
         wanted = self.params.split_start and not needs_pair_search(problem)
         if wanted and split_wanted(problem, left, max_iterations is not None):
@@ -83,10 +85,17 @@ class LocalSearchRefiner:
             return unchanged  # nothing to move between routes; starts are routed already
         nodes = problem.num_tasks + problem.num_robots
         setup = SETUP_SECONDS_PER_PAIR * nodes * nodes
-        if time.perf_counter() + setup >= deadline - self.params.safety_s:
+        if self.clock() + setup >= deadline - self.params.safety_s:
             return unchanged  # not even the neighbour lists would be ready in time
         run = _Run(
-            self.params, self.tour_solver, problem, objective, deadline, seed, max_iterations
+            self.params,
+            self.tour_solver,
+            problem,
+            objective,
+            deadline,
+            seed,
+            max_iterations,
+            self.clock,
         )
         run.watch = watch
         solution = run.solve([starts[k] for k in order])
@@ -110,11 +119,13 @@ class _Run:
         deadline: float,
         seed: int,
         max_iterations: int | None,
+        clock: Callable[[], float] = time.perf_counter,
     ) -> None:
         self.options = options
         self.problem = problem
         self.objective = objective
-        self.began = time.perf_counter()
+        self.clock = clock
+        self.began = clock()
         self.stop = deadline - options.safety_s
         self.max_iterations = max_iterations
         self.rng = np.random.default_rng(seed)
@@ -129,6 +140,7 @@ class _Run:
             if isinstance(self.local_search, PairSearch)
             else Rerouter(problem, tour_solver)
         )
+        self.local_search.clock = self.rerouter.clock = clock
         self.stats = SearchStats()
         self.local_search.lexicographic = options.lexicographic
         self.watch: SearchWatch | None = None
@@ -160,7 +172,7 @@ class _Run:
     # -- time ------------------------------------------------------------------------------
 
     def now(self) -> float:
-        return time.perf_counter()
+        return self.clock()
 
     def final_reserve(self, best: SearchState) -> float:
         """Time to keep for the final LKH pass over the best's routes LKH has not seen: the

@@ -18,6 +18,7 @@ this run makes no further solver calls, so the search still returns its best val
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 
 import numpy as np
 
@@ -42,9 +43,15 @@ TRIVIAL_STOPS = 3
 
 
 class Rerouter:
-    def __init__(self, problem: Problem, tour_solver: TourSolver) -> None:
+    def __init__(
+        self,
+        problem: Problem,
+        tour_solver: TourSolver,
+        clock: Callable[[], float] = time.perf_counter,
+    ) -> None:
         self.problem = problem
         self.tour_solver = tour_solver
+        self.clock = clock  # what the deadlines are read against (a test injects its own)
         # robots with the same start and end have the same tours (speed does not matter)
         self.depot_group = tour_groups(problem)
         if problem.costs is not None:  # locations are the matrix's own indices
@@ -109,21 +116,21 @@ class Rerouter:
             sequence = state.sequences[robot]
             stops = self.stops(sequence)
             cost = self.predict(stops)
-            if time.perf_counter() + SAFETY * cost > stop:
+            if self.clock() + SAFETY * cost > stop:
                 break
             if budget is not None and spent + cost > budget:
                 break
-            began = time.perf_counter()
+            began = self.clock()
             try:
                 order = order_tasks(self.problem, self.tour_solver, [(robot, sequence)])[0]
             except RoutingError as exc:
                 self.failures += 1
                 self.last_failure = str(exc)
-                self.seconds += time.perf_counter() - began
+                self.seconds += self.clock() - began
                 break
-            elapsed = time.perf_counter() - began
+            elapsed = self.clock() - began
             spent += elapsed
-            self._learn(elapsed, stops)
+            self.learn(elapsed, stops)
             candidate = self.arrange(robot, sequence, np.asarray(order, dtype=np.int64))
             depot = state.num_tasks + robot
             better = route_length(geometry, depot, candidate) < state.travel[robot] - 1e-12
@@ -139,11 +146,24 @@ class Rerouter:
         shorter and within the rules)."""
         return sequence[order]
 
-    def _learn(self, elapsed: float, stops: int) -> None:
+    def learn(self, elapsed: float, stops: int) -> None:
+        """Count one call of ``elapsed`` seconds on ``stops`` stops and update the rate."""
         self.seconds += elapsed
         self.calls += 1
         if stops < LEARN_MIN_STOPS:  # tiny tours time the call overhead, not the quadratic
             return
-        observed = max(elapsed - CALL_OVERHEAD_S, 0.0) / (stops * stops)
+        self._update(max(elapsed - CALL_OVERHEAD_S, 0.0) / (stops * stops))
+
+    def learn_chunk(self, elapsed: float, squares: int, tours: int) -> None:
+        """The same for one call on ``tours`` tours whose stop counts squared sum to
+        ``squares``."""
+        self.seconds += elapsed
+        self.calls += 1
+        if squares < LEARN_MIN_STOPS * LEARN_MIN_STOPS:
+            return
+        self._update(max(elapsed - CALL_OVERHEAD_S * tours, 0.0) / squares)
+
+    def _update(self, observed: float) -> None:
+        # the larger of a slow average and the last observation: a slowdown counts at once
         average = 0.7 * self.rate + 0.3 * observed
         self.rate = max(average, observed, MIN_RATE)

@@ -1,4 +1,13 @@
-"""Starts for the search that cost routing time: the balanced sweep.
+"""Starts for the search that cost routing time: routing a proposal against the deadline, and
+the balanced sweep.
+
+``TimedRouting`` routes an allocation as ``route_assignment`` does (one LKH tour per robot)
+when the predicted time of all its tours fits before the deadline, and otherwise tour by
+tour, longest first, each only when its own predicted time still fits (the rerouter's model,
+``rate * stops^2``, learnt from the calls made); the tours that no longer fit keep a cheap
+order instead (``quick_order``: around the tour's centre, from the task nearest the robot's
+start), which the search's 2-opt / or-opt then improves where its moves change them. On a
+huge instance under load the LKH tours of every proposal alone can outlast the budget.
 
 The equal-count sweep gives every robot n/m tasks, so a sector far from the depot gets a tour
 much longer than one next to it: on 500 and 1000 uniform tasks (10 robots) its longest tour
@@ -13,13 +22,24 @@ the time allows (``search.parallel`` gives it to a helper as its own start).
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 
 import numpy as np
 
+from ..core.errors import RoutingError
 from ..core.problem import Problem
 from ..core.solution import Solution
 from ..heuristics.allocators import charged_sectors
-from ..routing.protocol import TourSolver, route_assignment
+from ..routing.matrix import nearest_neighbour_order
+from ..routing.protocol import TourSolver, order_tasks, route_assignment
+from .rerouting import SAFETY, Rerouter
+
+#: The cheap order of a tour on a travel-cost matrix is a nearest-neighbour tour up to this
+#: many tasks (its cost block, 8 bytes * k^2); beyond it the tasks keep their index order.
+QUICK_ORDER_MATRIX_TASKS = 1500
+#: One solver call of ``TimedRouting`` is planned to take at most this share of the time left
+#: (so that the speed it measures replans the rest before the deadline is at risk).
+CHUNK_SHARE = 0.5
 
 #: Rounds of re-cutting at most.
 BALANCE_ROUNDS = 6
@@ -77,3 +97,93 @@ def balanced_charges(
         charge = (1.0 - BALANCE_STEP) * charge + BALANCE_STEP * new_charge
         round_seconds = time.perf_counter() - began
     return best
+
+
+class TimedRouting:
+    """Routes allocations against a deadline, learning LKH's speed from its own calls (one
+    instance per solve, so the second proposal is planned with what the first taught)."""
+
+    def __init__(
+        self,
+        problem: Problem,
+        tour_solver: TourSolver,
+        clock: Callable[[], float] = time.perf_counter,
+    ) -> None:
+        self.problem = problem
+        self.tour_solver = tour_solver
+        self.clock = clock
+        self.timer = Rerouter(problem, tour_solver, clock)  # its stop count and rate model
+        self.solver_calls = 0
+        self.quick_tours = 0
+
+    def route(self, assignment: np.ndarray, stop: float) -> Solution:
+        """``route_assignment`` planned against ``stop`` (a ``clock`` value): the tours, longest
+        first, go to the solver in chunks of at most ``CHUNK_SHARE`` of the time left (by
+        ``SAFETY`` times their predicted time; every tour in one call when all fit, so with
+        time to spare the routes are ``route_assignment``'s); a tour whose own prediction no
+        longer fits keeps ``quick_order``."""
+        problem, clock, timer = self.problem, self.clock, self.timer
+        assignment = np.asarray(assignment, dtype=np.int64)
+        m = problem.num_robots
+        members = [np.flatnonzero(assignment == robot) for robot in range(m)]
+        stops = [timer.stops(tasks) for tasks in members]
+        # longest first: under the min-max objective the longest tours matter most
+        pending = sorted(range(m), key=lambda r: -stops[r])
+        orders: list[np.ndarray | None] = [None] * m
+        while pending:
+            left = stop - clock()
+            chunk: list[int] = []
+            need = 0.0
+            for robot in pending:
+                cost = SAFETY * timer.predict(stops[robot])
+                if need + cost > max(CHUNK_SHARE * left, cost if not chunk else 0.0):
+                    break
+                chunk.append(robot)
+                need += cost
+            if not chunk or need > left:
+                break
+            pending = pending[len(chunk) :]
+            chunk.sort()  # in robot order: with time to spare, route_assignment's one call
+            began = clock()
+            found = order_tasks(problem, self.tour_solver, [(r, members[r]) for r in chunk])
+            self.solver_calls += 1
+            squares = sum(stops[r] * stops[r] for r in chunk)
+            timer.learn_chunk(clock() - began, squares, len(chunk))
+            for robot, order in zip(chunk, found, strict=True):
+                order = np.asarray(order, dtype=np.int64)
+                if not np.array_equal(np.sort(order), np.arange(len(members[robot]))):
+                    raise RoutingError(
+                        f"{self.tour_solver.name} returned a tour that is no permutation"
+                    )
+                orders[robot] = order
+        routes = []
+        for robot, tasks in enumerate(members):
+            found_order = orders[robot]
+            if found_order is None:
+                found_order = quick_order(problem, robot, tasks)
+                self.quick_tours += 1
+            routes.append(tuple(int(t) for t in tasks[found_order]))
+        return Solution(tuple(routes))
+
+
+def quick_order(problem: Problem, robot: int, tasks: np.ndarray) -> np.ndarray:
+    """A cheap order of ``tasks`` for ``robot`` (a permutation of their positions), for a tour
+    LKH has no time for: on coordinates, by angle around the tasks' centre starting from the
+    task nearest the robot's start (``O(k log k)``, a loop without crossings on a compact
+    cluster); on a travel-cost matrix the nearest-neighbour tour from the start."""
+    k = len(tasks)
+    if k < 3:
+        return np.arange(k)
+    if problem.costs is not None:
+        if k > QUICK_ORDER_MATRIX_TASKS:
+            return np.arange(k)
+        nodes = np.concatenate([[problem.num_tasks + robot], tasks])
+        block = problem.node_distances(nodes[:, None], nodes[None, :])
+        return nearest_neighbour_order(np.asarray(block))
+    points = problem.tasks[tasks]
+    centre = points.mean(axis=0)
+    angle = np.arctan2(points[:, 1] - centre[1], points[:, 0] - centre[0])
+    order = np.argsort(angle, kind="stable")
+    start = problem.depots[robot]
+    first = int(np.argmin(np.hypot(*(points[order] - start).T)))
+    return np.roll(order, -first)

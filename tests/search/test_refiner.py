@@ -209,3 +209,60 @@ def test_statistics_come_back_with_each_result():
     assert first.stats.start_value == pytest.approx(start_value)
     assert first.stats.final_value == pytest.approx(OBJECTIVE(first.solution.lengths(problem)))
     assert first.stats.final_value <= start_value
+
+
+class TickingClock:
+    """A clock read instead of ``time.perf_counter``: every reading advances it by ``tick``,
+    and the fake tour solver advances it by what its tours would cost."""
+
+    def __init__(self, tick):
+        self.now, self.tick = 1000.0, tick
+
+    def __call__(self):
+        self.now += self.tick
+        return self.now
+
+
+class SlowTourSolver(CountingSolver):
+    """Keeps the given order; each tour costs ``rate * stops^2`` seconds of the fake clock."""
+
+    def __init__(self, clock, rate):
+        super().__init__()
+        self.clock, self.rate = clock, rate
+
+    def order(self, depot, stops):
+        self.clock.now += self.rate * len(stops) ** 2
+        return super().order(depot, stops)
+
+
+@pytest.mark.parametrize("budget_s", [0.5, 3.0])
+def test_an_injected_clock_run_answers_by_its_deadline(budget_s):
+    """Against a clock that advances per reading and per tour solved (tours twice as slow as
+    first predicted), a run without max_iterations plans every LKH call and descent step and
+    returns by its deadline (plus its safety margin), with a valid answer no worse than its
+    start."""
+    from service.search.rerouting import INITIAL_RATE
+
+    problem = random_problem(np.random.default_rng(4), 300, 3)
+    start = route_assignment(problem, sweep_allocation(problem), CountingSolver())
+    clock = TickingClock(0.002)
+    solver = SlowTourSolver(clock, 2.0 * INITIAL_RATE)
+    refiner = LocalSearchRefiner(tour_solver=solver, clock=clock)
+    deadline = clock.now + budget_s
+    result = refiner.refine(problem, [start], OBJECTIVE, deadline, 0, None)
+    # (the readings after the last check cost ticks too: within the run's safety margin)
+    assert clock.now <= deadline + SearchParams().safety_s
+    result.solution.validate(problem)
+    assert result.stats.final_value <= result.stats.start_value
+    assert result.stats.iterations > 0 or budget_s < 1.0
+
+
+def test_an_injected_clock_already_past_returns_the_start_without_work():
+    """The injected clock reads past the deadline on entry: the start comes back as it is."""
+    problem = random_problem(np.random.default_rng(4), 300, 3)
+    start = route_assignment(problem, sweep_allocation(problem), CountingSolver())
+    clock = TickingClock(0.001)
+    solver = SlowTourSolver(clock, 1e-5)
+    refiner = LocalSearchRefiner(tour_solver=solver, clock=clock)
+    result = refiner.refine(problem, [start], OBJECTIVE, clock.now - 1.0, 0, None)
+    assert result.solution is start and result.stats.iterations == 0 and solver.calls == 0

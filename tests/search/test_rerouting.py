@@ -73,8 +73,8 @@ def test_rate_learns_from_slow_calls_at_once():
     problem, _ = scrambled_state()
     rerouter = Rerouter(problem, LKHSolver())
     before = rerouter.predict(100)
-    rerouter._learn(elapsed=1.0, stops=100)
+    rerouter.learn(elapsed=1.0, stops=100)
     assert rerouter.predict(100) >= 0.99
     assert rerouter.predict(100) > before
-    rerouter._learn(elapsed=0.0, stops=8)  # tiny tours do not teach the rate
+    rerouter.learn(elapsed=0.0, stops=8)  # tiny tours do not teach the rate
     assert rerouter.predict(100) >= 0.99
