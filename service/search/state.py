@@ -46,8 +46,11 @@ from ..core.segments import (
 from ..core.solution import Solution
 
 # A full distance matrix up to this many nodes (8 bytes * N^2: 18 MB at 1500, built in tens of
-# ms); above it, distances are computed from coordinates on demand (same np.hypot, so the
-# same values, about three times slower per lookup).
+# ms); above it, distances are computed from coordinates on demand as sqrt(dx^2 + dy^2), as
+# fast per lookup as the matrix's ``take``: ``np.hypot``, which built the matrix, is about six
+# times slower and was 40 % of a search's time at (2000, 20). The two agree to the last bit or
+# one unit in it; coordinates are at most 1e15 in size (``core.problem``), so no square
+# overflows.
 FULL_MATRIX_NODES = 1500
 #: Seconds per (node count)^2 that building the geometry and neighbour lists may take, at most
 #: (measured 10-25 ns on one loaded core), used to decide whether a search can start at all.
@@ -196,7 +199,7 @@ class Geometry:
             return np.asarray(self._flat.take(np.asarray(a) * self.count + b))
         if self.costs is not None or self.free_ends:  # large problems: looked up on demand
             return self.problem.node_distances(a, b)
-        return np.asarray(np.hypot(self.x[a] - self.x[b], self.y[a] - self.y[b]))
+        return _euclidean(self.x[a] - self.x[b], self.y[a] - self.y[b])
 
     def length(self, a: np.ndarray | int, b: np.ndarray | int) -> np.ndarray:
         """Route-length costs from ``a`` to ``b`` on the distances matrix kept apart."""
@@ -214,7 +217,7 @@ class Geometry:
         if self.free_ends:
             return self.problem.node_distances(nodes[:, None], nodes[None, :])
         x, y = self.x[nodes], self.y[nodes]
-        return np.asarray(np.hypot(x[:, None] - x[None, :], y[:, None] - y[None, :]))
+        return _euclidean(x[:, None] - x[None, :], y[:, None] - y[None, :])
 
     def fits(self, robots: np.ndarray, length: np.ndarray, duration: np.ndarray) -> np.ndarray:
         """Mask: routes of ``robots`` with these lengths and durations are within limits.
@@ -259,6 +262,15 @@ class Geometry:
             order = np.argsort(np.take_along_axis(block, nearest, axis=1), axis=1, kind="stable")
             result[rows] = np.take_along_axis(nearest, order, axis=1)
         return result
+
+
+def _euclidean(dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
+    """Lengths of the vectors ``(dx, dy)``: ``sqrt(dx^2 + dy^2)`` (within one unit in the last
+    place of ``np.hypot``, six times faster)."""
+    squared = dx * dx + dy * dy
+    if isinstance(squared, np.ndarray):
+        return np.sqrt(squared, out=squared)
+    return np.asarray(np.sqrt(squared))
 
 
 def _start_signature(problem: Problem) -> np.ndarray:
