@@ -481,7 +481,11 @@ def anywhere_relocations(state: SearchState, sources: np.ndarray) -> Candidates:
     base = d(nodes, after)
     if len(sources) * len(nodes) > ANYWHERE_CELLS:  # keep memory and time bounded
         sources = sources[: max(1, ANYWHERE_CELLS // len(nodes))]
-    cost = d(nodes[None, :], sources[:, None]) + d(sources[:, None], after[None, :]) - base
+    rows = state.geometry.rows(sources)
+    if rows is not None:  # the same costs, gathered from each source's row
+        cost = rows.take(nodes, axis=1) + rows.take(after, axis=1) - base
+    else:
+        cost = d(nodes[None, :], sources[:, None]) + d(sources[:, None], after[None, :]) - base
     source_route = state.route_of[sources]
     allowed = state.geometry.allowed
     firsts, anchors = [], []

@@ -201,6 +201,21 @@ class Geometry:
             return self.problem.node_distances(a, b)
         return _euclidean(self.x[a] - self.x[b], self.y[a] - self.y[b])
 
+    def rows(self, sources: np.ndarray) -> np.ndarray | None:
+        """``(len(sources), count)``: the costs between each source and every node, where one
+        row serves both directions (symmetric costs, every route closed at its start); None
+        otherwise. Gathering a move's costs from these rows is several times faster than
+        looking each pair up, and the values are the same to the bit (the matrix is exactly
+        symmetric; on demand a difference and its negation square alike)."""
+        if not self.symmetric or self.free_ends:
+            return None
+        if self.matrix is not None:
+            return np.asarray(self.matrix.take(sources, axis=0))
+        if self.costs is not None:
+            return None
+        x, y = self.x, self.y
+        return _euclidean(x[sources][:, None] - x[None, :], y[sources][:, None] - y[None, :])
+
     def length(self, a: np.ndarray | int, b: np.ndarray | int) -> np.ndarray:
         """Route-length costs from ``a`` to ``b`` on the distances matrix kept apart."""
         if self.length_matrix is not None:

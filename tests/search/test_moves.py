@@ -129,3 +129,29 @@ def test_ruin_and_recreate_keep_every_task_exactly_once(fleet):
             assert state.durations[robot] == pytest.approx(
                 route_length(geometry, depot, state.sequences[robot])
             )
+
+
+@pytest.mark.parametrize("fleet, n", [("single", 60), ("multi", 60), ("single", 1600)])
+def test_anywhere_relocations_from_cost_rows_equal_the_pairwise_lookups(fleet, n):
+    """The relocations gathered from each source's cost row (full matrix, or on demand above
+    its size) are the ones the pairwise lookups give, to the bit."""
+    rng = np.random.default_rng(11)
+    problem, geometry, state = random_state(rng, fleet, n=n, m=4)
+    sources = state.sequences[int(np.argmax(state.durations))]
+    assert geometry.rows(sources) is not None
+    fast = anywhere_relocations(state, sources)
+    geometry.rows = lambda sources: None  # the pairwise path
+    slow = anywhere_relocations(state, sources)
+    for name in ("kind", "route_a", "route_b", "new_a", "new_b", "first", "last", "anchor"):
+        assert np.array_equal(getattr(fast, name), getattr(slow, name)), name
+
+
+def test_cost_rows_are_refused_where_one_row_cannot_serve_both_directions():
+    """Robots that end elsewhere (depot legs differ by direction): no rows, pairwise lookups."""
+    from service.core import Problem
+
+    rng = np.random.default_rng(3)
+    problem = random_problem(rng, 30, 3)
+    other_ends = Problem(problem.depots, problem.tasks, ends=rng.random((3, 2)))
+    geometry = Geometry(other_ends)
+    assert geometry.free_ends and geometry.rows(np.arange(5)) is None
