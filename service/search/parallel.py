@@ -131,10 +131,13 @@ def _search(
     # refiner's clock, so the deadline is carried over as "seconds from now"
     began = time.perf_counter()
     deadline = began + (deadline_monotonic - time.monotonic())
-    # a start of its own, for diversity, where it costs at most a fifth of the time
-    extra = balanced_sweep(
-        problem, _WORKER.tour_solver, began + BALANCED_START_SHARE * (deadline - began)
-    )
+    # a start of its own, for diversity, where it costs at most a fifth of the time (unless
+    # the refiner builds that start itself)
+    extra = None
+    if not _WORKER.params.balanced_start:
+        extra = balanced_sweep(
+            problem, _WORKER.tour_solver, began + BALANCED_START_SHARE * (deadline - began)
+        )
     starts = list(starts) + ([extra] if extra is not None else [])
     return _WORKER.refine(problem, starts, Objective(makespan_weight), deadline, seed, None)
 

@@ -36,6 +36,10 @@ class SearchParams:
     # one more start: the giant LKH tour's best split into the robots' tours (search.split),
     # where the time allows it
     split_start: bool = False
+    # one more start from n >= BALANCED_MIN_TASKS on a single depot without fleet rules: the
+    # balanced sweep (search.starts), where one round of it is predicted to fit in a fifth of
+    # the time (never with max_iterations: its rounds are timed)
+    balanced_start: bool = False
 
     def __post_init__(self) -> None:
         for name in ("neighbours", "max_starts", "min_removed", "max_removed", "max_string"):
@@ -51,7 +55,7 @@ class SearchParams:
             value = getattr(self, name)
             if not _is_real(value) or value < 0 or not math.isfinite(value):
                 raise InvalidParameterError(f"search.{name} must be a finite number >= 0")
-        for name in ("lexicographic", "split_start"):
+        for name in ("lexicographic", "split_start", "balanced_start"):
             if not isinstance(getattr(self, name), bool):
                 raise InvalidParameterError(f"search.{name} must be true or false")
 

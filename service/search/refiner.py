@@ -39,7 +39,14 @@ from .progress import REPORT_INTERVAL_S, SearchProgress, SearchWatch
 from .rerouting import SAFETY, Rerouter
 from .result import SearchResult, SearchStats
 from .split import split_start, split_wanted
+from .starts import balanced_round_seconds, balanced_sweep, sweep_applies
 from .state import SETUP_SECONDS_PER_PAIR, Geometry, SearchState, solution_rank
+
+#: From this many tasks the balanced sweep may be a start (``SearchParams.balanced_start``):
+#: where the search is far from the bound; the small sets keep their starts.
+BALANCED_MIN_TASKS = 500
+#: Share of the time left the balanced sweep's rounds may take at most.
+BALANCED_SHARE = 0.2
 
 
 @dataclass(frozen=True)
@@ -74,6 +81,8 @@ class LocalSearchRefiner:
         wanted = self.params.split_start and not needs_pair_search(problem)
         if wanted and split_wanted(problem, left, max_iterations is not None):
             starts = [*starts, split_start(problem, self.tour_solver)]
+        if self.params.balanced_start and max_iterations is None:
+            starts = [*starts, *self.balanced(problem, deadline)]
         ranks = [solution_rank(problem, s, objective) for s in starts]
         order = sorted(range(len(starts)), key=lambda k: ranks[k])
         best_start, best_rank = starts[order[0]], ranks[order[0]]
@@ -107,6 +116,19 @@ class LocalSearchRefiner:
             return SearchResult(best_start, stats)
         stats.final_value = rank[1]
         return SearchResult(solution, stats)
+
+    def balanced(self, problem: Problem, deadline: float) -> list[Solution]:
+        """The balanced sweep as one more start, from ``BALANCED_MIN_TASKS`` tasks where the
+        sweep applies and its first round is predicted to fit in ``BALANCED_SHARE`` of the
+        time left (later rounds are planned from the first's time); [] otherwise."""
+        if problem.num_tasks < BALANCED_MIN_TASKS or not sweep_applies(problem):
+            return []
+        now = self.clock()
+        until = now + BALANCED_SHARE * (deadline - now)
+        if now + balanced_round_seconds(problem) > until:
+            return []
+        found = balanced_sweep(problem, self.tour_solver, until, clock=self.clock)
+        return [] if found is None else [found]
 
 
 class _Run:

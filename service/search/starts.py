@@ -32,7 +32,7 @@ from ..core.solution import Solution
 from ..heuristics.allocators import charged_sectors
 from ..routing.matrix import nearest_neighbour_order
 from ..routing.protocol import TourSolver, order_tasks, route_assignment
-from .rerouting import SAFETY, Rerouter
+from .rerouting import CALL_OVERHEAD_S, INITIAL_RATE, SAFETY, Rerouter
 
 #: The cheap order of a tour on a travel-cost matrix is a nearest-neighbour tour up to this
 #: many tasks (its cost block, 8 bytes * k^2); beyond it the tasks keep their index order.
@@ -59,16 +59,32 @@ def sweep_applies(problem: Problem) -> bool:
 
 
 def balanced_sweep(
-    problem: Problem, tour_solver: TourSolver, deadline: float, rounds: int = BALANCE_ROUNDS
+    problem: Problem,
+    tour_solver: TourSolver,
+    deadline: float,
+    rounds: int = BALANCE_ROUNDS,
+    clock: Callable[[], float] = time.perf_counter,
 ) -> Solution | None:
     """The balanced sweep's best round, or None where the sweep does not apply or not even one
-    round fits before ``deadline`` (a ``time.perf_counter`` value)."""
-    found = balanced_charges(problem, tour_solver, deadline, rounds)
+    round fits before ``deadline`` (a ``clock`` value)."""
+    found = balanced_charges(problem, tour_solver, deadline, rounds, clock)
     return None if found is None else found[0]
 
 
+def balanced_round_seconds(problem: Problem) -> float:
+    """``SAFETY`` times the predicted seconds of one balanced-sweep round (LKH on ``m`` tours
+    of ``n / m`` stops, at the rerouter's first rate): what must fit before its first round."""
+    n, m = problem.num_tasks, problem.num_robots
+    per_tour = (n / max(m, 1)) ** 2 * INITIAL_RATE + CALL_OVERHEAD_S
+    return SAFETY * m * per_tour
+
+
 def balanced_charges(
-    problem: Problem, tour_solver: TourSolver, deadline: float, rounds: int = BALANCE_ROUNDS
+    problem: Problem,
+    tour_solver: TourSolver,
+    deadline: float,
+    rounds: int = BALANCE_ROUNDS,
+    clock: Callable[[], float] = time.perf_counter,
 ) -> tuple[Solution, np.ndarray] | None:
     """The balanced sweep's best round and the per-task charge (mean 1) that cut its sectors
     (``charged_sectors``); None as for ``balanced_sweep``. The charges are what the policy's
@@ -81,9 +97,9 @@ def balanced_charges(
     best_makespan = np.inf
     round_seconds = 0.0
     for _ in range(rounds):
-        if time.perf_counter() + 1.5 * round_seconds > deadline:
+        if clock() + 1.5 * round_seconds > deadline:
             break
-        began = time.perf_counter()
+        began = clock()
         assignment = charged_sectors(problem.depots[0], problem.tasks, m, charge)
         solution = route_assignment(problem, assignment, tour_solver)
         lengths = solution.lengths(problem)
@@ -95,7 +111,7 @@ def balanced_charges(
         # A task of a zero-length sector (all at the depot) keeps a small positive charge.
         new_charge = np.maximum(new_charge, 1e-6)
         charge = (1.0 - BALANCE_STEP) * charge + BALANCE_STEP * new_charge
-        round_seconds = time.perf_counter() - began
+        round_seconds = clock() - began
     return best
 
 

@@ -266,3 +266,33 @@ def test_an_injected_clock_already_past_returns_the_start_without_work():
     refiner = LocalSearchRefiner(tour_solver=solver, clock=clock)
     result = refiner.refine(problem, [start], OBJECTIVE, clock.now - 1.0, 0, None)
     assert result.solution is start and result.stats.iterations == 0 and solver.calls == 0
+
+
+def test_the_balanced_start_is_built_only_at_scale_and_where_a_round_fits():
+    """``balanced_start``: from 500 tasks on one depot the balanced sweep joins the starts when
+    its first round is predicted to fit in a fifth of the time (an injected clock); not on
+    smaller or multi-depot problems, nor with too little time, nor with max_iterations."""
+    from service.search.refiner import BALANCED_MIN_TASKS
+
+    clock = TickingClock(0.0)
+    refiner = LocalSearchRefiner(
+        tour_solver=CountingSolver(), params=SearchParams(balanced_start=True), clock=clock
+    )
+    big = random_problem(np.random.default_rng(6), BALANCED_MIN_TASKS, 5)
+    found = refiner.balanced(big, clock.now + 100.0)
+    assert len(found) == 1
+    found[0].validate(big)
+    assert refiner.balanced(big, clock.now + 0.01) == []  # a round of 5 x 100 stops: ~0.8 s
+    small = random_problem(np.random.default_rng(6), BALANCED_MIN_TASKS - 1, 5)
+    assert refiner.balanced(small, clock.now + 100.0) == []
+    multi = random_problem(np.random.default_rng(6), BALANCED_MIN_TASKS, 5, "multi")
+    assert refiner.balanced(multi, clock.now + 100.0) == []
+    # with max_iterations the starts stay the given ones: the answer equals the plain run's
+    start = route_assignment(big, sweep_allocation(big), CountingSolver())
+    balanced = LocalSearchRefiner(
+        tour_solver=CountingSolver(), params=SearchParams(balanced_start=True)
+    )
+    plain = LocalSearchRefiner(tour_solver=CountingSolver())
+    with_start = balanced.refine(big, [start], OBJECTIVE, time.perf_counter() + 300, 0, 5)
+    without = plain.refine(big, [start], OBJECTIVE, time.perf_counter() + 300, 0, 5)
+    assert with_start.solution.routes == without.solution.routes
