@@ -2,12 +2,13 @@
 the balanced sweep.
 
 ``TimedRouting`` routes an allocation as ``route_assignment`` does (one LKH tour per robot)
-when the predicted time of all its tours fits before the deadline, and otherwise tour by
-tour, longest first, each only when its own predicted time still fits (the rerouter's model,
+when the predicted time of all its tours fits before the deadline, and otherwise in chunks,
+longest tours first, each only when its predicted time still fits (the rerouter's model,
 ``rate * stops^2``, learnt from the calls made); the tours that no longer fit keep a cheap
-order instead (``quick_order``: around the tour's centre, from the task nearest the robot's
-start), which the search's 2-opt / or-opt then improves where its moves change them. On a
-huge instance under load the LKH tours of every proposal alone can outlast the budget.
+order instead (``quick_order``: the nearest-neighbour tour from the robot's start, about 40 %
+longer than LKH's on 100 uniform tasks), which the search's 2-opt / or-opt then improves where
+its moves change them. On a huge instance under load the LKH tours of every proposal alone can
+outlast the budget.
 
 The equal-count sweep gives every robot n/m tasks, so a sector far from the depot gets a tour
 much longer than one next to it: on 500 and 1000 uniform tasks (10 robots) its longest tour
@@ -34,8 +35,8 @@ from ..routing.matrix import nearest_neighbour_order
 from ..routing.protocol import TourSolver, order_tasks, route_assignment
 from .rerouting import CALL_OVERHEAD_S, INITIAL_RATE, SAFETY, Rerouter
 
-#: The cheap order of a tour on a travel-cost matrix is a nearest-neighbour tour up to this
-#: many tasks (its cost block, 8 bytes * k^2); beyond it the tasks keep their index order.
+#: On a travel-cost matrix the cheap order is a nearest-neighbour tour on the tour's cost
+#: block up to this many tasks (8 bytes * k^2); beyond it the tasks keep their index order.
 QUICK_ORDER_MATRIX_TASKS = 1500
 #: One solver call of ``TimedRouting`` is planned to take at most this share of the time left
 #: (so that the speed it measures replans the rest before the deadline is at risk).
@@ -184,9 +185,9 @@ class TimedRouting:
 
 def quick_order(problem: Problem, robot: int, tasks: np.ndarray) -> np.ndarray:
     """A cheap order of ``tasks`` for ``robot`` (a permutation of their positions), for a tour
-    LKH has no time for: on coordinates, by angle around the tasks' centre starting from the
-    task nearest the robot's start (``O(k log k)``, a loop without crossings on a compact
-    cluster); on a travel-cost matrix the nearest-neighbour tour from the start."""
+    LKH has no time for: the nearest-neighbour tour from the robot's start (on coordinates one
+    vectorised step per task, O(k^2) arithmetic in O(k) memory: about a millisecond at 100
+    tasks; on a travel-cost matrix on the tour's cost block)."""
     k = len(tasks)
     if k < 3:
         return np.arange(k)
@@ -196,10 +197,16 @@ def quick_order(problem: Problem, robot: int, tasks: np.ndarray) -> np.ndarray:
         nodes = np.concatenate([[problem.num_tasks + robot], tasks])
         block = problem.node_distances(nodes[:, None], nodes[None, :])
         return nearest_neighbour_order(np.asarray(block))
-    points = problem.tasks[tasks]
-    centre = points.mean(axis=0)
-    angle = np.arctan2(points[:, 1] - centre[1], points[:, 0] - centre[0])
-    order = np.argsort(angle, kind="stable")
-    start = problem.depots[robot]
-    first = int(np.argmin(np.hypot(*(points[order] - start).T)))
-    return np.roll(order, -first)
+    x = problem.tasks[tasks, 0].astype(np.float64)
+    y = problem.tasks[tasks, 1].astype(np.float64)
+    left = np.arange(k)  # positions not visited yet
+    order = np.empty(k, dtype=np.int64)
+    here_x, here_y = float(problem.depots[robot, 0]), float(problem.depots[robot, 1])
+    for step in range(k):
+        gap = (x[left] - here_x) ** 2 + (y[left] - here_y) ** 2
+        nearest = int(np.argmin(gap))
+        chosen = int(left[nearest])
+        order[step] = chosen
+        here_x, here_y = float(x[chosen]), float(y[chosen])
+        left = np.delete(left, nearest)
+    return order
