@@ -46,11 +46,11 @@ from ..core.segments import (
 from ..core.solution import Solution
 
 # A full distance matrix up to this many nodes (8 bytes * N^2: 18 MB at 1500, built in tens of
-# ms); above it, distances are computed from coordinates on demand as sqrt(dx^2 + dy^2), as
-# fast per lookup as the matrix's ``take``: ``np.hypot``, which built the matrix, is about six
-# times slower and was 40 % of a search's time at (2000, 20). The two agree to the last bit or
-# one unit in it; coordinates are at most 1e15 in size (``core.problem``), so no square
-# overflows.
+# ms); above it, distances are computed from coordinates on demand as sqrt(dx^2 + dy^2), no
+# slower per lookup than a matrix's ``take`` at that size: ``np.hypot``, which built the
+# matrix, is about five times slower and was 39 % of a search's time at (2000, 20)
+# (benchmarks/tools/scale_probes.py). The two agree to the last bit or one unit in it;
+# coordinates are at most 1e15 in size (``core.problem``), so no square overflows.
 FULL_MATRIX_NODES = 1500
 #: Seconds per (node count)^2 that building the geometry and neighbour lists may take, at most
 #: (measured 10-25 ns on one loaded core), used to decide whether a search can start at all.
@@ -281,7 +281,7 @@ class Geometry:
 
 def _euclidean(dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
     """Lengths of the vectors ``(dx, dy)``: ``sqrt(dx^2 + dy^2)`` (within one unit in the last
-    place of ``np.hypot``, six times faster)."""
+    place of ``np.hypot``, about five times faster)."""
     squared = dx * dx + dy * dy
     if isinstance(squared, np.ndarray):
         return np.sqrt(squared, out=squared)
