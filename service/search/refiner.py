@@ -1,7 +1,8 @@
 """``LocalSearchRefiner``: the time-boxed search behind ``time_limit_ms > 0``.
 
-One run, in three phases, all against one deadline (a ``time.perf_counter`` value that
-already includes the policy's and the routing's time):
+One run, in three phases, all against one deadline (a value of the refiner's ``clock``,
+``time.perf_counter`` unless a test injects its own, that already includes the policy's and
+the routing's time):
 
 1. descent from each of the first ``max_starts`` starts (the policy's greedy allocation and its
    best samples, best first), within a quarter of the time; the best local optimum goes on;

@@ -5,10 +5,10 @@ the balanced sweep.
 when the predicted time of all its tours fits before the deadline, and otherwise in chunks,
 longest tours first, each only when its predicted time still fits (the rerouter's model,
 ``rate * stops^2``, learnt from the calls made); the tours that no longer fit keep a cheap
-order instead (``quick_order``: the nearest-neighbour tour from the robot's start, about 40 %
-longer than LKH's on 100 uniform tasks), which the search's 2-opt / or-opt then improves where
-its moves change them. On a huge instance under load the LKH tours of every proposal alone can
-outlast the budget.
+order instead (``quick_order``: the nearest-neighbour tour from the robot's start; a 37 %
+longer makespan than LKH's on a (2000, 20) sweep allocation), which the search's 2-opt /
+or-opt then improves where its moves change them. On a huge instance under load the LKH tours
+of every proposal alone can outlast the budget.
 
 The equal-count sweep gives every robot n/m tasks, so a sector far from the depot gets a tour
 much longer than one next to it: on 500 and 1000 uniform tasks (10 robots) its longest tour
