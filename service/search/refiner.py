@@ -1,7 +1,8 @@
 """``LocalSearchRefiner``: the time-boxed search behind ``time_limit_ms > 0``.
 
-One run, in three phases, all against one deadline (a ``time.perf_counter`` value that
-already includes the policy's and the routing's time):
+One run, in three phases, all against one deadline (a value of the refiner's ``clock``,
+``time.perf_counter`` unless a test injects its own, that already includes the policy's and
+the routing's time):
 
 1. descent from each of the first ``max_starts`` starts (the policy's greedy allocation and its
    best samples, best first), within a quarter of the time; the best local optimum goes on;
@@ -22,7 +23,7 @@ on how fast the machine is at that moment.
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -39,7 +40,14 @@ from .progress import REPORT_INTERVAL_S, SearchProgress, SearchWatch
 from .rerouting import SAFETY, Rerouter
 from .result import SearchResult, SearchStats
 from .split import split_start, split_wanted
+from .starts import balanced_round_seconds, balanced_sweep, sweep_applies
 from .state import SETUP_SECONDS_PER_PAIR, Geometry, SearchState, solution_rank
+
+#: From this many tasks the balanced sweep may be a start (``SearchParams.balanced_start``):
+#: where the search is far from the bound; the small sets keep their starts.
+BALANCED_MIN_TASKS = 500
+#: Share of the time left the balanced sweep's rounds may take at most.
+BALANCED_SHARE = 0.2
 
 
 @dataclass(frozen=True)
@@ -52,6 +60,8 @@ class LocalSearchRefiner:
 
     tour_solver: TourSolver
     params: SearchParams = field(default_factory=SearchParams)
+    #: what ``deadline`` is read against; a test injects a clock it advances itself
+    clock: Callable[[], float] = field(default=time.perf_counter, compare=False, repr=False)
 
     def refine(
         self,
@@ -67,11 +77,13 @@ class LocalSearchRefiner:
         best plan so far is the answer)."""
         if not starts:
             raise InvalidParameterError("refine needs at least one start solution")
-        left = deadline - time.perf_counter()
+        left = deadline - self.clock()
         # (a split of one giant tour knows no pairs)
         wanted = self.params.split_start and not needs_pair_search(problem)
         if wanted and split_wanted(problem, left, max_iterations is not None):
             starts = [*starts, split_start(problem, self.tour_solver)]
+        if self.params.balanced_start and max_iterations is None:
+            starts = [*starts, *self.balanced(problem, deadline)]
         ranks = [solution_rank(problem, s, objective) for s in starts]
         order = sorted(range(len(starts)), key=lambda k: ranks[k])
         best_start, best_rank = starts[order[0]], ranks[order[0]]
@@ -83,10 +95,17 @@ class LocalSearchRefiner:
             return unchanged  # nothing to move between routes; starts are routed already
         nodes = problem.num_tasks + problem.num_robots
         setup = SETUP_SECONDS_PER_PAIR * nodes * nodes
-        if time.perf_counter() + setup >= deadline - self.params.safety_s:
+        if self.clock() + setup >= deadline - self.params.safety_s:
             return unchanged  # not even the neighbour lists would be ready in time
         run = _Run(
-            self.params, self.tour_solver, problem, objective, deadline, seed, max_iterations
+            self.params,
+            self.tour_solver,
+            problem,
+            objective,
+            deadline,
+            seed,
+            max_iterations,
+            self.clock,
         )
         run.watch = watch
         solution = run.solve([starts[k] for k in order])
@@ -99,6 +118,19 @@ class LocalSearchRefiner:
         stats.final_value = rank[1]
         return SearchResult(solution, stats)
 
+    def balanced(self, problem: Problem, deadline: float) -> list[Solution]:
+        """The balanced sweep as one more start, from ``BALANCED_MIN_TASKS`` tasks where the
+        sweep applies and its first round is predicted to fit in ``BALANCED_SHARE`` of the
+        time left (later rounds are planned from the first's time); [] otherwise."""
+        if problem.num_tasks < BALANCED_MIN_TASKS or not sweep_applies(problem):
+            return []
+        now = self.clock()
+        until = now + BALANCED_SHARE * (deadline - now)
+        if now + balanced_round_seconds(problem) > until:
+            return []
+        found = balanced_sweep(problem, self.tour_solver, until, clock=self.clock)
+        return [] if found is None else [found]
+
 
 class _Run:
     def __init__(
@@ -110,11 +142,13 @@ class _Run:
         deadline: float,
         seed: int,
         max_iterations: int | None,
+        clock: Callable[[], float] = time.perf_counter,
     ) -> None:
         self.options = options
         self.problem = problem
         self.objective = objective
-        self.began = time.perf_counter()
+        self.clock = clock
+        self.began = clock()
         self.stop = deadline - options.safety_s
         self.max_iterations = max_iterations
         self.rng = np.random.default_rng(seed)
@@ -129,6 +163,7 @@ class _Run:
             if isinstance(self.local_search, PairSearch)
             else Rerouter(problem, tour_solver)
         )
+        self.local_search.clock = self.rerouter.clock = clock
         self.stats = SearchStats()
         self.local_search.lexicographic = options.lexicographic
         self.watch: SearchWatch | None = None
@@ -160,7 +195,7 @@ class _Run:
     # -- time ------------------------------------------------------------------------------
 
     def now(self) -> float:
-        return time.perf_counter()
+        return self.clock()
 
     def final_reserve(self, best: SearchState) -> float:
         """Time to keep for the final LKH pass over the best's routes LKH has not seen: the

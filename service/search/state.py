@@ -46,8 +46,11 @@ from ..core.segments import (
 from ..core.solution import Solution
 
 # A full distance matrix up to this many nodes (8 bytes * N^2: 18 MB at 1500, built in tens of
-# ms); above it, distances are computed from coordinates on demand (same np.hypot, so the
-# same values, about three times slower per lookup).
+# ms); above it, distances are computed from coordinates on demand as sqrt(dx^2 + dy^2), no
+# slower per lookup than a matrix's ``take`` at that size: ``np.hypot``, which built the
+# matrix, is about five times slower and was 39 % of a search's time at (2000, 20)
+# (benchmarks/tools/scale_probes.py). The two agree to the last bit or one unit in it;
+# coordinates are at most 1e15 in size (``core.problem``), so no square overflows.
 FULL_MATRIX_NODES = 1500
 #: Seconds per (node count)^2 that building the geometry and neighbour lists may take, at most
 #: (measured 10-25 ns on one loaded core), used to decide whether a search can start at all.
@@ -196,7 +199,22 @@ class Geometry:
             return np.asarray(self._flat.take(np.asarray(a) * self.count + b))
         if self.costs is not None or self.free_ends:  # large problems: looked up on demand
             return self.problem.node_distances(a, b)
-        return np.asarray(np.hypot(self.x[a] - self.x[b], self.y[a] - self.y[b]))
+        return _euclidean(self.x[a] - self.x[b], self.y[a] - self.y[b])
+
+    def rows(self, sources: np.ndarray) -> np.ndarray | None:
+        """``(len(sources), count)``: the costs between each source and every node, where one
+        row serves both directions (symmetric costs, every route closed at its start); None
+        otherwise. Gathering a move's costs from these rows is several times faster than
+        looking each pair up, and the values are the same to the bit (the matrix is exactly
+        symmetric; on demand a difference and its negation square alike)."""
+        if not self.symmetric or self.free_ends:
+            return None
+        if self.matrix is not None:
+            return np.asarray(self.matrix.take(sources, axis=0))
+        if self.costs is not None:
+            return None
+        x, y = self.x, self.y
+        return _euclidean(x[sources][:, None] - x[None, :], y[sources][:, None] - y[None, :])
 
     def length(self, a: np.ndarray | int, b: np.ndarray | int) -> np.ndarray:
         """Route-length costs from ``a`` to ``b`` on the distances matrix kept apart."""
@@ -214,7 +232,7 @@ class Geometry:
         if self.free_ends:
             return self.problem.node_distances(nodes[:, None], nodes[None, :])
         x, y = self.x[nodes], self.y[nodes]
-        return np.asarray(np.hypot(x[:, None] - x[None, :], y[:, None] - y[None, :]))
+        return _euclidean(x[:, None] - x[None, :], y[:, None] - y[None, :])
 
     def fits(self, robots: np.ndarray, length: np.ndarray, duration: np.ndarray) -> np.ndarray:
         """Mask: routes of ``robots`` with these lengths and durations are within limits.
@@ -259,6 +277,15 @@ class Geometry:
             order = np.argsort(np.take_along_axis(block, nearest, axis=1), axis=1, kind="stable")
             result[rows] = np.take_along_axis(nearest, order, axis=1)
         return result
+
+
+def _euclidean(dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
+    """Lengths of the vectors ``(dx, dy)``: ``sqrt(dx^2 + dy^2)`` (within one unit in the last
+    place of ``np.hypot``, about five times faster)."""
+    squared = dx * dx + dy * dy
+    if isinstance(squared, np.ndarray):
+        return np.sqrt(squared, out=squared)
+    return np.asarray(np.sqrt(squared))
 
 
 def _start_signature(problem: Problem) -> np.ndarray:
