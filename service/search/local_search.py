@@ -5,7 +5,8 @@
 * *focus*: the moves out of the longest route, the only ones that can lower the makespan:
   the granular neighbourhood of its tasks (see ``moves``) plus each task's cheapest insertion
   into every other route, wherever it is (the route with room to spare is often not next
-  door). The best one is applied.
+  door), and optionally (``exchanges``) NCE's exchanges of its tasks with their nearest
+  tasks on other routes. The best one is applied.
 * *dirty routes*: the granular moves touching routes changed since they were last checked
   (about ``DIRTY_TASKS`` tasks per step), for the mean part of the objective and to make
   room; the improving ones are applied on disjoint route pairs, best first, each re-checked
@@ -41,6 +42,7 @@ from .moves import (
     NeighbourPairs,
     anywhere_relocations,
     apply_move,
+    longest_exchanges,
     neighbourhood,
 )
 from .state import Geometry, SearchState
@@ -63,6 +65,9 @@ class LocalSearch:
         # seconds per source task of recent descent steps, to plan them against deadlines
         self.step_rate = {"focus": 0.0, "dirty": 0.0}
         self.lexicographic = False
+        #: NCE's exchanges between the longest route and the others in the focus step
+        #: (``SearchParams.longest_exchanges``; never with windows or reassignment costs)
+        self.exchanges = False
         #: what the deadlines are read against (``time.perf_counter``; a test injects its own)
         self.clock: Callable[[], float] = time.perf_counter
 
@@ -246,7 +251,10 @@ class LocalSearch:
         began = self.clock()
         x, y = self.pairs.forward(sources)
         moves = neighbourhood(state, x, y, sources, self.empty_routes(state))
-        moves = Candidates.concatenate([moves, anywhere_relocations(state, sources)])
+        parts = [moves, anywhere_relocations(state, sources)]
+        if self.exchanges and not (self.geometry.timed or self.geometry.has_reassignment):
+            parts.append(longest_exchanges(state, longest, self.neighbours))
+        moves = Candidates.concatenate(parts)
         good = np.flatnonzero(self.improving(state, moves)) if len(moves) else np.zeros(0, np.int64)
         if len(good):
             moves = moves.take(good)

@@ -14,6 +14,11 @@ where improving moves almost always are. Three families:
 ``anywhere_relocations`` adds the non-granular relocations the min-max objective needs: each
 task of the longest route into the cheapest position of every other route.
 
+``longest_exchanges`` (``EXCHANGE``, opt-in) are NCE's exchanges (Kim et al. 2023) between the
+longest route and the others: a task ``i`` of the longest route and one of its nearest tasks
+``j`` on another route change routes, each at its cheapest position in the other's route
+(which may be the other's old place).
+
 Every candidate carries the exact new durations of both routes as they will be right after
 ``apply`` (before any intra-route clean-up, which can only shorten them), so the objective
 change is exact, not an estimate. Travel costs are computed first (every cost in the
@@ -32,7 +37,7 @@ import numpy as np
 
 from .state import Metric, SearchState
 
-SEGMENT, SWAP, TAILS = 0, 1, 2
+SEGMENT, SWAP, TAILS, EXCHANGE = 0, 1, 2, 3
 MAX_SEGMENT = 3
 
 
@@ -45,6 +50,9 @@ class Candidates:
     SWAP: ``first`` and ``anchor`` change places.
     TAILS: cut after ``first`` (node of route a, possibly its depot) and after ``anchor``
     (route b); ``flag`` 0 joins prefix a + suffix b, 1 joins prefix a + reversed prefix b.
+    EXCHANGE: ``first`` (route a) and ``anchor`` (route b) change routes: ``anchor`` goes
+    after node ``last`` of route a (``first`` taken out), ``first`` after node ``flag`` of
+    route b (``anchor`` taken out); a node's own predecessor means in its place.
     """
 
     kind: np.ndarray
@@ -507,6 +515,176 @@ def anywhere_relocations(state: SearchState, sources: np.ndarray) -> Candidates:
     )
 
 
+#: Cheapest positions kept per (task, route): two of a route's edges vanish with the task
+#: taken out of it, so the cheapest remaining one is among the three cheapest.
+_KEPT = 3
+
+
+def _cheapest_edges(cost: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per row: the ``_KEPT`` smallest costs and their columns (inf and column 0 as padding
+    where a row is shorter)."""
+    rows, width = cost.shape
+    if width <= _KEPT:
+        columns = np.argsort(cost, axis=1, kind="stable")
+        pad = _KEPT - width
+        columns = np.pad(columns, ((0, 0), (0, pad)))
+        values = np.pad(
+            np.take_along_axis(cost, columns[:, :width], axis=1),
+            ((0, 0), (0, pad)),
+            constant_values=np.inf,
+        )
+        return values, columns
+    columns = np.argpartition(cost, _KEPT - 1, axis=1)[:, :_KEPT]
+    return np.take_along_axis(cost, columns, axis=1), columns
+
+
+def _best_insertion(
+    kept_cost: np.ndarray,
+    kept_node: np.ndarray,
+    gone_before: np.ndarray,
+    gone: np.ndarray,
+    in_place: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Cheapest insertion into a route with task ``gone`` taken out: the kept edges (named by
+    their first node) that do not touch ``gone``, or ``gone``'s old place (after
+    ``gone_before``, at cost ``in_place``). Returns (cost, node to insert after)."""
+    touches = (kept_node == gone_before[:, None]) | (kept_node == gone[:, None])
+    costs = np.where(touches, np.inf, kept_cost)
+    pick = np.argmin(costs, axis=1)
+    rows = np.arange(len(pick))
+    best, node = costs[rows, pick], kept_node[rows, pick]
+    own = in_place <= best
+    return np.where(own, in_place, best), np.where(own, gone_before, node)
+
+
+def longest_exchanges(state: SearchState, route: int, neighbours: np.ndarray) -> Candidates:
+    """NCE's exchanges between ``route`` (the longest) and the others: each task ``i`` of it
+    with each of its granular neighbours ``j`` on another route, ``j`` inserted where it is
+    cheapest in ``route`` without ``i`` and ``i`` where it is cheapest in ``j``'s route
+    without ``j`` (either may take the other's old place). One candidate per (i, j).
+
+    Only routes of two tasks or more take part (one-task routes would leave a depot-to-depot
+    leg whose cost the gains do not need). Not for windows or reassignment costs: the end
+    times of an insertion anywhere are not scored here."""
+    geometry = state.geometry
+    n = state.num_tasks
+    d = geometry.distance
+    sequence = state.sequences[route]
+    if len(sequence) < 2:
+        return Candidates.concatenate([])
+    k = neighbours.shape[1]
+    i = np.repeat(sequence, k)
+    j = neighbours[sequence].reshape(-1)
+    other = state.route_of[j]
+    keep = (other >= 0) & (other != route)
+    keep &= state.sizes[np.maximum(other, 0)] >= 2
+    i, j, other = i[keep], j[keep], other[keep]
+    if len(i) == 0:
+        return Candidates.concatenate([])
+    before_i, after_i = state.predecessor[i], state.successor[i]
+    before_j, after_j = state.predecessor[j], state.successor[j]
+
+    # j into the longest route: its edges, named by their first node (the depot, then the
+    # tasks in order: an edge's index is its first node's position)
+    edge_from = np.concatenate([[n + route], sequence])
+    edge_to = state.successor[edge_from]
+    edge_cost = d(edge_from, edge_to)
+    incoming, inverse = np.unique(j, return_inverse=True)
+    rows = geometry.rows(incoming)
+    if rows is not None:
+        cost = rows.take(edge_from, axis=1) + rows.take(edge_to, axis=1) - edge_cost
+    else:
+        cost = (
+            d(edge_from[None, :], incoming[:, None])
+            + d(incoming[:, None], edge_to[None, :])
+            - edge_cost
+        )
+    kept_cost, kept_column = _cheapest_edges(cost)
+    kept_cost, kept_node = kept_cost[inverse], edge_from[kept_column[inverse]]
+    into_place_a = d(before_i, j) + d(j, after_i) - d(before_i, after_i)
+    _, after_a = _best_insertion(kept_cost, kept_node, before_i, i, into_place_a)
+
+    # i into every other route: the cheapest edges of each (source task, route)
+    m = state.num_robots
+    routed = np.flatnonzero(state.route_of >= 0)
+    owner = state.route_of[routed]
+    order = np.argsort(owner, kind="stable")
+    nodes, owner = routed[order], owner[order]
+    bounds = np.searchsorted(owner, np.arange(m + 1))
+    following = state.successor[nodes]
+    base = d(nodes, following)
+    rows = geometry.rows(sequence)
+    if rows is not None:
+        cost = rows.take(nodes, axis=1) + rows.take(following, axis=1) - base
+    else:
+        cost = (
+            d(nodes[None, :], sequence[:, None]) + d(sequence[:, None], following[None, :]) - base
+        )
+    best_cost = np.full((m, len(sequence), _KEPT), np.inf)
+    best_node = np.zeros((m, len(sequence), _KEPT), dtype=np.int64)
+    for robot in np.unique(other).tolist():
+        low, high = bounds[robot], bounds[robot + 1]
+        values, columns = _cheapest_edges(cost[:, low:high])
+        best_cost[robot], best_node[robot] = values, nodes[low + columns]
+    source = state.position[i] - 1  # i's row: its index in the longest route
+    into_place_b = d(before_j, i) + d(i, after_j) - d(before_j, after_j)
+    _, after_b = _best_insertion(
+        best_cost[other, source], best_node[other, source], before_j, j, into_place_b
+    )
+    # what follows each chosen node once the task that leaves is out
+    next_a = np.where(after_a == before_i, after_i, state.successor[after_a])
+    next_b = np.where(after_b == before_j, after_j, state.successor[after_b])
+    route_a = np.full(len(i), route, dtype=np.int64)
+
+    def travel(metric: Metric) -> tuple[np.ndarray, np.ndarray]:
+        dm, _, totals = metric
+        cost_a = (
+            totals[route_a]
+            - dm(before_i, i)
+            - dm(i, after_i)
+            + dm(before_i, after_i)
+            - dm(after_a, next_a)
+            + dm(after_a, j)
+            + dm(j, next_a)
+        )
+        cost_b = (
+            totals[other]
+            - dm(before_j, j)
+            - dm(j, after_j)
+            + dm(before_j, after_j)
+            - dm(after_b, next_b)
+            + dm(after_b, i)
+            + dm(i, next_b)
+        )
+        return cost_a, cost_b
+
+    travel_a, travel_b = travel(state.travel_metric())
+    service = geometry.service
+    change = service[j] - service[i]
+    new_a = _durations(state, route_a, travel_a, state.service_total[route_a] + change)
+    new_b = _durations(state, other, travel_b, state.service_total[other] - change)
+    kind = np.full(len(i), EXCHANGE, dtype=np.int64)
+    candidates = Candidates(kind, route_a, other, new_a, new_b, i, after_a, j, after_b)
+    forbidden_a = forbidden_b = None
+    if geometry.has_skills:
+        forbidden_a = ~geometry.allowed[j, route_a]
+        forbidden_b = ~geometry.allowed[i, other]
+    return _feasible(state, candidates, travel, forbidden_a, forbidden_b)
+
+
+def _exchanged(state: SearchState, sequence: np.ndarray, leaving: int, arriving: int, after: int):
+    """``sequence`` with ``leaving`` out and ``arriving`` after node ``after`` (a node of the
+    route other than ``leaving``), and the 1-based positions next to the new edges."""
+    out = int(state.position[leaving])
+    cut = int(state.position[after])  # 0 for the depot node
+    if cut > out:
+        cut -= 1
+    rest = np.delete(sequence, out - 1)
+    new = np.insert(rest, cut, arriving)
+    closed = out - 1 + int(out - 2 >= cut)  # where the node before ``leaving`` ended up
+    return new, [closed, cut, cut + 2]
+
+
 def apply_move(state: SearchState, kind: int, first: int, last: int, anchor: int, flag: int):
     """New task sequences of the two routes a move changes and where they changed:
     ``(route_a, seq_a, spots_a, route_b, seq_b, spots_b)`` (spots: 1-based positions next to
@@ -527,6 +705,9 @@ def apply_move(state: SearchState, kind: int, first: int, last: int, anchor: int
         new_a[state.position[first] - 1] = anchor
         new_b[state.position[anchor] - 1] = first
         spots_a, spots_b = [int(state.position[first])], [int(state.position[anchor])]
+    elif kind == EXCHANGE:
+        new_a, spots_a = _exchanged(state, seq_a, first, anchor, last)
+        new_b, spots_b = _exchanged(state, seq_b, anchor, first, flag)
     else:
         i, j = int(state.position[first]), int(state.position[anchor])
         if flag:

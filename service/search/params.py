@@ -40,6 +40,9 @@ class SearchParams:
     # balanced sweep (search.starts), where one round of it is predicted to fit in a fifth of
     # the time (never with max_iterations: its rounds are timed)
     balanced_start: bool = False
+    # in the descent's step on the longest route, also NCE's exchanges of each of its tasks
+    # with its nearest tasks on other routes (not with windows, reassignment costs or loads)
+    longest_exchanges: bool = False
 
     def __post_init__(self) -> None:
         for name in ("neighbours", "max_starts", "min_removed", "max_removed", "max_string"):
@@ -55,7 +58,7 @@ class SearchParams:
             value = getattr(self, name)
             if not _is_real(value) or value < 0 or not math.isfinite(value):
                 raise InvalidParameterError(f"search.{name} must be a finite number >= 0")
-        for name in ("lexicographic", "split_start", "balanced_start"):
+        for name in ("lexicographic", "split_start", "balanced_start", "longest_exchanges"):
             if not isinstance(getattr(self, name), bool):
                 raise InvalidParameterError(f"search.{name} must be true or false")
 

@@ -166,6 +166,10 @@ class _Run:
         self.local_search.clock = self.rerouter.clock = clock
         self.stats = SearchStats()
         self.local_search.lexicographic = options.lexicographic
+        # the exchanges score plain routes only: pickups, deliveries and loads keep their own
+        self.local_search.exchanges = options.longest_exchanges and not isinstance(
+            self.local_search, PairSearch
+        )
         self.watch: SearchWatch | None = None
         self._reported_at = -float("inf")
 
