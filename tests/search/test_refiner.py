@@ -296,3 +296,14 @@ def test_the_balanced_start_is_built_only_at_scale_and_where_a_round_fits():
     with_start = balanced.refine(big, [start], OBJECTIVE, time.perf_counter() + 300, 0, 5)
     without = plain.refine(big, [start], OBJECTIVE, time.perf_counter() + 300, 0, 5)
     assert with_start.solution.routes == without.solution.routes
+
+
+def test_longest_exchanges_keep_answers_valid_and_reproducible():
+    """``longest_exchanges``: a valid answer, the same for a fixed seed and iteration count."""
+    problem = instance_set(80, 5, 1, 77, fleet="multi")[0]
+    start = start_for(problem)
+    first = refine(problem, [start], max_iterations=20, seed=2, longest_exchanges=True)
+    second = refine(problem, [start], max_iterations=20, seed=2, longest_exchanges=True)
+    first.validate(problem)
+    assert first.routes == second.routes
+    assert OBJECTIVE(first.lengths(problem)) < OBJECTIVE(start.lengths(problem))
