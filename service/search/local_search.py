@@ -5,8 +5,8 @@
 * *focus*: the moves out of the longest route, the only ones that can lower the makespan:
   the granular neighbourhood of its tasks (see ``moves``) plus each task's cheapest insertion
   into every other route, wherever it is (the route with room to spare is often not next
-  door), and optionally (``exchanges``) NCE's exchanges of its tasks with their nearest
-  tasks on other routes. The best one is applied.
+  door). The best one is applied. Where none improves, optionally (``exchanges``) NCE's
+  exchanges of its tasks with their nearest tasks on other routes.
 * *dirty routes*: the granular moves touching routes changed since they were last checked
   (about ``DIRTY_TASKS`` tasks per step), for the mean part of the objective and to make
   room; the improving ones are applied on disjoint route pairs, best first, each re-checked
@@ -230,6 +230,9 @@ class LocalSearch:
         state.set_route(robot, np.concatenate([sequence[:cut], [task], sequence[cut:]]))
         return robot
 
+    def _exchanging(self) -> bool:
+        return self.exchanges and not (self.geometry.timed or self.geometry.has_reassignment)
+
     def _fits(self, kind: str, sources: int, deadline: float) -> bool:
         """Will scoring (and applying) the moves of ``sources`` tasks end by the deadline?
         A step is not interrupted, so it is planned from the seconds per source task that
@@ -251,11 +254,13 @@ class LocalSearch:
         began = self.clock()
         x, y = self.pairs.forward(sources)
         moves = neighbourhood(state, x, y, sources, self.empty_routes(state))
-        parts = [moves, anywhere_relocations(state, sources)]
-        if self.exchanges and not (self.geometry.timed or self.geometry.has_reassignment):
-            parts.append(longest_exchanges(state, longest, self.neighbours))
-        moves = Candidates.concatenate(parts)
+        moves = Candidates.concatenate([moves, anywhere_relocations(state, sources)])
         good = np.flatnonzero(self.improving(state, moves)) if len(moves) else np.zeros(0, np.int64)
+        if not len(good) and self._exchanging():
+            # only where no relocation, string, swap or 2-opt* helps: scoring them costs
+            # about as much as the rest of the step, and most steps end on a cheaper move
+            moves = longest_exchanges(state, longest, self.neighbours)
+            good = np.flatnonzero(self.improving(state, moves)) if len(moves) else good
         if len(good):
             moves = moves.take(good)
             values = state.pair_values(

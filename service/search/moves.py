@@ -608,6 +608,10 @@ def longest_exchanges(state: SearchState, route: int, neighbours: np.ndarray) ->
     m = state.num_robots
     routed = np.flatnonzero(state.route_of >= 0)
     owner = state.route_of[routed]
+    receiving = np.zeros(m, dtype=bool)
+    receiving[other] = True
+    routed = routed[receiving[owner]]  # only the routes next door take part
+    owner = owner[receiving[owner]]
     order = np.argsort(owner, kind="stable")
     nodes, owner = routed[order], owner[order]
     bounds = np.searchsorted(owner, np.arange(m + 1))

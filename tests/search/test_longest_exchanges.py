@@ -64,9 +64,9 @@ def check_exact(problem, state, moves):
         assert not violations(problem, solution)
 
 
-def plain_states(rng, count):
+def plain_states(rng, count, sizes=(6, 40)):
     for _ in range(count):
-        n, m = int(rng.integers(6, 40)), int(rng.integers(2, 6))
+        n, m = int(rng.integers(*sizes)), int(rng.integers(2, 6))
         problem = random_problem(rng, n, m, str(rng.choice(["single", "multi"])))
         solution = Solution.from_assignment_order(rng.integers(0, m, n), m)
         yield problem, SearchState(Geometry(problem), Objective(0.9), solution)
@@ -137,17 +137,18 @@ class CheckedSearch(LocalSearch):
             durations = solution.durations(self.problem)
             assert durations[route_a] == pytest.approx(moves.new_a[index], rel=1e-12)
             assert durations[route_b] == pytest.approx(moves.new_b[index], rel=1e-12)
-            old = max(state.durations[route_a], state.durations[route_b])
-            assert max(durations[route_a], durations[route_b]) <= old + 1e-12
+            # improving: a lower objective (the makespan, or the mean where it falls more)
+            assert state.objective(durations) <= state.value() + 1e-12
             self.exchanges_applied += 1
         super().apply(state, moves, index, deadline)
 
 
 def test_accepted_exchanges_in_the_descent_are_exact():
-    """With the flag on the descent applies exchanges, each as the core evaluates it."""
+    """With the flag on the descent applies exchanges, each as the core evaluates it (they
+    are scored where no cheaper move helps: rare, hence the larger instances)."""
     rng = np.random.default_rng(1)
     applied = 0
-    for problem, state in plain_states(rng, 10):
+    for problem, state in plain_states(rng, 8, sizes=(100, 200)):
         geometry = state.geometry
         search = CheckedSearch(problem, geometry, geometry.task_neighbours(6), rng)
         search.exchanges = True
