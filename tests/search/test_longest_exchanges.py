@@ -4,7 +4,7 @@ feasible plans, and accepted exchanges in the descent that the core evaluates al
 import numpy as np
 import pytest
 
-from service.core import Objective, Problem, Solution, random_problem
+from service.core import Objective, Problem, Solution, TravelCosts, random_problem
 from service.core.constraints import Constraints
 from service.core.errors import InvalidParameterError
 from service.core.feasibility import violations
@@ -96,6 +96,26 @@ def test_exchanges_on_fleets_are_exact_and_keep_limits_and_skills(limits):
         state = SearchState(geometry, Objective(0.9), construct(problem, Objective(0.9), geometry))
         longest = int(np.argmax(state.durations))
         moves = longest_exchanges(state, longest, geometry.task_neighbours(6))
+        check_exact(problem, state, moves)
+        seen += len(moves)
+    assert seen > 50
+
+
+def test_exchanges_on_asymmetric_matrices_are_exact():
+    """Travel-cost matrices that differ each way: every cost taken in the direction of travel."""
+    rng = np.random.default_rng(9)
+    seen = 0
+    for _ in range(6):
+        n, m = 25, 3
+        matrix = rng.random((n + m, n + m)) * 10
+        problem = Problem(
+            rng.random((m, 2)), rng.random((n, 2)), TravelCosts(matrix, np.arange(n + m))
+        )
+        geometry = Geometry(problem)
+        solution = Solution.from_assignment_order(rng.integers(0, m, n), m)
+        state = SearchState(geometry, Objective(0.9), solution)
+        longest = int(np.argmax(state.durations))
+        moves = longest_exchanges(state, longest, geometry.task_neighbours(5))
         check_exact(problem, state, moves)
         seen += len(moves)
     assert seen > 50
