@@ -7,8 +7,9 @@ allocate (gnPN policy or a non-learned allocator)
   -> validate (every task at most once, no rule broken) and explain what was left out
 
 With shipments or binding capacities (``constraints.loaded``) every allocator allocates each
-shipment as one unit, each proposal is routed with precedence and made feasible by pair-aware
-cheapest insertion, and the construction competes (``heuristics.shipments``).
+shipment as one unit (a policy that reads loads, ``reads_loads_of``: on the nodes as they are,
+a shipment's two on one robot), each proposal is routed with precedence and made feasible by
+pair-aware cheapest insertion, and the construction competes (``heuristics.shipments``).
 
 With committed tasks the whole pipeline runs on the problem without them
 (``core.commitments``: each robot starts after its committed chain) and the chains are put
@@ -185,6 +186,14 @@ def _insertion_only(problem: Problem, options: SolveOptions) -> bool:
     return units >= INSERTION_ONLY_UNITS
 
 
+def reads_loads_of(allocator: Allocator) -> bool:
+    """The allocator reads capacities, amounts and the pickup-delivery pairing (a policy
+    with load inputs, ``policy.GnpnPolicy.reads_loads``): it is then given a shipment or
+    capacity problem as it is, not as unit points, and its greedy proposal also competes
+    where the insertion would answer alone. The non-learned allocators do not."""
+    return bool(getattr(allocator, "reads_loads", False))
+
+
 def outside_training(problem: Problem) -> bool:
     """The policy was trained on coordinates, closed tours and the paper's plain robots."""
     return problem.costs is not None or problem.free_ends or not problem.constraints.trivial
@@ -268,16 +277,27 @@ class Solver:
         objective = Objective(options.makespan_weight)
 
         insertion_only = _insertion_only(problem, options)
-        if insertion_only:
+        reads_loads = problem.constraints.loaded and reads_loads_of(self.allocator)
+        if insertion_only and reads_loads:
+            # the insertion answers alone for a blind allocator; one that reads the loads
+            # and pairs gets its greedy proposal planned as the insertion's rival
+            proposals = self.allocator.propose(problem, 0, options.seed)[:1]
+        elif insertion_only:
             proposals = []
+        elif reads_loads:
+            # it sees both nodes of every shipment, their pairing and the capacities; its
+            # proposals keep each shipment on one robot and the cheap load conditions
+            # (``policy.loads``)
+            proposals = self.allocator.propose(problem, options.samples, options.seed)
         elif problem.constraints.loaded:
             # every allocator allocates each shipment as one unit at its middle point
             # (``heuristics.shipments.unit_points``): measured well below allocating the nodes
             # one by one under a capacity (docs/architecture.md), at half the policy's nodes
-            units = shipments.unit_points(problem)
             proposals = [
                 shipments.unit_assignment(problem, a)
-                for a in self.allocator.propose(units, options.samples, options.seed)
+                for a in self.allocator.propose(
+                    shipments.unit_points(problem), options.samples, options.seed
+                )
             ]
         else:
             proposals = self.allocator.propose(problem, options.samples, options.seed)
@@ -285,6 +305,7 @@ class Solver:
         if insertion_only:
             pass
         elif self.companion is not None and problem.constraints.loaded:
+            units = shipments.unit_points(problem)
             companion = self.companion.propose(units, 0, options.seed)[0]
             proposals.append(shipments.unit_assignment(problem, companion))
             names.append(self.companion.name)

@@ -206,3 +206,79 @@ def test_small_or_timed_fast_paths_keep_the_allocators(solver):
     assert _insertion_only(large, SolveOptions())
     assert not _insertion_only(large, SolveOptions(time_limit_ms=100))
     _check(small, solver.solve(small, SolveOptions()))
+
+
+class _Recording:
+    """A policy that notes every problem it is asked to allocate (to see what it is given)."""
+
+    def __init__(self, policy):
+        self.policy = policy
+        self.name = policy.name
+        self.reads_loads = policy.reads_loads
+        self.asked: list = []
+
+    def propose(self, problem, samples, seed):
+        self.asked.append(problem)
+        return self.policy.propose(problem, samples, seed)
+
+
+@pytest.fixture(scope="module")
+def load_reading_policy(tmp_path_factory):
+    from service.policy.checkpoint import load_policy, random_checkpoint
+    from service.policy.network import PolicyConfig
+
+    directory = tmp_path_factory.mktemp("reads-loads")
+    config = PolicyConfig(hidden_dim=16, num_layers=2, rounds=1, start="baseline", sector_head=True)
+    random_checkpoint(directory, config, seed=2)
+    return load_policy(directory)
+
+
+@pytest.mark.parametrize("shipments_count", [20, 60])
+def test_a_policy_that_reads_loads_gets_the_nodes_and_its_plan_competes(
+    load_reading_policy, shipments_count
+):
+    """A policy with load inputs is given the shipment problem itself (both nodes, capacities),
+    also from 50 units where a blind one is not asked at all; its plan and the insertion
+    compete, the answer is valid, is the better of the two, and ``allocated_by`` names it."""
+    from service.core import Objective
+    from service.heuristics import shipments
+    from service.routing import LKHSolver
+    from service.search.state import solution_rank
+
+    problem = random_shipments(np.random.default_rng(12), shipments_count, 4, 3.0)
+    recording = _Recording(load_reading_policy)
+    solver = build_solver(recording, tour_solver=LKHSolver(), refine=False)
+    result = solver.solve(problem, SolveOptions())
+    _check(problem, result)
+    assert [p.num_tasks for p in recording.asked] == [problem.num_tasks]
+    assert recording.asked[0].constraints.loaded
+    objective = Objective()
+    proposal = load_reading_policy.propose(problem, 0, 0)[0]
+    planned = shipments.plan(problem, proposal, LKHSolver(), objective)
+    construct = shipments.construct(problem, objective)
+    ranks = {
+        "gnpn": solution_rank(problem, planned, objective),
+        "insertion": solution_rank(problem, construct, objective),
+    }
+    if shipments_count < 50:  # the companion's plan competes too
+        assert result.allocated_by in ("gnpn", "insertion", "baseline")
+    else:
+        assert result.allocated_by == min(ranks, key=lambda k: ranks[k])
+    assert solution_rank(problem, result.solution, objective) <= min(ranks.values())
+
+
+def test_the_shipped_policy_still_sees_unit_points_or_nothing():
+    """The release reads no loads: under 50 units it allocates unit points (no loads), from
+    50 units it is not asked (the insertion answers alone), as before."""
+    from service.factory import build_allocator
+    from service.routing import LKHSolver
+
+    recording = _Recording(build_allocator("gnpn"))
+    assert not recording.reads_loads
+    solver = build_solver(recording, tour_solver=LKHSolver(), refine=False)
+    small = random_shipments(np.random.default_rng(9), 20, 3, 3.0)
+    large = random_shipments(np.random.default_rng(9), 60, 5, 3.0)
+    _check(small, solver.solve(small, SolveOptions()))
+    assert [(p.num_tasks, p.constraints.loaded) for p in recording.asked] == [(20, False)]
+    _check(large, solver.solve(large, SolveOptions()))
+    assert len(recording.asked) == 1

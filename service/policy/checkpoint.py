@@ -1,7 +1,8 @@
 """Checkpoints: safetensors weights + a JSON model card; loading never unpickles anything.
 
-A checkpoint is a directory (format 3: the architecture names ``fleet_inputs``; formats 1 and
-2, coordinates only, are migrated on loading, see MIGRATED_FORMAT_VERSIONS):
+A checkpoint is a directory (format 4: the architecture names ``fleet_inputs``, whose columns
+include the loads and the pickup-delivery pairing; formats 1 and 2, coordinates only, and 3,
+the fleet without loads, are migrated on loading, see MIGRATED_FORMAT_VERSIONS):
     card.json          format, format_version, name, version, architecture (PolicyConfig),
                        training config and seed, steps, wall time, hardware, evaluation table,
                        weights_sha256
@@ -17,6 +18,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+from dataclasses import replace
 from pathlib import Path
 
 import safetensors.torch
@@ -25,11 +27,12 @@ from safetensors.torch import load as load_safetensors_bytes  # no pickle: raw t
 
 from ..core.errors import ModelError
 from .decoding import ARBITER_PHASES
+from .fleet import FORMAT_3_LAYOUT, FORMAT_3_SLOTS, NODE_LAYOUT
 from .network import FLEET_INPUT_DIM, PAPER_INPUT_DIM, PolicyConfig, PolicyNetwork
 from .policy import GnpnPolicy
 
 CHECKPOINT_FORMAT = "gnpn-checkpoint"
-CHECKPOINT_FORMAT_VERSION = 3
+CHECKPOINT_FORMAT_VERSION = 4
 #: Versions this build reads. Version 1 predates the equity rounds: its architecture has no
 #: ``rounds``, ``start`` or ``sector_head`` field and means the paper's decoder alone.
 VERSION_1_DEFAULTS = {"rounds": 0, "start": "decoder", "sector_head": False}
@@ -37,8 +40,13 @@ VERSION_1_DEFAULTS = {"rounds": 0, "start": "decoder", "sector_head": False}
 #: are migrated on loading to a network with fleet inputs whose weights on every new input
 #: are zero (the projection's new columns, the leg weights), which computes exactly what the
 #: old network did (``migrate_state``); the card then says ``migrated_from_format``.
-MIGRATED_FORMAT_VERSIONS = (1, 2)
-READABLE_FORMAT_VERSIONS = (1, 2, 3)
+#: Version 3 read the fleet without loads (``fleet.FORMAT_3_LAYOUT``, input_dim 27): its
+#: columns move to their place in ``fleet.NODE_LAYOUT``, its zero slots are dropped and every
+#: load and pairing column gets zero weights, which again computes what it did.
+MIGRATED_FORMAT_VERSIONS = (1, 2, 3)
+READABLE_FORMAT_VERSIONS = (1, 2, 3, 4)
+#: The input width of a format 3 network: the paper's three and ``fleet.FORMAT_3_LAYOUT``.
+FORMAT_3_INPUT_DIM = PAPER_INPUT_DIM + len(FORMAT_3_LAYOUT)
 CARD_FILE = "card.json"
 WEIGHTS_FILE = "model.safetensors"
 
@@ -107,7 +115,19 @@ def load_network(directory: str | Path) -> tuple[PolicyNetwork, dict]:
                 raise ModelError(f"a format_version 1 card cannot name {name!r}")
         architecture = {**architecture, **VERSION_1_DEFAULTS}
     migrated = version in MIGRATED_FORMAT_VERSIONS
-    if migrated:
+    old_layout: tuple[str, ...] = ()
+    if version == 3:
+        if architecture.get("fleet_inputs") is not True:
+            raise ModelError("a format_version 3 card must name 'fleet_inputs': true")
+        if architecture.get("input_dim") != FORMAT_3_INPUT_DIM:
+            raise ModelError(
+                f"a format_version 3 card has input_dim {FORMAT_3_INPUT_DIM}, "
+                f"not {architecture.get('input_dim')!r}"
+            )
+        old_layout = FORMAT_3_LAYOUT
+        architecture = {**architecture, "input_dim": FLEET_INPUT_DIM}
+        old_config = replace(PolicyConfig.from_dict(architecture), input_dim=FORMAT_3_INPUT_DIM)
+    elif migrated:
         if "fleet_inputs" in architecture:
             raise ModelError(f"a format_version {version} card cannot name 'fleet_inputs'")
         if architecture.get("input_dim") != PAPER_INPUT_DIM:
@@ -140,7 +160,7 @@ def load_network(directory: str | Path) -> tuple[PolicyNetwork, dict]:
         if migrated:
             old_network = PolicyNetwork(old_config)
             old_network.load_state_dict(state, strict=True)
-            state = migrate_state(old_network.state_dict(), network)
+            state = migrate_state(old_network.state_dict(), network, old_layout)
         network.load_state_dict(state, strict=True)
     except RuntimeError as exc:
         raise ModelError(f"weights do not match the card's architecture: {exc}") from exc
@@ -155,19 +175,37 @@ def load_network(directory: str | Path) -> tuple[PolicyNetwork, dict]:
     return network, loaded
 
 
-def migrate_state(old: dict[str, torch.Tensor], network: PolicyNetwork) -> dict[str, torch.Tensor]:
-    """A coordinates-only network's weights as a fleet-input network's: the input projection
-    gains zero columns for the fleet inputs and the leg weights are zero, so on every input
-    the migrated network computes what the old one did (a test pins this down)."""
+def widened_projection(weight: torch.Tensor, old_layout: tuple[str, ...]) -> torch.Tensor:
+    """An input projection's weight (or a tensor shaped like it, e.g. Adam's moments) over
+    this build's inputs: the paper's three columns as they were, each fleet column of
+    ``old_layout`` (() for a coordinates-only network) at its place in ``fleet.NODE_LAYOUT``,
+    zero for every column the old network did not read (its zero slots are dropped)."""
+    if weight.ndim != 2 or weight.shape[1] != PAPER_INPUT_DIM + len(old_layout):
+        raise ModelError("the old input projection has an unexpected shape")
+    wide = torch.zeros((weight.shape[0], FLEET_INPUT_DIM), dtype=weight.dtype)
+    wide[:, :PAPER_INPUT_DIM] = weight[:, :PAPER_INPUT_DIM]
+    place = {name: PAPER_INPUT_DIM + k for k, name in enumerate(NODE_LAYOUT)}
+    for k, name in enumerate(old_layout):
+        if name not in FORMAT_3_SLOTS:
+            wide[:, place[name]] = weight[:, PAPER_INPUT_DIM + k]
+    return wide
+
+
+def migrate_state(
+    old: dict[str, torch.Tensor], network: PolicyNetwork, old_layout: tuple[str, ...] = ()
+) -> dict[str, torch.Tensor]:
+    """An older network's weights as this build's: the input projection is widened
+    (``widened_projection``: zero weights on every input the old one did not read) and a
+    coordinates-only network gets zero leg weights, so on every input the migrated network
+    computes what the old one did (tests pin this down)."""
     state = {k: v.clone() for k, v in old.items()}
     target = network.state_dict()
-    weight = state["project.0.weight"]
-    wide = torch.zeros_like(target["project.0.weight"])
-    if weight.shape[0] != wide.shape[0] or weight.shape[1] != PAPER_INPUT_DIM:
+    wide = widened_projection(state["project.0.weight"], old_layout)
+    if wide.shape != target["project.0.weight"].shape:
         raise ModelError("the old input projection has an unexpected shape")
-    wide[:, :PAPER_INPUT_DIM] = weight
     state["project.0.weight"] = wide
-    state["leg_weight"] = torch.zeros_like(target["leg_weight"])
+    if "leg_weight" not in state:
+        state["leg_weight"] = torch.zeros_like(target["leg_weight"])
     return state
 
 

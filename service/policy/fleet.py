@@ -24,8 +24,23 @@ map) therefore gets the same columns. Unbounded quantities are squashed: ``x / (
 for what is 0 by default (a service time, a window's opening), ``1 / (1 + x)`` for what is
 infinite by default (a limit, a window's closing), so the default is 0 either way.
 
-Capacity, demand and pickup-delivery pairing have their slots (zeros until the core carries
-them), so that the checkpoint format does not change again when they arrive.
+Loads (``loads.py`` of the core: capacities, deliveries, pickups, shipments) fill
+``LOAD_SLOTS`` load slots, the most binding load dimensions first (``load_dimensions``), so
+that a request's dimension order does not matter and a network of fixed width reads any
+``D``; the decoder's capacity mask (``policy.loads``) checks every dimension. Per slot a
+robot carries its capacity over the fleet's largest finite one in that dimension, an explicit
+``unlimited`` flag (its capacity column is then 0), and ``fill``: the dimension's total
+carried amount over ``m`` times its capacity, squashed (how full a fair share would make it;
+0 when unlimited). A task carries per slot what it drops and what it loads over that same
+largest capacity (a plain task's delivery and pickup; a shipment's amount on its pickup
+node's ``pickup`` and its delivery node's ``delivery``), the two shipment flags, and the
+canonical offset to its partner node (both nodes of a shipment see where the other is).
+Amounts are not lengths: the frame leaves them alone, and every load column is 0 without
+loads, so the paper's problem still reads all zeros.
+
+Format 3 of the checkpoints had one zero slot per robot and five per task in place of these
+(``FORMAT_3_LAYOUT``, ``FORMAT_3_SLOTS``); ``checkpoint`` migrates such a network with zero
+weights on every load column, which computes exactly what it did.
 """
 
 from __future__ import annotations
@@ -35,7 +50,7 @@ import numpy as np
 from ..core.normalize import NormalizedGraph
 from ..core.problem import Problem
 
-ROBOT_COLUMNS = (
+PLAIN_ROBOT_COLUMNS = (
     "log_speed",
     "end_dx",  # canonical end minus canonical start (0: back to the start)
     "end_dy",
@@ -45,19 +60,27 @@ ROBOT_COLUMNS = (
     "shift_start",  # s / (1 + s)
     "shift_end",  # 1 / (1 + e)
     "skill_reach",  # share of the tasks this robot may NOT serve (0: every task)
-    "capacity",  # slot: zero until the core carries capacities
 )
-TASK_COLUMNS = (
+#: Load dimensions the network reads (the most binding ones, ``load_dimensions``).
+LOAD_SLOTS = 2
+ROBOT_LOAD_COLUMNS = ("capacity", "unlimited", "fill")
+ROBOT_COLUMNS: tuple[str, ...] = PLAIN_ROBOT_COLUMNS + tuple(
+    f"{name}{k}" for k in range(LOAD_SLOTS) for name in ROBOT_LOAD_COLUMNS
+)
+PLAIN_TASK_COLUMNS = (
     "service_time",  # s / (1 + s)
     "window_open",  # earliest opening, e / (1 + e)
     "window_close",  # latest closing, 1 / (1 + l)
     "window_count",  # windows beyond the first, / (1 + that)
     "skill_reach",  # share of the robots that may NOT serve this task
-    "demand",  # slot: zero until the core carries demands
-    "pickup",  # slot: pickup of a pickup-delivery pair
-    "delivery",  # slot: delivery of a pair
-    "partner_dx",  # slot: canonical offset to the pair's other end
+    "shipment_pickup",  # 1 on a shipment's pickup node
+    "shipment_delivery",  # 1 on a shipment's delivery node
+    "partner_dx",  # canonical offset to the shipment's other node (0: a plain task)
     "partner_dy",
+)
+TASK_LOAD_COLUMNS = ("drop", "load")
+TASK_COLUMNS: tuple[str, ...] = PLAIN_TASK_COLUMNS + tuple(
+    f"{name}{k}" for k in range(LOAD_SLOTS) for name in TASK_LOAD_COLUMNS
 )
 MATRIX_COLUMNS = (
     "has_matrix",
@@ -65,12 +88,54 @@ MATRIX_COLUMNS = (
     "end_detour",  # log(matrix cost to the nearest end / canonical distance)
     "neighbour_detour",  # log(round-trip cost to the k nearest by it / Euclidean)
 )
+MATRIX_COLUMNS_NAMED = tuple(f"matrix.{c}" for c in MATRIX_COLUMNS)
 NODE_LAYOUT = (
     tuple(f"robot.{c}" for c in ROBOT_COLUMNS)
     + tuple(f"task.{c}" for c in TASK_COLUMNS)
-    + tuple(f"matrix.{c}" for c in MATRIX_COLUMNS)
+    + MATRIX_COLUMNS_NAMED
 )
 FLEET_COLUMNS = len(NODE_LAYOUT)
+#: The fleet columns of checkpoint format 3, in its order: the load and pairing inputs were
+#: slots there (``FORMAT_3_SLOTS``), zero on every input it ever saw.
+FORMAT_3_LAYOUT = (
+    tuple(
+        f"robot.{c}"
+        for c in (
+            "log_speed",
+            "end_dx",
+            "end_dy",
+            "open_tour",
+            "range_limit",
+            "duration_limit",
+            "shift_start",
+            "shift_end",
+            "skill_reach",
+            "capacity",
+        )
+    )
+    + tuple(
+        f"task.{c}"
+        for c in (
+            "service_time",
+            "window_open",
+            "window_close",
+            "window_count",
+            "skill_reach",
+            "demand",
+            "pickup",
+            "delivery",
+            "partner_dx",
+            "partner_dy",
+        )
+    )
+    + MATRIX_COLUMNS_NAMED
+)
+FORMAT_3_SLOTS = frozenset(
+    ("robot.capacity", "task.demand", "task.pickup", "task.delivery")
+    + ("task.partner_dx", "task.partner_dy")
+)
+#: Relative amounts (over the fleet's largest finite capacity) are clipped to this.
+AMOUNT_CLIP = 4.0
 #: Per (task, robot) terms of the decoder (``task_robot_terms``).
 TASK_ROBOT_TERMS = 2
 #: Neighbours of the round-trip-cost neighbourhood of ``matrix.neighbour_detour``.
@@ -98,7 +163,8 @@ def frame_scale(graph: NormalizedGraph) -> float:
 def _rising(value: np.ndarray) -> np.ndarray:
     """0 at 0, towards 1 at infinity."""
     value = np.maximum(np.asarray(value, dtype=np.float64), 0.0)
-    return np.where(np.isfinite(value), value / (1.0 + value), 1.0)
+    with np.errstate(invalid="ignore"):  # inf / inf, replaced by 1
+        return np.where(np.isfinite(value), value / (1.0 + value), 1.0)
 
 
 def _falling(value: np.ndarray) -> np.ndarray:
@@ -157,10 +223,76 @@ def node_columns(problem: Problem, graph: NormalizedGraph) -> np.ndarray:
             last = np.maximum(real.sum(axis=1) - 1, 0)
             out[tasks, _TASK + 2] = _falling(windows[np.arange(n), last, 1] * scale)
             out[tasks, _TASK + 3] = _rising(last.astype(np.float64))
+    if rules.has_pairs and n:
+        role = rules.role
+        out[tasks, _TASK + 5] = role == 1
+        out[tasks, _TASK + 6] = role == 2
+        paired = np.flatnonzero(rules.pair >= 0)
+        points = graph.canonical_points
+        out[paired, _TASK + 7 : _TASK + 9] = points[rules.pair[paired]] - points[paired]
+    if rules.num_dimensions:
+        _load_columns(problem, out)
     if problem.costs is not None and n and scale > 0:
         out[:, _MATRIX + 0] = 1.0
         out[tasks, _MATRIX + 1 : _MATRIX + 4] = _matrix_detours(problem, graph, scale)
     return out.astype(np.float32)
+
+
+def carried(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
+    """(n, D) what each task drops and what it loads: a plain task's delivery and pickup, a
+    shipment's amount as the load of its pickup node and the drop of its delivery node."""
+    rules = problem.constraints
+    role = rules.role[:, None]
+    drop = np.where(role == 0, rules.delivery, np.where(role == 2, rules.amount, 0.0))
+    load = np.where(role == 0, rules.pickup, np.where(role == 1, rules.amount, 0.0))
+    return drop, load
+
+
+def load_dimensions(problem: Problem) -> list[int]:
+    """The load dimensions the network reads, at most LOAD_SLOTS: those with a finite
+    capacity somewhere and something carried, the most binding first (the larger of the
+    dimension's total drops and total loads over the sum of its finite capacities; ties to the
+    lower index)."""
+    rules = problem.constraints
+    if rules.num_dimensions == 0 or problem.num_tasks == 0:
+        return []
+    drop, load = carried(problem)
+    capacity = rules.capacity
+    finite = np.isfinite(capacity)
+    total = np.maximum(drop.sum(axis=0), load.sum(axis=0))
+    room = np.where(finite, capacity, 0.0).sum(axis=0)
+    tightness = np.where(room > 0, total / np.maximum(room, 1e-300), np.inf)
+    useful = finite.any(axis=0) & (total > 0)
+    ranked = sorted(np.flatnonzero(useful).tolist(), key=lambda d: (-tightness[d], d))
+    return ranked[:LOAD_SLOTS]
+
+
+def _load_columns(problem: Problem, out: np.ndarray) -> None:
+    """The load slots of robots and tasks (module docstring), in place."""
+    n, m = problem.num_tasks, problem.num_robots
+    rules = problem.constraints
+    drop, load = carried(problem)
+    for k, d in enumerate(load_dimensions(problem)):
+        capacity = rules.capacity[:, d]
+        finite = np.isfinite(capacity)
+        largest = float(capacity[finite].max())
+        total = max(float(drop[:, d].sum()), float(load[:, d].sum()))
+        robot = n + np.arange(m)
+        column = _ROBOT + len(PLAIN_ROBOT_COLUMNS) + k * len(ROBOT_LOAD_COLUMNS)
+        if largest > 0:
+            out[robot, column] = np.where(finite, capacity / largest, 0.0)
+        out[robot, column + 1] = ~finite
+        share = total / m
+        with np.errstate(divide="ignore"):
+            fill = np.where(finite, share / np.maximum(capacity, 0.0), 0.0)
+        out[robot, column + 2] = _rising(fill)  # an empty capacity: inf, squashed to 1
+        column = _TASK + len(PLAIN_TASK_COLUMNS) + k * len(TASK_LOAD_COLUMNS)
+        for offset, amounts in enumerate((drop[:, d], load[:, d])):
+            if largest > 0:
+                relative = np.minimum(amounts / largest, AMOUNT_CLIP)
+            else:  # no robot carries anything: what is carried is over every capacity
+                relative = np.where(amounts > 0, AMOUNT_CLIP, 0.0)
+            out[:n, column + offset] = relative
 
 
 def _matrix_detours(problem: Problem, graph: NormalizedGraph, scale: float) -> np.ndarray:

@@ -20,6 +20,7 @@ from .decoding import (
 )
 from .features import GraphBatch, build_batch
 from .fleet import skill_mask
+from .loads import capacity_fit, needs_fitting
 from .network import PolicyNetwork, PolicyOutputs
 
 
@@ -53,6 +54,13 @@ class GnpnPolicy:
             # Process-wide in torch; set explicitly so that a server's workers do not each
             # start one thread per core and thrash.
             torch.set_num_threads(threads)
+
+    @property
+    def reads_loads(self) -> bool:
+        """The network was built with the load and pairing inputs (a checkpoint of format 4
+        or later, not migrated from an older one, whose weights on them are zero): the solver
+        then gives it shipment and capacity problems as they are, not as unit points."""
+        return self.network.config.fleet_inputs and "migrated_from_format" not in self.card
 
     def arbitrates(self, problem: Problem) -> bool:
         """Whether the greedy decoder chooses between the sectors and the rounds' allocation
@@ -110,4 +118,15 @@ class GnpnPolicy:
                 if row.tobytes() not in seen:
                     seen.add(row.tobytes())
                     proposals.append(row)
+        if needs_fitting(problem):
+            # the capacity mask (``loads``): both nodes of a shipment on one robot, and the
+            # load conditions that are cheap to check kept; repeats dropped again
+            values = log_probs.numpy()
+            fitted, seen = [], set()
+            for allocation in proposals:
+                row = capacity_fit(problem, allocation, values, graph, allowed).allocation
+                if row.tobytes() not in seen:
+                    seen.add(row.tobytes())
+                    fitted.append(row)
+            proposals = fitted
         return proposals

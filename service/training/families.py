@@ -15,6 +15,11 @@ windows     one window per task around the sweep's service start (width 0.1-0.4 
 warehouse   an aisle map (two-way), costs = shortest paths, one dock per robot
 one-way     the same with half of the aisles one-way (asymmetric costs)
 multi-depot one depot per robot (the paper's MD-MRTA)
+shipments   the benchmark's shipment families (``bench.shipment_sets``): one tote per
+            shipment, pickups and drops uniform or in two clusters (Li & Lim style), robots
+            carrying 1 or 3 totes or unlimited (``core.generators.random_shipments``); a
+            quarter of them plain deliveries instead, of 1-3 totes each, with capacities
+            that a fair share fills to 60-95 % (so the capacity binds and every plan fits)
 
 Range and windows need a reference plan: the sweep's allocation routed by nearest neighbour
 + 2-opt in numpy (cheap; the limits only need a plan that exists, not the best one).
@@ -25,7 +30,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..core.constraints import Constraints
-from ..core.generators import Fleet, TaskLayout, random_problem
+from ..core.generators import Fleet, TaskLayout, random_problem, random_shipments
 from ..core.problem import Problem
 from ..core.warehouse import WarehouseLayout, warehouse_problem
 
@@ -41,6 +46,7 @@ FAMILIES = (
     "warehouse",
     "one-way",
     "multi-depot",
+    "shipments",
 )
 
 SPEED_RANGE = (0.5, 2.0)
@@ -49,6 +55,12 @@ RANGE_SLACK = 1.1
 SKILL_COUNT = 2
 SKILLED_TASK_SHARE = 0.2
 WINDOW_WIDTHS = (0.1, 0.4)
+#: shipments: the benchmark's capacities in totes (inf: unlimited), and the share of
+#: instances that are plain deliveries under a capacity instead of shipments
+SHIPMENT_CAPACITIES = (1.0, 3.0, np.inf)
+DELIVERY_SHARE = 0.25
+DELIVERY_TOTES = (1, 3)
+DELIVERY_FILL = (0.6, 0.95)
 
 
 def _nearest_leg(points: np.ndarray) -> float:
@@ -91,6 +103,33 @@ def _warehouse(rng: np.random.Generator, n: int, m: int, one_way: bool) -> Probl
     return warehouse_problem(rng, n, m, layout)[0]
 
 
+def _shipments(rng: np.random.Generator, n: int, m: int) -> Problem:
+    """``n`` stops: n // 2 shipments (an odd n adds one plain task), or n plain deliveries."""
+    if rng.random() < DELIVERY_SHARE or n < 2:
+        depots = np.repeat(rng.random((1, 2)), m, axis=0)
+        totes = rng.integers(DELIVERY_TOTES[0], DELIVERY_TOTES[1] + 1, size=(n, 1))
+        fill = rng.uniform(*DELIVERY_FILL)
+        capacity = np.full((m, 1), max(float(np.ceil(totes.sum() / m / fill)), 3.0))
+        rules = Constraints(m, n, capacity=capacity, delivery=totes.astype(np.float64))
+        return Problem(depots, rng.random((n, 2)), constraints=rules)
+    carries = SHIPMENT_CAPACITIES[int(rng.integers(len(SHIPMENT_CAPACITIES)))]
+    layout = TaskLayout.CLUSTERED if rng.random() < 0.5 else TaskLayout.UNIFORM
+    problem = random_shipments(rng, n // 2, m, carries, layout=layout)
+    if n % 2 == 0:
+        return problem
+    # an odd size: one plain task (nothing carried) after the shipments
+    rules = problem.constraints
+    tasks = np.vstack([problem.tasks, rng.random((1, 2))])
+    extended = Constraints(
+        m,
+        n,
+        capacity=rules.capacity,
+        amount=np.vstack([rules.amount, np.zeros((1, rules.num_dimensions))]),
+        pair=np.append(rules.pair, -1),
+    )
+    return Problem(problem.depots, tasks, constraints=extended)
+
+
 def family_problem(rng: np.random.Generator, family: str, n: int, m: int) -> Problem:
     """One instance of ``family`` with ``n`` tasks and ``m`` robots."""
     if family not in FAMILIES:
@@ -103,6 +142,8 @@ def family_problem(rng: np.random.Generator, family: str, n: int, m: int) -> Pro
         return random_problem(rng, n, m, Fleet.MULTI)
     if family in ("warehouse", "one-way"):
         return _warehouse(rng, n, m, family == "one-way")
+    if family == "shipments":
+        return _shipments(rng, n, m)
     depots = np.repeat(rng.random((1, 2)), m, axis=0)
     tasks = rng.random((n, 2))
     base = Problem(depots, tasks)

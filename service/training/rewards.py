@@ -14,8 +14,12 @@ import numpy as np
 
 from ..core.objective import Objective
 from ..core.problem import Problem
+from ..heuristics import shipments
 from ..routing.lkh import LKHSolver
 from ..routing.protocol import route_assignment
+
+#: What the shipment plan's insertion minimises (the served default).
+_PLAN_OBJECTIVE = Objective()
 
 _worker_solver: LKHSolver | None = None
 
@@ -46,12 +50,22 @@ def route_values(
     end times with windows or shifts) and (K,) a penalty for the rules the plain routing
     breaks, which the served repair would fix by moving or dropping tasks: every unit of
     distance or duration beyond a robot's limit, and per missed window or late shift end the
-    longest route's value over the number of tasks. Cheap on purpose: no repair, no search."""
+    longest route's value over the number of tasks. Cheap on purpose: no repair, no search;
+    shipments and capacities are planned as the fast path plans them (the same penalty per
+    task left out), since a plain tour would break their precedence and loads."""
     rules = problem.constraints
     values, penalties = [], []
     for assignment in assignments:
-        solution = route_assignment(problem, assignment, solver)
         penalty = 0.0
+        if rules.loaded:
+            # shipments and capacities: planned as served (``heuristics.shipments.plan``: a
+            # shipment on its pickup's robot, precedence, what breaks a capacity re-inserted
+            # where it fits); every task left out costs the longest route's value over n
+            solution = shipments.plan(problem, assignment, solver, _PLAN_OBJECTIVE)
+            left_out = len(solution.unassigned(problem.num_tasks))
+        else:
+            solution = route_assignment(problem, assignment, solver)
+            left_out = 0
         if rules.timed:
             schedules = solution.schedules(problem)
             value = np.array([s.end_time for s in schedules])
@@ -61,6 +75,8 @@ def route_values(
             value = solution.lengths(problem)
         else:
             value = solution.durations(problem)
+        if left_out:
+            penalty += float(value.max(initial=0.0)) * left_out / max(problem.num_tasks, 1)
         if rules.has_limits:
             lengths = solution.lengths(problem)
             durations = solution.durations(problem)

@@ -20,8 +20,9 @@ import safetensors.torch
 import torch
 
 from ..hardware import cpu_model
-from ..policy.checkpoint import save_checkpoint
-from ..policy.network import PolicyConfig, PolicyNetwork
+from ..policy.checkpoint import FORMAT_3_INPUT_DIM, save_checkpoint, widened_projection
+from ..policy.fleet import FORMAT_3_LAYOUT
+from ..policy.network import FLEET_INPUT_DIM, PolicyConfig, PolicyNetwork
 from .config import TrainConfig
 
 if TYPE_CHECKING:  # the trainer imports this module
@@ -80,11 +81,34 @@ def read_run_config(run_dir: str | Path) -> dict[str, Any]:
 
 def upgraded_config(config: dict[str, Any]) -> dict[str, Any]:
     """A stored run config in this build's terms: a run from before fleet inputs read
-    coordinates only (its architecture has no ``fleet_inputs``; it resumes as it was)."""
+    coordinates only (its architecture has no ``fleet_inputs``; it resumes as it was); a run
+    from before the load inputs (checkpoint format 3's width) resumes at this build's width,
+    its weights widened on loading (``upgraded_tensors``)."""
     architecture = config.get("architecture")
     if isinstance(architecture, dict) and "fleet_inputs" not in architecture:
         config = {**config, "architecture": {**architecture, "fleet_inputs": False}}
+    elif isinstance(architecture, dict) and architecture.get("input_dim") == FORMAT_3_INPUT_DIM:
+        config = {**config, "architecture": {**architecture, "input_dim": FLEET_INPUT_DIM}}
     return config
+
+
+def upgraded_tensors(tensors: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """A run state saved at checkpoint format 3's input width in this build's layout: the
+    model's and the baseline's input projections, and Adam's moments of that projection (the
+    only tensors of its shape), widened as ``checkpoint.widened_projection`` does: zero on the
+    load and pairing columns, so the resumed run computes what it did."""
+    projection = tensors.get("model.project.0.weight")
+    if projection is None or projection.shape[1] != FORMAT_3_INPUT_DIM:
+        return tensors
+    old_shape = projection.shape
+    return {
+        key: (
+            widened_projection(value, FORMAT_3_LAYOUT)
+            if value.shape == old_shape and not key.startswith("rng.")
+            else value
+        )
+        for key, value in tensors.items()
+    }
 
 
 def _prefixed(tensors: dict[str, torch.Tensor], prefix: str) -> dict[str, torch.Tensor]:
@@ -95,7 +119,7 @@ def load_run_network(run_dir: str | Path) -> PolicyNetwork:
     """A run's current model alone (for a look at a run in progress), in eval mode."""
     architecture = read_run_config(run_dir)["architecture"]
     network = PolicyNetwork(PolicyConfig.from_dict(architecture))
-    tensors = safetensors.torch.load_file(str(Path(run_dir) / STATE_TENSORS))
+    tensors = upgraded_tensors(safetensors.torch.load_file(str(Path(run_dir) / STATE_TENSORS)))
     network.load_state_dict(_prefixed(tensors, "model."), strict=True)
     return network.eval()
 
@@ -104,7 +128,7 @@ def load_run_state(trainer: Trainer) -> None:
     """Restore everything ``save_run_state`` wrote into a trainer built from the same config."""
     run_dir = trainer.run_dir
     meta = json.loads((run_dir / STATE_META).read_text())
-    tensors = safetensors.torch.load_file(str(run_dir / STATE_TENSORS))
+    tensors = upgraded_tensors(safetensors.torch.load_file(str(run_dir / STATE_TENSORS)))
     trainer.network.load_state_dict(_prefixed(tensors, "model."), strict=True)
     baseline = trainer.baseline
     baseline.network.load_state_dict(_prefixed(tensors, "baseline."), strict=True)

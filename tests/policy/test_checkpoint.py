@@ -137,10 +137,10 @@ def test_a_format_1_card_loads_as_the_papers_decoder_and_cannot_name_rounds(tmp_
         load_policy(checkpoint)
 
 
-def test_a_new_checkpoint_is_format_3_with_fleet_inputs(checkpoint):
-    """What this build writes: format 3, the fleet inputs named and sized in the card."""
+def test_a_new_checkpoint_is_format_4_with_fleet_inputs(checkpoint):
+    """What this build writes: format 4, the fleet inputs named and sized in the card."""
     card = read_card(checkpoint)
-    assert card["format_version"] == 3
+    assert card["format_version"] == 4
     assert card["architecture"]["fleet_inputs"] is True
     assert card["architecture"]["input_dim"] == FLEET_INPUT_DIM
 
@@ -156,7 +156,7 @@ def test_a_format_2_checkpoint_is_migrated_and_decodes_as_before(tmp_path):
     checkpoint = tmp_path / "old"
     _coordinates_only_checkpoint(checkpoint, rounds=1, start="baseline", sector_head=True)
     policy = load_policy(checkpoint)
-    assert policy.card["migrated_from_format"] == 2 and policy.card["format_version"] == 3
+    assert policy.card["migrated_from_format"] == 2 and policy.card["format_version"] == 4
     assert policy.network.config.fleet_inputs
     torch.manual_seed(7)
     old = PolicyNetwork(
@@ -210,4 +210,95 @@ def test_a_format_3_card_whose_input_width_disagrees_with_fleet_inputs_is_refuse
     card["architecture"]["input_dim"] = 3
     (checkpoint / "card.json").write_text(json.dumps(card))
     with pytest.raises(ModelError, match="input_dim must be"):
+        load_policy(checkpoint)
+
+
+def _format_3_checkpoint(directory, seed: int = 11, **architecture):
+    """A checkpoint as format 3 wrote it: fleet inputs without loads (27 inputs), random
+    weights on every column, its zero slots included."""
+    from dataclasses import replace
+
+    from service.policy.checkpoint import FORMAT_3_INPUT_DIM
+
+    torch.manual_seed(seed)
+    config = replace(
+        PolicyConfig(hidden_dim=16, num_layers=2, **architecture), input_dim=FORMAT_3_INPUT_DIM
+    )
+    network = PolicyNetwork(config)
+    with torch.no_grad():
+        network.leg_weight.copy_(torch.tensor([0.3, -0.2]))
+    save_checkpoint(directory, network, {"version": "format-3"})
+    card = json.loads((directory / "card.json").read_text())
+    card["format_version"] = 3
+    (directory / "card.json").write_text(json.dumps(card))
+    return network.eval()
+
+
+def _format_3_columns(problem, graph):
+    """The fleet columns format 3 fed its network: this build's, moved to the old layout,
+    zero in the old slots."""
+    from service.policy.fleet import FORMAT_3_LAYOUT, FORMAT_3_SLOTS, NODE_LAYOUT, node_columns
+
+    columns = node_columns(problem, graph)
+    place = {name: k for k, name in enumerate(NODE_LAYOUT)}
+    old = np.zeros((columns.shape[0], len(FORMAT_3_LAYOUT)), dtype=np.float32)
+    for k, name in enumerate(FORMAT_3_LAYOUT):
+        if name not in FORMAT_3_SLOTS:
+            old[:, k] = columns[:, place[name]]
+    return old
+
+
+def test_a_format_3_checkpoint_is_migrated_and_decodes_as_before(tmp_path):
+    """A format 3 network (fleet inputs, no loads) loads as format 4 with zero weights on the
+    load and pairing columns: on a fleet problem its log-probabilities and charges equal the
+    old network's fed the old layout, and on a shipment problem the new columns change
+    nothing either."""
+    from service.core import Constraints, Problem
+    from service.core.generators import random_shipments
+    from service.core.normalize import normalize
+    from service.policy.features import build_batch
+
+    checkpoint = tmp_path / "v3"
+    old = _format_3_checkpoint(checkpoint, rounds=1, start="baseline", sector_head=True)
+    policy = load_policy(checkpoint)
+    assert policy.card["migrated_from_format"] == 3 and policy.card["format_version"] == 4
+    assert policy.card["architecture"]["input_dim"] == FLEET_INPUT_DIM
+    assert not policy.reads_loads
+    plain = instance_set(40, 4, 1, 9)[0]
+    rng = np.random.default_rng(1)
+    fleet = Problem(
+        plain.depots,
+        plain.tasks,
+        open_tour=np.array([True, False, True, False]),
+        constraints=Constraints(4, 40, speed=rng.uniform(0.5, 2, 4), service_time=rng.random(40)),
+    )
+    loaded = random_shipments(np.random.default_rng(2), 20, 4, 3.0)
+    for problem in (plain, fleet, loaded):
+        graph = normalize(problem)
+        batch = build_batch([graph], 10, [problem], True)
+        old_batch = build_batch([graph], 10, [problem], True)
+        paper = old_batch.features[:, :3]
+        old_columns = torch.from_numpy(_format_3_columns(problem, graph))
+        old_batch.features = torch.cat([paper, old_columns], dim=1)
+        with torch.inference_mode():
+            before = old(old_batch, 1)
+            after = policy.network(batch, 1)
+        assert torch.equal(before.log_probs, after.log_probs)
+        assert torch.equal(before.log_charge, after.log_charge)
+
+
+def test_a_format_3_card_of_another_width_is_refused(tmp_path):
+    """A format 3 card must have format 3's width and name fleet inputs."""
+    checkpoint = tmp_path / "v3"
+    _format_3_checkpoint(checkpoint)
+    card = json.loads((checkpoint / "card.json").read_text())
+    (checkpoint / "card.json").write_text(
+        json.dumps({**card, "architecture": {**card["architecture"], "input_dim": 35}})
+    )
+    with pytest.raises(ModelError, match="input_dim 27"):
+        load_policy(checkpoint)
+    (checkpoint / "card.json").write_text(
+        json.dumps({**card, "architecture": {**card["architecture"], "fleet_inputs": False}})
+    )
+    with pytest.raises(ModelError, match="fleet_inputs"):
         load_policy(checkpoint)

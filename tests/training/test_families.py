@@ -49,6 +49,7 @@ def test_each_family_builds_its_rule_on_a_problem_of_the_asked_size(family):
         "windows": rules.has_windows,
         "warehouse": problem.costs is not None and problem.costs.symmetric,
         "one-way": problem.costs is not None and not problem.costs.symmetric,
+        "shipments": rules.loaded,
     }
     assert expected[family]
 
@@ -93,6 +94,47 @@ def test_a_run_reinforces_over_every_family(tmp_path):
     finally:
         trainer.close()
     assert all(np.isfinite(r["loss"]) and np.isfinite(r["cost"]) for r in records)
+
+
+def test_shipments_are_rewarded_as_the_fast_path_plans_them():
+    """A shipment split over two robots costs what the served plan makes of it (both nodes
+    on the pickup's robot, pickup first), never a tour that breaks the precedence."""
+    depots = np.zeros((2, 2))
+    tasks = np.array([[1.0, 0.0], [2.0, 0.0]])
+    rules = Constraints(2, 2, capacity=[[1.0], [1.0]], amount=[[1.0], [1.0]], pair=[1, 0])
+    problem = Problem(depots, tasks, constraints=rules)
+    [cost] = RewardComputer(Objective(1.0)).costs([problem], [np.array([[0, 1]])])
+    assert cost[0] == pytest.approx(4.0)  # 0 -> 1 -> 2 -> 0 on robot 0, robot 1 idle
+
+
+SHIPMENTS = dataclasses.replace(
+    FLEET, batch_size=3, families=(("shipments", 1.0),), sizes=((12, 3), (21, 4))
+)
+
+
+def test_a_run_reinforces_on_shipments_and_capacities(tmp_path):
+    """Smoke run of the shipments family: two REINFORCE steps on a fixed tiny config (both
+    sizes, odd ones included) finish with finite losses and costs and move the load weights."""
+    import torch
+
+    from service.policy.fleet import NODE_LAYOUT
+
+    trainer = Trainer(SHIPMENTS, tmp_path / "run", quiet=True)
+    load_columns = [
+        3 + k
+        for k, name in enumerate(NODE_LAYOUT)
+        if name.split(".")[1].rstrip("01") in ("capacity", "fill", "drop", "load")
+        or "shipment" in name
+        or "partner" in name
+    ]
+    before = trainer.network.state_dict()["project.0.weight"][:, load_columns].clone()
+    try:
+        records = [trainer.reinforce_step() for _ in range(2)]
+    finally:
+        trainer.close()
+    assert all(np.isfinite(r["loss"]) and np.isfinite(r["cost"]) for r in records)
+    after = trainer.network.state_dict()["project.0.weight"][:, load_columns]
+    assert not torch.equal(before, after)
 
 
 def test_fleet_weights_only_leaves_the_papers_problem_decoded_as_before(tmp_path):
