@@ -2,7 +2,7 @@
 service's Solver on the fast path (no search, so no number here depends on the machine's
 speed; timings are not reported):
 
-    .venv/bin/python benchmarks/tools/fleet_policy_compare.py CANDIDATE [K] [PLAIN_K]
+    .venv/bin/python benchmarks/tools/fleet_policy_compare.py CANDIDATE [K] [PLAIN_K] [SETS]
 
 For each of the 12 constrained and the 4 warehouse / one-way sets (their first K instances,
 default 10, the benchmark's own seeds): the mean makespan of the policy alone (companion off:
@@ -13,6 +13,11 @@ with how often each allocator's proposal was the one served (``allocated_by``). 
 first PLAIN_K instances (default 20) of every plain protocol and fleet set, whether the
 candidate's greedy allocations equal the shipped model's (a run with ``fleet_weights_only``
 must leave them equal), and the mean greedy max tour of both where they differ.
+
+SETS (a comma list of set or group names, e.g. ``shipments``) replaces the 16 sets. On a
+shipment set (``pd-*``) the insertion from empty routes always competes, companion off or not
+(``Solver``: shipments are planned by ``heuristics.shipments``), so its "alone" columns are the
+policy's plan against the insertion, and "baseline" the sweep's plan against it.
 """
 
 from __future__ import annotations
@@ -49,6 +54,8 @@ def main() -> int:
     print(f"candidate {candidate.version} sha256 {candidate.sha256}\n")
     names = "constrained,warehouse-100x5,warehouse-200x10,warehouse-oneway-100x5,"
     names += "warehouse-oneway-200x10"
+    if len(sys.argv) > 4:
+        names = sys.argv[4]
     print(
         "| set | baseline | shipped alone | candidate alone | candidate / baseline "
         "| shipped served | candidate served | candidate served: allocated_by |"
