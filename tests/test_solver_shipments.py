@@ -282,3 +282,27 @@ def test_the_shipped_policy_still_sees_unit_points_or_nothing():
     assert [(p.num_tasks, p.constraints.loaded) for p in recording.asked] == [(20, False)]
     _check(large, solver.solve(large, SolveOptions()))
     assert len(recording.asked) == 1
+
+
+def test_a_load_reading_policy_answers_validly_with_windows_a_matrix_and_samples(
+    load_reading_policy,
+):
+    """Windows, an aisle matrix, plain deliveries beside shipments, samples: every answer
+    from a load-reading policy's proposals is valid, pairs whole and loads within capacity."""
+    from service.routing import LKHSolver
+
+    solver = build_solver(load_reading_policy, tour_solver=LKHSolver(), refine=False)
+    timed = random_shipments(np.random.default_rng(6), 20, 4, 2.0, window_width=1.5)
+    base, _ = warehouse_problem(np.random.default_rng(7), 40, 4)
+    n = base.num_tasks
+    pairs = np.where(np.arange(n) < 30, np.arange(n) ^ 1, -1)
+    amount = np.where(pairs[:, None] >= 0, 1.0, 0.0)
+    delivery = np.where(pairs[:, None] >= 0, 0.0, 1.0)
+    rules = Constraints(
+        4, n, capacity=np.full((4, 1), 3.0), amount=amount, delivery=delivery, pair=pairs
+    )
+    aisles = base.with_constraints(rules)
+    for problem, options in ((timed, SolveOptions()), (aisles, SolveOptions(samples=3))):
+        result = solver.solve(problem, options)
+        _check(problem, result)
+        assert len(result.unassigned) < problem.num_tasks

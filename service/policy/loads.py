@@ -33,6 +33,11 @@ from ..core.normalize import NormalizedGraph
 from ..core.problem import Problem
 from .fleet import carried
 
+#: The decoder's confidences are compared on this grid (log-probability), so that units a
+#: symmetric layout makes equally certain keep their index order in a transformed copy,
+#: whose forward pass rounds them differently (float32).
+CONFIDENCE_RESOLUTION = 1e-4
+
 
 @dataclass(frozen=True)
 class CapacityFit:
@@ -98,7 +103,11 @@ def capacity_fit(
 
     chosen = result[units]
     confidence = scores[np.arange(len(units)), chosen]
-    confidence = np.where(np.isfinite(confidence), confidence, -np.inf)
+    confidence = np.where(
+        np.isfinite(confidence),
+        np.round(confidence / CONFIDENCE_RESOLUTION) * CONFIDENCE_RESOLUTION,
+        -np.inf,
+    )
     order = np.lexsort((np.arange(len(units)), -confidence))  # most confident first
     homeless = []
     for u in order.tolist():

@@ -133,3 +133,29 @@ def test_the_shipped_model_reads_no_loads_and_a_new_checkpoint_does(policy):
     a format 4 checkpoint reads them."""
     shipped = load_policy(ROOT / "model_store" / "gnpn")
     assert not shipped.reads_loads and policy.reads_loads
+
+
+@pytest.mark.parametrize("kind", ["shipments", "deliveries"])
+def test_a_shifted_scaled_rotated_copy_gets_the_same_masked_allocation(kind):
+    """The load columns and the capacity mask keep the frame's invariance: a transformed copy
+    of a shipment or a capacitated delivery problem gets the same allocations."""
+    import torch
+
+    from service.policy.network import PolicyNetwork
+    from service.policy.policy import GnpnPolicy
+
+    torch.manual_seed(3)
+    network = PolicyNetwork(PolicyConfig(hidden_dim=32, num_layers=3, neighbours=5))
+    with torch.no_grad():  # sharp logits: a stable argmax under float noise
+        network.key.weight.mul_(20.0)
+    policy = GnpnPolicy(network, {"version": "test"})
+    assert policy.reads_loads
+    for seed in range(3):
+        if kind == "shipments":
+            problem = random_shipments(np.random.default_rng(seed), 30, 5, 2.0)
+        else:
+            problem = _deliveries(seed, n=50, m=5)
+        moved = problem.transformed(shift=(1234.5, -77.0), scale=350.0, angle=2.1)
+        original = policy.propose(problem, 0, 0)[0]
+        assert _keeps_conditions(problem, original) and _pairs_together(problem, original)
+        np.testing.assert_array_equal(policy.propose(moved, 0, 0)[0], original)
