@@ -208,3 +208,45 @@ def test_the_committed_fleet_run_state_loads_with_fleet_inputs():
     with torch.inference_mode():
         a, b = run(batch, 1), shipped(batch, 1)
     assert torch.equal(a.log_probs, b.log_probs) and torch.equal(a.log_charge, b.log_charge)
+
+
+def test_the_format_3_fleet_run_resumes_at_format_4s_width(tmp_path):
+    """model_store/gnpn-run/fleet (saved at format 3's width) resumes as a format 4 run: its
+    model, baseline and Adam moments are widened, the stored columns moved to their format 4
+    places and zeros on every load and pairing column."""
+    import shutil
+    from pathlib import Path
+
+    import safetensors.torch
+    import torch
+
+    from service.policy.checkpoint import FORMAT_3_INPUT_DIM
+    from service.policy.fleet import FORMAT_3_LAYOUT, FORMAT_3_SLOTS, NODE_LAYOUT
+    from service.policy.network import FLEET_INPUT_DIM
+
+    root = Path(__file__).resolve().parents[2] / "model_store" / "gnpn-run" / "fleet"
+    run_dir = tmp_path / "fleet"
+    shutil.copytree(root, run_dir)
+    trainer = Trainer.resume(run_dir, quiet=True, reward_workers=0, eval_instances=2)
+    try:
+        weight = trainer.network.state_dict()["project.0.weight"]
+        assert weight.shape[1] == FLEET_INPUT_DIM
+        assert trainer.baseline.network.state_dict()["project.0.weight"].shape == weight.shape
+        for slots in trainer.optimizer.state.values():
+            for value in slots.values():
+                assert value.ndim == 0 or value.shape[-1] != FORMAT_3_INPUT_DIM
+        stored = safetensors.torch.load_file(str(root / "state.safetensors"))
+        raw = stored["model.project.0.weight"]
+        assert torch.equal(weight[:, :3], raw[:, :3])
+        place = {name: 3 + k for k, name in enumerate(NODE_LAYOUT)}
+        kept = set()
+        for k, name in enumerate(FORMAT_3_LAYOUT):
+            if name not in FORMAT_3_SLOTS:
+                assert torch.equal(weight[:, place[name]], raw[:, 3 + k])
+                kept.add(place[name])
+        new = [c for c in range(3, FLEET_INPUT_DIM) if c not in kept]
+        assert len(new) == FLEET_INPUT_DIM - 3 - (len(FORMAT_3_LAYOUT) - len(FORMAT_3_SLOTS))
+        assert not weight[:, new].any()
+        assert trainer.step == 240
+    finally:
+        trainer.close()
