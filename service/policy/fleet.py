@@ -24,7 +24,7 @@ map) therefore gets the same columns. Unbounded quantities are squashed: ``x / (
 for what is 0 by default (a service time, a window's opening), ``1 / (1 + x)`` for what is
 infinite by default (a limit, a window's closing), so the default is 0 either way.
 
-Loads (``loads.py`` of the core: capacities, deliveries, pickups, shipments) fill
+Loads (``core.constraints``: capacities, deliveries, pickups, shipments) fill
 ``LOAD_SLOTS`` load slots, the most binding load dimensions first (``load_dimensions``), so
 that a request's dimension order does not matter and a network of fixed width reads any
 ``D``; the decoder's capacity mask (``policy.loads``) checks every dimension. Per slot a
@@ -32,8 +32,8 @@ robot carries its capacity over the fleet's largest finite one in that dimension
 ``unlimited`` flag (its capacity column is then 0), and ``fill``: the dimension's total
 carried amount over ``m`` times its capacity, squashed (how full a fair share would make it;
 0 when unlimited). A task carries per slot what it drops and what it loads over that same
-largest capacity (a plain task's delivery and pickup; a shipment's amount on its pickup
-node's ``pickup`` and its delivery node's ``delivery``), the two shipment flags, and the
+largest capacity (``drop``, ``load``: a plain task's delivery and pickup; a shipment's amount
+as its pickup node's load and its delivery node's drop), the two shipment flags, and the
 canonical offset to its partner node (both nodes of a shipment see where the other is).
 Amounts are not lengths: the frame leaves them alone, and every load column is 0 without
 loads, so the paper's problem still reads all zeros.
