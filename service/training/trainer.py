@@ -310,6 +310,11 @@ class Trainer:
                     sample_blocks, charge_blocks, graphs, masks, probabilities
                 )
             ]
+        # A shipment's delivery node goes where its pickup goes (``heuristics.shipments``):
+        # its own action does not change the reward, so it stays out of the likelihood.
+        acting = np.concatenate([p.constraints.role != 2 for p in problems])
+        if not acting.all():
+            per_task = per_task * torch.from_numpy(acting.astype(np.float32))[:, None]
         baseline_blocks = self.baseline.allocations(graphs, batch)  # same batch
         costs = self.rewards.costs(problems, sample_blocks)
         baseline_costs = self.rewards.costs(problems, baseline_blocks)
