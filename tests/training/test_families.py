@@ -250,3 +250,32 @@ def test_the_format_3_fleet_run_resumes_at_format_4s_width(tmp_path):
         assert trainer.step == 240
     finally:
         trainer.close()
+
+
+def test_the_committed_load_run_state_reads_loads_and_leaves_the_papers_problem_alone():
+    """model_store/gnpn-run/loads is a format 4 run with the shipments family: its model has
+    the load inputs, and on the paper's problem (fleet_weights_only) it decodes as the
+    shipped model."""
+    from pathlib import Path
+
+    import torch
+
+    from service.core import instance_set
+    from service.core.normalize import normalize
+    from service.policy.checkpoint import load_network
+    from service.policy.features import build_batch
+    from service.policy.network import FLEET_INPUT_DIM
+    from service.training.run_state import load_run_network, read_run_config
+
+    root = Path(__file__).resolve().parents[2] / "model_store"
+    config = read_run_config(root / "gnpn-run" / "loads")
+    assert config["fleet_weights_only"] and ["shipments", 3.0] in config["families"]
+    run = load_run_network(root / "gnpn-run" / "loads")
+    assert run.config.input_dim == FLEET_INPUT_DIM
+    shipped, _ = load_network(root / "gnpn")
+    problem = instance_set(60, 5, 1, 3)[0]
+    graph = normalize(problem)
+    batch = build_batch([graph], 10, [problem], True)
+    with torch.inference_mode():
+        a, b = run(batch, 1), shipped(batch, 1)
+    assert torch.equal(a.log_probs, b.log_probs) and torch.equal(a.log_charge, b.log_charge)
