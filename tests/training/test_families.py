@@ -49,6 +49,7 @@ def test_each_family_builds_its_rule_on_a_problem_of_the_asked_size(family):
         "windows": rules.has_windows,
         "warehouse": problem.costs is not None and problem.costs.symmetric,
         "one-way": problem.costs is not None and not problem.costs.symmetric,
+        "shipments": rules.loaded,
     }
     assert expected[family]
 
@@ -93,6 +94,47 @@ def test_a_run_reinforces_over_every_family(tmp_path):
     finally:
         trainer.close()
     assert all(np.isfinite(r["loss"]) and np.isfinite(r["cost"]) for r in records)
+
+
+def test_shipments_are_rewarded_as_the_fast_path_plans_them():
+    """A shipment split over two robots costs what the served plan makes of it (both nodes
+    on the pickup's robot, pickup first), never a tour that breaks the precedence."""
+    depots = np.zeros((2, 2))
+    tasks = np.array([[1.0, 0.0], [2.0, 0.0]])
+    rules = Constraints(2, 2, capacity=[[1.0], [1.0]], amount=[[1.0], [1.0]], pair=[1, 0])
+    problem = Problem(depots, tasks, constraints=rules)
+    [cost] = RewardComputer(Objective(1.0)).costs([problem], [np.array([[0, 1]])])
+    assert cost[0] == pytest.approx(4.0)  # 0 -> 1 -> 2 -> 0 on robot 0, robot 1 idle
+
+
+SHIPMENTS = dataclasses.replace(
+    FLEET, batch_size=3, families=(("shipments", 1.0),), sizes=((12, 3), (21, 4))
+)
+
+
+def test_a_run_reinforces_on_shipments_and_capacities(tmp_path):
+    """Smoke run of the shipments family: two REINFORCE steps on a fixed tiny config (both
+    sizes, odd ones included) finish with finite losses and costs and move the load weights."""
+    import torch
+
+    from service.policy.fleet import NODE_LAYOUT
+
+    trainer = Trainer(SHIPMENTS, tmp_path / "run", quiet=True)
+    load_columns = [
+        3 + k
+        for k, name in enumerate(NODE_LAYOUT)
+        if name.split(".")[1].rstrip("01") in ("capacity", "fill", "drop", "load")
+        or "shipment" in name
+        or "partner" in name
+    ]
+    before = trainer.network.state_dict()["project.0.weight"][:, load_columns].clone()
+    try:
+        records = [trainer.reinforce_step() for _ in range(2)]
+    finally:
+        trainer.close()
+    assert all(np.isfinite(r["loss"]) and np.isfinite(r["cost"]) for r in records)
+    after = trainer.network.state_dict()["project.0.weight"][:, load_columns]
+    assert not torch.equal(before, after)
 
 
 def test_fleet_weights_only_leaves_the_papers_problem_decoded_as_before(tmp_path):
@@ -159,6 +201,77 @@ def test_the_committed_fleet_run_state_loads_with_fleet_inputs():
     assert config["fleet_weights_only"] and config["families"]
     run = load_run_network(root / "gnpn-run" / "fleet")
     assert run.config.fleet_inputs
+    shipped, _ = load_network(root / "gnpn")
+    problem = instance_set(60, 5, 1, 3)[0]
+    graph = normalize(problem)
+    batch = build_batch([graph], 10, [problem], True)
+    with torch.inference_mode():
+        a, b = run(batch, 1), shipped(batch, 1)
+    assert torch.equal(a.log_probs, b.log_probs) and torch.equal(a.log_charge, b.log_charge)
+
+
+def test_the_format_3_fleet_run_resumes_at_format_4s_width(tmp_path):
+    """model_store/gnpn-run/fleet (saved at format 3's width) resumes as a format 4 run: its
+    model, baseline and Adam moments are widened, the stored columns moved to their format 4
+    places and zeros on every load and pairing column."""
+    import shutil
+    from pathlib import Path
+
+    import safetensors.torch
+    import torch
+
+    from service.policy.checkpoint import FORMAT_3_INPUT_DIM
+    from service.policy.fleet import FORMAT_3_LAYOUT, FORMAT_3_SLOTS, NODE_LAYOUT
+    from service.policy.network import FLEET_INPUT_DIM
+
+    root = Path(__file__).resolve().parents[2] / "model_store" / "gnpn-run" / "fleet"
+    run_dir = tmp_path / "fleet"
+    shutil.copytree(root, run_dir)
+    trainer = Trainer.resume(run_dir, quiet=True, reward_workers=0, eval_instances=2)
+    try:
+        weight = trainer.network.state_dict()["project.0.weight"]
+        assert weight.shape[1] == FLEET_INPUT_DIM
+        assert trainer.baseline.network.state_dict()["project.0.weight"].shape == weight.shape
+        for slots in trainer.optimizer.state.values():
+            for value in slots.values():
+                assert value.ndim == 0 or value.shape[-1] != FORMAT_3_INPUT_DIM
+        stored = safetensors.torch.load_file(str(root / "state.safetensors"))
+        raw = stored["model.project.0.weight"]
+        assert torch.equal(weight[:, :3], raw[:, :3])
+        place = {name: 3 + k for k, name in enumerate(NODE_LAYOUT)}
+        kept = set()
+        for k, name in enumerate(FORMAT_3_LAYOUT):
+            if name not in FORMAT_3_SLOTS:
+                assert torch.equal(weight[:, place[name]], raw[:, 3 + k])
+                kept.add(place[name])
+        new = [c for c in range(3, FLEET_INPUT_DIM) if c not in kept]
+        assert len(new) == FLEET_INPUT_DIM - 3 - (len(FORMAT_3_LAYOUT) - len(FORMAT_3_SLOTS))
+        assert not weight[:, new].any()
+        assert trainer.step == 240
+    finally:
+        trainer.close()
+
+
+def test_the_committed_load_run_state_reads_loads_and_leaves_the_papers_problem_alone():
+    """model_store/gnpn-run/loads is a format 4 run with the shipments family: its model has
+    the load inputs, and on the paper's problem (fleet_weights_only) it decodes as the
+    shipped model."""
+    from pathlib import Path
+
+    import torch
+
+    from service.core import instance_set
+    from service.core.normalize import normalize
+    from service.policy.checkpoint import load_network
+    from service.policy.features import build_batch
+    from service.policy.network import FLEET_INPUT_DIM
+    from service.training.run_state import load_run_network, read_run_config
+
+    root = Path(__file__).resolve().parents[2] / "model_store"
+    config = read_run_config(root / "gnpn-run" / "loads")
+    assert config["fleet_weights_only"] and ["shipments", 3.0] in config["families"]
+    run = load_run_network(root / "gnpn-run" / "loads")
+    assert run.config.input_dim == FLEET_INPUT_DIM
     shipped, _ = load_network(root / "gnpn")
     problem = instance_set(60, 5, 1, 3)[0]
     graph = normalize(problem)
