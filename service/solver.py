@@ -302,6 +302,13 @@ class Solver:
 
         insertion_only = _insertion_only(problem, options)
         reads_loads = problem.constraints.loaded and reads_loads_of(self.allocator)
+        # each shipment as one point at its middle, for the allocators that do not read loads
+        # (the companion is one of them), computed once
+        units = (
+            shipments.unit_points(problem)
+            if problem.constraints.loaded and not insertion_only
+            else None
+        )
         if insertion_only and reads_loads:
             # the insertion answers alone for a blind allocator; one that reads the loads
             # and pairs gets its greedy proposal planned as the insertion's rival
@@ -317,11 +324,10 @@ class Solver:
             # every allocator allocates each shipment as one unit at its middle point
             # (``heuristics.shipments.unit_points``): measured well below allocating the nodes
             # one by one under a capacity (docs/architecture.md), at half the policy's nodes
+            assert units is not None
             proposals = [
                 shipments.unit_assignment(problem, a)
-                for a in self.allocator.propose(
-                    shipments.unit_points(problem), options.samples, options.seed
-                )
+                for a in self.allocator.propose(units, options.samples, options.seed)
             ]
         else:
             proposals = self.allocator.propose(problem, options.samples, options.seed)
@@ -329,7 +335,7 @@ class Solver:
         if insertion_only:
             pass
         elif self.companion is not None and problem.constraints.loaded:
-            units = shipments.unit_points(problem)
+            assert units is not None
             companion = self.companion.propose(units, 0, options.seed)[0]
             proposals.append(shipments.unit_assignment(problem, companion))
             names.append(self.companion.name)
