@@ -65,7 +65,25 @@ def order_tasks(
     costs from the start and whose depot column the costs into the end (0 for an open tour):
     a closed tour on that block is exactly the path start -> stops -> end, an asymmetric TSP
     (LKH solves it through its symmetric 2N-node transform).
+
+    Every order is checked to be a permutation of its tour's positions (``RoutingError``
+    otherwise), so no caller sees a solver's malformed answer.
     """
+    orders = _unchecked_orders(problem, solver, tours)
+    if len(orders) != len(tours):
+        raise RoutingError(f"{solver.name} returned {len(orders)} tours for {len(tours)}")
+    checked = []
+    for (_, tasks), order in zip(tours, orders, strict=True):
+        order = np.asarray(order, dtype=np.int64)
+        if len(order) != len(tasks) or not np.array_equal(np.sort(order), np.arange(len(tasks))):
+            raise RoutingError(f"{solver.name} returned an order that is not a permutation")
+        checked.append(order)
+    return checked
+
+
+def _unchecked_orders(
+    problem: Problem, solver: TourSolver, tours: Sequence[tuple[int, np.ndarray]]
+) -> list[np.ndarray]:
     if problem.costs is None:
         if not problem.free_ends:
             return solver.order_many(
@@ -120,12 +138,6 @@ def route_assignment(problem: Problem, assignment: np.ndarray, solver: TourSolve
     members = [np.flatnonzero(assignment == robot) for robot in range(problem.num_robots)]
     # One call for all tours, so an out-of-process solver pays one round trip per allocation.
     orders = order_tasks(problem, solver, list(enumerate(members)))
-    if len(orders) != len(members):
-        raise RoutingError(f"{solver.name} returned {len(orders)} tours for {len(members)} robots")
-    routes = []
-    for tasks, order in zip(members, orders, strict=True):
-        order = np.asarray(order, dtype=np.int64)
-        if len(order) != len(tasks) or not np.array_equal(np.sort(order), np.arange(len(tasks))):
-            raise RoutingError(f"{solver.name} returned an order that is not a permutation")
-        routes.append(tuple(int(t) for t in tasks[order]))
-    return Solution(tuple(routes))
+    return Solution(
+        tuple(tuple(int(t) for t in tasks[order]) for tasks, order in zip(members, orders))
+    )

@@ -27,7 +27,6 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..core.errors import RoutingError
 from ..core.problem import Problem
 from ..core.solution import Solution
 from ..heuristics.allocators import charged_sectors
@@ -167,12 +166,7 @@ class TimedRouting:
             squares = sum(stops[r] * stops[r] for r in chunk)
             timer.learn_chunk(clock() - began, squares, len(chunk))
             for robot, order in zip(chunk, found, strict=True):
-                order = np.asarray(order, dtype=np.int64)
-                if not np.array_equal(np.sort(order), np.arange(len(members[robot]))):
-                    raise RoutingError(
-                        f"{self.tour_solver.name} returned a tour that is no permutation"
-                    )
-                orders[robot] = order
+                orders[robot] = order  # a permutation (``order_tasks`` checks it)
         routes = []
         for robot, tasks in enumerate(members):
             found_order = orders[robot]
