@@ -38,6 +38,21 @@ import sys
 import time
 
 
+def fast_path(served, problem):
+    """The served fast path's answer and its median wall and CPU milliseconds over 3 solves,
+    after a warm-up."""
+    from service.solver import SolveOptions
+
+    served.solve(problem, SolveOptions())  # warm-up
+    walls, cpus = [], []
+    for _ in range(3):
+        began, began_cpu = time.perf_counter(), time.process_time()
+        result = served.solve(problem, SolveOptions())
+        walls.append((time.perf_counter() - began) * 1e3)
+        cpus.append((time.process_time() - began_cpu) * 1e3)
+    return result, statistics.median(walls), statistics.median(cpus)
+
+
 def main() -> int:
     import numpy as np
 
@@ -47,7 +62,6 @@ def main() -> int:
     from service.factory import build_allocator, build_solver
     from service.heuristics import nearest_depot_allocation, shipments, sweep_allocation
     from service.routing import LKHSolver
-    from service.solver import SolveOptions
 
     if len(sys.argv) > 3 and sys.argv[3] == "rules":
         return rules_table()
@@ -97,16 +111,6 @@ def main() -> int:
     served_rows: dict[tuple, list] = {}
     winners: dict[tuple, list] = {}
 
-    def fast_path(problem):
-        served.solve(problem, SolveOptions())  # warm-up
-        walls, cpus = [], []
-        for _ in range(3):
-            began, began_cpu = time.perf_counter(), time.process_time()
-            result = served.solve(problem, SolveOptions())
-            walls.append((time.perf_counter() - began) * 1e3)
-            cpus.append((time.process_time() - began_cpu) * 1e3)
-        return result, statistics.median(walls), statistics.median(cpus)
-
     routing_rows: dict[tuple, list] = {}
     allocation_rows: dict[tuple, list] = {}
     allocations = (
@@ -131,7 +135,7 @@ def main() -> int:
                 for name in allocations:
                     row = measure(name, problem, units, proposed)
                     allocation_rows.setdefault((*family, name), []).append(row)
-                result, wall, cpu = fast_path(problem)
+                result, wall, cpu = fast_path(served, problem)
                 left = len(result.unassigned)
                 served_rows.setdefault((*family, "served"), []).append(
                     (result.makespan, wall, left, 0, cpu)
@@ -183,7 +187,6 @@ def rules_table() -> int:
     from service.core.generators import random_shipments
     from service.core.warehouse import warehouse_problem
     from service.factory import build_solver
-    from service.solver import SolveOptions
 
     count = int(sys.argv[1])
     sizes = [tuple(int(v) for v in size.split("x")) for size in sys.argv[2].split(",")]
@@ -211,13 +214,7 @@ def rules_table() -> int:
                         pair=np.arange(n) ^ 1,
                     )
                     problem = base.with_constraints(rules)
-                served.solve(problem, SolveOptions())  # warm-up
-                walls, cpus = [], []
-                for _ in range(3):
-                    began, began_cpu = time.perf_counter(), time.process_time()
-                    result = served.solve(problem, SolveOptions())
-                    walls.append((time.perf_counter() - began) * 1e3)
-                    cpus.append((time.process_time() - began_cpu) * 1e3)
+                result, wall, cpu = fast_path(served, problem)
                 invalid = int(bool(violations(problem, result.solution)))
                 left = len(result.unassigned)
                 rows.append(
@@ -225,8 +222,8 @@ def rules_table() -> int:
                         result.makespan,
                         left,
                         invalid,
-                        statistics.median(walls),
-                        statistics.median(cpus),
+                        wall,
+                        cpu,
                     )
                 )
             array = np.array(rows)
