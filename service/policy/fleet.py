@@ -95,6 +95,13 @@ NODE_LAYOUT = (
     + MATRIX_COLUMNS_NAMED
 )
 FLEET_COLUMNS = len(NODE_LAYOUT)
+#: The columns that carry loads and the pickup-delivery pairing: a network whose weights on
+#: every one of them are zero reads no loads (``network.reads_columns``), whatever its format.
+LOAD_COLUMNS = (
+    tuple(f"robot.{name}{k}" for k in range(LOAD_SLOTS) for name in ROBOT_LOAD_COLUMNS)
+    + tuple(f"task.{name}{k}" for k in range(LOAD_SLOTS) for name in TASK_LOAD_COLUMNS)
+    + tuple(f"task.{c}" for c in PLAIN_TASK_COLUMNS if c.startswith(("shipment_", "partner_")))
+)
 #: The fleet columns of checkpoint format 3, in its order: the load and pairing inputs were
 #: slots there (``FORMAT_3_SLOTS``), zero on every input it ever saw.
 FORMAT_3_LAYOUT = (

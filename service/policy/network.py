@@ -41,6 +41,7 @@ Choices, and why:
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, fields
 from typing import NamedTuple
 
@@ -49,7 +50,7 @@ from torch import nn
 
 from ..core.errors import ModelError
 from .features import POLAR_FEATURES, GraphBatch
-from .fleet import FLEET_COLUMNS, TASK_ROBOT_TERMS
+from .fleet import FLEET_COLUMNS, NODE_LAYOUT, TASK_ROBOT_TERMS
 
 #: The paper's node features: [token, x~, y~] (eq. 19).
 PAPER_INPUT_DIM = 3
@@ -394,3 +395,15 @@ class EquityRound(nn.Module):
             / (2 * spread**2 + 1e-3)
             + gain * self.member_weight * member.to(compat.dtype)
         )
+
+
+def reads_columns(network: PolicyNetwork, columns: Sequence[str]) -> bool:
+    """Some weight of the input projection on one of the fleet ``columns``
+    (``fleet.NODE_LAYOUT`` names) is not zero: the network can tell them apart from the
+    paper's zeros. False for a network without fleet inputs."""
+    if not network.config.fleet_inputs:
+        return False
+    index = [PAPER_INPUT_DIM + NODE_LAYOUT.index(name) for name in columns]
+    first = network.project[0]
+    assert isinstance(first, nn.Linear)
+    return bool(first.weight[:, index].detach().any())

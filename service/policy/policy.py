@@ -19,9 +19,29 @@ from .decoding import (
     sector_allocation,
 )
 from .features import GraphBatch, build_batch
-from .fleet import skill_mask
+from .fleet import LOAD_COLUMNS, skill_mask
 from .loads import capacity_fit, needs_fitting
-from .network import PolicyNetwork, PolicyOutputs
+from .network import PAPER_INPUT_DIM, PolicyNetwork, PolicyOutputs, reads_columns
+from .robot_matching import matched_to_robots
+
+
+def matched(
+    problem: Problem,
+    allocation: np.ndarray,
+    allowed: np.ndarray | None,
+    log_probs: torch.Tensor,
+    graph: NormalizedGraph,
+) -> np.ndarray:
+    """A shared depot's task sets handed to the robots that fit them (``robot_matching``),
+    then every task on a robot with its skills (``decoding.compatible``)."""
+    return compatible(matched_to_robots(problem, allocation), allowed, log_probs, graph)
+
+
+def reads_fleet(batch: GraphBatch) -> bool:
+    """The batch carries something of a fleet: a fleet column or a leg term is not zero
+    (on the paper's problem every one is, and the blind reading would repeat the greedy)."""
+    fleet = batch.features[:, PAPER_INPUT_DIM:]
+    return bool(fleet.any()) or bool(batch.task_robot_terms.any())
 
 
 class GnpnPolicy:
@@ -35,6 +55,8 @@ class GnpnPolicy:
         name: str = "gnpn",
         arbiter: bool = True,
         arbiter_phases: int = ARBITER_PHASES,
+        blind_rival: bool = True,
+        match_robots: bool = True,
     ) -> None:
         if arbiter_phases < 1:
             raise ValueError("arbiter_phases must be at least 1")
@@ -43,6 +65,12 @@ class GnpnPolicy:
         # Phases of the sector cut the arbiter judges (``decoding.arbiter_phases``): fewer
         # cost less of the fast path and choose among fewer cuts.
         self.arbiter_phases = arbiter_phases
+        # On a fleet (fleet columns or leg terms not all zero), the greedy allocation of the
+        # fleet-blind reading is proposed too (``propose``)
+        self.blind_rival = blind_rival
+        # A shared depot's task sets go to the robots they fit best where the robots differ
+        # (``robot_matching``); the blind reading's rival keeps the cut's order
+        self.match_robots = match_robots
         self.card = card
         self.name = name
         self.version = str(card.get("version", "unknown"))
@@ -60,7 +88,7 @@ class GnpnPolicy:
         """The network was built with the load and pairing inputs (a checkpoint of format 4
         or later, not migrated from an older one, whose weights on them are zero): the solver
         then gives it shipment and capacity problems as they are, not as unit points."""
-        return self.network.config.fleet_inputs and "migrated_from_format" not in self.card
+        return self.network.config.fleet_inputs and reads_columns(self.network, LOAD_COLUMNS)
 
     def arbitrates(self, problem: Problem) -> bool:
         """Whether the greedy decoder chooses between the sectors and the rounds' allocation
@@ -75,7 +103,14 @@ class GnpnPolicy:
 
     def without_arbiter(self) -> GnpnPolicy:
         """The same network decoding the sector cut alone (the benchmark's ``gnpn-plain``)."""
-        return GnpnPolicy(self.network, self.card, name=f"{self.name}-plain", arbiter=False)
+        return GnpnPolicy(
+            self.network,
+            self.card,
+            name=f"{self.name}-plain",
+            arbiter=False,
+            blind_rival=self.blind_rival,
+            match_robots=self.match_robots,
+        )
 
     def served_rounds(self, problem: Problem, batch: GraphBatch) -> int | None:
         """The equity rounds the served forward runs (None: the network's default). The
@@ -85,24 +120,55 @@ class GnpnPolicy:
             return ARBITER_ROUNDS
         return None
 
-    def outputs(self, problem: Problem) -> tuple[NormalizedGraph, PolicyOutputs]:
+    def outputs(
+        self, problem: Problem, blind: bool = False
+    ) -> tuple[NormalizedGraph, PolicyOutputs]:
+        """The network's outputs on ``problem``; ``blind``: read as the paper's problem (no
+        fleet columns, no leg terms; the skill mask still applies)."""
         graph = normalize(problem)
+        return graph, self._forward(problem, self._batch(problem, graph, blind))
+
+    def _batch(self, problem: Problem, graph: NormalizedGraph, blind: bool) -> GraphBatch:
         config = self.network.config
-        batch = build_batch([graph], config.neighbours, [problem], config.fleet_inputs)
+        fleet = config.fleet_inputs and not blind
+        return build_batch([graph], config.neighbours, [problem], fleet)
+
+    def _forward(self, problem: Problem, batch: GraphBatch) -> PolicyOutputs:
         with torch.inference_mode():
-            return graph, self.network(batch, self.served_rounds(problem, batch))
+            return self.network(batch, self.served_rounds(problem, batch))
 
     def log_probs(self, problem: Problem) -> torch.Tensor:
         return self.outputs(problem)[1].log_probs[:, : problem.num_robots]
 
     def propose(self, problem: Problem, samples: int, seed: int) -> list[np.ndarray]:
-        graph, outputs = self.outputs(problem)
+        graph = normalize(problem)
+        batch = self._batch(problem, graph, blind=False)
+        outputs = self._forward(problem, batch)
         log_probs = outputs.log_probs[:, : problem.num_robots]
         arbiter = self.objective if self.arbitrates(problem) else None
         allowed = skill_mask(problem) if problem.constraints.has_skills else None
         proposals = decode_greedy(
             log_probs, outputs.log_charge, [graph], arbiter, self.arbiter_phases, [allowed]
         )
+        if self.match_robots:
+            proposals = [matched(problem, a, allowed, log_probs, graph) for a in proposals]
+        if self.blind_rival and reads_fleet(batch):
+            # the fleet-blind reading's greedy allocation competes as the second proposal:
+            # what the same network decodes on the paper's tokens alone (for a network whose
+            # paper weights never trained on fleets, the checkpoint it started from), so
+            # that reading a fleet it has seen little of can add a better plan, never take
+            # the blind plan away (docs/training.md)
+            blind = self._forward(problem, self._batch(problem, graph, blind=True))
+            rival = decode_greedy(
+                blind.log_probs[:, : problem.num_robots],
+                blind.log_charge,
+                [graph],
+                arbiter,
+                self.arbiter_phases,
+                [allowed],
+            )[0]
+            if rival.tobytes() != proposals[0].tobytes():
+                proposals.append(rival)
         if samples > 0 and problem.num_tasks > 0:
             generator = torch.Generator().manual_seed(int(seed))
             drawn = sample(log_probs, samples, generator).numpy()
@@ -111,9 +177,12 @@ class GnpnPolicy:
                 rng = np.random.default_rng(int(seed))
                 charges = noisy_log_charge(outputs.log_charge.numpy(), samples, rng)
                 drawn = np.stack([sector_allocation(a, c, graph) for a, c in zip(drawn, charges)])
-            drawn = np.stack([compatible(row, allowed, log_probs, graph) for row in drawn])
+            if self.match_robots:
+                drawn = np.stack([matched(problem, a, allowed, log_probs, graph) for a in drawn])
+            else:
+                drawn = np.stack([compatible(row, allowed, log_probs, graph) for row in drawn])
             # Distinct allocations only: a repeated one would cost routing time for nothing.
-            seen = {proposals[0].tobytes()}
+            seen = {p.tobytes() for p in proposals}
             for row in drawn:  # keep the draw order (deterministic), drop repeats
                 if row.tobytes() not in seen:
                     seen.add(row.tobytes())
