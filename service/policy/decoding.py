@@ -3,15 +3,18 @@ sector decoder of a network with a sector head."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import torch
 
 from ..core.normalize import NormalizedGraph
 from ..core.objective import Objective
+from ..core.problem import Problem
 from ..heuristics.allocators import angular_order, depot_groups, phased_charged_sectors
 from ..routing.batched_two_opt import indexed_two_opt_lengths
+from .fleet import frame_scale
+from .robot_matching import FleetEstimates, matched_to_robots
 
 #: Log-charges are rounded to this grid before cutting, so that tasks a symmetric layout makes
 #: equivalent get equal charges although the forward pass rounds them differently (float32).
@@ -152,6 +155,103 @@ def compatible(
     return result
 
 
+def is_fleet(problem: Problem) -> bool:
+    """Not the paper's problem: other ends or open tours, a matrix, or any fleet rule. The
+    paper's problem is decoded as the paper's (and as every earlier checkpoint did)."""
+    return not problem.constraints.trivial or problem.free_ends or problem.costs is not None
+
+
+def with_service(
+    problem: Problem, graph: NormalizedGraph, log_charge: np.ndarray, allocation: np.ndarray
+) -> np.ndarray:
+    """``log_charge`` (T,) as charges of travel plus service, so that the sector cut balances
+    durations where the tasks take time to serve (unchanged without service times).
+
+    The sector head predicts each task's share of a tour's travel, and the cut gives every
+    robot of a shared depot the same total charge. A robot's duration is its travel over its
+    speed plus its tasks' service times, so the shares are turned into travel lengths (the
+    depot's tours as the network cuts them, ``judged_lengths``) and each task's service time
+    is added in the same unit (times the depot's mean speed). ``allocation`` gives each task
+    its depot (its robot's). Canonical units, so a moved copy is cut the same way."""
+    service = problem.constraints.service_time
+    if not np.any(service > 0):
+        return log_charge
+    scale = frame_scale(graph)
+    speed = problem.constraints.speed
+    travel = judged_lengths([sector_allocation(allocation, log_charge, graph)], graph)[0]
+    result = np.asarray(log_charge, dtype=np.float64).copy()
+    charge = np.exp(result)
+    for _, robots in shared_depots(graph):
+        mine = np.flatnonzero(np.isin(allocation, robots))
+        if len(mine) == 0:
+            continue
+        share = charge[mine] / charge[mine].sum()
+        time_unit = scale * float(speed[robots].mean())
+        mixed = share * float(travel[robots].sum()) + service[mine] * time_unit
+        result[mine] = np.log(np.maximum(mixed, np.finfo(np.float64).tiny))
+    return result
+
+
+def fleet_cut(
+    allocation: np.ndarray,
+    log_charge: np.ndarray,
+    graph: NormalizedGraph,
+    fleet: Problem | None,
+) -> np.ndarray:
+    """``sector_allocation`` of a (sampled) allocation, on a ``fleet`` with service times in
+    the charges (``with_service``) and the sets handed to the robots they fit
+    (``robot_matching.matched_to_robots``); skills are left to ``compatible``."""
+    if fleet is None:
+        return sector_allocation(allocation, log_charge, graph)
+    cut = sector_allocation(allocation, with_service(fleet, graph, log_charge, allocation), graph)
+    return matched_to_robots(fleet, cut)
+
+
+#: A robot's free sector in ``skill_balanced`` holds at least this share of a fair one.
+SKILL_MIN_SHARE = 0.05
+
+
+def skill_balanced(
+    cut: np.ndarray,
+    kept: np.ndarray,
+    relabel: np.ndarray,
+    log_charge: np.ndarray,
+    graph: NormalizedGraph,
+    phase: float,
+    allowed: np.ndarray,
+) -> np.ndarray:
+    """A sector cut whose skilled tasks (those some robot of their depot may not serve) were
+    moved to robots with the skills (``kept``), re-cut: those tasks stay where they went, and
+    the other tasks are cut again at the same ``phase`` into sectors whose charge makes up
+    each robot's fair share, less what its skilled tasks already hold. The sectors keep the
+    first cut's angular order and owners (``relabel``: sector k's robot ``relabel[k]``), so a
+    robot loaded with skilled tasks gets a narrower sector instead of a longer tour."""
+    result = np.asarray(kept, dtype=np.int64).copy()
+    points = graph.canonical_points[: graph.num_tasks]
+    grid = LOG_CHARGE_RESOLUTION
+    charge = np.exp(np.round(np.asarray(log_charge, dtype=np.float64) / grid) * grid)
+    for depot, robots in shared_depots(graph):
+        mine = np.flatnonzero(np.isin(cut, robots))
+        bound = np.asarray(~allowed[mine][:, robots].all(axis=1), dtype=bool)
+        if not bound.any() or bound.all():
+            continue
+        owners = relabel[robots]  # the robot of angular sector k
+        position = np.full(graph.num_robots, -1)
+        position[owners] = np.arange(len(robots))
+        fair = charge[mine].sum() / len(robots)
+        held = np.bincount(position[result[mine[bound]]], charge[mine[bound]], len(robots))
+        shares = np.maximum(fair - held, SKILL_MIN_SHARE * fair)
+        order = angular_order(depot, points[mine])
+        free = order[np.logical_not(bound)[order]]  # the free tasks, in the cut's angular order
+        cumulated = np.cumsum(charge[mine[free]])
+        middle = (cumulated - 0.5 * charge[mine[free]]) / cumulated[-1]
+        place = np.mod(middle + phase / len(robots), 1.0)
+        bounds = np.cumsum(shares) / shares.sum()
+        sector = np.minimum(np.searchsorted(bounds, place, side="right"), len(robots) - 1)
+        result[mine[free]] = owners[sector]
+    return result
+
+
 def decode_greedy(
     log_probs: torch.Tensor,
     log_charge: torch.Tensor | None,
@@ -159,6 +259,7 @@ def decode_greedy(
     arbiter: Objective | None = None,
     phases: int = ARBITER_PHASES,
     allowed: Sequence[np.ndarray | None] | None = None,
+    fleets: Sequence[Problem | None] | None = None,
 ) -> list[np.ndarray]:
     """The deterministic allocation of every instance of a batch: argmax, then (with a sector
     head) charged sectors at each shared depot. With an ``arbiter`` objective (serving), an
@@ -167,7 +268,11 @@ def decode_greedy(
     the plain argmax, the phase-0 cut first (``phases = 1``: the cut and the argmax);
     ``log_probs`` must then be the equity rounds' (the network's ``forward`` with explicit
     ``rounds``). ``allowed``: per instance the skill mask (``fleet.skill_mask``), which every
-    allocation returned keeps (``compatible``)."""
+    allocation returned keeps (``compatible``). ``fleets``: per instance the problem, to
+    decode its fleet (None: as the paper's problem): a shared depot's task sets go to the
+    robots they fit (``robot_matching.matched_to_robots``), and on coordinates the arbiter
+    ranks by each robot's estimated duration (``robot_matching.estimated_durations``: ends,
+    open tours, speeds, service times) instead of canonical closed tours."""
     choice = greedy(log_probs).numpy()
     values = log_probs.detach().numpy()
     charges = None if log_charge is None else log_charge.detach().numpy()
@@ -176,20 +281,42 @@ def decode_greedy(
         block = slice(start, start + graph.num_tasks)
         start += graph.num_tasks
         mask = None if allowed is None else allowed[index]
+        fleet = None if fleets is None else fleets[index]
 
-        def keep(candidate: np.ndarray) -> np.ndarray:
-            return compatible(candidate, mask, values[block], graph)  # noqa: B023
+        estimates = None if fleet is None else FleetEstimates(fleet)
+        charge = None
+
+        def keep(candidate: np.ndarray, phase: float | None = None) -> np.ndarray:
+            """``candidate`` handed to the robots that fit it and within the skills; a sector
+            cut at ``phase`` whose skilled tasks had to move is re-cut around them."""
+            if estimates is None:  # noqa: B023
+                return compatible(candidate, mask, values[block], graph)  # noqa: B023
+            relabel = estimates.relabelling(candidate)  # noqa: B023
+            matched = relabel[candidate]
+            kept = compatible(matched, mask, values[block], graph)  # noqa: B023
+            if phase is not None and mask is not None and not np.array_equal(kept, matched):  # noqa: B023
+                assert charge is not None  # noqa: B023
+                kept = skill_balanced(candidate, kept, relabel, charge, graph, phase, mask)  # noqa: B023
+            return kept
 
         allocation = keep(choice[block])
         if charges is not None:
+            charge = charges[block]
+            if fleet is not None:
+                charge = with_service(fleet, graph, charge, allocation)
             if arbiter is not None and graph.num_tasks <= ARBITER_MAX_TASKS:
                 count = arbiter_phases(graph.num_tasks, phases)
                 shifts = [k / count for k in range(count)]
-                phased = phased_sector_allocations(allocation, charges[block], graph, shifts)
-                cuts = [keep(cut) for cut in phased]
-                allocation = arbitrated_allocation([*cuts, allocation], graph, arbiter)
+                phased = phased_sector_allocations(allocation, charge, graph, shifts)
+                if estimates is not None:
+                    estimates.prefetch([*phased, allocation])
+                cuts = [keep(cut, shift) for cut, shift in zip(phased, shifts)]
+                judge = None
+                if estimates is not None and estimates.problem.costs is None:
+                    judge = fleet_judge(estimates, arbiter)
+                allocation = arbitrated_allocation([*cuts, allocation], graph, arbiter, judge)
             else:
-                allocation = keep(sector_allocation(allocation, charges[block], graph))
+                allocation = keep(sector_allocation(allocation, charge, graph), 0.0)
         result.append(allocation)
     return result
 
@@ -199,8 +326,14 @@ def judged_objectives(
 ) -> np.ndarray:
     """(C,) each candidate allocation's objective over tours that nearest neighbour + 2-opt
     builds in the canonical frame (``routing.batched_two_opt``): a routing-free estimate of
-    what LKH will make of it. A task set that two robots at one place, or two candidates, share
-    is toured once."""
+    what LKH will make of it."""
+    return objective.batch(judged_lengths(candidates, graph))
+
+
+def judged_lengths(candidates: Sequence[np.ndarray], graph: NormalizedGraph) -> np.ndarray:
+    """(C, M) the canonical length of each candidate's closed tour per robot, nearest
+    neighbour + 2-opt. A task set that two robots at one place, or two candidates, share is
+    toured once."""
     points = np.round(graph.canonical_points / ARBITER_GRID) * ARBITER_GRID
     tasks, robots = graph.num_tasks, graph.num_robots
     allocations = np.asarray(candidates, dtype=np.int64).reshape(len(candidates), tasks)
@@ -219,11 +352,25 @@ def judged_objectives(
     distinct, first_row, slot = np.unique(nodes, axis=0, return_index=True, return_inverse=True)
     lengths = indexed_two_opt_lengths(points, distinct, sizes[first_row])
     slots = slot.reshape(len(allocations), robots)
-    return objective.batch(lengths[slots])
+    return lengths[slots]
+
+
+def fleet_judge(
+    estimates: FleetEstimates, objective: Objective
+) -> Callable[[Sequence[np.ndarray]], np.ndarray]:
+    """The arbiter's judge on a fleet: ``objective`` over the robots' estimated durations."""
+
+    def judge(candidates: Sequence[np.ndarray]) -> np.ndarray:
+        return objective.batch(estimates.durations(candidates))
+
+    return judge
 
 
 def arbitrated_allocation(
-    candidates: Sequence[np.ndarray], graph: NormalizedGraph, objective: Objective
+    candidates: Sequence[np.ndarray],
+    graph: NormalizedGraph,
+    objective: Objective,
+    judge: Callable[[Sequence[np.ndarray]], np.ndarray] | None = None,
 ) -> np.ndarray:
     """The first candidate, unless a later one's judged objective (``judged_objectives``) is
     lower by more than ARBITER_MARGIN: the decoder's deterministic choice among its own
@@ -236,7 +383,7 @@ def arbitrated_allocation(
             distinct.append(candidate)
     if len(distinct) == 1:
         return np.asarray(candidates[0])
-    scores = judged_objectives(distinct, graph, objective)
+    scores = judged_objectives(distinct, graph, objective) if judge is None else judge(distinct)
     best = int(np.argmin(scores))
     if scores[best] < scores[0] * (1.0 - ARBITER_MARGIN):
         return np.asarray(distinct[best])

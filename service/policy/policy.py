@@ -14,27 +14,16 @@ from .decoding import (
     ARBITER_ROUNDS,
     compatible,
     decode_greedy,
+    fleet_cut,
+    is_fleet,
     noisy_log_charge,
     sample,
-    sector_allocation,
 )
 from .features import GraphBatch, build_batch
 from .fleet import LOAD_COLUMNS, skill_mask
 from .loads import capacity_fit, needs_fitting
 from .network import PAPER_INPUT_DIM, PolicyNetwork, PolicyOutputs, reads_columns
 from .robot_matching import matched_to_robots
-
-
-def matched(
-    problem: Problem,
-    allocation: np.ndarray,
-    allowed: np.ndarray | None,
-    log_probs: torch.Tensor,
-    graph: NormalizedGraph,
-) -> np.ndarray:
-    """A shared depot's task sets handed to the robots that fit them (``robot_matching``),
-    then every task on a robot with its skills (``decoding.compatible``)."""
-    return compatible(matched_to_robots(problem, allocation), allowed, log_probs, graph)
 
 
 def reads_fleet(batch: GraphBatch) -> bool:
@@ -56,7 +45,7 @@ class GnpnPolicy:
         arbiter: bool = True,
         arbiter_phases: int = ARBITER_PHASES,
         blind_rival: bool = True,
-        match_robots: bool = True,
+        fleet_decoding: bool = True,
     ) -> None:
         if arbiter_phases < 1:
             raise ValueError("arbiter_phases must be at least 1")
@@ -68,9 +57,10 @@ class GnpnPolicy:
         # On a fleet (fleet columns or leg terms not all zero), the greedy allocation of the
         # fleet-blind reading is proposed too (``propose``)
         self.blind_rival = blind_rival
-        # A shared depot's task sets go to the robots they fit best where the robots differ
-        # (``robot_matching``); the blind reading's rival keeps the cut's order
-        self.match_robots = match_robots
+        # On a fleet: service times in the charges, a shared depot's task sets handed to the
+        # robots they fit, the arbiter ranking estimated durations (``decoding.decode_greedy``
+        # with ``fleets``); the blind reading's rival is decoded as the paper's problem
+        self.fleet_decoding = fleet_decoding
         self.card = card
         self.name = name
         self.version = str(card.get("version", "unknown"))
@@ -109,7 +99,7 @@ class GnpnPolicy:
             name=f"{self.name}-plain",
             arbiter=False,
             blind_rival=self.blind_rival,
-            match_robots=self.match_robots,
+            fleet_decoding=self.fleet_decoding,
         )
 
     def served_rounds(self, problem: Problem, batch: GraphBatch) -> int | None:
@@ -147,11 +137,10 @@ class GnpnPolicy:
         log_probs = outputs.log_probs[:, : problem.num_robots]
         arbiter = self.objective if self.arbitrates(problem) else None
         allowed = skill_mask(problem) if problem.constraints.has_skills else None
+        fleet = problem if self.fleet_decoding and is_fleet(problem) else None
         proposals = decode_greedy(
-            log_probs, outputs.log_charge, [graph], arbiter, self.arbiter_phases, [allowed]
+            log_probs, outputs.log_charge, [graph], arbiter, self.arbiter_phases, [allowed], [fleet]
         )
-        if self.match_robots:
-            proposals = [matched(problem, a, allowed, log_probs, graph) for a in proposals]
         if self.blind_rival and reads_fleet(batch):
             # the fleet-blind reading's greedy allocation competes as the second proposal:
             # what the same network decodes on the paper's tokens alone (for a network whose
@@ -175,12 +164,11 @@ class GnpnPolicy:
             if outputs.log_charge is not None:
                 # Sampled sectors: the sampled depots of the tasks, cut with noisy charges.
                 rng = np.random.default_rng(int(seed))
-                charges = noisy_log_charge(outputs.log_charge.numpy(), samples, rng)
-                drawn = np.stack([sector_allocation(a, c, graph) for a, c in zip(drawn, charges)])
-            if self.match_robots:
-                drawn = np.stack([matched(problem, a, allowed, log_probs, graph) for a in drawn])
-            else:
-                drawn = np.stack([compatible(row, allowed, log_probs, graph) for row in drawn])
+                noisy = noisy_log_charge(outputs.log_charge.numpy(), samples, rng)
+                drawn = np.stack([fleet_cut(a, c, graph, fleet) for a, c in zip(drawn, noisy)])
+            elif fleet is not None:
+                drawn = np.stack([matched_to_robots(fleet, a) for a in drawn])
+            drawn = np.stack([compatible(row, allowed, log_probs, graph) for row in drawn])
             # Distinct allocations only: a repeated one would cost routing time for nothing.
             seen = {p.tobytes() for p in proposals}
             for row in drawn:  # keep the draw order (deterministic), drop repeats

@@ -15,6 +15,8 @@ matching is the same on a shifted, scaled or rotated copy).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from ..core.assignment import linear_assignment
@@ -55,67 +57,183 @@ def _groups(problem: Problem) -> list[np.ndarray]:
     return groups
 
 
-def set_durations(problem: Problem, robots: np.ndarray, held: list[np.ndarray]) -> np.ndarray:
-    """(K, K) the estimated duration of robot ``robots[b]`` serving ``held[a]`` from their
-    shared depot."""
-    depot = np.asarray(problem.depots[robots[0]], dtype=np.float64)
-    tasks = np.asarray(problem.tasks, dtype=np.float64)
-    points = np.vstack([depot[None, :], tasks])
-    width = max((len(h) for h in held), default=0) + 1
-    nodes = np.zeros((len(held), width), dtype=np.int64)
-    sizes = np.array([len(h) for h in held], dtype=np.int64)
-    for a, h in enumerate(held):
-        nodes[a, 1 : len(h) + 1] = h + 1
-    closed = indexed_two_opt_lengths(points, nodes, sizes) if width > 1 else np.zeros(len(held))
-    ends = np.asarray(problem.ends[robots], dtype=np.float64)
-    rules = problem.constraints
-    speed = rules.speed[robots]
-    service = np.array([float(rules.service_time[h].sum()) for h in held])
-    cost = np.zeros((len(held), len(robots)))
-    for a, h in enumerate(held):
-        if len(h) == 0:
-            cost[a] = np.linalg.norm(ends - depot, axis=1)
-            continue
-        back = np.linalg.norm(tasks[h] - depot, axis=1)  # (|h|,)
-        to_end = np.linalg.norm(tasks[h][:, None, :] - ends[None, :, :], axis=2)  # (|h|, K)
-        # closed tour, its last leg home replaced by the cheapest last leg to the end
-        change = (to_end - back[:, None]).min(axis=0)
-        change[problem.open_tour[robots]] = -back.max()
-        cost[a] = closed[a] + change
-    return cost / speed[None, :] + service[:, None]
+class FleetEstimates:
+    """Estimated durations of a fleet's robots on task sets, with every closed tour computed
+    once per decoding (a set keeps its tour when the matching hands it to another robot of
+    its depot, and the arbiter judges the sets the matching just measured)."""
+
+    def __init__(self, problem: Problem) -> None:
+        self.problem = problem
+        self.tasks = np.asarray(problem.tasks, dtype=np.float64)
+        self.depots = np.asarray(problem.depots, dtype=np.float64)
+        self.ends = np.asarray(problem.ends, dtype=np.float64)
+        self.points = np.vstack([self.tasks, self.depots])
+        # robots standing at one place share one depot node (the first of them)
+        _, first, place = np.unique(self.depots, axis=0, return_index=True, return_inverse=True)
+        self.depot_node = problem.num_tasks + first[place.reshape(-1)]
+        self.groups = _groups(problem)
+        self._closed: dict[tuple[int, bytes], float] = {}
+
+    def closed_lengths(self, allocations: np.ndarray) -> np.ndarray:
+        """(C, M) each robot's closed tour over its tasks from its start, nearest neighbour +
+        2-opt (``routing.batched_two_opt``)."""
+        m = self.problem.num_robots
+        keys, rows = [], []
+        for allocation in allocations:
+            order = np.argsort(allocation, kind="stable")
+            bounds = np.searchsorted(allocation[order], np.arange(m + 1))
+            for robot in range(m):
+                members = order[bounds[robot] : bounds[robot + 1]]
+                key = (int(self.depot_node[robot]), members.tobytes())
+                keys.append(key)
+                if key not in self._closed:
+                    rows.append((key, members))
+        if rows:
+            unique = dict(rows)
+            width = max(len(members) for members in unique.values()) + 1
+            nodes = np.empty((len(unique), width), dtype=np.int64)
+            sizes = np.empty(len(unique), dtype=np.int64)
+            for row, ((depot, _), members) in enumerate(unique.items()):
+                nodes[row] = depot
+                nodes[row, 1 : len(members) + 1] = members
+                sizes[row] = len(members)
+            lengths = indexed_two_opt_lengths(self.points, nodes, sizes)
+            self._closed.update(zip(unique, lengths.tolist()))
+        return np.array([self._closed[k] for k in keys]).reshape(len(allocations), m)
+
+    def _end_change(self, members: np.ndarray, robots: np.ndarray) -> np.ndarray:
+        """(K,) per robot the cheapest change of the last leg of a closed tour over
+        ``members`` from its start: home replaced by its end (none on an open tour)."""
+        if len(members) == 0:
+            legs = np.linalg.norm(self.ends[robots] - self.depots[robots], axis=1)
+            return np.where(self.problem.open_tour[robots], 0.0, legs)
+        points = self.tasks[members]
+        back = np.linalg.norm(points[:, None, :] - self.depots[robots][None], axis=2)
+        to_end = np.linalg.norm(points[:, None, :] - self.ends[robots][None], axis=2)
+        change = (to_end - back).min(axis=0)
+        return np.where(self.problem.open_tour[robots], -back.max(axis=0), change)
+
+    def durations(self, candidates: Sequence[np.ndarray]) -> np.ndarray:
+        """(C, M) each candidate allocation's estimated duration per robot: its tasks' closed
+        tour from the robot's start, the way home replaced by the cheapest last leg to its
+        end (none on an open tour), over its speed, plus their service times. What the
+        decoder's arbiter ranks a fleet's candidates by (``decoding.decode_greedy``)."""
+        m = self.problem.num_robots
+        allocations = np.asarray(candidates, dtype=np.int64).reshape(len(candidates), -1)
+        closed = self.closed_lengths(allocations)
+        rules = self.problem.constraints
+        robots = np.arange(m)
+        result = np.empty_like(closed)
+        for c, allocation in enumerate(allocations):
+            change = np.array(
+                [
+                    self._end_change(np.flatnonzero(allocation == r), robots[r : r + 1])[0]
+                    for r in robots
+                ]
+            )
+            service = np.bincount(allocation, weights=rules.service_time, minlength=m)
+            result[c] = (closed[c] + change) / rules.speed + service
+        return result
+
+    def set_durations(self, robots: np.ndarray, held: list[np.ndarray]) -> np.ndarray:
+        """(K, K) the estimated duration of robot ``robots[b]`` serving ``held[a]`` from their
+        shared depot."""
+        rules = self.problem.constraints
+        lengths = self._set_lengths(robots, held)
+        cost = np.stack([lengths[a] + self._end_change(h, robots) for a, h in enumerate(held)])
+        service = np.array([float(rules.service_time[h].sum()) for h in held])
+        return cost / rules.speed[robots][None, :] + service[:, None]
+
+    def _set_lengths(self, robots: np.ndarray, held: list[np.ndarray]) -> np.ndarray:
+        """(K,) the closed tour of each set from the robots' shared depot (cached)."""
+        depot = int(self.depot_node[robots[0]])
+        missing = {}
+        for members in held:
+            key = (depot, np.sort(members).tobytes())
+            if key not in self._closed:
+                missing[key] = np.sort(members)
+        if missing:
+            width = max(len(v) for v in missing.values()) + 1
+            nodes = np.full((len(missing), width), depot, dtype=np.int64)
+            sizes = np.empty(len(missing), dtype=np.int64)
+            for row, members in enumerate(missing.values()):
+                nodes[row, 1 : len(members) + 1] = members
+                sizes[row] = len(members)
+            lengths = indexed_two_opt_lengths(self.points, nodes, sizes)
+            self._closed.update(zip(missing, lengths.tolist()))
+        return np.array([self._closed[(depot, np.sort(h).tobytes())] for h in held])
+
+    def matched(self, allocation: np.ndarray) -> np.ndarray:
+        """``allocation`` with each shared depot's task sets handed to the robots that fit
+        them (the module's docstring); unchanged where the depot's robots are alike."""
+        return self.relabelling(allocation)[np.asarray(allocation, dtype=np.int64)]
+
+    def relabelling(self, allocation: np.ndarray) -> np.ndarray:
+        """(M,) the robot each robot's set of ``allocation`` goes to (``matched``)."""
+        result = np.arange(self.problem.num_robots)
+        rules = self.problem.constraints
+        for robots in self.groups:
+            held = [np.flatnonzero(allocation == robot) for robot in robots]
+            cost = self.set_durations(robots, held)
+            if rules.has_skills:
+                # a set's tasks that a robot may not serve weigh more than any duration: the
+                # matching keeps the skills wherever the sets allow it (``compatible`` the rest)
+                allowed = rules.allowed[:, robots]
+                refused = np.stack([(~allowed[h]).sum(axis=0) for h in held])
+                cost = cost + refused * (float(np.abs(cost).sum()) + 1.0)
+            result[robots] = robots[min_max_matching(cost)]
+        return result
+
+    def prefetch(self, candidates: Sequence[np.ndarray]) -> None:
+        """Compute the closed tours of every set of ``candidates`` in one batched call."""
+        if len(candidates):
+            self.closed_lengths(np.asarray(candidates, dtype=np.int64))
 
 
 def min_max_matching(cost: np.ndarray) -> np.ndarray:
     """``column[r]`` for each row of the square ``cost``: the largest matched cost as small as
-    possible, then the sum (Hungarian method under the bottleneck's threshold)."""
+    possible, then the sum (Hungarian method with every cost above the bottleneck
+    penalized)."""
     values = np.unique(cost)
-    low, high = 0, len(values) - 1
+    rows = np.arange(len(cost))
+    penalty = float(np.abs(cost).sum()) + 1.0
+
+    def under(threshold: float) -> np.ndarray | None:
+        """The least-sum matching with no cost above ``threshold``, if there is one."""
+        column = linear_assignment(np.where(cost > threshold, cost + penalty, cost))
+        return column if cost[rows, column].max() <= threshold else None
+
+    # every row and every column needs one entry under the threshold: the largest of their
+    # least entries bounds it from below, and is most often the answer (one matching)
+    bound = max(float(cost.min(axis=1).max()), float(cost.min(axis=0).max()))
+    low, high = int(np.searchsorted(values, bound)), len(values) - 1
+    best = under(values[low])
+    if best is not None:
+        return best
+    found = linear_assignment(cost)  # under the largest value: any least-sum matching
+    low += 1
     while low < high:  # the least threshold under which a perfect matching exists
         middle = (low + high) // 2
-        over = (cost > values[middle]).astype(np.float64)
-        matched = linear_assignment(over)
-        if over[np.arange(len(cost)), matched].sum() == 0:
-            high = middle
-        else:
+        column = under(values[middle])
+        if column is None:
             low = middle + 1
-    penalty = float(np.abs(cost).sum()) + 1.0
-    return linear_assignment(np.where(cost > values[low], cost + penalty, cost))
+        else:
+            high, found = middle, column
+    return found
 
 
 def matched_to_robots(problem: Problem, allocation: np.ndarray) -> np.ndarray:
     """``allocation`` with each shared depot's task sets handed to the robots that fit them
     (the module's docstring); unchanged where the depot's robots are alike."""
-    result = np.asarray(allocation, dtype=np.int64).copy()
-    for robots in _groups(problem):
-        held = [np.flatnonzero(allocation == robot) for robot in robots]
-        cost = set_durations(problem, robots, held)
-        if problem.constraints.has_skills:
-            # a set's tasks that a robot may not serve weigh more than any duration: the
-            # matching keeps the skills wherever the sets allow it (``compatible`` the rest)
-            allowed = problem.constraints.allowed[:, robots]
-            refused = np.stack([(~allowed[h]).sum(axis=0) for h in held])
-            cost = cost + refused * (float(np.abs(cost).sum()) + 1.0)
-        owner = min_max_matching(cost)
-        for tasks, target in zip(held, owner):
-            result[tasks] = robots[target]
-    return result
+    return FleetEstimates(problem).matched(allocation)
+
+
+def set_durations(problem: Problem, robots: np.ndarray, held: list[np.ndarray]) -> np.ndarray:
+    """(K, K) the estimated duration of robot ``robots[b]`` serving ``held[a]`` from their
+    shared depot (``FleetEstimates.set_durations``)."""
+    return FleetEstimates(problem).set_durations(robots, held)
+
+
+def estimated_durations(problem: Problem, candidates: Sequence[np.ndarray]) -> np.ndarray:
+    """(C, M) ``FleetEstimates.durations`` of ``candidates``."""
+    return FleetEstimates(problem).durations(candidates)

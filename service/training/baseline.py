@@ -11,14 +11,15 @@ from __future__ import annotations
 
 import copy
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 import torch
 
 from ..core.normalize import NormalizedGraph
-from ..policy.decoding import decode_greedy
+from ..core.problem import Problem
+from ..policy.decoding import decode_greedy, is_fleet
 from ..policy.features import GraphBatch, build_batch
 from ..policy.network import PolicyNetwork
 
@@ -33,15 +34,23 @@ def split_by_instance(values: torch.Tensor, graphs: list[NormalizedGraph]) -> li
 
 
 def greedy_allocations(
-    network: PolicyNetwork, graphs: list[NormalizedGraph], batch: GraphBatch | None = None
+    network: PolicyNetwork,
+    graphs: list[NormalizedGraph],
+    batch: GraphBatch | None = None,
+    problems: Sequence[Problem] | None = None,
 ) -> list[np.ndarray]:
-    """Greedy allocation of every instance; pass ``batch`` when it is already built."""
+    """Greedy allocation of every instance; pass ``batch`` when it is already built, and the
+    ``problems`` the graphs come from to decode their fleets as served (``decode_greedy``'s
+    ``fleets``, without the arbiter)."""
     batch = batch if batch is not None else build_batch(graphs, network.config.neighbours)
     with torch.inference_mode():
         outputs = network(batch)
     masks = split_by_instance(batch.task_allowed.T, graphs)
     allowed = [mask.T[:, : g.num_robots].numpy() for mask, g in zip(masks, graphs)]
-    return decode_greedy(outputs.log_probs, outputs.log_charge, graphs, allowed=allowed)
+    fleets = None if problems is None else [p if is_fleet(p) else None for p in problems]
+    return decode_greedy(
+        outputs.log_probs, outputs.log_charge, graphs, allowed=allowed, fleets=fleets
+    )
 
 
 def paired_one_sided_p(candidate: np.ndarray, baseline: np.ndarray) -> float:
@@ -77,9 +86,14 @@ class BootstrappedBaseline:
             self.costs = self._evaluate(self.network)
         return self.costs
 
-    def allocations(self, graphs: list[NormalizedGraph], batch: GraphBatch) -> list[np.ndarray]:
+    def allocations(
+        self,
+        graphs: list[NormalizedGraph],
+        batch: GraphBatch,
+        problems: Sequence[Problem] | None = None,
+    ) -> list[np.ndarray]:
         """Its greedy allocation of each instance: ``b`` of eq. 28."""
-        return greedy_allocations(self.network, graphs, batch)
+        return greedy_allocations(self.network, graphs, batch, problems)
 
     def maybe_replace(self, candidate: PolicyNetwork) -> dict[str, Any]:
         """Lines 13-15: take ``candidate`` if it is significantly better on the evaluation set."""

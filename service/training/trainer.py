@@ -40,7 +40,7 @@ from ..core.generators import Fleet, TaskLayout, random_problem
 from ..core.normalize import normalize
 from ..core.objective import Objective
 from ..core.problem import Problem
-from ..policy.decoding import compatible, sample, sector_allocation, sweep_order
+from ..policy.decoding import compatible, fleet_cut, is_fleet, sample, sweep_order
 from ..policy.features import build_batch
 from ..policy.network import PAPER_INPUT_DIM, PolicyNetwork
 from .baseline import (
@@ -186,7 +186,9 @@ class Trainer:
         return np.array([p.num_tasks for p, _ in self.charge_items or []])
 
     def evaluate(self, network: PolicyNetwork) -> np.ndarray:
-        allocations = greedy_allocations(network, self.eval_graphs, self.eval_batch)
+        allocations = greedy_allocations(
+            network, self.eval_graphs, self.eval_batch, self.eval_problems
+        )
         costs = self.rewards.costs(self.eval_problems, allocations)
         return np.array([c[0] for c in costs])
 
@@ -292,13 +294,15 @@ class Trainer:
                 charges = per_task_noise(mean, config.samples, config.charge_noise, self.sampler)
             per_task = per_task + charges.surrogate.T
             charge_blocks = split_by_instance(charges.drawn, graphs)
+            # a fleet's samples are cut and handed to robots as the served decoder does
+            fleets = [p if is_fleet(p) else None for p in problems]
             masks = split_by_instance(batch.task_allowed.T, graphs)
             probabilities = split_by_instance(log_probs.detach().T, graphs)
             sample_blocks = [
                 np.stack(
                     [
                         compatible(
-                            sector_allocation(row, c.numpy(), g),
+                            fleet_cut(row, c.numpy(), g, fleet),
                             mask.T[:, : g.num_robots].numpy(),
                             lp.T,
                             g,
@@ -306,8 +310,8 @@ class Trainer:
                         for row, c in zip(block, cuts)
                     ]
                 )
-                for block, cuts, g, mask, lp in zip(
-                    sample_blocks, charge_blocks, graphs, masks, probabilities
+                for block, cuts, g, mask, lp, fleet in zip(
+                    sample_blocks, charge_blocks, graphs, masks, probabilities, fleets
                 )
             ]
         # A shipment's delivery node goes where its pickup goes (``heuristics.shipments``):
@@ -315,7 +319,7 @@ class Trainer:
         acting = np.concatenate([p.constraints.role != 2 for p in problems])
         if not acting.all():
             per_task = per_task * torch.from_numpy(acting.astype(np.float32))[:, None]
-        baseline_blocks = self.baseline.allocations(graphs, batch)  # same batch
+        baseline_blocks = self.baseline.allocations(graphs, batch, problems)  # same batch
         costs = self.rewards.costs(problems, sample_blocks)
         baseline_costs = self.rewards.costs(problems, baseline_blocks)
         advantages = []

@@ -37,7 +37,7 @@ def _blind_copy(policy: GnpnPolicy) -> GnpnPolicy:
     with torch.no_grad():
         network.project[0].weight[:, PAPER_INPUT_DIM:] = 0.0
         network.leg_weight.zero_()
-    return GnpnPolicy(network, policy.card, blind_rival=False, match_robots=False)
+    return GnpnPolicy(network, policy.card, blind_rival=False, fleet_decoding=False)
 
 
 def _start_end(seed: int) -> Problem:
