@@ -207,42 +207,45 @@ def fleet_cut(
     return matched_to_robots(fleet, cut)
 
 
-#: A robot's free sector in ``skill_balanced`` holds at least this share of a fair one.
-SKILL_MIN_SHARE = 0.05
+#: Re-cuts of a fleet's sector cut towards equal estimated durations (``decode_greedy``).
+BALANCING_ROUNDS = 2
+
+#: A robot's re-cut sector (``targeted_cut``) holds at least this share of a fair one.
+MIN_SECTOR_SHARE = 0.05
 
 
-def skill_balanced(
+def targeted_cut(
     cut: np.ndarray,
     kept: np.ndarray,
     relabel: np.ndarray,
     log_charge: np.ndarray,
     graph: NormalizedGraph,
     phase: float,
-    allowed: np.ndarray,
+    fixed: np.ndarray,
+    targets: np.ndarray,
 ) -> np.ndarray:
-    """A sector cut whose skilled tasks (those some robot of their depot may not serve) were
-    moved to robots with the skills (``kept``), re-cut: those tasks stay where they went, and
-    the other tasks are cut again at the same ``phase`` into sectors whose charge makes up
-    each robot's fair share, less what its skilled tasks already hold. The sectors keep the
-    first cut's angular order and owners (``relabel``: sector k's robot ``relabel[k]``), so a
-    robot loaded with skilled tasks gets a narrower sector instead of a longer tour."""
+    """``kept`` (a sector ``cut`` at ``phase``, handed to robots by ``relabel`` and maybe
+    changed since) with every shared depot's tasks that are not ``fixed`` cut again at the
+    same phase, in the first cut's angular order and owners (sector k's robot
+    ``relabel[robots[k]]``), into sectors whose charge makes up each robot's ``targets``
+    (per robot, a total charge) less what its fixed tasks already hold."""
     result = np.asarray(kept, dtype=np.int64).copy()
     points = graph.canonical_points[: graph.num_tasks]
     grid = LOG_CHARGE_RESOLUTION
     charge = np.exp(np.round(np.asarray(log_charge, dtype=np.float64) / grid) * grid)
     for depot, robots in shared_depots(graph):
         mine = np.flatnonzero(np.isin(cut, robots))
-        bound = np.asarray(~allowed[mine][:, robots].all(axis=1), dtype=bool)
-        if not bound.any() or bound.all():
+        stay = fixed[mine]
+        if stay.all():
             continue
         owners = relabel[robots]  # the robot of angular sector k
         position = np.full(graph.num_robots, -1)
         position[owners] = np.arange(len(robots))
+        held = np.bincount(position[result[mine[stay]]], charge[mine[stay]], len(robots))
         fair = charge[mine].sum() / len(robots)
-        held = np.bincount(position[result[mine[bound]]], charge[mine[bound]], len(robots))
-        shares = np.maximum(fair - held, SKILL_MIN_SHARE * fair)
+        shares = np.maximum(targets[owners] - held, MIN_SECTOR_SHARE * fair)
         order = angular_order(depot, points[mine])
-        free = order[np.logical_not(bound)[order]]  # the free tasks, in the cut's angular order
+        free = order[np.logical_not(stay)[order]]  # the tasks to cut, in angular order
         cumulated = np.cumsum(charge[mine[free]])
         middle = (cumulated - 0.5 * charge[mine[free]]) / cumulated[-1]
         place = np.mod(middle + phase / len(robots), 1.0)
@@ -250,6 +253,69 @@ def skill_balanced(
         sector = np.minimum(np.searchsorted(bounds, place, side="right"), len(robots) - 1)
         result[mine[free]] = owners[sector]
     return result
+
+
+def fair_targets(cut: np.ndarray, log_charge: np.ndarray, graph: NormalizedGraph) -> np.ndarray:
+    """(M,) per robot of a shared depot its depot's charge over its robots (0 elsewhere)."""
+    grid = LOG_CHARGE_RESOLUTION
+    charge = np.exp(np.round(np.asarray(log_charge, dtype=np.float64) / grid) * grid)
+    targets = np.zeros(graph.num_robots)
+    for _, robots in shared_depots(graph):
+        targets[robots] = charge[np.isin(cut, robots)].sum() / len(robots)
+    return targets
+
+
+def duration_targets(
+    kept: np.ndarray, log_charge: np.ndarray, durations: np.ndarray, graph: NormalizedGraph
+) -> np.ndarray:
+    """(M,) per robot of a shared depot the charge it holds in ``kept`` scaled by its depot's
+    mean estimated duration over its own (``durations``): where a robot's charge takes longer
+    than its depot's mean, it is to hold less, and the depot's total stays."""
+    grid = LOG_CHARGE_RESOLUTION
+    charge = np.exp(np.round(np.asarray(log_charge, dtype=np.float64) / grid) * grid)
+    held = np.bincount(kept, charge, graph.num_robots)
+    targets = np.zeros(graph.num_robots)
+    for _, robots in shared_depots(graph):
+        time = np.maximum(durations[robots], 1e-12)
+        scaled = held[robots] * time.mean() / time
+        total = held[robots].sum()
+        targets[robots] = scaled * total / max(scaled.sum(), 1e-300)
+    return targets
+
+
+def fleet_cuts(
+    cut: np.ndarray,
+    phase: float,
+    log_charge: np.ndarray,
+    graph: NormalizedGraph,
+    estimates: FleetEstimates,
+    allowed: np.ndarray | None,
+    log_probs: np.ndarray,
+) -> list[np.ndarray]:
+    """A fleet's candidates from one sector ``cut`` at ``phase``: the cut handed to the robots
+    that fit it (``FleetEstimates.relabelling``) and within the skills, re-cut around the
+    skilled tasks where they had to move (``targeted_cut`` to fair shares), then
+    BALANCING_ROUNDS re-cuts towards equal estimated durations (``duration_targets``); the
+    arbiter judges them all."""
+    relabel = estimates.relabelling(cut)
+    matched = relabel[cut]
+    kept = compatible(matched, allowed, log_probs, graph)
+    fixed = np.zeros(len(kept), dtype=bool)
+    if allowed is not None and not np.array_equal(kept, matched):
+        # skilled tasks had to move: they stay, the others make up fair shares
+        fixed = np.asarray(~allowed.all(axis=1), dtype=bool)
+        targets = fair_targets(cut, log_charge, graph)
+        kept = targeted_cut(cut, kept, relabel, log_charge, graph, phase, fixed, targets)
+    found = [kept]
+    for _ in range(BALANCING_ROUNDS):
+        durations = estimates.durations([found[-1]])[0]
+        targets = duration_targets(found[-1], log_charge, durations, graph)
+        balanced = targeted_cut(cut, found[-1], relabel, log_charge, graph, phase, fixed, targets)
+        # the re-cut moved the sectors' bounds: they may fit other robots now
+        again = estimates.relabelling(balanced)
+        relabel = again[relabel]
+        found.append(compatible(again[balanced], allowed, log_probs, graph))
+    return found
 
 
 def decode_greedy(
@@ -284,20 +350,12 @@ def decode_greedy(
         fleet = None if fleets is None else fleets[index]
 
         estimates = None if fleet is None else FleetEstimates(fleet)
-        charge = None
+        scores = values[block]
 
-        def keep(candidate: np.ndarray, phase: float | None = None) -> np.ndarray:
-            """``candidate`` handed to the robots that fit it and within the skills; a sector
-            cut at ``phase`` whose skilled tasks had to move is re-cut around them."""
-            if estimates is None:  # noqa: B023
-                return compatible(candidate, mask, values[block], graph)  # noqa: B023
-            relabel = estimates.relabelling(candidate)  # noqa: B023
-            matched = relabel[candidate]
-            kept = compatible(matched, mask, values[block], graph)  # noqa: B023
-            if phase is not None and mask is not None and not np.array_equal(kept, matched):  # noqa: B023
-                assert charge is not None  # noqa: B023
-                kept = skill_balanced(candidate, kept, relabel, charge, graph, phase, mask)  # noqa: B023
-            return kept
+        def keep(candidate: np.ndarray) -> np.ndarray:
+            if estimates is not None:  # noqa: B023
+                candidate = estimates.matched(candidate)  # noqa: B023
+            return compatible(candidate, mask, scores, graph)  # noqa: B023
 
         allocation = keep(choice[block])
         if charges is not None:
@@ -310,13 +368,20 @@ def decode_greedy(
                 phased = phased_sector_allocations(allocation, charge, graph, shifts)
                 if estimates is not None:
                     estimates.prefetch([*phased, allocation])
-                cuts = [keep(cut, shift) for cut, shift in zip(phased, shifts)]
+                if estimates is None:
+                    cuts = [keep(cut) for cut in phased]
+                else:
+                    cuts = [
+                        c
+                        for cut, shift in zip(phased, shifts)
+                        for c in fleet_cuts(cut, shift, charge, graph, estimates, mask, scores)
+                    ]
                 judge = None
                 if estimates is not None and estimates.problem.costs is None:
                     judge = fleet_judge(estimates, arbiter)
                 allocation = arbitrated_allocation([*cuts, allocation], graph, arbiter, judge)
             else:
-                allocation = keep(sector_allocation(allocation, charge, graph), 0.0)
+                allocation = keep(sector_allocation(allocation, charge, graph))
         result.append(allocation)
     return result
 

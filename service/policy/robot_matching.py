@@ -67,37 +67,46 @@ class FleetEstimates:
         self.tasks = np.asarray(problem.tasks, dtype=np.float64)
         self.depots = np.asarray(problem.depots, dtype=np.float64)
         self.ends = np.asarray(problem.ends, dtype=np.float64)
-        self.points = np.vstack([self.tasks, self.depots])
+        self.points = np.vstack([self.tasks, self.depots, self.ends])
+        differ = np.linalg.norm(self.ends - self.depots, axis=1) > 0
+        self._ends_elsewhere = differ & ~problem.open_tour
         # robots standing at one place share one depot node (the first of them)
         _, first, place = np.unique(self.depots, axis=0, return_index=True, return_inverse=True)
         self.depot_node = problem.num_tasks + first[place.reshape(-1)]
         self.groups = _groups(problem)
-        self._closed: dict[tuple[int, bytes], float] = {}
+        self._closed: dict[tuple[int, int, bytes], float] = {}
 
-    def closed_lengths(self, allocations: np.ndarray) -> np.ndarray:
+    def closed_lengths(self, allocations: np.ndarray, through_ends: bool = False) -> np.ndarray:
         """(C, M) each robot's closed tour over its tasks from its start, nearest neighbour +
-        2-opt (``routing.batched_two_opt``)."""
-        m = self.problem.num_robots
+        2-opt (``routing.batched_two_opt``). ``through_ends``: a robot that ends elsewhere
+        (not on an open tour) gets its path from its start through its tasks to its end."""
+        n, m = self.problem.num_tasks, self.problem.num_robots
+        elsewhere = self._ends_elsewhere if through_ends else np.zeros(m, dtype=bool)
         keys, rows = [], []
         for allocation in allocations:
             order = np.argsort(allocation, kind="stable")
             bounds = np.searchsorted(allocation[order], np.arange(m + 1))
             for robot in range(m):
                 members = order[bounds[robot] : bounds[robot + 1]]
-                key = (int(self.depot_node[robot]), members.tobytes())
+                end = n + m + robot if elsewhere[robot] else -1
+                key = (int(self.depot_node[robot]), end, members.tobytes())
                 keys.append(key)
                 if key not in self._closed:
                     rows.append((key, members))
         if rows:
             unique = dict(rows)
-            width = max(len(members) for members in unique.values()) + 1
+            width = max(len(members) for members in unique.values()) + 2
             nodes = np.empty((len(unique), width), dtype=np.int64)
             sizes = np.empty(len(unique), dtype=np.int64)
-            for row, ((depot, _), members) in enumerate(unique.items()):
+            path_ends = np.zeros(len(unique), dtype=np.int64)
+            for row, ((depot, end, _), members) in enumerate(unique.items()):
+                stops = members if end < 0 else np.append(members, end)
                 nodes[row] = depot
-                nodes[row, 1 : len(members) + 1] = members
-                sizes[row] = len(members)
-            lengths = indexed_two_opt_lengths(self.points, nodes, sizes)
+                nodes[row, 1 : len(stops) + 1] = stops
+                sizes[row] = len(stops)
+                if end >= 0:  # a path that ends there: the way back home is free
+                    path_ends[row] = len(stops)
+            lengths = indexed_two_opt_lengths(self.points, nodes, sizes, path_ends)
             self._closed.update(zip(unique, lengths.tolist()))
         return np.array([self._closed[k] for k in keys]).reshape(len(allocations), m)
 
@@ -120,19 +129,17 @@ class FleetEstimates:
         decoder's arbiter ranks a fleet's candidates by (``decoding.decode_greedy``)."""
         m = self.problem.num_robots
         allocations = np.asarray(candidates, dtype=np.int64).reshape(len(candidates), -1)
-        closed = self.closed_lengths(allocations)
+        paths = self.closed_lengths(allocations, through_ends=True)
         rules = self.problem.constraints
         robots = np.arange(m)
-        result = np.empty_like(closed)
+        opened = self.problem.open_tour
+        result = np.empty_like(paths)
         for c, allocation in enumerate(allocations):
-            change = np.array(
-                [
-                    self._end_change(np.flatnonzero(allocation == r), robots[r : r + 1])[0]
-                    for r in robots
-                ]
-            )
+            change = np.zeros(m)
+            for r in np.flatnonzero(opened):  # an open tour does not drive its way home
+                change[r] = self._end_change(np.flatnonzero(allocation == r), robots[r : r + 1])[0]
             service = np.bincount(allocation, weights=rules.service_time, minlength=m)
-            result[c] = (closed[c] + change) / rules.speed + service
+            result[c] = (paths[c] + change) / rules.speed + service
         return result
 
     def set_durations(self, robots: np.ndarray, held: list[np.ndarray]) -> np.ndarray:
@@ -149,7 +156,7 @@ class FleetEstimates:
         depot = int(self.depot_node[robots[0]])
         missing = {}
         for members in held:
-            key = (depot, np.sort(members).tobytes())
+            key = (depot, -1, np.sort(members).tobytes())
             if key not in self._closed:
                 missing[key] = np.sort(members)
         if missing:
@@ -161,7 +168,7 @@ class FleetEstimates:
                 sizes[row] = len(members)
             lengths = indexed_two_opt_lengths(self.points, nodes, sizes)
             self._closed.update(zip(missing, lengths.tolist()))
-        return np.array([self._closed[(depot, np.sort(h).tobytes())] for h in held])
+        return np.array([self._closed[(depot, -1, np.sort(h).tobytes())] for h in held])
 
     def matched(self, allocation: np.ndarray) -> np.ndarray:
         """``allocation`` with each shared depot's task sets handed to the robots that fit

@@ -44,10 +44,18 @@ def two_opt_lengths(depots: np.ndarray, stops: Sequence[np.ndarray]) -> np.ndarr
     return indexed_two_opt_lengths(points, nodes, sizes)
 
 
-def indexed_two_opt_lengths(points: np.ndarray, nodes: np.ndarray, sizes: np.ndarray) -> np.ndarray:
+def indexed_two_opt_lengths(
+    points: np.ndarray,
+    nodes: np.ndarray,
+    sizes: np.ndarray,
+    path_ends: np.ndarray | None = None,
+) -> np.ndarray:
     """``two_opt_lengths`` of tours given as rows of indices into ``points`` ((N, 2)):
     ``nodes[r, 0]`` is tour r's depot, ``nodes[r, 1 : sizes[r] + 1]`` its stops, and the
-    padding after them must be the depot again (its edges have length 0)."""
+    padding after them must be the depot again (its edges have length 0). ``path_ends[r]``
+    (a position in ``1 .. sizes[r]``, or 0 for none): that stop is where row r's path ends,
+    so the edge between it and the depot costs nothing and the length is the path's from
+    the depot through the other stops to it."""
     points = np.asarray(points, dtype=np.float64)
     nodes = np.asarray(nodes, dtype=np.int64)
     sizes = np.asarray(sizes, dtype=np.int64)
@@ -61,6 +69,11 @@ def indexed_two_opt_lengths(points: np.ndarray, nodes: np.ndarray, sizes: np.nda
     coords = points[nodes]  # (R, K, 2); padding sits on the depot
     delta = coords[:, :, None, :] - coords[:, None, :, :]
     dist = np.hypot(delta[..., 0], delta[..., 1])  # (R, K, K)
+    if path_ends is not None:
+        ends = np.asarray(path_ends, dtype=np.int64)
+        paths = np.flatnonzero(ends > 0)
+        dist[paths, 0, ends[paths]] = 0.0
+        dist[paths, ends[paths], 0] = 0.0
     node = np.arange(width)
     # One more position holding the depot closes every tour, so that the edge leaving
     # position p and the nodes one position on are views of one gathered block.
