@@ -207,7 +207,8 @@ def fleet_cut(
     return matched_to_robots(fleet, cut)
 
 
-#: Re-cuts of a fleet's sector cut towards equal estimated durations (``decode_greedy``).
+#: Re-cuts of a fleet's sector cut towards equal estimated durations (``decode_greedy``;
+#: none with windows or shifts).
 BALANCING_ROUNDS = 2
 
 #: A robot's re-cut sector (``targeted_cut``) holds at least this share of a fair one.
@@ -284,37 +285,62 @@ def duration_targets(
 
 
 def fleet_cuts(
-    cut: np.ndarray,
-    phase: float,
+    cuts: Sequence[np.ndarray],
+    phases: Sequence[float],
     log_charge: np.ndarray,
     graph: NormalizedGraph,
     estimates: FleetEstimates,
     allowed: np.ndarray | None,
     log_probs: np.ndarray,
+    rounds: int = 0,
 ) -> list[np.ndarray]:
-    """A fleet's candidates from one sector ``cut`` at ``phase``: the cut handed to the robots
-    that fit it (``FleetEstimates.relabelling``) and within the skills, re-cut around the
-    skilled tasks where they had to move (``targeted_cut`` to fair shares), then
-    BALANCING_ROUNDS re-cuts towards equal estimated durations (``duration_targets``); the
-    arbiter judges them all."""
-    relabel = estimates.relabelling(cut)
-    matched = relabel[cut]
-    kept = compatible(matched, allowed, log_probs, graph)
-    fixed = np.zeros(len(kept), dtype=bool)
-    if allowed is not None and not np.array_equal(kept, matched):
-        # skilled tasks had to move: they stay, the others make up fair shares
-        fixed = np.asarray(~allowed.all(axis=1), dtype=bool)
-        targets = fair_targets(cut, log_charge, graph)
-        kept = targeted_cut(cut, kept, relabel, log_charge, graph, phase, fixed, targets)
-    found = [kept]
-    for _ in range(BALANCING_ROUNDS):
-        durations = estimates.durations([found[-1]])[0]
-        targets = duration_targets(found[-1], log_charge, durations, graph)
-        balanced = targeted_cut(cut, found[-1], relabel, log_charge, graph, phase, fixed, targets)
+    """A fleet's candidates from sector ``cuts`` at their ``phases``: each cut handed to the
+    robots that fit it (``FleetEstimates.relabelling``) and within the skills, re-cut around
+    the skilled tasks where they had to move (``targeted_cut`` to fair shares), then
+    ``rounds`` re-cuts towards equal estimated durations (``duration_targets``), each
+    handed to robots again; the arbiter judges them all. The cuts go through each step
+    together, so that every step's tours are one batched 2-opt."""
+    estimates.prefetch(cuts)
+    relabels = [estimates.relabelling(cut) for cut in cuts]
+    fixed_all = np.zeros(graph.num_tasks, dtype=bool)
+    if allowed is not None:
+        fixed_all = np.asarray(~allowed.all(axis=1), dtype=bool)
+    current, fixed = [], []
+    for cut, phase, relabel in zip(cuts, phases, relabels):
+        matched = relabel[cut]
+        kept = compatible(matched, allowed, log_probs, graph)
+        pinned = np.zeros(graph.num_tasks, dtype=bool)
+        if allowed is not None and not np.array_equal(kept, matched):
+            # skilled tasks had to move: they stay, the others make up fair shares
+            pinned = fixed_all
+            targets = fair_targets(cut, log_charge, graph)
+            kept = targeted_cut(cut, kept, relabel, log_charge, graph, phase, pinned, targets)
+        current.append(kept)
+        fixed.append(pinned)
+    found = list(current)
+    for _ in range(rounds):
+        durations = estimates.durations(current)
+        balanced = [
+            targeted_cut(
+                cut,
+                kept,
+                relabel,
+                log_charge,
+                graph,
+                phase,
+                pinned,
+                duration_targets(kept, log_charge, duration, graph),
+            )
+            for cut, kept, relabel, phase, pinned, duration in zip(
+                cuts, current, relabels, phases, fixed, durations
+            )
+        ]
         # the re-cut moved the sectors' bounds: they may fit other robots now
-        again = estimates.relabelling(balanced)
-        relabel = again[relabel]
-        found.append(compatible(again[balanced], allowed, log_probs, graph))
+        estimates.prefetch(balanced)
+        again = [estimates.relabelling(b) for b in balanced]
+        relabels = [a[r] for a, r in zip(again, relabels)]
+        current = [compatible(a[b], allowed, log_probs, graph) for a, b in zip(again, balanced)]
+        found += current
     return found
 
 
@@ -366,16 +392,15 @@ def decode_greedy(
                 count = arbiter_phases(graph.num_tasks, phases)
                 shifts = [k / count for k in range(count)]
                 phased = phased_sector_allocations(allocation, charge, graph, shifts)
-                if estimates is not None:
-                    estimates.prefetch([*phased, allocation])
                 if estimates is None:
                     cuts = [keep(cut) for cut in phased]
                 else:
-                    cuts = [
-                        c
-                        for cut, shift in zip(phased, shifts)
-                        for c in fleet_cuts(cut, shift, charge, graph, estimates, mask, scores)
-                    ]
+                    # windows and shifts: the estimates know no waiting, and the windowed
+                    # fast path's time is spent on the insertion (docs/time-windows.md)
+                    rounds = 0 if estimates.problem.constraints.timed else BALANCING_ROUNDS
+                    cuts = fleet_cuts(
+                        list(phased), shifts, charge, graph, estimates, mask, scores, rounds
+                    )
                 judge = None
                 if estimates is not None and estimates.problem.costs is None:
                     judge = fleet_judge(estimates, arbiter)

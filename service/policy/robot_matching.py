@@ -192,7 +192,8 @@ class FleetEstimates:
         return result
 
     def prefetch(self, candidates: Sequence[np.ndarray]) -> None:
-        """Compute the closed tours of every set of ``candidates`` in one batched call."""
+        """Compute the closed tours of every set of ``candidates`` from its depot in one
+        batched call (what the matching reads)."""
         if len(candidates):
             self.closed_lengths(np.asarray(candidates, dtype=np.int64))
 

@@ -64,6 +64,8 @@ def save_run_state(trainer: Trainer) -> None:
         "baseline_eval": None if baseline.costs is None else baseline.costs.tolist(),
         # The machine the steps up to this save ran on (a save follows steps of this process).
         "hardware": trainer.training_hardware or current_hardware(),
+        # the checkpoint the run's weights started from (``--init-from``), with its training
+        "started_from": trainer.started_from,
     }
     run_dir = trainer.run_dir
     state_path = run_dir / STATE_TENSORS
@@ -146,6 +148,7 @@ def load_run_state(trainer: Trainer) -> None:
     trainer.wall_time = meta["wall_time_s"]
     # States saved before the field existed do not say where they trained.
     trainer.training_hardware = meta.get("hardware")
+    trainer.started_from = meta.get("started_from")
     baseline.replacements = meta["baseline_replacements"]
     # The cached costs are the baseline's on the evaluation set the run was saved with; a
     # resumed run that draws another set (other sizes, fleets or seed) must evaluate it afresh,
@@ -155,6 +158,25 @@ def load_run_state(trainer: Trainer) -> None:
         saved.evaluation_key() == trainer.config.evaluation_key()
     ):
         baseline.costs = np.array(meta["baseline_eval"])
+
+
+def lineage(card: dict[str, Any]) -> dict[str, Any]:
+    """What a card says of its checkpoint and its training, for the card of a run started
+    from it: name, version, weights, steps, hours, machine, and its own lineage."""
+    training = card.get("training", {})
+    return {
+        "name": card.get("name"),
+        "version": card.get("version"),
+        "format_version": card.get("format_version"),
+        "weights_sha256": card.get("weights_sha256"),
+        "steps": training.get("steps"),
+        "imitation_steps": training.get("imitation_steps"),
+        "reinforce_steps": training.get("reinforce_steps"),
+        "wall_time_s": training.get("wall_time_s"),
+        "hardware": training.get("hardware"),
+        "families": training.get("config", {}).get("families"),
+        "started_from": training.get("started_from"),
+    }
 
 
 def export_checkpoint(
@@ -178,6 +200,9 @@ def export_checkpoint(
             "processes": trainer.world,
             # Where the steps ran, not where the export runs (a run resumed to export only).
             "hardware": trainer.training_hardware or current_hardware(),
+            # the checkpoint these steps started from and how it was trained, so that the
+            # card's steps and hours add up to the whole model's (None: from scratch)
+            "started_from": trainer.started_from,
         },
         "evaluation": evaluation or {},
     }

@@ -54,7 +54,13 @@ from .exploration import angular_noise, per_task_noise
 from .families import family_problem
 from .imitation import centred_log, charge_loss, depot_log_probs, matched_loss
 from .rewards import RewardComputer
-from .run_state import export_checkpoint, load_run_state, read_run_config, save_run_state
+from .run_state import (
+    export_checkpoint,
+    lineage,
+    load_run_state,
+    read_run_config,
+    save_run_state,
+)
 from .teacher import load_charge_dataset, load_refined_dataset, teacher_labels
 
 __all__ = ["Trainer", "TrainConfig", "draw_instances", "evaluation_set", "paired_one_sided_p"]
@@ -147,6 +153,9 @@ class Trainer:
         # The machine the loaded state's steps ran on (``run_state``); None for a new run or
         # an old state, and reset once this process trains (its steps run here).
         self.training_hardware: dict[str, Any] | None = None
+        #: the served checkpoint the weights started from (``initialize_from``), as its card
+        #: says (``run_state.lineage``); None from scratch
+        self.started_from: dict[str, Any] | None = None
         self.eval_problems = evaluation_set(config)
         self.eval_graphs = [normalize(p) for p in self.eval_problems]
         # The evaluation set is fixed, so its graph batch is built once for every evaluation.
@@ -401,11 +410,12 @@ class Trainer:
         """Start from a served checkpoint's weights (e.g. to fine-tune it further)."""
         from ..policy.checkpoint import load_network
 
-        network, _ = load_network(directory)
+        network, card = load_network(directory)
         if network.config != self.network.config:
             raise ValueError("the checkpoint's architecture differs from the run's")
         self.network.load_state_dict(network.state_dict())
         self.baseline.reset_to(network)
+        self.started_from = lineage(card)
 
     # ---------------------------------------------------------------- persistence
     def save_state(self) -> None:
