@@ -82,3 +82,29 @@ def test_two_opt_improves_the_nearest_neighbour_tour_to_the_best_order():
     assert nearest == pytest.approx(2.8763, abs=1e-4) and best == pytest.approx(2.5850, abs=1e-4)
     (got,) = two_opt_lengths(depot[None], [stops])
     assert got == pytest.approx(best, abs=1e-12)
+
+
+def test_a_path_end_makes_the_way_home_free():
+    """With ``path_ends`` the length is a path from the depot through the stops to that stop:
+    never below the best such path (brute force), never above the closed tour through it,
+    and exact on a line; rows without a path end are closed tours as before."""
+    from itertools import permutations
+
+    from service.routing.batched_two_opt import indexed_two_opt_lengths
+
+    rng = np.random.default_rng(8)
+    for _ in range(20):
+        points = rng.random((6, 2))  # 0: depot, 1-4: stops, 5: the path's end
+        nodes = np.array([[0, 1, 2, 3, 4, 5], [0, 1, 2, 3, 4, 5]])
+        sizes = np.array([5, 5])
+        path, closed = indexed_two_opt_lengths(points, nodes, sizes, np.array([5, 0]))
+        d = np.hypot(*(points[:, None] - points[None]).transpose(2, 0, 1))
+        best = min(
+            d[0, o[0]] + sum(d[o[k], o[k + 1]] for k in range(3)) + d[o[3], 5]
+            for o in permutations(range(1, 5))
+        )
+        assert best - 1e-12 <= path <= closed - d[0, 5] + d[0, 5] + 1e-12
+        assert closed == pytest.approx(indexed_two_opt_lengths(points, nodes[:1], sizes[:1])[0])
+    line = np.array([[0.0, 0.0], [2.0, 0.0], [1.0, 0.0], [3.0, 0.0]])
+    got = indexed_two_opt_lengths(line, np.array([[0, 1, 2, 3]]), np.array([3]), np.array([3]))
+    assert got[0] == pytest.approx(3.0)

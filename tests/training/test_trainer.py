@@ -260,6 +260,28 @@ def test_a_run_can_start_from_a_served_checkpoints_weights(tmp_path):
     trainer.close()
 
 
+def test_a_card_names_the_checkpoint_its_run_started_from(tmp_path):
+    """The exported card's ``started_from`` holds the parent checkpoint's version, weights and
+    training, also after the run was saved and resumed (so steps and hours add up)."""
+    from service.policy.checkpoint import random_checkpoint, read_card
+
+    random_checkpoint(tmp_path / "ckpt", TINY.architecture, seed=9)
+    parent = read_card(tmp_path / "ckpt")
+    trainer = Trainer(TINY, tmp_path / "run", quiet=True)
+    trainer.initialize_from(tmp_path / "ckpt")
+    (tmp_path / "run").mkdir()
+    trainer.save_state()
+    trainer.close()
+    resumed = Trainer.resume(tmp_path / "run", quiet=True)
+    card = resumed.export(tmp_path / "out")
+    resumed.close()
+    origin = card["training"]["started_from"]
+    assert origin["version"] == parent["version"]
+    assert origin["weights_sha256"] == parent["weights_sha256"]
+    assert origin["steps"] == parent["training"]["steps"] == 0
+    assert read_card(tmp_path / "out")["training"]["started_from"] == origin
+
+
 @pytest.mark.parametrize(
     "change, match",
     [
