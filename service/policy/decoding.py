@@ -4,6 +4,7 @@ sector decoder of a network with a sector head."""
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -197,19 +198,51 @@ def fleet_cut(
     log_charge: np.ndarray,
     graph: NormalizedGraph,
     fleet: Problem | None,
+    steps: FleetDecoding | None = None,
 ) -> np.ndarray:
     """``sector_allocation`` of a (sampled) allocation, on a ``fleet`` with service times in
     the charges (``with_service``) and the sets handed to the robots they fit
-    (``robot_matching.matched_to_robots``); skills are left to ``compatible``."""
+    (``robot_matching.matched_to_robots``), as ``steps`` say; skills are left to
+    ``compatible``."""
     if fleet is None:
         return sector_allocation(allocation, log_charge, graph)
-    cut = sector_allocation(allocation, with_service(fleet, graph, log_charge, allocation), graph)
-    return matched_to_robots(fleet, cut)
+    steps = steps or FleetDecoding()
+    if steps.service_charges:
+        log_charge = with_service(fleet, graph, log_charge, allocation)
+    cut = sector_allocation(allocation, log_charge, graph)
+    return matched_to_robots(fleet, cut) if steps.match_robots else cut
 
 
 #: Re-cuts of a fleet's sector cut towards equal estimated durations (``decode_greedy``;
 #: none with windows or shifts).
 BALANCING_ROUNDS = 2
+
+
+@dataclass(frozen=True)
+class FleetDecoding:
+    """What the decoder does on a fleet (``decode_greedy``'s ``fleets``; docs/training.md,
+    "Decoding a fleet"); each step can be turned off to measure what it is worth
+    (``benchmarks/tools/fleet_decoding_levers.py``)."""
+
+    #: service times in the charges (``with_service``)
+    service_charges: bool = True
+    #: a shared depot's sets handed to the robots they fit (``FleetEstimates.relabelling``)
+    match_robots: bool = True
+    #: skilled tasks moved by the mask: the others re-cut around them (``targeted_cut``)
+    skill_recut: bool = True
+    #: re-cuts towards equal estimated durations (``duration_targets``)
+    balancing_rounds: int = BALANCING_ROUNDS
+    #: the arbiter ranks estimated durations (``fleet_judge``), not canonical closed tours
+    duration_judge: bool = True
+
+    def __post_init__(self) -> None:
+        for name in ("service_charges", "match_robots", "skill_recut", "duration_judge"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be true or false")
+        rounds = self.balancing_rounds
+        if isinstance(rounds, bool) or not isinstance(rounds, int) or rounds < 0:
+            raise ValueError("balancing_rounds must be an integer >= 0")
+
 
 #: A robot's re-cut sector (``targeted_cut``) holds at least this share of a fair one.
 MIN_SECTOR_SHARE = 0.05
@@ -293,15 +326,23 @@ def fleet_cuts(
     allowed: np.ndarray | None,
     log_probs: np.ndarray,
     rounds: int = 0,
+    match_robots: bool = True,
+    skill_recut: bool = True,
 ) -> list[np.ndarray]:
     """A fleet's candidates from sector ``cuts`` at their ``phases``: each cut handed to the
     robots that fit it (``FleetEstimates.relabelling``) and within the skills, re-cut around
     the skilled tasks where they had to move (``targeted_cut`` to fair shares), then
     ``rounds`` re-cuts towards equal estimated durations (``duration_targets``), each
     handed to robots again; the arbiter judges them all. The cuts go through each step
-    together, so that every step's tours are one batched 2-opt."""
+    together, so that every step's tours are one batched 2-opt. ``match_robots`` false: the
+    cut's owners stay; ``skill_recut`` false: the mask's moves stay as they are."""
     estimates.prefetch(cuts)
-    relabels = [estimates.relabelling(cut) for cut in cuts]
+    robots = np.arange(graph.num_robots)
+
+    def relabelling(allocation: np.ndarray) -> np.ndarray:
+        return estimates.relabelling(allocation) if match_robots else robots
+
+    relabels = [relabelling(cut) for cut in cuts]
     fixed_all = np.zeros(graph.num_tasks, dtype=bool)
     if allowed is not None:
         fixed_all = np.asarray(~allowed.all(axis=1), dtype=bool)
@@ -310,7 +351,7 @@ def fleet_cuts(
         matched = relabel[cut]
         kept = compatible(matched, allowed, log_probs, graph)
         pinned = np.zeros(graph.num_tasks, dtype=bool)
-        if allowed is not None and not np.array_equal(kept, matched):
+        if skill_recut and allowed is not None and not np.array_equal(kept, matched):
             # skilled tasks had to move: they stay, the others make up fair shares
             pinned = fixed_all
             targets = fair_targets(cut, log_charge, graph)
@@ -337,7 +378,7 @@ def fleet_cuts(
         ]
         # the re-cut moved the sectors' bounds: they may fit other robots now
         estimates.prefetch(balanced)
-        again = [estimates.relabelling(b) for b in balanced]
+        again = [relabelling(b) for b in balanced]
         relabels = [a[r] for a, r in zip(again, relabels)]
         current = [compatible(a[b], allowed, log_probs, graph) for a, b in zip(again, balanced)]
         found += current
@@ -352,6 +393,7 @@ def decode_greedy(
     phases: int = ARBITER_PHASES,
     allowed: Sequence[np.ndarray | None] | None = None,
     fleets: Sequence[Problem | None] | None = None,
+    steps: FleetDecoding | None = None,
 ) -> list[np.ndarray]:
     """The deterministic allocation of every instance of a batch: argmax, then (with a sector
     head) charged sectors at each shared depot. With an ``arbiter`` objective (serving), an
@@ -364,7 +406,9 @@ def decode_greedy(
     decode its fleet (None: as the paper's problem): a shared depot's task sets go to the
     robots they fit (``robot_matching.matched_to_robots``), and on coordinates the arbiter
     ranks by each robot's estimated duration (``robot_matching.estimated_durations``: ends,
-    open tours, speeds, service times) instead of canonical closed tours."""
+    open tours, speeds, service times) instead of canonical closed tours; ``steps`` says
+    which of these it does (default: all)."""
+    steps = steps or FleetDecoding()
     choice = greedy(log_probs).numpy()
     values = log_probs.detach().numpy()
     charges = None if log_charge is None else log_charge.detach().numpy()
@@ -379,14 +423,14 @@ def decode_greedy(
         scores = values[block]
 
         def keep(candidate: np.ndarray) -> np.ndarray:
-            if estimates is not None:  # noqa: B023
+            if estimates is not None and steps.match_robots:  # noqa: B023
                 candidate = estimates.matched(candidate)  # noqa: B023
             return compatible(candidate, mask, scores, graph)  # noqa: B023
 
         allocation = keep(choice[block])
         if charges is not None:
             charge = charges[block]
-            if fleet is not None:
+            if fleet is not None and steps.service_charges:
                 charge = with_service(fleet, graph, charge, allocation)
             if arbiter is not None and graph.num_tasks <= ARBITER_MAX_TASKS:
                 count = arbiter_phases(graph.num_tasks, phases)
@@ -397,12 +441,25 @@ def decode_greedy(
                 else:
                     # windows and shifts: the estimates know no waiting, and the windowed
                     # fast path's time is spent on the insertion (docs/time-windows.md)
-                    rounds = 0 if estimates.problem.constraints.timed else BALANCING_ROUNDS
+                    timed = estimates.problem.constraints.timed
                     cuts = fleet_cuts(
-                        list(phased), shifts, charge, graph, estimates, mask, scores, rounds
+                        list(phased),
+                        shifts,
+                        charge,
+                        graph,
+                        estimates,
+                        mask,
+                        scores,
+                        0 if timed else steps.balancing_rounds,
+                        steps.match_robots,
+                        steps.skill_recut,
                     )
                 judge = None
-                if estimates is not None and estimates.problem.costs is None:
+                if (
+                    estimates is not None
+                    and steps.duration_judge
+                    and estimates.problem.costs is None
+                ):
                     judge = fleet_judge(estimates, arbiter)
                 allocation = arbitrated_allocation([*cuts, allocation], graph, arbiter, judge)
             else:

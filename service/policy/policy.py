@@ -12,6 +12,7 @@ from .decoding import (
     ARBITER_MAX_TASKS,
     ARBITER_PHASES,
     ARBITER_ROUNDS,
+    FleetDecoding,
     compatible,
     decode_greedy,
     fleet_cut,
@@ -46,6 +47,7 @@ class GnpnPolicy:
         arbiter_phases: int = ARBITER_PHASES,
         blind_rival: bool = True,
         fleet_decoding: bool = True,
+        fleet_steps: FleetDecoding | None = None,
     ) -> None:
         if arbiter_phases < 1:
             raise ValueError("arbiter_phases must be at least 1")
@@ -61,6 +63,7 @@ class GnpnPolicy:
         # robots they fit, the arbiter ranking estimated durations (``decoding.decode_greedy``
         # with ``fleets``); the blind reading's rival is decoded as the paper's problem
         self.fleet_decoding = fleet_decoding
+        self.fleet_steps = fleet_steps or FleetDecoding()
         self.card = card
         self.name = name
         self.version = str(card.get("version", "unknown"))
@@ -100,6 +103,7 @@ class GnpnPolicy:
             arbiter=False,
             blind_rival=self.blind_rival,
             fleet_decoding=self.fleet_decoding,
+            fleet_steps=self.fleet_steps,
         )
 
     def served_rounds(self, problem: Problem, batch: GraphBatch) -> int | None:
@@ -139,7 +143,14 @@ class GnpnPolicy:
         allowed = skill_mask(problem) if problem.constraints.has_skills else None
         fleet = problem if self.fleet_decoding and is_fleet(problem) else None
         proposals = decode_greedy(
-            log_probs, outputs.log_charge, [graph], arbiter, self.arbiter_phases, [allowed], [fleet]
+            log_probs,
+            outputs.log_charge,
+            [graph],
+            arbiter,
+            self.arbiter_phases,
+            [allowed],
+            [fleet],
+            self.fleet_steps,
         )
         if self.blind_rival and reads_fleet(batch):
             # the fleet-blind reading's greedy allocation competes as the second proposal:
@@ -165,8 +176,11 @@ class GnpnPolicy:
                 # Sampled sectors: the sampled depots of the tasks, cut with noisy charges.
                 rng = np.random.default_rng(int(seed))
                 noisy = noisy_log_charge(outputs.log_charge.numpy(), samples, rng)
-                drawn = np.stack([fleet_cut(a, c, graph, fleet) for a, c in zip(drawn, noisy)])
-            elif fleet is not None:
+                steps = self.fleet_steps
+                drawn = np.stack(
+                    [fleet_cut(a, c, graph, fleet, steps) for a, c in zip(drawn, noisy)]
+                )
+            elif fleet is not None and self.fleet_steps.match_robots:
                 drawn = np.stack([matched_to_robots(fleet, a) for a in drawn])
             drawn = np.stack([compatible(row, allowed, log_probs, graph) for row in drawn])
             # Distinct allocations only: a repeated one would cost routing time for nothing.

@@ -8,6 +8,7 @@ from service.core import Constraints, Problem, instance_set
 from service.core.normalize import normalize
 from service.policy.decoding import (
     LOG_CHARGE_RESOLUTION,
+    FleetDecoding,
     duration_targets,
     fair_targets,
     is_fleet,
@@ -113,3 +114,41 @@ def test_the_estimates_are_tours_over_speed_plus_service_and_paths_to_an_end():
     assert durations[0] == pytest.approx(tours[0] / 2.0 + 0.4)
     assert durations[1] >= np.linalg.norm(depots[1] - ends[1]) + 0.4
     assert durations[2] < tours[2] + 0.4
+
+
+def test_fleet_decoding_steps_validate_themselves():
+    for bad in ({"balancing_rounds": -1}, {"balancing_rounds": True}, {"match_robots": 1}):
+        with pytest.raises(ValueError):
+            FleetDecoding(**bad)
+
+
+def test_with_every_step_off_a_fleet_is_decoded_as_before(tmp_path):
+    """No service charges, matching, re-cuts or duration judge: the proposals are the ones
+    the decoder made before it knew fleets, on ends, speeds, service times and skills."""
+    from service.policy.checkpoint import load_policy, random_checkpoint
+    from service.policy.network import PolicyConfig
+    from service.policy.policy import GnpnPolicy
+
+    config = PolicyConfig(hidden_dim=16, num_layers=2, rounds=2, start="baseline", sector_head=True)
+    random_checkpoint(tmp_path, config, seed=3)
+    base = load_policy(tmp_path)
+    off = FleetDecoding(False, False, False, 0, False)
+    rng = np.random.default_rng(2)
+    plain = instance_set(60, 4, 1, 7)[0]
+    needs = np.zeros((60, 1), dtype=bool)
+    needs[rng.random(60) < 0.2] = True
+    rules = Constraints(
+        4,
+        60,
+        speed=rng.uniform(0.5, 2.0, 4),
+        service_time=rng.uniform(0.0, 0.05, 60),
+        robot_skills=np.array([[True], [False], [False], [True]]),
+        task_skills=needs,
+    )
+    problem = Problem(plain.depots, plain.tasks, ends=rng.random((4, 2)), constraints=rules)
+    steps_off = GnpnPolicy(base.network, base.card, blind_rival=False, fleet_steps=off)
+    before = GnpnPolicy(base.network, base.card, blind_rival=False, fleet_decoding=False)
+    for seed in range(2):
+        got = steps_off.propose(problem, 3, seed)
+        expected = before.propose(problem, 3, seed)
+        assert [a.tolist() for a in got] == [a.tolist() for a in expected]
