@@ -156,10 +156,14 @@ def compatible(
     return result
 
 
-def is_fleet(problem: Problem) -> bool:
-    """Not the paper's problem: other ends or open tours, a matrix, or any fleet rule. The
-    paper's problem is decoded as the paper's (and as every earlier checkpoint did)."""
-    return not problem.constraints.trivial or problem.free_ends or problem.costs is not None
+def decodes_fleet(problem: Problem) -> bool:
+    """The problem is decoded as a fleet (``FleetDecoding``): not the paper's problem (other
+    ends or open tours, or any fleet rule), on coordinates. The paper's problem is decoded as
+    the paper's, as every earlier checkpoint did; so is a travel-cost matrix, whose
+    coordinates (given, or embedded from the matrix) are no measure of the costs that the
+    estimates behind the matching, the re-cuts and the judge would need."""
+    rules_or_ends = not problem.constraints.trivial or problem.free_ends
+    return rules_or_ends and problem.costs is None
 
 
 def with_service(

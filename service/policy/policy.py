@@ -15,8 +15,8 @@ from .decoding import (
     FleetDecoding,
     compatible,
     decode_greedy,
+    decodes_fleet,
     fleet_cut,
-    is_fleet,
     noisy_log_charge,
     sample,
 )
@@ -141,7 +141,7 @@ class GnpnPolicy:
         log_probs = outputs.log_probs[:, : problem.num_robots]
         arbiter = self.objective if self.arbitrates(problem) else None
         allowed = skill_mask(problem) if problem.constraints.has_skills else None
-        fleet = problem if self.fleet_decoding and is_fleet(problem) else None
+        fleet = problem if self.fleet_decoding and decodes_fleet(problem) else None
         proposals = decode_greedy(
             log_probs,
             outputs.log_charge,

@@ -101,18 +101,23 @@ def test_one_way_aisles_make_the_costs_asymmetric_and_stay_connected():
 
 
 def test_policy_on_the_mds_embedding_allocates_like_on_the_coordinates():
-    """The shipped policy on a Euclidean matrix's MDS embedding gives the same allocation as on
-    the true coordinates (graph normalization removes the rotation and reflection)."""
+    """The shipped policy on a Euclidean matrix's MDS embedding, read as the paper's problem
+    (its blind reading: the matrix columns off), gives the same allocation as on the true
+    coordinates (graph normalization removes the rotation and reflection); reading the matrix
+    too, the served answer is never worse."""
     from service.core.embedding import matrix_problem
     from service.factory import build_solver
     from service.solver import SolveOptions
 
     solver = build_solver("gnpn", companion=False)
+    policy = solver.allocator
     rng = np.random.default_rng(21)
     for _ in range(3):
         points = rng.random((61, 2))
         coordinates = Problem(np.repeat(points[:1], 6, axis=0), points[1:])
         embedded = matrix_problem(_euclidean(points), np.arange(1, 61), np.zeros(6, np.int64))
+        proposals = policy.propose(embedded, 0, 0)
+        assert np.array_equal(proposals[-1], policy.propose(coordinates, 0, 0)[0])
         a = solver.solve(coordinates, SolveOptions())
         b = solver.solve(embedded, SolveOptions())
-        assert b.makespan == pytest.approx(a.makespan, rel=1e-9)
+        assert b.makespan <= a.makespan * (1 + 1e-9)

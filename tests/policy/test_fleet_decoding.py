@@ -9,9 +9,9 @@ from service.core.normalize import normalize
 from service.policy.decoding import (
     LOG_CHARGE_RESOLUTION,
     FleetDecoding,
+    decodes_fleet,
     duration_targets,
     fair_targets,
-    is_fleet,
     sector_allocation,
     targeted_cut,
     with_service,
@@ -27,11 +27,17 @@ def _circle(n: int, m: int, service=None, speed=None) -> Problem:
     return Problem(np.full((m, 2), 0.5), tasks, constraints=rules)
 
 
-def test_the_papers_problem_is_no_fleet_and_every_rule_is():
+def test_fleets_on_coordinates_are_decoded_as_fleets_the_paper_and_matrices_are_not():
     plain = instance_set(20, 3, 1, 0)[0]
-    assert not is_fleet(plain)
-    assert is_fleet(_circle(20, 3, service=np.ones(20)))
-    assert is_fleet(Problem(plain.depots, plain.tasks, open_tour=np.ones(3, dtype=bool)))
+    assert not decodes_fleet(plain)
+    assert decodes_fleet(_circle(20, 3, service=np.ones(20)))
+    assert decodes_fleet(Problem(plain.depots, plain.tasks, open_tour=np.ones(3, dtype=bool)))
+    from service.core.embedding import matrix_problem
+
+    points = np.vstack([plain.depots[:1], plain.tasks])
+    matrix = np.hypot(*(points[:, None] - points[None]).transpose(2, 0, 1))
+    on_matrix = matrix_problem(matrix, np.arange(1, 21), np.zeros(3, np.int64))
+    assert not decodes_fleet(on_matrix)
 
 
 def test_without_service_times_the_charges_stay():

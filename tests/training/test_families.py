@@ -158,8 +158,8 @@ def test_fleet_weights_only_leaves_the_papers_problem_decoded_as_before(tmp_path
 
 def test_the_release_run_state_from_before_fleet_inputs_still_loads():
     """model_store/gnpn-run (saved before fleet inputs existed) reads as a coordinates-only
-    run, and its model equals the shipped checkpoint migrated on loading, on the paper's
-    problem."""
+    run; the shipped checkpoint started from it (its card says so) and, trained on the fleet
+    inputs' weights only, computes what it does on the paper's problem."""
     from pathlib import Path
 
     import torch
@@ -174,7 +174,8 @@ def test_the_release_run_state_from_before_fleet_inputs_still_loads():
     run = load_run_network(root / "gnpn-run")
     assert not run.config.fleet_inputs and run.config.input_dim == 3
     shipped, card = load_network(root / "gnpn")
-    assert card["migrated_from_format"] == 2
+    assert card["training"]["started_from"]["version"] == "20261219-s2-step5400"
+    assert card["training"]["config"]["fleet_weights_only"]
     problem = instance_set(60, 5, 1, 2)[0]
     graph = normalize(problem)
     with torch.inference_mode():
