@@ -9,8 +9,10 @@ set: the set's closed tour from the depot (nearest neighbour + 2-opt, ``batched_
 its return leg replaced by the best last leg to the robot's end (none on an open tour),
 divided by the robot's speed, plus the set's service times. The sets themselves are the
 network's; only their owners change, and robots that are alike keep the cut's order, so the
-paper's problem is decoded exactly as before. Numpy only; the problem's own frame (the
-matching is the same on a shifted, scaled or rotated copy).
+paper's problem is decoded exactly as before. ``FleetEstimates.durations`` is the estimate the
+decoder's arbiter ranks a fleet's candidates by (a path to a robot's end measured as such).
+Numpy only; the problem's own frame (the matching is the same on a shifted, scaled or
+rotated copy).
 """
 
 from __future__ import annotations
@@ -25,6 +27,8 @@ from ..routing.batched_two_opt import indexed_two_opt_lengths
 
 # Locations closer than this (relative to the map's extent) are one place.
 _SAME_PLACE = 1e-9
+# A measured tour: (depot node, end node or -1 for a closed tour, the members' bytes).
+_TourKey = tuple[int, int, bytes]
 
 
 def _robot_traits(problem: Problem) -> np.ndarray:
@@ -74,7 +78,7 @@ class FleetEstimates:
         _, first, place = np.unique(self.depots, axis=0, return_index=True, return_inverse=True)
         self.depot_node = problem.num_tasks + first[place.reshape(-1)]
         self.groups = _groups(problem)
-        self._closed: dict[tuple[int, int, bytes], float] = {}
+        self._closed: dict[_TourKey, float] = {}
 
     def closed_lengths(self, allocations: np.ndarray, through_ends: bool = False) -> np.ndarray:
         """(C, M) each robot's closed tour over its tasks from its start, nearest neighbour +
@@ -82,7 +86,8 @@ class FleetEstimates:
         (not on an open tour) gets its path from its start through its tasks to its end."""
         n, m = self.problem.num_tasks, self.problem.num_robots
         elsewhere = self._ends_elsewhere if through_ends else np.zeros(m, dtype=bool)
-        keys, rows = [], []
+        wanted: dict[_TourKey, np.ndarray] = {}
+        keys = []
         for allocation in allocations:
             order = np.argsort(allocation, kind="stable")
             bounds = np.searchsorted(allocation[order], np.arange(m + 1))
@@ -91,24 +96,29 @@ class FleetEstimates:
                 end = n + m + robot if elsewhere[robot] else -1
                 key = (int(self.depot_node[robot]), end, members.tobytes())
                 keys.append(key)
-                if key not in self._closed:
-                    rows.append((key, members))
-        if rows:
-            unique = dict(rows)
-            width = max(len(members) for members in unique.values()) + 2
-            nodes = np.empty((len(unique), width), dtype=np.int64)
-            sizes = np.empty(len(unique), dtype=np.int64)
-            path_ends = np.zeros(len(unique), dtype=np.int64)
-            for row, ((depot, end, _), members) in enumerate(unique.items()):
-                stops = members if end < 0 else np.append(members, end)
-                nodes[row] = depot
-                nodes[row, 1 : len(stops) + 1] = stops
-                sizes[row] = len(stops)
-                if end >= 0:  # a path that ends there: the way back home is free
-                    path_ends[row] = len(stops)
-            lengths = indexed_two_opt_lengths(self.points, nodes, sizes, path_ends)
-            self._closed.update(zip(unique, lengths.tolist()))
+                wanted[key] = members
+        self._measure(wanted)
         return np.array([self._closed[k] for k in keys]).reshape(len(allocations), m)
+
+    def _measure(self, wanted: dict[_TourKey, np.ndarray]) -> None:
+        """The tours of ``wanted`` (key: depot node, end node or -1, the members' bytes; value:
+        the members, ascending) not measured yet, in one batched 2-opt."""
+        missing = {key: members for key, members in wanted.items() if key not in self._closed}
+        if not missing:
+            return
+        width = max(len(members) for members in missing.values()) + 2
+        nodes = np.empty((len(missing), width), dtype=np.int64)
+        sizes = np.empty(len(missing), dtype=np.int64)
+        path_ends = np.zeros(len(missing), dtype=np.int64)
+        for row, ((depot, end, _), members) in enumerate(missing.items()):
+            stops = members if end < 0 else np.append(members, end)
+            nodes[row] = depot
+            nodes[row, 1 : len(stops) + 1] = stops
+            sizes[row] = len(stops)
+            if end >= 0:  # a path that ends there: the way back home is free
+                path_ends[row] = len(stops)
+        lengths = indexed_two_opt_lengths(self.points, nodes, sizes, path_ends)
+        self._closed.update(zip(missing, lengths.tolist()))
 
     def _end_change(self, members: np.ndarray, robots: np.ndarray) -> np.ndarray:
         """(K,) per robot the cheapest change of the last leg of a closed tour over
@@ -154,20 +164,8 @@ class FleetEstimates:
     def _set_lengths(self, robots: np.ndarray, held: list[np.ndarray]) -> np.ndarray:
         """(K,) the closed tour of each set from the robots' shared depot (cached)."""
         depot = int(self.depot_node[robots[0]])
-        missing = {}
-        for members in held:
-            key = (depot, -1, np.sort(members).tobytes())
-            if key not in self._closed:
-                missing[key] = np.sort(members)
-        if missing:
-            width = max(len(v) for v in missing.values()) + 1
-            nodes = np.full((len(missing), width), depot, dtype=np.int64)
-            sizes = np.empty(len(missing), dtype=np.int64)
-            for row, members in enumerate(missing.values()):
-                nodes[row, 1 : len(members) + 1] = members
-                sizes[row] = len(members)
-            lengths = indexed_two_opt_lengths(self.points, nodes, sizes)
-            self._closed.update(zip(missing, lengths.tolist()))
+        wanted = {(depot, -1, np.sort(h).tobytes()): np.sort(h) for h in held}
+        self._measure(wanted)
         return np.array([self._closed[(depot, -1, np.sort(h).tobytes())] for h in held])
 
     def matched(self, allocation: np.ndarray) -> np.ndarray:
