@@ -73,9 +73,12 @@ for bench_set in (select_sets(names) if names else []):
     out["sets"][bench_set.name] = row
 for bench_set in (select_sets(plain_names) if plain_names else []):
     problems = bench_set.problems()[:plain_count]
-    out["plain"][bench_set.name] = [
-        hashlib.sha256(policy.propose(p, 0, 0)[0].tobytes()).hexdigest() for p in problems
-    ]
+    out["plain"][bench_set.name] = {
+        "hashes": [
+            hashlib.sha256(policy.propose(p, 0, 0)[0].tobytes()).hexdigest() for p in problems
+        ],
+        "served": [served.solve(p, SolveOptions()).makespan for p in problems],
+    }
 print(json.dumps(out))
 """
 
@@ -112,11 +115,11 @@ def _merge(parts: list[dict]) -> dict:
     return merged
 
 
-def _measure(tree: Path, names: list[str], args, baseline: bool) -> dict:
-    """One worker per job, the sets dealt round-robin; the plain sets go to the first."""
-    jobs = max(1, min(args.jobs, len(names)))
+def _measure(tree: Path, names: list[str], plain: list[str], args, baseline: bool) -> dict:
+    """One worker per job, the fleet sets and the plain sets each dealt round-robin."""
+    jobs = max(1, args.jobs)
     shares = [",".join(names[k::jobs]) for k in range(jobs)]
-    plain = "protocol,fleets,large" if args.plain_instances > 0 else ""
+    plain_shares = [",".join(plain[k::jobs]) for k in range(jobs)]
     with ThreadPoolExecutor(jobs) as pool:
         futures = [
             pool.submit(
@@ -124,11 +127,11 @@ def _measure(tree: Path, names: list[str], args, baseline: bool) -> dict:
                 tree,
                 share,
                 args.instances,
-                plain if k == 0 else "",
+                plain_share,
                 args.plain_instances,
                 baseline,
             )
-            for k, share in enumerate(shares)
+            for share, plain_share in zip(shares, plain_shares)
         ]
         return _merge([f.result() for f in futures])
 
@@ -139,13 +142,14 @@ def main() -> int:
     parser.add_argument("--instances", type=int, default=200)
     parser.add_argument("--plain-instances", type=int, default=200)
     parser.add_argument("--jobs", type=int, default=2)
-    parser.add_argument("--sets", default=SETS)
+    parser.add_argument("--sets", default=SETS, help="a comma list, or none (plain sets only)")
     parser.add_argument("--out", type=Path)
     args = parser.parse_args()
     sys.path.insert(0, str(REPO))
     from service.bench.instances import select_sets
 
-    names = [s.name for s in select_sets(args.sets)]
+    names = [] if args.sets == "none" else [s.name for s in select_sets(args.sets)]
+    plain = [s.name for s in select_sets("protocol,fleets,large")] if args.plain_instances else []
     commit = subprocess.run(
         ["git", "-C", str(REPO), "rev-parse", "--short=12", "HEAD"],
         capture_output=True,
@@ -168,8 +172,8 @@ def main() -> int:
     ).stdout.strip()
     began = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
     with tempfile.TemporaryDirectory() as scratch:
-        old = _measure(_release_tree(args.release_rev, Path(scratch)), names, args, False)
-        new = _measure(REPO, names, args, True)
+        old = _measure(_release_tree(args.release_rev, Path(scratch)), names, plain, args, False)
+        new = _measure(REPO, names, plain, args, True)
     lines = [
         f"`benchmarks/tools/policy_targets.py --release-rev {args.release_rev} --instances "
         f"{args.instances} --plain-instances {args.plain_instances}` at commit {commit}"
@@ -188,6 +192,8 @@ def main() -> int:
         "|---|---|---|---|---|---|---|---|---|",
     ]
     met, better = 0, 0
+    if not names:
+        lines = lines[:5]  # no fleet sets: the plain table alone
     for name in names:
         row, before = new["sets"][name], old["sets"][name]
         base = float(np.mean(row["baseline"]))
@@ -202,17 +208,29 @@ def main() -> int:
             f"{'✓' if ratio <= 0.97 else '✗'} | {served_before:.4f} | {served:.4f} | "
             f"{served / served_before - 1:+.2%} | {winners} |"
         )
-    lines += [
-        "",
-        f"alone <= 0.97 x baseline on {met} of {len(names)} sets; served better than the "
-        f"release's on {better} of {len(names)}.",
-    ]
+    if names:
+        lines += [
+            "",
+            f"alone <= 0.97 x baseline on {met} of {len(names)} sets; served better than the "
+            f"release's on {better} of {len(names)}.",
+        ]
     if new["plain"]:
-        lines += ["", "| plain set | instances | greedy allocations equal to the release's |"]
-        lines.append("|---|---|---|")
-        for name, hashes in new["plain"].items():
-            same = sum(a == b for a, b in zip(hashes, old["plain"][name]))
-            lines.append(f"| {name} | {len(hashes)} | {same} |")
+        lines += [
+            "",
+            "The paper's problem (plain protocol, fleet and large sets): the fast path as served.",
+            "",
+            "| plain set | instances | greedy allocations equal to the release's "
+            "| release served | served | change |",
+            "|---|---|---|---|---|---|",
+        ]
+        for name, row in new["plain"].items():
+            before = old["plain"][name]
+            same = sum(a == b for a, b in zip(row["hashes"], before["hashes"]))
+            ours, theirs = float(np.mean(row["served"])), float(np.mean(before["served"]))
+            lines.append(
+                f"| {name} | {len(row['hashes'])} | {same} | {theirs:.4f} | {ours:.4f} "
+                f"| {ours / theirs - 1:+.2%} |"
+            )
     text = "\n".join(lines) + "\n"
     print(text)
     if args.out is not None:

@@ -14,6 +14,7 @@ from ..core.objective import Objective
 from ..core.problem import Problem
 from ..heuristics.allocators import angular_order, depot_groups, phased_charged_sectors
 from ..routing.batched_two_opt import indexed_two_opt_lengths
+from .features import canonical_problem
 from .fleet import frame_scale
 from .robot_matching import FleetEstimates, matched_to_robots
 
@@ -248,6 +249,11 @@ class FleetDecoding:
             raise ValueError("balancing_rounds must be an integer >= 0")
 
 
+#: Above ARBITER_MAX_TASKS the served decoder re-cuts the phase-0 cut this many times
+#: towards equal estimated durations and keeps the best under the estimates
+#: (``decode_greedy``'s ``large_rounds``; docs/training-notes.md, "Large instances").
+LARGE_BALANCING_ROUNDS = 3
+
 #: A robot's re-cut sector (``targeted_cut``) holds at least this share of a fair one.
 MIN_SECTOR_SHARE = 0.05
 
@@ -398,6 +404,7 @@ def decode_greedy(
     allowed: Sequence[np.ndarray | None] | None = None,
     fleets: Sequence[Problem | None] | None = None,
     steps: FleetDecoding | None = None,
+    large_rounds: int = 0,
 ) -> list[np.ndarray]:
     """The deterministic allocation of every instance of a batch: argmax, then (with a sector
     head) charged sectors at each shared depot. With an ``arbiter`` objective (serving), an
@@ -411,7 +418,10 @@ def decode_greedy(
     robots they fit (``robot_matching.matched_to_robots``), and on coordinates the arbiter
     ranks by each robot's estimated duration (``robot_matching.estimated_durations``: ends,
     open tours, speeds, service times) instead of canonical closed tours; ``steps`` says
-    which of these it does (default: all)."""
+    which of these it does (default: all). ``large_rounds``: above ARBITER_MAX_TASKS, with an
+    arbiter, the phase-0 cut and that many re-cuts of it towards equal estimated durations
+    compete under the estimates (the fleet's, or the canonical instance's closed tours: one
+    cut and its re-cuts cost a fraction of what the judge would cost on every phase)."""
     steps = steps or FleetDecoding()
     choice = greedy(log_probs).numpy()
     values = log_probs.detach().numpy()
@@ -466,6 +476,24 @@ def decode_greedy(
                 ):
                     judge = fleet_judge(estimates, arbiter)
                 allocation = arbitrated_allocation([*cuts, allocation], graph, arbiter, judge)
+            elif arbiter is not None and large_rounds > 0:
+                cut = sector_allocation(allocation, charge, graph)
+                measured = estimates or FleetEstimates(canonical_problem(graph))
+                timed = fleet is not None and fleet.constraints.timed
+                found = fleet_cuts(
+                    [cut],
+                    [0.0],
+                    charge,
+                    graph,
+                    measured,
+                    mask,
+                    scores,
+                    0 if timed else large_rounds,
+                    steps.match_robots and fleet is not None,
+                    steps.skill_recut,
+                )
+                judge = fleet_judge(measured, arbiter)
+                allocation = arbitrated_allocation(found, graph, arbiter, judge)
             else:
                 allocation = keep(sector_allocation(allocation, charge, graph))
         result.append(allocation)

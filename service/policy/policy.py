@@ -12,6 +12,7 @@ from .decoding import (
     ARBITER_MAX_TASKS,
     ARBITER_PHASES,
     ARBITER_ROUNDS,
+    LARGE_BALANCING_ROUNDS,
     FleetDecoding,
     compatible,
     decode_greedy,
@@ -48,6 +49,7 @@ class GnpnPolicy:
         blind_rival: bool = True,
         fleet_decoding: bool = True,
         fleet_steps: FleetDecoding | None = None,
+        large_rounds: int = LARGE_BALANCING_ROUNDS,
     ) -> None:
         if arbiter_phases < 1:
             raise ValueError("arbiter_phases must be at least 1")
@@ -64,6 +66,11 @@ class GnpnPolicy:
         # with ``fleets``); the blind reading's rival is decoded as the paper's problem
         self.fleet_decoding = fleet_decoding
         self.fleet_steps = fleet_steps or FleetDecoding()
+        if isinstance(large_rounds, bool) or not isinstance(large_rounds, int) or large_rounds < 0:
+            raise ValueError("large_rounds must be an integer >= 0")
+        # above ARBITER_MAX_TASKS: re-cuts of the phase-0 cut towards equal estimated
+        # durations compete with it (``decoding.decode_greedy``)
+        self.large_rounds = large_rounds
         self.card = card
         self.name = name
         self.version = str(card.get("version", "unknown"))
@@ -104,6 +111,7 @@ class GnpnPolicy:
             blind_rival=self.blind_rival,
             fleet_decoding=self.fleet_decoding,
             fleet_steps=self.fleet_steps,
+            large_rounds=self.large_rounds,
         )
 
     def served_rounds(self, problem: Problem, batch: GraphBatch) -> int | None:
@@ -139,7 +147,9 @@ class GnpnPolicy:
         batch = self._batch(problem, graph, blind=False)
         outputs = self._forward(problem, batch)
         log_probs = outputs.log_probs[:, : problem.num_robots]
-        arbiter = self.objective if self.arbitrates(problem) else None
+        # above the arbiter's size the objective still ranks the cut against its re-cuts
+        recuts = self.large_rounds > 0 and problem.num_tasks > ARBITER_MAX_TASKS
+        arbiter = self.objective if self.arbitrates(problem) or recuts else None
         allowed = skill_mask(problem) if problem.constraints.has_skills else None
         fleet = problem if self.fleet_decoding and decodes_fleet(problem) else None
         proposals = decode_greedy(
@@ -151,6 +161,8 @@ class GnpnPolicy:
             [allowed],
             [fleet],
             self.fleet_steps,
+            # on coordinates only: the estimates measure the map, not a matrix's costs
+            self.large_rounds if problem.costs is None else 0,
         )
         if self.blind_rival and reads_fleet(batch):
             # the fleet-blind reading's greedy allocation competes as the second proposal:

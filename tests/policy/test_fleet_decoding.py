@@ -158,3 +158,29 @@ def test_with_every_step_off_a_fleet_is_decoded_as_before(tmp_path):
         got = steps_off.propose(problem, 3, seed)
         expected = before.propose(problem, 3, seed)
         assert [a.tolist() for a in got] == [a.tolist() for a in expected]
+
+
+def test_above_the_arbiters_size_the_cut_competes_with_its_recuts(tmp_path):
+    """On a large paper's problem the served greedy allocation is the phase-0 cut or one of
+    its re-cuts, whichever the estimates rank best: never worse than the cut under them."""
+    from service.core.objective import Objective
+    from service.policy.checkpoint import load_policy, random_checkpoint
+    from service.policy.decoding import ARBITER_MAX_TASKS
+    from service.policy.features import canonical_problem
+    from service.policy.network import PolicyConfig
+    from service.policy.policy import GnpnPolicy
+
+    config = PolicyConfig(hidden_dim=16, num_layers=2, rounds=2, start="baseline", sector_head=True)
+    random_checkpoint(tmp_path, config, seed=4)
+    base = load_policy(tmp_path)
+    problem = instance_set(ARBITER_MAX_TASKS + 60, 6, 1, 3)[0]
+    cut_only = GnpnPolicy(base.network, base.card, large_rounds=0).propose(problem, 0, 0)[0]
+    served = GnpnPolicy(base.network, base.card).propose(problem, 0, 0)
+    assert len(served) == 1 and np.bincount(served[0], minlength=6).sum() == problem.num_tasks
+    graph = normalize(problem)
+    estimates = FleetEstimates(canonical_problem(graph))
+    scores = Objective().batch(estimates.durations([cut_only, served[0]]))
+    assert scores[1] <= scores[0] + 1e-12
+    assert not np.array_equal(served[0], cut_only), "here a re-cut wins"
+    with pytest.raises(ValueError):
+        GnpnPolicy(base.network, base.card, large_rounds=-1)
