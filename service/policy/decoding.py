@@ -159,12 +159,15 @@ def compatible(
 
 def decodes_fleet(problem: Problem) -> bool:
     """The problem is decoded as a fleet (``FleetDecoding``): not the paper's problem (other
-    ends or open tours, or any fleet rule), on coordinates. The paper's problem is decoded as
-    the paper's, as every earlier checkpoint did; so is a travel-cost matrix, whose
-    coordinates (given, or embedded from the matrix) are no measure of the costs that the
-    estimates behind the matching, the re-cuts and the judge would need."""
+    ends or open tours, or any fleet rule), on coordinates, without windows or shifts. The
+    paper's problem is decoded as the paper's, as every earlier checkpoint did; so is a
+    travel-cost matrix, whose coordinates (given, or embedded from the matrix) are no measure
+    of the costs that the estimates behind the matching, the re-cuts and the judge need; and
+    so are windows and shifts: the estimates know no waiting, and on every window family the
+    fleet decoding served the same plans at 1.3-3.6 times the windowed fast path's time
+    (``benchmarks/tools/windows_fast_path.py``, docs/training-notes.md)."""
     rules_or_ends = not problem.constraints.trivial or problem.free_ends
-    return rules_or_ends and problem.costs is None
+    return rules_or_ends and problem.costs is None and not problem.constraints.timed
 
 
 def with_service(
@@ -218,8 +221,7 @@ def fleet_cut(
     return matched_to_robots(fleet, cut) if steps.match_robots else cut
 
 
-#: Re-cuts of a fleet's sector cut towards equal estimated durations (``decode_greedy``;
-#: none with windows or shifts).
+#: Re-cuts of a fleet's sector cut towards equal estimated durations (``decode_greedy``).
 BALANCING_ROUNDS = 2
 
 
@@ -453,9 +455,6 @@ def decode_greedy(
                 if estimates is None:
                     cuts = [keep(cut) for cut in phased]
                 else:
-                    # windows and shifts: the estimates know no waiting, and the windowed
-                    # fast path's time is spent on the insertion (docs/time-windows.md)
-                    timed = estimates.problem.constraints.timed
                     cuts = fleet_cuts(
                         list(phased),
                         shifts,
@@ -464,7 +463,7 @@ def decode_greedy(
                         estimates,
                         mask,
                         scores,
-                        0 if timed else steps.balancing_rounds,
+                        steps.balancing_rounds,
                         steps.match_robots,
                         steps.skill_recut,
                     )
@@ -479,7 +478,6 @@ def decode_greedy(
             elif arbiter is not None and large_rounds > 0:
                 cut = sector_allocation(allocation, charge, graph)
                 measured = estimates or FleetEstimates(canonical_problem(graph))
-                timed = fleet is not None and fleet.constraints.timed
                 found = fleet_cuts(
                     [cut],
                     [0.0],
@@ -488,7 +486,7 @@ def decode_greedy(
                     measured,
                     mask,
                     scores,
-                    0 if timed else large_rounds,
+                    large_rounds,
                     steps.match_robots and fleet is not None,
                     steps.skill_recut,
                 )

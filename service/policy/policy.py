@@ -149,6 +149,7 @@ class GnpnPolicy:
         log_probs = outputs.log_probs[:, : problem.num_robots]
         # above the arbiter's size the objective still ranks the cut against its re-cuts
         recuts = self.large_rounds > 0 and problem.num_tasks > ARBITER_MAX_TASKS
+        recuts = recuts and problem.costs is None and not problem.constraints.timed
         arbiter = self.objective if self.arbitrates(problem) or recuts else None
         allowed = skill_mask(problem) if problem.constraints.has_skills else None
         fleet = problem if self.fleet_decoding and decodes_fleet(problem) else None
@@ -161,15 +162,17 @@ class GnpnPolicy:
             [allowed],
             [fleet],
             self.fleet_steps,
-            # on coordinates only: the estimates measure the map, not a matrix's costs
-            self.large_rounds if problem.costs is None else 0,
+            # on coordinates without windows: the estimates measure the map, not a matrix's
+            # costs, and know no waiting
+            self.large_rounds if problem.costs is None and not problem.constraints.timed else 0,
         )
-        if self.blind_rival and reads_fleet(batch):
+        if self.blind_rival and reads_fleet(batch) and not problem.constraints.timed:
             # the fleet-blind reading's greedy allocation competes as the second proposal:
             # what the same network decodes on the paper's tokens alone (for a network whose
             # paper weights never trained on fleets, the checkpoint it started from), so
             # that reading a fleet it has seen little of can add a better plan, never take
-            # the blind plan away (docs/training.md)
+            # the blind plan away (docs/training.md); not with windows or shifts, where it
+            # served the same plans for the time of one more windowed repair
             blind = self._forward(problem, self._batch(problem, graph, blind=True))
             rival = decode_greedy(
                 blind.log_probs[:, : problem.num_robots],
