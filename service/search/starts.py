@@ -125,10 +125,8 @@ class TimedRouting:
         tour_solver: TourSolver,
         clock: Callable[[], float] = time.perf_counter,
     ) -> None:
-        self.problem = problem
-        self.tour_solver = tour_solver
-        self.clock = clock
-        self.timer = Rerouter(problem, tour_solver, clock)  # its stop count and rate model
+        # the problem, tour solver and clock it routes with, its stop count and rate model
+        self.timer = Rerouter(problem, tour_solver, clock)
         self.solver_calls = 0
         self.quick_tours = 0
 
@@ -138,7 +136,8 @@ class TimedRouting:
         ``SAFETY`` times their predicted time; every tour in one call when all fit, so with
         time to spare the routes are ``route_assignment``'s); a tour whose own prediction no
         longer fits keeps ``quick_order``."""
-        problem, clock, timer = self.problem, self.clock, self.timer
+        timer = self.timer
+        problem, clock = timer.problem, timer.clock
         assignment = np.asarray(assignment, dtype=np.int64)
         m = problem.num_robots
         members = [np.flatnonzero(assignment == robot) for robot in range(m)]
@@ -161,7 +160,7 @@ class TimedRouting:
             pending = pending[len(chunk) :]
             chunk.sort()  # in robot order: with time to spare, route_assignment's one call
             began = clock()
-            found = order_tasks(problem, self.tour_solver, [(r, members[r]) for r in chunk])
+            found = order_tasks(problem, timer.tour_solver, [(r, members[r]) for r in chunk])
             self.solver_calls += 1
             squares = sum(stops[r] * stops[r] for r in chunk)
             timer.learn_chunk(clock() - began, squares, len(chunk))
