@@ -83,6 +83,13 @@ print(json.dumps(out))
 """
 
 
+def _git(*args: str) -> str:
+    done = subprocess.run(
+        ["git", "-C", str(REPO), *args], capture_output=True, text=True, check=True
+    )
+    return done.stdout.strip()
+
+
 def _release_tree(rev: str, into: Path) -> Path:
     archive = subprocess.run(
         ["git", "-C", str(REPO), "archive", rev, "service", "model_store/gnpn"],
@@ -150,26 +157,9 @@ def main() -> int:
 
     names = [] if args.sets == "none" else [s.name for s in select_sets(args.sets)]
     plain = [s.name for s in select_sets("protocol,fleets,large")] if args.plain_instances else []
-    commit = subprocess.run(
-        ["git", "-C", str(REPO), "rev-parse", "--short=12", "HEAD"],
-        capture_output=True,
-        text=True,
-        check=True,
-    ).stdout.strip()
-    dirty = bool(
-        subprocess.run(
-            ["git", "-C", str(REPO), "status", "--porcelain", "service", "model_store/gnpn"],
-            capture_output=True,
-            text=True,
-            check=True,
-        ).stdout.strip()
-    )
-    release = subprocess.run(
-        ["git", "-C", str(REPO), "rev-parse", "--short=12", args.release_rev],
-        capture_output=True,
-        text=True,
-        check=True,
-    ).stdout.strip()
+    commit = _git("rev-parse", "--short=12", "HEAD")
+    dirty = bool(_git("status", "--porcelain", "service", "model_store/gnpn"))
+    release = _git("rev-parse", "--short=12", args.release_rev)
     began = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
     with tempfile.TemporaryDirectory() as scratch:
         old = _measure(_release_tree(args.release_rev, Path(scratch)), names, plain, args, False)

@@ -16,7 +16,7 @@ from ..heuristics.allocators import angular_order, depot_groups, phased_charged_
 from ..routing.batched_two_opt import indexed_two_opt_lengths
 from .features import canonical_problem
 from .fleet import frame_scale
-from .robot_matching import FleetEstimates, matched_to_robots
+from .robot_matching import FleetEstimates
 
 #: Log-charges are rounded to this grid before cutting, so that tasks a symmetric layout makes
 #: equivalent get equal charges although the forward pass rounds them differently (float32).
@@ -205,20 +205,26 @@ def fleet_cut(
     allocation: np.ndarray,
     log_charge: np.ndarray,
     graph: NormalizedGraph,
-    fleet: Problem | None,
+    fleet: FleetEstimates | None,
     steps: FleetDecoding | None = None,
 ) -> np.ndarray:
-    """``sector_allocation`` of a (sampled) allocation, on a ``fleet`` with service times in
-    the charges (``with_service``) and the sets handed to the robots they fit
-    (``robot_matching.matched_to_robots``), as ``steps`` say; skills are left to
-    ``compatible``."""
+    """``sector_allocation`` of a (sampled) allocation, on a ``fleet`` (its estimates, shared
+    by an instance's samples) with service times in the charges (``with_service``) and the
+    sets handed to the robots they fit (``FleetEstimates.matched``), as ``steps`` say; skills
+    are left to ``compatible``."""
     if fleet is None:
         return sector_allocation(allocation, log_charge, graph)
     steps = steps or FleetDecoding()
     if steps.service_charges:
-        log_charge = with_service(fleet, graph, log_charge, allocation)
+        log_charge = with_service(fleet.problem, graph, log_charge, allocation)
     cut = sector_allocation(allocation, log_charge, graph)
-    return matched_to_robots(fleet, cut) if steps.match_robots else cut
+    return fleet.matched(cut) if steps.match_robots else cut
+
+
+def fleet_estimates(problems: Sequence[Problem]) -> list[FleetEstimates | None]:
+    """Per problem the estimates its fleet is decoded with, None where ``decodes_fleet``
+    says it is decoded as the paper's problem."""
+    return [FleetEstimates(p) if decodes_fleet(p) else None for p in problems]
 
 
 #: Re-cuts of a fleet's sector cut towards equal estimated durations (``decode_greedy``).
@@ -329,7 +335,7 @@ def duration_targets(
     return targets
 
 
-def fleet_cuts(
+def fleet_candidates(
     cuts: Sequence[np.ndarray],
     phases: Sequence[float],
     log_charge: np.ndarray,
@@ -404,7 +410,7 @@ def decode_greedy(
     arbiter: Objective | None = None,
     phases: int = ARBITER_PHASES,
     allowed: Sequence[np.ndarray | None] | None = None,
-    fleets: Sequence[Problem | None] | None = None,
+    fleets: Sequence[FleetEstimates | None] | None = None,
     steps: FleetDecoding | None = None,
     large_rounds: int = 0,
 ) -> list[np.ndarray]:
@@ -415,11 +421,12 @@ def decode_greedy(
     the plain argmax, the phase-0 cut first (``phases = 1``: the cut and the argmax);
     ``log_probs`` must then be the equity rounds' (the network's ``forward`` with explicit
     ``rounds``). ``allowed``: per instance the skill mask (``fleet.skill_mask``), which every
-    allocation returned keeps (``compatible``). ``fleets``: per instance the problem, to
-    decode its fleet (None: as the paper's problem): a shared depot's task sets go to the
-    robots they fit (``robot_matching.matched_to_robots``), and on coordinates the arbiter
-    ranks by each robot's estimated duration (``robot_matching.estimated_durations``: ends,
-    open tours, speeds, service times) instead of canonical closed tours; ``steps`` says
+    allocation returned keeps (``compatible``). ``fleets``: per instance the estimates of
+    the fleet to decode (``fleet_estimates``; None: as the paper's problem): service times
+    count in the charges (``with_service``), a shared depot's task sets go to the robots they
+    fit (``FleetEstimates.matched``), and on coordinates the arbiter ranks by each robot's
+    estimated duration (``FleetEstimates.durations``: ends, open tours, speeds, service
+    times) instead of canonical closed tours; ``steps`` says
     which of these it does (default: all). ``large_rounds``: above ARBITER_MAX_TASKS, with an
     arbiter, the phase-0 cut and that many re-cuts of it towards equal estimated durations
     compete under the estimates (the fleet's, or the canonical instance's closed tours: one
@@ -433,9 +440,8 @@ def decode_greedy(
         block = slice(start, start + graph.num_tasks)
         start += graph.num_tasks
         mask = None if allowed is None else allowed[index]
-        fleet = None if fleets is None else fleets[index]
-
-        estimates = None if fleet is None else FleetEstimates(fleet)
+        estimates = None if fleets is None else fleets[index]
+        fleet = None if estimates is None else estimates.problem
         scores = values[block]
 
         def keep(candidate: np.ndarray) -> np.ndarray:
@@ -455,7 +461,7 @@ def decode_greedy(
                 if estimates is None:
                     cuts = [keep(cut) for cut in phased]
                 else:
-                    cuts = fleet_cuts(
+                    cuts = fleet_candidates(
                         list(phased),
                         shifts,
                         charge,
@@ -478,7 +484,7 @@ def decode_greedy(
             elif arbiter is not None and large_rounds > 0:
                 cut = sector_allocation(allocation, charge, graph)
                 measured = estimates or FleetEstimates(canonical_problem(graph))
-                found = fleet_cuts(
+                found = fleet_candidates(
                     [cut],
                     [0.0],
                     charge,

@@ -16,8 +16,8 @@ from .decoding import (
     FleetDecoding,
     compatible,
     decode_greedy,
-    decodes_fleet,
     fleet_cut,
+    fleet_estimates,
     noisy_log_charge,
     sample,
 )
@@ -25,7 +25,6 @@ from .features import GraphBatch, build_batch
 from .fleet import LOAD_COLUMNS, skill_mask
 from .loads import capacity_fit, needs_fitting
 from .network import PAPER_INPUT_DIM, PolicyNetwork, PolicyOutputs, reads_columns
-from .robot_matching import matched_to_robots
 
 
 def reads_fleet(batch: GraphBatch) -> bool:
@@ -147,12 +146,16 @@ class GnpnPolicy:
         batch = self._batch(problem, graph, blind=False)
         outputs = self._forward(problem, batch)
         log_probs = outputs.log_probs[:, : problem.num_robots]
-        # above the arbiter's size the objective still ranks the cut against its re-cuts
-        recuts = self.large_rounds > 0 and problem.num_tasks > ARBITER_MAX_TASKS
-        recuts = recuts and problem.costs is None and not problem.constraints.timed
+        # re-cuts above the arbiter's size on coordinates without windows (the estimates
+        # measure the map, not a matrix's costs, and know no waiting); the objective then
+        # ranks the cut against them
+        measurable = problem.costs is None and not problem.constraints.timed
+        large_rounds = self.large_rounds if measurable else 0
+        recuts = large_rounds > 0 and problem.num_tasks > ARBITER_MAX_TASKS
         arbiter = self.objective if self.arbitrates(problem) or recuts else None
         allowed = skill_mask(problem) if problem.constraints.has_skills else None
-        fleet = problem if self.fleet_decoding and decodes_fleet(problem) else None
+        # one set of estimates for the greedy decoding and the samples (their tours cached)
+        fleet = fleet_estimates([problem])[0] if self.fleet_decoding else None
         proposals = decode_greedy(
             log_probs,
             outputs.log_charge,
@@ -162,9 +165,7 @@ class GnpnPolicy:
             [allowed],
             [fleet],
             self.fleet_steps,
-            # on coordinates without windows: the estimates measure the map, not a matrix's
-            # costs, and know no waiting
-            self.large_rounds if problem.costs is None and not problem.constraints.timed else 0,
+            large_rounds,
         )
         if self.blind_rival and reads_fleet(batch) and not problem.constraints.timed:
             # the fleet-blind reading's greedy allocation competes as the second proposal:
@@ -196,7 +197,7 @@ class GnpnPolicy:
                     [fleet_cut(a, c, graph, fleet, steps) for a, c in zip(drawn, noisy)]
                 )
             elif fleet is not None and self.fleet_steps.match_robots:
-                drawn = np.stack([matched_to_robots(fleet, a) for a in drawn])
+                drawn = np.stack([fleet.matched(a) for a in drawn])
             drawn = np.stack([compatible(row, allowed, log_probs, graph) for row in drawn])
             # Distinct allocations only: a repeated one would cost routing time for nothing.
             seen = {p.tobytes() for p in proposals}

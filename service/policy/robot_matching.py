@@ -3,8 +3,8 @@
 The sector cut (``decoding.sector_allocation``) gives a depot's k-th sector to its k-th robot:
 right when the robots are interchangeable (the paper's problem), blind when they are not. A
 robot that ends at a charger on the far side of the depot, drives twice as fast or has an
-open tour makes some sectors cheap and others dear for it. ``matched_to_robots`` hands the
-sets to the robots by a min-max matching on an estimate of each robot's duration on each
+open tour makes some sectors cheap and others dear for it. ``FleetEstimates.matched`` hands
+the sets to the robots by a min-max matching on an estimate of each robot's duration on each
 set: the set's closed tour from the depot (nearest neighbour + 2-opt, ``batched_two_opt``),
 its return leg replaced by the best last leg to the robot's end (none on an open tour),
 divided by the robot's speed, plus the set's service times. The sets themselves are the
@@ -23,10 +23,9 @@ import numpy as np
 
 from ..core.assignment import linear_assignment
 from ..core.problem import Problem
+from ..heuristics.allocators import depot_groups
 from ..routing.batched_two_opt import indexed_two_opt_lengths
 
-# Locations closer than this (relative to the map's extent) are one place.
-_SAME_PLACE = 1e-9
 # A measured tour: (depot node, end node or -1 for a closed tour, the members' bytes).
 _TourKey = tuple[int, int, bytes]
 
@@ -48,17 +47,13 @@ def _robot_traits(problem: Problem) -> np.ndarray:
 
 def _groups(problem: Problem) -> list[np.ndarray]:
     """The robots of every start location two or more robots share and that differ."""
-    depots = np.asarray(problem.depots, dtype=np.float64)
-    extent = float(np.ptp(np.vstack([depots, problem.tasks]), axis=0).max(initial=0.0)) or 1.0
-    keys = np.round(depots / (extent * _SAME_PLACE)).astype(np.int64)
-    _, place = np.unique(keys, axis=0, return_inverse=True)
     traits = _robot_traits(problem)
-    groups = []
-    for label in np.unique(place):
-        robots = np.flatnonzero(place.reshape(-1) == label)
-        if len(robots) >= 2 and not (traits[robots] == traits[robots[0]]).all():
-            groups.append(robots)
-    return groups
+    _, members = depot_groups(np.asarray(problem.depots, dtype=np.float64))
+    return [
+        robots
+        for robots in members
+        if len(robots) >= 2 and not (traits[robots] == traits[robots[0]]).all()
+    ]
 
 
 class FleetEstimates:
@@ -226,20 +221,3 @@ def min_max_matching(cost: np.ndarray) -> np.ndarray:
         else:
             high, found = middle, column
     return found
-
-
-def matched_to_robots(problem: Problem, allocation: np.ndarray) -> np.ndarray:
-    """``allocation`` with each shared depot's task sets handed to the robots that fit them
-    (the module's docstring); unchanged where the depot's robots are alike."""
-    return FleetEstimates(problem).matched(allocation)
-
-
-def set_durations(problem: Problem, robots: np.ndarray, held: list[np.ndarray]) -> np.ndarray:
-    """(K, K) the estimated duration of robot ``robots[b]`` serving ``held[a]`` from their
-    shared depot (``FleetEstimates.set_durations``)."""
-    return FleetEstimates(problem).set_durations(robots, held)
-
-
-def estimated_durations(problem: Problem, candidates: Sequence[np.ndarray]) -> np.ndarray:
-    """(C, M) ``FleetEstimates.durations`` of ``candidates``."""
-    return FleetEstimates(problem).durations(candidates)

@@ -19,7 +19,7 @@ import torch
 
 from ..core.normalize import NormalizedGraph
 from ..core.problem import Problem
-from ..policy.decoding import decode_greedy, decodes_fleet
+from ..policy.decoding import decode_greedy, fleet_estimates
 from ..policy.features import GraphBatch, build_batch
 from ..policy.network import PolicyNetwork
 
@@ -47,7 +47,7 @@ def greedy_allocations(
         outputs = network(batch)
     masks = split_by_instance(batch.task_allowed.T, graphs)
     allowed = [mask.T[:, : g.num_robots].numpy() for mask, g in zip(masks, graphs)]
-    fleets = None if problems is None else [p if decodes_fleet(p) else None for p in problems]
+    fleets = None if problems is None else fleet_estimates(problems)
     return decode_greedy(
         outputs.log_probs, outputs.log_charge, graphs, allowed=allowed, fleets=fleets
     )

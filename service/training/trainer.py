@@ -40,7 +40,7 @@ from ..core.generators import Fleet, TaskLayout, random_problem
 from ..core.normalize import normalize
 from ..core.objective import Objective
 from ..core.problem import Problem
-from ..policy.decoding import compatible, decodes_fleet, fleet_cut, sample, sweep_order
+from ..policy.decoding import compatible, fleet_cut, fleet_estimates, sample, sweep_order
 from ..policy.features import build_batch
 from ..policy.network import PAPER_INPUT_DIM, PolicyNetwork
 from .baseline import (
@@ -304,7 +304,7 @@ class Trainer:
             per_task = per_task + charges.surrogate.T
             charge_blocks = split_by_instance(charges.drawn, graphs)
             # a fleet's samples are cut and handed to robots as the served decoder does
-            fleets = [p if decodes_fleet(p) else None for p in problems]
+            fleets = fleet_estimates(problems)
             masks = split_by_instance(batch.task_allowed.T, graphs)
             probabilities = split_by_instance(log_probs.detach().T, graphs)
             sample_blocks = [

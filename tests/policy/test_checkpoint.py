@@ -145,11 +145,25 @@ def test_a_new_checkpoint_is_format_4_with_fleet_inputs(checkpoint):
     assert card["architecture"]["input_dim"] == FLEET_INPUT_DIM
 
 
+def _plain_and_fleet():
+    """A paper's problem and the same map with open tours, speeds and service times."""
+    from service.core import Constraints, Problem
+
+    plain = instance_set(40, 4, 1, 9)[0]
+    rng = np.random.default_rng(1)
+    fleet = Problem(
+        plain.depots,
+        plain.tasks,
+        open_tour=np.array([True, False, True, False]),
+        constraints=Constraints(4, 40, speed=rng.uniform(0.5, 2, 4), service_time=rng.random(40)),
+    )
+    return plain, fleet
+
+
 def test_a_format_2_checkpoint_is_migrated_and_decodes_as_before(tmp_path):
     """A coordinates-only (format 2) checkpoint loads as a fleet-input network whose new
     weights are zero: on the paper's problem and on a fleet problem (speeds, open tours,
     service times) its log-probabilities and charges equal the old network's exactly."""
-    from service.core import Constraints, Problem
     from service.core.normalize import normalize
     from service.policy.features import build_batch
 
@@ -170,14 +184,7 @@ def test_a_format_2_checkpoint_is_migrated_and_decodes_as_before(tmp_path):
             sector_head=True,
         )
     ).eval()
-    plain = instance_set(40, 4, 1, 9)[0]
-    rng = np.random.default_rng(1)
-    fleet = Problem(
-        plain.depots,
-        plain.tasks,
-        open_tour=np.array([True, False, True, False]),
-        constraints=Constraints(4, 40, speed=rng.uniform(0.5, 2, 4), service_time=rng.random(40)),
-    )
+    plain, fleet = _plain_and_fleet()
     for problem in (plain, fleet):
         graph = normalize(problem)
         with torch.inference_mode():
@@ -253,7 +260,6 @@ def test_a_format_3_checkpoint_is_migrated_and_decodes_as_before(tmp_path):
     load and pairing columns: on a fleet problem its log-probabilities and charges equal the
     old network's fed the old layout, and on a shipment problem the new columns change
     nothing either."""
-    from service.core import Constraints, Problem
     from service.core.generators import random_shipments
     from service.core.normalize import normalize
     from service.policy.features import build_batch
@@ -264,14 +270,7 @@ def test_a_format_3_checkpoint_is_migrated_and_decodes_as_before(tmp_path):
     assert policy.card["migrated_from_format"] == 3 and policy.card["format_version"] == 4
     assert policy.card["architecture"]["input_dim"] == FLEET_INPUT_DIM
     assert not policy.reads_loads
-    plain = instance_set(40, 4, 1, 9)[0]
-    rng = np.random.default_rng(1)
-    fleet = Problem(
-        plain.depots,
-        plain.tasks,
-        open_tour=np.array([True, False, True, False]),
-        constraints=Constraints(4, 40, speed=rng.uniform(0.5, 2, 4), service_time=rng.random(40)),
-    )
+    plain, fleet = _plain_and_fleet()
     loaded = random_shipments(np.random.default_rng(2), 20, 4, 3.0)
     for problem in (plain, fleet, loaded):
         graph = normalize(problem)

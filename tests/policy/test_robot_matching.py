@@ -6,7 +6,7 @@ import itertools
 import numpy as np
 
 from service.core import Constraints, Problem, instance_set
-from service.policy.robot_matching import matched_to_robots, min_max_matching, set_durations
+from service.policy.robot_matching import FleetEstimates, min_max_matching
 
 
 def _two_clusters(ends=None, speed=None, skills=None) -> tuple[Problem, np.ndarray]:
@@ -24,20 +24,21 @@ def test_alike_robots_keep_the_cuts_sets():
     """On the paper's problem (one depot, robots alike) nothing moves."""
     for problem in instance_set(60, 5, 4, 2):
         allocation = np.random.default_rng(1).integers(0, 5, 60)
-        assert np.array_equal(matched_to_robots(problem, allocation), allocation)
+        assert np.array_equal(FleetEstimates(problem).matched(allocation), allocation)
 
 
 def test_a_robot_takes_the_set_near_its_end():
     """Robot 0 ends in the west: it takes the west set, robot 1 (ending east) the east one."""
     problem, allocation = _two_clusters(ends=np.array([[-6.0, 0.0], [6.0, 0.0]]))
-    assert matched_to_robots(problem, allocation).tolist() == [1] * 10 + [0] * 30
+    assert FleetEstimates(problem).matched(allocation).tolist() == [1] * 10 + [0] * 30
 
 
 def test_the_fastest_robot_takes_the_longest_set():
     problem, allocation = _two_clusters(speed=[3.0, 1.0])
-    durations = set_durations(problem, np.array([0, 1]), [np.arange(10), np.arange(10, 40)])
+    sets = [np.arange(10), np.arange(10, 40)]
+    durations = FleetEstimates(problem).set_durations(np.array([0, 1]), sets)
     assert durations[1, 0] < durations[1, 1]  # the west set is quicker for the fast robot
-    assert matched_to_robots(problem, allocation).tolist() == [1] * 10 + [0] * 30
+    assert FleetEstimates(problem).matched(allocation).tolist() == [1] * 10 + [0] * 30
 
 
 def test_a_set_of_skilled_tasks_goes_to_the_robot_with_the_skill():
@@ -47,7 +48,7 @@ def test_a_set_of_skilled_tasks_goes_to_the_robot_with_the_skill():
     skills = {"robot_skills": np.array([[True], [False]]), "task_skills": needs}
     problem, _ = _two_clusters(speed=[1.0, 3.0], skills=skills)
     allocation = np.array([1] * 10 + [0] * 30)  # already right: it stays
-    assert np.array_equal(matched_to_robots(problem, allocation), allocation)
+    assert np.array_equal(FleetEstimates(problem).matched(allocation), allocation)
 
 
 def test_the_matching_is_the_same_on_a_moved_copy():
@@ -57,7 +58,7 @@ def test_the_matching_is_the_same_on_a_moved_copy():
     copy = problem.transformed(shift=(12.0, -3.0), scale=40.0, angle=1.1)
     allocation = rng.integers(0, 4, 50)
     assert np.array_equal(
-        matched_to_robots(problem, allocation), matched_to_robots(copy, allocation)
+        FleetEstimates(problem).matched(allocation), FleetEstimates(copy).matched(allocation)
     )
 
 

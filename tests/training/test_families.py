@@ -184,9 +184,8 @@ def test_the_release_run_state_from_before_fleet_inputs_still_loads():
     assert torch.equal(a.log_probs, b.log_probs) and torch.equal(a.log_charge, b.log_charge)
 
 
-def test_the_committed_fleet_run_state_loads_with_fleet_inputs():
-    """model_store/gnpn-run/fleet is a format 3 run: its model has fleet inputs, and on the
-    paper's problem (fleet_weights_only) it decodes as the shipped model."""
+def _assert_decodes_like_the_shipped_model(run) -> None:
+    """On the paper's problem the run's network computes what the shipped one does."""
     from pathlib import Path
 
     import torch
@@ -195,6 +194,21 @@ def test_the_committed_fleet_run_state_loads_with_fleet_inputs():
     from service.core.normalize import normalize
     from service.policy.checkpoint import load_network
     from service.policy.features import build_batch
+
+    shipped, _ = load_network(Path(__file__).resolve().parents[2] / "model_store" / "gnpn")
+    problem = instance_set(60, 5, 1, 3)[0]
+    graph = normalize(problem)
+    batch = build_batch([graph], 10, [problem], True)
+    with torch.inference_mode():
+        a, b = run(batch, 1), shipped(batch, 1)
+    assert torch.equal(a.log_probs, b.log_probs) and torch.equal(a.log_charge, b.log_charge)
+
+
+def test_the_committed_fleet_run_state_loads_with_fleet_inputs():
+    """model_store/gnpn-run/fleet is a format 3 run: its model has fleet inputs, and on the
+    paper's problem (fleet_weights_only) it decodes as the shipped model."""
+    from pathlib import Path
+
     from service.training.run_state import load_run_network, read_run_config
 
     root = Path(__file__).resolve().parents[2] / "model_store"
@@ -202,13 +216,7 @@ def test_the_committed_fleet_run_state_loads_with_fleet_inputs():
     assert config["fleet_weights_only"] and config["families"]
     run = load_run_network(root / "gnpn-run" / "fleet")
     assert run.config.fleet_inputs
-    shipped, _ = load_network(root / "gnpn")
-    problem = instance_set(60, 5, 1, 3)[0]
-    graph = normalize(problem)
-    batch = build_batch([graph], 10, [problem], True)
-    with torch.inference_mode():
-        a, b = run(batch, 1), shipped(batch, 1)
-    assert torch.equal(a.log_probs, b.log_probs) and torch.equal(a.log_charge, b.log_charge)
+    _assert_decodes_like_the_shipped_model(run)
 
 
 def test_the_format_3_fleet_run_resumes_at_format_4s_width(tmp_path):
@@ -259,12 +267,6 @@ def test_the_committed_load_run_state_reads_loads_and_leaves_the_papers_problem_
     shipped model."""
     from pathlib import Path
 
-    import torch
-
-    from service.core import instance_set
-    from service.core.normalize import normalize
-    from service.policy.checkpoint import load_network
-    from service.policy.features import build_batch
     from service.policy.network import FLEET_INPUT_DIM
     from service.training.run_state import load_run_network, read_run_config
 
@@ -273,10 +275,4 @@ def test_the_committed_load_run_state_reads_loads_and_leaves_the_papers_problem_
     assert config["fleet_weights_only"] and ["shipments", 3.0] in config["families"]
     run = load_run_network(root / "gnpn-run" / "loads")
     assert run.config.input_dim == FLEET_INPUT_DIM
-    shipped, _ = load_network(root / "gnpn")
-    problem = instance_set(60, 5, 1, 3)[0]
-    graph = normalize(problem)
-    batch = build_batch([graph], 10, [problem], True)
-    with torch.inference_mode():
-        a, b = run(batch, 1), shipped(batch, 1)
-    assert torch.equal(a.log_probs, b.log_probs) and torch.equal(a.log_charge, b.log_charge)
+    _assert_decodes_like_the_shipped_model(run)
