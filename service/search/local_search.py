@@ -41,7 +41,7 @@ from .moves import (
     Candidates,
     NeighbourPairs,
     anywhere_relocations,
-    apply_move,
+    apply_candidate,
     longest_exchanges,
     neighbourhood,
 )
@@ -316,14 +316,7 @@ class LocalSearch:
         return True
 
     def apply(self, state: SearchState, moves: Candidates, index: int, deadline: float) -> None:
-        route_a, seq_a, spots_a, route_b, seq_b, spots_b = apply_move(
-            state,
-            int(moves.kind[index]),
-            int(moves.first[index]),
-            int(moves.last[index]),
-            int(moves.anchor[index]),
-            int(moves.flag[index]),
-        )
+        route_a, seq_a, spots_a, route_b, seq_b, spots_b = apply_candidate(state, moves, index)
         self.polish(state, route_a, seq_a, deadline, spots_a)
         self.polish(state, route_b, seq_b, deadline, spots_b)
         self.moves_applied += 1

@@ -723,3 +723,15 @@ def apply_move(state: SearchState, kind: int, first: int, last: int, anchor: int
             new_b = np.concatenate([seq_b[:j], seq_a[i:]])
             spots_a, spots_b = [i], [j]
     return route_a, new_a, spots_a, route_b, new_b, spots_b
+
+
+def apply_candidate(state: SearchState, moves: Candidates, index: int):
+    """``apply_move`` of candidate ``index`` of ``moves``: the same six values."""
+    return apply_move(
+        state,
+        int(moves.kind[index]),
+        int(moves.first[index]),
+        int(moves.last[index]),
+        int(moves.anchor[index]),
+        int(moves.flag[index]),
+    )

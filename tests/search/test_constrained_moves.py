@@ -8,7 +8,7 @@ from service.core import Objective, Problem, Solution, TravelCosts
 from service.core.constraints import Constraints
 from service.core.feasibility import violations
 from service.search.local_search import LocalSearch
-from service.search.moves import anywhere_relocations, apply_move, neighbourhood
+from service.search.moves import anywhere_relocations, apply_candidate, neighbourhood
 from service.search.repair import construct
 from service.search.state import Geometry, SearchState
 
@@ -47,9 +47,7 @@ def unconstrained_twin(problem):
 
 
 def moved_solution(state, moves, i):
-    route_a, seq_a, _, route_b, seq_b, _ = apply_move(
-        state, moves.kind[i], moves.first[i], moves.last[i], moves.anchor[i], moves.flag[i]
-    )
+    route_a, seq_a, _, route_b, seq_b, _ = apply_candidate(state, moves, i)
     routes = [tuple(int(t) for t in seq) for seq in state.sequences]
     routes[route_a] = tuple(int(t) for t in seq_a)
     routes[route_b] = tuple(int(t) for t in seq_b)

@@ -9,7 +9,7 @@ from service.core.constraints import Constraints
 from service.core.errors import InvalidParameterError
 from service.core.feasibility import violations
 from service.search.local_search import LocalSearch
-from service.search.moves import EXCHANGE, Candidates, apply_move, longest_exchanges
+from service.search.moves import EXCHANGE, Candidates, apply_candidate, longest_exchanges
 from service.search.params import SearchParams
 from service.search.repair import construct
 from service.search.state import Geometry, SearchState
@@ -36,14 +36,7 @@ def fleet_problem(rng, n, m, *, limits):
 
 def moved(state, moves, index):
     """The solution after candidate ``index`` (before any clean-up) and its two routes."""
-    route_a, seq_a, spots_a, route_b, seq_b, spots_b = apply_move(
-        state,
-        int(moves.kind[index]),
-        int(moves.first[index]),
-        int(moves.last[index]),
-        int(moves.anchor[index]),
-        int(moves.flag[index]),
-    )
+    route_a, seq_a, spots_a, route_b, seq_b, spots_b = apply_candidate(state, moves, index)
     routes = [tuple(int(t) for t in seq) for seq in state.sequences]
     routes[route_a] = tuple(int(t) for t in seq_a)
     routes[route_b] = tuple(int(t) for t in seq_b)

@@ -6,7 +6,7 @@ import pytest
 from service.core import Objective, Problem, Solution, TravelCosts
 from service.core.warehouse import WarehouseLayout, warehouse_problem
 from service.search.local_search import LocalSearch
-from service.search.moves import SEGMENT, apply_move, neighbourhood
+from service.search.moves import SEGMENT, apply_candidate, neighbourhood
 from service.search.state import Geometry, SearchState
 from service.search.tour import improve_route, route_length
 
@@ -43,9 +43,7 @@ def test_predicted_lengths_equal_recomputed_matrix_lengths(maker):
         )
         assert not reversed_stretch.any()
         for i in range(len(moves)):
-            route_a, seq_a, _, route_b, seq_b, _ = apply_move(
-                state, moves.kind[i], moves.first[i], moves.last[i], moves.anchor[i], moves.flag[i]
-            )
+            route_a, seq_a, _, route_b, seq_b, _ = apply_candidate(state, moves, i)
             solution = [list(s) for s in state.sequences]
             solution[route_a], solution[route_b] = list(seq_a), list(seq_b)
             lengths = Solution.from_lists(solution).lengths(problem)

@@ -10,7 +10,7 @@ from service.search.moves import (
     SWAP,
     TAILS,
     anywhere_relocations,
-    apply_move,
+    apply_candidate,
     neighbourhood,
 )
 from service.search.state import Geometry, SearchState
@@ -30,9 +30,7 @@ def check_candidates(state, geometry, moves):
     """Apply every candidate and compare predicted with recomputed lengths and objective."""
     n, m = state.num_tasks, state.num_robots
     for i in range(len(moves)):
-        route_a, seq_a, _, route_b, seq_b, _ = apply_move(
-            state, moves.kind[i], moves.first[i], moves.last[i], moves.anchor[i], moves.flag[i]
-        )
+        route_a, seq_a, _, route_b, seq_b, _ = apply_candidate(state, moves, i)
         assert (route_a, route_b) == (moves.route_a[i], moves.route_b[i])
         length_a = route_length(geometry, n + route_a, seq_a)
         length_b = route_length(geometry, n + route_b, seq_b)

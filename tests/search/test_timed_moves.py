@@ -9,7 +9,7 @@ from service.search.moves import (
     Candidates,
     NeighbourPairs,
     anywhere_relocations,
-    apply_move,
+    apply_candidate,
     neighbourhood,
 )
 from service.search.repair import construct
@@ -72,14 +72,7 @@ def test_every_claimed_end_time_is_exact(seed, multi, speeds, free):
     )
     assert len(moves) > 30
     for k in range(len(moves)):
-        route_a, seq_a, _, route_b, seq_b, _ = apply_move(
-            state,
-            int(moves.kind[k]),
-            int(moves.first[k]),
-            int(moves.last[k]),
-            int(moves.anchor[k]),
-            int(moves.flag[k]),
-        )
+        route_a, seq_a, _, route_b, seq_b, _ = apply_candidate(state, moves, k)
         routes = list(state.sequences)
         routes[route_a], routes[route_b] = seq_a, seq_b
         schedules = Solution.from_lists(routes).schedules(problem)
@@ -143,14 +136,7 @@ def test_claimed_objective_with_a_reassignment_cost_is_exact(timed):
     claimed = state.pair_values(moves.route_a, moves.route_b, moves.new_a, moves.new_b, moves.moved)
     assert solution_rank(problem, state.to_solution(), objective)[1] == pytest.approx(state.value())
     for k in range(len(moves)):
-        route_a, seq_a, _, route_b, seq_b, _ = apply_move(
-            state,
-            int(moves.kind[k]),
-            int(moves.first[k]),
-            int(moves.last[k]),
-            int(moves.anchor[k]),
-            int(moves.flag[k]),
-        )
+        route_a, seq_a, _, route_b, seq_b, _ = apply_candidate(state, moves, k)
         routes = list(state.sequences)
         routes[route_a], routes[route_b] = seq_a, seq_b
         actual = solution_rank(problem, Solution.from_lists(routes), objective)[1]
